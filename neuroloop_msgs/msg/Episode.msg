@@ -1,0 +1,25 @@
+# One episode of robot transitions, batched so one message carries T steps
+# (keeps the message rate far below rclpy's ceiling).
+
+std_msgs/Header header          # stamp = time the episode ended
+
+uint8 SOURCE_ONLINE=0           # collected by the sim/robot with the current policy
+uint8 SOURCE_DEMONSTRATION=1    # a recorded demonstration (from the dataset)
+uint8 SOURCE_EVALUATION=2       # a deterministic evaluation rollout
+
+int64 episode_id                # unique within its source
+uint8 source
+uint32 policy_version           # PolicyWeights.version that acted (0 = none/scripted)
+string participant              # demonstrations: whose session it comes from
+
+uint32 n_steps                  # T
+uint32 obs_dim                  # 25 for Fetch
+uint32 goal_dim                 # 3
+uint32 action_dim               # 4
+float32[] observations          # (T+1) x obs_dim, row-major, final observation included
+float32[] achieved_goals        # (T+1) x goal_dim
+float32[] desired_goal          # goal_dim (constant within a Fetch episode)
+float32[] actions               # T x action_dim, in [-1, 1]
+float32[] rewards               # T, the environment's sparse reward
+bool[] successes                # T, info["is_success"] after each step
+float64[] step_times            # T, seconds on the episode's clock (sim time or task clock)

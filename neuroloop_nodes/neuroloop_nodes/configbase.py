@@ -1,0 +1,135 @@
+"""Typed configuration sections: dataclasses with strict loading.
+
+Why not a library: dataclasses already give types and defaults; what we add
+is strict key checking with messages that name the offending key, which is
+what users of sweeps and ROS parameters trip over.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+T = TypeVar("T", bound="ConfigSection")
+
+
+class ConfigError(ValueError):
+    """A configuration value or key is invalid; the message names it."""
+
+
+@dataclasses.dataclass
+class ConfigSection:
+    """Base for config dataclasses. Subclasses override ``validate``."""
+
+    def validate(self) -> None:  # pragma: no cover - overridden
+        pass
+
+    def __post_init__(self) -> None:
+        self._coerce()
+        self.validate()
+
+    def _coerce(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            hint = hints.get(f.name)
+            if hint is float and isinstance(v, int) and not isinstance(v, bool):
+                setattr(self, f.name, float(v))
+            elif hint is tuple or typing.get_origin(hint) is tuple:
+                if isinstance(v, list):
+                    setattr(self, f.name, tuple(v))
+
+    @classmethod
+    def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:
+        data = dict(data or {})
+        hints = typing.get_type_hints(cls)
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - set(names))
+        prefix = f"{where}." if where else ""
+        if unknown:
+            raise ConfigError(
+                f"unknown configuration key(s) {', '.join(prefix + u for u in unknown)}; "
+                f"valid keys of {cls.__name__}: {', '.join(sorted(names))}"
+            )
+        kwargs = {}
+        for key, value in data.items():
+            hint = hints[key]
+            if isinstance(hint, type) and issubclass(hint, ConfigSection):
+                kwargs[key] = hint.from_dict(value, where=prefix + key)
+                continue
+            kwargs[key] = _check_type(prefix + key, hint, value)
+        try:
+            return cls(**kwargs)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{cls.__name__}{' at ' + where if where else ''}: {exc}") from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, ConfigSection):
+                v = v.to_dict()
+            elif isinstance(v, tuple):
+                v = list(v)
+            elif hasattr(v, "value") and not isinstance(v, (int, float, str, bool)):
+                v = v.value  # Enum
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def from_yaml(cls: type[T], path: str | Path, key: str | None = None) -> T:
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except FileNotFoundError:
+            raise ConfigError(f"config file not found: {path}") from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        if key is not None:
+            data = data.get(key, {})
+        try:
+            return cls.from_dict(data)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from exc
+
+
+def _check_type(name: str, hint: Any, value: Any) -> Any:
+    """Accept value if it fits hint (ints are fine for floats); else ConfigError."""
+    origin = typing.get_origin(hint)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"parameter '{name}' must be a number, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"parameter '{name}' must be an integer, got {value!r}")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"parameter '{name}' must be true or false, got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"parameter '{name}' must be a string, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"parameter '{name}' must be a list, got {value!r}")
+        args = typing.get_args(hint)
+        if args and args[-1] is not Ellipsis and len(args) != len(value):
+            raise ConfigError(f"parameter '{name}' must have {len(args)} elements, got {len(value)}")
+        return tuple(value)
+    if isinstance(hint, type) and issubclass(hint, __import__("enum").Enum):
+        try:
+            return hint(value)
+        except ValueError:
+            raise ConfigError(
+                f"parameter '{name}' must be one of {[m.value for m in hint]}, got {value!r}"
+            ) from None
+    return value

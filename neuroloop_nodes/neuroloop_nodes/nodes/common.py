@@ -1,0 +1,112 @@
+"""What every NeuroLoop node shares: typed parameters and a clean main loop.
+
+Parameters are declared from the node's ConfigSection dataclass, so the ROS
+parameters, the YAML files and the core's configuration are one model: a
+wrong type or an unknown name fails at start-up with the parameter's name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import typing
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from neuroloop_nodes.configbase import ConfigError, ConfigSection
+
+EXIT_BAD_CONFIG = 2
+
+
+def _flatten_fields(cls: type[ConfigSection], prefix: str = "") -> list[tuple[str, Any]]:
+    hints = typing.get_type_hints(cls)
+    out: list[tuple[str, Any]] = []
+    for f in dataclasses.fields(cls):
+        hint = hints[f.name]
+        if isinstance(hint, type) and issubclass(hint, ConfigSection):
+            out += _flatten_fields(hint, prefix + f.name + ".")
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+            default = f.default_factory()  # type: ignore[misc]
+        else:
+            raise TypeError(f"{cls.__name__}.{f.name} needs a default to be a ROS parameter")
+        if hasattr(default, "value") and not isinstance(default, (int, float, str, bool)):
+            default = default.value  # Enum -> its string
+        if isinstance(default, tuple):
+            default = list(default)
+        out.append((prefix + f.name, default))
+    return out
+
+
+def _unflatten(values: dict[str, Any]) -> dict[str, Any]:
+    nested: dict[str, Any] = {}
+    for key, value in values.items():
+        parts = key.split(".")
+        d = nested
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        d[parts[-1]] = value
+    return nested
+
+
+def declare_config(node: Node, cls: type[ConfigSection]):
+    """Declare one ROS parameter per config field and return the validated config.
+
+    Raises ConfigError naming the parameter for unknown names, wrong types
+    and out-of-range values.
+    """
+    fields = _flatten_fields(cls)
+    known = {name for name, _ in fields}
+    overrides = getattr(node, "_parameter_overrides", {})
+    unknown = sorted(n for n in overrides if n not in known and n != "use_sim_time")
+    if unknown:
+        raise ConfigError(
+            f"unknown parameter(s) for node '{node.get_name()}': {', '.join(unknown)}; "
+            f"valid: {', '.join(sorted(known))}"
+        )
+    values: dict[str, Any] = {}
+    for name, default in fields:
+        # Dynamic typing here; the dataclass does the type check with a clear message.
+        desc = ParameterDescriptor(dynamic_typing=True)
+        param = node.declare_parameter(name, default, desc)
+        v = param.value
+        if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
+            v = list(v)
+        values[name] = v
+    return cls.from_dict(_unflatten(values))
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """rclpy.init, spin until Ctrl-C/SIGTERM, shut down cleanly; returns the exit code."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args)
+    # The executor exists before the node says "ready", so a signal never lands mid-construction.
+    executor = SingleThreadedExecutor()
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor.add_node(node)
+        executor.spin()
+    except ConfigError as exc:
+        print(f"[ERROR] invalid configuration: {exc}", file=sys.stderr, flush=True)
+        code = EXIT_BAD_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,112 @@
+"""Conversions between core types (numpy) and neuroloop_msgs messages.
+
+Large float arrays go through array('f', bytes) and np.frombuffer: rclpy's
+fastest path, and it keeps ROS_PYTHON_CHECK_FIELDS happy.
+"""
+
+from __future__ import annotations
+
+import json
+from array import array
+from typing import Any
+
+import numpy as np
+
+from neuroloop_nodes.types import ACTION_DIM, GOAL_DIM, OBS_DIM, Episode
+
+SOURCES = {"online": 0, "demonstration": 1, "evaluation": 2}
+SOURCE_NAMES = {v: k for k, v in SOURCES.items()}
+
+
+def f32(a) -> array:
+    return array("f", np.ascontiguousarray(a, dtype=np.float32).ravel().tobytes())
+
+
+def f64(a) -> array:
+    return array("d", np.ascontiguousarray(a, dtype=np.float64).ravel().tobytes())
+
+
+def np32(field) -> np.ndarray:
+    return np.frombuffer(field, dtype=np.float32) if len(field) else np.zeros(0, np.float32)
+
+
+class MessageError(ValueError):
+    """An incoming message is malformed; the text names the field."""
+
+
+def episode_to_msg(ep: Episode, msg_cls, stamp=None, policy_version: int = 0):
+    msg = msg_cls()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.episode_id = int(ep.episode_id)
+    msg.source = SOURCES[ep.source]
+    msg.policy_version = int(policy_version)
+    msg.participant = str(ep.participant)
+    msg.n_steps = ep.n_steps
+    msg.obs_dim, msg.goal_dim, msg.action_dim = OBS_DIM, GOAL_DIM, ACTION_DIM
+    msg.observations = f32(ep.obs)
+    msg.achieved_goals = f32(ep.achieved_goal)
+    msg.desired_goal = f32(ep.desired_goal)
+    msg.actions = f32(ep.actions)
+    msg.rewards = f32(ep.rewards)
+    msg.successes = [bool(s) for s in ep.successes]
+    times = ep.step_times if ep.step_times is not None else np.arange(ep.n_steps, dtype=np.float64)
+    msg.step_times = f64(times)
+    return msg
+
+
+def msg_to_episode(msg) -> Episode:
+    """Rebuild an Episode; raises MessageError naming the bad field."""
+    t = int(msg.n_steps)
+    if (msg.obs_dim, msg.goal_dim, msg.action_dim) != (OBS_DIM, GOAL_DIM, ACTION_DIM):
+        raise MessageError(
+            f"Episode {msg.episode_id}: dims (obs, goal, action) = "
+            f"({msg.obs_dim}, {msg.goal_dim}, {msg.action_dim}), expected ({OBS_DIM}, {GOAL_DIM}, {ACTION_DIM})"
+        )
+    if msg.source not in SOURCE_NAMES:
+        raise MessageError(f"Episode {msg.episode_id}: field 'source' = {msg.source}, expected 0, 1 or 2")
+
+    def arr(name: str, shape: tuple[int, ...]) -> np.ndarray:
+        a = np32(getattr(msg, name))
+        if a.size != int(np.prod(shape)):
+            raise MessageError(f"Episode {msg.episode_id}: field '{name}' has {a.size} values, expected {shape}")
+        return a.reshape(shape).copy()
+
+    ep = Episode(
+        obs=arr("observations", (t + 1, OBS_DIM)),
+        achieved_goal=arr("achieved_goals", (t + 1, GOAL_DIM)),
+        desired_goal=arr("desired_goal", (GOAL_DIM,)),
+        actions=arr("actions", (t, ACTION_DIM)),
+        rewards=arr("rewards", (t,)),
+        successes=np.asarray(msg.successes, dtype=bool),
+        episode_id=int(msg.episode_id),
+        source=SOURCE_NAMES[msg.source],
+        participant=msg.participant,
+        step_times=np.frombuffer(msg.step_times, dtype=np.float64).copy() if len(msg.step_times) else None,
+    )
+    try:
+        ep.validate(where=f"Episode message {msg.episode_id}")
+    except ValueError as exc:
+        raise MessageError(str(exc)) from None
+    if np.any(np.abs(ep.actions) > 1.0 + 1e-6):
+        raise MessageError(f"Episode {msg.episode_id}: field 'actions' out of range [-1, 1]")
+    return ep
+
+
+def msg_to_dict(msg) -> Any:
+    """A JSON-friendly dict of any ROS message (recursive), for reports and tests."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        return {k: msg_to_dict(getattr(msg, k)) for k in msg.get_fields_and_field_types()}
+    if isinstance(msg, (array, np.ndarray, list, tuple)):
+        return [msg_to_dict(v) for v in msg]
+    if isinstance(msg, (np.floating, float)):
+        return float(msg)
+    if isinstance(msg, (np.integer,)):
+        return int(msg)
+    if isinstance(msg, bytes):
+        return list(msg)
+    return msg
+
+
+def dumps(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, allow_nan=True)

@@ -1,0 +1,23 @@
+"""QoS per topic, in one place (documented in README: training data reliable,
+visualisation best-effort, policy weights and status transient-local)."""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Windows, feedback and episodes are training data: never drop, throttle instead.
+TRAINING_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Latest value matters, late joiners need it at once.
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Robot state for visualisation: newest wins, losses are fine.
+VISUALISATION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                           reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+TOPIC_WINDOWS = "fnirs/windows"
+TOPIC_FEEDBACK = "neural_feedback"
+TOPIC_EPISODES = "episodes"
+TOPIC_DEMONSTRATIONS = "demonstrations"
+TOPIC_WEIGHTS = "policy_weights"
+TOPIC_STATUS = "learner_status"
+TOPIC_JOINTS = "joint_states"
+SERVICE_EVALUATE = "evaluate"

@@ -1,0 +1,172 @@
+"""`neuroloop` / `./nl`: the pip-only stand-in for `ros2 run` and `ros2 launch`.
+
+There is no `ros2` CLI on PyPI, so this resolves executables exactly as
+`ros2 run` does (ament index -> <prefix>/lib/<package>/<executable>) and
+starts the graph from the same description `loop.launch.py` uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+FIX = "run scripts/setup.sh, then source ros2_ws/install/setup.bash (./nl does both)"
+
+
+def _ament():
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix, get_package_share_directory
+    except ImportError:
+        sys.exit(f"error: ament_index_python is not importable: the ROS environment is not set up; {FIX}")
+    return PackageNotFoundError, get_package_prefix, get_package_share_directory
+
+
+def resolve_executable(package: str, executable: str) -> Path:
+    """<prefix of package>/lib/<package>/<executable>, as `ros2 run` looks it up."""
+    not_found, get_prefix, _ = _ament()
+    try:
+        prefix = Path(get_prefix(package))
+    except not_found:
+        raise SystemExit(f"error: package '{package}' not found in the ament index (AMENT_PREFIX_PATH); {FIX}") from None
+    exe = prefix / "lib" / package / executable
+    if not (exe.is_file() and os.access(exe, os.X_OK)):
+        found = sorted(p.name for p in (prefix / "lib" / package).glob("*") if os.access(p, os.X_OK))
+        raise SystemExit(
+            f"error: no executable '{executable}' in package '{package}' (looked in {exe.parent}); "
+            f"found: {', '.join(found) or 'none'}; if you just added it, {FIX}"
+        )
+    return exe
+
+
+def share_of(package: str) -> Path:
+    not_found, _, get_share = _ament()
+    try:
+        return Path(get_share(package))
+    except not_found:
+        raise SystemExit(f"error: package '{package}' not found in the ament index; {FIX}") from None
+
+
+def cmd_run(ns: argparse.Namespace) -> int:
+    exe = resolve_executable(ns.package, ns.executable)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.execv(str(exe), [str(exe), *ns.args])
+    return 0  # not reached
+
+
+def _pump(name: str, stream, out) -> None:
+    for line in iter(stream.readline, b""):
+        out.write(f"[{name}] {line.decode(errors='replace')}")
+        out.flush()
+
+
+def cmd_launch(ns: argparse.Namespace) -> int:
+    from neuroloop_nodes.tools.graph import GraphError, load_graph
+
+    overrides = {}
+    for a in ns.arguments:
+        if ":=" not in a:
+            raise SystemExit(f"error: launch argument {a!r} must look like name:=value")
+        k, v = a.split(":=", 1)
+        overrides[k] = v
+    graph = Path(ns.graph)
+    if not graph.is_file():
+        name = ns.graph if ns.graph.endswith(".yaml") else f"{ns.graph}.graph.yaml"
+        graph = share_of(ns.package) / "launch" / name
+    try:
+        _, nodes = load_graph(graph, overrides, share_of)
+    except GraphError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")}
+    procs: list[tuple[str, subprocess.Popen, bool]] = []
+    stopping = False
+
+    def stop(*_):
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    for spec in nodes:
+        if spec.delay_s:
+            time.sleep(spec.delay_s)
+        exe = resolve_executable(spec.package, spec.executable)
+        p = subprocess.Popen([str(exe), *spec.ros_args()], env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, start_new_session=True)
+        threading.Thread(target=_pump, args=(spec.name, p.stdout, sys.stdout), daemon=True).start()
+        procs.append((spec.name, p, spec.required))
+        print(f"[launch] started {spec.name} ({spec.package}/{spec.executable}) pid {p.pid}", flush=True)
+    code = 0
+    while not stopping:
+        for name, p, required in procs:
+            rc = p.poll()
+            if rc is not None and required:
+                print(f"[launch] required node {name} exited with {rc}; stopping the graph", flush=True)
+                code = rc
+                stopping = True
+        if all(p.poll() is not None for _, p, _ in procs):
+            break
+        time.sleep(0.1)
+    for name, p, _ in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + ns.grace_s
+    for name, p, _ in procs:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"[launch] {name} did not stop on SIGINT; sending SIGTERM", flush=True)
+            p.terminate()
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    bad = [(n, p.returncode) for n, p, _ in procs if p.returncode not in (0, None)]
+    for n, rc in bad:
+        print(f"[launch] {n} exited with {rc}", flush=True)
+    return code or (1 if bad else 0)
+
+
+def cmd_doctor(ns: argparse.Namespace) -> int:
+    """Start two probe processes and exchange every neuroloop_msgs type over DDS."""
+    import tempfile
+
+    exe = resolve_executable("neuroloop_nodes", "interface_probe")
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    with tempfile.TemporaryDirectory() as tmp:
+        report = Path(tmp) / "report.json"
+        listener = subprocess.Popen([str(exe), "--ros-args", "-p", "role:=listener", "-p", f"report:={report}"], env=env)
+        talker = subprocess.Popen([str(exe), "--ros-args", "-p", "role:=talker"], env=env)
+        rc = talker.wait(60), listener.wait(60)
+    ok = rc == (0, 0)
+    print("doctor: every neuroloop_msgs type crossed DDS intact" if ok else f"doctor: FAILED (exit codes {rc})")
+    return 0 if ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="neuroloop", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="like `ros2 run PACKAGE EXECUTABLE [args] [--ros-args ...]`")
+    r.add_argument("package")
+    r.add_argument("executable")
+    r.add_argument("args", nargs=argparse.REMAINDER)
+    r.set_defaults(func=cmd_run)
+    la = sub.add_parser("launch", help="like `ros2 launch PACKAGE GRAPH [name:=value ...]`")
+    la.add_argument("package")
+    la.add_argument("graph", help="graph name (loop), file name (loop.graph.yaml) or a path")
+    la.add_argument("arguments", nargs="*", help="launch arguments name:=value")
+    la.add_argument("--grace-s", type=float, default=15.0, help="seconds nodes get to stop on SIGINT")
+    la.set_defaults(func=cmd_launch)
+    d = sub.add_parser("doctor", help="exchange every message type between two processes")
+    d.set_defaults(func=cmd_doctor)
+    ns = ap.parse_args(argv)
+    return ns.func(ns)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

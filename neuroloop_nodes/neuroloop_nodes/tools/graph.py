@@ -1,0 +1,100 @@
+"""The NeuroLoop graph description, read by both launchers.
+
+`launch/<name>.graph.yaml` lists the nodes once. On a full ROS 2 install
+`ros2 launch neuroloop_nodes loop.launch.py` turns it into launch_ros Nodes;
+here `./nl launch neuroloop_nodes loop` starts the same processes itself.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+
+class GraphError(ValueError):
+    pass
+
+
+@dataclass
+class NodeSpec:
+    package: str
+    executable: str
+    name: str
+    params_file: str | None = None
+    parameters: dict = field(default_factory=dict)
+    remappings: dict = field(default_factory=dict)
+    required: bool = False  # if it exits, the whole graph stops
+    delay_s: float = 0.0
+
+    def ros_args(self) -> list[str]:
+        args = ["--ros-args", "-r", f"__node:={self.name}"]
+        if self.params_file:
+            args += ["--params-file", self.params_file]
+        for k, v in self.parameters.items():
+            args += ["-p", f"{k}:={_ros_value(v)}"]
+        for a, b in self.remappings.items():
+            args += ["-r", f"{a}:={b}"]
+        return args
+
+
+def _ros_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_ros_value(x) for x in v) + "]"
+    return str(v)
+
+
+_SUBST = re.compile(r"\$\((arg|share|env) ([^)]+)\)")
+
+
+def substitute(text: str, arguments: dict[str, str], share_of) -> str:
+    """$(arg x), $(share pkg), $(env VAR): the launch substitutions we use."""
+
+    def repl(m: re.Match) -> str:
+        kind, what = m.group(1), m.group(2).strip()
+        if kind == "arg":
+            if what not in arguments:
+                raise GraphError(f"graph uses $(arg {what}) but no argument '{what}' is declared")
+            return str(arguments[what])
+        if kind == "share":
+            return str(share_of(what))
+        return os.environ.get(what, "")
+
+    for _ in range(5):  # arguments may refer to other substitutions
+        new = _SUBST.sub(repl, text)
+        if new == text:
+            break
+        text = new
+    return text
+
+
+def load_graph(path: Path, overrides: dict[str, str], share_of) -> tuple[dict[str, str], list[NodeSpec]]:
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+    except FileNotFoundError:
+        raise GraphError(f"graph description not found: {path}") from None
+    declared = {k: str((v or {}).get("default", "")) for k, v in (doc.get("arguments") or {}).items()}
+    unknown = sorted(set(overrides) - set(declared))
+    if unknown:
+        raise GraphError(f"{path}: unknown launch argument(s) {', '.join(unknown)}; declared: {', '.join(sorted(declared))}")
+    arguments = {**declared, **overrides}
+    arguments = {k: substitute(v, arguments, share_of) for k, v in arguments.items()}
+    nodes = []
+    for i, raw in enumerate(doc.get("nodes") or []):
+        try:
+            spec = NodeSpec(**raw)
+        except TypeError as exc:
+            raise GraphError(f"{path}: nodes[{i}]: {exc}") from None
+        if spec.params_file:
+            spec.params_file = substitute(spec.params_file, arguments, share_of)
+        spec.parameters = {k: substitute(v, arguments, share_of) if isinstance(v, str) else v
+                           for k, v in spec.parameters.items()}
+        nodes.append(spec)
+    if not nodes:
+        raise GraphError(f"{path}: no nodes")
+    return arguments, nodes

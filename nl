@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# NeuroLoop's front door.
+#   ./nl up [launch args]   set up (idempotent), then run the loop graph with defaults
+#   ./nl test [pytest args] set up (idempotent), then run the test suite
+#   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
+#   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
+#   ./nl doctor             exchange every message type between two processes
+#   ./nl setup              only the set-up
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+VENV="${NEUROLOOP_VENV:-$ROOT/.venv}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+if [[ "$ROS_AUTOMATIC_DISCOVERY_RANGE" != LOCALHOST ]]; then
+  echo "nl: refusing ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE here; traffic must stay on loopback" >&2
+  exit 2
+fi
+export ROS_LOG_DIR="${ROS_LOG_DIR:-$ROOT/ros2_ws/log/ros}"
+
+activate() {
+  if [[ ! -f "$ROOT/ros2_ws/install/setup.bash" || ! -x "$VENV/bin/python" ]]; then
+    echo "nl: NeuroLoop is not built here; run: scripts/setup.sh (or ./nl setup)" >&2
+    exit 1
+  fi
+  set +u
+  # shellcheck disable=SC1091
+  source "$ROOT/ros2_ws/install/setup.bash"
+  set -u
+}
+
+cmd="${1:-help}"; shift || true
+case "$cmd" in
+  setup) exec "$ROOT/scripts/setup.sh" ;;
+  up)
+    "$ROOT/scripts/setup.sh"; activate
+    exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch neuroloop_nodes loop "$@" ;;
+  test)
+    "$ROOT/scripts/setup.sh"; activate
+    export ROS_PYTHON_CHECK_FIELDS=1
+    cd "$ROOT"
+    set +e
+    "$VENV/bin/python" -m pytest "$@"
+    rc=$?
+    set -e
+    if [[ $rc == 5 ]]; then echo "nl: pytest collected no tests: that is a failure" >&2; exit 1; fi
+    exit $rc ;;
+  run|launch|doctor)
+    activate
+    exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
+  help|-h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' ;;
+  *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;
+esac

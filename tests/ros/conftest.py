@@ -1,0 +1,107 @@
+"""Fixtures for tests that start real ROS 2 node processes.
+
+The ROS environment is taken from ros2_ws/install/setup.bash (built by
+scripts/setup.sh), so these tests work from `./nl test` and from a bare
+`pytest` alike. Every test gets its own ROS_DOMAIN_ID; traffic stays on
+loopback.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+INSTALL = REPO / "ros2_ws" / "install"
+_domains = itertools.count(10 + os.getpid() % 20 * 4)
+
+
+@pytest.fixture(scope="session")
+def ros_env_base() -> dict[str, str]:
+    setup = INSTALL / "setup.bash"
+    if not setup.is_file():
+        pytest.fail("ros2_ws is not built: run scripts/setup.sh (./nl test does it)")
+    out = subprocess.run(["bash", "-c", f"set +u; source {setup} && env -0"], capture_output=True, check=True).stdout
+    env = dict(item.split("=", 1) for item in out.decode().split("\0") if "=" in item)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_PYTHON_CHECK_FIELDS"] = "1"
+    env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
+    return env
+
+
+@pytest.fixture
+def ros_env(ros_env_base, tmp_path) -> dict[str, str]:
+    env = dict(ros_env_base)
+    env["ROS_DOMAIN_ID"] = str(next(_domains) % 100 + 1)
+    env["ROS_LOG_DIR"] = str(tmp_path / "roslog")
+    return env
+
+
+def executable(name: str) -> Path:
+    return INSTALL / "neuroloop_nodes" / "lib" / "neuroloop_nodes" / name
+
+
+class NodeProcess:
+    """A node started from its installed executable, output captured to a file."""
+
+    def __init__(self, name: str, args: list[str], env: dict[str, str], log_dir: Path, cmd: list[str] | None = None):
+        self.name = name
+        self.log = log_dir / f"{name}-{time.monotonic_ns()}.log"
+        self._fh = self.log.open("wb")
+        self.proc = subprocess.Popen(cmd or [str(executable(name)), *args], env=env,
+                                     stdout=self._fh, stderr=subprocess.STDOUT, cwd=REPO)
+
+    def output(self) -> str:
+        self._fh.flush()
+        return self.log.read_text(errors="replace")
+
+    def wait_for(self, pattern: str, timeout: float = 30.0) -> re.Match:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            m = re.search(pattern, self.output())
+            if m:
+                return m
+            if self.proc.poll() is not None:
+                m = re.search(pattern, self.output())
+                if m:
+                    return m
+                raise AssertionError(f"{self.name} exited ({self.proc.returncode}) before {pattern!r}:\n{self.output()}")
+            time.sleep(0.05)
+        raise AssertionError(f"{self.name}: no {pattern!r} within {timeout} s:\n{self.output()}")
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 20.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            raise AssertionError(f"{self.name} did not exit within {timeout} s of {sig!r}:\n{self.output()}")
+
+    def wait(self, timeout: float = 60.0) -> int:
+        return self.proc.wait(timeout)
+
+
+@pytest.fixture
+def start_node(ros_env, tmp_path):
+    started: list[NodeProcess] = []
+
+    def _start(name: str, *args: str, env: dict | None = None, cmd: list[str] | None = None) -> NodeProcess:
+        p = NodeProcess(name, list(args), env or ros_env, tmp_path, cmd=cmd)
+        started.append(p)
+        return p
+
+    yield _start
+    for p in started:
+        if p.proc.poll() is None:
+            p.proc.kill()
+            p.proc.wait()
