@@ -1,0 +1,373 @@
+"""Reader for the fNIRS2RL dataset layout (real or synthetic).
+
+Layout under a dataset root (the real repository keeps it under
+``Experiment/ParticipantData``; either directory may be given)::
+
+    fNIRS/FilteredData/PID_COND_processed.csv    continuous fNIRS, 8 channels
+    fNIRS/LabeledData/PID_COND_LabeledData.csv   fNIRS rows joined to task steps
+    TaskData/PID_COND_MMDDYY.pickle              the robot episodes
+
+PID is a 3-digit participant id, COND two letters (R = robot domain; W =
+watch/passive, P = play/active). Quirks handled here: nanosecond naive
+timestamps, ``pid`` zero-padded in FilteredData but not in LabeledData,
+numpy-repr array strings with embedded newlines, duplicate files for one
+session (picked deterministically, the choice reported), and the per-session
+offset between the fNIRS clock and the task clock (estimated, reported,
+corrected). Every check raises ``DataFormatError`` naming file, row and
+column; ``load_dataset`` keeps the valid sessions and lists what it skipped.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from neuroloop_nodes.data.features import CHANNELS
+from neuroloop_nodes.types import InteractionTask
+
+CONDITIONS = {"RW": InteractionTask.PASSIVE, "RP": InteractionTask.ACTIVE}
+LABEL_COLUMNS = {"continuous": "continuous_optimal", "binary": "binary_optimal", "ternary": "discrete_optimal"}
+SYNTHETIC_MARKER = "SYNTHETIC_DATASET.json"
+
+_FILTERED_RE = re.compile(r"^(\d{3})_([A-Z]{2})_processed(.*)\.csv$")
+_LABELED_RE = re.compile(r"^(\d{3})_([A-Z]{2})_LabeledData(.*)\.csv$")
+_TASK_RE = re.compile(r"^(\d{3})_([A-Z]{2})_(\d{6})(.*)\.pickle$")
+
+
+class DataFormatError(ValueError):
+    """A dataset file violates the expected format; the message names file, row, column."""
+
+    def __init__(self, file: str | Path, message: str, row: int | None = None, column: str | None = None):
+        self.file, self.row, self.column = str(file), row, column
+        where = str(file)
+        if row is not None:
+            where += f": row {row}"
+        if column is not None:
+            where += f", column '{column}'" if row is not None else f": column '{column}'"
+        super().__init__(f"{where}: {message}")
+
+
+@dataclass
+class Session:
+    """One participant x condition recording, validated and clock-reconciled.
+
+    times are POSIX seconds on the fNIRS clock; ``clock_offset_s`` is
+    fNIRS clock minus task clock (add it to a task time to get fNIRS time).
+    sample_labels/sample_episode are aligned with the fNIRS rows (NaN / -1
+    where the row has no labelled task step).
+    """
+
+    participant: str
+    condition: str
+    filtered_path: Path
+    labeled_path: Path | None
+    task_path: Path | None
+    times: np.ndarray
+    values: np.ndarray
+    sample_labels: dict[str, np.ndarray]
+    sample_episode: np.ndarray
+    clock_offset_s: float | None
+    clock_offset_method: str
+    synthetic: bool = False
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def task(self) -> InteractionTask:
+        return CONDITIONS[self.condition]
+
+    @property
+    def key(self) -> str:
+        return f"{self.participant}_{self.condition}"
+
+
+@dataclass
+class Dataset:
+    root: Path
+    sessions: list[Session]
+    skipped: list[tuple[str, str]]  # (file or session key, reason)
+    notes: list[str]
+    synthetic: bool
+
+    def report(self) -> str:
+        lines = [f"dataset {self.root}: {len(self.sessions)} session(s) loaded"
+                 + (" [SYNTHETIC]" if self.synthetic else "")]
+        for s in self.sessions:
+            off = "n/a" if s.clock_offset_s is None else f"{s.clock_offset_s:+.2f} s ({s.clock_offset_method})"
+            lines.append(f"  {s.key}: {len(s.times)} fNIRS rows, clock offset fNIRS-task {off}")
+        for what, why in self.skipped:
+            lines.append(f"  skipped {what}: {why}")
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def resolve_root(path: str | Path) -> Path:
+    """The directory holding fNIRS/ and TaskData/ (accepts the repo's Experiment/ParticipantData parents)."""
+    p = Path(path)
+    for cand in (p, p / "ParticipantData", p / "Experiment" / "ParticipantData"):
+        if (cand / "fNIRS").is_dir() or (cand / "TaskData").is_dir():
+            return cand
+    raise DataFormatError(p, "not an fNIRS2RL dataset: no fNIRS/ or TaskData/ directory found")
+
+
+def _pick(paths: list[Path], kind: str, notes: list[str], prefer_date: str | None = None) -> Path:
+    """Deterministic choice among duplicate files for one session.
+
+    Rule: a file without a suffix after the standard name wins (``x.csv``
+    over ``x (1).csv``); among TaskData pickles, one whose MMDDYY matches the
+    fNIRS recording date wins; otherwise the lexicographically last name
+    (the most recent re-export). The choice is recorded in ``notes``.
+    """
+    if len(paths) == 1:
+        return paths[0]
+    def rank(p: Path):
+        m = (_TASK_RE if kind == "TaskData" else _FILTERED_RE if kind == "FilteredData" else _LABELED_RE).match(p.name)
+        suffix = m.group(m.lastindex) if m else p.name
+        date_ok = prefer_date is not None and kind == "TaskData" and m and m.group(3) == prefer_date
+        return (suffix == "", bool(date_ok), p.name)
+    chosen = max(paths, key=rank)
+    notes.append(f"{kind}: {len(paths)} files for one session ({', '.join(p.name for p in sorted(paths))}); using {chosen.name}")
+    return chosen
+
+
+def _index_files(root: Path) -> dict[str, dict[str, list[Path]]]:
+    found: dict[str, dict[str, list[Path]]] = {}
+    dirs = {
+        "FilteredData": (root / "fNIRS" / "FilteredData", _FILTERED_RE),
+        "LabeledData": (root / "fNIRS" / "LabeledData", _LABELED_RE),
+        "TaskData": (root / "TaskData", _TASK_RE),
+    }
+    if not dirs["LabeledData"][0].is_dir() and (root / "fNIRS" / "LabelledData").is_dir():
+        dirs["LabeledData"] = (root / "fNIRS" / "LabelledData", _LABELED_RE)
+    for kind, (d, rx) in dirs.items():
+        if not d.is_dir():
+            continue
+        for p in sorted(d.iterdir()):
+            m = rx.match(p.name)
+            if m:
+                found.setdefault(f"{m.group(1)}_{m.group(2)}", {}).setdefault(kind, []).append(p)
+    return found
+
+
+def _parse_times(series: pd.Series, path: Path, column: str, index: pd.Index) -> np.ndarray:
+    t = pd.to_datetime(series, errors="coerce", format="mixed")
+    bad = t.isna().to_numpy()
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise DataFormatError(path, f"not a timestamp: {series.iloc[i]!r}", row=_row(index, i), column=column)
+    return t.astype("int64").to_numpy() / 1e9
+
+
+def _row(index: pd.Index, i: int) -> int:
+    v = index[i]
+    return int(v) if isinstance(v, (int, np.integer)) else i
+
+
+def read_filtered(path: str | Path, expect_pid: str | None = None) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
+    """Read and validate a FilteredData CSV -> (times s, values (M, 8), frame).
+
+    Rejects: a missing channel or time column, non-numeric or NaN channel
+    values, unparsable or non-increasing timestamps, a pid that disagrees
+    with the file name. Errors name the file, the row (the file's own index
+    column) and the column.
+    """
+    path = Path(path)
+    try:
+        df = pd.read_csv(path, index_col=0, dtype={"pid": str, "MARKER": str})
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise DataFormatError(path, f"not a readable CSV: {exc}") from exc
+    for col in ("time", *CHANNELS):
+        if col not in df.columns:
+            raise DataFormatError(path, f"required column missing (have: {', '.join(map(str, df.columns))})", column=col)
+    if len(df) < 2:
+        raise DataFormatError(path, f"only {len(df)} data row(s)")
+    times = _parse_times(df["time"], path, "time", df.index)
+    d = np.diff(times)
+    if np.any(d <= 0):
+        i = int(np.argmax(d <= 0)) + 1
+        raise DataFormatError(path, f"timestamps must increase strictly: {df['time'].iloc[i]} follows "
+                                    f"{df['time'].iloc[i - 1]}", row=_row(df.index, i), column="time")
+    vals = df[list(CHANNELS)].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=np.float64)
+    if not np.all(np.isfinite(vals)):
+        i, c = np.argwhere(~np.isfinite(vals))[0]
+        raise DataFormatError(path, f"value is NaN or not a number ({df[CHANNELS[c]].iloc[i]!r})",
+                              row=_row(df.index, i), column=CHANNELS[c])
+    if expect_pid is not None and "pid" in df.columns:
+        pids = df["pid"].astype(str).str.strip()
+        wrong = (pids.str.zfill(3) != expect_pid).to_numpy()
+        if wrong.any():
+            i = int(np.argmax(wrong))
+            raise DataFormatError(path, f"pid {pids.iloc[i]!r} does not match the file name's {expect_pid}",
+                                  row=_row(df.index, i), column="pid")
+    return times, vals, df
+
+
+def read_labeled(path: str | Path, expect_pid: str | None = None) -> pd.DataFrame:
+    """Read a LabeledData CSV: fNIRS time, task time, episode and the three labels.
+
+    The array columns (states, actions, ...) are kept as strings; use
+    ``parse_array`` on the ones you need. ``pid`` is unpadded here in the
+    real data; it is compared zero-padded.
+    """
+    path = Path(path)
+    try:
+        df = pd.read_csv(path, index_col=0, dtype={"pid": str})
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise DataFormatError(path, f"not a readable CSV: {exc}") from exc
+    need = ["time", "dateTimestamps", "episode", *LABEL_COLUMNS.values()]
+    for col in need:
+        if col not in df.columns:
+            raise DataFormatError(path, "required column missing", column=col)
+    df = df.copy()
+    df["_t_fnirs"] = _parse_times(df["time"], path, "time", df.index)
+    df["_t_task"] = _parse_times(df["dateTimestamps"], path, "dateTimestamps", df.index)
+    for col in ("episode", *LABEL_COLUMNS.values()):
+        v = pd.to_numeric(df[col], errors="coerce")
+        if v.isna().any():
+            i = int(np.argmax(v.isna().to_numpy()))
+            raise DataFormatError(path, f"not a number: {df[col].iloc[i]!r}", row=_row(df.index, i), column=col)
+        df[col] = v
+    for col, allowed in (("binary_optimal", {0, 1}), ("discrete_optimal", {0, 1, 2})):
+        bad = ~df[col].isin(allowed).to_numpy()
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataFormatError(path, f"label must be one of {sorted(allowed)}, got {df[col].iloc[i]!r}",
+                                  row=_row(df.index, i), column=col)
+    if expect_pid is not None and "pid" in df.columns:
+        wrong = (df["pid"].astype(str).str.strip().str.zfill(3) != expect_pid).to_numpy()
+        if wrong.any():
+            i = int(np.argmax(wrong))
+            raise DataFormatError(path, f"pid {df['pid'].iloc[i]!r} does not match the file name's {expect_pid}",
+                                  row=_row(df.index, i), column="pid")
+    return df
+
+
+def parse_array(text: str, where: str = "") -> np.ndarray:
+    """Parse a numpy repr string such as '[ 1.2e-03 -4.5\\n  6. ]' into a float array."""
+    s = str(text).strip()
+    if not (s.startswith("[") and s.endswith("]")):
+        raise ValueError(f"{where}not a numpy array string: {s[:40]!r}")
+    try:
+        return np.array(s[1:-1].replace(",", " ").split(), dtype=np.float64)
+    except ValueError as exc:
+        raise ValueError(f"{where}not a numpy array string: {s[:40]!r}") from exc
+
+
+def estimate_clock_offset(labeled: pd.DataFrame | None, fnirs_times: np.ndarray | None = None,
+                          fnirs_markers: pd.Series | None = None, task_first_time: float | None = None
+                          ) -> tuple[float | None, str]:
+    """fNIRS clock minus task clock, in seconds, and how it was obtained.
+
+    Preferred: the median of (fNIRS time - task time) over LabeledData rows,
+    each of which pairs an fNIRS sample with the task step nearest in time
+    (the median ignores the up-to-one-step jitter of that pairing; about
+    +100.7 s for 002_RW). Fallback without LabeledData: the first fNIRS
+    sample marked TASK_BEGIN minus the first task timestamp (within about
+    one burst gap, ~1 s). None if neither is available.
+    """
+    if labeled is not None and len(labeled):
+        d = labeled["_t_fnirs"].to_numpy() - labeled["_t_task"].to_numpy()
+        return float(np.median(d)), f"median of LabeledData time - dateTimestamps over {len(d)} rows"
+    if fnirs_times is not None and task_first_time is not None:
+        i = 0
+        if fnirs_markers is not None:
+            hits = np.flatnonzero(fnirs_markers.astype(str).str.contains("TASK_BEGIN", na=False).to_numpy())
+            if len(hits):
+                i = int(hits[0])
+        return float(fnirs_times[i] - task_first_time), "first TASK_BEGIN fNIRS sample - first task timestamp"
+    return None, "unavailable"
+
+
+def load_session(filtered: Path, labeled: Path | None = None, task: Path | None = None,
+                 notes: list[str] | None = None) -> Session:
+    """Load and validate one session; raise DataFormatError on the first problem."""
+    m = _FILTERED_RE.match(Path(filtered).name)
+    if not m:
+        raise DataFormatError(filtered, "file name is not PID_COND_processed.csv")
+    pid, cond = m.group(1), m.group(2)
+    times, values, fdf = read_filtered(filtered, expect_pid=pid)
+    labels = {g: np.full(len(times), np.nan) for g in LABEL_COLUMNS}
+    episode = np.full(len(times), -1, np.int64)
+    ldf = None
+    session_notes = list(notes or [])
+    if labeled is not None:
+        ldf = read_labeled(labeled, expect_pid=pid)
+        # Join LabeledData rows to FilteredData rows by their fNIRS timestamp (ns exact).
+        key_f = np.round(times * 1e6).astype(np.int64)
+        key_l = np.round(ldf["_t_fnirs"].to_numpy() * 1e6).astype(np.int64)
+        pos = np.searchsorted(key_f, key_l)
+        ok = (pos < len(key_f)) & (key_f[np.minimum(pos, len(key_f) - 1)] == key_l)
+        if (~ok).any():
+            session_notes.append(f"{Path(labeled).name}: {int((~ok).sum())} labelled row(s) have no matching "
+                                 "FilteredData timestamp; ignored")
+        for g, col in LABEL_COLUMNS.items():
+            labels[g][pos[ok]] = ldf[col].to_numpy(dtype=np.float64)[ok]
+        episode[pos[ok]] = ldf["episode"].to_numpy(dtype=np.int64)[ok]
+    task_first = None
+    synthetic = False
+    if task is not None:
+        from neuroloop_nodes.data.taskdata import read_taskdata
+
+        td = read_taskdata(task)
+        task_first = td.first_time
+        synthetic = td.synthetic
+    offset, method = estimate_clock_offset(ldf, times, fdf.get("MARKER"), task_first)
+    if "synthetic" in fdf.columns:
+        synthetic = True
+    return Session(pid, cond, Path(filtered), Path(labeled) if labeled else None, Path(task) if task else None,
+                   times, values, labels, episode, offset, method, synthetic, session_notes)
+
+
+def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = InteractionTask.POOLED,
+                 participants: list[str] | None = None, require_labels: bool = False) -> Dataset:
+    """Load every valid robot-domain session; report the rest in ``skipped``.
+
+    task: passive (RW), active (RP) or pooled (both). participants: 3-digit
+    ids (ints or unpadded strings are padded). A session whose files fail
+    validation is skipped with the error message; a session without
+    LabeledData is skipped only when ``require_labels``.
+    """
+    root = resolve_root(dataset_dir)
+    task = InteractionTask(task)
+    conds = [c for c, t in CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
+    want = None if participants is None else {str(p).zfill(3) for p in participants}
+    index = _index_files(root)
+    sessions, skipped, notes = [], [], []
+    for key in sorted(index):
+        pid, cond = key.split("_")
+        if cond not in conds or (want is not None and pid not in want):
+            continue
+        files = index[key]
+        if "FilteredData" not in files:
+            skipped.append((key, "no FilteredData file"))
+            continue
+        snotes: list[str] = []
+        f = _pick(files["FilteredData"], "FilteredData", snotes)
+        lab = _pick(files["LabeledData"], "LabeledData", snotes) if "LabeledData" in files else None
+        tsk = None
+        if "TaskData" in files:
+            date = None
+            try:
+                first = pd.read_csv(f, index_col=0, nrows=1)["time"].iloc[0]
+                date = pd.Timestamp(first).strftime("%m%d%y")
+            except Exception:  # noqa: BLE001 - the full read below reports the real error
+                pass
+            tsk = _pick(files["TaskData"], "TaskData", snotes, prefer_date=date)
+        if lab is None and require_labels:
+            skipped.append((key, "no LabeledData file"))
+            continue
+        try:
+            s = load_session(f, lab, tsk, snotes)
+        except DataFormatError as exc:
+            skipped.append((key, str(exc)))
+            continue
+        sessions.append(s)
+        notes += [f"{key}: {n}" for n in snotes]
+    if want is not None:
+        missing = sorted(want - {s.participant for s in sessions} - {k.split("_")[0] for k, _ in skipped})
+        skipped += [(p, f"no {'/'.join(conds)} files") for p in missing]
+    synthetic = (root / SYNTHETIC_MARKER).exists() or any(s.synthetic for s in sessions)
+    return Dataset(root, sessions, skipped, notes, synthetic)
