@@ -1,0 +1,159 @@
+"""Command line: generate a synthetic dataset, train and evaluate decoders.
+
+    python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--label-strength X] [--seed N]
+    python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
+    python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
+    python -m neuroloop_nodes.decoders.cli info DATASET
+
+Each subcommand is also a console-script-ready function: ``generate_main``,
+``evaluate_main``, ``train_main``; ``main`` dispatches the subcommands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+
+def _single_thread() -> None:
+    # 2 shared cores: BLAS threads only add contention for these small MLPs
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def _cmd_generate(a) -> int:
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    kw = {} if a.label_strength is None else {"label_strength": a.label_strength}
+    kw["seed"] = a.seed
+    if a.stamping:
+        kw["stamping"] = a.stamping
+    cfg = SyntheticConfig.small(**kw) if a.small else SyntheticConfig(**kw)
+    meta = generate_dataset(a.out, cfg, progress=not a.quiet)
+    print(f"wrote SYNTHETIC dataset to {a.out}: {cfg.n_passive} passive + {cfg.n_active} active sessions, "
+          f"{meta['env_steps']} env steps in {meta['total_seconds']:.1f} s "
+          f"({meta['env_steps'] / max(meta['rollout_seconds'], 1e-9):.0f} steps/s rollout); "
+          f"ternary thresholds {json.dumps({k: round(v, 1) for k, v in meta['ternary_thresholds'].items()})}")
+    return 0
+
+
+def _load(a):
+    from neuroloop_nodes.data.loader import load_dataset
+
+    ds = load_dataset(a.dataset, a.task)
+    if not a.quiet:
+        print(ds.report())
+    if not ds.sessions:
+        print(f"error: no valid {a.task} sessions in {a.dataset}", file=sys.stderr)
+        raise SystemExit(2)
+    return ds
+
+
+def _cmd_evaluate(a) -> int:
+    from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
+
+    ds = _load(a)
+    ws = dataset_windows(ds, stride=a.stride)
+    rows = []
+    for g in a.granularity:
+        t0 = time.perf_counter()
+        r = cross_validate(ws, g, a.scheme, progress=not a.quiet)
+        rows.append((g, r, time.perf_counter() - t0))
+    print(f"\n{a.task} | {a.scheme} CV | {len(ws)} windows, {len(set(ws.participant))} participants"
+          f"{' | SYNTHETIC data' if ds.synthetic else ''}")
+    print(f"{'granularity':<12}{'macroF1':>9}{'F1(1)':>8}{'balAcc':>8}{'R2':>8}{'MAE':>7}{'chanceF1':>10}"
+          f"{'foldF1':>8}{'time s':>8}")
+    out = {}
+    for g, r, dt in rows:
+        p = r.pooled
+        f = lambda k: f"{p[k]:.3f}" if k in p else "-"  # noqa: E731
+        print(f"{g:<12}{f('f1_macro'):>9}{f('f1_class1'):>8}{f('balanced_accuracy'):>8}{f('r2'):>8}{f('mae'):>7}"
+              f"{f('chance_f1_macro'):>10}{r.fold_mean('f1_macro') if g != 'continuous' else r.fold_mean('r2'):>8.3f}"
+              f"{dt:>8.1f}")
+        out[g] = {"pooled": p, "folds": r.folds}
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
+def _cmd_train(a) -> int:
+    from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
+    from neuroloop_nodes.decoders.registry import create
+
+    ds = _load(a)
+    ws = dataset_windows(ds, stride=a.stride)
+    g = a.granularity[0]
+    r = cross_validate(ws, g, a.scheme, progress=not a.quiet)
+    dec = create("mlp", granularity=g)
+    dec.fit(ws.features, ws.labels[g], groups=ws.participant)
+    dec.metrics = {f"{a.scheme}_cv": r.pooled}
+    dec.trained_on = sorted(set(ws.participant.tolist()))
+    path = dec.save(a.out, extra={"dataset": str(ds.root), "task": a.task, "synthetic_data": ds.synthetic})
+    print(f"saved {g} decoder to {path} (+ .json); {a.scheme} CV: {json.dumps(r.pooled)}")
+    return 0
+
+
+def _cmd_info(a) -> int:
+    _load(a)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="neuroloop-decoders", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    gp = sub.add_parser("generate", help="write a SYNTHETIC dataset in the fNIRS2RL layout")
+    gp.add_argument("out")
+    gp.add_argument("--small", action="store_true", help="3+3 participants, ~1 min each (tests)")
+    gp.add_argument("--label-strength", type=float, default=None)
+    gp.add_argument("--stamping", choices=["episode", "from_peak"], default=None)
+    gp.add_argument("--seed", type=int, default=0)
+    gp.set_defaults(func=_cmd_generate)
+    for name, func, helptext in (("evaluate", _cmd_evaluate, "grouped CV metrics table"),
+                                 ("train", _cmd_train, "train on all data, save an artifact"),
+                                 ("info", _cmd_info, "load and report a dataset")):
+        sp = sub.add_parser(name, help=helptext)
+        sp.add_argument("dataset")
+        sp.add_argument("--task", choices=["passive", "active", "pooled"], default="passive")
+        sp.add_argument("--scheme", choices=["lopo", "episode"], default="lopo")
+        sp.add_argument("--granularity", nargs="+", choices=["binary", "ternary", "continuous"],
+                        default=["binary", "ternary", "continuous"] if name != "train" else ["binary"])
+        sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
+        sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
+        if name == "train":
+            sp.add_argument("--out", required=True, help="artifact path without suffix")
+        sp.set_defaults(func=func)
+    for sp in sub.choices.values():
+        sp.add_argument("-q", "--quiet", action="store_true")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    _single_thread()
+    a = build_parser().parse_args(argv)
+    from neuroloop_nodes.data.loader import DataFormatError
+
+    try:
+        return a.func(a)
+    except DataFormatError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def generate_main() -> int:
+    return main(["generate", *sys.argv[1:]])
+
+
+def evaluate_main() -> int:
+    return main(["evaluate", *sys.argv[1:]])
+
+
+def train_main() -> int:
+    return main(["train", *sys.argv[1:]])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,250 @@
+"""The paper's MLP performance decoders (registered as "mlp").
+
+Binary and ternary: ``MLPClassifier`` with hidden layers (75, 50, 5);
+continuous: ``MLPRegressor`` (150, 75, 5); relu, adam, early stopping, on
+``StandardScaler``-ed features (the DSphi channels are 10-100x the DSI ones).
+
+Confidence: the classifier's probabilities are calibrated by temperature
+scaling (scikit-learn's ``CalibratedClassifierCV(method="temperature")``) on
+a held-out group of participants/episodes, so "confidence 0.8" means right
+about 80 % of the time on unseen people; the argmax class is unchanged. For
+the regressor, confidence is 1 - held-out mean absolute error (one number
+per model; the learner derives its own from the error estimate).
+
+Classes are balanced by oversampling in ``fit`` (active sessions are mostly
+"not optimal"); otherwise the MLP learns the majority class.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import joblib
+import numpy as np
+import sklearn
+from sklearn.calibration import CalibratedClassifierCV
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.frozen import FrozenEstimator
+from sklearn.model_selection import GroupShuffleSplit
+from sklearn.neural_network import MLPClassifier, MLPRegressor
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec, compute_features
+from neuroloop_nodes.decoders.registry import DecodeResult, register
+from neuroloop_nodes.types import Granularity
+
+ARTIFACT_VERSION = 1
+
+
+class ArtifactError(ValueError):
+    """A decoder artifact cannot be used (wrong feature spec, missing file, bad metadata)."""
+
+
+@dataclass
+class MLPConfig(ConfigSection):
+    """MLP decoder hyper-parameters; defaults are the paper's."""
+
+    classifier_hidden: tuple = (75, 50, 5)
+    regressor_hidden: tuple = (150, 75, 5)
+    alpha: float = 1e-4
+    learning_rate_init: float = 1e-3
+    max_iter: int = 300
+    validation_fraction: float = 0.1
+    n_iter_no_change: int = 10
+    balance_classes: bool = True
+    calibrate: bool = True
+    calibration_fraction: float = 0.2
+    seed: int = 0
+
+    def validate(self) -> None:
+        for name in ("classifier_hidden", "regressor_hidden"):
+            v = getattr(self, name)
+            if not v or any((not isinstance(h, int)) or h < 1 for h in v):
+                raise ConfigError(f"parameter '{name}' must be a list of positive integers, got {v!r}")
+        if not 0 < self.calibration_fraction < 0.5:
+            raise ConfigError("parameter 'calibration_fraction' must be in (0, 0.5)")
+        if not 0 < self.validation_fraction < 0.5:
+            raise ConfigError("parameter 'validation_fraction' must be in (0, 0.5)")
+
+
+def _balance(X, y, groups, rng):
+    classes, counts = np.unique(y, return_counts=True)
+    if len(classes) < 2 or counts.min() == counts.max():
+        return X, y, groups
+    idx = np.concatenate([rng.choice(np.flatnonzero(y == c), counts.max(), replace=True) for c in classes])
+    return X[idx], y[idx], (groups[idx] if groups is not None else None)
+
+
+@register("mlp")
+class MLPDecoder:
+    """An MLP decoder for one granularity; ``decode`` works one window at a time."""
+
+    name = "mlp"
+
+    def __init__(self, granularity: Granularity | str = Granularity.BINARY, config: MLPConfig | None = None,
+                 feature_spec: FeatureSpec = DEFAULT_SPEC):
+        self.granularity = Granularity(granularity)
+        self.config = config or MLPConfig()
+        self.feature_spec = feature_spec
+        self.model = None
+        self.regression_confidence = float("nan")
+        self.metrics: dict = {}
+        self.trained_on: list[str] = []
+
+    @property
+    def n_classes(self) -> int:
+        return self.granularity.n_classes
+
+    # ------------------------------------------------------------------ training
+    def _estimator(self):
+        c = self.config
+        common = dict(activation="relu", solver="adam", alpha=c.alpha, learning_rate_init=c.learning_rate_init,
+                      max_iter=c.max_iter, early_stopping=True, validation_fraction=c.validation_fraction,
+                      n_iter_no_change=c.n_iter_no_change, random_state=c.seed)
+        if self.granularity is Granularity.CONTINUOUS:
+            return make_pipeline(StandardScaler(), MLPRegressor(hidden_layer_sizes=c.regressor_hidden, **common))
+        return make_pipeline(StandardScaler(), MLPClassifier(hidden_layer_sizes=c.classifier_hidden, **common))
+
+    def fit(self, features: np.ndarray, y: np.ndarray, groups: np.ndarray | None = None) -> "MLPDecoder":
+        """Train on features (N, 48) and labels (N,); groups (participant or episode) keep the
+        calibration split free of overlapping windows of the training split."""
+        X = np.asarray(features, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.feature_spec.n_features:
+            raise ValueError(f"features must have shape (N, {self.feature_spec.n_features}), got {X.shape}")
+        y = np.asarray(y)
+        ok = np.isfinite(y.astype(np.float64))
+        X, y = X[ok], y[ok]
+        groups = None if groups is None else np.asarray(groups)[ok]
+        rng = np.random.default_rng(self.config.seed)
+        cal = None
+        if groups is not None and len(np.unique(groups)) >= 3:
+            split = GroupShuffleSplit(n_splits=1, test_size=self.config.calibration_fraction,
+                                      random_state=self.config.seed)
+            tr, cal = next(split.split(X, y, groups))
+        else:
+            tr = np.arange(len(y))
+        is_clf = self.granularity is not Granularity.CONTINUOUS
+        if is_clf:
+            y = y.astype(np.int64)
+            bad = (y < 0) | (y >= self.n_classes)
+            if bad.any():
+                raise ValueError(f"{self.granularity.value} labels must be in 0..{self.n_classes - 1}, "
+                                 f"got {sorted(set(y[bad].tolist()))}")
+        else:
+            y = y.astype(np.float64)
+        Xtr, ytr = X[tr], y[tr]
+        if is_clf and self.config.balance_classes:
+            Xtr, ytr, _ = _balance(Xtr, ytr, None, rng)
+        est = self._estimator()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            est.fit(Xtr, ytr)
+        if is_clf and len(np.unique(ytr)) < self.n_classes:
+            raise ValueError(f"training data holds classes {sorted(np.unique(ytr).tolist())} only; "
+                             f"a {self.granularity.value} decoder needs all of 0..{self.n_classes - 1}")
+        if is_clf and self.config.calibrate and cal is not None and len(np.unique(y[cal])) >= 2:
+            calib = CalibratedClassifierCV(FrozenEstimator(est), method="temperature")
+            calib.fit(X[cal], y[cal])
+            self.model = calib
+        else:
+            self.model = est
+        if not is_clf:
+            ref = cal if cal is not None else tr
+            pred = np.clip(est.predict(X[ref]), 0, 1)
+            self.regression_confidence = float(np.clip(1.0 - np.mean(np.abs(pred - y[ref])), 0.0, 1.0))
+        return self
+
+    # ------------------------------------------------------------------ decoding
+    def _features(self, x: np.ndarray) -> np.ndarray:
+        """(N, 48) from windows (N, samples, channels) or features (N, 48)."""
+        x = np.asarray(x, dtype=np.float64)
+        spec = self.feature_spec
+        if x.ndim == 3:
+            return compute_features(x, spec)
+        if x.ndim == 2 and x.shape[1] == spec.n_features:
+            if not np.all(np.isfinite(x)):
+                raise ValueError("feature vector contains NaN/inf")
+            return x
+        raise ValueError(f"expected windows (N, {spec.window_samples}, {len(spec.channels)}) or features "
+                         f"(N, {spec.n_features}), got shape {x.shape}")
+
+    def decode_batch(self, x: np.ndarray):
+        """Windows (N, 21, 8) or features (N, 48) -> (classes, confidence, probabilities, error_estimate)."""
+        if self.model is None:
+            raise RuntimeError("decoder is not trained; call fit() or load an artifact")
+        X = self._features(x)
+        n = X.shape[0]
+        if self.granularity is Granularity.CONTINUOUS:
+            err = np.clip(self.model.predict(X), 0.0, 1.0)
+            return (np.full(n, -1, np.int64), np.full(n, self.regression_confidence, np.float32),
+                    np.zeros((n, 0), np.float32), err.astype(np.float32))
+        proba = self.model.predict_proba(X)
+        full = np.zeros((n, self.n_classes))
+        full[:, np.asarray(self.model.classes_, dtype=np.int64)] = proba
+        cls = full.argmax(axis=1).astype(np.int64)
+        return cls, full.max(axis=1).astype(np.float32), full.astype(np.float32), np.full(n, np.nan, np.float32)
+
+    def decode(self, x: np.ndarray) -> DecodeResult:
+        """One window (21, 8) of raw samples, or one feature vector (48,)."""
+        x = np.asarray(x)
+        if x.ndim not in (1, 2):
+            raise ValueError(f"decode takes one window (samples, channels) or one feature vector, got shape {x.shape}")
+        c, conf, p, e = self.decode_batch(x[None])
+        return DecodeResult(int(c[0]), float(conf[0]), p[0], float(e[0]))
+
+    # ------------------------------------------------------------------ artifacts
+    def save(self, path: str | Path, extra: dict | None = None) -> Path:
+        """Write <path>.joblib (the model) and <path>.json (config, feature spec, metrics, versions)."""
+        if self.model is None:
+            raise RuntimeError("cannot save an untrained decoder")
+        path = Path(path).with_suffix("")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        joblib.dump({"model": self.model, "regression_confidence": self.regression_confidence},
+                    path.with_suffix(".joblib"))
+        import scipy
+
+        meta = {
+            "artifact_version": ARTIFACT_VERSION,
+            "decoder": self.name,
+            "granularity": self.granularity.value,
+            "config": self.config.to_dict(),
+            "feature_spec": self.feature_spec.to_dict(),
+            "feature_spec_id": self.feature_spec.spec_id,
+            "metrics": self.metrics,
+            "trained_on": self.trained_on,
+            "versions": {"python": platform.python_version(), "numpy": np.__version__,
+                         "scikit-learn": sklearn.__version__, "scipy": scipy.__version__, "joblib": joblib.__version__},
+        }
+        meta.update(extra or {})
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
+        return path.with_suffix(".joblib")
+
+    @classmethod
+    def load(cls, path: str | Path, feature_spec: FeatureSpec | None = None) -> "MLPDecoder":
+        """Load an artifact; refuse it if its feature spec differs from ``feature_spec`` (default: ours)."""
+        path = Path(path).with_suffix("")
+        meta_path, model_path = path.with_suffix(".json"), path.with_suffix(".joblib")
+        for p in (meta_path, model_path):
+            if not p.exists():
+                raise ArtifactError(f"decoder artifact file missing: {p}")
+        meta = json.loads(meta_path.read_text())
+        expect = feature_spec or DEFAULT_SPEC
+        got = meta.get("feature_spec_id")
+        if got != expect.spec_id:
+            raise ArtifactError(
+                f"{meta_path}: field 'feature_spec_id' is {got!r} but this build computes features "
+                f"{expect.spec_id!r} ({expect.to_dict()}); retrain the decoder for this feature spec")
+        if meta.get("versions", {}).get("scikit-learn") != sklearn.__version__:
+            warnings.warn(f"{meta_path}: trained with scikit-learn {meta.get('versions', {}).get('scikit-learn')}, "
+                          f"running {sklearn.__version__}", stacklevel=2)
+        dec = cls(meta["granularity"], MLPConfig.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]))
+        blob = joblib.load(model_path)
+        dec.model, dec.regression_confidence = blob["model"], blob["regression_confidence"]
+        dec.metrics, dec.trained_on = meta.get("metrics", {}), meta.get("trained_on", [])
+        return dec
