@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
 import sys
+import threading
 import typing
 from collections.abc import Callable
 from typing import Any
@@ -18,6 +20,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 
@@ -84,18 +87,40 @@ def declare_config(node: Node, cls: type[ConfigSection]):
     return cls.from_dict(_unflatten(values))
 
 
+class StopRequested:
+    """Set by SIGINT/SIGTERM; long-running callbacks may poll ``is_set()``."""
+
+    event = threading.Event()
+
+    @classmethod
+    def is_set(cls) -> bool:
+        return cls.event.is_set()
+
+
+def _request_stop(signum, frame) -> None:
+    StopRequested.event.set()
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """rclpy.init, spin until Ctrl-C/SIGTERM, shut down cleanly; returns the exit code."""
+    """rclpy.init, spin until Ctrl-C/SIGTERM, shut down cleanly; returns the exit code.
+
+    We handle the signals ourselves and spin in short slices: rclpy's own
+    handlers lost a signal that arrived between node construction and
+    spin() (seen as a hang or exit 1 in about 1 of 20 starts).
+    """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    # The executor exists before the node says "ready", so a signal never lands mid-construction.
+    StopRequested.event.clear()
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor()
     node = None
     code = 0
     try:
         node = make_node()
         executor.add_node(node)
-        executor.spin()
+        while not StopRequested.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except ConfigError as exc:
         print(f"[ERROR] invalid configuration: {exc}", file=sys.stderr, flush=True)
         code = EXIT_BAD_CONFIG
