@@ -1,0 +1,123 @@
+"""Command line for the learner: ``python -m neuroloop_nodes.agent.cli`` (console script ``neuroloop-learn``).
+
+  train      train in-process (progress bar, results.csv, checkpoint.pt)
+             --config FILE (YAML, LearnerConfig keys) --set key=value ...
+             --schedule paper|her --out DIR --resume
+  evaluate   evaluate a checkpoint on the fixed seed set
+  config     print the default (or resolved) configuration as YAML
+
+Exit codes: 0 done, 2 bad input (config/checkpoint/data), 130 interrupted
+(a checkpoint was written; rerun with --resume to continue).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import yaml
+
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, ScheduleConfig
+
+__all__ = ["main", "build_config"]
+
+
+def _parse_sets(items: list[str]) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = yaml.safe_load(v)
+    return out
+
+
+def build_config(config: str | None, sets: list[str] | None, schedule: str | None) -> LearnerConfig:
+    cfg = LearnerConfig.from_yaml(config) if config else LearnerConfig()
+    overrides = _parse_sets(sets or [])
+    if schedule:
+        for k, v in ScheduleConfig.preset(schedule).to_dict().items():
+            overrides.setdefault(f"schedule.{k}", v)
+    return cfg.with_overrides(overrides) if overrides else cfg
+
+
+def _add_config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="YAML file with LearnerConfig keys")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one key, dotted (e.g. --set ddpg.batch_size=128); repeatable")
+    p.add_argument("--schedule", choices=["paper", "her"], help="update schedule preset")
+
+
+def _train(args) -> int:
+    from neuroloop_nodes.agent.trainer import Trainer
+
+    out = Path(args.out)
+    if args.resume and not args.config and (out / "config.yaml").is_file():
+        args.config = str(out / "config.yaml")
+    cfg = build_config(args.config, args.set, args.schedule)
+    trainer = Trainer(cfg, out, progress=not args.no_progress, run_name=args.run_name)
+    if args.resume:
+        if trainer.checkpoint_path.is_file():
+            trainer.resume()
+        else:
+            print(f"no checkpoint at {trainer.checkpoint_path}; starting fresh", file=sys.stderr)
+    status = trainer.run()
+    last = trainer.rows[-1] if trainer.rows else {}
+    print(json.dumps({"status": status, "env_steps": trainer.learner.env_steps,
+                      "success_rate": last.get("success_rate"), "results": str(trainer.results_path),
+                      "checkpoint": str(trainer.checkpoint_path)}))
+    return 0 if status == "done" else 130
+
+
+def _evaluate(args) -> int:
+    from neuroloop_nodes.agent.learner import EnvSpec, Learner
+    from neuroloop_nodes.sim.fetch import make_env
+
+    d = Learner.read_checkpoint(args.checkpoint)
+    cfg = LearnerConfig.from_dict(d["config"])
+    env = make_env(cfg.env_id, cfg.max_episode_steps)
+    learner = Learner(cfg, EnvSpec.from_env(env))
+    d["replay"] = None  # not needed to act
+    learner.load_state_dict(d)
+    res = learner.evaluate(env, args.episodes, args.seed)
+    print(json.dumps({"env_steps": learner.env_steps, **res.as_row()}))
+    return 0
+
+
+def _config(args) -> int:
+    cfg = build_config(args.config, args.set, args.schedule)
+    print(yaml.safe_dump(cfg.to_dict(), sort_keys=False), end="")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="neuroloop-learn", description=__doc__.split("\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("train", help="train in-process")
+    _add_config_args(p)
+    p.add_argument("--out", required=True, help="run directory (config.yaml, results.csv, checkpoint.pt)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    p.add_argument("--run-name", help="value of the 'run' column (default: OUT's name)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train)
+    p = sub.add_parser("evaluate", help="evaluate a checkpoint")
+    p.add_argument("checkpoint")
+    p.add_argument("--episodes", type=int, default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.set_defaults(func=_evaluate)
+    p = sub.add_parser("config", help="print the resolved configuration")
+    _add_config_args(p)
+    p.set_defaults(func=_config)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

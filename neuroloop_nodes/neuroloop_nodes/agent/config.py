@@ -1,0 +1,306 @@
+"""Learner configuration: every hyperparameter in one typed, validated place.
+
+Defaults are the reference values of DESIGN.md section 6 (the paper's DDPG +
+HER set-up). Load from YAML with ``LearnerConfig.from_yaml(path)`` or from a
+dict; unknown keys and out-of-range values raise
+:class:`~neuroloop_nodes.configbase.ConfigError` naming the field and the
+range it must lie in.
+
+Sections:
+  ddpg          networks, optimiser, targets, exploration, normalisation
+  schedule      when gradient steps and target updates happen
+  replay        buffer size, HER, prioritised replay
+  augmentation  which quantity the neural signal modulates, mu arrays, beta
+  demos         where the demonstrations come from, when they are injected
+  eval          evaluation cadence and its fixed seed set
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from neuroloop_nodes.configbase import ConfigError, ConfigSection
+
+__all__ = [
+    "ConfigError",
+    "DDPGConfig",
+    "ScheduleConfig",
+    "ReplayConfig",
+    "AugmentationConfig",
+    "DemoConfig",
+    "EvalConfig",
+    "LearnerConfig",
+    "CONDITIONS",
+    "LABEL_SOURCES",
+    "SCHEDULE_PRESETS",
+]
+
+# Augmentation conditions. "none" = pure online (no demonstrations injected);
+# "baseline" = demonstrations injected without neural signal.
+CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all")
+# Where the labels come from (controls): the decoder's output, the ground truth,
+# the decoded labels shuffled across steps, inverted, or a constant bonus with
+# the same mean as the decoded one.
+LABEL_SOURCES = ("decoded", "oracle", "shuffled", "inverted", "constant")
+
+
+def _range(name: str, value: float, lo: float | None = None, hi: float | None = None,
+           lo_open: bool = False, hi_open: bool = False) -> None:
+    ok = True
+    if lo is not None:
+        ok &= value > lo if lo_open else value >= lo
+    if hi is not None:
+        ok &= value < hi if hi_open else value <= hi
+    if not ok:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        lo_s = "-inf" if lo is None else f"{lo:g}"
+        hi_s = "inf" if hi is None else f"{hi:g}"
+        raise ConfigError(f"parameter '{name}' must be in {left}{lo_s}, {hi_s}{right}, got {value!r}")
+
+
+def _choice(name: str, value: str, options: tuple[str, ...]) -> None:
+    if value not in options:
+        raise ConfigError(f"parameter '{name}' must be one of {list(options)}, got {value!r}")
+
+
+@dataclass
+class DDPGConfig(ConfigSection):
+    actor_hidden: tuple[int, ...] = (256, 256, 256)
+    critic_hidden: tuple[int, ...] = (512, 512, 512)
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    gamma: float = 0.98
+    polyak: float = 0.95  # target <- polyak * target + (1 - polyak) * online (tau = 0.05)
+    batch_size: int = 256
+    action_l2: float = 1.0  # weight of mean((pi / max_action)^2) in the actor loss
+    clip_target: bool = True  # clip the TD target to [-1/(1-gamma), 0]
+    noise_eps: float = 0.2  # Gaussian exploration std, in units of max_action
+    random_eps: float = 0.3  # probability of a uniformly random action
+    clip_obs: float = 5.0  # normalised observations and goals clipped to [-clip, clip]
+    norm_eps: float = 0.01  # floor of the normaliser's std
+
+    def validate(self) -> None:
+        for name in ("actor_hidden", "critic_hidden"):
+            sizes = getattr(self, name)
+            if len(sizes) < 1 or any((not isinstance(s, int)) or s < 1 or s > 65536 for s in sizes):
+                raise ConfigError(f"parameter 'ddpg.{name}' must be a non-empty list of layer sizes in [1, 65536], got {list(sizes)}")
+        _range("ddpg.actor_lr", self.actor_lr, 0.0, 1.0, lo_open=True)
+        _range("ddpg.critic_lr", self.critic_lr, 0.0, 1.0, lo_open=True)
+        _range("ddpg.gamma", self.gamma, 0.0, 1.0, hi_open=True)
+        _range("ddpg.polyak", self.polyak, 0.0, 1.0)
+        _range("ddpg.batch_size", self.batch_size, 1, 65536)
+        _range("ddpg.action_l2", self.action_l2, 0.0)
+        _range("ddpg.noise_eps", self.noise_eps, 0.0, 10.0)
+        _range("ddpg.random_eps", self.random_eps, 0.0, 1.0)
+        _range("ddpg.clip_obs", self.clip_obs, 0.0, lo_open=True)
+        _range("ddpg.norm_eps", self.norm_eps, 0.0, lo_open=True)
+
+
+SCHEDULE_PRESETS = {
+    # Santaniello et al.: every 20 episodes, 10 gradient steps and one soft target update.
+    "paper": dict(unit="episodes", every=20, gradient_steps=10),
+    # Andrychowicz et al. (HER): 40 gradient steps and one target update per 100 env steps
+    # (per worker: 2 episodes of 50 steps per cycle).
+    "her": dict(unit="steps", every=100, gradient_steps=40),
+}
+
+
+@dataclass
+class ScheduleConfig(ConfigSection):
+    """Every ``every`` online episodes (or env steps), run ``gradient_steps``
+    gradient steps, then one soft target update. Counted on online data only:
+    injecting demonstrations does not trigger updates by itself."""
+
+    unit: str = "episodes"
+    every: int = 20
+    gradient_steps: int = 10
+    warmup_transitions: int = 0  # no updates until the buffer holds this many transitions
+
+    def validate(self) -> None:
+        _choice("schedule.unit", self.unit, ("episodes", "steps"))
+        _range("schedule.every", self.every, 1)
+        _range("schedule.gradient_steps", self.gradient_steps, 0)
+        _range("schedule.warmup_transitions", self.warmup_transitions, 0)
+
+    @classmethod
+    def preset(cls, name: str) -> "ScheduleConfig":
+        if name not in SCHEDULE_PRESETS:
+            raise ConfigError(f"schedule preset must be one of {list(SCHEDULE_PRESETS)}, got {name!r}")
+        return cls(**SCHEDULE_PRESETS[name])
+
+    def updates_per_step(self, episode_steps: int = 50) -> float:
+        """Gradient steps per online env step (the update-to-data ratio)."""
+        steps = self.every * (1 if self.unit == "steps" else episode_steps)
+        return self.gradient_steps / steps
+
+
+@dataclass
+class ReplayConfig(ConfigSection):
+    capacity: int = 1_000_000  # transitions (episodes are stored whole, FIFO)
+    her_k: int = 4  # "future" strategy: relabel with probability 1 - 1/(1 + k)
+    prioritized: bool = True  # transition-level sum-tree PER; False = uniform
+    alpha: float = 0.6  # priority exponent
+    beta0: float = 0.4  # initial importance-sampling exponent, annealed linearly to 1
+    beta_anneal_updates: int = 50_000  # gradient steps over which beta reaches 1
+    priority_eps: float = 1e-6  # added to |TD error|
+    priority_floor: float = 1e-3  # smallest priority after neural augmentation (> 0)
+
+    def validate(self) -> None:
+        _range("replay.capacity", self.capacity, 1, 100_000_000)
+        _range("replay.her_k", self.her_k, 0, 64)
+        _range("replay.alpha", self.alpha, 0.0, 1.0)
+        _range("replay.beta0", self.beta0, 0.0, 1.0)
+        _range("replay.beta_anneal_updates", self.beta_anneal_updates, 1)
+        _range("replay.priority_eps", self.priority_eps, 0.0, lo_open=True)
+        _range("replay.priority_floor", self.priority_floor, 0.0, lo_open=True)
+
+    @property
+    def future_p(self) -> float:
+        return 1.0 - 1.0 / (1.0 + self.her_k)
+
+
+@dataclass
+class AugmentationConfig(ConfigSection):
+    """n = (x + c * mu_X[y]) * beta_X (DESIGN.md 6), per quantity X.
+
+    Index 0 of each mu array is the optimal class. Ternary labels index the
+    arrays directly; binary labels use index 0 (optimal) and the last index
+    (not optimal); continuous error estimates e in [0, 1] interpolate the
+    array linearly between index 0 (e = 0) and the last index (e = 1).
+    """
+
+    condition: str = "baseline"
+    labels: str = "decoded"
+    mu_reward: tuple[float, ...] = (0.0, -0.5, -1.0)
+    mu_priority: tuple[float, ...] = (1.0, -0.1, -1.0)
+    mu_q: tuple[float, ...] = (1.0, -0.1, -1.0)
+    beta_reward: float = 1.0
+    beta_priority: float = 1.0
+    beta_q: float = 1.0
+
+    def validate(self) -> None:
+        _choice("augmentation.condition", self.condition, CONDITIONS)
+        _choice("augmentation.labels", self.labels, LABEL_SOURCES)
+        for name in ("mu_reward", "mu_priority", "mu_q"):
+            mu = getattr(self, name)
+            if len(mu) < 2:
+                raise ConfigError(f"parameter 'augmentation.{name}' must have at least 2 entries (index 0 = optimal), got {list(mu)}")
+            for v in mu:
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise ConfigError(f"parameter 'augmentation.{name}' must hold numbers, got {list(mu)}")
+                _range(f"augmentation.{name}", float(v), -100.0, 100.0)
+        for name in ("beta_reward", "beta_priority", "beta_q"):
+            _range(f"augmentation.{name}", getattr(self, name), 0.0, 100.0, lo_open=True)
+
+    # Which quantities the condition modulates.
+    @property
+    def uses_reward(self) -> bool:
+        return self.condition in ("reward", "all")
+
+    @property
+    def uses_priority(self) -> bool:
+        return self.condition in ("prioritization", "all")
+
+    @property
+    def uses_q(self) -> bool:
+        return self.condition in ("q_augmentation", "all")
+
+    @property
+    def injects(self) -> bool:
+        return self.condition != "none"
+
+
+@dataclass
+class DemoConfig(ConfigSection):
+    """Demonstrations to inject (ignored when augmentation.condition = none).
+
+    source: "dataset" decodes a dataset directory with the cross-fitted
+    decoders (neuroloop_nodes.decoders.crossfit.decode_demonstrations);
+    "expert" rolls out the scripted expert with synthetic feedback (for
+    tests and smoke runs); "none" injects nothing.
+    """
+
+    source: str = "dataset"
+    dataset_dir: str = ""
+    task: str = "passive"
+    granularity: str = "ternary"
+    noise_tau: float = 0.0
+    n_expert_episodes: int = 100  # source = expert only
+    finetune_threshold: float = 0.0  # inject once eval success >= this; 0.0 = before online learning
+
+    def validate(self) -> None:
+        _choice("demos.source", self.source, ("dataset", "expert", "none"))
+        _choice("demos.task", self.task, ("passive", "active", "pooled"))
+        _choice("demos.granularity", self.granularity, ("binary", "ternary", "continuous"))
+        _range("demos.noise_tau", self.noise_tau, 0.0, 1.0)
+        _range("demos.n_expert_episodes", self.n_expert_episodes, 1, 1_000_000)
+        _range("demos.finetune_threshold", self.finetune_threshold, 0.0, 1.0)
+
+
+@dataclass
+class EvalConfig(ConfigSection):
+    """Every ``every_steps`` env steps (injected ones included), ``n_episodes``
+    deterministic episodes on seeds ``seed, seed + 1, ...`` in a separate env."""
+
+    every_steps: int = 10_000
+    n_episodes: int = 25
+    seed: int = 1_000_000
+
+    def validate(self) -> None:
+        _range("eval.every_steps", self.every_steps, 1)
+        _range("eval.n_episodes", self.n_episodes, 1, 100_000)
+        _range("eval.seed", self.seed, 0, 2**31 - 1)
+
+
+@dataclass
+class LearnerConfig(ConfigSection):
+    env_id: str = "FetchPickAndPlace-v4"
+    max_episode_steps: int = 50
+    total_steps: int = 4_300_000  # env steps, injected ones included
+    seed: int = 0
+    torch_threads: int = 0  # 0 = leave torch's default
+    checkpoint_every_steps: int = 100_000
+    save_replay: bool = True  # include the replay buffer in checkpoints (needed for exact resume)
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)
+    demos: DemoConfig = field(default_factory=DemoConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    # Keys that may differ between a checkpoint and the config resuming it.
+    RESUMABLE_KEYS = ("total_steps", "checkpoint_every_steps", "save_replay", "torch_threads")
+
+    def validate(self) -> None:
+        from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
+
+        _choice("env_id", self.env_id, SUPPORTED_ENVS)
+        _range("max_episode_steps", self.max_episode_steps, 1, 100_000)
+        _range("total_steps", self.total_steps, 0)
+        _range("seed", self.seed, 0, 2**31 - 1)
+        _range("torch_threads", self.torch_threads, 0, 1024)
+        _range("checkpoint_every_steps", self.checkpoint_every_steps, 1)
+        if self.replay.capacity < self.max_episode_steps:
+            raise ConfigError(
+                f"parameter 'replay.capacity' must be >= max_episode_steps ({self.max_episode_steps}), got {self.replay.capacity}")
+
+    def replace(self, **changes) -> "LearnerConfig":
+        """A copy with top-level fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_overrides(self, overrides: dict[str, object]) -> "LearnerConfig":
+        """A copy with dotted-key overrides, e.g. {"ddpg.batch_size": 128}."""
+        data = self.to_dict()
+        for key, value in overrides.items():
+            node = data
+            parts = key.split(".")
+            for p in parts[:-1]:
+                if not isinstance(node.get(p), dict):
+                    raise ConfigError(f"unknown configuration key {key!r}")
+                node = node[p]
+            if parts[-1] not in node:
+                raise ConfigError(f"unknown configuration key {key!r}")
+            node[parts[-1]] = value
+        return LearnerConfig.from_dict(data)

@@ -1,0 +1,144 @@
+"""DDPG for goal-conditioned tasks (the algorithm, readable top to bottom).
+
+One gradient step (``DDPG.update``):
+  x  = [norm_o(o),  norm_g(g)],  x' = [norm_o(o'), norm_g(g)]
+  y  = r + gamma * Q_targ(x', pi_targ(x'))          (no done mask: Fetch
+       episodes only end by time limit, as in the HER paper)
+  y  = clip(y, -1/(1-gamma), 0)                      (ddpg.clip_target)
+  y  = augment_q_target(y, q_bonus, q_mask, beta_q)  (Q-augmentation, after
+       the clip so a bonus on an optimal step can lift the target above 0;
+       q_mask excludes relabelled goals)
+  L_critic = mean(w * (Q(x, u) - y)^2)               (w: PER IS weights)
+  L_actor  = -mean(Q(x, pi(x))) + action_l2 * mean((pi(x)/max_action)^2)
+Then ``soft_update_targets`` (once per update cycle, see the schedule):
+  theta_targ <- polyak * theta_targ + (1 - polyak) * theta.
+The critic's own weights get no gradient from the actor loss (they are
+frozen for that backward pass, which also saves a third of its cost).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from neuroloop_nodes.agent.augmentation import augment_q_target
+from neuroloop_nodes.agent.config import AugmentationConfig, DDPGConfig
+from neuroloop_nodes.agent.networks import Actor, Critic
+from neuroloop_nodes.agent.normaliser import Normaliser
+from neuroloop_nodes.agent.replay import Batch
+
+__all__ = ["DDPG"]
+
+
+class DDPG:
+    def __init__(self, obs_dim: int, goal_dim: int, action_dim: int, max_action: float, cfg: DDPGConfig,
+                 aug: AugmentationConfig | None = None, seed: int = 0) -> None:
+        self.cfg = cfg
+        self.aug = aug or AugmentationConfig()
+        self.obs_dim, self.goal_dim, self.action_dim = obs_dim, goal_dim, action_dim
+        self.max_action = float(max_action)
+        torch.manual_seed(seed)
+        in_dim = obs_dim + goal_dim
+        self.actor = Actor(in_dim, action_dim, tuple(cfg.actor_hidden), self.max_action)
+        self.critic = Critic(in_dim, action_dim, tuple(cfg.critic_hidden), self.max_action)
+        self.actor_target = Actor(in_dim, action_dim, tuple(cfg.actor_hidden), self.max_action)
+        self.critic_target = Critic(in_dim, action_dim, tuple(cfg.critic_hidden), self.max_action)
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
+            p.requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, foreach=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, foreach=True)
+        self.o_norm = Normaliser(obs_dim, cfg.norm_eps, cfg.clip_obs)
+        self.g_norm = Normaliser(goal_dim, cfg.norm_eps, cfg.clip_obs)
+        self.clip_lo = -1.0 / (1.0 - cfg.gamma)
+        self.n_updates = 0
+
+    # -- acting ---------------------------------------------------------------------
+    def _input(self, obs, goal) -> torch.Tensor:
+        return torch.cat([self.o_norm(torch.as_tensor(obs)), self.g_norm(torch.as_tensor(goal))], dim=-1)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, goal: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Deterministic action, or exploratory (Gaussian noise_eps + random_eps uniform) if rng given."""
+        x = self._input(np.asarray(obs, np.float32)[None], np.asarray(goal, np.float32)[None])
+        u = self.actor(x)[0].numpy().astype(np.float32)
+        if rng is None:
+            return u
+        m = self.max_action
+        u = np.clip(u + self.cfg.noise_eps * m * rng.standard_normal(self.action_dim), -m, m)
+        random_u = rng.uniform(-m, m, self.action_dim)
+        if rng.random() < self.cfg.random_eps:
+            u = random_u
+        return u.astype(np.float32)
+
+    # -- learning -------------------------------------------------------------------------
+    def update(self, batch: Batch) -> tuple[np.ndarray, dict]:
+        """One gradient step on critic and actor; returns (|TD error|, metrics)."""
+        cfg = self.cfg
+        x = self._input(batch.obs, batch.goal)
+        x2 = self._input(batch.next_obs, batch.goal)
+        u = torch.as_tensor(batch.action)
+        r = torch.as_tensor(batch.reward)
+        w = torch.as_tensor(batch.weight)
+        with torch.no_grad():
+            y = r + cfg.gamma * self.critic_target(x2, self.actor_target(x2))
+            if cfg.clip_target:
+                y = torch.clamp(y, self.clip_lo, 0.0)
+            if self.aug.uses_q:
+                y = augment_q_target(y, torch.as_tensor(batch.q_bonus), torch.as_tensor(batch.q_mask), self.aug.beta_q)
+        q = self.critic(x, u)
+        td = q - y
+        critic_loss = (w * td.square()).mean()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+
+        for p in self.critic.parameters():
+            p.requires_grad_(False)
+        pi = self.actor(x)
+        actor_loss = -self.critic(x, pi).mean() + cfg.action_l2 * (pi / self.max_action).square().mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+        for p in self.critic.parameters():
+            p.requires_grad_(True)
+        self.n_updates += 1
+        td_abs = td.detach().abs().numpy()
+        return td_abs, {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q.detach().mean().item()}
+
+    @torch.no_grad()
+    def soft_update_targets(self) -> None:
+        tau = 1.0 - self.cfg.polyak
+        for net, targ in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            tp = list(targ.parameters())
+            torch._foreach_mul_(tp, self.cfg.polyak)
+            torch._foreach_add_(tp, list(net.parameters()), alpha=tau)
+
+    # -- normaliser -----------------------------------------------------------------------
+    def update_normalisers(self, obs: np.ndarray, goals: np.ndarray) -> None:
+        self.o_norm.update(obs)
+        self.g_norm.update(goals)
+
+    # -- state --------------------------------------------------------------------------------
+    def actor_parameters_flat(self) -> np.ndarray:
+        return torch.cat([p.detach().reshape(-1) for p in self.actor.parameters()]).numpy().astype(np.float32)
+
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "o_norm": self.o_norm.state_dict(), "g_norm": self.g_norm.state_dict(), "n_updates": self.n_updates,
+        }
+
+    def load_state_dict(self, d: dict) -> None:
+        self.actor.load_state_dict(d["actor"])
+        self.critic.load_state_dict(d["critic"])
+        self.actor_target.load_state_dict(d["actor_target"])
+        self.critic_target.load_state_dict(d["critic_target"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.critic_opt.load_state_dict(d["critic_opt"])
+        self.o_norm.load_state_dict(d["o_norm"])
+        self.g_norm.load_state_dict(d["g_norm"])
+        self.n_updates = int(d["n_updates"])

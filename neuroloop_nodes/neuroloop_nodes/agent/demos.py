@@ -1,0 +1,89 @@
+"""Demonstrations for injection: from a dataset (decoded) or generated here.
+
+``load_demonstrations(cfg.demos, env_id, seed)`` returns
+``list[tuple[Episode, Feedback]]``:
+  source = "dataset"  the cross-fitted decoders of the data side decode the
+                      dataset's fNIRS (``decoders.crossfit.decode_demonstrations``);
+  source = "expert"   ``expert_demonstrations``: scripted-expert rollouts in
+                      the sim, half of them perturbed, with ground-truth
+                      labels and a *synthetic* noisy feedback (for tests and
+                      smoke runs only; not a decoder's output).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from neuroloop_nodes.types import Episode, Feedback, Granularity
+
+__all__ = ["expert_demonstrations", "load_demonstrations"]
+
+
+def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ternary", seed: int = 0,
+                          env_id: str = "FetchPickAndPlace-v4", max_episode_steps: int = 50,
+                          label_noise: float = 0.25) -> list[tuple[Episode, Feedback]]:
+    """Roll out the scripted expert; odd episodes perturbed (Gaussian 0.6 on half the steps).
+
+    Labels (Episode.labels): continuous = per-step deviation from the expert,
+    min-max normalised over the set; ternary/binary per episode, stamped on
+    every step: 0 = success, 1 = failed with accumulated deviation below the
+    median of failed episodes, 2 = failed above it (binary: 0 success, 1 not).
+    Feedback: the true label, flipped to a random other class with
+    probability ``label_noise``, confidence ~ U(0.5, 1).
+    """
+    from neuroloop_nodes.sim.expert import action_deviations, expert_action
+    from neuroloop_nodes.sim.fetch import make_env
+
+    g = Granularity(granularity)
+    if env_id != "FetchPickAndPlace-v4":
+        raise ValueError("expert demonstrations exist for FetchPickAndPlace-v4 only")
+    rng = np.random.default_rng([seed, 7])
+    env = make_env(env_id, max_episode_steps)
+    eps, devs = [], []
+    for i in range(n_episodes):
+        perturbed = i % 2 == 1
+
+        def policy(o, ag, goal, perturbed=perturbed):
+            a = expert_action(o, goal)
+            if perturbed and rng.random() < 0.5:
+                a = np.clip(a + rng.normal(0.0, 0.6, a.shape), -1, 1)
+            return a.astype(np.float32)
+
+        ep = env.rollout(policy, seed=int(rng.integers(2**31 - 1)), source="demonstration", episode_id=i)
+        eps.append(ep)
+        devs.append(action_deviations(ep.actions, ep.obs[:-1], ep.desired_goal))
+    env.close()
+    lo, hi = min(d.min() for d in devs), max(d.max() for d in devs)
+    acc = np.array([d.sum() for d in devs])
+    success = np.array([bool(e.successes[-1]) for e in eps])
+    thr = float(np.median(acc[~success])) if (~success).any() else np.inf
+    out = []
+    for ep, d, a, s in zip(eps, devs, acc, success):
+        T = ep.n_steps
+        tern = 0 if s else (1 if a <= thr else 2)
+        ep.labels = {"continuous": ((d - lo) / max(hi - lo, 1e-9)).astype(np.float32),
+                     "ternary": np.full(T, tern, np.int64), "binary": np.full(T, int(not s), np.int64)}
+        conf = rng.uniform(0.5, 1.0, T).astype(np.float32)
+        if g is Granularity.CONTINUOUS:
+            e = np.clip(ep.labels["continuous"] + rng.normal(0, label_noise, T), 0, 1).astype(np.float32)
+            out.append((ep, Feedback(g, np.full(T, -1, np.int64), conf, e)))
+            continue
+        y = ep.labels[g.value].copy()
+        flip = rng.random(T) < label_noise
+        y[flip] = (y[flip] + rng.integers(1, g.n_classes, flip.sum())) % g.n_classes
+        out.append((ep, Feedback(g, y, conf, None)))
+    return out
+
+
+def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int = 0) -> list[tuple[Episode, Feedback]]:
+    """Demonstrations as configured by a :class:`~neuroloop_nodes.agent.config.DemoConfig`."""
+    if demo_cfg.source == "none":
+        return []
+    if demo_cfg.source == "expert":
+        return expert_demonstrations(demo_cfg.n_expert_episodes, demo_cfg.granularity, seed, env_id, max_episode_steps)
+    if not demo_cfg.dataset_dir:
+        raise ValueError("demos.source = dataset needs demos.dataset_dir")
+    from neuroloop_nodes.decoders.crossfit import decode_demonstrations
+
+    return decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,
+                                 noise_tau=demo_cfg.noise_tau, seed=seed)

@@ -1,0 +1,286 @@
+"""The learner core: DDPG + HER/PER replay + neural augmentation, driven incrementally.
+
+A ROS learner node (or the in-process trainer) drives it like this::
+
+    learner = Learner(cfg, EnvSpec.from_env(env))
+    learner.inject_demonstrations(demos)      # list[(Episode, Feedback | None)]
+    learner.add_episode(episode)              # each online episode as it arrives
+    n = learner.maybe_update()                # runs the update schedule when due
+    state = learner.actor_state()             # flat float32 actor + normaliser, to publish
+    result = learner.evaluate(eval_env)       # deterministic, own seed set
+    learner.save(path); learner = Learner.load(path, cfg, spec)
+
+Step counting: ``env_steps`` counts online and injected transitions (the
+paper's x-axis); the update schedule counts online data only.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from neuroloop_nodes.agent.augmentation import prepare_demonstrations
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.ddpg import DDPG
+from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
+from neuroloop_nodes.agent.networks import Actor
+from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
+from neuroloop_nodes.types import Episode, Feedback
+
+__all__ = ["EnvSpec", "ActorState", "Learner", "actor_from_state", "CHECKPOINT_FORMAT"]
+
+CHECKPOINT_FORMAT = "neuroloop-learner-v1"
+
+
+@dataclass
+class EnvSpec:
+    """What the learner needs to know about the env (no simulator required)."""
+
+    env_id: str
+    obs_dim: int
+    goal_dim: int
+    action_dim: int
+    max_action: float
+    compute_reward: Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+    @classmethod
+    def from_env(cls, env) -> "EnvSpec":
+        return cls(env.env_id, env.obs_dim, env.goal_dim, env.action_dim, env.max_action, env.compute_reward)
+
+
+@dataclass
+class ActorState:
+    """Everything a remote actor needs to run the policy (see ``actor_from_state``)."""
+
+    version: int  # increments after every update cycle
+    env_steps: int
+    params: np.ndarray  # flat float32, in Actor.parameters() order
+    hidden: tuple[int, ...]
+    obs_dim: int
+    goal_dim: int
+    action_dim: int
+    max_action: float
+    obs_mean: np.ndarray
+    obs_std: np.ndarray
+    goal_mean: np.ndarray
+    goal_std: np.ndarray
+    clip: float
+
+
+def actor_from_state(state: ActorState) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """A deterministic policy(obs, achieved_goal, goal) -> action from an ActorState."""
+    actor = Actor(state.obs_dim + state.goal_dim, state.action_dim, tuple(state.hidden), state.max_action)
+    torch.nn.utils.vector_to_parameters(torch.from_numpy(np.asarray(state.params, np.float32).copy()), actor.parameters())
+    om, os_, gm, gs, c = state.obs_mean, state.obs_std, state.goal_mean, state.goal_std, state.clip
+
+    @torch.no_grad()
+    def policy(obs, achieved_goal, goal):
+        x = np.concatenate([np.clip((obs - om) / os_, -c, c), np.clip((goal - gm) / gs, -c, c)]).astype(np.float32)
+        return actor(torch.from_numpy(x)[None])[0].numpy()
+
+    return policy
+
+
+class Learner:
+    def __init__(self, cfg: LearnerConfig, spec: EnvSpec) -> None:
+        self.cfg = cfg
+        self.spec = spec
+        if cfg.torch_threads:
+            torch.set_num_threads(cfg.torch_threads)
+        torch.set_flush_denormal(True)
+        self.rng = np.random.default_rng(cfg.seed)  # exploration, replay sampling, HER
+        self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
+        self.agent = DDPG(spec.obs_dim, spec.goal_dim, spec.action_dim, spec.max_action, cfg.ddpg,
+                          cfg.augmentation, seed=cfg.seed)
+        r, a = cfg.replay, cfg.augmentation
+        self.buffer = HerReplayBuffer(
+            r.capacity, cfg.max_episode_steps, spec.obs_dim, spec.goal_dim, spec.action_dim, spec.compute_reward,
+            her_k=r.her_k, prioritized=r.prioritized, alpha=r.alpha, priority_eps=r.priority_eps,
+            priority_floor=r.priority_floor, beta_priority=a.beta_priority, beta_reward=a.beta_reward)
+        self.env_steps = 0  # online + injected transitions
+        self.online_steps = 0
+        self.injected_steps = 0
+        self.episodes = 0  # online episodes
+        self.updates = 0  # gradient steps
+        self.version = 0  # update cycles
+        self._pending = 0  # online episodes/steps since the last update cycle
+        self.last_metrics: dict = {}
+
+    # -- acting ------------------------------------------------------------------------------
+    def act(self, obs: np.ndarray, goal: np.ndarray, explore: bool = True) -> np.ndarray:
+        return self.agent.act(obs, goal, self.rng if explore else None)
+
+    def policy(self, explore: bool = True) -> Callable:
+        """policy(obs, achieved_goal, goal) for FetchEnv.rollout."""
+        return lambda o, ag, g: self.act(o, g, explore)
+
+    # -- data -----------------------------------------------------------------------------------
+    def _normalise_from(self, ep: Episode) -> None:
+        T = ep.n_steps
+        goals = np.concatenate([np.repeat(ep.desired_goal[None], T, axis=0), ep.achieved_goal[1:]], axis=0)
+        self.agent.update_normalisers(ep.obs, goals)
+
+    def _check(self, ep: Episode, where: str) -> None:
+        check_episode(ep, self.spec.obs_dim, self.spec.goal_dim, self.spec.action_dim, where)
+
+    def add_episode(self, episode: Episode, feedback: Feedback | None = None) -> None:
+        """Store one online episode (optionally with live neural feedback) and count its steps."""
+        self._check(episode, f"episode {episode.episode_id}")
+        bonus = mask = None
+        if feedback is not None:
+            (prep,) = prepare_demonstrations([(episode, feedback)], self.cfg.augmentation, self.demo_rng)
+            bonus, mask = prep.bonus, prep.mask
+        self.buffer.add_episode(episode, bonus, mask, source="online")
+        self._normalise_from(episode)
+        T = episode.n_steps
+        self.env_steps += T
+        self.online_steps += T
+        self.episodes += 1
+        self._pending += 1 if self.cfg.schedule.unit == "episodes" else T
+
+    def inject_demonstrations(self, demos: list[tuple[Episode, Feedback | None]]) -> int:
+        """Store demonstration episodes with their neural signal; returns transitions added."""
+        if not self.cfg.augmentation.injects:
+            return 0
+        for i, item in enumerate(demos):
+            if not (isinstance(item, tuple) and len(item) == 2):
+                raise ValueError(f"demonstration {i}: expected an (Episode, Feedback | None) tuple, got {type(item).__name__}")
+            self._check(item[0], f"demonstration {i} (episode {getattr(item[0], 'episode_id', '?')})")
+        prepared = prepare_demonstrations(demos, self.cfg.augmentation, self.demo_rng)
+        n = 0
+        for i, p in enumerate(prepared):
+            self.buffer.add_episode(p.episode, p.bonus, p.mask, source="demonstration", where=f"demonstration {i}")
+            self._normalise_from(p.episode)
+            n += p.episode.n_steps
+        self.env_steps += n
+        self.injected_steps += n
+        return n
+
+    # -- learning ---------------------------------------------------------------------------------
+    @property
+    def is_beta(self) -> float:
+        r = self.cfg.replay
+        return r.beta0 + (1.0 - r.beta0) * min(1.0, self.updates / r.beta_anneal_updates)
+
+    def update(self, n_steps: int) -> int:
+        """n gradient steps, then one soft target update (one cycle)."""
+        B = self.cfg.ddpg.batch_size
+        for _ in range(n_steps):
+            batch = self.buffer.sample(B, self.rng, self.is_beta)
+            td_abs, self.last_metrics = self.agent.update(batch)
+            self.buffer.update_priorities(batch.index, td_abs)
+            self.updates += 1
+        self.agent.soft_update_targets()
+        self.version += 1
+        return n_steps
+
+    def maybe_update(self) -> int:
+        """Run every update cycle that is due; returns the gradient steps done."""
+        s = self.cfg.schedule
+        done = 0
+        while self._pending >= s.every:
+            self._pending -= s.every
+            if len(self.buffer) >= max(s.warmup_transitions, 1) and s.gradient_steps > 0:
+                done += self.update(s.gradient_steps)
+        return done
+
+    # -- evaluation / publishing ---------------------------------------------------------------------
+    def evaluate(self, env, n_episodes: int | None = None, seed: int | None = None) -> EvalResult:
+        e = self.cfg.eval
+        return evaluate(self.policy(explore=False), env, n_episodes or e.n_episodes, e.seed if seed is None else seed)
+
+    def actor_state(self) -> ActorState:
+        a = self.agent
+        return ActorState(
+            version=self.version, env_steps=self.env_steps, params=a.actor_parameters_flat(),
+            hidden=tuple(self.cfg.ddpg.actor_hidden), obs_dim=a.obs_dim, goal_dim=a.goal_dim,
+            action_dim=a.action_dim, max_action=a.max_action, obs_mean=a.o_norm.mean.copy(),
+            obs_std=a.o_norm.std.copy(), goal_mean=a.g_norm.mean.copy(), goal_std=a.g_norm.std.copy(),
+            clip=a.o_norm.clip)
+
+    # -- checkpoints ------------------------------------------------------------------------------------
+    def state_dict(self, include_replay: bool = True) -> dict:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "config": self.cfg.to_dict(),
+            "env_id": self.spec.env_id,
+            "dims": (self.spec.obs_dim, self.spec.goal_dim, self.spec.action_dim),
+            "agent": self.agent.state_dict(),
+            "replay": self.buffer.state_dict() if include_replay else None,
+            "rng": self.rng.bit_generator.state,
+            "demo_rng": self.demo_rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "counters": {k: getattr(self, k) for k in
+                         ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending")},
+        }
+
+    def load_state_dict(self, d: dict, strict_config: bool = True) -> None:
+        if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"not a NeuroLoop learner checkpoint (format {d.get('format') if isinstance(d, dict) else None!r})")
+        if strict_config:
+            diff = config_differences(d["config"], self.cfg.to_dict(), LearnerConfig.RESUMABLE_KEYS)
+            if diff:
+                raise ConfigError("checkpoint was written with a different configuration: "
+                                  + "; ".join(f"{k}: checkpoint {a!r} vs now {b!r}" for k, a, b in diff))
+        dims = (self.spec.obs_dim, self.spec.goal_dim, self.spec.action_dim)
+        if tuple(d["dims"]) != dims:
+            raise ConfigError(f"checkpoint is for (obs, goal, action) dims {tuple(d['dims'])}, this env has {dims}")
+        self.agent.load_state_dict(d["agent"])
+        if d.get("replay") is not None:
+            self.buffer.load_state_dict(d["replay"])
+        self.rng.bit_generator.state = d["rng"]
+        self.demo_rng.bit_generator.state = d["demo_rng"]
+        torch.set_rng_state(d["torch_rng"])
+        for k, v in d["counters"].items():
+            setattr(self, k, int(v))
+
+    def save(self, path: str | Path, include_replay: bool | None = None, extra: dict | None = None) -> Path:
+        """Atomic write (tmp file + rename): an interrupted save never leaves a broken checkpoint."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        d = self.state_dict(self.cfg.save_replay if include_replay is None else include_replay)
+        d["extra"] = extra or {}
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save(d, tmp)
+        os.replace(tmp, path)
+        return path
+
+    @staticmethod
+    def read_checkpoint(path: str | Path) -> dict:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"checkpoint not found: {path}")
+        try:
+            return torch.load(path, map_location="cpu", weights_only=False)
+        except Exception as exc:  # noqa: BLE001 - a broken file of any kind
+            raise ValueError(f"{path}: not a readable checkpoint ({exc})") from exc
+
+    @classmethod
+    def load(cls, path: str | Path, cfg: LearnerConfig, spec: EnvSpec) -> "Learner":
+        d = cls.read_checkpoint(path)
+        learner = cls(cfg, spec)
+        try:
+            learner.load_state_dict(d)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from exc
+        return learner
+
+
+def config_differences(a: dict, b: dict, ignore: tuple[str, ...] = (), prefix: str = "") -> list[tuple[str, object, object]]:
+    """Dotted keys whose values differ between two config dicts."""
+    out = []
+    for k in sorted(set(a) | set(b)):
+        key = prefix + k
+        if key in ignore:
+            continue
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += config_differences(va, vb, ignore, key + ".")
+        elif va != vb:
+            out.append((key, va, vb))
+    return out

@@ -1,0 +1,324 @@
+"""Preallocated episode replay with HER relabelling and transition-level PER.
+
+Layout: episodes are stored whole in a ring of ``n_slots = capacity //
+max_episode_steps`` slots of float32 arrays (FIFO: the oldest episode is
+overwritten). Transition (slot, t) has the flat index ``slot * T + t``,
+which is also its leaf in the sum tree. Episodes longer than T (e.g. long
+teleoperated demonstrations) are split into chunks of at most T steps, each
+chunk keeping the episode's desired goal; shorter ones leave their padding
+leaves at priority 0, so they are never sampled.
+
+Sampling (HER "future", composed with PER):
+  1. draw B transitions from the sum tree, stratified, P(i) = p_i / sum p
+     (with ``prioritized=False`` every stored transition has p = 1, unless
+     the prioritization augmentation gives it a neural priority);
+  2. with probability ``future_p = 1 - 1/(1+k)`` replace the goal by the
+     achieved goal of a uniformly chosen later step t' in [t+1, L];
+  3. recompute every reward from (achieved_goal[t+1], goal) with the env's
+     ``compute_reward``; add the neural reward bonus only to transitions
+     that kept their original goal (``relabelled`` is False);
+  4. importance-sampling weights w_i = (N P(i))^-beta / max_batch w.
+The TD error of a (possibly relabelled) sample updates the priority of its
+transition (slot, t): priority belongs to the transition, the goal is a
+sampling-time choice. Priorities p_i = augment_priority(|delta| + eps) **
+alpha; new transitions get the largest base priority seen so far.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from neuroloop_nodes.agent.augmentation import augment_priority, augment_reward
+from neuroloop_nodes.types import Episode
+
+__all__ = ["SumTree", "HerReplayBuffer", "Batch", "check_episode"]
+
+
+class SumTree:
+    """Binary sum tree over ``capacity`` leaves in one float64 array (root at 1)."""
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"SumTree capacity must be >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        self.size = 1 << max(1, (self.capacity - 1).bit_length())
+        self.depth = self.size.bit_length() - 1
+        self.tree = np.zeros(2 * self.size, np.float64)
+
+    @property
+    def total(self) -> float:
+        return float(self.tree[1])
+
+    def get(self, idx: np.ndarray) -> np.ndarray:
+        return self.tree[np.asarray(idx) + self.size]
+
+    def update(self, idx: np.ndarray, values: np.ndarray) -> None:
+        """Set leaves idx to values (for repeated indices the last one wins)."""
+        idx = np.asarray(idx, dtype=np.int64).ravel()
+        values = np.broadcast_to(np.asarray(values, dtype=np.float64), idx.shape)
+        if idx.size == 0:
+            return
+        if np.any(values < 0) or not np.all(np.isfinite(values)):
+            raise ValueError("SumTree priorities must be finite and >= 0")
+        if idx.min() < 0 or idx.max() >= self.capacity:
+            raise IndexError(f"SumTree leaf index out of range [0, {self.capacity})")
+        # keep the last occurrence of each index
+        rev_unique, rev_first = np.unique(idx[::-1], return_index=True)
+        last = idx.size - 1 - rev_first
+        pos = rev_unique + self.size
+        self.tree[pos] = values[last]
+        pos = np.unique(pos >> 1)
+        for _ in range(self.depth):
+            self.tree[pos] = self.tree[2 * pos] + self.tree[2 * pos + 1]
+            pos = np.unique(pos >> 1)
+
+    def find(self, values: np.ndarray) -> np.ndarray:
+        """Leaf indices whose cumulative-sum interval contains each value.
+
+        Never returns a zero-priority leaf while the total is positive: the
+        descent only enters subtrees with positive mass.
+        """
+        values = np.array(values, dtype=np.float64)
+        node = np.ones(values.shape, np.int64)
+        tree = self.tree
+        for _ in range(self.depth):
+            left = 2 * node
+            lv = tree[left]
+            right_mass = tree[left + 1]
+            go_right = (values >= lv) & (right_mass > 0)
+            values = np.where(go_right, values - lv, values)
+            node = left + go_right
+        return node - self.size
+
+    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n leaves, stratified: one uniform draw in each of n equal segments."""
+        total = self.total
+        if total <= 0:
+            raise ValueError("cannot sample from an empty SumTree")
+        seg = total / n
+        values = (np.arange(n) + rng.random(n)) * seg
+        return self.find(np.minimum(values, np.nextafter(total, 0)))
+
+
+def check_episode(ep: Episode, obs_dim: int, goal_dim: int, action_dim: int, where: str = "episode") -> None:
+    """Raise ValueError naming the field of ``ep`` whose shape or values are wrong."""
+    if not isinstance(ep, Episode):
+        raise ValueError(f"{where}: expected an Episode, got {type(ep).__name__}")
+    acts = np.asarray(ep.actions)
+    t = acts.shape[0] if acts.ndim == 2 else -1
+    if t < 1:
+        raise ValueError(f"{where}: field 'actions' must have shape (T>=1, {action_dim}), got {acts.shape}")
+    expect = {
+        "obs": (t + 1, obs_dim),
+        "achieved_goal": (t + 1, goal_dim),
+        "desired_goal": (goal_dim,),
+        "actions": (t, action_dim),
+        "rewards": (t,),
+        "successes": (t,),
+    }
+    for name, shape in expect.items():
+        got = np.shape(getattr(ep, name))
+        if got != shape:
+            raise ValueError(f"{where}: field '{name}' must have shape {shape}, got {got}")
+        if not np.all(np.isfinite(np.asarray(getattr(ep, name), dtype=np.float64))):
+            raise ValueError(f"{where}: field '{name}' contains NaN or inf")
+
+
+@dataclass
+class Batch:
+    obs: np.ndarray  # (B, obs_dim)
+    goal: np.ndarray  # (B, goal_dim), relabelled where relabelled
+    action: np.ndarray  # (B, action_dim)
+    reward: np.ndarray  # (B,) recomputed, neural bonus added where allowed
+    next_obs: np.ndarray  # (B, obs_dim)
+    weight: np.ndarray  # (B,) importance-sampling weights (1 for uniform)
+    index: np.ndarray  # (B,) transition leaves, for update_priorities
+    relabelled: np.ndarray  # (B,) bool
+    q_bonus: np.ndarray  # (B,) neural Q bonus
+    q_mask: np.ndarray  # (B,) bool: apply q_bonus (signal, Q augmented, goal not relabelled)
+    next_goal_reached: np.ndarray  # (B,) bool: env reward of (ag[t+1], goal) == 0
+
+
+SOURCES = {"online": 0, "demonstration": 1, "evaluation": 2}
+
+
+class HerReplayBuffer:
+    """Episode storage + HER relabelling + sum-tree prioritised sampling."""
+
+    def __init__(
+        self,
+        capacity: int,
+        max_episode_steps: int,
+        obs_dim: int,
+        goal_dim: int,
+        action_dim: int,
+        compute_reward: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        her_k: int = 4,
+        prioritized: bool = True,
+        alpha: float = 0.6,
+        priority_eps: float = 1e-6,
+        priority_floor: float = 1e-3,
+        beta_priority: float = 1.0,
+        beta_reward: float = 1.0,
+    ) -> None:
+        T = int(max_episode_steps)
+        self.T = T
+        self.n_slots = int(capacity) // T
+        if self.n_slots < 1:
+            raise ValueError(f"replay capacity {capacity} is smaller than one episode ({T} steps)")
+        self.capacity = self.n_slots * T
+        self.obs_dim, self.goal_dim, self.action_dim = obs_dim, goal_dim, action_dim
+        self.compute_reward = compute_reward
+        self.future_p = 1.0 - 1.0 / (1.0 + her_k)
+        self.prioritized = prioritized
+        self.alpha = alpha
+        self.priority_eps = priority_eps
+        self.priority_floor = priority_floor
+        self.beta_priority = beta_priority
+        self.beta_reward = beta_reward
+
+        S = self.n_slots
+        self.obs = np.zeros((S, T + 1, obs_dim), np.float32)
+        self.ag = np.zeros((S, T + 1, goal_dim), np.float32)
+        self.goal = np.zeros((S, goal_dim), np.float32)
+        self.actions = np.zeros((S, T, action_dim), np.float32)
+        self.bonus = np.zeros((S, T, 3), np.float32)  # columns: reward, priority, q
+        self.mask = np.zeros((S, T, 3), bool)
+        self.length = np.zeros(S, np.int32)
+        self.source = np.zeros(S, np.int8)
+        self.tree = SumTree(self.capacity)
+        self.max_priority = 1.0  # largest base priority (|delta| + eps) seen
+        self.next_slot = 0
+        self.n_episodes_stored = 0  # slots in use
+        self.n_transitions = 0
+        self.total_added = 0  # transitions ever added
+
+    # -- storage ----------------------------------------------------------------
+    @property
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.obs, self.ag, self.goal, self.actions, self.bonus, self.mask,
+                                      self.length, self.source, self.tree.tree))
+
+    def __len__(self) -> int:
+        return self.n_transitions
+
+    def add_episode(self, ep: Episode, bonus: np.ndarray | None = None, mask: np.ndarray | None = None,
+                    source: str | None = None, where: str = "episode") -> None:
+        """Store an episode (split into chunks of at most T steps)."""
+        check_episode(ep, self.obs_dim, self.goal_dim, self.action_dim, where)
+        L = ep.n_steps
+        if bonus is None:
+            bonus = np.zeros((L, 3), np.float32)
+        if mask is None:
+            mask = np.zeros((L, 3), bool)
+        if np.shape(bonus) != (L, 3) or np.shape(mask) != (L, 3):
+            raise ValueError(f"{where}: bonus and mask must have shape ({L}, 3), got {np.shape(bonus)} and {np.shape(mask)}")
+        src = SOURCES[source or ep.source] if (source or ep.source) in SOURCES else 0
+        for start in range(0, L, self.T):
+            stop = min(start + self.T, L)
+            self._write_slot(ep, start, stop, bonus[start:stop], mask[start:stop], src)
+
+    def _write_slot(self, ep: Episode, start: int, stop: int, bonus, mask, src: int) -> None:
+        s, n, T = self.next_slot, stop - start, self.T
+        if self.length[s] > 0:
+            self.n_transitions -= int(self.length[s])
+        else:
+            self.n_episodes_stored += 1
+        self.obs[s, : n + 1] = ep.obs[start : stop + 1]
+        self.ag[s, : n + 1] = ep.achieved_goal[start : stop + 1]
+        self.obs[s, n + 1 :] = 0
+        self.ag[s, n + 1 :] = 0
+        self.goal[s] = ep.desired_goal
+        self.actions[s, :n] = ep.actions[start:stop]
+        self.actions[s, n:] = 0
+        self.bonus[s, :n] = bonus
+        self.bonus[s, n:] = 0
+        self.mask[s, :n] = mask
+        self.mask[s, n:] = False
+        self.length[s] = n
+        self.source[s] = src
+        leaves = s * T + np.arange(T)
+        pri = np.zeros(T)
+        pri[:n] = self._priority(np.full(n, self.max_priority if self.prioritized else 1.0), bonus[:, 1], mask[:, 1])
+        self.tree.update(leaves, pri)
+        self.n_transitions += n
+        self.total_added += n
+        self.next_slot = (s + 1) % self.n_slots
+
+    def _priority(self, base: np.ndarray, bonus: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        p = augment_priority(base, bonus, mask, self.beta_priority, self.priority_floor)
+        return p**self.alpha if self.prioritized else p
+
+    # -- sampling -----------------------------------------------------------------
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
+        if self.n_transitions == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        T = self.T
+        leaves = self.tree.sample(batch_size, rng)
+        slot, t = np.divmod(leaves, T)
+        L = self.length[slot]
+        obs = self.obs[slot, t]
+        next_obs = self.obs[slot, t + 1]
+        ag_next = self.ag[slot, t + 1]
+        goal = self.goal[slot].copy()
+        relabel = rng.random(batch_size) < self.future_p
+        future_t = t + 1 + np.floor(rng.random(batch_size) * (L - t)).astype(np.int64)
+        goal[relabel] = self.ag[slot[relabel], future_t[relabel]]
+        env_reward = np.asarray(self.compute_reward(ag_next, goal), np.float32)
+        keep = ~relabel
+        reward = augment_reward(env_reward, self.bonus[slot, t, 0], self.mask[slot, t, 0] & keep, self.beta_reward)
+        p = self.tree.get(leaves) / self.tree.total
+        w = (self.n_transitions * p) ** (-beta)
+        w = (w / w.max()).astype(np.float32)
+        return Batch(
+            obs=obs, goal=goal, action=self.actions[slot, t], reward=reward, next_obs=next_obs, weight=w,
+            index=leaves, relabelled=relabel, q_bonus=self.bonus[slot, t, 2], q_mask=self.mask[slot, t, 2] & keep,
+            next_goal_reached=env_reward == 0,
+        )
+
+    def update_priorities(self, index: np.ndarray, td_abs: np.ndarray) -> None:
+        """Priorities from TD errors (no-op for uniform replay)."""
+        if not self.prioritized:
+            return
+        base = np.abs(np.asarray(td_abs, np.float64)) + self.priority_eps
+        self.max_priority = max(self.max_priority, float(base.max()))
+        slot, t = np.divmod(np.asarray(index), self.T)
+        self.tree.update(index, self._priority(base, self.bonus[slot, t, 1], self.mask[slot, t, 1]))
+
+    # -- checkpointing ------------------------------------------------------------------
+    _ARRAYS = ("obs", "ag", "goal", "actions", "bonus", "mask", "length", "source")
+
+    def state_dict(self) -> dict:
+        used = self.n_episodes_stored  # slots [0, used) are filled (ring fills in order)
+        d = {name: getattr(self, name)[:used].copy() for name in self._ARRAYS}
+        d.update(
+            leaves=self.tree.tree[self.tree.size : self.tree.size + self.capacity].copy(),
+            max_priority=self.max_priority, next_slot=self.next_slot, n_episodes_stored=used,
+            n_transitions=self.n_transitions, total_added=self.total_added,
+            shape=(self.n_slots, self.T, self.obs_dim, self.goal_dim, self.action_dim),
+        )
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        shape = (self.n_slots, self.T, self.obs_dim, self.goal_dim, self.action_dim)
+        if tuple(d["shape"]) != shape:
+            raise ValueError(f"replay buffer state has shape (slots, T, obs, goal, action) = {tuple(d['shape'])}, "
+                             f"this buffer {shape}")
+        used = int(d["n_episodes_stored"])
+        for name in self._ARRAYS:
+            getattr(self, name)[:] = 0
+            getattr(self, name)[:used] = d[name]
+        self.tree.tree[:] = 0
+        self.tree.tree[self.tree.size : self.tree.size + self.capacity] = d["leaves"]
+        # rebuild internal nodes bottom-up
+        for level in range(self.tree.depth - 1, -1, -1):
+            lo, hi = 1 << level, 1 << (level + 1)
+            self.tree.tree[lo:hi] = self.tree.tree[2 * lo : 2 * hi : 2] + self.tree.tree[2 * lo + 1 : 2 * hi : 2]
+        self.max_priority = float(d["max_priority"])
+        self.next_slot = int(d["next_slot"])
+        self.n_episodes_stored = used
+        self.n_transitions = int(d["n_transitions"])
+        self.total_added = int(d["total_added"])
