@@ -1,0 +1,93 @@
+"""The synthetic generator writes the real layout, says it is synthetic, and loads back consistently."""
+
+import json
+import pickle
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from neuroloop_nodes.data.demonstrations import load_demonstrations
+from neuroloop_nodes.data.features import CHANNELS
+from neuroloop_nodes.data.labels import Stamping, episode_labels, stamp
+from neuroloop_nodes.data.loader import load_dataset
+from neuroloop_nodes.data.synthetic import SyntheticConfig
+from neuroloop_nodes.decoders.evaluation import dataset_windows
+from neuroloop_nodes.configbase import ConfigError
+
+
+def test_layout_and_synthetic_markers(small_dataset):
+    root, meta = small_dataset
+    marker = json.loads((root / "SYNTHETIC_DATASET.json").read_text())
+    assert marker["synthetic"] is True and "SYNTHETIC" in (root / "README.md").read_text()
+    f = sorted((root / "fNIRS" / "FilteredData").glob("*_processed.csv"))
+    lab = sorted((root / "fNIRS" / "LabeledData").glob("*_LabeledData.csv"))
+    task = sorted((root / "TaskData").glob("*.pickle"))
+    assert len(f) == len(lab) == len(task) == 6
+    df = pd.read_csv(f[0], index_col=0, dtype={"pid": str})
+    assert [c for c in df.columns if c in CHANNELS] == list(CHANNELS)
+    assert df["synthetic"].all() and df["pid"].iloc[0] == "001"  # zero-padded, as in the real files
+    ldf = pd.read_csv(lab[0], index_col=0, dtype={"pid": str}, nrows=5)
+    assert ldf["synthetic"].all() and ldf["pid"].iloc[0] == "1"  # unpadded, as in the real files
+    assert "\n" in ldf["states"].iloc[0]  # numpy repr with embedded newlines
+    with open(task[0], "rb") as fh:
+        raw = pickle.load(fh)
+    assert raw["synthetic"] is True and "SYNTHETIC" in raw["notice"] and raw["NumberOfDemos"] >= 1
+    # DSphi channels are 10-100x the DSI channels
+    assert 5 < df["L_O_DSphi"].std() / df["L_O_DSI"].std() < 100
+
+
+def test_clock_offsets_recovered(small_dataset):
+    root, meta = small_dataset
+    ds = load_dataset(root)
+    assert ds.synthetic and len(ds.sessions) == 6 and not ds.skipped
+    for s in ds.sessions:
+        true = meta["clock_offsets_s"][s.key]
+        assert s.clock_offset_s == pytest.approx(true, abs=0.1), s.key
+
+
+def test_demonstrations_match_definitions(small_dataset):
+    root, meta = small_dataset
+    eps = load_demonstrations(root, "passive")
+    assert eps and len({e.episode_id for e in eps}) == len(eps)
+    thr = meta["ternary_thresholds"]["RW"]
+    for e in eps:
+        e.validate()
+        assert e.source == "demonstration" and e.participant in {"001", "002", "003"}
+        assert e.step_times.shape == (e.n_steps,) and np.all(np.diff(e.step_times) > 0)
+        b = e.labels["binary"]
+        assert np.all(b == (0 if e.successes[-1] else 1))  # episode stamping: every step
+        if not e.successes[-1]:
+            assert set(e.labels["ternary"]) <= {1, 2}
+        assert 0.0 <= e.labels["continuous"].min() and e.labels["continuous"].max() <= 1.0
+    assert thr > 0
+    active = load_demonstrations(root, "active")
+    assert np.mean([e.labels["binary"][0] for e in active]) > 0.5  # active: mostly not optimal
+
+
+def test_stamping_rules():
+    dev = np.array([0.1, 0.5, 2.0, 0.3, 0.2])
+    assert stamp(1, dev, Stamping.EPISODE).tolist() == [1, 1, 1, 1, 1]
+    assert stamp(2, dev, Stamping.FROM_PEAK).tolist() == [0, 0, 2, 2, 2]  # the authors' rule
+    assert stamp(0, dev, Stamping.FROM_PEAK).tolist() == [0] * 5
+    lab = episode_labels(dev, success=False, threshold=3.0)
+    assert lab["binary"].tolist() == [1] * 5 and lab["ternary"].tolist() == [2] * 5  # sum 3.1 >= 3.0
+    assert episode_labels(dev, success=False, threshold=4.0)["ternary"][0] == 1
+    assert episode_labels(dev, success=True, threshold=0.0)["ternary"][0] == 0
+
+
+def test_windows_never_cross_sessions(small_dataset):
+    ws = dataset_windows(load_dataset(small_dataset[0]), stride=1)
+    assert len(ws) > 100 and ws.features.shape[1] == 48 and ws.samples.shape[1:] == (21, 8)
+    for key in set(ws.session):
+        t = ws.end_time[ws.session == key]
+        assert np.all(np.diff(t) > 0)
+    # windows span exactly 20 grid intervals of 1/5.2 s
+    assert np.all(np.isfinite(ws.labels["binary"]))
+
+
+def test_config_is_strict():
+    with pytest.raises(ConfigError, match="label_strenght"):
+        SyntheticConfig.from_dict({"label_strenght": 1.0})
+    with pytest.raises(ConfigError):
+        SyntheticConfig(label_strength=-1.0)
