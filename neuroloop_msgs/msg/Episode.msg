@@ -11,6 +11,8 @@ int64 episode_id                # unique within its source
 uint8 source
 uint32 policy_version           # PolicyWeights.version that acted (0 = none/scripted)
 string participant              # demonstrations: whose session it comes from
+uint32 sequence_index           # position in a finite stream (demonstrations: 0 .. sequence_length-1)
+uint32 sequence_length          # size of that stream; 0 = open-ended (online episodes)
 
 uint32 n_steps                  # T
 uint32 obs_dim                  # 25 for Fetch
