@@ -1,0 +1,181 @@
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from neuroloop_nodes.agent.config import ConfigError
+from neuroloop_nodes.agent.learner import EnvSpec, Learner, actor_from_state
+from neuroloop_nodes.agent.trainer import Trainer
+from neuroloop_nodes.sim.fetch import make_env
+from neuroloop_nodes.types import Episode, Feedback, Granularity
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def reach_env():
+    return make_env("FetchReach-v4")
+
+
+def test_evaluation_has_its_own_rng(tiny_cfg, reach_env):
+    env, eval_env = reach_env, make_env("FetchReach-v4")
+    L = Learner(tiny_cfg, EnvSpec.from_env(env))
+    env.reset(seed=11)
+    L.add_episode(env.rollout(L.policy(True)))
+    rng_before = L.rng.bit_generator.state
+    env_before = env.rng_state()
+    r1 = L.evaluate(eval_env)
+    r2 = L.evaluate(eval_env)
+    assert L.rng.bit_generator.state == rng_before  # training RNG untouched
+    assert env.rng_state() == env_before  # training env untouched
+    assert r1.successes == r2.successes and r1.returns == r2.returns  # fixed seed set
+
+
+def test_actor_state_reproduces_policy(tiny_cfg, reach_env):
+    L = Learner(tiny_cfg, EnvSpec.from_env(reach_env))
+    o, ag, g = reach_env.reset(seed=0)
+    L.add_episode(reach_env.rollout(L.policy(True)))
+    st = L.actor_state()
+    assert st.params.dtype == np.float32 and st.params.ndim == 1
+    np.testing.assert_allclose(actor_from_state(st)(o, ag, g), L.act(o, g, explore=False), atol=1e-6)
+
+
+def test_update_schedule_counts_online_data(tiny_cfg, reach_env):
+    cfg = tiny_cfg.with_overrides({"schedule.unit": "episodes", "schedule.every": 2, "schedule.gradient_steps": 3})
+    L = Learner(cfg, EnvSpec.from_env(reach_env))
+    reach_env.reset(seed=0)
+    done = []
+    for _ in range(5):
+        L.add_episode(reach_env.rollout(L.policy(True)))
+        done.append(L.maybe_update())
+    assert done == [0, 3, 0, 3, 0] and L.updates == 6 and L.version == 2
+
+
+def _demo(T=50, obs_dim=25):
+    z = np.zeros
+    ep = Episode(obs=z((T + 1, obs_dim), np.float32), achieved_goal=z((T + 1, 3), np.float32),
+                 desired_goal=z(3, np.float32), actions=z((T, 4), np.float32), rewards=-np.ones(T, np.float32),
+                 successes=z(T, bool), source="demonstration")
+    return ep, Feedback(Granularity.TERNARY, np.zeros(T, np.int64), np.ones(T, np.float32))
+
+
+def test_demonstration_with_wrong_shapes_is_named():
+    env = make_env("FetchPickAndPlace-v4")
+    from neuroloop_nodes.agent.config import LearnerConfig
+
+    cfg = LearnerConfig.from_dict(dict(replay=dict(capacity=1000), augmentation=dict(condition="q_augmentation"),
+                                       ddpg=dict(actor_hidden=[8], critic_hidden=[8])))
+    L = Learner(cfg, EnvSpec.from_env(env))
+    good, bad = _demo(), _demo()
+    bad[0].achieved_goal = bad[0].achieved_goal[:, :2]
+    with pytest.raises(ValueError, match=r"demonstration 1 .*'achieved_goal' must have shape \(51, 3\), got \(51, 2\)"):
+        L.inject_demonstrations([good, bad])
+    with pytest.raises(ValueError, match="tuple"):
+        L.inject_demonstrations([good[0]])
+    ep, fb = _demo()
+    fb.confidence = fb.confidence[:10]
+    with pytest.raises(ValueError, match="feedback has 50 steps"):
+        L.inject_demonstrations([(ep, fb)])
+    assert L.inject_demonstrations([good]) == 50 and L.injected_steps == 50 and L.env_steps == 50
+
+
+def test_checkpoint_from_another_config_is_refused(tiny_cfg, reach_env, tmp_path):
+    spec = EnvSpec.from_env(reach_env)
+    path = Learner(tiny_cfg, spec).save(tmp_path / "c.pt")
+    other = tiny_cfg.with_overrides({"ddpg.gamma": 0.9, "ddpg.critic_hidden": [16]})
+    with pytest.raises(ConfigError, match=r"ddpg.critic_hidden: checkpoint \[32, 32\] vs now \[16\].*|ddpg.critic_hidden"):
+        Learner.load(path, other, spec)
+    with pytest.raises(ConfigError, match="ddpg.gamma: checkpoint 0.98 vs now 0.9"):
+        Learner.load(path, other, spec)
+    # run-length keys may change on resume
+    Learner.load(path, tiny_cfg.replace(total_steps=5000), spec)
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable checkpoint"):
+        Learner.load(tmp_path / "junk.pt", tiny_cfg, spec)
+    with pytest.raises(FileNotFoundError):
+        Learner.load(tmp_path / "missing.pt", tiny_cfg, spec)
+
+
+def _rows(tr):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in tr.rows]
+
+
+def test_resume_is_bit_identical(tiny_cfg, tmp_path):
+    full = Trainer(tiny_cfg, tmp_path / "full", progress=False, run_name="r")
+    assert full.run() == "done"
+    half = Trainer(tiny_cfg.replace(total_steps=500), tmp_path / "half", progress=False, run_name="r")
+    half.run()
+    resumed = Trainer(tiny_cfg, tmp_path / "half", progress=False, run_name="r")
+    resumed.resume()
+    assert resumed.run() == "done"
+    a, b = full.learner.state_dict(), resumed.learner.state_dict()
+    for k in ("actor", "critic", "actor_target", "critic_target"):
+        for name, t in a["agent"][k].items():
+            assert torch.equal(t, b["agent"][k][name]), (k, name)
+    assert a["rng"] == b["rng"] and a["counters"] == b["counters"]
+    assert np.array_equal(a["replay"]["obs"], b["replay"]["obs"])
+    assert np.array_equal(a["replay"]["leaves"], b["replay"]["leaves"])
+    assert _rows(full) == _rows(resumed)
+    assert full.learner.updates > 0
+
+
+def test_finetune_threshold_injects_once_success_reached(tmp_path):
+    from neuroloop_nodes.agent.config import LearnerConfig
+
+    cfg = LearnerConfig.from_dict(dict(
+        total_steps=300, torch_threads=1, replay=dict(capacity=5000),
+        ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=16),
+        schedule=dict(unit="episodes", every=1, gradient_steps=1),
+        augmentation=dict(condition="all"), eval=dict(every_steps=100, n_episodes=1)))
+    demos = [_demo(), _demo()]
+    tr = Trainer(cfg, tmp_path / "t0", demos=demos, progress=False)
+    tr.run()
+    assert tr.rows[0]["env_steps"] == 0 and tr.rows[0]["injected"] is False
+    assert tr.rows[1]["injected"] is True and tr.learner.injected_steps == 100
+    never = Trainer(cfg.with_overrides({"demos.finetune_threshold": 1.0}), tmp_path / "t1", demos=demos, progress=False)
+    never.run()  # an untrained policy never reaches success 1.0 on pick-and-place
+    assert never.learner.injected_steps == 0 and not never.injected
+
+
+def _cli(args, **kw):
+    env = dict(os.environ, PYTHONPATH=str(REPO / "neuroloop_nodes"))
+    return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.agent.cli", *args], env=env, cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+TINY_SETS = ["--set", "env_id=FetchReach-v4", "--set", "torch_threads=1", "--set", "replay.capacity=5000",
+             "--set", "ddpg.actor_hidden=[32]", "--set", "ddpg.critic_hidden=[32]", "--set", "eval.n_episodes=2",
+             "--set", "eval.every_steps=500", "--set", "augmentation.condition=none"]
+
+
+def test_cli_sigint_leaves_usable_checkpoint_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    p = _cli(["train", "--out", str(out), "--no-progress", "--schedule", "her", "--set", "total_steps=1000000", *TINY_SETS])
+    deadline = time.time() + 60
+    while not (out / "results.csv").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 130, stderr
+    assert '"status": "interrupted"' in stdout
+    d = Learner.read_checkpoint(out / "checkpoint.pt")
+    steps = d["counters"]["env_steps"]
+    assert steps > 0
+    # resume with a larger... smaller budget: finishes at once, from the checkpoint
+    p = _cli(["train", "--out", str(out), "--no-progress", "--resume", "--set", f"total_steps={steps + 100}"])
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 0, stderr
+    assert Learner.read_checkpoint(out / "checkpoint.pt")["counters"]["env_steps"] == steps + 100
+
+
+def test_cli_bad_input_exit_code(tmp_path):
+    p = _cli(["train", "--out", str(tmp_path / "x"), "--set", "ddpg.gamma=2"])
+    _, stderr = p.communicate(timeout=60)
+    assert p.returncode == 2 and "ddpg.gamma" in stderr and "[0, 1)" in stderr
