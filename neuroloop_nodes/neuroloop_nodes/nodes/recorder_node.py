@@ -1,38 +1,213 @@
 """Records the graph's topics to MCAP in rosbag2 layout.
 
-Skeleton: declares its typed parameters and endpoints; the loop issue fills in
-the behaviour over the ROS-free core.
+Every ``discovery_period_s`` the node looks at the graph, and subscribes to
+each selected topic that has a publisher, with rclpy raw subscriptions (the
+CDR bytes are written untouched) and a QoS adapted to the publishers' offered
+QoS, as rosbag2 does: reliable only if every publisher is reliable,
+transient-local only if every publisher is. The bag (``recording.bag``) is
+written crash-safely: a small chunk size, chunks closed after
+``flush_interval_s`` at the latest, metadata.yaml rewritten atomically; after
+a ``kill -9`` at most the last chunk is lost and ``./nl bag recover`` makes the
+file complete. SIGINT/SIGTERM finish the file (summary, footer) and exit 0.
 """
 
 from __future__ import annotations
 
+import importlib
+import json
+import re
 import sys
+import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from rclpy.node import Node
-
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, run_node
-from neuroloop_nodes.nodes.qos import *  # noqa: F403
+from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
+from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
+from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription
 
 
 @dataclass
 class RecorderNodeConfig(ConfigSection):
-    output_dir: str = "bags/run"
-    topics: str = "all"
+    output_dir: str = "bags/run"  # bag directory; if it exists, a _YYYYmmdd_HHMMSS suffix is added
+    overwrite: bool = False  # replace an existing output_dir instead
+    topics: str = "all"  # "all" or comma-separated topic names
+    regex: str = ""  # record topics matching this (then "all" selects nothing by itself)
+    exclude: str = "^/(rosout|parameter_events)$"  # never record topics matching this
+    discovery_period_s: float = 0.5
+    depth: int = 1000  # subscription history depth (keep-last)
+    chunk_size: int = 65536  # uncompressed bytes per MCAP chunk
+    compression: str = "zstd"  # zstd | lz4 | none (per chunk)
+    flush_interval_s: float = 0.5  # close a chunk at the latest after this: bounds a crash's loss
+    metadata_interval_s: float = 1.0  # metadata.yaml rewrites at most this often (and at every flush)
+    fsync: bool = False  # fsync after each chunk (power-loss safety; kill -9 does not need it)
+    progress_period_s: float = 5.0  # 0 = no progress log
 
     def validate(self) -> None:
-        if not self.output_dir: raise ConfigError("parameter 'output_dir' must not be empty")
+        if not self.output_dir:
+            raise ConfigError("parameter 'output_dir' must not be empty")
+        for name in ("regex", "exclude"):
+            try:
+                re.compile(getattr(self, name))
+            except re.error as exc:
+                raise ConfigError(f"parameter '{name}' is not a valid regular expression: {exc}") from None
+        if self.compression not in COMPRESSIONS:
+            raise ConfigError(f"parameter 'compression' must be one of {', '.join(COMPRESSIONS)}, got {self.compression!r}")
+        if self.chunk_size < 1024:
+            raise ConfigError(f"parameter 'chunk_size' must be >= 1024, got {self.chunk_size}")
+        if self.depth < 1:
+            raise ConfigError(f"parameter 'depth' must be >= 1, got {self.depth}")
+        for name in ("discovery_period_s", "flush_interval_s"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")
+        for name in ("metadata_interval_s", "progress_period_s"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+
+
+def to_rclpy(q: QosSpec) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=q.depth,
+                      reliability=ReliabilityPolicy[q.reliability.upper()],
+                      durability=DurabilityPolicy[q.durability.upper()])
+
+
+def message_class(type_name: str):
+    """'pkg/msg/Type' -> the Python message class (raises ImportError/AttributeError)."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def output_path(output_dir: str, overwrite: bool) -> Path:
+    path = Path(output_dir)
+    if path.exists() and any(path.iterdir()) and not overwrite:
+        path = path.with_name(f"{path.name}_{time.strftime('%Y%m%d_%H%M%S')}")
+        n = 1
+        base = path
+        while path.exists():
+            path, n = base.with_name(f"{base.name}_{n}"), n + 1
+    return path
 
 
 class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
         self.config = declare_config(self, RecorderNodeConfig)
-        pubs = {}
-        self.pubs = {k: self.create_publisher(t, topic, q) for k, (t, topic, q) in pubs.items()}
-        self.get_logger().info(f"ready: {self.config.to_dict()}")
+        c = self.config
+        self.names = set() if c.topics.strip() == "all" else {
+            t if t.startswith("/") else "/" + t for t in (s.strip() for s in c.topics.split(",")) if t}
+        self.record_all = c.topics.strip() == "all" and not c.regex
+        self.regex = re.compile(c.regex) if c.regex else None
+        self.exclude = re.compile(c.exclude) if c.exclude else None
+        try:
+            self.writer = BagWriter(output_path(c.output_dir, c.overwrite), chunk_size=c.chunk_size,
+                                    compression=c.compression, flush_interval_s=c.flush_interval_s,
+                                    metadata_interval_s=c.metadata_interval_s, fsync=c.fsync,
+                                    overwrite=c.overwrite,
+                                    custom_data={"neuroloop_recorder": json.dumps(c.to_dict(), sort_keys=True)})
+        except (BagError, OSError) as exc:
+            raise ConfigError(f"cannot create the bag at '{c.output_dir}': {exc}") from None
+        self.subs = {}
+        self.skipped: set[str] = set()
+        self.offered: dict[str, list[QosSpec]] = {}
+        self.write_error = ""
+        self.started = time.monotonic()
+        self.last_progress = (self.started, 0)
+        self.discover_timer = self.create_timer(c.discovery_period_s, self.discover_callback)
+        self.flush_timer = self.create_timer(max(0.02, c.flush_interval_s / 4), self.flush_callback)
+        if c.progress_period_s > 0:
+            self.progress_timer = self.create_timer(c.progress_period_s, self.progress_callback)
+        self.get_logger().info(f"recording to {self.writer.path}")
+        self.discover_callback()
+        self.get_logger().info(f"ready: {c.to_dict()}")
+
+    def selected(self, name: str) -> bool:
+        if self.exclude is not None and self.exclude.search(name):
+            return False
+        return self.record_all or name in self.names or bool(self.regex and self.regex.search(name))
+
+    def discover_callback(self) -> None:
+        for name, types in self.get_topic_names_and_types():
+            if name in self.skipped or not self.selected(name):
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue  # QoS unknown until a publisher appears
+            offered = []
+            for p in pubs:
+                q = QosSpec.from_rclpy(p.qos_profile)
+                if q not in offered:
+                    offered.append(q)
+            if name in self.subs:
+                self.note_new_publishers(name, offered)
+                continue
+            self.subscribe(name, types, offered, str(pubs[0].topic_type_hash))
+
+    def subscribe(self, name: str, types: list[str], offered: list[QosSpec], type_hash: str) -> None:
+        if len(types) != 1:
+            self.get_logger().warning(f"not recording {name}: it has several types {types}")
+            self.skipped.add(name)
+            return
+        type_name = types[0]
+        try:
+            cls = message_class(type_name)
+            self.writer.add_topic(name, type_name, offered, type_hash if type_hash.startswith("RIHS01_") else "")
+        except (ImportError, AttributeError, ValueError, DefinitionNotFound) as exc:
+            self.get_logger().warning(f"not recording {name} ({type_name}): {exc}")
+            self.skipped.add(name)
+            return
+        qos = adapt_subscription(offered, self.config.depth)
+        self.offered[name] = offered
+
+        def callback(data: bytes, info: dict, topic: str = name) -> None:
+            self.message_callback(topic, data, info)
+
+        self.subs[name] = self.create_subscription(cls, name, callback, to_rclpy(qos), raw=True)
+        self.get_logger().info(f"subscribed to {name} [{type_name}] {qos.reliability}/{qos.durability} "
+                               f"({len(offered)} offered QoS)")
+
+    def note_new_publishers(self, name: str, offered: list[QosSpec]) -> None:
+        known = self.offered[name]
+        for q in offered:
+            if q not in known:
+                known.append(q)
+                self.writer.add_offered_qos(name, q)
+                sub_reliable = all(k.reliability == "reliable" for k in known[:-1])
+                if sub_reliable and q.reliability == "best_effort":
+                    self.get_logger().warning(f"a best-effort publisher joined {name}; the reliable "
+                                              "recording subscription does not match it")
+
+    def message_callback(self, topic: str, data: bytes, info: dict) -> None:
+        now = time.time_ns()
+        log_time = info.get("received_timestamp") or now
+        publish_time = info.get("source_timestamp") or log_time
+        try:
+            self.writer.write(topic, data, log_time, publish_time, info.get("publication_sequence_number") or 0)
+        except (OSError, BagError) as exc:
+            if not self.write_error:
+                self.write_error = str(exc)
+                self.get_logger().error(f"cannot write to the bag: {exc}")
+
+    def flush_callback(self) -> None:
+        self.writer.tick()
+
+    def progress_callback(self) -> None:
+        now, n = time.monotonic(), self.writer.message_count
+        t0, n0 = self.last_progress
+        self.last_progress = (now, n)
+        rate = (n - n0) / max(now - t0, 1e-9)
+        self.get_logger().info(
+            f"recorded {n} messages on {len(self.subs)} topics ({rate:.0f} msg/s, "
+            f"{self.writer.bytes_written / 1e6:.2f} MB, {self.writer.chunks_written} chunks, "
+            f"{self.writer.committed_count} on disk)")
+
+    def close(self) -> None:
+        info = self.writer.close()
+        counts = ", ".join(f"{t.name}: {t.message_count}" for t in info.topics) or "no topics"
+        self.get_logger().info(f"bag finished: {self.writer.path} ({info.message_count} messages; {counts})")
 
 
 def main(args: list[str] | None = None) -> None:
