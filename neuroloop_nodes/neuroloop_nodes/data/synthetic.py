@@ -62,7 +62,7 @@ class SyntheticConfig(ConfigSection):
     passive_episode_steps: int = 50
     active_episode_steps: int = 100
     step_period_s: float = 0.106
-    label_strength: float = 0.7  # label-dependent amplitude / noise std; tuned, see module docstring
+    label_strength: float = 1.8  # label-dependent amplitude / noise std; tuned, see module docstring
     hrf_peak_s: float = 5.0
     sample_rate_hz: float = 5.2
     stamping: str = "episode"
@@ -298,7 +298,7 @@ def _write_session(out: Path, cfg, rng, cond, pid, eps, task_t0, offset, thresho
     step_t = np.array([r[0] for r in rows])
     step_drive = np.array([TERNARY_DRIVE[eps[r[1]]["labels"]["ternary"][r[2]]] for r in rows])
     # fNIRS clock = task clock + offset; recording spans the task plus margins
-    f0, f1 = step_t[0] + offset - 2.0, step_t[-1] + offset + 3.0
+    f0, f1 = step_t[0] + offset - 6.0, step_t[-1] + offset + 3.0  # a short rest baseline first
     st = _burst_times(f0, f1, rng, cfg.sample_rate_hz)
     vals = _fnirs(rng, st, step_t + offset, step_drive, cfg)
     times = pd.to_datetime(np.round(st * 1e9).astype(np.int64))

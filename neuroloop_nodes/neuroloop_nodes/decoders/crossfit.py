@@ -32,14 +32,16 @@ from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTas
 def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | str, granularity: Granularity | str,
                           noise_tau: float = 0.0, seed: int = 0, decoder: str = "mlp", train_stride: int = 5,
                           max_lag_s: float = 0.5, regressor_noise_sigma: float | None = None,
-                          progress: bool = False, **decoder_kwargs) -> list[tuple[Episode, Feedback]]:
+                          progress: bool = False, fold_log: list | None = None,
+                          **decoder_kwargs) -> list[tuple[Episode, Feedback]]:
     """[(Episode, Feedback)] for every demonstration episode of ``task``, cross-fitted by participant.
 
     noise_tau: classifier label-flip probability (uniform over the other
     classes); for the continuous granularity the same value is used as the
     standard deviation of Gaussian noise on the error estimate unless
     ``regressor_noise_sigma`` is given. Seeded by ``seed`` (decoder training
-    uses ``seed`` too).
+    uses ``seed`` too). ``fold_log``, if a list, receives one
+    (participant, participants the decoding model was trained on) per fold.
     """
     from tqdm.auto import tqdm
 
@@ -63,6 +65,8 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
         dec = create(decoder, granularity=g, **decoder_kwargs)
         dec.fit(ws.features[train], y, groups=ws.participant[train])
         dec.trained_on = sorted(set(ws.participant[train].tolist()))
+        if fold_log is not None:
+            fold_log.append((pid, list(dec.trained_on)))
         for s in [s for s in ds.sessions if s.participant == pid]:
             full = make_windows(s.times, s.values, stride=1)
             if len(full) == 0 or s.clock_offset_s is None:

@@ -148,7 +148,8 @@ class MLPDecoder:
         if is_clf and len(np.unique(ytr)) < self.n_classes:
             raise ValueError(f"training data holds classes {sorted(np.unique(ytr).tolist())} only; "
                              f"a {self.granularity.value} decoder needs all of 0..{self.n_classes - 1}")
-        if is_clf and self.config.calibrate and cal is not None and len(np.unique(y[cal])) >= 2:
+        # temperature scaling needs every class in the held-out split; otherwise keep raw probabilities
+        if is_clf and self.config.calibrate and cal is not None and len(np.unique(y[cal])) == self.n_classes:
             calib = CalibratedClassifierCV(FrozenEstimator(est), method="temperature")
             calib.fit(X[cal], y[cal])
             self.model = calib

@@ -1,0 +1,29 @@
+"""Smoke tests of the decoder command line on the small synthetic dataset."""
+
+import json
+
+from neuroloop_nodes.decoders import registry
+from neuroloop_nodes.decoders.cli import main
+
+
+def test_evaluate_prints_table(small_dataset, tmp_path, capsys):
+    out = tmp_path / "m.json"
+    assert main(["evaluate", str(small_dataset[0]), "--task", "passive", "--granularity", "binary",
+                 "-q", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "macroF1" in text and "SYNTHETIC" in text and "binary" in text
+    assert "f1_macro" in json.loads(out.read_text())["binary"]["pooled"]
+
+
+def test_train_saves_loadable_artifact(small_dataset, tmp_path, capsys):
+    art = tmp_path / "art" / "ternary_passive"
+    assert main(["train", str(small_dataset[0]), "--granularity", "ternary", "--out", str(art), "-q"]) == 0
+    dec = registry.load_artifact(art)
+    meta = json.loads(art.with_suffix(".json").read_text())
+    assert meta["synthetic_data"] is True and "lopo_cv" in meta["metrics"]
+    assert dec.granularity.value == "ternary"
+
+
+def test_bad_dataset_exit_code(tmp_path, capsys):
+    assert main(["info", str(tmp_path)]) == 2
+    assert "not an fNIRS2RL dataset" in capsys.readouterr().err
