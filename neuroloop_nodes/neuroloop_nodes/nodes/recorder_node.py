@@ -197,6 +197,8 @@ class RecorderNode(Node):
     def progress_callback(self) -> None:
         now, n = time.monotonic(), self.writer.message_count
         t0, n0 = self.last_progress
+        if n == n0 and n0 != 0:
+            return  # nothing new: stay quiet
         self.last_progress = (now, n)
         rate = (n - n0) / max(now - t0, 1e-9)
         self.get_logger().info(

@@ -145,6 +145,7 @@ class BagWriter:
         self._pending = 0  # messages in the open chunk
         self._pending_since = 0.0
         self._last_metadata = 0.0
+        self._metadata_dirty = False
         self.chunks_written = 0
         self.closed = False
         self.write_metadata(force=True)
@@ -204,7 +205,7 @@ class BagWriter:
         """Closes the open chunk if it is older than flush_interval_s; call periodically."""
         if self._pending and self.flush_interval_s > 0 and time.monotonic() - self._pending_since >= self.flush_interval_s:
             self.flush(metadata=False)
-            self.write_metadata()
+        self.write_metadata()
 
     def flush(self, metadata: bool = True) -> None:
         """Closes the open chunk now and, by default, rewrites metadata.yaml."""
@@ -222,6 +223,7 @@ class BagWriter:
         self._committed_first_ns, self._committed_last_ns = self._first_ns, self._last_ns
         if self.fsync:
             self._file.fsync()
+        self._metadata_dirty = True
         self.write_metadata()
 
     # metadata -------------------------------------------------------------
@@ -235,10 +237,12 @@ class BagWriter:
                        duration_ns=(last - first) if first is not None else 0, custom_data=self.custom_data)
 
     def write_metadata(self, force: bool = False) -> None:
+        """Rewrites metadata.yaml (atomically) if chunks were finished since, at most every metadata_interval_s."""
         now = time.monotonic()
-        if force or now - self._last_metadata >= self.metadata_interval_s:
+        if force or (self._metadata_dirty and now - self._last_metadata >= self.metadata_interval_s):
             write_metadata(self.path, self.info(committed=True), fsync=self.fsync)
             self._last_metadata = now
+            self._metadata_dirty = False
 
     @property
     def message_count(self) -> int:
