@@ -43,7 +43,7 @@ case "$cmd" in
     set -e
     if [[ $rc == 5 ]]; then echo "nl: pytest collected no tests: that is a failure" >&2; exit 1; fi
     exit $rc ;;
-  run|launch|doctor)
+  run|launch|doctor|bag)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
   help|-h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' ;;

@@ -475,7 +475,7 @@ class RecoverReport:
     reason: str
 
     def __str__(self) -> str:
-        state = "was complete (reindexed)" if self.was_complete else f"was cut off: {self.reason}"
+        state = "was complete (nothing to recover)" if self.was_complete else f"was cut off: {self.reason}"
         return (f"{self.path}: {state}; {self.messages} messages on {len(self.topics)} topics in "
                 f"{self.chunks} chunks kept, {self.dropped_bytes} bytes of unfinished data dropped")
 

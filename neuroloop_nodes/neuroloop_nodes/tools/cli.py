@@ -148,6 +148,80 @@ def cmd_doctor(ns: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def cmd_bag_info(ns: argparse.Namespace) -> int:
+    """Like `ros2 bag info`: what a bag holds, read from the MCAP itself (cut-off bags too)."""
+    from neuroloop_nodes.recording.bag import BagError, BagReader
+
+    try:
+        reader = BagReader(ns.bag)
+        scan = reader.scan()
+    except (BagError, OSError) as exc:
+        raise SystemExit(f"error: {exc}") from None
+    first = scan.first_ns or 0
+    duration = (scan.last_ns - first) / 1e9 if scan.first_ns is not None else 0.0
+    state = "complete" if scan.complete else f"NOT FINISHED ({scan.error}); run: ./nl bag recover {ns.bag}"
+    print(f"Files:             {reader.mcap_path} ({scan.file_bytes / 1e6:.2f} MB)")
+    print(f"State:             {state}")
+    print(f"Storage id:        mcap ({scan.chunks} chunks)")
+    print(f"Duration:          {duration:.3f} s")
+    print(f"Start:             {time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(first / 1e9))}.{first % 10**9:09d} UTC")
+    print(f"Messages:          {scan.message_count}")
+    print("Topic information:")
+    for t in scan.topics.values():
+        q = ", ".join(f"{p.reliability}/{p.durability}" for p in t.offered_qos_profiles) or "unknown"
+        print(f"  Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
+              f"Serialization Format: {t.serialization_format} | QoS: {q}")
+    if reader.info is not None and reader.info.message_count != scan.message_count:
+        print(f"note: metadata.yaml says {reader.info.message_count} messages (it lags a crashed writer)")
+    return 0
+
+
+def cmd_bag_play(ns: argparse.Namespace) -> int:
+    """Like `ros2 bag play`: runs the bag_player node."""
+    exe = resolve_executable("neuroloop_nodes", "bag_player")
+    args = [str(exe), "--ros-args", "-p", f"bag:={ns.bag}", "-p", f"rate:={float(ns.rate)}",
+            "-p", f"wait_for_subscribers:={ns.wait_for_subscribers}"]
+    if ns.topics:
+        args += ["-p", f"topics:={','.join(ns.topics)}"]
+    if ns.remap:
+        args += ["-p", f"remap:={','.join(ns.remap)}"]
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.execv(str(exe), args)
+    return 0  # not reached
+
+
+def cmd_bag_recover(ns: argparse.Namespace) -> int:
+    """Completes a bag whose writer died (kill -9, power loss): summary, indexes, footer, metadata.yaml."""
+    from neuroloop_nodes.recording.bag import BagError, recover
+
+    try:
+        report = recover(ns.bag, force=ns.force, keep_original=ns.keep_original)
+    except (BagError, OSError) as exc:
+        raise SystemExit(f"error: {exc}") from None
+    print(report)
+    return 0
+
+
+def add_bag_commands(sub) -> None:
+    b = sub.add_parser("bag", help="like `ros2 bag`: info, play, recover MCAP bags (rosbag2 layout)")
+    bs = b.add_subparsers(dest="bag_command", required=True)
+    i = bs.add_parser("info", help="topics, counts, QoS and state of a bag")
+    i.add_argument("bag", help="bag directory (or its .mcap file)")
+    i.set_defaults(func=cmd_bag_info)
+    p = bs.add_parser("play", help="replay a bag's messages (raw CDR) on their topics")
+    p.add_argument("bag")
+    p.add_argument("--rate", "-r", type=float, default=1.0, help="1 = recorded pace, 0 = as fast as possible")
+    p.add_argument("--topics", nargs="+", default=[], help="only these recorded topics")
+    p.add_argument("--remap", nargs="+", default=[], help="/from:=/to ...")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, help="start when every topic has this many")
+    p.set_defaults(func=cmd_bag_play)
+    rc = bs.add_parser("recover", help="make a cut-off bag (writer crashed) complete again")
+    rc.add_argument("bag")
+    rc.add_argument("--force", action="store_true", help="rewrite even a complete bag")
+    rc.add_argument("--keep-original", action="store_true", help="keep the old file as *.mcap.orig")
+    rc.set_defaults(func=cmd_bag_recover)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="neuroloop", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -164,6 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     la.set_defaults(func=cmd_launch)
     d = sub.add_parser("doctor", help="exchange every message type between two processes")
     d.set_defaults(func=cmd_doctor)
+    add_bag_commands(sub)
     ns = ap.parse_args(argv)
     return ns.func(ns)
 
