@@ -53,16 +53,32 @@ class DDPG:
         self.g_norm = Normaliser(goal_dim, cfg.norm_eps, cfg.clip_obs)
         self.clip_lo = -1.0 / (1.0 - cfg.gamma)
         self.n_updates = 0
+        self._np_layers: list | None = None
 
     # -- acting ---------------------------------------------------------------------
     def _input(self, obs, goal) -> torch.Tensor:
         return torch.cat([self.o_norm(torch.as_tensor(obs)), self.g_norm(torch.as_tensor(goal))], dim=-1)
 
-    @torch.no_grad()
+    def _numpy_actor(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The actor's layers as numpy (W^T, b), refreshed after each actor step.
+
+        Acting on one observation per env step is latency-bound: numpy's
+        small matmuls skip torch's dispatch and thread pool (about 4x faster).
+        """
+        if self._np_layers is None:
+            self._np_layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+                               for m in self.actor.net if isinstance(m, torch.nn.Linear)]
+        return self._np_layers
+
     def act(self, obs: np.ndarray, goal: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Deterministic action, or exploratory (Gaussian noise_eps + random_eps uniform) if rng given."""
-        x = self._input(np.asarray(obs, np.float32)[None], np.asarray(goal, np.float32)[None])
-        u = self.actor(x)[0].numpy().astype(np.float32)
+        h = np.concatenate([self.o_norm(obs), self.g_norm(goal)]).astype(np.float32)
+        layers = self._numpy_actor()
+        for i, (w, b) in enumerate(layers):
+            h = h @ w + b
+            if i < len(layers) - 1:
+                np.maximum(h, 0.0, out=h)
+        u = (self.max_action * np.tanh(h)).astype(np.float32)
         if rng is None:
             return u
         m = self.max_action
@@ -101,6 +117,7 @@ class DDPG:
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()
+        self._np_layers = None
         for p in self.critic.parameters():
             p.requires_grad_(True)
         self.n_updates += 1
@@ -134,6 +151,7 @@ class DDPG:
 
     def load_state_dict(self, d: dict) -> None:
         self.actor.load_state_dict(d["actor"])
+        self._np_layers = None
         self.critic.load_state_dict(d["critic"])
         self.actor_target.load_state_dict(d["actor_target"])
         self.critic_target.load_state_dict(d["critic_target"])

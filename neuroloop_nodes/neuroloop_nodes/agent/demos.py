@@ -8,9 +8,15 @@
                       the sim, half of them perturbed, with ground-truth
                       labels and a *synthetic* noisy feedback (for tests and
                       smoke runs only; not a decoder's output).
+With ``demos.cache_file`` set, decoded demonstrations are cached in a pickle
+keyed by (dataset, task, granularity, noise_tau, seed) and reused by later
+runs (decoding cross-fits one MLP per participant).
 """
 
 from __future__ import annotations
+
+import pickle
+from pathlib import Path
 
 import numpy as np
 
@@ -83,7 +89,24 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         return expert_demonstrations(demo_cfg.n_expert_episodes, demo_cfg.granularity, seed, env_id, max_episode_steps)
     if not demo_cfg.dataset_dir:
         raise ValueError("demos.source = dataset needs demos.dataset_dir")
+    key = {"dataset_dir": str(Path(demo_cfg.dataset_dir).resolve()), "task": demo_cfg.task,
+           "granularity": demo_cfg.granularity, "noise_tau": demo_cfg.noise_tau, "seed": seed}
+    cache = Path(demo_cfg.cache_file) if demo_cfg.cache_file else None
+    if cache is not None and cache.is_file():
+        with open(cache, "rb") as f:
+            data = pickle.load(f)
+        if not (isinstance(data, dict) and data.get("key") == key):
+            got = data.get("key") if isinstance(data, dict) else None
+            raise ValueError(f"{cache}: cached demonstrations were decoded with {got}, this run needs {key}")
+        return data["demos"]
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
-    return decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,
-                                 noise_tau=demo_cfg.noise_tau, seed=seed)
+    demos = decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,
+                                  noise_tau=demo_cfg.noise_tau, seed=seed)
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache.with_name(cache.name + ".tmp")
+        with open(tmp, "wb") as f:
+            pickle.dump({"key": key, "demos": demos}, f)
+        tmp.replace(cache)
+    return demos

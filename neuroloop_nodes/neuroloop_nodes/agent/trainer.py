@@ -21,6 +21,7 @@ bit-identically (same torch_threads, replay saved).
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -160,7 +161,12 @@ class Trainer:
         try:
             while True:
                 if L.env_steps >= self.next_eval:
-                    last_success = self.evaluate(t_start)["success_rate"]
+                    row = self.evaluate(t_start)
+                    last_success = row["success_rate"]
+                    if not self.progress:
+                        print(f"[{self.run_name}] env_steps={row['env_steps']} episodes={row['episodes']} "
+                              f"updates={row['updates']} success={row['success_rate']:.2f} "
+                              f"return={row['mean_return']:.1f} wall={row['wall_s']:.0f}s", file=sys.stderr, flush=True)
                     if not self.injected and last_success >= c.demos.finetune_threshold:
                         before = L.env_steps
                         self.inject()

@@ -1,0 +1,192 @@
+"""Learner throughput vs stable-baselines3 DDPG + HerReplayBuffer, side by side in one process.
+
+    python benchmarks/bench_learner.py [--steps-her 3000] [--steps-paper 6000] [--threads 0] [--json OUT]
+
+Both learners train on FetchPickAndPlace-v4 with identical settings: actor
+and critic 3x256, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future
+k = 4, one env, Gaussian action noise 0.2, and the same update-to-data ratio:
+  her    40 gradient steps per 100 env steps (HER paper)
+  paper  10 gradient steps per 20 episodes = per 1000 env steps (Santaniello et al.)
+Throughput = env steps per second of wall time, gradient updates included,
+after a warm-up (the buffer holds data, the first cycles are done). Ours runs
+with its defaults otherwise (prioritised replay on, one soft target update per
+cycle as in the HER paper; SB3 does one per gradient step, its design).
+
+Also printed: one PER sample + priority update for a batch of 256 from a full
+1M-transition buffer, and the raw sim's env steps per second (random actions;
+through our FetchEnv and through gymnasium.make with its wrappers), which
+bound every learner's throughput.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "neuroloop_nodes"))
+
+ENV_ID = "FetchPickAndPlace-v4"
+HIDDEN = [256, 256, 256]
+SCHEDULES = {"her": dict(unit="steps", every=100, gradient_steps=40),
+             "paper": dict(unit="episodes", every=20, gradient_steps=10)}
+
+
+def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0) -> dict:
+    from neuroloop_nodes.agent.config import LearnerConfig
+    from neuroloop_nodes.agent.learner import EnvSpec, Learner
+    from neuroloop_nodes.sim.fetch import make_env
+
+    cfg = LearnerConfig.from_dict(dict(
+        env_id=ENV_ID, seed=seed, ddpg=dict(actor_hidden=HIDDEN, critic_hidden=HIDDEN, batch_size=256),
+        schedule=SCHEDULES[schedule], replay=dict(capacity=1_000_000), augmentation=dict(condition="none")))
+    env = make_env(ENV_ID)
+    L = Learner(cfg, EnvSpec.from_env(env))
+    env.reset(seed=seed)
+    while L.env_steps < warmup:
+        L.add_episode(env.rollout(L.policy(True)))
+        L.maybe_update()
+    s0, u0, t0 = L.env_steps, L.updates, time.perf_counter()
+    while L.env_steps - s0 < steps:
+        L.add_episode(env.rollout(L.policy(True)))
+        L.maybe_update()
+    dt = time.perf_counter() - t0
+    return {"steps": L.env_steps - s0, "updates": L.updates - u0, "seconds": dt, "steps_per_s": (L.env_steps - s0) / dt}
+
+
+def bench_sb3(schedule: str, steps: int, warmup: int, seed: int = 0) -> dict:
+    import gymnasium
+    import gymnasium_robotics
+    from stable_baselines3 import DDPG, HerReplayBuffer
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    gymnasium.register_envs(gymnasium_robotics)
+    env = gymnasium.make(ENV_ID, max_episode_steps=50)
+    train_freq = (100, "step") if schedule == "her" else (20, "episode")
+    grad = SCHEDULES[schedule]["gradient_steps"]
+    model = DDPG("MultiInputPolicy", env, learning_rate=1e-3, buffer_size=1_000_000, learning_starts=100,
+                 batch_size=256, tau=0.05, gamma=0.98, train_freq=train_freq, gradient_steps=grad,
+                 action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+                 replay_buffer_class=HerReplayBuffer,
+                 replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+                 policy_kwargs=dict(net_arch=HIDDEN), seed=seed, device="cpu", verbose=0)
+    model.learn(total_timesteps=warmup)
+    n0 = model.num_timesteps
+    u0 = model._n_updates
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    dt = time.perf_counter() - t0
+    n = model.num_timesteps - n0
+    return {"steps": n, "updates": model._n_updates - u0, "seconds": dt, "steps_per_s": n / dt}
+
+
+def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> dict:
+    from neuroloop_nodes.agent.replay import HerReplayBuffer
+    from neuroloop_nodes.types import Episode
+
+    def reward(ag, g):
+        return -(np.linalg.norm(ag - g, axis=-1) > 0.05).astype(np.float32)
+
+    rng = np.random.default_rng(0)
+    buf = HerReplayBuffer(capacity, 50, 25, 3, 4, reward, prioritized=True)
+    t0 = time.perf_counter()
+    ep = Episode(obs=rng.normal(size=(51, 25)).astype(np.float32), achieved_goal=rng.normal(size=(51, 3)).astype(np.float32),
+                 desired_goal=np.zeros(3, np.float32), actions=rng.uniform(-1, 1, (50, 4)).astype(np.float32),
+                 rewards=-np.ones(50, np.float32), successes=np.zeros(50, bool))
+    for _ in range(buf.n_slots):
+        buf.add_episode(ep)
+    fill_s = time.perf_counter() - t0
+    for _ in range(20):
+        b = buf.sample(batch, rng, 0.5)
+        buf.update_priorities(b.index, rng.random(batch))
+    ts, tu = [], []
+    for _ in range(iters):
+        t0 = time.perf_counter()
+        b = buf.sample(batch, rng, 0.5)
+        t1 = time.perf_counter()
+        buf.update_priorities(b.index, rng.random(batch))
+        t2 = time.perf_counter()
+        ts.append(t1 - t0)
+        tu.append(t2 - t1)
+    return {"transitions": buf.n_transitions, "buffer_MiB": buf.nbytes / 2**20, "fill_s": fill_s,
+            "sample_ms": 1e3 * float(np.median(ts)), "update_ms": 1e3 * float(np.median(tu)),
+            "sample_plus_update_ms": 1e3 * float(np.median(np.add(ts, tu)))}
+
+
+def bench_sim(steps: int = 3000) -> dict:
+    import gymnasium
+    import gymnasium_robotics
+
+    from neuroloop_nodes.sim.fetch import make_env
+
+    out = {}
+    env = make_env(ENV_ID)
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (steps, 4)).astype(np.float32)
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        *_, trunc = env.step(acts[i])
+        if trunc:
+            env.reset()
+    out["fetchenv_steps_per_s"] = steps / (time.perf_counter() - t0)
+    gymnasium.register_envs(gymnasium_robotics)
+    genv = gymnasium.make(ENV_ID, max_episode_steps=50)
+    genv.reset(seed=0)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        _, _, term, trunc, _ = genv.step(acts[i])
+        if term or trunc:
+            genv.reset()
+    out["gymnasium_make_steps_per_s"] = steps / (time.perf_counter() - t0)
+    import mujoco
+
+    raw = env.raw
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(raw.model, raw.data, nstep=raw.n_substeps)
+    out["physics_only_steps_per_s"] = steps / (time.perf_counter() - t0)
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--steps-her", type=int, default=3000, help="timed env steps at the HER schedule")
+    p.add_argument("--steps-paper", type=int, default=6000, help="timed env steps at the paper's schedule")
+    p.add_argument("--warmup", type=int, default=1000)
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch default)")
+    p.add_argument("--skip-sb3", action="store_true")
+    p.add_argument("--json", help="write the results here too")
+    a = p.parse_args(argv)
+    torch.set_flush_denormal(True)
+    if a.threads:
+        torch.set_num_threads(a.threads)
+    res = {"torch_threads": torch.get_num_threads(), "net": HIDDEN, "batch": 256}
+    print(f"torch {torch.__version__}, {res['torch_threads']} threads, actor/critic {HIDDEN}, batch 256", flush=True)
+    res["sim"] = bench_sim()
+    print("raw sim:", json.dumps({k: round(v) for k, v in res["sim"].items()}), flush=True)
+    res["per"] = bench_per()
+    print("PER 1M, batch 256:", json.dumps({k: round(v, 3) for k, v in res["per"].items()}), flush=True)
+    for sched, steps in (("her", a.steps_her), ("paper", a.steps_paper)):
+        ours = bench_ours(sched, steps, a.warmup)
+        print(f"[{sched}] ours: {ours['steps_per_s']:.1f} env steps/s ({ours['updates']} updates in {ours['seconds']:.1f} s)", flush=True)
+        row = {"ours": ours}
+        if not a.skip_sb3:
+            sb3 = bench_sb3(sched, steps, a.warmup)
+            print(f"[{sched}] sb3 : {sb3['steps_per_s']:.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
+            row["sb3"] = sb3
+            row["speedup"] = ours["steps_per_s"] / sb3["steps_per_s"]
+            print(f"[{sched}] speed-up ours/sb3: {row['speedup']:.2f}x", flush=True)
+        res[sched] = row
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+"""Success curves of the long runs: runs/learner/long_*/results.csv -> success_curves.csv + .png here."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+RUNS = HERE.parents[2] / "runs" / "learner"
+
+frames = [pd.read_csv(p) for p in sorted(RUNS.glob("long_*/results.csv"))]
+df = pd.concat(frames, ignore_index=True)
+cols = ["condition", "granularity", "seed", "env_steps", "online_steps", "injected_steps", "updates",
+        "success_rate", "mean_return", "wall_s"]
+df[cols].to_csv(HERE / "success_curves.csv", index=False)
+fig, ax = plt.subplots(figsize=(7, 4))
+for cond, g in df.groupby("condition"):
+    label = {"baseline": "Baseline (demos, no signal)", "q_augmentation": "Q-Augmentation (continuous)"}.get(cond, cond)
+    ax.plot(g.env_steps / 1e3, g.success_rate, marker=".", label=label)
+ax.set_xlabel("env steps (thousands, injected included)")
+ax.set_ylabel("eval success (25 episodes)")
+ax.set_title("FetchPickAndPlace-v4, synthetic passive data, paper schedule, seed 0")
+ax.set_ylim(-0.02, 1.02)
+ax.grid(alpha=0.3)
+ax.legend()
+fig.tight_layout()
+fig.savefig(HERE / "success_curves.png", dpi=110)
+print(df.groupby("condition").success_rate.describe())
