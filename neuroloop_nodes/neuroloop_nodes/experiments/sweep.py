@@ -1,0 +1,326 @@
+"""Sweep description (YAML) and its expansion into trials.
+
+A sweep file::
+
+    name: small                       # the study's name (results go under <out>/<name>)
+    description: free text
+    seeds: [0, 1, 2]                  # or an int n = seeds 0..n-1
+    base:                             # LearnerConfig keys (nested), shared by every trial
+      total_steps: 30000
+      schedule: {unit: steps, every: 100, gradient_steps: 40}
+    dataset:                          # where the demonstrations come from (one of):
+      synthetic: {n_passive: 4, ...}  #   generate a SyntheticConfig dataset once per sweep
+      # dir: /path/to/fNIRS2RL        #   a dataset directory (real layout)
+      # expert: {n_episodes: 40}      #   scripted-expert rollouts, synthetic feedback (smoke tests)
+    decode_seed: 0                    # seed of the cross-fitted decoders (decoded once per task x granularity)
+    defaults: {granularity: ternary, task: passive, noise_tau: 0.0, finetune_threshold: 0.0, beta: 1.0,
+               labels: decoded}
+    studies:                          # each a grid (scalar or list per factor); the union is run
+      main:     {condition: [baseline, q_augmentation], granularity: [binary, ternary], task: [passive, active]}
+      noise:    {condition: q_augmentation, noise_tau: [0.0, 0.2, 0.4]}
+      controls: {condition: q_augmentation, labels: [oracle, shuffled]}
+      fast:     {condition: baseline, set: {schedule.gradient_steps: 20}}   # `set`: dotted LearnerConfig keys
+    noise_floor:                      # the same configuration repeated with other seeds
+      condition: baseline
+      task: [passive]
+      replicates: 1                   # replicate r runs seed + r * seed_offset
+      seed_offset: 1000
+
+Factors: condition, labels, granularity, task, noise_tau, finetune_threshold,
+beta (sets beta_reward, beta_priority and beta_q alike; each condition uses
+only its own). A factor a condition ignores is dropped before expansion, so
+Baseline (no neural signal) is not multiplied by granularity, noise or beta,
+pure online (``none``) by nothing but the seed, and oracle labels not by
+noise. The union of the studies is deduplicated on the resolved
+configuration; a trial belongs to every study that produced it.
+
+Run names are a function of the trial's own factors only, so adding a
+study never renames (or reruns) a finished trial::
+
+    q_augmentation-ternary-passive-tau0.2-ft0-beta1-s0
+    q_augmentation+shuffled-ternary-passive-tau0-ft0-beta1-s1
+    baseline-active-ft0.5-s2        none-s0        baseline-passive-ft0-rep1-s1000
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from neuroloop_nodes.agent.config import CONDITIONS, LABEL_SOURCES, LearnerConfig
+from neuroloop_nodes.configbase import ConfigError
+
+__all__ = ["FACTORS", "Trial", "SweepSpec", "applicable_factors", "load_sweep", "fmt_num"]
+
+FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_threshold", "beta")
+DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels="decoded", granularity="ternary",
+                                       task="passive", noise_tau=0.0, finetune_threshold=0.0, beta=1.0)
+CHOICES = {"condition": CONDITIONS, "labels": LABEL_SOURCES,
+           "granularity": ("binary", "ternary", "continuous"), "task": ("passive", "active", "pooled")}
+NUMERIC = {"noise_tau": (0.0, 1.0), "finetune_threshold": (0.0, 1.0), "beta": (1e-9, 100.0)}
+TOP_KEYS = {"name", "description", "seeds", "base", "dataset", "decode_seed", "defaults", "studies", "noise_floor"}
+DATASET_KINDS = ("synthetic", "dir", "expert")
+
+
+def applicable_factors(condition: str, labels: str = "decoded") -> tuple[str, ...]:
+    """The factors that change what a trial of this condition computes."""
+    if condition == "none":  # pure online: no demonstrations at all
+        return ("condition",)
+    if condition == "baseline":  # demonstrations without neural signal
+        return ("condition", "task", "finetune_threshold")
+    out = ["condition", "labels", "granularity", "task", "finetune_threshold", "beta"]
+    if labels != "oracle":  # oracle = ground truth; decoder noise does not reach it
+        out.insert(4, "noise_tau")
+    return tuple(out)
+
+
+def fmt_num(x: float) -> str:
+    """Short, stable number formatting for names: 0.0 -> 0, 0.25 -> 0.25, 1e-4 -> 0.0001."""
+    s = f"{float(x):.6f}".rstrip("0").rstrip(".")
+    return s if s not in ("", "-0") else "0"
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One run: factors (None = not applicable), seed, replicate index, extra overrides."""
+
+    name: str
+    factors: tuple[tuple[str, Any], ...]
+    seed: int
+    replicate: int = 0
+    overrides: tuple[tuple[str, Any], ...] = ()
+    studies: tuple[str, ...] = ()
+    config: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+
+    @property
+    def f(self) -> dict[str, Any]:
+        return dict(self.factors)
+
+    @property
+    def base_seed(self) -> int:
+        """The seed this trial pairs with (a replicate's seed minus its offset)."""
+        return int(self.config.get("_base_seed", self.seed))
+
+    def learner_config(self, dataset_dir: str = "") -> LearnerConfig:
+        data = json.loads(json.dumps({k: v for k, v in self.config.items() if not k.startswith("_")}))
+        if dataset_dir and data["demos"]["source"] == "dataset":
+            data["demos"]["dataset_dir"] = str(dataset_dir)
+        return LearnerConfig.from_dict(data)
+
+    def row(self) -> dict[str, Any]:
+        """Flat description (for the manifest and for joining with results)."""
+        d = {"trial": self.name, **{k: v for k, v in self.factors}, "seed": self.seed,
+             "base_seed": self.base_seed, "replicate": self.replicate, "studies": ",".join(self.studies),
+             "overrides": json.dumps(dict(self.overrides), sort_keys=True) if self.overrides else "",
+             "total_steps": int(self.config.get("total_steps", 0)),
+             "eval_every_steps": int(self.config.get("eval", {}).get("every_steps", 0))}
+        return d
+
+
+def _as_list(v) -> list:
+    return list(v) if isinstance(v, (list, tuple)) else [v]
+
+
+def _check_factor(where: str, key: str, value) -> Any:
+    if key in CHOICES:
+        if value not in CHOICES[key]:
+            raise ConfigError(f"{where}.{key}: must be one of {list(CHOICES[key])}, got {value!r}")
+        return value
+    lo, hi = NUMERIC[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= float(value) <= hi:
+        raise ConfigError(f"{where}.{key}: must be a number in [{lo:g}, {hi:g}], got {value!r}")
+    return float(value)
+
+
+@dataclass
+class SweepSpec:
+    name: str
+    description: str = ""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    base: dict = field(default_factory=dict)
+    dataset: dict = field(default_factory=lambda: {"expert": {"n_episodes": 40}})
+    decode_seed: int = 0
+    defaults: dict = field(default_factory=lambda: dict(DEFAULT_FACTORS))
+    studies: dict = field(default_factory=dict)
+    noise_floor: dict | None = None
+    source: str = ""  # the file it came from
+
+    # -- loading ---------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "") -> "SweepSpec":
+        if not isinstance(d, dict):
+            raise ConfigError(f"{source or 'sweep'}: a sweep must be a mapping, got {type(d).__name__}")
+        unknown = sorted(set(d) - TOP_KEYS)
+        if unknown:
+            raise ConfigError(f"{source or 'sweep'}: unknown key(s) {unknown}; valid: {sorted(TOP_KEYS)}")
+        if not d.get("name") or not str(d["name"]).replace("-", "").replace("_", "").isalnum():
+            raise ConfigError(f"{source or 'sweep'}: 'name' must be a non-empty [A-Za-z0-9_-] string, got {d.get('name')!r}")
+        seeds = d.get("seeds", 3)
+        seeds = tuple(range(seeds)) if isinstance(seeds, int) else tuple(int(s) for s in _as_list(seeds))
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise ConfigError(f"{source}: 'seeds' must be a positive int or a list of distinct ints, got {d.get('seeds')!r}")
+        defaults = dict(DEFAULT_FACTORS)
+        for k, v in (d.get("defaults") or {}).items():
+            if k not in FACTORS:
+                raise ConfigError(f"{source}: defaults.{k}: unknown factor; factors: {list(FACTORS)}")
+            defaults[k] = _check_factor("defaults", k, v)
+        dataset = d.get("dataset") or {"expert": {"n_episodes": 40}}
+        if not isinstance(dataset, dict) or len(dataset) != 1 or next(iter(dataset)) not in DATASET_KINDS:
+            raise ConfigError(f"{source}: 'dataset' must have exactly one of {list(DATASET_KINDS)}, got {dataset!r}")
+        studies = d.get("studies") or {}
+        if not studies:
+            raise ConfigError(f"{source}: 'studies' must name at least one study")
+        spec = cls(name=str(d["name"]), description=str(d.get("description", "")), seeds=seeds,
+                   base=dict(d.get("base") or {}), dataset=dataset, decode_seed=int(d.get("decode_seed", 0)),
+                   defaults=defaults, studies=dict(studies), noise_floor=d.get("noise_floor"), source=source)
+        spec.base_config()  # validate the base early, with the file name
+        spec.trials()  # validate every study
+        return spec
+
+    def base_config(self) -> LearnerConfig:
+        try:
+            return LearnerConfig.from_dict(self.base)
+        except ConfigError as exc:
+            raise ConfigError(f"{self.source or self.name}: base: {exc}") from exc
+
+    # -- expansion -------------------------------------------------------------------------
+    def _grid(self, study: str, grid: dict) -> list[tuple[dict, dict]]:
+        where = f"{self.source + ': ' if self.source else ''}studies.{study}"
+        if not isinstance(grid, dict):
+            raise ConfigError(f"{where}: must be a mapping of factors, got {grid!r}")
+        extra = {"set"} | ({"replicates", "seed_offset"} if study == "noise_floor" else set())
+        unknown = sorted(set(grid) - set(FACTORS) - extra)
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {unknown}; factors: {list(FACTORS)}, plus 'set'")
+        overrides = dict(grid.get("set") or {})
+        axes = {k: [_check_factor(where, k, v) for v in _as_list(grid.get(k, self.defaults[k]))] for k in FACTORS}
+        for k, vals in axes.items():
+            if not vals:
+                raise ConfigError(f"{where}.{k}: empty list")
+        out = []
+        for combo in itertools.product(*(axes[k] for k in FACTORS)):
+            f = dict(zip(FACTORS, combo))
+            keep = applicable_factors(f["condition"], f["labels"])
+            out.append(({k: (f[k] if k in keep else None) for k in FACTORS}, overrides))
+        return out
+
+    def trials(self) -> list["Trial"]:
+        """The deduplicated trials, in a stable order (study order, then grid order, then seed)."""
+        plan: list[tuple[str, dict, dict, int]] = []  # (study, factors, overrides, replicate)
+        for study, grid in self.studies.items():
+            plan += [(study, f, o, 0) for f, o in self._grid(study, grid)]
+        nf = self.noise_floor
+        if nf:
+            reps = int(nf.get("replicates", 1))
+            if reps < 1:
+                raise ConfigError(f"{self.source}: noise_floor.replicates must be >= 1")
+            for f, o in self._grid("noise_floor", nf):
+                plan += [("noise_floor", f, o, r) for r in range(reps + 1)]
+        offset = int((nf or {}).get("seed_offset", 1000))
+        base = self.base_config().to_dict()
+        by_key: dict[str, Trial] = {}
+        order: list[str] = []
+        for study, f, o, rep in plan:
+            for seed in self.seeds:
+                s = seed + rep * offset
+                cfg = _resolve(base, f, o, s)
+                cfg["_base_seed"] = seed
+                key = json.dumps({k: v for k, v in cfg.items()}, sort_keys=True)
+                if key in by_key:
+                    t = by_key[key]
+                    if study not in t.studies:
+                        by_key[key] = dataclasses.replace(t, studies=t.studies + (study,))
+                    continue
+                name = trial_name(f, s, rep, o)
+                t = Trial(name=name, factors=tuple(f.items()), seed=s, replicate=rep,
+                          overrides=tuple(sorted(o.items())), studies=(study,), config=cfg)
+                by_key[key] = t
+                order.append(key)
+        trials = [by_key[k] for k in order]
+        names = [t.name for t in trials]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:  # same factors but configs differ: only possible through conflicting `set`s
+            raise ConfigError(f"{self.source}: trials {dup} have the same name but different configurations "
+                              "(two studies `set` the same keys differently?)")
+        return trials
+
+    def summary(self) -> dict:
+        ts = self.trials()
+        cfg = self.base_config()
+        per_study = {s: sum(1 for t in ts if s in t.studies) for s in list(self.studies) + (["noise_floor"] if self.noise_floor else [])}
+        return {"name": self.name, "trials": len(ts), "seeds": list(self.seeds), "per_study": per_study,
+                "env_steps_total": sum(int(t.config["total_steps"]) for t in ts),
+                "total_steps_per_trial": cfg.total_steps}
+
+    def to_dict(self) -> dict:
+        d = {"name": self.name, "description": self.description, "seeds": list(self.seeds), "base": self.base,
+             "dataset": self.dataset, "decode_seed": self.decode_seed, "defaults": self.defaults,
+             "studies": self.studies}
+        if self.noise_floor:
+            d["noise_floor"] = self.noise_floor
+        return d
+
+    @property
+    def needs_demos(self) -> bool:
+        return any(t.f["condition"] != "none" for t in self.trials())
+
+    def fingerprint(self) -> str:
+        return hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def trial_name(f: dict, seed: int, replicate: int = 0, overrides: dict | None = None) -> str:
+    head = f["condition"] + (f"+{f['labels']}" if f.get("labels") not in (None, "decoded") else "")
+    parts = [head]
+    for k in ("granularity", "task"):
+        if f.get(k) is not None:
+            parts.append(str(f[k]))
+    for k, tag in (("noise_tau", "tau"), ("finetune_threshold", "ft"), ("beta", "beta")):
+        if f.get(k) is not None:
+            parts.append(tag + fmt_num(f[k]))
+    if replicate:
+        parts.append(f"rep{replicate}")
+    if overrides:
+        parts.append("o" + hashlib.sha1(json.dumps(overrides, sort_keys=True, default=str).encode()).hexdigest()[:6])
+    parts.append(f"s{seed}")
+    return "-".join(parts)
+
+
+def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> dict:
+    """The LearnerConfig dict of one trial (validated); non-applicable factors get canonical values."""
+    d = DEFAULT_FACTORS
+    val = {k: (f[k] if f[k] is not None else d[k]) for k in FACTORS}
+    if f["condition"] == "baseline" or f["condition"] == "none":
+        val.update(labels="decoded", granularity="ternary", noise_tau=0.0, beta=1.0)
+    if f["condition"] == "none":
+        val.update(task="passive", finetune_threshold=0.0)
+    if val["labels"] == "oracle":
+        val["noise_tau"] = 0.0
+    o = {"seed": seed, "augmentation.condition": val["condition"], "augmentation.labels": val["labels"],
+         "augmentation.beta_reward": val["beta"], "augmentation.beta_priority": val["beta"],
+         "augmentation.beta_q": val["beta"], "demos.task": val["task"], "demos.granularity": val["granularity"],
+         "demos.noise_tau": val["noise_tau"], "demos.finetune_threshold": val["finetune_threshold"],
+         "demos.source": "none" if val["condition"] == "none" else "dataset", "demos.dataset_dir": ""}
+    for k in overrides:
+        if k in o or k.split(".")[0] in ("seed",):
+            raise ConfigError(f"`set` may not change {k!r}: it is a sweep factor; use the factor instead")
+    o.update(overrides)
+    cfg = LearnerConfig.from_dict(base).with_overrides(o)
+    return cfg.to_dict()
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"sweep file not found: {path}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    return SweepSpec.from_dict(data, source=str(path))

@@ -1,0 +1,138 @@
+"""Sweep expansion: counts, names, no duplicates, factors a condition ignores, errors, presets."""
+
+import json
+
+import pytest
+
+from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.experiments.cli import preset_dir
+from neuroloop_nodes.experiments.sweep import SweepSpec, applicable_factors, load_sweep, trial_name
+
+BASE = {"total_steps": 1000, "eval": {"every_steps": 500, "n_episodes": 2}}
+
+
+def spec(studies, seeds=(0, 1), **kw):
+    return SweepSpec.from_dict({"name": "t", "seeds": list(seeds), "base": BASE, "studies": studies, **kw})
+
+
+def configs(trials):
+    return [json.dumps(t.config, sort_keys=True) for t in trials]
+
+
+def test_full_factorial_counts_and_conditions_that_ignore_granularity():
+    s = spec({"main": {"condition": ["none", "baseline", "prioritization", "reward", "q_augmentation", "all"],
+                       "granularity": ["binary", "ternary", "continuous"],
+                       "task": ["passive", "active", "pooled"]}})
+    ts = s.trials()
+    # none: 1 cell; baseline: 3 tasks; 4 neural conditions x 3 granularities x 3 tasks = 36
+    assert len(ts) == (1 + 3 + 36) * 2
+    assert sum(t.f["condition"] == "none" for t in ts) == 2
+    assert sum(t.f["condition"] == "baseline" for t in ts) == 6
+    assert all(t.f["granularity"] is None for t in ts if t.f["condition"] in ("none", "baseline"))
+    names = [t.name for t in ts]
+    assert len(set(names)) == len(names)
+    assert len(set(configs(ts))) == len(ts)
+
+
+def test_oracle_labels_are_not_multiplied_by_noise_and_baseline_not_by_beta():
+    s = spec({"a": {"condition": ["baseline", "q_augmentation"], "labels": ["decoded", "oracle"],
+                    "noise_tau": [0.0, 0.2], "beta": [0.5, 1.0]}}, seeds=[0])
+    ts = s.trials()
+    # baseline: 1; q_aug decoded: 2 noise x 2 beta = 4; q_aug oracle: 2 beta = 2
+    assert len(ts) == 7
+    oracle = [t for t in ts if t.f["labels"] == "oracle"]
+    assert len(oracle) == 2 and all(t.f["noise_tau"] is None for t in oracle)
+    assert all(t.config["demos"]["noise_tau"] == 0.0 for t in oracle)
+
+
+def test_studies_union_is_deduplicated_and_membership_recorded():
+    s = spec({"main": {"condition": ["baseline", "q_augmentation"]},
+              "noise": {"condition": "q_augmentation", "noise_tau": [0.0, 0.3]},
+              "ft": {"condition": ["baseline", "q_augmentation"], "finetune_threshold": [0.0, 0.5]}})
+    ts = s.trials()
+    # cells: baseline ft0, q ft0 tau0 (shared by all three studies), q tau0.3, baseline ft0.5, q ft0.5
+    assert len(ts) == 5 * 2
+    shared = [t for t in ts if t.name == "q_augmentation-ternary-passive-tau0-ft0-beta1-s0"][0]
+    assert shared.studies == ("main", "noise", "ft")
+    assert len(set(configs(ts))) == len(ts)
+    assert s.summary()["per_study"] == {"main": 4, "noise": 4, "ft": 8}
+
+
+def test_names_are_readable_and_stable_when_studies_are_added():
+    a = spec({"main": {"condition": ["none", "baseline", "q_augmentation"], "task": ["passive", "active"]}})
+    b = spec({"main": {"condition": ["none", "baseline", "q_augmentation"], "task": ["passive", "active"]},
+              "more": {"condition": "all", "labels": ["shuffled"], "noise_tau": 0.25}})
+    na = {t.name: t.config for t in a.trials()}
+    nb = {t.name: t.config for t in b.trials()}
+    assert set(na) < set(nb)
+    assert all(na[n] == nb[n] for n in na)  # same name, same config
+    assert "none-s0" in na and "baseline-active-ft0-s1" in na
+    assert "q_augmentation-ternary-active-tau0-ft0-beta1-s0" in na
+    assert "all+shuffled-ternary-passive-tau0.25-ft0-beta1-s1" in nb
+    assert trial_name(dict(condition="reward", labels="decoded", granularity="binary", task="pooled",
+                           noise_tau=0.1, finetune_threshold=0.5, beta=2.0), 7) == "reward-binary-pooled-tau0.1-ft0.5-beta2-s7"
+
+
+def test_trial_config_carries_the_factors():
+    ts = {t.name: t for t in spec({"m": {"condition": ["none", "all"], "granularity": "continuous", "beta": 0.5,
+                                         "task": "pooled", "noise_tau": 0.1, "finetune_threshold": 0.2}}).trials()}
+    c = ts["all-continuous-pooled-tau0.1-ft0.2-beta0.5-s1"].learner_config("/data/x")
+    assert (c.seed, c.augmentation.condition, c.demos.granularity, c.demos.task) == (1, "all", "continuous", "pooled")
+    assert (c.demos.noise_tau, c.demos.finetune_threshold, c.demos.dataset_dir) == (0.1, 0.2, "/data/x")
+    assert c.augmentation.beta_q == c.augmentation.beta_priority == c.augmentation.beta_reward == 0.5
+    n = ts["none-s0"].learner_config("/data/x")
+    assert n.augmentation.condition == "none" and n.demos.source == "none"
+
+
+def test_noise_floor_replicates_use_other_seeds_and_pair_with_base_seed():
+    s = spec({"main": {"condition": "baseline", "task": ["passive", "active"]}},
+             noise_floor={"condition": "baseline", "task": ["passive"], "replicates": 2, "seed_offset": 100})
+    ts = s.trials()
+    reps = [t for t in ts if t.replicate]
+    assert sorted(t.seed for t in reps) == [100, 101, 200, 201]
+    assert sorted(t.base_seed for t in reps) == [0, 0, 1, 1]
+    assert {t.name for t in reps} >= {"baseline-passive-ft0-rep1-s100", "baseline-passive-ft0-rep2-s201"}
+    assert len(ts) == 4 + 4  # the replicate-0 trials are the main study's
+    assert "noise_floor" in [t for t in ts if t.name == "baseline-passive-ft0-s0"][0].studies
+
+
+def test_set_overrides_make_their_own_trials():
+    s = spec({"a": {"condition": "baseline"}, "b": {"condition": "baseline", "set": {"schedule.gradient_steps": 3}}},
+             seeds=[0])
+    ts = s.trials()
+    assert len(ts) == 2 and ts[1].name.startswith("baseline-passive-ft0-o") and ts[1].config["schedule"]["gradient_steps"] == 3
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"studies": {"m": {"conditon": "baseline"}}}, r"studies\.m: unknown key\(s\) \['conditon'\]"),
+    ({"studies": {"m": {"condition": "qaug"}}}, r"studies\.m\.condition: must be one of"),
+    ({"studies": {"m": {"noise_tau": 1.5}}}, r"noise_tau: must be a number in \[0, 1\]"),
+    ({"studies": {"m": {"set": {"seed": 3}}}}, r"may not change 'seed'"),
+    ({"studies": {"m": {"set": {"augmentation.condition": "all"}}}}, r"sweep factor"),
+    ({"studies": {}}, r"at least one study"),
+    ({"studies": {"m": {}}, "base": {"ddpg": {"batch": 3}}}, r"base: .*ddpg\.batch"),
+    ({"studies": {"m": {}}, "seeds": [1, 1]}, r"distinct"),
+    ({"studies": {"m": {}}, "dataset": {"csv": 1}}, r"exactly one of"),
+    ({"studies": {"m": {}}, "extra": 1}, r"unknown key\(s\) \['extra'\]"),
+])
+def test_bad_sweeps_name_the_key(bad, match):
+    with pytest.raises(ConfigError, match=match):
+        SweepSpec.from_dict({"name": "t", "base": BASE, **bad})
+
+
+def test_applicable_factors():
+    assert applicable_factors("none") == ("condition",)
+    assert applicable_factors("baseline") == ("condition", "task", "finetune_threshold")
+    assert "noise_tau" in applicable_factors("reward") and "noise_tau" not in applicable_factors("reward", "oracle")
+
+
+def test_presets_expand():
+    small = load_sweep(preset_dir() / "small.yaml")
+    ts = small.trials()
+    assert len(ts) == 33 and len({t.name for t in ts}) == 33 and len(set(configs(ts))) == 33
+    assert len(small.seeds) == 3
+    paper = load_sweep(preset_dir() / "paper.yaml")
+    pt = paper.trials()
+    assert len(pt) == 485 and len(set(configs(pt))) == len(pt)
+    assert paper.base_config().total_steps == 4_300_000
+    assert paper.base_config().schedule.updates_per_step() == pytest.approx(0.01)
