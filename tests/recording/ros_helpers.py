@@ -20,7 +20,14 @@ from std_msgs.msg import String
 
 from neuroloop_msgs.msg import Episode, FnirsWindow, LearnerStatus, NeuralFeedback, PolicyWeights
 from neuroloop_nodes.nodes.interface_probe import samples
-from neuroloop_nodes.nodes.qos import LATCHED, TRAINING_DATA, VISUALISATION
+
+# Fixed here (not the project's qos.py, which may change): one profile of each kind.
+TRAINING_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.VOLATILE)
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+VISUALISATION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
+                           durability=DurabilityPolicy.VOLATILE)
 
 TYPES = {"FnirsWindow": FnirsWindow, "NeuralFeedback": NeuralFeedback, "Episode": Episode,
          "PolicyWeights": PolicyWeights, "LearnerStatus": LearnerStatus, "chatter": String}
@@ -51,6 +58,7 @@ def publish(ns: argparse.Namespace) -> int:
     pubs = {k: node.create_publisher(TYPES[k], f"{ns.prefix}/{k}", QOS[k]) for k in TYPES}
     ex = SingleThreadedExecutor()
     ex.add_node(node)
+    msgs = {k: [numbered(k, i) for i in range(ns.count)] for k in TYPES} if ns.count else None
     deadline = time.monotonic() + 30
     while any(p.get_subscription_count() < 1 for p in pubs.values()):
         if time.monotonic() > deadline:
@@ -59,7 +67,6 @@ def publish(ns: argparse.Namespace) -> int:
         ex.spin_once(timeout_sec=0.05)
     print("matched", flush=True)
     period = 1.0 / ns.rate if ns.rate > 0 else 0.0
-    msgs = {k: [numbered(k, i) for i in range(ns.count)] for k in TYPES} if ns.count else None
     i = 0
     t0 = time.monotonic()
     while ns.count == 0 or i < ns.count:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import importlib
 import json
 import re
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -46,6 +47,7 @@ class RecorderNodeConfig(ConfigSection):
     metadata_interval_s: float = 1.0  # metadata.yaml rewrites at most this often (and at every flush)
     fsync: bool = False  # fsync after each chunk (power-loss safety; kill -9 does not need it)
     progress_period_s: float = 5.0  # 0 = no progress log
+    keep_empty: bool = False  # keep a bag that recorded no message (else it is removed on exit)
 
     def validate(self) -> None:
         if not self.output_dir:
@@ -67,6 +69,9 @@ class RecorderNodeConfig(ConfigSection):
         for name in ("metadata_interval_s", "progress_period_s"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+
+
+DRAIN_MAX = 256  # messages taken per callback beyond the one the executor hands over
 
 
 def to_rclpy(q: QosSpec) -> QoSProfile:
@@ -164,6 +169,7 @@ class RecorderNode(Node):
 
         def callback(data: bytes, info: dict, topic: str = name) -> None:
             self.message_callback(topic, data, info)
+            self.drain(topic)
 
         self.subs[name] = self.create_subscription(cls, name, callback, to_rclpy(qos), raw=True)
         self.get_logger().info(f"subscribed to {name} [{type_name}] {qos.reliability}/{qos.durability} "
@@ -191,6 +197,25 @@ class RecorderNode(Node):
                 self.write_error = str(exc)
                 self.get_logger().error(f"cannot write to the bag: {exc}")
 
+    def drain(self, topic: str) -> None:
+        """Takes what else is queued on this subscription (up to DRAIN_MAX) in the same callback.
+
+        The executor runs one callback per wait, and rebuilding the wait set
+        costs more than recording a message: draining here lifts what one
+        process records from ~5 k to well over 10 k msg/s before the DDS
+        reader queue (keep-last ``depth``) overflows.
+        """
+        sub = self.subs.get(topic)
+        take = getattr(getattr(sub, "handle", None), "take_message", None)
+        if take is None:
+            return
+        for _ in range(DRAIN_MAX):
+            with sub.handle:
+                taken = take(sub.msg_type, True)
+            if taken is None:
+                return
+            self.message_callback(topic, taken[0], taken[1])
+
     def flush_callback(self) -> None:
         self.writer.tick()
 
@@ -208,6 +233,10 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         info = self.writer.close()
+        if info.message_count == 0 and not self.config.keep_empty:
+            shutil.rmtree(self.writer.path, ignore_errors=True)
+            self.get_logger().info(f"no messages recorded: removed the empty bag {self.writer.path}")
+            return
         counts = ", ".join(f"{t.name}: {t.message_count}" for t in info.topics) or "no topics"
         self.get_logger().info(f"bag finished: {self.writer.path} ({info.message_count} messages; {counts})")
 
