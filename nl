@@ -32,7 +32,19 @@ case "$cmd" in
   setup) exec "$ROOT/scripts/setup.sh" ;;
   up)
     "$ROOT/scripts/setup.sh"; activate
-    exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch neuroloop_nodes loop "$@" ;;
+    cd "$ROOT"
+    stamp="$(date +%Y%m%d_%H%M%S)"
+    run="runs/loop_$stamp"
+    params="$("$VENV/bin/python" -m neuroloop_nodes.tools.prepare \
+      --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" --work data \
+      ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
+      --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
+    set +e
+    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch neuroloop_nodes loop params_file:="$ROOT/$params" "$@"
+    rc=$?
+    set -e
+    echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png), bag bags/run_$stamp"
+    exit $rc ;;
   test)
     "$ROOT/scripts/setup.sh"; activate
     export ROS_PYTHON_CHECK_FIELDS=1

@@ -105,3 +105,38 @@ def start_node(ros_env, tmp_path):
         if p.proc.poll() is None:
             p.proc.kill()
             p.proc.wait()
+
+
+@pytest.fixture(scope="session")
+def loop_assets(tmp_path_factory) -> dict[str, Path]:
+    """A small SYNTHETIC dataset and a ternary decoder trained without participant 001."""
+    import numpy as np
+
+    from neuroloop_nodes.data.loader import load_dataset
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.registry import create
+
+    root = tmp_path_factory.mktemp("loop_assets")
+    ds_dir = root / "dataset"
+    generate_dataset(ds_dir, SyntheticConfig.small(seed=3))
+    ws = dataset_windows(load_dataset(ds_dir, "passive"), stride=5)
+    mask = ws.participant.astype(str) != "001"
+    dec = create("mlp", granularity="ternary")
+    dec.fit(ws.features[mask], ws.labels["ternary"][mask], groups=ws.participant[mask])
+    artifact = root / "decoder_ternary"
+    dec.save(artifact)
+    assert np.unique(ws.participant).size >= 2
+    return {"dataset": ds_dir, "artifact": artifact}
+
+
+@pytest.fixture
+def node_args(loop_assets, tmp_path) -> dict[str, list[str]]:
+    """Minimal --ros-args that let each node start on its own."""
+    return {
+        "fnirs_replay": ["-p", f"dataset_dir:={loop_assets['dataset']}", "-p", "participants:=001"],
+        "decoder": ["-p", f"artifact:={loop_assets['artifact']}"],
+        "sim": [],
+        "learner": ["-p", f"run_dir:={tmp_path / 'run'}"],
+        "recorder": ["-p", f"output_dir:={tmp_path / 'bag'}"],
+    }

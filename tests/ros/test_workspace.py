@@ -65,17 +65,17 @@ def test_executables_resolve_through_the_ament_index(ros_env, name):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("name", NODES)
-def test_nodes_exit_cleanly_on_signals(start_node, name, sig):
-    node = start_node(name)
+def test_nodes_exit_cleanly_on_signals(start_node, node_args, name, sig):
+    node = start_node(name, "--ros-args", *node_args[name])
     node.wait_for(r"ready", timeout=60)
     assert node.stop(sig) == 0, node.output()
     assert "Traceback" not in node.output()
 
 
-def test_nl_run_passes_ros_args(start_node, ros_env):
+def test_nl_run_passes_ros_args(start_node, node_args):
     node = start_node("decoder", cmd=[str(REPO / "nl"), "run", "neuroloop_nodes", "decoder",
-                                      "--ros-args", "-p", "noise_tau:=0.25", "-r", "__node:=my_decoder"])
-    node.wait_for(r"\[my_decoder\].*ready.*'noise_tau': 0.25", timeout=60)
+                                      "--ros-args", *node_args["decoder"], "-p", "noise_tau:=0.25", "-r", "__node:=my_decoder"])
+    node.wait_for(r"\[my_decoder\].*ready.*noise_tau 0.25", timeout=60)
     assert node.stop() == 0
 
 
@@ -87,19 +87,20 @@ def test_nl_run_passes_ros_args(start_node, ros_env):
         (["-p", "noise_tau:=1.5"], r"parameter 'noise_tau' must be in \[0, 1\], got 1.5"),
         (["-p", "granularity:=fine"], r"parameter 'granularity' must be binary, ternary or continuous"),
         (["-p", "seed:=1.5"], r"parameter 'seed' must be an integer"),
+        (["-p", "artifact:=/nonexistent/decoder"], r"parameter 'artifact': decoder artifact metadata not found"),
     ],
-    ids=["unknown", "wrong-type", "out-of-range", "bad-choice", "float-for-int"],
+    ids=["unknown", "wrong-type", "out-of-range", "bad-choice", "float-for-int", "missing-artifact"],
 )
-def test_bad_parameters_get_a_clear_error(start_node, args, expected):
-    node = start_node("decoder", "--ros-args", *args)
+def test_bad_parameters_get_a_clear_error(start_node, node_args, args, expected):
+    node = start_node("decoder", "--ros-args", *node_args["decoder"], *args)
     assert node.wait(60) == 2, node.output()
     assert __import__("re").search(expected, node.output()), node.output()
     assert "Traceback" not in node.output()
 
 
-def test_an_int_is_accepted_for_a_float_parameter(start_node):
-    node = start_node("decoder", "--ros-args", "-p", "noise_tau:=1")
-    node.wait_for(r"ready.*'noise_tau': 1.0", timeout=60)
+def test_an_int_is_accepted_for_a_float_parameter(start_node, node_args):
+    node = start_node("decoder", "--ros-args", *node_args["decoder"], "-p", "noise_tau:=1")
+    node.wait_for(r"ready.*noise_tau 1.0", timeout=60)
     assert node.stop() == 0
 
 
@@ -118,8 +119,17 @@ def test_unknown_executable_is_named(ros_env):
     assert "no executable 'lerner' in package 'neuroloop_nodes'" in out.stderr and "learner" in out.stderr
 
 
-def test_launch_starts_the_whole_graph_and_stops_it(start_node, ros_env):
-    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop"])
+def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp_path):
+    import yaml
+
+    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params["fnirs_replay"]["ros__parameters"]["dataset_dir"] = str(loop_assets["dataset"])
+    params["decoder"]["ros__parameters"]["artifact"] = str(loop_assets["artifact"])
+    params["learner"]["ros__parameters"]["run_dir"] = str(tmp_path / "run")
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop",
+                                         f"params_file:={tmp_path / 'params.yaml'}"])
     for name in NODES:
         launcher.wait_for(rf"\[{name}\].*ready", timeout=90)
     assert launcher.stop(signal.SIGINT, timeout=40) == 0, launcher.output()

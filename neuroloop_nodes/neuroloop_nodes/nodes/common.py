@@ -83,6 +83,8 @@ def declare_config(node: Node, cls: type[ConfigSection]):
         v = param.value
         if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
             v = list(v)
+        if isinstance(default, str) and isinstance(v, (int, float)) and not isinstance(v, bool):
+            v = str(v)  # `-p participants:=001` arrives as the integer 1; the field is text
         values[name] = v
     return cls.from_dict(_unflatten(values))
 

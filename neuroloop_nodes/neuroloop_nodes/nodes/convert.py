@@ -110,3 +110,55 @@ def msg_to_dict(msg) -> Any:
 
 def dumps(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, allow_nan=True)
+
+
+def actor_state_to_msg(state, msg_cls, stamp=None):
+    """agent.learner.ActorState -> PolicyWeights."""
+    msg = msg_cls()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.version = int(state.version)
+    msg.env_steps = int(state.env_steps)
+    msg.architecture = json.dumps({
+        "kind": "neuroloop.agent.networks.Actor", "hidden": list(state.hidden), "activation": "relu",
+        "obs_dim": state.obs_dim, "goal_dim": state.goal_dim, "action_dim": state.action_dim,
+        "max_action": state.max_action,
+    })
+    msg.parameter_names = ["actor"]
+    msg.parameter_sizes = [int(np.asarray(state.params).size)]
+    msg.parameter_shapes = json.dumps([[int(np.asarray(state.params).size)]])
+    msg.parameters = f32(state.params)
+    msg.obs_mean, msg.obs_std = f32(state.obs_mean), f32(state.obs_std)
+    msg.goal_mean, msg.goal_std = f32(state.goal_mean), f32(state.goal_std)
+    msg.clip_range = float(state.clip)
+    return msg
+
+
+def msg_to_actor_state(msg):
+    """PolicyWeights -> agent.learner.ActorState; raises MessageError naming the bad field."""
+    from neuroloop_nodes.agent.learner import ActorState
+
+    try:
+        arch = json.loads(msg.architecture)
+        hidden = tuple(int(h) for h in arch["hidden"])
+        dims = int(arch["obs_dim"]), int(arch["goal_dim"]), int(arch["action_dim"])
+        max_action = float(arch["max_action"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise MessageError(f"PolicyWeights v{msg.version}: field 'architecture' is not a valid description ({exc})") from None
+    o, g, a = dims
+    sizes = [o + g] + list(hidden) + [a]
+    expected = sum(sizes[i] * sizes[i + 1] + sizes[i + 1] for i in range(len(sizes) - 1))
+    params = np32(msg.parameters).copy()
+    if params.size != expected:
+        raise MessageError(f"PolicyWeights v{msg.version}: field 'parameters' has {params.size} values, "
+                           f"the architecture needs {expected}")
+    if not np.all(np.isfinite(params)):
+        raise MessageError(f"PolicyWeights v{msg.version}: field 'parameters' contains NaN or inf")
+    norms = {}
+    for name, n in (("obs_mean", o), ("obs_std", o), ("goal_mean", g), ("goal_std", g)):
+        v = np32(getattr(msg, name)).copy()
+        if v.size != n:
+            raise MessageError(f"PolicyWeights v{msg.version}: field '{name}' has {v.size} values, expected {n}")
+        norms[name] = v
+    return ActorState(version=int(msg.version), env_steps=int(msg.env_steps), params=params, hidden=hidden,
+                      obs_dim=o, goal_dim=g, action_dim=a, max_action=max_action, clip=float(msg.clip_range), **norms)

@@ -1,42 +1,124 @@
-"""Decodes fNIRS windows into class + confidence with a pluggable decoder.
+"""Decoder node: FnirsWindow -> NeuralFeedback (class + confidence per window).
 
-Skeleton: declares its typed parameters and endpoints; the loop issue fills in
-the behaviour over the ROS-free core.
+The decoder comes from the pluggable registry (``decoder`` parameter; "mlp"
+loads a trained artifact), so a real-time decoder replaces the MLP without
+touching any other node. Decoder noise (label flip with probability
+``noise_tau``, or Gaussian noise on the continuous error) is seeded.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 
+import numpy as np
 from rclpy.node import Node
 
-from neuroloop_msgs.msg import NeuralFeedback
+from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, run_node
-from neuroloop_nodes.nodes.qos import *  # noqa: F403
+from neuroloop_nodes.nodes.convert import f32, np32
+from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
+
+GRANULARITY_CODE = {"binary": 0, "ternary": 1, "continuous": 2}
 
 
 @dataclass
 class DecoderNodeConfig(ConfigSection):
-    decoder: str = "mlp"
-    artifact: str = ""
-    granularity: str = "ternary"
-    noise_tau: float = 0.0
+    decoder: str = "mlp"  # registry name (neuroloop_nodes.decoders.registry)
+    artifact: str = ""  # path of a saved decoder artifact (.joblib/.json pair)
+    granularity: str = "ternary"  # must match the artifact
+    noise_tau: float = 0.0  # label-flip probability (classifiers) / error noise std (continuous)
     seed: int = 0
+    use_window_features: bool = True  # trust FnirsWindow.features when its feature_spec_id matches
 
     def validate(self) -> None:
-        if not 0.0 <= self.noise_tau <= 1.0: raise ConfigError(f"parameter 'noise_tau' must be in [0, 1], got {self.noise_tau}")
-        if self.granularity not in ('binary', 'ternary', 'continuous'): raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, got {self.granularity!r}")
+        if not 0.0 <= self.noise_tau <= 1.0:
+            raise ConfigError(f"parameter 'noise_tau' must be in [0, 1], got {self.noise_tau}")
+        if self.granularity not in GRANULARITY_CODE:
+            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, got {self.granularity!r}")
+        if self.seed < 0:
+            raise ConfigError(f"parameter 'seed' must be >= 0, got {self.seed}")
 
 
 class DecoderNode(Node):
     def __init__(self) -> None:
         super().__init__("decoder")
-        self.config = declare_config(self, DecoderNodeConfig)
-        pubs = {'feedback': (NeuralFeedback, TOPIC_FEEDBACK, TRAINING_DATA)}
-        self.pubs = {k: self.create_publisher(t, topic, q) for k, (t, topic, q) in pubs.items()}
-        self.get_logger().info(f"ready: {self.config.to_dict()}")
+        self.config = c = declare_config(self, DecoderNodeConfig)
+        from neuroloop_nodes.decoders import registry
+        from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
+
+        self._flip, self._perturb = flip_labels, perturb_errors
+        if not c.artifact:
+            raise ConfigError("parameter 'artifact' is empty: give the path of a trained decoder "
+                              "(python -m neuroloop_nodes.decoders.cli train ...; ./nl up makes one)")
+        try:
+            self.decoder = registry.load_artifact(c.artifact)
+        except (FileNotFoundError, KeyError, ValueError) as exc:
+            raise ConfigError(f"parameter 'artifact': {exc}") from None
+        got = self.decoder.granularity.value
+        if got != c.granularity:
+            raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but artifact {c.artifact} decodes {got!r}")
+        self.spec = self.decoder.feature_spec
+        self.decoder_id = f"{c.decoder}:{c.artifact.rsplit('/', 1)[-1]}"
+        self.rng = np.random.default_rng(c.seed)
+        self.n_decoded = self.n_rejected = 0
+        self.pub = self.create_publisher(NeuralFeedback, TOPIC_FEEDBACK, TRAINING_DATA)
+        self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
+        self.get_logger().info(f"ready: {self.decoder_id} ({got}), noise_tau {c.noise_tau}, feature spec {self.spec.spec_id}")
+
+    def _input(self, w: FnirsWindow) -> np.ndarray:
+        """The features to decode; raises ValueError naming the field that is wrong."""
+        if self.config.use_window_features and len(w.features) and w.feature_spec_id == self.spec.spec_id:
+            x = np32(w.features)
+            if x.size != self.spec.n_features:
+                raise ValueError(f"field 'features' has {x.size} values, feature spec {self.spec.spec_id} has {self.spec.n_features}")
+        else:
+            n_ch = len(w.channel_names)
+            if list(w.channel_names) != list(self.spec.channels):
+                raise ValueError(f"field 'channel_names' is {list(w.channel_names)}, the decoder expects {list(self.spec.channels)}")
+            if w.n_samples != self.spec.window_samples or len(w.samples) != w.n_samples * n_ch:
+                raise ValueError(f"field 'samples' holds {len(w.samples)} values for n_samples={w.n_samples}; "
+                                 f"the decoder expects {self.spec.window_samples} x {n_ch}")
+            x = np32(w.samples).reshape(w.n_samples, n_ch)
+        if not np.all(np.isfinite(x)):
+            raise ValueError("window contains NaN or inf")
+        return x
+
+    def window_callback(self, w: FnirsWindow) -> None:
+        t0 = time.perf_counter()
+        try:
+            res = self.decoder.decode(self._input(w))
+        except ValueError as exc:
+            self.n_rejected += 1
+            self.get_logger().warning(f"rejected window {w.window_index} ({w.participant}): {exc} "
+                                      f"[{self.n_rejected} rejected so far]")
+            return
+        c = self.config
+        cls, err, flipped = res.predicted_class, res.error_estimate, False
+        if c.noise_tau > 0:
+            if self.decoder.granularity.n_classes:
+                new = int(self._flip(np.array([cls]), self.decoder.granularity.n_classes, c.noise_tau, self.rng)[0])
+                flipped, cls = new != cls, new
+            else:
+                err = float(self._perturb(np.array([err]), c.noise_tau, self.rng)[0])
+                flipped = True
+        fb = NeuralFeedback()
+        fb.header.stamp = w.header.stamp
+        fb.window_index, fb.participant, fb.episode_id, fb.step_index = w.window_index, w.participant, w.episode_id, w.step_index
+        fb.granularity = GRANULARITY_CODE[self.decoder.granularity.value]
+        fb.predicted_class = int(cls)
+        fb.confidence = float(res.confidence)
+        fb.class_probabilities = f32(res.probabilities)
+        fb.error_estimate = float(err)
+        fb.decoder_id = self.decoder_id
+        fb.noise_applied = bool(flipped)
+        fb.decode_latency_ms = float((time.perf_counter() - t0) * 1e3)
+        self.pub.publish(fb)
+        self.n_decoded += 1
+        if self.n_decoded % 1000 == 0:
+            self.get_logger().info(f"{self.n_decoded} windows decoded, {self.n_rejected} rejected")
 
 
 def main(args: list[str] | None = None) -> None:

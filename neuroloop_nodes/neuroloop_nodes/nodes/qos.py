@@ -3,9 +3,11 @@ visualisation best-effort, policy weights and status transient-local)."""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# Windows, feedback and episodes are training data: never drop, throttle instead.
+# Windows, feedback and episodes are training data: reliable, and transient-local so a
+# consumer that matches late (discovery takes up to ~3 s) or restarts still gets the
+# last 1000 messages instead of losing them.
 TRAINING_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                           reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Latest value matters, late joiners need it at once.
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

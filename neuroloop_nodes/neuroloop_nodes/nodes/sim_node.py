@@ -1,40 +1,201 @@
-"""Runs MuJoCo Fetch Pick-and-Place with the latest policy and publishes episodes.
+"""Sim / robot node: MuJoCo Fetch Pick-and-Place acting with the latest policy.
 
-Skeleton: declares its typed parameters and endpoints; the loop issue fills in
-the behaviour over the ROS-free core.
+The actor side of an actor-learner split: it runs exploratory episodes with
+the newest PolicyWeights, publishes each as one Episode message, serves
+deterministic evaluations on request (Evaluate service), publishes joint
+states for visualisation and, optionally, /clock so the graph can run on sim
+time. A real robot node would offer the same topics and service.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 
+import numpy as np
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-from neuroloop_msgs.msg import Episode
+from neuroloop_msgs.msg import Episode, LearnerStatus, PolicyWeights
+from neuroloop_msgs.srv import Evaluate
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, run_node
-from neuroloop_nodes.nodes.qos import *  # noqa: F403
+from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
+from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_STATUS, TOPIC_WEIGHTS,
+                                       TRAINING_DATA, VISUALISATION)
 
 
 @dataclass
 class SimNodeConfig(ConfigSection):
     env_id: str = "FetchPickAndPlace-v4"
+    max_episode_steps: int = 50
     seed: int = 0
-    publish_clock: bool = False
-    max_episodes: int = 0
+    noise_eps: float = 0.2  # Gaussian exploration std (units of max_action), as the learner's DDPG default
+    random_eps: float = 0.3  # probability of a uniformly random action
+    wait_for_weights: bool = True  # act only once a policy has arrived (the learner decides when online starts)
+    max_episodes: int = 0  # stop producing after this many episodes (0 = no limit)
+    publish_clock: bool = False  # publish /clock = simulated time (0.04 s per env step)
+    clock_every_steps: int = 10
+    joint_state_every_steps: int = 10  # 0 = do not publish joint states
+    eval_episodes: int = 25
+    eval_seed: int = 1_000_000
+    max_inflight_episodes: int = 0  # pause when the learner lags this many episodes behind (0 = never)
 
     def validate(self) -> None:
-        if self.max_episodes < 0: raise ConfigError(f"parameter 'max_episodes' must be >= 0, got {self.max_episodes}")
+        from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
+
+        if self.env_id not in SUPPORTED_ENVS:
+            raise ConfigError(f"parameter 'env_id' must be one of {', '.join(SUPPORTED_ENVS)}, got {self.env_id!r}")
+        for name in ("max_episode_steps", "clock_every_steps", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
+        for name in ("max_episodes", "joint_state_every_steps", "seed", "max_inflight_episodes"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+        if not 0.0 <= self.random_eps <= 1.0:
+            raise ConfigError(f"parameter 'random_eps' must be in [0, 1], got {self.random_eps}")
+        if self.noise_eps < 0:
+            raise ConfigError(f"parameter 'noise_eps' must be >= 0, got {self.noise_eps}")
 
 
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim")
-        self.config = declare_config(self, SimNodeConfig)
-        pubs = {'episodes': (Episode, TOPIC_EPISODES, TRAINING_DATA)}
-        self.pubs = {k: self.create_publisher(t, topic, q) for k, (t, topic, q) in pubs.items()}
-        self.get_logger().info(f"ready: {self.config.to_dict()}")
+        self.config = c = declare_config(self, SimNodeConfig)
+        from neuroloop_nodes.agent.learner import actor_from_state
+        from neuroloop_nodes.sim.fetch import make_env
+
+        self._actor_from_state = actor_from_state
+        self.env = make_env(c.env_id, c.max_episode_steps)
+        self.eval_env = make_env(c.env_id, c.max_episode_steps)  # own env, own RNG: evaluation never perturbs training
+        self.rng = np.random.default_rng(c.seed)
+        self.policy = None
+        self.policy_version = -1
+        self.episode_id = 0
+        self.total_steps = 0
+        self.rejected = 0
+        self.acked_episode = -1
+        self.episodes_pub = self.create_publisher(Episode, TOPIC_EPISODES, TRAINING_DATA)
+        self.joints_pub = self.create_publisher(JointState, TOPIC_JOINTS, VISUALISATION)
+        self.clock_pub = self.create_publisher(Clock, "/clock", QoSProfile(depth=10)) if c.publish_clock else None
+        self.create_subscription(PolicyWeights, TOPIC_WEIGHTS, self.weights_callback, LATCHED)
+        self.create_service(Evaluate, SERVICE_EVALUATE, self.evaluate_callback)
+        self.learner_episodes = 0
+        if c.max_inflight_episodes:
+            self.create_subscription(LearnerStatus, TOPIC_STATUS, self.status_callback, LATCHED)
+        self._joint_names, self._joint_qpos = self._joints()
+        self.timer = self.create_timer(0.0, self.episode_callback)
+        self.t_start = time.monotonic()
+        self.get_logger().info(f"ready: {c.env_id}, seed {c.seed}, "
+                               f"{'waiting for policy weights' if c.wait_for_weights else 'acting at once'}")
+
+    def _joints(self):
+        import mujoco
+
+        m = self.env.raw.model
+        names, adr = [], []
+        for j in range(m.njnt):
+            if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                names.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j))
+                adr.append(m.jnt_qposadr[j])
+        return names, np.asarray(adr)
+
+    # -- inputs ------------------------------------------------------------------------------
+    def weights_callback(self, msg: PolicyWeights) -> None:
+        try:
+            state = msg_to_actor_state(msg)
+            if (state.obs_dim, state.goal_dim, state.action_dim) != (self.env.obs_dim, self.env.goal_dim, self.env.action_dim):
+                raise MessageError(f"PolicyWeights v{msg.version}: dims {(state.obs_dim, state.goal_dim, state.action_dim)} "
+                                   f"do not fit {self.config.env_id}")
+        except MessageError as exc:
+            self.rejected += 1
+            self.get_logger().error(f"rejected policy weights: {exc}")
+            return
+        self.policy = self._actor_from_state(state)
+        self.policy_version = state.version
+
+    def status_callback(self, msg: LearnerStatus) -> None:
+        self.learner_episodes = int(msg.episodes)
+
+    def evaluate_callback(self, request, response):
+        from neuroloop_nodes.agent.evaluation import evaluate
+
+        response.policy_version = max(self.policy_version, 0)
+        if self.policy is None:
+            response.accepted, response.message = False, "no policy received yet"
+            return response
+        if request.policy_version and request.policy_version > self.policy_version:
+            response.accepted = False
+            response.message = f"policy version {request.policy_version} not received yet (have {self.policy_version})"
+            return response
+        n = int(request.n_episodes) or self.config.eval_episodes
+        seed = int(request.seed) or self.config.eval_seed
+        res = evaluate(self.policy, self.eval_env, n, seed)
+        response.accepted, response.n_episodes = True, n
+        response.success_rate, response.mean_return = float(res.success_rate), float(res.mean_return)
+        response.message = f"{n} deterministic episodes from seed {seed}"
+        return response
+
+    # -- acting ----------------------------------------------------------------------------------
+    def _explore(self, obs, ag, g):
+        c, m = self.config, self.env.max_action
+        if self.policy is None:
+            return self.rng.uniform(-m, m, self.env.action_dim).astype(np.float32)
+        u = self.policy(obs, ag, g)
+        u = np.clip(u + c.noise_eps * m * self.rng.standard_normal(self.env.action_dim), -m, m)
+        if self.rng.random() < c.random_eps:
+            u = self.rng.uniform(-m, m, self.env.action_dim)
+        return u.astype(np.float32)
+
+    def _after_step(self) -> None:
+        self.total_steps += 1
+        c = self.config
+        if self.clock_pub is not None and self.total_steps % c.clock_every_steps == 0:
+            t = self.total_steps * self.env.raw.dt
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = int(t), int((t % 1.0) * 1e9)
+            self.clock_pub.publish(msg)
+        if c.joint_state_every_steps and self.total_steps % c.joint_state_every_steps == 0:
+            js = JointState()
+            js.header.stamp = self.get_clock().now().to_msg()
+            js.name = self._joint_names
+            js.position = [float(v) for v in self.env.raw.data.qpos[self._joint_qpos]]
+            self.joints_pub.publish(js)
+
+    def episode_callback(self) -> None:
+        c = self.config
+        idle = ((c.wait_for_weights and self.policy is None)
+                or (c.max_episodes and self.episode_id >= c.max_episodes)
+                # flow control: the learner is behind; DDS would otherwise drop old episodes
+                or (c.max_inflight_episodes and self.episode_id - self.learner_episodes >= c.max_inflight_episodes))
+        if idle:
+            time.sleep(0.005)  # the timer fires at once again; do not spin a core while idle
+            return
+        policy = self._explore
+        seed = int(self.rng.integers(2**31 - 1))
+
+        def stepping_policy(o, ag, g):
+            a = policy(o, ag, g)
+            self._after_step()
+            return a
+
+        ep = self.env.rollout(stepping_policy, seed=seed, source="online", episode_id=self.episode_id)
+        ep.step_times = (self.total_steps - ep.n_steps + np.arange(ep.n_steps)) * self.env.raw.dt
+        msg = episode_to_msg(ep, Episode, stamp=self.get_clock().now().to_msg(),
+                             policy_version=max(self.policy_version, 0))
+        self.episodes_pub.publish(msg)
+        self.episode_id += 1
+        if self.episode_id % 200 == 0:
+            rate = self.total_steps / (time.monotonic() - self.t_start)
+            self.get_logger().info(f"{self.episode_id} episodes, {self.total_steps} steps ({rate:.0f} steps/s), "
+                                   f"policy v{self.policy_version}")
+
+    def close(self) -> None:
+        self.env.close()
+        self.eval_env.close()
 
 
 def main(args: list[str] | None = None) -> None:

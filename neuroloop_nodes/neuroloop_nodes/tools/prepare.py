@@ -1,0 +1,83 @@
+"""What `./nl up` does before it launches the graph: data and a decoder, if none given.
+
+- a SYNTHETIC dataset in the fNIRS2RL layout (data/synthetic.py), unless
+  ``--dataset`` names one;
+- a decoder artifact trained on every participant except the ones the run
+  replays (so the live decoder meets people it has not seen, as the
+  cross-fitting does offline), unless ``--decoder`` names one;
+- a run parameters file: the packaged loop.yaml with those paths filled in.
+Prints the parameters file's path (the launcher's params_file argument).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="neuroloop-prepare", description=__doc__.splitlines()[0])
+    ap.add_argument("--params", required=True, help="base ROS parameters file (loop.yaml)")
+    ap.add_argument("--work", default="data", help="where generated data and decoders go")
+    ap.add_argument("--dataset", help="an existing dataset directory (fNIRS2RL layout)")
+    ap.add_argument("--decoder", help="an existing decoder artifact")
+    ap.add_argument("--run-dir", default=None, help="run directory (default from the params file)")
+    ap.add_argument("--bag-dir", default=None, help="recorder output directory (default from the params file)")
+    ap.add_argument("--out", required=True, help="write the run's parameters file here")
+    a = ap.parse_args(argv)
+    params = yaml.safe_load(Path(a.params).read_text())
+    replay = params["fnirs_replay"]["ros__parameters"]
+    dec = params["decoder"]["ros__parameters"]
+    task = replay.get("interaction_task", "passive")
+    granularity = dec.get("granularity", "ternary")
+    work = Path(a.work)
+    dataset = Path(a.dataset) if a.dataset else work / "synthetic_small"
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+
+    if not a.dataset and not (dataset / SYNTHETIC_MARKER).exists():
+        from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+        print(f"[prepare] generating a SYNTHETIC dataset in {dataset} (6 participants, ~1 min each)", flush=True)
+        generate_dataset(dataset, SyntheticConfig.small(), progress=True)
+    artifact = a.decoder
+    if not artifact:
+        replayed = [p.strip().zfill(3) for p in str(replay.get("participants", "all")).split(",")]
+        artifact = str(work / f"decoder_{task}_{granularity}_{'-'.join(replayed)}")
+        if not Path(artifact + ".joblib").exists():
+            from neuroloop_nodes.decoders.evaluation import dataset_windows
+            from neuroloop_nodes.decoders.registry import create
+            from neuroloop_nodes.data.loader import load_dataset
+
+            ds = load_dataset(dataset, task)
+            ws = dataset_windows(ds, stride=5)
+            held = set(replayed) if replayed != ["all"] else set()
+            mask = ~np.isin(ws.participant.astype(str), sorted(held))
+            if not mask.any():
+                print(f"[prepare] error: no participants left to train the decoder on (replaying {sorted(held)})",
+                      file=sys.stderr)
+                return 2
+            print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
+                  f"(held out: {sorted(held) or 'none'})", flush=True)
+            d = create("mlp", granularity=granularity)
+            d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
+            d.trained_on = sorted(set(ws.participant[mask].tolist()))
+            d.save(artifact, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held)})
+    replay["dataset_dir"] = str(dataset)
+    dec["artifact"] = str(artifact)
+    if a.run_dir:
+        params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
+    if a.bag_dir:
+        params["recorder"]["ros__parameters"]["output_dir"] = a.bag_dir
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(params, sort_keys=False))
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
