@@ -7,6 +7,9 @@ and critic 3x256, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future
 k = 4, one env, Gaussian action noise 0.2, and the same update-to-data ratio:
   her    40 gradient steps per 100 env steps (HER paper)
   paper  10 gradient steps per 20 episodes = per 1000 env steps (Santaniello et al.)
+Ours is timed in fp32 (the default) and with ``ddpg.precision = bf16``
+(bfloat16 autocast for the gradient steps, fp32 master weights; uses AMX on
+this CPU); SB3 runs fp32.
 Throughput = env steps per second of wall time, gradient updates included,
 after a warm-up (the buffer holds data, the first cycles are done). Ours runs
 with its defaults otherwise (prioritised replay on, one soft target update per
@@ -37,13 +40,14 @@ SCHEDULES = {"her": dict(unit="steps", every=100, gradient_steps=40),
              "paper": dict(unit="episodes", every=20, gradient_steps=10)}
 
 
-def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0) -> dict:
+def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision: str = "fp32") -> dict:
     from neuroloop_nodes.agent.config import LearnerConfig
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
     from neuroloop_nodes.sim.fetch import make_env
 
     cfg = LearnerConfig.from_dict(dict(
-        env_id=ENV_ID, seed=seed, ddpg=dict(actor_hidden=HIDDEN, critic_hidden=HIDDEN, batch_size=256),
+        env_id=ENV_ID, seed=seed,
+        ddpg=dict(actor_hidden=HIDDEN, critic_hidden=HIDDEN, batch_size=256, precision=precision),
         schedule=SCHEDULES[schedule], replay=dict(capacity=1_000_000), augmentation=dict(condition="none")))
     env = make_env(ENV_ID)
     L = Learner(cfg, EnvSpec.from_env(env))
@@ -173,15 +177,19 @@ def main(argv=None) -> int:
     res["per"] = bench_per()
     print("PER 1M, batch 256:", json.dumps({k: round(v, 3) for k, v in res["per"].items()}), flush=True)
     for sched, steps in (("her", a.steps_her), ("paper", a.steps_paper)):
-        ours = bench_ours(sched, steps, a.warmup)
-        print(f"[{sched}] ours: {ours['steps_per_s']:.1f} env steps/s ({ours['updates']} updates in {ours['seconds']:.1f} s)", flush=True)
-        row = {"ours": ours}
+        row = {}
         if not a.skip_sb3:
             sb3 = bench_sb3(sched, steps, a.warmup)
-            print(f"[{sched}] sb3 : {sb3['steps_per_s']:.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
+            print(f"[{sched}] sb3        : {sb3['steps_per_s']:7.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
             row["sb3"] = sb3
-            row["speedup"] = ours["steps_per_s"] / sb3["steps_per_s"]
-            print(f"[{sched}] speed-up ours/sb3: {row['speedup']:.2f}x", flush=True)
+        for prec in ("fp32", "bf16"):
+            ours = bench_ours(sched, steps, a.warmup, precision=prec)
+            row[f"ours_{prec}"] = ours
+            msg = f"[{sched}] ours {prec}  : {ours['steps_per_s']:7.1f} env steps/s ({ours['updates']} updates in {ours['seconds']:.1f} s)"
+            if "sb3" in row:
+                row[f"speedup_{prec}"] = ours["steps_per_s"] / row["sb3"]["steps_per_s"]
+                msg += f"  -> {row[f'speedup_{prec}']:.2f}x SB3"
+            print(msg, flush=True)
         res[sched] = row
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=2))

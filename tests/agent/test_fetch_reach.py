@@ -10,10 +10,12 @@ from neuroloop_nodes.sim.fetch import make_env
 
 
 @pytest.mark.slow
-def test_ddpg_her_solves_fetch_reach():
+@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+def test_ddpg_her_solves_fetch_reach(precision):
     cfg = LearnerConfig.from_dict(dict(
         env_id="FetchReach-v4", seed=1, torch_threads=1,
-        ddpg=dict(actor_hidden=[256, 256, 256], critic_hidden=[256, 256, 256]),  # reference sizes, smaller critic
+        ddpg=dict(actor_hidden=[256, 256, 256], critic_hidden=[256, 256, 256],  # reference actor, smaller critic
+                  precision=precision),
         schedule=dict(unit="steps", every=100, gradient_steps=40),  # HER paper schedule
         replay=dict(capacity=100_000, prioritized=True),
         augmentation=dict(condition="none")))
@@ -31,7 +33,7 @@ def test_ddpg_her_solves_fetch_reach():
         if res.success_rate >= 0.9:
             break
     elapsed = time.perf_counter() - t0
-    print(f"FetchReach: initial success {initial:.2f}, history {history}, {elapsed:.1f} s")
+    print(f"FetchReach ({precision}): initial success {initial:.2f}, history {history}, {elapsed:.1f} s")
     assert initial < 0.5
     assert history[-1][1] >= 0.9, history
     assert elapsed < 180

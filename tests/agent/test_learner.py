@@ -179,3 +179,19 @@ def test_cli_bad_input_exit_code(tmp_path):
     p = _cli(["train", "--out", str(tmp_path / "x"), "--set", "ddpg.gamma=2"])
     _, stderr = p.communicate(timeout=60)
     assert p.returncode == 2 and "ddpg.gamma" in stderr and "[0, 1)" in stderr
+
+
+def test_online_episode_with_live_feedback(reach_env):
+    from neuroloop_nodes.agent.config import LearnerConfig
+
+    cfg = LearnerConfig.from_dict(dict(env_id="FetchReach-v4", replay=dict(capacity=1000),
+                                       ddpg=dict(actor_hidden=[8], critic_hidden=[8]),
+                                       augmentation=dict(condition="q_augmentation")))
+    L = Learner(cfg, EnvSpec.from_env(reach_env))
+    reach_env.reset(seed=0)
+    ep = reach_env.rollout(L.policy(True))
+    fb = Feedback(Granularity.BINARY, np.r_[np.zeros(25, np.int64), np.ones(25, np.int64)], np.full(50, 0.5, np.float32))
+    L.add_episode(ep, fb)
+    np.testing.assert_allclose(L.buffer.bonus[0, :, 2], np.r_[np.full(25, 0.5), np.full(25, -0.5)])
+    assert L.buffer.mask[0, :, 2].all() and not L.buffer.mask[0, :, :2].any()
+    assert L.online_steps == 50 and L.injected_steps == 0

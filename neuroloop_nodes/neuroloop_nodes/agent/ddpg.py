@@ -91,6 +91,10 @@ class DDPG:
     # -- learning -------------------------------------------------------------------------
     def update(self, batch: Batch) -> tuple[np.ndarray, dict]:
         """One gradient step on critic and actor; returns (|TD error|, metrics)."""
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.precision == "bf16"):
+            return self._update(batch)
+
+    def _update(self, batch: Batch) -> tuple[np.ndarray, dict]:
         cfg = self.cfg
         x = self._input(batch.obs, batch.goal)
         x2 = self._input(batch.next_obs, batch.goal)
@@ -98,12 +102,12 @@ class DDPG:
         r = torch.as_tensor(batch.reward)
         w = torch.as_tensor(batch.weight)
         with torch.no_grad():
-            y = r + cfg.gamma * self.critic_target(x2, self.actor_target(x2))
+            y = r + cfg.gamma * self.critic_target(x2, self.actor_target(x2)).float()
             if cfg.clip_target:
                 y = torch.clamp(y, self.clip_lo, 0.0)
             if self.aug.uses_q:
                 y = augment_q_target(y, torch.as_tensor(batch.q_bonus), torch.as_tensor(batch.q_mask), self.aug.beta_q)
-        q = self.critic(x, u)
+        q = self.critic(x, u).float()
         td = q - y
         critic_loss = (w * td.square()).mean()
         self.critic_opt.zero_grad(set_to_none=True)
@@ -113,7 +117,8 @@ class DDPG:
         for p in self.critic.parameters():
             p.requires_grad_(False)
         pi = self.actor(x)
-        actor_loss = -self.critic(x, pi).mean() + cfg.action_l2 * (pi / self.max_action).square().mean()
+        pi = pi.float()
+        actor_loss = -self.critic(x, pi).float().mean() + cfg.action_l2 * (pi / self.max_action).square().mean()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

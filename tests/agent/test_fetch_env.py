@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+from neuroloop_nodes.sim.fetch import make_env
+
+
+@pytest.mark.parametrize("env_id", ["FetchPickAndPlace-v4", "FetchReach-v4"])
+def test_fast_step_is_bit_identical_to_the_env(env_id):
+    import gymnasium
+    import gymnasium_robotics
+
+    gymnasium.register_envs(gymnasium_robotics)
+    ref = gymnasium.make(env_id, max_episode_steps=50)
+    fast = make_env(env_id)
+    rng = np.random.default_rng(0)
+    for ep in range(3):
+        d, _ = ref.reset(seed=ep)
+        o, ag, g = fast.reset(seed=ep)
+        assert np.array_equal(o, d["observation"].astype(np.float32)) and np.array_equal(g, d["desired_goal"].astype(np.float32))
+        for t in range(50):
+            a = rng.uniform(-1.2, 1.2, 4).astype(np.float32)  # also beyond the box: clipped
+            d, r, _, _, info = ref.step(a)
+            o, ag, r2, s2, trunc = fast.step(a)
+            assert np.array_equal(o, d["observation"].astype(np.float32)), (ep, t)
+            assert np.array_equal(ag, d["achieved_goal"].astype(np.float32))
+            assert r2 == float(r) and s2 == bool(info["is_success"])
+        assert trunc
+    with pytest.raises(ValueError, match="action must have shape"):
+        fast.step(np.zeros(3))
+
+
+def test_rollout_and_rng_state_round_trip():
+    env = make_env("FetchReach-v4")
+    env.reset(seed=5)
+    state = env.rng_state()
+    pol = lambda o, ag, g: np.zeros(4, np.float32)  # noqa: E731
+    a = env.rollout(pol)
+    env.set_rng_state(state)
+    b = env.rollout(pol)
+    assert np.array_equal(a.obs, b.obs) and np.array_equal(a.desired_goal, b.desired_goal)
+    assert a.obs.shape == (51, env.obs_dim) and a.actions.shape == (50, 4)
+    assert np.allclose(env.compute_reward(a.achieved_goal[1:], np.repeat(a.desired_goal[None], 50, 0)), a.rewards)
