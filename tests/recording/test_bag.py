@@ -254,3 +254,19 @@ def test_playback_schedule_rate_filter_and_remap(tmp_path, typestore, definition
         Playback(r, topics=["/nope"])
     with pytest.raises(ValueError, match="from:=/to"):
         parse_remaps("/a=/b")
+
+
+def test_cli_bag_info_and_recover(tmp_path, typestore, definitions, capsys):
+    from neuroloop_nodes.tools.cli import main
+
+    w, _ = write_bag(tmp_path / "c", typestore, definitions, n=50, chunk_size=2048)
+    data = (tmp_path / "c" / "c_0.mcap").read_bytes()  # a bag as a crash leaves it: chunks, no summary
+    w.close()
+    (tmp_path / "c" / "c_0.mcap").write_bytes(data[: len(data) - 100])
+    assert main(["bag", "info", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "NOT FINISHED" in out and "bag recover" in out and "Topic: /t/FnirsWindow" in out
+    assert main(["bag", "recover", str(tmp_path / "c")]) == 0
+    assert "was cut off" in capsys.readouterr().out
+    assert main(["bag", "info", str(tmp_path / "c")]) == 0
+    assert "State:             complete" in capsys.readouterr().out

@@ -197,7 +197,7 @@ class RecorderNode(Node):
                 self.write_error = str(exc)
                 self.get_logger().error(f"cannot write to the bag: {exc}")
 
-    def drain(self, topic: str) -> None:
+    def drain(self, topic: str) -> int:
         """Takes what else is queued on this subscription (up to DRAIN_MAX) in the same callback.
 
         The executor runs one callback per wait, and rebuilding the wait set
@@ -208,13 +208,14 @@ class RecorderNode(Node):
         sub = self.subs.get(topic)
         take = getattr(getattr(sub, "handle", None), "take_message", None)
         if take is None:
-            return
-        for _ in range(DRAIN_MAX):
+            return 0
+        for n in range(DRAIN_MAX):
             with sub.handle:
                 taken = take(sub.msg_type, True)
             if taken is None:
-                return
+                return n
             self.message_callback(topic, taken[0], taken[1])
+        return DRAIN_MAX
 
     def flush_callback(self) -> None:
         self.writer.tick()
@@ -232,6 +233,10 @@ class RecorderNode(Node):
             f"{self.writer.committed_count} on disk)")
 
     def close(self) -> None:
+        # What DDS delivered before the signal is still queued: record it too.
+        for topic in self.subs:
+            while self.drain(topic) == DRAIN_MAX:
+                pass
         info = self.writer.close()
         if info.message_count == 0 and not self.config.keep_empty:
             shutil.rmtree(self.writer.path, ignore_errors=True)
