@@ -151,6 +151,33 @@ def test_kill_9_recorder_leaves_a_readable_bag_and_recover_completes_it(start_no
     assert read_metadata(bag).message_count == scan.message_count and BagReader(bag).complete
 
 
+def test_a_publisher_killed_9_leaves_the_recording_intact(start_node, tmp_path):
+    bag = tmp_path / "pubcrash"
+    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={bag}", "-p", "regex:=^/pc/",
+                     "-p", "flush_interval_s:=0.1", "-p", "metadata_interval_s:=0.1")
+    rec.wait_for(r"ready", 30)
+    pub = start_node("publisher", cmd=[PY, HELPER, "publish", "--prefix", "/pc", "--count", "0", "--rate", "100"])
+    pub.wait_for(r"matched", 30)
+    wait_until(lambda: committed(bag) >= 120, 30, "120 messages on disk")
+    pub.proc.send_signal(signal.SIGKILL)
+    pub.proc.wait(10)
+    sent = int(re.findall(r"sent (\d+)", pub.output())[-1])
+    # The recorder does not care that its publisher died: what was sent still reaches the disk.
+    reliable = [f"/pc/{k}" for k in KINDS[:5]]
+    wait_until(lambda: min(read_metadata(bag).topic(t).message_count for t in reliable) >= sent - 2, 10,
+               "the messages sent before the kill")
+    assert rec.proc.poll() is None
+    assert rec.stop(signal.SIGTERM) == 0, rec.output()
+    assert BagReader(bag).complete
+    with AnyReader([bag]) as ar:
+        got = {}
+        for con, _ts, raw in ar.messages():
+            got.setdefault(con.topic, []).append(index_of(con.topic.rsplit("/", 1)[1], ar.deserialize(raw, con.msgtype)))
+    for k in KINDS[:5]:
+        n = len(got[f"/pc/{k}"])
+        assert got[f"/pc/{k}"] == list(range(n)) and sent - 2 <= n <= sent, (k, n, sent)
+
+
 def test_bag_player_replays_byte_identical_messages(start_node, tmp_path):
     """A bag written from rosbags-serialised CDR is replayed (remapped) into a raw subscriber."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore

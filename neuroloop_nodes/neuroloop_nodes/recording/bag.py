@@ -269,7 +269,7 @@ class BagWriter:
             self._mcap.flush()
             self._committed()
         info = self.info(committed=True)
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": info.serialized()})
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": info.serialized(), "ROS_DISTRO": info.ros_distro})
         self._mcap.finish()
         if self.fsync:
             self._file.fsync()
@@ -541,7 +541,7 @@ def recover(path: Path | str, *, force: bool = False, keep_original: bool = Fals
             channel_ids[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, sid, dict(ch.metadata))
     info = _info_from_scan(scan, src.name, old_info)
     writer.flush()
-    writer.add_metadata("rosbag2", {"serialized_metadata": info.serialized()})
+    writer.add_metadata("rosbag2", {"serialized_metadata": info.serialized(), "ROS_DISTRO": info.ros_distro})
     writer.finish()
     out.fsync()
     out.close()
