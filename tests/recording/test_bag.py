@@ -270,3 +270,20 @@ def test_cli_bag_info_and_recover(tmp_path, typestore, definitions, capsys):
     assert "was cut off" in capsys.readouterr().out
     assert main(["bag", "info", str(tmp_path / "c")]) == 0
     assert "State:             complete" in capsys.readouterr().out
+
+
+def test_reader_and_recover_accept_a_bag_written_by_rosbags(tmp_path, typestore):
+    """Bags from other writers (rosbags here; rosbag2 writes the same layout) play through our reader."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    name = "neuroloop_msgs/msg/FnirsWindow"
+    sent = []
+    with Writer(tmp_path / "other", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/w", name, typestore=typestore)
+        for i in range(30):
+            sent.append(bytes(typestore.serialize_cdr(make_message(typestore, name, i), name)))
+            w.write(conn, 1000 + i, sent[-1])
+    r = BagReader(tmp_path / "other")
+    assert r.complete and r.topics["/w"].type == name and r.topics["/w"].message_count == 30
+    assert [m.data for m in r.messages()] == sent and [m.log_time_ns for m in r.messages()][:2] == [1000, 1001]
+    assert recover(tmp_path / "other").was_complete
