@@ -52,6 +52,14 @@ class EnvSpec:
     def from_env(cls, env) -> "EnvSpec":
         return cls(env.env_id, env.obs_dim, env.goal_dim, env.action_dim, env.max_action, env.compute_reward)
 
+    @classmethod
+    def for_env_id(cls, env_id: str, max_episode_steps: int = 50) -> "EnvSpec":
+        """Spec of a Fetch env by id (builds the env once to read its spaces; the
+        reward function keeps a reference to it)."""
+        from neuroloop_nodes.sim.fetch import make_env
+
+        return cls.from_env(make_env(env_id, max_episode_steps))
+
 
 @dataclass
 class ActorState:
@@ -240,7 +248,12 @@ class Learner:
             setattr(self, k, int(v))
 
     def save(self, path: str | Path, include_replay: bool | None = None, extra: dict | None = None) -> Path:
-        """Atomic write (tmp file + rename): an interrupted save never leaves a broken checkpoint."""
+        """Atomic write (tmp file + rename): an interrupted save never leaves a broken checkpoint.
+
+        Networks, optimisers, normalisers, RNG states, counters and (unless
+        include_replay / cfg.save_replay is False) the replay buffer. Without
+        the buffer a resumed run is valid but not bit-identical.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         d = self.state_dict(self.cfg.save_replay if include_replay is None else include_replay)
