@@ -178,24 +178,21 @@ class FnirsReplayNode(Node):
             self._build_pool(pool_ws, demos)
 
     def _load_bag(self) -> None:
-        from mcap.reader import make_reader
+        from neuroloop_nodes.recording.bag import BagError, BagReader
 
         c = self.config
-        path = Path(c.bag)
-        files = sorted(path.glob("*.mcap")) if path.is_dir() else [path]
-        if not c.bag or not files or not files[0].is_file():
-            raise ConfigError(f"parameter 'bag': no .mcap file at {c.bag!r}")
+        try:
+            reader = BagReader(c.bag)
+        except BagError as exc:
+            raise ConfigError(f"parameter 'bag': {exc}") from None
         wanted = {"/" + TOPIC_WINDOWS: "window_raw", "/" + TOPIC_DEMONSTRATIONS: "demo_raw"}
         t_first = None
-        for f in files:
-            with f.open("rb") as fh:
-                try:
-                    for _, channel, message in make_reader(fh).iter_messages(topics=list(wanted)):
-                        t = message.log_time * 1e-9
-                        t_first = t if t_first is None else t_first
-                        self.events.append((t - t_first, 0, wanted[channel.topic], bytes(message.data)))
-                except Exception as exc:  # noqa: BLE001 - a truncated bag still replays what it holds
-                    self.get_logger().warning(f"{f}: read stopped early ({exc}); replaying what was read")
+        for m in reader.messages(topics=list(wanted)):  # streams, so a cut-off bag replays what it holds
+            t = m.log_time_ns * 1e-9
+            t_first = t if t_first is None else t_first
+            self.events.append((t - t_first, 0, wanted[m.topic], m.data))
+        if not reader.complete:
+            self.get_logger().warning(f"{c.bag}: bag is incomplete (no summary); replaying what it holds")
         self.events.sort(key=lambda e: (e[0], e[1]))
         self.n_demos = sum(1 for e in self.events if e[2] == "demo_raw")
         self._summary = f"bag {c.bag}"

@@ -1,0 +1,282 @@
+"""The live loop as separate node processes: decode, apply, learn, act, record, replay.
+
+One short run (module fixture) is checked from every side: the bag read by
+an independent reader (rosbags), the learner's applied-feedback log, its
+status and checkpoint. Separate tests replay the bag into a fresh decoder and
+inject faults (decoder restart, learner restart, malformed messages).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import signal
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from .conftest import REPO, NodeProcess
+
+pytestmark = pytest.mark.ros
+
+PASSIVE_001_DEMOS = None  # filled lazily from the dataset
+
+
+def read_bag(path: Path) -> dict[str, list]:
+    """Every message of a bag, deserialised by rosbags from the definitions embedded in the bag."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list] = defaultdict(list)
+    with AnyReader([Path(path)]) as reader:
+        for conn, _, raw in reader.messages():
+            out[conn.topic].append(reader.deserialize(raw, conn.msgtype))
+    return out
+
+
+def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **learner) -> Path:
+    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participants="001")
+    params["decoder"]["ros__parameters"].update(artifact=str(assets["artifact"]))
+    lp = params["learner"]["ros__parameters"]
+    lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
+               "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True})
+    lp.update(learner)
+    params["recorder"]["ros__parameters"].update(output_dir=str(bag_dir), flush_interval_s=0.2)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+class Graph:
+    """The five nodes as processes, started in the order a launch would."""
+
+    def __init__(self, start_node, params: Path, names=("recorder", "learner", "decoder", "sim", "fnirs_replay")):
+        self.nodes: dict[str, NodeProcess] = {}
+        self.start_node, self.params = start_node, params
+        for n in names:
+            self.start(n)
+        for n in names:
+            self.nodes[n].wait_for("ready", timeout=90)
+
+    def start(self, name: str) -> NodeProcess:
+        self.nodes[name] = self.start_node(name, "--ros-args", "--params-file", str(self.params))
+        return self.nodes[name]
+
+    def stop_all(self) -> dict[str, int]:
+        codes = {}
+        for n, p in self.nodes.items():
+            codes[n] = p.stop(signal.SIGINT, timeout=30)
+        return codes
+
+
+@pytest.fixture(scope="module")
+def module_tmp(tmp_path_factory):
+    return tmp_path_factory.mktemp("loop")
+
+
+@pytest.fixture(scope="module")
+def loop_run(module_tmp, loop_assets, ros_env_base):
+    """Run the whole graph once until the learner finishes its 2500 steps."""
+    import os
+
+    env = dict(ros_env_base, ROS_DOMAIN_ID=str(90 + os.getpid() % 9), ROS_LOG_DIR=str(module_tmp / "log"))
+    started: list[NodeProcess] = []
+
+    def start_node(name, *args):
+        p = NodeProcess(name, list(args), env, module_tmp)
+        started.append(p)
+        return p
+
+    run_dir, bag_dir = module_tmp / "run", module_tmp / "bag"
+    params = write_params(module_tmp, loop_assets, run_dir, bag_dir)
+    g = Graph(start_node, params)
+    try:
+        assert g.nodes["learner"].wait(240) == 0, g.nodes["learner"].output()
+        codes = {n: p.stop(signal.SIGINT, timeout=30) for n, p in g.nodes.items() if n != "learner"}
+        assert codes == {"recorder": 0, "decoder": 0, "sim": 0, "fnirs_replay": 0}, \
+            {n: p.output()[-2000:] for n, p in g.nodes.items()}
+        for p in g.nodes.values():
+            assert "Traceback" not in p.output(), p.output()
+    finally:
+        for p in started:
+            if p.proc.poll() is None:
+                p.proc.kill()
+    return {"run": run_dir, "bag": bag_dir, "env": env, "nodes": g.nodes, "params": params}
+
+
+def test_windows_are_decoded_and_the_bag_holds_every_topic(loop_run):
+    bag = read_bag(loop_run["bag"])
+    for topic in ("/fnirs/windows", "/neural_feedback", "/demonstrations", "/episodes", "/policy_weights",
+                  "/learner_status", "/joint_states"):
+        assert bag[topic], f"no {topic} in the bag"
+    windows = {w.window_index: w for w in bag["/fnirs/windows"]}
+    feedback = {f.window_index: f for f in bag["/neural_feedback"]}
+    assert len(windows) == len(bag["/fnirs/windows"])  # no duplicates
+    assert set(feedback) == set(windows)  # every window decoded, nothing else
+    recorded = [w for w in windows.values() if w.source == 0]
+    participant = [w for w in windows.values() if w.source == 1]
+    assert len(recorded) > 200 and participant, (len(recorded), len(participant))
+    # counts in metadata.yaml agree with what the reader found
+    meta = yaml.safe_load((loop_run["bag"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts == {k: len(v) for k, v in bag.items()}
+    # demonstrations: all of participant 001's passive episodes, in one finite stream
+    demos = bag["/demonstrations"]
+    assert len(demos) == demos[0].sequence_length and sorted(d.sequence_index for d in demos) == list(range(len(demos)))
+
+
+def test_feedback_was_applied_to_the_intended_transitions(loop_run):
+    bag = read_bag(loop_run["bag"])
+    feedback = {f.window_index: f for f in bag["/neural_feedback"]}
+    windows = {w.window_index: w for w in bag["/fnirs/windows"]}
+    demos = {d.episode_id: d for d in bag["/demonstrations"]}
+    rows = list(csv.DictReader((loop_run["run"] / "feedback_applied.csv").open()))
+    by_source = Counter(r["source"] for r in rows)
+    assert by_source["demonstration"] > 0 and by_source["online"] > 0
+    expected_demo = {(eid, t) for eid, d in demos.items() for t, w in enumerate(d.window_indices) if w >= 0}
+    applied_demo = set()
+    for r in rows:
+        eid, step, w, cls = int(r["episode_id"]), int(r["step"]), int(r["window_index"]), int(r["predicted_class"])
+        assert feedback[w].predicted_class == cls and math.isclose(feedback[w].confidence, float(r["confidence"]), rel_tol=1e-5)
+        if r["source"] == "demonstration":
+            assert demos[eid].window_indices[step] == w  # the window the replay aligned to this step
+            applied_demo.add((eid, step))
+        else:
+            win = windows[w]
+            assert win.source == 1 and win.episode_id == eid and win.step_index <= step  # latest window at or before
+    assert applied_demo == expected_demo  # every aligned demonstration step got its feedback
+    status = bag["/learner_status"][-1]
+    # online windows still being decoded when an episode's wait ends are counted, not applied
+    assert status.feedback_applied == len(rows) and status.messages_rejected == 0
+    assert status.feedback_missing <= 0.1 * by_source["online"]
+
+
+def test_the_policy_version_advanced_and_evaluations_were_recorded(loop_run):
+    bag = read_bag(loop_run["bag"])
+    versions = [w.version for w in bag["/policy_weights"]]
+    assert max(versions) > 0 and versions == sorted(versions)
+    status = bag["/learner_status"][-1]
+    assert status.phase == 4 and status.policy_version == max(versions) and status.updates > 0
+    assert status.injected_steps > 0 and status.env_steps + status.injected_steps >= 2500
+    evals = [l for l in (loop_run["run"] / "eval.csv").read_text().splitlines()[1:]]
+    assert len(evals) >= 2
+    assert (loop_run["run"] / "learning_curve.png").stat().st_size > 1000
+    assert "| env steps |" in (loop_run["run"] / "summary.md").read_text()
+    # the sim acted with published policies: online episodes name versions that exist
+    assert {e.policy_version for e in bag["/episodes"]} <= set(versions) | {0}
+
+
+def test_mcap_ros2_support_decodes_every_message(loop_run):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    mcap = next(loop_run["bag"].glob("*.mcap"))
+    with mcap.open("rb") as fh:
+        n = sum(1 for _ in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages())
+    assert n == sum(len(v) for v in read_bag(loop_run["bag"]).values())
+
+
+def test_replaying_the_bag_into_a_decoder_reproduces_the_feedback(loop_run, start_node, loop_assets, tmp_path):
+    original = {f.window_index: f for f in read_bag(loop_run["bag"])["/neural_feedback"]}
+    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={tmp_path / 'replayed'}", "-p", "topics:=/neural_feedback",
+                     "-p", "progress_period_s:=0.5")
+    dec = start_node("decoder", "--ros-args", "--params-file", str(loop_run["params"]))
+    rec.wait_for("ready", 60)
+    dec.wait_for("ready", 60)
+    player = start_node("bag_player", "--ros-args", "-p", f"bag:={loop_run['bag']}", "-p", "topics:=/fnirs/windows",
+                        "-p", "rate:=10.0", "-p", "wait_for_subscribers:=2")
+    assert player.wait(120) == 0, player.output()
+    rec.wait_for(rf"recorded {len(original)} messages", timeout=60)
+    assert dec.stop() == 0 and rec.stop() == 0
+    replayed = {f.window_index: f for f in read_bag(tmp_path / "replayed")["/neural_feedback"]}
+    assert set(replayed) == set(original)
+    fields = ["predicted_class", "confidence", "error_estimate", "granularity", "episode_id", "step_index",
+              "participant", "decoder_id", "noise_applied"]
+    for w, f in original.items():
+        r = replayed[w]
+        for k in fields:
+            a, b = getattr(f, k), getattr(r, k)
+            assert a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b)), (w, k, a, b)
+        assert np.array_equal(f.class_probabilities, r.class_probabilities)
+        assert (f.header.stamp.sec, f.header.stamp.nanosec) == (r.header.stamp.sec, r.header.stamp.nanosec)
+
+
+MALFORMED = """
+import sys, time, rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+from neuroloop_msgs.msg import Episode, NeuralFeedback
+rclpy.init()
+n = rclpy.create_node("malformed_publisher")
+q = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ep_pub = n.create_publisher(Episode, "episodes", q)
+fb_pub = n.create_publisher(NeuralFeedback, "neural_feedback", q)
+t0 = time.monotonic()
+while ep_pub.get_subscription_count() < 1 or fb_pub.get_subscription_count() < 1:
+    rclpy.spin_once(n, timeout_sec=0.05)
+    assert time.monotonic() - t0 < 30, "learner never matched"
+bad = Episode(episode_id=10**9, n_steps=50, obs_dim=25, goal_dim=3, action_dim=4, observations=[0.0] * 7)
+ep_pub.publish(bad)
+fb_pub.publish(NeuralFeedback(window_index=10**6, granularity=1, predicted_class=7, confidence=0.5))
+fb_pub.publish(NeuralFeedback(window_index=10**6 + 1, granularity=1, predicted_class=1, confidence=2.0))
+time.sleep(1.0)  # let the reliable writer deliver before the process goes
+"""
+
+
+def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(start_node, loop_assets, tmp_path, ros_env):
+    from neuroloop_nodes.recording.bag import BagReader, recover
+
+    run_dir, bag_dir = tmp_path / "run", tmp_path / "bag"
+    params = write_params(tmp_path, loop_assets, run_dir, bag_dir, total_steps=6000, **{"eval.every_steps": 1000})
+    g = Graph(start_node, params)
+    learner = g.nodes["learner"]
+    learner.wait_for(r"eval at \d+ env steps", timeout=120)  # online learning is under way
+
+    # 1. the decoder dies mid-run: the learner keeps going, windows without feedback are counted
+    g.nodes["decoder"].proc.kill()
+    g.nodes["decoder"].proc.wait()
+    import subprocess
+    subprocess.run([str(REPO / ".venv/bin/python"), "-c", MALFORMED], env=ros_env, check=True, timeout=60)
+    learner.wait_for(r"rejected online episode: Episode 1000000000: field 'observations' has 7 values", timeout=30)
+    learner.wait_for(r"field 'predicted_class' is 7, expected 0..2", timeout=30)
+    learner.wait_for(r"field 'confidence' is 2.0, expected \[0, 1\]", timeout=30)
+    learner.wait_for(r"eval at [1-9]\d{3,} env steps", timeout=120)
+    assert learner.proc.poll() is None, learner.output()
+    g.start("decoder").wait_for("ready", timeout=60)
+
+    # 2. the learner dies: a restarted learner resumes from its checkpoint
+    ckpt = run_dir / "checkpoint.pt"
+    learner.wait_for(r"eval at [2-9]\d{3,} env steps", timeout=120)
+    import time
+    deadline = time.monotonic() + 30
+    while not ckpt.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    learner.proc.kill()
+    learner.proc.wait()
+    from neuroloop_nodes.agent.learner import Learner
+    saved = Learner.read_checkpoint(ckpt)
+    steps, extra = saved["counters"]["env_steps"], saved["extra"]
+    assert steps > 0 and extra["injected"] and extra["counters"]["messages_rejected"] == 3
+    assert extra["counters"]["feedback_missing"] > 0  # participant windows sent while the decoder was down
+    learner2 = g.start("learner")
+    m = learner2.wait_for(r"resumed from .*checkpoint.pt: (\d+) env steps", timeout=90)
+    assert int(m.group(1)) == steps
+    assert learner2.wait(240) == 0, learner2.output()
+    rows = (run_dir / "eval.csv").read_text().splitlines()
+    assert len(rows) - 1 >= 6  # evaluations before the crash survive in the resumed run's results
+
+    # 3. the recorder crashes: the bag stays readable, recover completes it
+    g.nodes["recorder"].proc.kill()
+    g.nodes["recorder"].proc.wait()
+    for n in ("decoder", "sim", "fnirs_replay"):
+        assert g.nodes[n].stop() == 0, g.nodes[n].output()
+    reader = BagReader(bag_dir)
+    assert not reader.complete and reader.scan().message_count > 100
+    topics = reader.topics
+    assert topics["/episodes"].message_count > 50 and topics["/learner_status"].message_count > 5
+    report = recover(bag_dir)
+    assert not report.was_complete and report.messages == reader.scan().message_count
+    assert sum(len(v) for v in read_bag(bag_dir).values()) == report.messages
+    assert BagReader(bag_dir).complete
