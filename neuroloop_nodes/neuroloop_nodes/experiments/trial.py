@@ -1,0 +1,216 @@
+"""One trial: its demonstrations, the in-process Trainer, its results.
+
+Demonstrations are decoded once per sweep for each (task, granularity) with
+the cross-fitted decoders (``decoders.crossfit.decode_demonstrations``, seed
+``decode_seed``, no noise) and cached as a pickle under ``demos/``. Each
+trial then applies its own decoder noise with the data side's noise
+functions (``decoders.noise``), exactly as ``decode_demonstrations`` does
+(classifiers: label flips with probability tau; regressor: Gaussian noise of
+std tau on the error estimate), seeded by (decode_seed, trial seed), so the
+noise ablation uses common random numbers across tau (the flips at tau = 0.2
+are a subset of those at 0.4) and varies with the RL seed. Decoding once
+instead of per trial is what keeps a sweep's cost in the learner.
+
+``run_trial`` is what a worker process (or a Ray task) executes. It resumes
+from the trial's ``checkpoint.pt`` when a previous attempt left one, writes
+``status.json`` and a per-evaluation ``results.parquet``, catches every
+exception (the runner decides about retries) and returns a small payload
+(status, error, rows) so a driver on another machine can store the results.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import socket
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
+from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
+
+__all__ = ["demos_key", "prepare_dataset", "prepare_demos", "load_trial_demos", "run_trial"]
+
+
+def demos_key(trial: Trial) -> tuple[str, str] | None:
+    """(task, granularity) of the decoded demonstrations a trial injects (None: injects nothing)."""
+    cfg = trial.config
+    if cfg["demos"]["source"] == "none":
+        return None
+    return cfg["demos"]["task"], cfg["demos"]["granularity"]
+
+
+def demos_file(store: ResultsStore, key: tuple[str, str], decode_seed: int) -> Path:
+    return store.demos_dir / f"{key[0]}-{key[1]}-decode{decode_seed}.pkl"
+
+
+def prepare_dataset(spec: SweepSpec, store: ResultsStore, log=print) -> Path | None:
+    """Generate the sweep's synthetic dataset once (dataset.synthetic); return the dataset dir."""
+    kind, arg = next(iter(spec.dataset.items()))
+    if kind == "dir":
+        return Path(arg)
+    if kind == "expert":
+        return None
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    out = store.dataset_dir
+    if (out / SYNTHETIC_MARKER).is_file():
+        return out
+    t = time.perf_counter()
+    meta = generate_dataset(out, SyntheticConfig.from_dict(arg or {}))
+    log(f"generated synthetic dataset in {time.perf_counter() - t:.1f} s ({meta['env_steps']} env steps) -> {out}")
+    return out
+
+
+def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log=print) -> dict:
+    """Decode (or roll out) each needed (task, granularity) once; returns {key: pickle path}."""
+    keys = sorted({k for t in trials if (k := demos_key(t)) is not None})
+    if not keys:
+        return {}
+    store.demos_dir.mkdir(parents=True, exist_ok=True)
+    kind, arg = next(iter(spec.dataset.items()))
+    data_dir = prepare_dataset(spec, store, log) if kind != "expert" else None
+    out = {}
+    for key in keys:
+        path = demos_file(store, key, spec.decode_seed)
+        out[key] = path
+        if path.is_file():
+            continue
+        t = time.perf_counter()
+        task, gran = key
+        if kind == "expert":
+            from neuroloop_nodes.agent.demos import expert_demonstrations
+
+            base = spec.base_config()
+            pairs = expert_demonstrations(int((arg or {}).get("n_episodes", 40)), gran, spec.decode_seed,
+                                          base.env_id, base.max_episode_steps,
+                                          label_noise=float((arg or {}).get("label_noise", 0.25)))
+        else:
+            from neuroloop_nodes.decoders.crossfit import decode_demonstrations
+
+            pairs = decode_demonstrations(data_dir, task, gran, noise_tau=0.0, seed=spec.decode_seed)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump(pairs, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+        n = sum(ep.n_steps for ep, _ in pairs)
+        log(f"demonstrations {task}/{gran}: {len(pairs)} episodes, {n} steps, {time.perf_counter() - t:.1f} s -> {path.name}")
+    return out
+
+
+def apply_noise(pairs: list, tau: float, rng) -> list:
+    """The trial's decoder noise on (copies of) decoded pairs, as decode_demonstrations applies it."""
+    import numpy as np
+
+    from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
+    from neuroloop_nodes.types import Feedback, Granularity
+
+    out = []
+    for ep, fb in pairs:
+        if fb is None:
+            out.append((ep, fb))
+            continue
+        cls, err = fb.predicted_class.copy(), None if fb.error_estimate is None else fb.error_estimate.copy()
+        if fb.granularity is Granularity.CONTINUOUS:
+            has = np.isfinite(err)
+            err[has] = perturb_errors(err[has], tau, rng).astype(np.float32)
+        elif tau > 0:
+            cls = flip_labels(cls, fb.granularity.n_classes, tau, rng)
+        out.append((ep, Feedback(fb.granularity, cls, fb.confidence.copy(), err)))
+    return out
+
+
+def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | None:
+    """demos: a pickle path, or the decoded pairs themselves (a Ray object). Noise applied per trial."""
+    import numpy as np
+
+    if demos is None:
+        return None
+    if isinstance(demos, (str, Path)):
+        with open(demos, "rb") as fh:
+            pairs = pickle.load(fh)
+    else:
+        pairs = demos
+    tau = float(trial.config["demos"]["noise_tau"])
+    rng = np.random.default_rng([int(decode_seed), int(trial.seed), 29])
+    return apply_noise(pairs, tau, rng)
+
+
+def _trainer_class():
+    from neuroloop_nodes.agent.trainer import Trainer
+
+    class ExperimentTrainer(Trainer):
+        """The Trainer, also writing the trial's rows as Parquet (with provenance) at every evaluation."""
+
+        parquet_meta: dict = {}
+        store: ResultsStore | None = None
+
+        def write_results(self):
+            path = super().write_results()
+            if self.store is not None:
+                df = pd.DataFrame(self.rows)
+                self.store.write_trial_results(self.run_name, df, self.parquet_meta)
+            return path
+
+    return ExperimentTrainer
+
+
+def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: int = 0, attempt: int = 1,
+              keep_checkpoint: bool = False, sweep: str = "", dataset_dir: str = "") -> dict:
+    """Run (or resume) one trial in this process; never raises. Returns the payload for the runner."""
+    store = ResultsStore(root)
+    t0 = time.perf_counter()
+    base = {"trial": trial.name, "attempt": attempt, "host": socket.gethostname(), "pid": os.getpid()}
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+        torch.set_flush_denormal(True)
+        cfg = trial.learner_config(dataset_dir)
+        out = store.trial_dir(trial.name)
+        out.mkdir(parents=True, exist_ok=True)
+        store.write_status(trial.name, status="running", **base, started=time.strftime("%Y-%m-%dT%H:%M:%S"))
+        pairs = load_trial_demos(trial, demos, decode_seed) if demos is not None else None
+        Trainer = _trainer_class()
+        tr = Trainer(cfg, out, demos=pairs if pairs is not None else ([] if not cfg.augmentation.injects else None),
+                     progress=False, run_name=trial.name)
+        tr.store = store
+        tr.parquet_meta = {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(), "provenance": provenance()}
+        resumed_from = None
+        if tr.checkpoint_path.is_file():
+            try:
+                tr.resume()
+                resumed_from = tr.learner.env_steps
+            except Exception as exc:  # noqa: BLE001 - unusable checkpoint: start over, say so
+                store.log(f"{trial.name}: checkpoint unusable ({exc}); starting over")
+                tr = Trainer(cfg, out, demos=pairs, progress=False, run_name=trial.name)
+                tr.store, tr.parquet_meta = store, {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(),
+                                                    "provenance": provenance()}
+        status = tr.run()
+        rows = list(tr.rows)
+        if status != "done":
+            store.write_status(trial.name, status="interrupted", **base, env_steps=tr.learner.env_steps)
+            return {**base, "status": "interrupted", "rows": rows, "wall_s": time.perf_counter() - t0}
+        if not keep_checkpoint and tr.checkpoint_path.is_file():
+            tr.checkpoint_path.unlink()
+        final = rows[-1]["success_rate"] if rows else None
+        wall = time.perf_counter() - t0
+        store.write_status(trial.name, status="done", **base, env_steps=tr.learner.env_steps, final_success=final,
+                           wall_s=round(wall, 2), train_wall_s=round(tr.wall_s, 2), resumed_from=resumed_from,
+                           error=None, traceback=None)
+        return {**base, "status": "done", "rows": rows, "wall_s": wall, "env_steps": tr.learner.env_steps,
+                "final_success": final, "resumed_from": resumed_from}
+    except Exception as exc:  # noqa: BLE001 - reported, the runner retries
+        tb = traceback.format_exc()
+        try:
+            store.write_status(trial.name, status="failed", **base, error=f"{type(exc).__name__}: {exc}", traceback=tb)
+            atomic_write_text(store.trial_dir(trial.name) / f"error-attempt{attempt}.txt", tb)
+        except OSError:
+            pass
+        return {**base, "status": "failed", "error": f"{type(exc).__name__}: {exc}", "traceback": tb,
+                "rows": [], "wall_s": time.perf_counter() - t0}
