@@ -6,6 +6,7 @@
   expand   list a sweep's trials (names, studies) and counts
   report   regenerate the report of a sweep directory
   cost     projected cost of a sweep, locally and on a cluster (--measure times this machine)
+  status   progress of a sweep directory
   presets  list the presets in neuroloop_nodes/config/sweeps/
 
 Examples::
@@ -23,7 +24,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -193,9 +193,24 @@ def _cost(args) -> int:
     print(json.dumps({"sweep": spec.name, "env_step_ms": round(env_s * 1000, 3), "update_ms": round(upd_s * 1000, 2),
                       "source": src, **{k: (round(v, 2) if isinstance(v, float) else v) for k, v in p.items()}}, indent=2))
     print(f"{spec.name}: {p['trials']} trials, ~{_fmt_hours(p['trial_s_median'] / 3600)} per trial single-threaded, "
-          f"{p['cpu_hours']:,.0f} CPU-hours; here ({workers} workers): {_fmt_hours(p['local_wall_hours'])}; "
+          f"{p['cpu_hours']:,.1f} CPU-hours; here ({workers} workers): {_fmt_hours(p['local_wall_hours'])}; "
           + "; ".join(f"{n}-CPU Ray cluster: {_fmt_hours(p[f'cluster_{n}cpu_wall_hours'])}" for n in args.cluster_cpus),
           file=sys.stderr)
+    return 0
+
+
+def _status(args) -> int:
+    from neuroloop_nodes.experiments.store import ResultsStore
+
+    store = ResultsStore(args.root)
+    man = store.manifest()
+    counts: dict[str, int] = {}
+    for n in man["trial"]:
+        st = "done" if store.is_done(n) else (store.status(n).get("status") or "pending")
+        counts[st] = counts.get(st, 0) + 1
+        if args.names and st != "done":
+            print(f"{st:12s} {n}  {store.status(n).get('error') or ''}")
+    print(json.dumps({"root": str(args.root), "trials": len(man), **counts}))
     return 0
 
 
@@ -248,6 +263,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--cluster-cpus", type=int, nargs="+", default=[64, 256])
     p.set_defaults(func=_cost)
+    p = sub.add_parser("status", help="progress of a sweep directory (done / running / failed / pending)")
+    p.add_argument("root")
+    p.add_argument("--names", action="store_true", help="list the unfinished trials")
+    p.set_defaults(func=_status)
     p = sub.add_parser("presets", help="list presets")
     p.set_defaults(func=_presets)
     args = parser.parse_args(argv)
