@@ -9,7 +9,10 @@ k = 4, one env, Gaussian action noise 0.2, and the same update-to-data ratio:
   paper  10 gradient steps per 20 episodes = per 1000 env steps (Santaniello et al.)
 Ours is timed in fp32 (the default) and with ``ddpg.precision = bf16``
 (bfloat16 autocast for the gradient steps, fp32 master weights; uses AMX on
-this CPU); SB3 runs fp32.
+this CPU), each sequential (the default loop: collect, then update) and with
+``schedule.overlap`` (the due update cycles train in a second thread while
+the next cycle's episodes are collected with the frozen policy; same number
+of updates per env step). SB3 runs fp32, sequential.
 Throughput = env steps per second of wall time, gradient updates included,
 after a warm-up (the buffer holds data, the first cycles are done). Ours runs
 with its defaults otherwise (prioritised replay on, one soft target update per
@@ -40,7 +43,10 @@ SCHEDULES = {"her": dict(unit="steps", every=100, gradient_steps=40),
              "paper": dict(unit="episodes", every=20, gradient_steps=10)}
 
 
-def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision: str = "fp32") -> dict:
+def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision: str = "fp32",
+               overlap: bool = False) -> dict:
+    from concurrent.futures import ThreadPoolExecutor
+
     from neuroloop_nodes.agent.config import LearnerConfig
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
     from neuroloop_nodes.sim.fetch import make_env
@@ -48,18 +54,37 @@ def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision:
     cfg = LearnerConfig.from_dict(dict(
         env_id=ENV_ID, seed=seed,
         ddpg=dict(actor_hidden=HIDDEN, critic_hidden=HIDDEN, batch_size=256, precision=precision),
-        schedule=SCHEDULES[schedule], replay=dict(capacity=1_000_000), augmentation=dict(condition="none")))
+        schedule=dict(SCHEDULES[schedule], overlap=overlap), replay=dict(capacity=1_000_000),
+        augmentation=dict(condition="none")))
     env = make_env(ENV_ID)
     L = Learner(cfg, EnvSpec.from_env(env))
     env.reset(seed=seed)
+    pool = ThreadPoolExecutor(1)
+    s = cfg.schedule
+    per_cycle = s.every if s.unit == "episodes" else -(-s.every // 50)
+
+    def iteration():
+        if not overlap:  # sequential: the trainer's default loop
+            L.add_episode(env.rollout(L.policy(True)))
+            L.maybe_update()
+            return
+        # pipelined: what Trainer._pipelined_cycle does
+        due = L.due_cycles()
+        policy = L.snapshot_policy(True)
+        fut = pool.submit(L.run_cycles, due) if due else None
+        eps = [env.rollout(policy) for _ in range(per_cycle)]
+        if fut is not None:
+            fut.result()
+        for ep in eps:
+            L.add_episode(ep)
+
     while L.env_steps < warmup:
-        L.add_episode(env.rollout(L.policy(True)))
-        L.maybe_update()
+        iteration()
     s0, u0, t0 = L.env_steps, L.updates, time.perf_counter()
     while L.env_steps - s0 < steps:
-        L.add_episode(env.rollout(L.policy(True)))
-        L.maybe_update()
+        iteration()
     dt = time.perf_counter() - t0
+    pool.shutdown()
     return {"steps": L.env_steps - s0, "updates": L.updates - u0, "seconds": dt, "steps_per_s": (L.env_steps - s0) / dt}
 
 
@@ -180,15 +205,17 @@ def main(argv=None) -> int:
         row = {}
         if not a.skip_sb3:
             sb3 = bench_sb3(sched, steps, a.warmup)
-            print(f"[{sched}] sb3        : {sb3['steps_per_s']:7.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
+            print(f"[{sched}] sb3 fp32          : {sb3['steps_per_s']:7.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
             row["sb3"] = sb3
-        for prec in ("fp32", "bf16"):
-            ours = bench_ours(sched, steps, a.warmup, precision=prec)
-            row[f"ours_{prec}"] = ours
-            msg = f"[{sched}] ours {prec}  : {ours['steps_per_s']:7.1f} env steps/s ({ours['updates']} updates in {ours['seconds']:.1f} s)"
+        for prec, overlap in (("fp32", False), ("fp32", True), ("bf16", False), ("bf16", True)):
+            name = f"{prec}{'+overlap' if overlap else ''}"
+            ours = bench_ours(sched, steps, a.warmup, precision=prec, overlap=overlap)
+            row[f"ours_{name}"] = ours
+            msg = (f"[{sched}] ours {name:13s}: {ours['steps_per_s']:7.1f} env steps/s "
+                   f"({ours['updates']} updates in {ours['seconds']:.1f} s)")
             if "sb3" in row:
-                row[f"speedup_{prec}"] = ours["steps_per_s"] / row["sb3"]["steps_per_s"]
-                msg += f"  -> {row[f'speedup_{prec}']:.2f}x SB3"
+                row[f"speedup_{name}"] = ours["steps_per_s"] / row["sb3"]["steps_per_s"]
+                msg += f"  -> {row[f'speedup_{name}']:.2f}x SB3"
             print(msg, flush=True)
         res[sched] = row
     if a.json:

@@ -195,3 +195,20 @@ def test_online_episode_with_live_feedback(reach_env):
     np.testing.assert_allclose(L.buffer.bonus[0, :, 2], np.r_[np.full(25, 0.5), np.full(25, -0.5)])
     assert L.buffer.mask[0, :, 2].all() and not L.buffer.mask[0, :, :2].any()
     assert L.online_steps == 50 and L.injected_steps == 0
+
+
+def test_pipelined_schedule_is_deterministic_and_resumes(tiny_cfg, tmp_path):
+    cfg = tiny_cfg.with_overrides({"schedule.overlap": True})
+    a = Trainer(cfg, tmp_path / "a", progress=False, run_name="r")
+    a.run()
+    b = Trainer(cfg.replace(total_steps=500), tmp_path / "b", progress=False, run_name="r")
+    b.run()
+    b = Trainer(cfg, tmp_path / "b", progress=False, run_name="r")
+    b.resume()
+    b.run()
+    sa, sb = a.learner.state_dict(), b.learner.state_dict()
+    # same update-to-data ratio (5 per 100 steps); the cycle due at the last step stays pending
+    assert a.learner.updates == b.learner.updates == 45 and a.learner._pending == 100
+    for name, t in sa["agent"]["actor"].items():
+        assert torch.equal(t, sb["agent"]["actor"][name])
+    assert _rows(a) == _rows(b)

@@ -119,6 +119,11 @@ class ScheduleConfig(ConfigSection):
     every: int = 20
     gradient_steps: int = 10
     warmup_transitions: int = 0  # no updates until the buffer holds this many transitions
+    # Pipelined actor-learner (trainer only): while the due cycles train in a
+    # second thread, the next cycle's episodes are collected with the policy
+    # frozen at the previous sync; data joins the buffer at the sync. Same
+    # update-to-data ratio, deterministic, one cycle of policy lag.
+    overlap: bool = False
 
     def validate(self) -> None:
         _choice("schedule.unit", self.unit, ("episodes", "steps"))

@@ -72,21 +72,35 @@ class DDPG:
 
     def act(self, obs: np.ndarray, goal: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Deterministic action, or exploratory (Gaussian noise_eps + random_eps uniform) if rng given."""
-        h = np.concatenate([self.o_norm(obs), self.g_norm(goal)]).astype(np.float32)
-        layers = self._numpy_actor()
-        for i, (w, b) in enumerate(layers):
-            h = h @ w + b
-            if i < len(layers) - 1:
-                np.maximum(h, 0.0, out=h)
-        u = (self.max_action * np.tanh(h)).astype(np.float32)
-        if rng is None:
-            return u
-        m = self.max_action
-        u = np.clip(u + self.cfg.noise_eps * m * rng.standard_normal(self.action_dim), -m, m)
-        random_u = rng.uniform(-m, m, self.action_dim)
-        if rng.random() < self.cfg.random_eps:
-            u = random_u
-        return u.astype(np.float32)
+        return self.frozen_policy(rng, copy=False)(obs, None, goal)
+
+    def frozen_policy(self, rng: np.random.Generator | None = None, copy: bool = True):
+        """policy(obs, achieved_goal, goal) over a copy of the current actor and
+        normalisers (unaffected by later updates); explores with rng if given."""
+        layers = [(w.copy(), b.copy()) for w, b in self._numpy_actor()] if copy else self._numpy_actor()
+        on, gn = self.o_norm, self.g_norm
+        om, os_, gm, gs, c = on.mean, on.std, gn.mean, gn.std, on.clip
+        if copy:
+            om, os_, gm, gs = om.copy(), os_.copy(), gm.copy(), gs.copy()
+        m, noise_eps, random_eps, n = self.max_action, self.cfg.noise_eps, self.cfg.random_eps, self.action_dim
+
+        def policy(obs, achieved_goal, goal):
+            h = np.concatenate([np.clip((np.asarray(obs, np.float32) - om) / os_, -c, c),
+                                np.clip((np.asarray(goal, np.float32) - gm) / gs, -c, c)]).astype(np.float32)
+            for i, (w, b) in enumerate(layers):
+                h = h @ w + b
+                if i < len(layers) - 1:
+                    np.maximum(h, 0.0, out=h)
+            u = (m * np.tanh(h)).astype(np.float32)
+            if rng is None:
+                return u
+            u = np.clip(u + noise_eps * m * rng.standard_normal(n), -m, m)
+            random_u = rng.uniform(-m, m, n)  # drawn every step: RNG use independent of the coin
+            if rng.random() < random_eps:
+                u = random_u
+            return u.astype(np.float32)
+
+        return policy
 
     # -- learning -------------------------------------------------------------------------
     def update(self, batch: Batch) -> tuple[np.ndarray, dict]:

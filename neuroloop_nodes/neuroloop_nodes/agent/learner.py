@@ -101,7 +101,8 @@ class Learner:
         if cfg.torch_threads:
             torch.set_num_threads(cfg.torch_threads)
         torch.set_flush_denormal(True)
-        self.rng = np.random.default_rng(cfg.seed)  # exploration, replay sampling, HER
+        self.rng = np.random.default_rng(cfg.seed)  # exploration
+        self.sample_rng = np.random.default_rng([cfg.seed, 2])  # replay sampling and HER relabelling
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
         self.agent = DDPG(spec.obs_dim, spec.goal_dim, spec.action_dim, spec.max_action, cfg.ddpg,
                           cfg.augmentation, seed=cfg.seed)
@@ -179,7 +180,7 @@ class Learner:
         """n gradient steps, then one soft target update (one cycle)."""
         B = self.cfg.ddpg.batch_size
         for _ in range(n_steps):
-            batch = self.buffer.sample(B, self.rng, self.is_beta)
+            batch = self.buffer.sample(B, self.sample_rng, self.is_beta)
             td_abs, self.last_metrics = self.agent.update(batch)
             self.buffer.update_priorities(batch.index, td_abs)
             self.updates += 1
@@ -187,15 +188,29 @@ class Learner:
         self.version += 1
         return n_steps
 
-    def maybe_update(self) -> int:
-        """Run every update cycle that is due; returns the gradient steps done."""
+    def due_cycles(self) -> int:
+        """Take the update cycles that are due off the schedule; returns how many
+        must run (cycles while the buffer is below warm-up are dropped)."""
         s = self.cfg.schedule
-        done = 0
+        n = 0
         while self._pending >= s.every:
             self._pending -= s.every
             if len(self.buffer) >= max(s.warmup_transitions, 1) and s.gradient_steps > 0:
-                done += self.update(s.gradient_steps)
-        return done
+                n += 1
+        return n
+
+    def run_cycles(self, n_cycles: int) -> int:
+        """n update cycles (gradient_steps each, then a target update); returns gradient steps."""
+        return sum(self.update(self.cfg.schedule.gradient_steps) for _ in range(n_cycles))
+
+    def maybe_update(self) -> int:
+        """Run every update cycle that is due; returns the gradient steps done."""
+        return self.run_cycles(self.due_cycles())
+
+    def snapshot_policy(self, explore: bool = True) -> Callable:
+        """A policy frozen at the current actor and normalisers (safe to run while
+        ``run_cycles`` trains in another thread); exploration draws on ``self.rng``."""
+        return self.agent.frozen_policy(self.rng if explore else None)
 
     # -- evaluation / publishing ---------------------------------------------------------------------
     def evaluate(self, env, n_episodes: int | None = None, seed: int | None = None) -> EvalResult:
@@ -221,6 +236,7 @@ class Learner:
             "agent": self.agent.state_dict(),
             "replay": self.buffer.state_dict() if include_replay else None,
             "rng": self.rng.bit_generator.state,
+            "sample_rng": self.sample_rng.bit_generator.state,
             "demo_rng": self.demo_rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "counters": {k: getattr(self, k) for k in
@@ -242,6 +258,7 @@ class Learner:
         if d.get("replay") is not None:
             self.buffer.load_state_dict(d["replay"])
         self.rng.bit_generator.state = d["rng"]
+        self.sample_rng.bit_generator.state = d["sample_rng"]
         self.demo_rng.bit_generator.state = d["demo_rng"]
         torch.set_rng_state(d["torch_rng"])
         for k, v in d["counters"].items():

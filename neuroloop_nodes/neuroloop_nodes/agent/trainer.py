@@ -64,6 +64,7 @@ class Trainer:
         self.env_seeded = False
         self.wall_s = 0.0
         self._stop = False
+        self._pool = None
         (self.out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
 
     @property
@@ -137,6 +138,34 @@ class Trainer:
         self.next_eval = (L.env_steps // c.eval.every_steps + 1) * c.eval.every_steps
         return row
 
+    def _rollout(self, policy):
+        seed = None if self.env_seeded else self.cfg.seed
+        self.env_seeded = True
+        return self.env.rollout(policy, seed=seed, episode_id=self.learner.episodes)
+
+    def _pipelined_cycle(self) -> None:
+        """schedule.overlap: train the due cycles in a worker thread while the
+        next cycle's episodes are collected with the policy frozen now; the
+        episodes join the buffer after both finish (a deterministic sync)."""
+        c, L = self.cfg, self.learner
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="learner")
+        due = L.due_cycles()
+        policy = L.snapshot_policy(explore=True)
+        future = self._pool.submit(L.run_cycles, due) if due else None
+        T = c.max_episode_steps
+        n = c.schedule.every if c.schedule.unit == "episodes" else -(-c.schedule.every // T)
+        n = max(1, min(n, -(-(c.total_steps - L.env_steps) // T)))
+        episodes = [self._rollout(policy) for _ in range(n)]
+        if future is not None:
+            future.result()
+        for ep in episodes:
+            L.add_episode(ep)
+        # Cycles that fall due with the last episodes stay pending (they run first
+        # on resume), so a run split by a checkpoint equals an uninterrupted one.
+
     def _on_sigint(self, signum, frame) -> None:
         if self._stop:  # second Ctrl-C: give up at once
             raise KeyboardInterrupt
@@ -183,18 +212,21 @@ class Trainer:
                     t_start = time.perf_counter()
                     self.save_checkpoint()
                     self.next_checkpoint = (L.env_steps // c.checkpoint_every_steps + 1) * c.checkpoint_every_steps
-                seed = None if self.env_seeded else c.seed
-                self.env_seeded = True
-                ep = self.env.rollout(L.policy(explore=True), seed=seed, episode_id=L.episodes)
                 before = L.env_steps
-                L.add_episode(ep)
-                L.maybe_update()
+                if c.schedule.overlap:
+                    self._pipelined_cycle()
+                else:
+                    L.add_episode(self._rollout(L.policy(explore=True)))
+                    L.maybe_update()
                 bar.update(min(L.env_steps, c.total_steps) - min(before, c.total_steps))
                 elapsed = self.wall_s + time.perf_counter() - t_start
                 bar.set_postfix(ep=L.episodes, success=f"{last_success:.2f}", upd=L.updates,
                                 sps=f"{L.online_steps / max(elapsed, 1e-9):.0f}", refresh=False)
         finally:
             bar.close()
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
             if main:
                 signal.signal(signal.SIGINT, old)
             self.wall_s += time.perf_counter() - t_start
