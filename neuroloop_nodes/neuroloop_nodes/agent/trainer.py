@@ -7,6 +7,8 @@ The loop (one online episode per iteration)::
         success >= demos.finetune_threshold, inject them (0.0 = before any
         online learning, since the step-0 evaluation always passes)
     roll out one exploratory episode, learner.add_episode, learner.maybe_update
+        (schedule.overlap: collect a whole cycle of episodes with the frozen
+        policy while the due cycles train in a worker thread, then add them)
     every checkpoint_every_steps: save a checkpoint
 
 Outputs in ``out_dir``: ``config.yaml`` (the resolved config),
