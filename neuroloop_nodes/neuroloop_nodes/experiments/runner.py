@@ -15,7 +15,9 @@ Local: ``concurrent.futures.ProcessPoolExecutor`` (spawn, one fresh process
 per trial, torch with one thread each); ``workers=0`` runs trials inline in
 this process (debugging). If a worker process dies hard, the pool breaks and
 every trial in flight at that moment is counted as a failed attempt (the
-pool cannot tell which one died) and resubmitted on a new pool.
+pool cannot tell which one died) and resubmitted on a new pool. A worker
+whose runner dies (even by SIGKILL) notices within seconds, checkpoints its
+trial and exits, so a rerun never races an orphaned worker.
 
 Ray: ``ray.init(address=...)``, one ``@ray.remote(num_cpus=1)`` task per
 trial; Ray schedules them over the cluster and retries tasks whose worker

@@ -160,6 +160,28 @@ def _trainer_class():
     return ExperimentTrainer
 
 
+def _watch_parent(trainer, period_s: float = 2.0) -> None:
+    """Stop the trainer (checkpoint, return "interrupted") if this worker's parent dies.
+
+    A runner killed with SIGKILL leaves its pool workers orphaned; without this
+    they would keep training while a rerun starts the same trials again.
+    """
+    import threading
+
+    ppid = os.getppid()
+    if ppid <= 1:
+        return
+
+    def watch():
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != ppid:
+                trainer.request_stop()
+                return
+
+    threading.Thread(target=watch, daemon=True, name="watch-parent").start()
+
+
 def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: int = 0, attempt: int = 1,
               keep_checkpoint: bool = False, sweep: str = "", dataset_dir: str = "") -> dict:
     """Run (or resume) one trial in this process; never raises. Returns the payload for the runner."""
@@ -191,6 +213,7 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
                 tr = Trainer(cfg, out, demos=pairs, progress=False, run_name=trial.name)
                 tr.store, tr.parquet_meta = store, {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(),
                                                     "provenance": provenance()}
+        _watch_parent(tr)
         status = tr.run()
         rows = list(tr.rows)
         if status != "done":
