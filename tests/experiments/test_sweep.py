@@ -136,3 +136,9 @@ def test_presets_expand():
     assert len(pt) == 485 and len(set(configs(pt))) == len(pt)
     assert paper.base_config().total_steps == 4_300_000
     assert paper.base_config().schedule.updates_per_step() == pytest.approx(0.01)
+
+
+def test_every_preset_loads_with_unique_names():
+    for p in sorted(preset_dir().glob("*.yaml")):
+        ts = load_sweep(p).trials()
+        assert ts and len({t.name for t in ts}) == len(ts), p.name
