@@ -133,11 +133,12 @@ def _ablation(summ, defaults, factor: str, xlabel: str, fname: str, out: Path, n
                 hs.append(0 if np.isnan(h[0]) else h[0])
             lab = " ".join(str(k) for k in key[1:] if isinstance(k, str))
             ax.errorbar(xs, ms, yerr=hs, marker="o", capsize=3, color=COLORS.get(cond), label=f"{LABEL.get(cond, cond)} {lab}")
-        base = summ[(summ["condition"] == "baseline") & _is_default(summ, defaults, (factor,))]
+        base = summ[(summ["condition"] == "baseline") & _is_default(summ, defaults, (factor,))
+                    & summ["task"].isin(s["task"].dropna().unique())]
         if factor != "finetune_threshold" and not base.empty:
-            for task, b in base.groupby("task"):
+            for (task, b), ls in zip(base.groupby("task"), ("--", ":", "-.")):
                 m, h = t_ci(b[metric].to_numpy(float)[:, None], axis=0)
-                ax.axhline(m[0], color="k", ls="--", lw=1, label=f"Baseline {task}")
+                ax.axhline(m[0], color="k", ls=ls, lw=1, label=f"Baseline {task}")
                 if not np.isnan(h[0]):
                     ax.axhspan(m[0] - h[0], m[0] + h[0], color="k", alpha=0.07)
         ax.set_xlabel(xlabel)
@@ -160,7 +161,10 @@ def controls_figure(summ, defaults, out: Path, n_seeds_note: str) -> list[Path]:
     if s["labels"].nunique() < 2:
         return []
     fig, ax = plt.subplots(figsize=(7.5, 3.8))
-    keys = list(s.groupby(["condition", "granularity", "task", "labels"], sort=False).groups)
+    combos = s.groupby(["condition", "granularity", "task"], sort=False)["labels"].nunique()
+    with_controls = set(combos[combos > 1].index)
+    keys = [k for k in s.groupby(["condition", "granularity", "task", "labels"], sort=False).groups
+            if k[:3] in with_controls]
     xs = np.arange(len(keys))
     for i, k in enumerate(keys):
         g = s[(s["condition"] == k[0]) & (s["granularity"] == k[1]) & (s["task"] == k[2]) & (s["labels"] == k[3])]
@@ -169,9 +173,10 @@ def controls_figure(summ, defaults, out: Path, n_seeds_note: str) -> list[Path]:
                capsize=3)
         ax.scatter(np.full(len(g), i), g["auc"], color="k", s=8, zorder=3)
     ax.set_xticks(xs, [f"{LABEL.get(k[0], k[0])}\n{k[3]}\n{k[1]} {k[2]}" for k in keys], fontsize=7)
-    base = summ[(summ["condition"] == "baseline") & _is_default(summ, defaults, ())]
-    for task, b in base.groupby("task"):
-        ax.axhline(b["auc"].mean(), color="k", ls="--", lw=1, label=f"Baseline {task}")
+    base = summ[(summ["condition"] == "baseline") & _is_default(summ, defaults, ())
+                & summ["task"].isin({k[2] for k in keys})]
+    for (task, b), ls in zip(base.groupby("task"), ("--", ":", "-.")):
+        ax.axhline(b["auc"].mean(), color="k", ls=ls, lw=1, label=f"Baseline {task}")
     ax.set_ylabel("AUC of success curve")
     ax.set_ylim(0, 1.02)
     ax.legend(fontsize=7)
