@@ -89,6 +89,38 @@ def declare_config(node: Node, cls: type[ConfigSection]):
     return cls.from_dict(_unflatten(values))
 
 
+def drain(sub, limit: int = 1000) -> list:
+    """Messages already waiting on a subscription, taken without another executor round trip.
+
+    The executor hands a callback one message per wait; a burst then costs a
+    full spin per message. Falls back to nothing extra if rclpy lacks the API.
+    """
+    take = getattr(getattr(sub, "handle", None), "take_message", None)
+    out: list = []
+    if take is None:
+        return out
+    for _ in range(limit):
+        with sub.handle:
+            taken = take(sub.msg_type, sub.raw)
+        if taken is None:
+            break
+        out.append(taken[0])
+    return out
+
+
+def limit_threads() -> None:
+    """One BLAS/OpenMP thread per node: several nodes share two cores, and
+    spinning worker threads of tiny matmuls steal them from each other."""
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+        pass
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
 class StopRequested:
     """Set by SIGINT/SIGTERM; long-running callbacks may poll ``is_set()``."""
 
@@ -120,6 +152,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     code = 0
     try:
         node = make_node()
+        limit_threads()
         executor.add_node(node)
         while not StopRequested.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.nodes.common import declare_config, run_node
+from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
 
@@ -62,10 +62,9 @@ class DecoderNode(Node):
             raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but artifact {c.artifact} decodes {got!r}")
         self.spec = self.decoder.feature_spec
         self.decoder_id = f"{c.decoder}:{c.artifact.rsplit('/', 1)[-1]}"
-        self.rng = np.random.default_rng(c.seed)
         self.n_decoded = self.n_rejected = 0
         self.pub = self.create_publisher(NeuralFeedback, TOPIC_FEEDBACK, TRAINING_DATA)
-        self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
+        self.sub = self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
         self.get_logger().info(f"ready: {self.decoder_id} ({got}), noise_tau {c.noise_tau}, feature spec {self.spec.spec_id}")
 
     def _input(self, w: FnirsWindow) -> np.ndarray:
@@ -86,39 +85,51 @@ class DecoderNode(Node):
             raise ValueError("window contains NaN or inf")
         return x
 
-    def window_callback(self, w: FnirsWindow) -> None:
+    def window_callback(self, first: FnirsWindow) -> None:
+        """Decode this window and every other one already waiting, as one batch."""
         t0 = time.perf_counter()
-        try:
-            res = self.decoder.decode(self._input(w))
-        except ValueError as exc:
-            self.n_rejected += 1
-            self.get_logger().warning(f"rejected window {w.window_index} ({w.participant}): {exc} "
-                                      f"[{self.n_rejected} rejected so far]")
+        batch, inputs = [], []
+        for w in [first] + drain(self.sub):
+            try:
+                inputs.append(self._input(w))
+                batch.append(w)
+            except ValueError as exc:
+                self.n_rejected += 1
+                self.get_logger().warning(f"rejected window {w.window_index} ({w.participant}): {exc} "
+                                          f"[{self.n_rejected} rejected so far]")
+        if not batch:
             return
+        classes, conf, proba, err = self.decoder.decode_batch(np.stack(inputs))
+        latency_ms = (time.perf_counter() - t0) * 1e3
+        for w, cls, p, e, pr in zip(batch, classes, conf, err, proba):
+            self.pub.publish(self._feedback(w, int(cls), float(p), float(e), pr, latency_ms))
+        self.n_decoded += len(batch)
+        if self.n_decoded // 1000 != (self.n_decoded - len(batch)) // 1000:
+            self.get_logger().info(f"{self.n_decoded} windows decoded, {self.n_rejected} rejected")
+
+    def _feedback(self, w: FnirsWindow, cls: int, conf: float, err: float, proba, latency_ms: float) -> NeuralFeedback:
         c = self.config
-        cls, err, flipped = res.predicted_class, res.error_estimate, False
+        flipped = False
         if c.noise_tau > 0:
+            # Noise is a function of (seed, window) alone: batching and replays give the same flips.
+            rng = np.random.default_rng([c.seed, int(w.window_index)])
             if self.decoder.granularity.n_classes:
-                new = int(self._flip(np.array([cls]), self.decoder.granularity.n_classes, c.noise_tau, self.rng)[0])
+                new = int(self._flip(np.array([cls]), self.decoder.granularity.n_classes, c.noise_tau, rng)[0])
                 flipped, cls = new != cls, new
             else:
-                err = float(self._perturb(np.array([err]), c.noise_tau, self.rng)[0])
-                flipped = True
+                err, flipped = float(self._perturb(np.array([err]), c.noise_tau, rng)[0]), True
         fb = NeuralFeedback()
         fb.header.stamp = w.header.stamp
         fb.window_index, fb.participant, fb.episode_id, fb.step_index = w.window_index, w.participant, w.episode_id, w.step_index
         fb.granularity = GRANULARITY_CODE[self.decoder.granularity.value]
         fb.predicted_class = int(cls)
-        fb.confidence = float(res.confidence)
-        fb.class_probabilities = f32(res.probabilities)
+        fb.confidence = float(conf)
+        fb.class_probabilities = f32(proba)
         fb.error_estimate = float(err)
         fb.decoder_id = self.decoder_id
         fb.noise_applied = bool(flipped)
-        fb.decode_latency_ms = float((time.perf_counter() - t0) * 1e3)
-        self.pub.publish(fb)
-        self.n_decoded += 1
-        if self.n_decoded % 1000 == 0:
-            self.get_logger().info(f"{self.n_decoded} windows decoded, {self.n_rejected} rejected")
+        fb.decode_latency_ms = float(latency_ms)
+        return fb
 
 
 def main(args: list[str] | None = None) -> None:

@@ -109,7 +109,7 @@ class FnirsReplayNode(Node):
         self.cursor = 0
         self.t0_wall = None
         self.t_wait = time.monotonic()
-        self.create_timer(0.002, self.stream_callback)
+        self.create_timer(0.005, self.stream_callback)
         self.get_logger().info(f"ready: {len(self.events)} events to replay ({self._summary})"
                                + (", simulated participant on" if c.simulated_participant else ""))
 

@@ -137,6 +137,8 @@ class LearnerNode(Node):
             if new:
                 self.feedback_log.writerow(["source", "episode_id", "step", "window_index", "predicted_class",
                                             "confidence", "error_estimate"])
+            self._rlog_file = (self.run_dir / "feedback_received.csv").open("a", newline="")
+            self.receive_log = csv.writer(self._rlog_file)  # window index, receive time (ns, system clock)
 
         self.weights_pub = self.create_publisher(PolicyWeights, TOPIC_WEIGHTS, LATCHED)
         self.status_pub = self.create_publisher(LearnerStatus, TOPIC_STATUS, LATCHED)
@@ -210,6 +212,8 @@ class LearnerNode(Node):
             return self._reject(f"feedback for window {msg.window_index}",
                                 f"field 'error_estimate' is {msg.error_estimate}, expected [0, 1]")
         self.counters["feedback_received"] += 1
+        if self.feedback_log is not None:
+            self.receive_log.writerow([int(msg.window_index), time.time_ns()])
         self.feedback[int(msg.window_index)] = (int(msg.predicted_class), float(msg.confidence), float(msg.error_estimate))
 
     # -- feedback -> per-step Feedback -------------------------------------------------------------------
@@ -393,6 +397,7 @@ class LearnerNode(Node):
                 print(f"[learner] could not save the checkpoint on shutdown: {exc}", file=sys.stderr)
         if self.feedback_log is not None:
             self._flog.close()
+            self._rlog_file.close()
         self.env.close()
 
 

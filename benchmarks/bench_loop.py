@@ -1,0 +1,164 @@
+"""Benchmark: the ROS graph vs the in-process trainer, and window-to-learner latency.
+
+Prints, from ONE launch (so both run on the same, equally noisy machine):
+- training throughput (env steps/s including gradient updates and
+  evaluations) of the in-process Trainer and of the five-node graph at the
+  same learner settings, and their ratio (goal: graph >= 85 %);
+- latency from a window's publication by fnirs_replay to its feedback
+  arriving in the learner, p50 / p99 over all windows, with the replay at
+  100x real time (goal: p99 < 20 ms). Window publish times come from the
+  recorded bag (DDS source timestamps); receive times from the learner.
+
+    scripts/setup.sh && .venv/bin/python benchmarks/bench_loop.py [--steps 20000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "neuroloop_nodes"))
+
+
+def ros_env(log_dir: Path) -> dict[str, str]:
+    setup = REPO / "ros2_ws/install/setup.bash"
+    if not setup.is_file():
+        sys.exit("ros2_ws is not built: run scripts/setup.sh first")
+    out = subprocess.run(["bash", "-c", f"set +u; source {setup} && env -0"], capture_output=True, check=True).stdout
+    env = dict(i.split("=", 1) for i in out.decode().split("\0") if "=" in i)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(60 + os.getpid() % 30),
+               ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED="1")
+    return env
+
+
+def make_assets(work: Path) -> tuple[Path, Path]:
+    from neuroloop_nodes.data.loader import load_dataset
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.registry import create
+
+    ds = work / "dataset"
+    generate_dataset(ds, SyntheticConfig.small(seed=5))
+    ws = dataset_windows(load_dataset(ds, "passive"), stride=5)
+    mask = ws.participant.astype(str) != "001"
+    dec = create("mlp", granularity="ternary")
+    dec.fit(ws.features[mask], ws.labels["ternary"][mask], groups=ws.participant[mask])
+    return ds, dec.save(work / "decoder").with_suffix("")
+
+
+def learner_overrides(steps: int) -> dict:
+    return {"total_steps": steps, "seed": 0, "torch_threads": 1, "augmentation.condition": "q_augmentation",
+            "demos.granularity": "ternary", "demos.finetune_threshold": 0.0, "eval.every_steps": 10000,
+            "eval.n_episodes": 25, "replay.capacity": 200000}
+
+
+def run_in_process(ds: Path, work: Path, steps: int) -> dict:
+    from neuroloop_nodes.agent.config import LearnerConfig
+    from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.decoders.crossfit import decode_demonstrations
+
+    demos = [p for p in decode_demonstrations(ds, "passive", "ternary") if p[0].participant == "001"]
+    cfg = LearnerConfig().with_overrides({**learner_overrides(steps), "demos.dataset_dir": str(ds)})
+    tr = Trainer(cfg, work / "inproc", demos=demos, progress=False)
+    tr.run()
+    # the same measure as the graph's: online steps between the first and the last evaluation row
+    first, last = tr.rows[0], tr.rows[-1]
+    wall = last["wall_s"] - first["wall_s"]
+    steps = last["online_steps"] - first["online_steps"]
+    return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
+
+
+def run_graph(ds: Path, artifact: Path, work: Path, steps: int) -> dict:
+    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0)
+    params["decoder"]["ros__parameters"].update(artifact=str(artifact))
+    lp = params["learner"]["ros__parameters"]
+    lp.update(learner_overrides(steps))
+    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False)
+    params["recorder"]["ros__parameters"].update(output_dir=str(work / "graph_bag"))
+    pfile = work / "params.yaml"
+    pfile.write_text(yaml.safe_dump(params))
+    env = ros_env(work / "log")
+    lib = REPO / "ros2_ws/install/neuroloop_nodes/lib/neuroloop_nodes"
+    procs = {}
+    for name in ("recorder", "learner", "decoder", "sim", "fnirs_replay"):
+        log = (work / f"{name}.log").open("wb")
+        procs[name] = subprocess.Popen([str(lib / name), "--ros-args", "--params-file", str(pfile)], env=env,
+                                       stdout=log, stderr=subprocess.STDOUT)
+    rc = procs["learner"].wait(timeout=3600)
+    for name, p in procs.items():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            p.wait(timeout=60)
+    if rc != 0:
+        sys.exit(f"learner failed ({rc}); see {work / 'learner.log'}")
+    # online throughput: from the first online episode's arrival to the end, as the learner measured it
+    import pandas as pd
+
+    rows = pd.read_csv(work / "graph_run" / "eval.csv")
+    online = rows["online_steps"].iloc[-1] - rows["online_steps"].iloc[0]
+    first, last = rows["wall_s"].iloc[0], rows["wall_s"].iloc[-1]
+    out = {"online_steps": int(online), "wall_s": float(last - first)}
+    out["steps_per_s"] = out["online_steps"] / out["wall_s"]
+    # latency: window publish (bag, source timestamp) -> feedback received by the learner
+    from rosbags.highlevel import AnyReader
+
+    from neuroloop_nodes.recording.bag import BagReader
+
+    published = {}
+    reader = BagReader(work / "graph_bag")
+    with AnyReader([work / "graph_bag"]) as r:
+        typ = next(c.msgtype for c in r.connections if c.topic == "/fnirs/windows")
+        for m in reader.messages(topics=["/fnirs/windows"]):
+            w = r.deserialize(m.data, typ)
+            if w.source == 0:  # recorded windows, replayed at 100x
+                published[w.window_index] = m.publish_time_ns
+    received = {}
+    with (work / "graph_run" / "feedback_received.csv").open() as fh:
+        for wi, t in csv.reader(fh):
+            received.setdefault(int(wi), int(t))
+    lat = np.array([(received[w] - t) / 1e6 for w, t in published.items() if w in received])
+    out.update(latency_ms_p50=float(np.percentile(lat, 50)), latency_ms_p99=float(np.percentile(lat, 99)),
+               latency_n=int(lat.size), windows=len(published))
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20000, help="env steps per run (injected included)")
+    a = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
+        work = Path(tmp)
+        ds, artifact = make_assets(work)
+        print(f"[bench] in-process trainer, {a.steps} steps ...", flush=True)
+        inproc = run_in_process(ds, work, a.steps)
+        print(f"[bench] ROS graph (5 processes), {a.steps} steps ...", flush=True)
+        graph = run_graph(ds, artifact, work, a.steps)
+    print()
+    print("| run | online env steps | wall s | env steps/s |")
+    print("| --- | ---: | ---: | ---: |")
+    print(f"| in-process Trainer | {inproc['online_steps']} | {inproc['wall_s']:.1f} | {inproc['steps_per_s']:.0f} |")
+    print(f"| ROS graph | {graph['online_steps']} | {graph['wall_s']:.1f} | {graph['steps_per_s']:.0f} |")
+    ratio = graph["steps_per_s"] / inproc["steps_per_s"]
+    print(f"\ngraph / in-process throughput: {ratio:.2f} (goal >= 0.85)")
+    print(f"window publish -> feedback in learner, 100x replay, {graph['latency_n']} of {graph['windows']} windows: "
+          f"p50 {graph['latency_ms_p50']:.2f} ms, p99 {graph['latency_ms_p99']:.2f} ms (goal p99 < 20 ms)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
