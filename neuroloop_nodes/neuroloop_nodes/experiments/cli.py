@@ -149,7 +149,7 @@ def _run(args) -> int:
         return 130
     root = Path(args.out) / spec.name
     if not args.no_report and fn is run_trial:
-        md = build_report(root, args.report_dir)
+        md = build_report(root, args.report_dir, cost_note=_note(args.cost_note))
         print(f"report: {md}", file=sys.stderr)
         for line in headline(root):
             print("  " + line, file=sys.stderr)
@@ -157,6 +157,10 @@ def _run(args) -> int:
     if outcome.interrupted:
         return 130
     return 0 if outcome.complete else 1
+
+
+def _note(path: str | None) -> str:
+    return Path(path).read_text() if path else ""
 
 
 def _expand(args) -> int:
@@ -172,7 +176,7 @@ def _expand(args) -> int:
 def _report(args) -> int:
     from neuroloop_nodes.experiments.report import build_report
 
-    md = build_report(args.root, args.out)
+    md = build_report(args.root, args.out, cost_note=_note(args.cost_note))
     print(md)
     return 0
 
@@ -245,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--keep-checkpoints", action="store_true", help="keep checkpoint.pt of finished trials")
     p.add_argument("--report-dir", help="where to write the report (default: <sweep dir>/report)")
     p.add_argument("--no-report", action="store_true")
+    p.add_argument("--cost-note", metavar="FILE", help="Markdown to include in the report's set-up section")
     p.add_argument("--trial-fn", help=argparse.SUPPRESS)  # module:function, for tests of the runner mechanics
     p.set_defaults(func=_run)
     p = sub.add_parser("expand", help="list the trials of a sweep")
@@ -254,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("report", help="regenerate a sweep directory's report")
     p.add_argument("root", help="the sweep directory (e.g. runs/sweeps/small)")
     p.add_argument("--out", help="report directory (default <root>/report)")
+    p.add_argument("--cost-note", metavar="FILE", help="Markdown to include in the report's set-up section")
     p.set_defaults(func=_report)
     p = sub.add_parser("cost", help="projected cost of a sweep")
     _sweep_args(p)

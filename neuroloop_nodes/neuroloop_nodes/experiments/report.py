@@ -80,6 +80,33 @@ def _dataset_note(spec: SweepSpec, root: Path) -> str:
     return f"Dataset directory `{arg}` (fNIRS2RL layout), decoded by cross-fitted MLP decoders."
 
 
+def _reading(summ: pd.DataFrame, comps: pd.DataFrame, floor: pd.DataFrame, n_seeds: int) -> list[str]:
+    """Plain-language bullets computed from the tables (no judgement beyond what they show)."""
+    out = []
+    best = float(summ["final"].max())
+    peak = float(summ["auc"].max())
+    out.append(f"- Highest final success of any trial: {best:.2f}; highest AUC: {peak:.3f}. "
+               + ("At this budget no configuration learned the task to any useful degree, so every comparison "
+                  "below is a comparison of (near-)flat curves: this run checks the machinery, it cannot "
+                  "confirm or refute the paper's effects." if best < 0.2 else ""))
+    a = comps[comps["metric"] == "auc"] if not comps.empty else comps
+    if not a.empty:
+        excl = a[(a["ci_lo"] > 0) | (a["ci_hi"] < 0)]
+        sig = a[a["p_holm"] < 0.05]
+        out.append(f"- AUC comparisons against Baseline: {len(a)}; bootstrap CI excluding 0: {len(excl)}; "
+                   f"Holm-corrected p < 0.05: {len(sig)} (smallest attainable p with {n_seeds} seeds: "
+                   f"{2 / 2 ** n_seeds:.3g}).")
+        f = floor[floor["metric"] == "auc"] if not floor.empty else floor
+        if not f.empty:
+            nf = float(f["mean_abs_diff"].max())
+            above = a[a["diff"].abs() > nf]
+            out.append(f"- Same-configuration noise floor (AUC, mean |d| between replicates): {nf:.3f}; "
+                       f"comparisons whose mean difference exceeds it: {len(above)} of {len(a)}"
+                       + (": " + "; ".join(f"{r['comparison']} ({r['diff']:+.3f})" for _, r in above.iterrows())
+                          if 0 < len(above) <= 8 else "") + ".")
+    return out
+
+
 def build_report(root: str | Path, out_dir: str | Path | None = None, title: str | None = None,
                  cost_note: str = "") -> Path:
     root = Path(root)
@@ -137,6 +164,7 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
     comps.to_csv(out / "comparisons.csv", index=False)
     floor.to_csv(out / "noise_floor.csv", index=False)
     figs = make_figures(results, summ, spec.defaults, out, seeds_note)
+    lines += ["## Reading these results", ""] + _reading(summ, comps, floor, n_seeds) + [""]
     lines += ["## Figures", ""]
     for p in figs:
         lines += [f"![{p.stem}]({p.name})", ""]
