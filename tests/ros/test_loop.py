@@ -280,3 +280,26 @@ def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(st
     assert not report.was_complete and report.messages == reader.scan().message_count
     assert sum(len(v) for v in read_bag(bag_dir).values()) == report.messages
     assert BagReader(bag_dir).complete
+
+
+def test_fnirs_replay_streams_a_recorded_bag(start_node, tmp_path):
+    """The committed sample bag replays through fnirs_replay (source: bag) byte for byte."""
+    from neuroloop_nodes.recording.bag import BagReader
+
+    sample = REPO / "bags" / "sample_loop"
+    want: dict[str, list] = {}
+    for m in BagReader(sample).messages(topics=["/fnirs/windows", "/demonstrations"]):
+        want.setdefault(m.topic, []).append(m.data)
+    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={tmp_path / 'again'}",
+                     "-p", "topics:=/fnirs/windows,/demonstrations", "-p", "progress_period_s:=0.5")
+    rec.wait_for("ready", 60)
+    total = sum(len(v) for v in want.values())
+    replay = start_node("fnirs_replay", "--ros-args", "-p", "source:=bag", "-p", f"bag:={sample}",
+                        "-p", "rate_factor:=20.0", "-p", "wait_for_nodes:=recorder")
+    replay.wait_for("replay finished", timeout=120)
+    rec.wait_for(rf"recorded {total} messages", timeout=60)
+    assert replay.stop() == 0 and rec.stop() == 0
+    got = {}
+    for m in BagReader(tmp_path / "again").messages():
+        got.setdefault(m.topic, []).append(m.data)
+    assert {k: sorted(v) for k, v in got.items()} == {k: sorted(v) for k, v in want.items()}
