@@ -148,3 +148,23 @@ def test_real_tiny_sweep_through_the_trainer_and_report(tmp_path):
     assert set(comps["metric"]) == {"steps_to_0.5", "steps_to_0.8", "steps_to_0.9", "auc", "final"}
     again = run_sweep(spec, tmp_path, workers=0)  # everything finished: nothing reruns
     assert len(again.skipped) == 6 and not again.done
+
+
+def test_real_trial_resumes_from_the_checkpoint_a_stopped_attempt_left(tmp_path):
+    """run_trial on the real Trainer: an attempt that stopped part-way leaves checkpoint.pt; the next continues it."""
+    import dataclasses
+
+    from neuroloop_nodes.experiments.sweep import SweepSpec
+    from neuroloop_nodes.experiments.trial import run_trial
+
+    spec = SweepSpec.from_dict({**TINY, "seeds": [0], "studies": {"m": {"condition": "none"}},
+                                "base": {**TINY["base"], "total_steps": 1200}})
+    (trial,) = spec.trials()
+    half = dataclasses.replace(trial, config={**trial.config, "total_steps": 600})  # stands in for a kill at 600
+    p = run_trial(half, tmp_path, keep_checkpoint=True)
+    assert p["status"] == "done" and (tmp_path / "trials" / trial.name / "checkpoint.pt").is_file()
+    p = run_trial(trial, tmp_path, attempt=2)
+    assert p["status"] == "done" and p["resumed_from"] >= 600, p.get("error")
+    res = pd.read_parquet(ResultsStore(tmp_path).results_path(trial.name))
+    assert res["env_steps"].tolist() == sorted(set(res["env_steps"])) and res["env_steps"].max() >= 1200
+    assert ResultsStore(tmp_path).status(trial.name)["resumed_from"] >= 600
