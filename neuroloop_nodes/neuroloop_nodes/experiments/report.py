@@ -80,6 +80,22 @@ def _dataset_note(spec: SweepSpec, root: Path) -> str:
     return f"Dataset directory `{arg}` (fNIRS2RL layout), decoded by cross-fitted MLP decoders."
 
 
+def _runner_invocations(root: Path) -> list[dict]:
+    out = []
+    log = root / "runner.log"
+    if not log.is_file():
+        return out
+    for line in log.read_text().splitlines():
+        if " runner end: " in line:
+            try:
+                d = json.loads(line.split(" runner end: ", 1)[1])
+            except json.JSONDecodeError:
+                continue
+            d["when"] = line.split(" ", 1)[0]
+            out.append(d)
+    return out
+
+
 def _reading(summ: pd.DataFrame, comps: pd.DataFrame, floor: pd.DataFrame, n_seeds: int) -> list[str]:
     """Plain-language bullets computed from the tables (no judgement beyond what they show)."""
     out = []
@@ -140,14 +156,19 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
               f"- Code: git `{(prov.get('git_revision') or '?')[:12]}`{' (uncommitted changes)' if prov.get('git_dirty') else ''}; "
               f"torch {prov.get('packages', {}).get('torch')}, mujoco {prov.get('packages', {}).get('mujoco')}; "
               f"host {prov.get('host')} ({prov.get('cpu_count')} CPUs). Full provenance in every trial's "
-              "`results.parquet` schema metadata.", ""]
+              "`results.parquet` schema metadata."]
     if not costs.empty:
         w = costs["wall_s"].astype(float)
         sps = (costs["env_steps"].astype(float) / costs["train_wall_s"].astype(float).clip(lower=1e-9))
         lines += [f"- Wall time per trial here: median {w.median():.0f} s (min {w.min():.0f}, max {w.max():.0f}); "
                   f"{sps.median():.0f} env steps/s per trial (one torch thread, trials sharing the machine's cores). "
-                  f"Retried or resumed trials: {int(((costs['attempt'].fillna(1) > 1) | costs['resumed_from'].notna()).sum())}.",
-                  ""]
+                  f"Retried or resumed trials: {int(((costs['attempt'].fillna(1) > 1) | costs['resumed_from'].notna()).sum())}."]
+    runs = _runner_invocations(root)
+    if runs:
+        lines += ["- Runner invocations (from `runner.log`): " + "; ".join(
+            f"{r['when']}: {r['done']} trials run, {r['skipped']} skipped, {r['wall_s'] / 60:.1f} min wall"
+            + (f", {len(r['failed'])} failed" if r.get("failed") else "") for r in runs) + "."]
+    lines.append("")
     if cost_note:
         lines += [cost_note.strip(), ""]
     if results.empty:
