@@ -168,3 +168,20 @@ def test_real_trial_resumes_from_the_checkpoint_a_stopped_attempt_left(tmp_path)
     res = pd.read_parquet(ResultsStore(tmp_path).results_path(trial.name))
     assert res["env_steps"].tolist() == sorted(set(res["env_steps"])) and res["env_steps"].max() >= 1200
     assert ResultsStore(tmp_path).status(trial.name)["resumed_from"] >= 600
+
+
+def test_changed_configuration_is_rerun_not_skipped(tmp_path, fake_sweep):
+    from neuroloop_nodes.experiments.sweep import SweepSpec
+
+    out = run_sweep(fake_sweep, tmp_path, workers=0, trial_fn=slow_trial)
+    assert out.complete
+    store = ResultsStore(tmp_path / "fake")
+    for t in fake_sweep.trials():  # as run_trial records it
+        store.write_status(t.name, config_hash=t.config_hash)
+    d = fake_sweep.to_dict()
+    d["base"]["schedule"] = {"gradient_steps": 3}
+    changed = SweepSpec.from_dict(d)
+    assert [t.name for t in changed.trials()] == [t.name for t in fake_sweep.trials()]  # same names
+    again = run_sweep(changed, tmp_path, workers=0, trial_fn=slow_trial)
+    assert not again.skipped and len(again.done) == 6
+    assert "sweep changed" in (tmp_path / "fake" / "runner.log").read_text()

@@ -56,7 +56,8 @@ class RunnerBusy(RuntimeError):
 
 
 def default_workers() -> int:
-    return max(1, min(os.cpu_count() or 1, 2 if (os.cpu_count() or 1) <= 2 else os.cpu_count()))
+    """One worker per CPU (2 on the developer machines); each trial uses one torch thread."""
+    return max(1, os.cpu_count() or 1)
 
 
 @dataclass
@@ -128,9 +129,13 @@ def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None,
         pending = []
         for t in trials:
             if store.is_done(t.name):
-                outcome.skipped.append(t.name)
-            else:
-                pending.append(t)
+                h = store.status(t.name).get("config_hash")
+                if h is None or h == t.config_hash:
+                    outcome.skipped.append(t.name)
+                    continue
+                say(f"{t.name}: finished with another configuration (the sweep changed); running it again")
+                store.write_status(t.name, status="stale")
+            pending.append(t)
         say(f"runner start: {len(trials)} trials, {len(outcome.skipped)} finished (skipped), {len(pending)} to run; "
             f"{'ray ' + ray_address if ray_address else f'{default_workers() if workers is None else workers} local workers'}")
         if pending:

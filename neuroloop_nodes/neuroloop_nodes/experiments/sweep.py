@@ -108,6 +108,10 @@ class Trial:
         """The seed this trial pairs with (a replicate's seed minus its offset)."""
         return int(self.config.get("_base_seed", self.seed))
 
+    @property
+    def config_hash(self) -> str:
+        return hashlib.sha1(json.dumps(self.config, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
     def learner_config(self, dataset_dir: str = "") -> LearnerConfig:
         data = json.loads(json.dumps({k: v for k, v in self.config.items() if not k.startswith("_")}))
         if dataset_dir and data["demos"]["source"] == "dataset":

@@ -223,7 +223,8 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
             tr.checkpoint_path.unlink()
         final = rows[-1]["success_rate"] if rows else None
         wall = time.perf_counter() - t0
-        store.write_status(trial.name, status="done", **base, env_steps=tr.learner.env_steps, final_success=final,
+        store.write_status(trial.name, status="done", **base, config_hash=trial.config_hash,
+                           env_steps=tr.learner.env_steps, final_success=final,
                            wall_s=round(wall, 2), train_wall_s=round(tr.wall_s, 2), resumed_from=resumed_from,
                            error=None, traceback=None)
         return {**base, "status": "done", "rows": rows, "wall_s": wall, "env_steps": tr.learner.env_steps,
