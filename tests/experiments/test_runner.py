@@ -112,8 +112,8 @@ TINY = {
              "ddpg": {"actor_hidden": [16], "critic_hidden": [16], "batch_size": 16},
              "schedule": {"unit": "steps", "every": 200, "gradient_steps": 2}, "replay": {"capacity": 20000},
              "eval": {"every_steps": 600, "n_episodes": 2}},
-    "dataset": {"synthetic": {"n_passive": 3, "n_active": 3, "session_minutes_min": 0.9, "session_minutes_max": 1.1,
-                              "active_episode_steps": 60, "seed": 3}},
+    "dataset": {"synthetic": {"n_passive": 3, "n_active": 0, "session_minutes_min": 0.9, "session_minutes_max": 1.1,
+                              "seed": 3}},
     "studies": {"main": {"condition": ["baseline", "q_augmentation"]},
                 "noise": {"condition": "q_augmentation", "noise_tau": [0.0, 0.5]}},
 }

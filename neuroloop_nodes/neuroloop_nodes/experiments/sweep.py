@@ -217,6 +217,13 @@ class SweepSpec:
 
     def trials(self) -> list["Trial"]:
         """The deduplicated trials, in a stable order (study order, then grid order, then seed)."""
+        key = self.fingerprint()
+        cached = getattr(self, "_trials_cache", None)
+        if cached is None or cached[0] != key:
+            self._trials_cache = (key, self._expand())
+        return list(self._trials_cache[1])
+
+    def _expand(self) -> list["Trial"]:
         plan: list[tuple[str, dict, dict, int]] = []  # (study, factors, overrides, replicate)
         for study, grid in self.studies.items():
             plan += [(study, f, o, 0) for f, o in self._grid(study, grid)]
