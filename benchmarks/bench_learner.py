@@ -175,11 +175,26 @@ def bench_sim(steps: int = 3000) -> dict:
     out["gymnasium_make_steps_per_s"] = steps / (time.perf_counter() - t0)
     import mujoco
 
-    raw = env.raw
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(raw.model, raw.data, nstep=raw.n_substeps)
-    out["physics_only_steps_per_s"] = steps / (time.perf_counter() - t0)
+    class TimedMujoco:  # times mj_step inside FetchEnv.step: the physics share of the same episodes
+        def __init__(self, mj):
+            self.mj, self.seconds = mj, 0.0
+
+        def mj_step(self, *args, **kw):
+            t = time.perf_counter()
+            self.mj.mj_step(*args, **kw)
+            self.seconds += time.perf_counter() - t
+
+        def __getattr__(self, name):
+            return getattr(self.mj, name)
+
+    env._mj = timed = TimedMujoco(mujoco)
+    env.reset(seed=0)
+    for i in range(steps):
+        *_, trunc = env.step(acts[i])
+        if trunc:
+            env.reset()
+    dt = timed.seconds
+    out["physics_only_steps_per_s"] = steps / dt
     return out
 
 
