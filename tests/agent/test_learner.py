@@ -212,3 +212,21 @@ def test_pipelined_schedule_is_deterministic_and_resumes(tiny_cfg, tmp_path):
     for name, t in sa["agent"]["actor"].items():
         assert torch.equal(t, sb["agent"]["actor"][name])
     assert _rows(a) == _rows(b)
+
+
+def test_injection_decided_by_last_evaluation_after_resume(tmp_path):
+    """A run stopped between its step-0 evaluation and the injection injects on resume."""
+    from neuroloop_nodes.agent.config import LearnerConfig
+
+    cfg = LearnerConfig.from_dict(dict(
+        total_steps=100, torch_threads=1, replay=dict(capacity=5000),
+        ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=16),
+        augmentation=dict(condition="baseline"), eval=dict(every_steps=1000, n_episodes=1)))
+    demos = [_demo(), _demo()]
+    tr = Trainer(cfg, tmp_path / "r", demos=demos, progress=False)
+    tr.evaluate(time.perf_counter())
+    tr.save_checkpoint()
+    tr = Trainer(cfg, tmp_path / "r", demos=demos, progress=False)
+    tr.resume()
+    tr.run()
+    assert tr.injected and tr.learner.injected_steps == 100 and tr.learner.online_steps == 0

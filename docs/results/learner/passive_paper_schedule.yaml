@@ -10,7 +10,7 @@ schedule: {unit: episodes, every: 20, gradient_steps: 10}
 demos:
   source: dataset
   dataset_dir: runs/learner/synth_full
-  cache_file: runs/learner/demos_passive_continuous_cache.pkl
+  cache_file: runs/learner/demos_passive_continuous_s0.pkl  # run_long.sh: one per seed (decoders are seeded)
   task: passive
   granularity: continuous
   finetune_threshold: 0.0

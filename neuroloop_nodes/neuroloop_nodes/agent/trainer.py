@@ -189,6 +189,7 @@ class Trainer:
                    disable=not self.progress, dynamic_ncols=True, smoothing=0.05)
         last_success = self.rows[-1]["success_rate"] if self.rows else float("nan")
         status = "done"
+        ok = False
         try:
             while True:
                 if L.env_steps >= self.next_eval:
@@ -198,12 +199,13 @@ class Trainer:
                         print(f"[{self.run_name}] env_steps={row['env_steps']} episodes={row['episodes']} "
                               f"updates={row['updates']} success={row['success_rate']:.2f} "
                               f"return={row['mean_return']:.1f} wall={row['wall_s']:.0f}s", file=sys.stderr, flush=True)
-                    if not self.injected and last_success >= c.demos.finetune_threshold:
-                        before = L.env_steps
-                        self.inject()
-                        bar.update(min(L.env_steps, c.total_steps) - min(before, c.total_steps))
-                        self.next_eval = (L.env_steps // c.eval.every_steps + 1) * c.eval.every_steps
                     self.write_results()
+                # The last evaluation decides (also right after a resume).
+                if not self.injected and self.rows and self.rows[-1]["success_rate"] >= c.demos.finetune_threshold:
+                    before = L.env_steps
+                    self.inject()
+                    bar.update(min(L.env_steps, c.total_steps) - min(before, c.total_steps))
+                    self.next_eval = (L.env_steps // c.eval.every_steps + 1) * c.eval.every_steps
                 if L.env_steps >= c.total_steps:
                     break
                 if self._stop:
@@ -224,6 +226,7 @@ class Trainer:
                 elapsed = self.wall_s + time.perf_counter() - t_start
                 bar.set_postfix(ep=L.episodes, success=f"{last_success:.2f}", upd=L.updates,
                                 sps=f"{L.online_steps / max(elapsed, 1e-9):.0f}", refresh=False)
+            ok = True
         finally:
             bar.close()
             if self._pool is not None:
@@ -232,6 +235,7 @@ class Trainer:
             if main:
                 signal.signal(signal.SIGINT, old)
             self.wall_s += time.perf_counter() - t_start
-            self.save_checkpoint()
-            self.write_results()
+            if ok:  # an exception may leave a half-done step: keep the last good checkpoint
+                self.save_checkpoint()
+                self.write_results()
         return status
