@@ -71,7 +71,9 @@ def run_in_process(ds: Path, work: Path, steps: int) -> dict:
     demos = [p for p in decode_demonstrations(ds, "passive", "ternary") if p[0].participant == "001"]
     cfg = LearnerConfig().with_overrides({**learner_overrides(steps), "demos.dataset_dir": str(ds)})
     tr = Trainer(cfg, work / "inproc", demos=demos, progress=False)
+    c0 = time.process_time()
     tr.run()
+    print(f"[bench]   in-process CPU seconds: {time.process_time() - c0:.1f}", flush=True)
     # the same measure as the graph's: online steps between the first and the last evaluation row
     first, last = tr.rows[0], tr.rows[-1]
     wall = last["wall_s"] - first["wall_s"]
@@ -79,23 +81,37 @@ def run_in_process(ds: Path, work: Path, steps: int) -> dict:
     return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
 
 
-def run_graph(ds: Path, artifact: Path, work: Path, steps: int) -> dict:
+def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool) -> dict:
+    work = work / ("graph_participant" if participant else "graph")
+    work.mkdir()
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
-    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0)
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
+                                                     simulated_participant=participant)
     params["decoder"]["ros__parameters"].update(artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
     lp.update(learner_overrides(steps))
-    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False)
+    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False, online_feedback=participant)
     params["recorder"]["ros__parameters"].update(output_dir=str(work / "graph_bag"))
     pfile = work / "params.yaml"
     pfile.write_text(yaml.safe_dump(params))
     env = ros_env(work / "log")
+    print(f"[bench]   params {pfile}", flush=True)
     lib = REPO / "ros2_ws/install/neuroloop_nodes/lib/neuroloop_nodes"
     procs = {}
     for name in ("recorder", "learner", "decoder", "sim", "fnirs_replay"):
         log = (work / f"{name}.log").open("wb")
         procs[name] = subprocess.Popen([str(lib / name), "--ros-args", "--params-file", str(pfile)], env=env,
                                        stdout=log, stderr=subprocess.STDOUT)
+    cpu = {}
+    tick = os.sysconf("SC_CLK_TCK")
+    while procs["learner"].poll() is None:
+        for name, p in procs.items():  # CPU seconds used so far, read while each process is alive
+            try:
+                f = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                cpu[name] = (int(f[11]) + int(f[12])) / tick
+            except (FileNotFoundError, IndexError):
+                pass
+        time.sleep(0.5)
     rc = procs["learner"].wait(timeout=3600)
     for name, p in procs.items():
         if p.poll() is None:
@@ -109,7 +125,7 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int) -> dict:
     rows = pd.read_csv(work / "graph_run" / "eval.csv")
     online = rows["online_steps"].iloc[-1] - rows["online_steps"].iloc[0]
     first, last = rows["wall_s"].iloc[0], rows["wall_s"].iloc[-1]
-    out = {"online_steps": int(online), "wall_s": float(last - first)}
+    out = {"online_steps": int(online), "wall_s": float(last - first), "cpu_s": cpu}
     out["steps_per_s"] = out["online_steps"] / out["wall_s"]
     # latency: window publish (bag, source timestamp) -> feedback received by the learner
     from rosbags.highlevel import AnyReader
@@ -147,14 +163,21 @@ def main() -> int:
         print(f"[bench] in-process trainer, {a.steps} steps ...", flush=True)
         inproc = run_in_process(ds, work, a.steps)
         print(f"[bench] ROS graph (5 processes), {a.steps} steps ...", flush=True)
-        graph = run_graph(ds, artifact, work, a.steps)
+        graph = run_graph(ds, artifact, work, a.steps, participant=False)
+        print(f"[bench] ROS graph with the simulated participant, {a.steps} steps ...", flush=True)
+        live = run_graph(ds, artifact, work, a.steps, participant=True)
     print()
     print("| run | online env steps | wall s | env steps/s |")
     print("| --- | ---: | ---: | ---: |")
     print(f"| in-process Trainer | {inproc['online_steps']} | {inproc['wall_s']:.1f} | {inproc['steps_per_s']:.0f} |")
-    print(f"| ROS graph | {graph['online_steps']} | {graph['wall_s']:.1f} | {graph['steps_per_s']:.0f} |")
+    print(f"| ROS graph, same settings | {graph['online_steps']} | {graph['wall_s']:.1f} | {graph['steps_per_s']:.0f} |")
+    print(f"| ROS graph + simulated participant (online feedback) | {live['online_steps']} | {live['wall_s']:.1f} | "
+          f"{live['steps_per_s']:.0f} |")
+    for label, g in (("same settings", graph), ("with participant", live)):
+        print(f"CPU seconds per node ({label}): " + ", ".join(f"{k} {v:.1f}" for k, v in g["cpu_s"].items()))
     ratio = graph["steps_per_s"] / inproc["steps_per_s"]
-    print(f"\ngraph / in-process throughput: {ratio:.2f} (goal >= 0.85)")
+    print(f"\ngraph / in-process throughput at the same settings: {ratio:.2f} (goal >= 0.85); "
+          f"with the simulated participant: {live['steps_per_s'] / inproc['steps_per_s']:.2f}")
     print(f"window publish -> feedback in learner, 100x replay, {graph['latency_n']} of {graph['windows']} windows: "
           f"p50 {graph['latency_ms_p50']:.2f} ms, p99 {graph['latency_ms_p99']:.2f} ms (goal p99 < 20 ms)")
     return 0

@@ -17,6 +17,10 @@ NODES = {
 # ROS-free command-line tools.
 TOOLS = {
     "neuroloop": "neuroloop_nodes.tools.cli:main",
+    "neuroloop-decoders": "neuroloop_nodes.decoders.cli:main",
+    "neuroloop-learn": "neuroloop_nodes.agent.cli:main",
+    "neuroloop-sweep": "neuroloop_nodes.experiments.cli:main",
+    "neuroloop-prepare": "neuroloop_nodes.tools.prepare:main",
 }
 
 setup(

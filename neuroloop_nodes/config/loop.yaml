@@ -25,7 +25,7 @@ sim:
   ros__parameters:
     env_id: FetchPickAndPlace-v4
     seed: 0
-    max_inflight_episodes: 40
+    max_inflight_episodes: 200
     joint_state_every_steps: 10
 learner:
   ros__parameters:

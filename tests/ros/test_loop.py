@@ -65,12 +65,6 @@ class Graph:
         self.nodes[name] = self.start_node(name, "--ros-args", "--params-file", str(self.params))
         return self.nodes[name]
 
-    def stop_all(self) -> dict[str, int]:
-        codes = {}
-        for n, p in self.nodes.items():
-            codes[n] = p.stop(signal.SIGINT, timeout=30)
-        return codes
-
 
 @pytest.fixture(scope="module")
 def module_tmp(tmp_path_factory):
@@ -95,7 +89,8 @@ def loop_run(module_tmp, loop_assets, ros_env_base):
     g = Graph(start_node, params)
     try:
         assert g.nodes["learner"].wait(240) == 0, g.nodes["learner"].output()
-        codes = {n: p.stop(signal.SIGINT, timeout=30) for n, p in g.nodes.items() if n != "learner"}
+        # producers first, the recorder last, so everything in flight is decoded and recorded
+        codes = {n: g.nodes[n].stop(signal.SIGINT, timeout=30) for n in ("fnirs_replay", "sim", "decoder", "recorder")}
         assert codes == {"recorder": 0, "decoder": 0, "sim": 0, "fnirs_replay": 0}, \
             {n: p.output()[-2000:] for n, p in g.nodes.items()}
         for p in g.nodes.values():

@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import typing
 from collections.abc import Callable
 from typing import Any
@@ -135,6 +136,22 @@ def _request_stop(signum, frame) -> None:
     StopRequested.event.set()
 
 
+def _wait_for_acks(node: Node, timeout_s: float = 1.0) -> None:
+    """Before a node goes, let its reliable publishers deliver what they sent: a destroyed
+    writer drops samples a slower reader (e.g. the recorder) has not acknowledged yet."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        try:
+            pub.wait_for_all_acked(Duration(seconds=left))
+        except Exception:  # noqa: BLE001 - best effort on the way out
+            pass
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """rclpy.init, spin until Ctrl-C/SIGTERM, shut down cleanly; returns the exit code.
 
@@ -166,6 +183,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
             close = getattr(node, "close", None)
             if callable(close):
                 close()
+            _wait_for_acks(node)
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()

@@ -85,11 +85,11 @@ class DecoderNode(Node):
             raise ValueError("window contains NaN or inf")
         return x
 
-    def window_callback(self, first: FnirsWindow) -> None:
+    def window_callback(self, first: FnirsWindow | None) -> None:
         """Decode this window and every other one already waiting, as one batch."""
         t0 = time.perf_counter()
         batch, inputs = [], []
-        for w in [first] + drain(self.sub):
+        for w in ([first] if first is not None else []) + drain(self.sub):
             try:
                 inputs.append(self._input(w))
                 batch.append(w)
@@ -106,6 +106,10 @@ class DecoderNode(Node):
         self.n_decoded += len(batch)
         if self.n_decoded // 1000 != (self.n_decoded - len(batch)) // 1000:
             self.get_logger().info(f"{self.n_decoded} windows decoded, {self.n_rejected} rejected")
+
+    def close(self) -> None:
+        """On shutdown, decode what DDS already delivered (run_node then waits for the acks)."""
+        self.window_callback(None)
 
     def _feedback(self, w: FnirsWindow, cls: int, conf: float, err: float, proba, latency_ms: float) -> NeuralFeedback:
         c = self.config

@@ -50,7 +50,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     max_lag_s: float = 0.5  # a step takes the nearest window within this lag, else none
     publish_demonstrations: bool = True
     wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
-    wait_for_nodes: str = "decoder,learner"  # start streaming once these subscribe (windows, demonstrations)
+    wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
     simulated_participant: bool = False
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed)
     participant_granularity: str = "ternary"  # which label selects the window
@@ -199,21 +199,26 @@ class FnirsReplayNode(Node):
 
     # -- streaming -------------------------------------------------------------------------------------
     def _matched(self) -> bool:
-        """Every node named in wait_for_nodes subscribes to windows (and demonstrations, if any).
+        """Every node named in wait_for_nodes is up, and the consumers subscribe.
 
-        A subscription count alone is not enough: the recorder subscribes to
+        A node counts as up once it has created its subscriptions (our nodes
+        do that last in their constructors, after the slow imports and model
+        loading), so the stream does not compete with their start-up. A bare
+        subscription count is not enough: the recorder subscribes to
         everything and would start the stream before the decoder is up.
         """
         names = [n.strip() for n in self.config.wait_for_nodes.split(",") if n.strip()]
-        topics = [self.windows_pub.topic_name] + ([self.demos_pub.topic_name] if self.n_demos else [])
-        present = set()
-        for t in topics:
-            subs = {i.node_name for i in self.get_subscriptions_info_by_topic(t)}
-            present |= {(t, n) for n in subs}
-        wanted = {(self.windows_pub.topic_name, n) for n in names if n != "learner"}
-        if "learner" in names:
-            wanted |= {(t, "learner") for t in topics}
-        return wanted <= present
+        present = dict(self.get_node_names_and_namespaces())
+        for n in names:
+            if n not in present or not self.get_subscriber_names_and_types_by_node(n, present[n]):
+                return False
+        def subscribed(topic: str, node: str) -> bool:
+            return any(i.node_name == node for i in self.get_subscriptions_info_by_topic(topic))
+        if "decoder" in names and not subscribed(self.windows_pub.topic_name, "decoder"):
+            return False
+        if "learner" in names and self.n_demos and not subscribed(self.demos_pub.topic_name, "learner"):
+            return False
+        return True
 
     def stream_callback(self) -> None:
         self._flush_participant()

@@ -122,6 +122,7 @@ class LearnerNode(Node):
         self.window_seen: dict[int, float] = {}  # recording windows: index -> wall time seen
         self.online_windows: dict[int, list[tuple[int, int]]] = {}  # online episode -> [(step, window)]
         self.held_online: list = []  # (arrival, episode)
+        self.backlog: list = []  # (episode, feedback) waiting for a due evaluation
         self.phase = LearnerStatus.PHASE_WAITING if (not self.injected and self.cfg.demos.finetune_threshold == 0.0) \
             else LearnerStatus.PHASE_ONLINE
         self.online_started = False
@@ -250,7 +251,16 @@ class LearnerNode(Node):
     def _online_ready(self, arrival: float, ep, now: float) -> bool:
         return now - arrival >= self.config.online_feedback_wait_s
 
+    def _eval_due(self) -> bool:
+        return self.online_started and self.learner.env_steps >= self.next_eval
+
     def _add_online(self, ep, feedback) -> None:
+        """Learn from one online episode, unless an evaluation is due: then it waits in the
+        backlog, so evaluations happen at exactly the step counts of the in-process trainer
+        even when a burst of episodes arrives (e.g. the sim's history after a restart)."""
+        if self._eval_due() or self.backlog:
+            self.backlog.append((ep, feedback))
+            return
         self.learner.add_episode(ep, feedback)
         if self.learner.maybe_update():
             self.publish_weights()
@@ -271,9 +281,14 @@ class LearnerNode(Node):
                     wos[step:] = w
             self.counters["feedback_missing"] += sum(1 for _, w in windows if w not in self.feedback)
             self._add_online(ep, self._feedback_for("online", ep, wos))
-        if self.online_started and self.learner.env_steps >= self.next_eval and self.eval_future is None:
+        if self._eval_due() and self.eval_future is None:
             self.request_evaluation()
         self._poll_evaluation()
+        while self.backlog and not self._eval_due():
+            ep, fb = self.backlog.pop(0)
+            self.learner.add_episode(ep, fb)
+            if self.learner.maybe_update():
+                self.publish_weights()
         if now - self.last_ckpt > self.config.checkpoint_period_s:
             self.save_checkpoint()
         if self.learner.env_steps >= self.cfg.total_steps and self.eval_future is None and \

@@ -65,9 +65,13 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim")
         self.config = c = declare_config(self, SimNodeConfig)
-        from neuroloop_nodes.agent.learner import actor_from_state
+        import torch
+
         from neuroloop_nodes.sim.fetch import make_env
 
+        from neuroloop_nodes.agent.learner import actor_from_state
+
+        torch.set_grad_enabled(False)  # an actor only: no autograd bookkeeping on the per-step path
         self._actor_from_state = actor_from_state
         self.env = make_env(c.env_id, c.max_episode_steps)
         self.eval_env = make_env(c.env_id, c.max_episode_steps)  # own env, own RNG: evaluation never perturbs training

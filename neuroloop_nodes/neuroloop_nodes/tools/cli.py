@@ -112,13 +112,14 @@ def cmd_launch(ns: argparse.Namespace) -> int:
         if all(p.poll() is not None for _, p, _ in procs):
             break
         time.sleep(0.1)
-    for name, p, _ in procs:
+    # Stop in reverse start order (producers before consumers, the recorder last), each in
+    # turn, so what is in flight is still decoded, learned from and recorded.
+    deadline = time.monotonic() + ns.grace_s
+    for name, p, _ in reversed(procs):
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + ns.grace_s
-    for name, p, _ in procs:
         try:
-            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            p.wait(timeout=max(0.5, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             print(f"[launch] {name} did not stop on SIGINT; sending SIGTERM", flush=True)
             p.terminate()
