@@ -179,6 +179,15 @@ def test_cli_bad_input_exit_code(tmp_path):
     p = _cli(["train", "--out", str(tmp_path / "x"), "--set", "ddpg.gamma=2"])
     _, stderr = p.communicate(timeout=60)
     assert p.returncode == 2 and "ddpg.gamma" in stderr and "[0, 1)" in stderr
+    # resuming a run with a different config is refused and leaves the run untouched
+    out = tmp_path / "run"
+    p = _cli(["train", "--out", str(out), "--no-progress", "--set", "total_steps=100", *TINY_SETS])
+    assert p.wait(timeout=120) == 0
+    before = (out / "config.yaml").read_text()
+    p = _cli(["train", "--out", str(out), "--no-progress", "--resume", "--set", "ddpg.gamma=0.9"])
+    _, stderr = p.communicate(timeout=120)
+    assert p.returncode == 2 and "ddpg.gamma: checkpoint 0.98 vs now 0.9" in stderr
+    assert (out / "config.yaml").read_text() == before
 
 
 def test_online_episode_with_live_feedback(reach_env):

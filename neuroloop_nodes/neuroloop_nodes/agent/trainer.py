@@ -67,7 +67,6 @@ class Trainer:
         self.wall_s = 0.0
         self._stop = False
         self._pool = None
-        (self.out / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
 
     @property
     def checkpoint_path(self) -> Path:
@@ -182,6 +181,8 @@ class Trainer:
         from tqdm import tqdm
 
         c, L = self.cfg, self.learner
+        # written here, not in __init__, so a refused resume leaves the run's config.yaml alone
+        (self.out / "config.yaml").write_text(yaml.safe_dump(c.to_dict(), sort_keys=False))
         main = threading.current_thread() is threading.main_thread()
         old = signal.signal(signal.SIGINT, self._on_sigint) if main else None
         t_start = time.perf_counter()
