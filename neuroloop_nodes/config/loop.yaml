@@ -31,7 +31,7 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 50000
+    total_steps: 100000
     seed: 0
     torch_threads: 1
     augmentation.condition: q_augmentation

@@ -123,6 +123,7 @@ class LearnerNode(Node):
         self.online_windows: dict[int, list[tuple[int, int]]] = {}  # online episode -> [(step, window)]
         self.held_online: list = []  # (arrival, episode)
         self.backlog: list = []  # (episode, feedback) waiting for a due evaluation
+        self.truth: dict[int, tuple[int, float]] = {}  # window index -> (source, true label), for the summary
         self.phase = LearnerStatus.PHASE_WAITING if (not self.injected and self.cfg.demos.finetune_threshold == 0.0) \
             else LearnerStatus.PHASE_ONLINE
         self.online_started = False
@@ -192,6 +193,10 @@ class LearnerNode(Node):
 
     def window_callback(self, msg: FnirsWindow) -> None:
         self.counters["windows_seen"] += 1
+        if msg.labels_known:  # ground truth, kept only to report how good the decoded signal was
+            g = self.granularity.value
+            self.truth[int(msg.window_index)] = (int(msg.source), {"binary": msg.binary_label, "ternary": msg.ternary_label,
+                                                                   "continuous": msg.continuous_label}[g])
         if msg.source == FnirsWindow.SOURCE_PARTICIPANT:
             self.online_windows.setdefault(int(msg.episode_id), []).append((int(msg.step_index), int(msg.window_index)))
         else:
@@ -399,7 +404,9 @@ class LearnerNode(Node):
         self.write_rows()
         from neuroloop_nodes.tools.summary import write_summary
 
-        path = write_summary(self.run_dir, self.rows, {**self.counters, "config": self.cfg.to_dict()})
+        decoded = [(src, y, self.feedback[w]) for w, (src, y) in self.truth.items() if w in self.feedback]
+        path = write_summary(self.run_dir, self.rows, {**self.counters, "config": self.cfg.to_dict()},
+                             decoded=decoded, granularity=self.granularity.value)
         self.get_logger().info(f"done: {self.learner.env_steps} env steps; summary {path}")
         raise SystemExit(0)
 

@@ -35,18 +35,20 @@ def main(argv: list[str] | None = None) -> int:
     task = replay.get("interaction_task", "passive")
     granularity = dec.get("granularity", "ternary")
     work = Path(a.work)
-    dataset = Path(a.dataset) if a.dataset else work / "synthetic_small"
+    dataset = Path(a.dataset) if a.dataset else work / "synthetic"
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 
     if not a.dataset and not (dataset / SYNTHETIC_MARKER).exists():
         from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
-        print(f"[prepare] generating a SYNTHETIC dataset in {dataset} (6 participants, ~1 min each)", flush=True)
-        generate_dataset(dataset, SyntheticConfig.small(), progress=True)
+        print(f"[prepare] generating the default SYNTHETIC dataset in {dataset} (15 passive + 13 active "
+              f"participants, 2-3 min each; about a minute, once)", flush=True)
+        generate_dataset(dataset, SyntheticConfig(), progress=True)
     artifact = a.decoder
     if not artifact:
         replayed = [p.strip().zfill(3) for p in str(replay.get("participants", "all")).split(",")]
-        artifact = str(work / f"decoder_{task}_{granularity}_{'-'.join(replayed)}")
+        # cached per dataset, task, granularity and held-out participants
+        artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_without_{'-'.join(replayed)}")
         if not Path(artifact + ".joblib").exists():
             from neuroloop_nodes.decoders.evaluation import dataset_windows
             from neuroloop_nodes.decoders.registry import create

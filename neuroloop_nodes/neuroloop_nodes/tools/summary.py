@@ -5,7 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def write_summary(run_dir: str | Path, rows: list[dict], info: dict) -> Path:
+def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: list | None = None,
+                  granularity: str = "ternary") -> Path:
+    """decoded: (window source, true label, (class, confidence, error)) per window with feedback."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -14,7 +16,13 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict) -> Path:
 
     run_dir = Path(run_dir)
     df = pd.DataFrame(rows)
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
+    import numpy as np
+
+    decoded = decoded or []
+    panels = 2 if decoded else 1
+    fig, axes = plt.subplots(1, panels, figsize=(6 + 3.6 * (panels - 1), 3.5), dpi=120,
+                             gridspec_kw={"width_ratios": [1.7, 1][:panels]})
+    ax = axes[0] if panels > 1 else axes
     if len(df):
         ax.plot(df["env_steps"], df["success_rate"], marker="o", lw=1.5)
         if "injected_steps" in df and df["injected_steps"].max() > 0:
@@ -29,6 +37,38 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict) -> Path:
     ax.set_ylabel("evaluation success rate")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
+    signal_lines = []
+    if decoded:
+        ax2 = axes[1]
+        if granularity == "continuous":
+            y = np.array([d[1] for d in decoded])
+            e = np.array([d[2][2] for d in decoded])
+            ax2.scatter(y, e, s=4, alpha=0.4)
+            ax2.set_xlabel("true action error")
+            ax2.set_ylabel("decoded error estimate")
+            r = float(np.corrcoef(y, e)[0, 1]) if len(y) > 2 and np.std(y) > 0 and np.std(e) > 0 else float("nan")
+            signal_lines.append(f"- decoded vs true error: Pearson r {r:.2f} over {len(y)} windows")
+        else:
+            k = 2 if granularity == "binary" else 3
+            cm = np.zeros((k, k), int)
+            for _, yt, (c, _, _) in decoded:
+                if 0 <= int(yt) < k and 0 <= c < k:
+                    cm[int(yt), c] += 1
+            ax2.imshow(cm, cmap="Blues")
+            for i in range(k):
+                for j in range(k):
+                    ax2.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=8)
+            ax2.set_xticks(range(k))
+            ax2.set_yticks(range(k))
+            ax2.set_xlabel("decoded class")
+            ax2.set_ylabel("true class")
+            for src, name in ((0, "recorded windows"), (1, "simulated participant")):
+                sel = [(int(yt), c) for s_, yt, (c, _, _) in decoded if s_ == src]
+                if sel:
+                    acc = np.mean([a == b for a, b in sel])
+                    signal_lines.append(f"- decoded vs true {granularity} label, {name}: accuracy {acc:.2f} "
+                                        f"over {len(sel)} windows (chance {1 / k:.2f})")
+        ax2.set_title("neural feedback vs ground truth", fontsize=10)
     fig.tight_layout()
     fig.savefig(run_dir / "learning_curve.png")
     plt.close(fig)
@@ -37,7 +77,9 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict) -> Path:
              f"- condition: {aug.get('condition')}, labels: {aug.get('labels')}, "
              f"granularity: {cfg.get('demos', {}).get('granularity')}, "
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
-             *(f"- {k}: {v}" for k, v in info.items() if k != "config"), "",
+             *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines, "",
+             "Pick-and-place typically needs a few hundred thousand env steps before evaluation success "
+             "rises (docs/results/learner); a short run shows the loop working, not a learned policy.", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
