@@ -65,19 +65,21 @@ class Episode:
     def n_steps(self) -> int:
         return int(self.actions.shape[0])
 
-    def validate(self, where: str = "episode") -> None:
-        """Raise ValueError naming the field whose shape is wrong."""
-        t = self.actions.shape[0] if self.actions.ndim == 2 else -1
+    def validate(self, where: str = "episode", obs_dim: int = OBS_DIM, goal_dim: int = GOAL_DIM,
+                 action_dim: int = ACTION_DIM) -> None:
+        """Raise ValueError naming the field whose shape or values are wrong."""
+        acts = np.asarray(self.actions)
+        t = acts.shape[0] if acts.ndim == 2 else -1
+        if t < 1:
+            raise ValueError(f"{where}: field 'actions' must have shape (T>=1, {action_dim}), got {acts.shape}")
         expect = {
-            "obs": (t + 1, OBS_DIM),
-            "achieved_goal": (t + 1, GOAL_DIM),
-            "desired_goal": (GOAL_DIM,),
-            "actions": (t, ACTION_DIM),
+            "obs": (t + 1, obs_dim),
+            "achieved_goal": (t + 1, goal_dim),
+            "desired_goal": (goal_dim,),
+            "actions": (t, action_dim),
             "rewards": (t,),
             "successes": (t,),
         }
-        if t < 1:
-            raise ValueError(f"{where}: field 'actions' must have shape (T>=1, {ACTION_DIM}), got {self.actions.shape}")
         for name, shape in expect.items():
             got = np.shape(getattr(self, name))
             if got != shape:

@@ -107,24 +107,7 @@ def check_episode(ep: Episode, obs_dim: int, goal_dim: int, action_dim: int, whe
     """Raise ValueError naming the field of ``ep`` whose shape or values are wrong."""
     if not isinstance(ep, Episode):
         raise ValueError(f"{where}: expected an Episode, got {type(ep).__name__}")
-    acts = np.asarray(ep.actions)
-    t = acts.shape[0] if acts.ndim == 2 else -1
-    if t < 1:
-        raise ValueError(f"{where}: field 'actions' must have shape (T>=1, {action_dim}), got {acts.shape}")
-    expect = {
-        "obs": (t + 1, obs_dim),
-        "achieved_goal": (t + 1, goal_dim),
-        "desired_goal": (goal_dim,),
-        "actions": (t, action_dim),
-        "rewards": (t,),
-        "successes": (t,),
-    }
-    for name, shape in expect.items():
-        got = np.shape(getattr(ep, name))
-        if got != shape:
-            raise ValueError(f"{where}: field '{name}' must have shape {shape}, got {got}")
-        if not np.all(np.isfinite(np.asarray(getattr(ep, name), dtype=np.float64))):
-            raise ValueError(f"{where}: field '{name}' contains NaN or inf")
+    ep.validate(where, obs_dim, goal_dim, action_dim)
 
 
 @dataclass

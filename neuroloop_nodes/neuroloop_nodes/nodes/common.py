@@ -178,6 +178,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
         code = EXIT_BAD_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SystemExit as exc:  # a node ends itself (e.g. the learner when done): its code is ours
+        code = int(exc.code or 0)
     finally:
         if node is not None:
             close = getattr(node, "close", None)

@@ -203,9 +203,4 @@ class InterfaceProbe(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    code = 0
-    try:
-        code = run_node(InterfaceProbe, args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    sys.exit(code)
+    sys.exit(run_node(InterfaceProbe, args))

@@ -424,12 +424,7 @@ class LearnerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    code = 0
-    try:
-        code = run_node(LearnerNode, args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    sys.exit(code)
+    sys.exit(run_node(LearnerNode, args))
 
 
 if __name__ == "__main__":
