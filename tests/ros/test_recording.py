@@ -175,7 +175,8 @@ def test_a_publisher_killed_9_leaves_the_recording_intact(start_node, tmp_path):
             got.setdefault(con.topic, []).append(index_of(con.topic.rsplit("/", 1)[1], ar.deserialize(raw, con.msgtype)))
     for k in KINDS[:5]:
         n = len(got[f"/pc/{k}"])
-        assert got[f"/pc/{k}"] == list(range(n)) and sent - 2 <= n <= sent, (k, n, sent)
+        # +1: kill -9 can land after a publish and before its "sent" line is printed
+        assert got[f"/pc/{k}"] == list(range(n)) and sent - 2 <= n <= sent + 1, (k, n, sent)
 
 
 def test_bag_player_replays_byte_identical_messages(start_node, tmp_path):
