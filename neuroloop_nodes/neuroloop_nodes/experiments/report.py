@@ -96,6 +96,20 @@ def _runner_invocations(root: Path) -> list[dict]:
     return out
 
 
+def _injections(results: pd.DataFrame) -> list[str]:
+    """Trials that were to inject demonstrations but never did (finetune threshold never reached)."""
+    if "injected_steps" not in results.columns:
+        return []
+    inj = results[results["condition"] != "none"].groupby("trial").agg(
+        injected=("injected_steps", "max"), ft=("finetune_threshold", "first"))
+    never = inj[inj["injected"] <= 0]
+    if never.empty:
+        return []
+    fts = ", ".join(f"{v:g}" for v in sorted(never["ft"].dropna().unique()))
+    return [f"- {len(never)} trial(s) never injected their demonstrations: evaluation success never reached "
+            f"their finetune threshold ({fts}) within the budget, so they ran as pure online learning."]
+
+
 def _reading(summ: pd.DataFrame, comps: pd.DataFrame, floor: pd.DataFrame, n_seeds: int) -> list[str]:
     """Plain-language bullets computed from the tables (no judgement beyond what they show)."""
     out = []
@@ -185,7 +199,7 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
     comps.to_csv(out / "comparisons.csv", index=False)
     floor.to_csv(out / "noise_floor.csv", index=False)
     figs = make_figures(results, summ, spec.defaults, out, seeds_note)
-    lines += ["## Reading these results", ""] + _reading(summ, comps, floor, n_seeds) + [""]
+    lines += ["## Reading these results", ""] + _reading(summ, comps, floor, n_seeds) + _injections(results) + [""]
     lines += ["## Figures", ""]
     for p in figs:
         lines += [f"![{p.stem}]({p.name})", ""]
