@@ -144,7 +144,11 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     with (work / "graph_run" / "feedback_received.csv").open() as fh:
         for wi, t in csv.reader(fh):
             received.setdefault(int(wi), int(t))
-    lat = np.array([(received[w] - t) / 1e6 for w, t in published.items() if w in received])
+    order = sorted(w for w in published if w in received)
+    lat = np.array([(received[w] - published[w]) / 1e6 for w in order])
+    worst = np.argsort(lat)[-5:][::-1]
+    print("[bench]   slowest windows (index: ms): " + ", ".join(f"{order[i]}: {lat[i]:.1f}" for i in worst)
+          + f"; p90 {np.percentile(lat, 90):.1f} ms, p95 {np.percentile(lat, 95):.1f} ms", flush=True)
     out.update(latency_ms_p50=float(np.percentile(lat, 50)), latency_ms_p99=float(np.percentile(lat, 99)),
                latency_n=int(lat.size), windows=len(published))
     return out

@@ -30,6 +30,37 @@ from neuroloop_nodes.agent.replay import Batch
 __all__ = ["DDPG"]
 
 
+def numpy_policy(layers: list[tuple[np.ndarray, np.ndarray]], norms: tuple, max_action: float,
+                 rng: np.random.Generator | None = None, noise_eps: float = 0.2, random_eps: float = 0.3):
+    """policy(obs, achieved_goal, goal) -> action from numpy actor layers [(W^T, b), ...].
+
+    norms = (obs_mean, obs_std, goal_mean, goal_std, clip). Deterministic when
+    rng is None; otherwise Gaussian noise_eps plus random_eps uniform actions.
+    Used by the learner's own acting and by remote actors (the sim node), so
+    both explore exactly alike.
+    """
+    om, os_, gm, gs, c = norms
+    m, n = max_action, layers[-1][1].shape[0]
+
+    def policy(obs, achieved_goal, goal):
+        h = np.concatenate([np.clip((np.asarray(obs, np.float32) - om) / os_, -c, c),
+                            np.clip((np.asarray(goal, np.float32) - gm) / gs, -c, c)]).astype(np.float32)
+        for i, (w, b) in enumerate(layers):
+            h = h @ w + b
+            if i < len(layers) - 1:
+                np.maximum(h, 0.0, out=h)
+        u = (m * np.tanh(h)).astype(np.float32)
+        if rng is None:
+            return u
+        u = np.clip(u + noise_eps * m * rng.standard_normal(n), -m, m)
+        random_u = rng.uniform(-m, m, n)  # drawn every step: RNG use independent of the coin
+        if rng.random() < random_eps:
+            u = random_u
+        return u.astype(np.float32)
+
+    return policy
+
+
 class DDPG:
     def __init__(self, obs_dim: int, goal_dim: int, action_dim: int, max_action: float, cfg: DDPGConfig,
                  aug: AugmentationConfig | None = None, seed: int = 0) -> None:
@@ -82,25 +113,7 @@ class DDPG:
         om, os_, gm, gs, c = on.mean, on.std, gn.mean, gn.std, on.clip
         if copy:
             om, os_, gm, gs = om.copy(), os_.copy(), gm.copy(), gs.copy()
-        m, noise_eps, random_eps, n = self.max_action, self.cfg.noise_eps, self.cfg.random_eps, self.action_dim
-
-        def policy(obs, achieved_goal, goal):
-            h = np.concatenate([np.clip((np.asarray(obs, np.float32) - om) / os_, -c, c),
-                                np.clip((np.asarray(goal, np.float32) - gm) / gs, -c, c)]).astype(np.float32)
-            for i, (w, b) in enumerate(layers):
-                h = h @ w + b
-                if i < len(layers) - 1:
-                    np.maximum(h, 0.0, out=h)
-            u = (m * np.tanh(h)).astype(np.float32)
-            if rng is None:
-                return u
-            u = np.clip(u + noise_eps * m * rng.standard_normal(n), -m, m)
-            random_u = rng.uniform(-m, m, n)  # drawn every step: RNG use independent of the coin
-            if rng.random() < random_eps:
-                u = random_u
-            return u.astype(np.float32)
-
-        return policy
+        return numpy_policy(layers, (om, os_, gm, gs, c), self.max_action, rng, self.cfg.noise_eps, self.cfg.random_eps)
 
     # -- learning -------------------------------------------------------------------------
     def update(self, batch: Batch) -> tuple[np.ndarray, dict]:

@@ -26,7 +26,7 @@ import torch
 
 from neuroloop_nodes.agent.augmentation import prepare_demonstrations
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
-from neuroloop_nodes.agent.ddpg import DDPG
+from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
 from neuroloop_nodes.agent.networks import Actor
 from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
@@ -80,19 +80,16 @@ class ActorState:
     clip: float
 
 
-def actor_from_state(state: ActorState) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-    """A deterministic policy(obs, achieved_goal, goal) -> action from an ActorState."""
+def actor_from_state(state: ActorState, rng: np.random.Generator | None = None, noise_eps: float = 0.2,
+                     random_eps: float = 0.3) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """policy(obs, achieved_goal, goal) -> action from an ActorState: deterministic, or
+    exploring like the learner (Gaussian noise_eps + random_eps uniform) when rng is given."""
     actor = Actor(state.obs_dim + state.goal_dim, state.action_dim, tuple(state.hidden), state.max_action)
     torch.nn.utils.vector_to_parameters(torch.from_numpy(np.asarray(state.params, np.float32).copy()), actor.parameters())
-    om, os_, gm, gs, c = state.obs_mean, state.obs_std, state.goal_mean, state.goal_std, state.clip
-
-    @torch.no_grad()
-    def policy(obs, achieved_goal, goal):
-        x = np.concatenate([np.clip((obs - om) / os_, -c, c), np.clip((goal - gm) / gs, -c, c)]).astype(np.float32)
-        return actor(torch.from_numpy(x)[None])[0].numpy()
-
-    return policy
-
+    layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+              for m in actor.net if isinstance(m, torch.nn.Linear)]
+    norms = (state.obs_mean, state.obs_std, state.goal_mean, state.goal_std, state.clip)
+    return numpy_policy(layers, norms, state.max_action, rng, noise_eps, random_eps)
 
 class Learner:
     def __init__(self, cfg: LearnerConfig, spec: EnvSpec) -> None:

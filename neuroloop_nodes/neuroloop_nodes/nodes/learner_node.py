@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,7 @@ from neuroloop_msgs.msg import Episode, FnirsWindow, LearnerStatus, NeuralFeedba
 from neuroloop_msgs.srv import Evaluate
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.nodes.common import declare_config, run_node
+from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import MessageError, actor_state_to_msg, msg_to_episode
 from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_DEMONSTRATIONS, TOPIC_EPISODES,
                                        TOPIC_FEEDBACK, TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, TRAINING_DATA)
@@ -127,6 +128,7 @@ class LearnerNode(Node):
         self.phase = LearnerStatus.PHASE_WAITING if (not self.injected and self.cfg.demos.finetune_threshold == 0.0) \
             else LearnerStatus.PHASE_ONLINE
         self.online_started = False
+        self.inject_thread: threading.Thread | None = None
         self.eval_future = None
         self.t_start = time.monotonic()
         self.last_ckpt = time.monotonic()
@@ -146,8 +148,8 @@ class LearnerNode(Node):
         self.status_pub = self.create_publisher(LearnerStatus, TOPIC_STATUS, LATCHED)
         self.create_subscription(Episode, TOPIC_EPISODES, self.episode_callback, TRAINING_DATA)
         self.create_subscription(Episode, TOPIC_DEMONSTRATIONS, self.demo_callback, TRAINING_DATA)
-        self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
-        self.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self.feedback_callback, TRAINING_DATA)
+        self.windows_sub = self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
+        self.feedback_sub = self.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self.feedback_callback, TRAINING_DATA)
         self.eval_client = self.create_client(Evaluate, SERVICE_EVALUATE)
         self.create_timer(0.02, self.tick_callback)
         self.create_timer(c.status_period_s, self.status_callback)
@@ -191,7 +193,11 @@ class LearnerNode(Node):
         self.demo_expected = int(msg.sequence_length) or None
         self.demos[ep.episode_id] = {"episode": ep, "idx": idx, "arrival": time.monotonic()}
 
-    def window_callback(self, msg: FnirsWindow) -> None:
+    def window_callback(self, first: FnirsWindow) -> None:
+        for msg in [first] + drain(self.windows_sub):  # a burst in one callback, not one spin each
+            self._take_window(msg)
+
+    def _take_window(self, msg: FnirsWindow) -> None:
         self.counters["windows_seen"] += 1
         if msg.labels_known:  # ground truth, kept only to report how good the decoded signal was
             g = self.granularity.value
@@ -202,7 +208,11 @@ class LearnerNode(Node):
         else:
             self.window_seen[int(msg.window_index)] = time.monotonic()
 
-    def feedback_callback(self, msg: NeuralFeedback) -> None:
+    def feedback_callback(self, first: NeuralFeedback) -> None:
+        for msg in [first] + drain(self.feedback_sub):
+            self._take_feedback(msg)
+
+    def _take_feedback(self, msg: NeuralFeedback) -> None:
         g = GRANULARITY_CODE[self.granularity.value]
         if msg.granularity != g:
             return self._reject(f"feedback for window {msg.window_index}",
@@ -275,6 +285,11 @@ class LearnerNode(Node):
         now = time.monotonic()
         for eid in [e for e, d in self.demos.items() if self._demo_ready(d, now)]:
             self._finish_demo(eid)
+        if self.inject_thread is not None:
+            if self.inject_thread.is_alive():
+                return
+            self.inject_thread = None
+            self.start_online()
         if not self.injected:
             self._maybe_inject(now)
         while self.held_online and self._online_ready(*self.held_online[0], now):
@@ -309,8 +324,10 @@ class LearnerNode(Node):
                 if not complete:
                     self.get_logger().warning(f"no complete demonstration stream after {self.config.demo_wait_s} s; "
                                               f"injecting the {len(self.ready_demos)} received")
-                self.inject()
-                self.start_online()
+                # In a worker thread, so the executor keeps taking feedback while the buffer fills
+                # (nothing else touches the learner before online learning starts).
+                self.inject_thread = threading.Thread(target=self.inject, name="inject", daemon=True)
+                self.inject_thread.start()
         elif thr > 0.0 and self.rows and self.rows[-1]["success_rate"] >= thr and (complete or waited_out):
             self.inject()
 

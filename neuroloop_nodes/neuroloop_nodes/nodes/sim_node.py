@@ -71,7 +71,7 @@ class SimNode(Node):
 
         from neuroloop_nodes.agent.learner import actor_from_state
 
-        torch.set_grad_enabled(False)  # an actor only: no autograd bookkeeping on the per-step path
+        torch.set_grad_enabled(False)  # an actor only
         self._actor_from_state = actor_from_state
         self.env = make_env(c.env_id, c.max_episode_steps)
         self.eval_env = make_env(c.env_id, c.max_episode_steps)  # own env, own RNG: evaluation never perturbs training
@@ -118,7 +118,9 @@ class SimNode(Node):
             self.rejected += 1
             self.get_logger().error(f"rejected policy weights: {exc}")
             return
-        self.policy = self._actor_from_state(state)
+        c = self.config
+        self.policy = self._actor_from_state(state)  # deterministic, for evaluations
+        self.explore_policy = self._actor_from_state(state, self.rng, c.noise_eps, c.random_eps)
         self.policy_version = state.version
 
     def status_callback(self, msg: LearnerStatus) -> None:
@@ -145,14 +147,10 @@ class SimNode(Node):
 
     # -- acting ----------------------------------------------------------------------------------
     def _explore(self, obs, ag, g):
-        c, m = self.config, self.env.max_action
-        if self.policy is None:
+        if self.policy is None:  # no weights yet (wait_for_weights: false): uniformly random actions
+            m = self.env.max_action
             return self.rng.uniform(-m, m, self.env.action_dim).astype(np.float32)
-        u = self.policy(obs, ag, g)
-        u = np.clip(u + c.noise_eps * m * self.rng.standard_normal(self.env.action_dim), -m, m)
-        if self.rng.random() < c.random_eps:
-            u = self.rng.uniform(-m, m, self.env.action_dim)
-        return u.astype(np.float32)
+        return self.explore_policy(obs, ag, g)
 
     def _after_step(self) -> None:
         self.total_steps += 1
