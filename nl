@@ -5,6 +5,7 @@
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
 #   ./nl doctor             exchange every message type between two processes
+#   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
 #   ./nl setup              only the set-up
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -58,6 +59,11 @@ case "$cmd" in
   run|launch|doctor|bag)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
+  decoders|learn|sweep)
+    activate
+    cd "$ROOT"
+    mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo agent.cli ;; sweep) echo experiments.cli ;; esac)
+    exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
   help|-h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;
 esac
