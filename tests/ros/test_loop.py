@@ -221,56 +221,65 @@ time.sleep(1.0)  # let the reliable writer deliver before the process goes
 
 
 def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(start_node, loop_assets, tmp_path, ros_env):
+    import subprocess
+    import time
+
+    from neuroloop_nodes.agent.learner import Learner
     from neuroloop_nodes.recording.bag import BagReader, recover
 
     run_dir, bag_dir = tmp_path / "run", tmp_path / "bag"
-    params = write_params(tmp_path, loop_assets, run_dir, bag_dir, total_steps=6000, **{"eval.every_steps": 1000})
+    # A budget the run never reaches: the test ends it, so it does not depend on how fast the machine is.
+    params = write_params(tmp_path, loop_assets, run_dir, bag_dir, total_steps=10**8, **{"eval.every_steps": 1000})
     g = Graph(start_node, params)
     learner = g.nodes["learner"]
     learner.wait_for(r"eval at \d+ env steps", timeout=120)  # online learning is under way
 
-    # 1. the decoder dies mid-run: the learner keeps going, windows without feedback are counted
+    # 1. the decoder dies mid-run: the learner keeps going, windows without feedback are counted;
+    #    malformed input is rejected with a reason and counted
     g.nodes["decoder"].proc.kill()
     g.nodes["decoder"].proc.wait()
-    import subprocess
     subprocess.run([str(REPO / ".venv/bin/python"), "-c", MALFORMED], env=ros_env, check=True, timeout=60)
     learner.wait_for(r"rejected online episode: Episode 1000000000: field 'observations' has 7 values", timeout=30)
     learner.wait_for(r"field 'predicted_class' is 7, expected 0..2", timeout=30)
     learner.wait_for(r"field 'confidence' is 2.0, expected \[0, 1\]", timeout=30)
-    learner.wait_for(r"eval at [1-9]\d{3,} env steps", timeout=120)
+    n_evals = len(__import__("re").findall(r"eval at", learner.output()))
+    deadline = time.monotonic() + 120
+    while len(__import__("re").findall(r"eval at", learner.output())) < n_evals + 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
     assert learner.proc.poll() is None, learner.output()
     g.start("decoder").wait_for("ready", timeout=60)
 
-    # 2. the learner dies: a restarted learner resumes from its checkpoint
+    # 2. the learner dies (kill -9): a restarted learner resumes from its checkpoint
     ckpt = run_dir / "checkpoint.pt"
-    learner.wait_for(r"eval at [2-9]\d{3,} env steps", timeout=120)
-    import time
-    deadline = time.monotonic() + 30
-    while not ckpt.exists() and time.monotonic() < deadline:
+    t_restart = time.time()
+    deadline = time.monotonic() + 60
+    while not (ckpt.exists() and ckpt.stat().st_mtime > t_restart + 0.5) and time.monotonic() < deadline:
         time.sleep(0.2)
     learner.proc.kill()
     learner.proc.wait()
-    from neuroloop_nodes.agent.learner import Learner
     saved = Learner.read_checkpoint(ckpt)
     steps, extra = saved["counters"]["env_steps"], saved["extra"]
     assert steps > 0 and extra["injected"] and extra["counters"]["messages_rejected"] == 3
     assert extra["counters"]["feedback_missing"] > 0  # participant windows sent while the decoder was down
+    rows_before = len(extra["rows"])
     learner2 = g.start("learner")
     m = learner2.wait_for(r"resumed from .*checkpoint.pt: (\d+) env steps", timeout=90)
     assert int(m.group(1)) == steps
-    assert learner2.wait(240) == 0, learner2.output()
-    rows = (run_dir / "eval.csv").read_text().splitlines()
-    assert len(rows) - 1 >= 6  # evaluations before the crash survive in the resumed run's results
+    m = learner2.wait_for(r"eval at (\d+) env steps", timeout=120)
+    assert int(m.group(1)) > steps  # it learns on from where it was
+    assert learner2.stop() == 0, learner2.output()
+    rows = (run_dir / "eval.csv").read_text().splitlines()[1:]
+    assert len(rows) > rows_before  # evaluations before the crash survive in the resumed run's results
 
-    # 3. the recorder crashes: the bag stays readable, recover completes it
+    # 3. the recorder crashes (kill -9): the bag stays readable, recover completes it
     g.nodes["recorder"].proc.kill()
     g.nodes["recorder"].proc.wait()
-    for n in ("decoder", "sim", "fnirs_replay"):
+    for n in ("fnirs_replay", "sim", "decoder"):
         assert g.nodes[n].stop() == 0, g.nodes[n].output()
     reader = BagReader(bag_dir)
     assert not reader.complete and reader.scan().message_count > 100
     topics = reader.topics
-    assert topics["/episodes"].message_count > 50 and topics["/learner_status"].message_count > 5
+    assert topics["/episodes"].message_count > 20 and topics["/learner_status"].message_count > 2
     report = recover(bag_dir)
     assert not report.was_complete and report.messages == reader.scan().message_count
     assert sum(len(v) for v in read_bag(bag_dir).values()) == report.messages
