@@ -43,18 +43,12 @@ def ros_env(log_dir: Path) -> dict[str, str]:
 
 
 def make_assets(work: Path) -> tuple[Path, Path]:
-    from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-    from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.registry import create
+    from neuroloop_nodes.tools.prepare import train_decoder_without
 
     ds = work / "dataset"
     generate_dataset(ds, SyntheticConfig.small(seed=5))
-    ws = dataset_windows(load_dataset(ds, "passive"), stride=5)
-    mask = ws.participant.astype(str) != "001"
-    dec = create("mlp", granularity="ternary")
-    dec.fit(ws.features[mask], ws.labels["ternary"][mask], groups=ws.participant[mask])
-    return ds, dec.save(work / "decoder").with_suffix("")
+    return ds, train_decoder_without(ds, "passive", "ternary", {"001"}, work / "decoder")
 
 
 def learner_overrides(steps: int) -> dict:

@@ -110,23 +110,13 @@ def start_node(ros_env, tmp_path):
 @pytest.fixture(scope="session")
 def loop_assets(tmp_path_factory) -> dict[str, Path]:
     """A small SYNTHETIC dataset and a ternary decoder trained without participant 001."""
-    import numpy as np
-
-    from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-    from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.registry import create
+    from neuroloop_nodes.tools.prepare import train_decoder_without
 
     root = tmp_path_factory.mktemp("loop_assets")
     ds_dir = root / "dataset"
     generate_dataset(ds_dir, SyntheticConfig.small(seed=3))
-    ws = dataset_windows(load_dataset(ds_dir, "passive"), stride=5)
-    mask = ws.participant.astype(str) != "001"
-    dec = create("mlp", granularity="ternary")
-    dec.fit(ws.features[mask], ws.labels["ternary"][mask], groups=ws.participant[mask])
-    artifact = root / "decoder_ternary"
-    dec.save(artifact)
-    assert np.unique(ws.participant).size >= 2
+    artifact = train_decoder_without(ds_dir, "passive", "ternary", {"001"}, root / "decoder_ternary")
     return {"dataset": ds_dir, "artifact": artifact}
 
 

@@ -19,6 +19,30 @@ import numpy as np
 import yaml
 
 
+def train_decoder_without(dataset: str | Path, task: str, granularity: str, held_out: set[str],
+                          out: str | Path, log: bool = False) -> Path:
+    """Train the MLP decoder on every participant of ``task`` except ``held_out``; save it to ``out``.
+
+    The live decoder then meets the replayed participants as new people, as
+    the offline cross-fitting does (decoders/crossfit.py).
+    """
+    from neuroloop_nodes.data.loader import load_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.registry import create
+
+    ws = dataset_windows(load_dataset(dataset, task), stride=5)
+    mask = ~np.isin(ws.participant.astype(str), sorted(held_out))
+    if not mask.any():
+        raise ValueError(f"no participants left to train the decoder on (holding out {sorted(held_out)})")
+    if log:
+        print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
+              f"(held out: {sorted(held_out) or 'none'})", flush=True)
+    d = create("mlp", granularity=granularity)
+    d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
+    d.trained_on = sorted(set(ws.participant[mask].tolist()))
+    return d.save(out, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held_out)}).with_suffix("")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="neuroloop-prepare", description=__doc__.splitlines()[0])
     ap.add_argument("--params", required=True, help="base ROS parameters file (loop.yaml)")
@@ -50,24 +74,12 @@ def main(argv: list[str] | None = None) -> int:
         # cached per dataset, task, granularity and held-out participants
         artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_without_{'-'.join(replayed)}")
         if not Path(artifact + ".joblib").exists():
-            from neuroloop_nodes.decoders.evaluation import dataset_windows
-            from neuroloop_nodes.decoders.registry import create
-            from neuroloop_nodes.data.loader import load_dataset
-
-            ds = load_dataset(dataset, task)
-            ws = dataset_windows(ds, stride=5)
             held = set(replayed) if replayed != ["all"] else set()
-            mask = ~np.isin(ws.participant.astype(str), sorted(held))
-            if not mask.any():
-                print(f"[prepare] error: no participants left to train the decoder on (replaying {sorted(held)})",
-                      file=sys.stderr)
+            try:
+                train_decoder_without(dataset, task, granularity, held, artifact, log=True)
+            except ValueError as exc:
+                print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
-            print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
-                  f"(held out: {sorted(held) or 'none'})", flush=True)
-            d = create("mlp", granularity=granularity)
-            d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
-            d.trained_on = sorted(set(ws.participant[mask].tolist()))
-            d.save(artifact, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held)})
     replay["dataset_dir"] = str(dataset)
     dec["artifact"] = str(artifact)
     if a.run_dir:
