@@ -208,15 +208,21 @@ n = rclpy.create_node("malformed_publisher")
 q = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 ep_pub = n.create_publisher(Episode, "episodes", q)
 fb_pub = n.create_publisher(NeuralFeedback, "neural_feedback", q)
+def learner_subscribes(topic):  # the recorder subscribes too: a bare count is not enough
+    return any(i.node_name == "learner" for i in n.get_subscriptions_info_by_topic(topic))
 t0 = time.monotonic()
-while ep_pub.get_subscription_count() < 1 or fb_pub.get_subscription_count() < 1:
+def all_matched(pub, topic):  # every subscriber the graph shows is matched to this writer
+    return pub.get_subscription_count() >= len(n.get_subscriptions_info_by_topic(topic))
+while not (learner_subscribes("/episodes") and learner_subscribes("/neural_feedback")
+           and all_matched(ep_pub, "/episodes") and all_matched(fb_pub, "/neural_feedback")):
     rclpy.spin_once(n, timeout_sec=0.05)
     assert time.monotonic() - t0 < 30, "learner never matched"
 bad = Episode(episode_id=10**9, n_steps=50, obs_dim=25, goal_dim=3, action_dim=4, observations=[0.0] * 7)
 ep_pub.publish(bad)
 fb_pub.publish(NeuralFeedback(window_index=10**6, granularity=1, predicted_class=7, confidence=0.5))
 fb_pub.publish(NeuralFeedback(window_index=10**6 + 1, granularity=1, predicted_class=1, confidence=2.0))
-time.sleep(1.0)  # let the reliable writer deliver before the process goes
+from rclpy.duration import Duration
+assert ep_pub.wait_for_all_acked(Duration(seconds=10)) and fb_pub.wait_for_all_acked(Duration(seconds=10))
 """
 
 
