@@ -108,14 +108,12 @@ def start_node(ros_env, tmp_path):
 
 
 @pytest.fixture(scope="session")
-def loop_assets(tmp_path_factory) -> dict[str, Path]:
-    """A small SYNTHETIC dataset and a ternary decoder trained without participant 001."""
-    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+def loop_assets(small_dataset, tmp_path_factory) -> dict[str, Path]:
+    """The small SYNTHETIC dataset and a ternary decoder trained without participant 001."""
     from neuroloop_nodes.tools.prepare import train_decoder_without
 
     root = tmp_path_factory.mktemp("loop_assets")
-    ds_dir = root / "dataset"
-    generate_dataset(ds_dir, SyntheticConfig.small(seed=3))
+    ds_dir = small_dataset[0]
     artifact = train_decoder_without(ds_dir, "passive", "ternary", {"001"}, root / "decoder_ternary")
     return {"dataset": ds_dir, "artifact": artifact}
 
