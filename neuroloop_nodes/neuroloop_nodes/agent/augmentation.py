@@ -13,14 +13,17 @@ beta is applied where x is known (``augment_reward`` at sampling time,
 critic's target). A boolean mask marks the steps that carry a signal; the
 functions leave unmasked entries untouched (beta included).
 
-Label mapping (documented choice):
+Label mapping (switchable, ``AugmentationConfig.binary_mapping`` /
+``continuous_mapping``; the reference code's choice in brackets):
   ternary     y in {0, 1, 2} indexes mu directly;
-  binary      y = 0 (optimal) -> mu[0], y = 1 (not optimal) -> mu[-1];
-  continuous  the regressor's error estimate e in [0, 1] places y on the mu
-              axis, interpolating linearly from mu[0] (e = 0, agrees with the
-              experts) to mu[-1] (e = 1); its confidence is derived from the
-              estimate itself, c = |2e - 1| (how far it is from the undecided
-              midpoint, the regressor's analogue of a classifier's margin).
+  binary      "last": y = 0 (optimal) -> mu[0], y = 1 (not optimal) -> mu[-1]
+              ["index": y = 1 -> mu[1], the paper's mu[y]];
+  continuous  "interp": the regressor's error estimate e in [0, 1] places y
+              on the mu axis, interpolating linearly from mu[0] (e = 0,
+              agrees with the experts) to mu[-1] (e = 1); its confidence is
+              derived from the estimate itself, c = |2e - 1| (how far it is
+              from the undecided midpoint, the regressor's analogue of a
+              classifier's margin) ["reference": b = (1 - 2e) * mu[0]].
 
 The defects of the reference code (DESIGN.md 6.4) have explicit definitions:
   * reward: the augmented reward is really used. HER recomputes the reward
@@ -31,8 +34,10 @@ The defects of the reference code (DESIGN.md 6.4) have explicit definitions:
   * priority: the augmented priority is clipped below at a positive floor
     instead of taking |.|, so a penalty can lower a priority to the floor
     but never raise it (``augment_priority`` is monotone in the bonus).
-  * Q: the bonus is added to the TD target only for transitions whose goal
-    was not relabelled; a relabelled goal gets the plain target.
+  * Q: by default the bonus is added to the TD target only for transitions
+    whose goal was not relabelled, after the target clip; the reference
+    adds it to every sample, inside the clip (``q_bonus_on_relabelled``,
+    ``q_bonus_in_clip``).
   * evaluation uses its own env and seed set, never the training RNG
     (``evaluation.evaluate``).
 
@@ -73,13 +78,19 @@ QUANTITIES = ("reward", "priority", "q")  # column order of the stored bonus arr
 
 
 # --- bonus: c * mu[y] ---------------------------------------------------------
-def mu_index(labels: np.ndarray, granularity: Granularity | str, n_mu: int) -> np.ndarray:
+BINARY_MAPPINGS = ("last", "index")
+CONTINUOUS_MAPPINGS = ("interp", "reference")
+
+
+def mu_index(labels: np.ndarray, granularity: Granularity | str, n_mu: int, binary_mapping: str = "last") -> np.ndarray:
     """Map class labels to indices of a mu array of length n_mu; -1 stays -1."""
     g = Granularity(granularity)
     labels = np.asarray(labels, dtype=np.int64)
     if g is Granularity.BINARY:
+        if binary_mapping not in BINARY_MAPPINGS:
+            raise ValueError(f"binary_mapping must be one of {list(BINARY_MAPPINGS)}, got {binary_mapping!r}")
         bad = (labels < -1) | (labels > 1)
-        idx = np.where(labels == 1, n_mu - 1, labels)
+        idx = np.where(labels == 1, n_mu - 1, labels) if binary_mapping == "last" else labels
     elif g is Granularity.TERNARY:
         bad = (labels < -1) | (labels > 2)
         idx = labels
@@ -98,35 +109,45 @@ def regressor_confidence(error_estimate: np.ndarray) -> np.ndarray:
     return np.abs(2.0 * e - 1.0)
 
 
-def classifier_bonus(predicted_class: np.ndarray, confidence: np.ndarray, mu, granularity) -> tuple[np.ndarray, np.ndarray]:
+def classifier_bonus(predicted_class: np.ndarray, confidence: np.ndarray, mu, granularity,
+                     binary_mapping: str = "last") -> tuple[np.ndarray, np.ndarray]:
     """(bonus, mask): bonus = confidence * mu[y]; mask = y != -1."""
     mu = np.asarray(mu, dtype=np.float64)
-    idx = mu_index(predicted_class, granularity, len(mu))
+    idx = mu_index(predicted_class, granularity, len(mu), binary_mapping)
     mask = idx >= 0
     conf = np.clip(np.asarray(confidence, dtype=np.float64), 0.0, 1.0)
     bonus = np.where(mask, conf * mu[np.maximum(idx, 0)], 0.0)
     return bonus.astype(np.float32), mask
 
 
-def regressor_bonus(error_estimate: np.ndarray, mu) -> tuple[np.ndarray, np.ndarray]:
-    """(bonus, mask) for a continuous error estimate; NaN marks no signal."""
+def regressor_bonus(error_estimate: np.ndarray, mu, mapping: str = "interp") -> tuple[np.ndarray, np.ndarray]:
+    """(bonus, mask) for a continuous error estimate; NaN marks no signal.
+
+    "interp": |2e - 1| * interp(e, mu); "reference": (1 - 2e) * mu[0].
+    """
+    if mapping not in CONTINUOUS_MAPPINGS:
+        raise ValueError(f"continuous_mapping must be one of {list(CONTINUOUS_MAPPINGS)}, got {mapping!r}")
     mu = np.asarray(mu, dtype=np.float64)
     e = np.asarray(error_estimate, dtype=np.float64)
     mask = np.isfinite(e)
     e0 = np.clip(np.where(mask, e, 0.0), 0.0, 1.0)
-    value = np.interp(e0, np.linspace(0.0, 1.0, len(mu)), mu)
-    bonus = np.where(mask, regressor_confidence(e0) * value, 0.0)
+    if mapping == "reference":
+        bonus = np.where(mask, (1.0 - 2.0 * e0) * mu[0], 0.0)
+    else:
+        value = np.interp(e0, np.linspace(0.0, 1.0, len(mu)), mu)
+        bonus = np.where(mask, regressor_confidence(e0) * value, 0.0)
     return bonus.astype(np.float32), mask
 
 
-def neural_bonus(feedback: Feedback, mu) -> tuple[np.ndarray, np.ndarray]:
+def neural_bonus(feedback: Feedback, mu, binary_mapping: str = "last",
+                 continuous_mapping: str = "interp") -> tuple[np.ndarray, np.ndarray]:
     """Per-step (bonus, mask) of one episode's feedback for one mu array."""
     g = Granularity(feedback.granularity)
     if g is Granularity.CONTINUOUS:
         if feedback.error_estimate is None:
             raise ValueError("continuous feedback needs error_estimate")
-        return regressor_bonus(feedback.error_estimate, mu)
-    return classifier_bonus(feedback.predicted_class, feedback.confidence, mu, g)
+        return regressor_bonus(feedback.error_estimate, mu, continuous_mapping)
+    return classifier_bonus(feedback.predicted_class, feedback.confidence, mu, g, binary_mapping)
 
 
 # --- augmentation: (x + b) * beta ------------------------------------------------
@@ -151,8 +172,9 @@ def augment_priority(priority: np.ndarray, bonus: np.ndarray, mask: np.ndarray, 
 def augment_q_target(target, bonus, mask, beta: float = 1.0):
     """y' = (y + b) * beta where mask, else y. Works on numpy arrays and torch tensors.
 
-    Callers pass mask = has_signal & ~relabelled, so the bonus never rides
-    on a hindsight goal.
+    Callers choose the mask (has_signal, and ~relabelled unless
+    ``q_bonus_on_relabelled``) and whether this runs before or after the
+    target clip.
     """
     try:
         import torch
@@ -280,7 +302,7 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     for fb in feedbacks:
         cols, mcols = [], []
         for q in QUANTITIES:
-            b, m = neural_bonus(fb, mus[q])
+            b, m = neural_bonus(fb, mus[q], cfg.binary_mapping, cfg.continuous_mapping)
             cols.append(b if use[q] else np.zeros_like(b))
             mcols.append(m & use[q])
         bonuses.append(np.stack(cols, axis=1).astype(np.float32))

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, ScheduleConfig
+from neuroloop_nodes.agent.config import SCHEDULE_PRESETS, ConfigError, LearnerConfig, ScheduleConfig
 
 __all__ = ["main", "build_config"]
 
@@ -38,7 +38,8 @@ def build_config(config: str | None, sets: list[str] | None, schedule: str | Non
     cfg = LearnerConfig.from_yaml(config) if config else LearnerConfig()
     overrides = _parse_sets(sets or [])
     if schedule:
-        for k, v in ScheduleConfig.preset(schedule).to_dict().items():
+        ScheduleConfig.preset(schedule)  # validates the name
+        for k, v in SCHEDULE_PRESETS[schedule].items():  # only the preset's own keys (not the profile's)
             overrides.setdefault(f"schedule.{k}", v)
     return cfg.with_overrides(overrides) if overrides else cfg
 

@@ -34,6 +34,7 @@ __all__ = [
     "CONDITIONS",
     "LABEL_SOURCES",
     "SCHEDULE_PRESETS",
+    "PROFILES",
 ]
 
 # Augmentation conditions. "none" = pure online (no demonstrations injected);
@@ -124,6 +125,10 @@ class ScheduleConfig(ConfigSection):
     # frozen at the previous sync; data joins the buffer at the sync. Same
     # update-to-data ratio, deterministic, one cycle of policy lag.
     overlap: bool = False
+    # Run the schedule's update cycles while demonstrations are injected too,
+    # counting injected episodes/steps (the reference trains 10 steps per 20
+    # injected episodes); False = injection adds data only.
+    updates_during_injection: bool = False
 
     def validate(self) -> None:
         _choice("schedule.unit", self.unit, ("episodes", "steps"))
@@ -153,8 +158,20 @@ class ReplayConfig(ConfigSection):
     beta_anneal_updates: int = 50_000  # gradient steps over which beta reaches 1
     priority_eps: float = 1e-6  # added to |TD error|
     priority_floor: float = 1e-3  # smallest priority after neural augmentation (> 0)
+    # "td": Schaul-style PER, transition priorities from every gradient step's
+    # TD errors, new transitions at the running max, IS weights in the loss.
+    # "episode_static" (the reference): each step's |TD error| is computed once,
+    # when the episode is stored; an episode is drawn with probability
+    # proportional to its largest step priority, its step uniformly; never
+    # updated, no IS weights.
+    priority_mode: str = "td"
+    # Never overwrite demonstration episodes when the ring is full (the
+    # reference's buffer of 7e5 episodes never evicts anything); online
+    # episodes are overwritten oldest first.
+    keep_demonstrations: bool = False
 
     def validate(self) -> None:
+        _choice("replay.priority_mode", self.priority_mode, ("td", "episode_static"))
         _range("replay.capacity", self.capacity, 1, 100_000_000)
         _range("replay.her_k", self.her_k, 0, 64)
         _range("replay.alpha", self.alpha, 0.0, 1.0)
@@ -173,9 +190,18 @@ class AugmentationConfig(ConfigSection):
     """n = (x + c * mu_X[y]) * beta_X (DESIGN.md 6), per quantity X.
 
     Index 0 of each mu array is the optimal class. Ternary labels index the
-    arrays directly; binary labels use index 0 (optimal) and the last index
-    (not optimal); continuous error estimates e in [0, 1] interpolate the
-    array linearly between index 0 (e = 0) and the last index (e = 1).
+    arrays directly. Binary labels (``binary_mapping``): "last" maps y = 1 (not
+    optimal) to the last index, "index" to mu[1] as the paper's mu[y] and the
+    reference code do. Continuous error estimates e in [0, 1]
+    (``continuous_mapping``): "interp" interpolates the array linearly from
+    index 0 (e = 0) to the last index (e = 1), weighted by c = |2e - 1|;
+    "reference" is the reference code's (1 - 2e) * mu[0], no confidence.
+
+    Q bonus reach: ``q_bonus_on_relabelled`` adds it to every sample of a
+    signal-carrying step, hindsight goals included (the reference);
+    otherwise only where the goal was kept. ``q_bonus_in_clip`` adds it
+    before the target clip to [-1/(1-gamma), 0] (the reference); otherwise
+    after it.
     """
 
     condition: str = "baseline"
@@ -186,9 +212,15 @@ class AugmentationConfig(ConfigSection):
     beta_reward: float = 1.0
     beta_priority: float = 1.0
     beta_q: float = 1.0
+    binary_mapping: str = "last"
+    continuous_mapping: str = "interp"
+    q_bonus_on_relabelled: bool = False
+    q_bonus_in_clip: bool = False
 
     def validate(self) -> None:
         _choice("augmentation.condition", self.condition, CONDITIONS)
+        _choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
+        _choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
         _choice("augmentation.labels", self.labels, LABEL_SOURCES)
         for name in ("mu_reward", "mu_priority", "mu_q"):
             mu = getattr(self, name)
@@ -262,8 +294,53 @@ class EvalConfig(ConfigSection):
         _range("eval.seed", self.seed, 0, 2**31 - 1)
 
 
+# Where NeuroLoop deliberately differs from the reference implementation, one
+# switch each; a profile sets them all. "reference" reproduces the reference
+# code (its clear bugs stay fixed: the discarded reward bonus, |priority|,
+# the reseeded training RNG); "neuroloop" holds our definitions. Keys given
+# explicitly next to ``profile`` win over the profile.
+PROFILES: dict[str, dict[str, object]] = {
+    "reference": {
+        "augmentation.binary_mapping": "index",
+        "augmentation.continuous_mapping": "reference",
+        "augmentation.q_bonus_on_relabelled": True,
+        "augmentation.q_bonus_in_clip": True,
+        "schedule.updates_during_injection": True,
+        "replay.priority_mode": "episode_static",
+        "replay.alpha": 1.0,
+        "replay.keep_demonstrations": True,
+    },
+    "neuroloop": {
+        "augmentation.binary_mapping": "last",
+        "augmentation.continuous_mapping": "interp",
+        "augmentation.q_bonus_on_relabelled": False,
+        "augmentation.q_bonus_in_clip": False,
+        "schedule.updates_during_injection": False,
+        "replay.priority_mode": "td",
+        "replay.alpha": 0.6,
+        "replay.keep_demonstrations": False,
+    },
+}
+
+
+def _set_dotted(data: dict, key: str, value: object, only_if_absent: bool = False) -> None:
+    node = data
+    parts = key.split(".")
+    for p in parts[:-1]:
+        if p not in node or node[p] is None:
+            node[p] = {}
+        if not isinstance(node[p], dict):
+            raise ConfigError(f"unknown configuration key {key!r}")
+        node = node[p]
+    if only_if_absent and parts[-1] in node:
+        return
+    node[parts[-1]] = value
+
+
 @dataclass
 class LearnerConfig(ConfigSection):
+    # Which definitions the switches of PROFILES take unless given explicitly.
+    profile: str = "neuroloop"
     env_id: str = "FetchPickAndPlace-v4"
     max_episode_steps: int = 50
     total_steps: int = 4_300_000  # env steps, injected ones included
@@ -281,9 +358,30 @@ class LearnerConfig(ConfigSection):
     # Keys that may differ between a checkpoint and the config resuming it.
     RESUMABLE_KEYS = ("total_steps", "checkpoint_every_steps", "save_replay", "torch_threads")
 
+    @classmethod
+    def from_dict(cls, data, where: str = ""):
+        """As ConfigSection.from_dict, with the profile's switches filled in
+        wherever the data does not give them."""
+        data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in dict(data or {}).items()}
+        profile = data.get("profile", "neuroloop")
+        if profile not in PROFILES:
+            raise ConfigError(f"parameter 'profile' must be one of {list(PROFILES)}, got {profile!r}")
+        for key, value in PROFILES[profile].items():
+            _set_dotted(data, key, value, only_if_absent=True)
+        return super().from_dict(data, where)
+
+    @classmethod
+    def for_profile(cls, profile: str, **overrides) -> "LearnerConfig":
+        """Defaults with a profile's switches, plus dotted-key overrides."""
+        data: dict = {"profile": profile}
+        for k, v in overrides.items():
+            _set_dotted(data, k, v)
+        return cls.from_dict(data)
+
     def validate(self) -> None:
         from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 
+        _choice("profile", self.profile, tuple(PROFILES))
         _choice("env_id", self.env_id, SUPPORTED_ENVS)
         _range("max_episode_steps", self.max_episode_steps, 1, 100_000)
         _range("total_steps", self.total_steps, 0)
@@ -299,8 +397,17 @@ class LearnerConfig(ConfigSection):
         return dataclasses.replace(self, **changes)
 
     def with_overrides(self, overrides: dict[str, object]) -> "LearnerConfig":
-        """A copy with dotted-key overrides, e.g. {"ddpg.batch_size": 128}."""
+        """A copy with dotted-key overrides, e.g. {"ddpg.batch_size": 128}.
+
+        A new ``profile`` resets the profile's switches first; other
+        overrides are applied after it."""
         data = self.to_dict()
+        if "profile" in overrides:
+            profile = overrides["profile"]
+            if profile not in PROFILES:
+                raise ConfigError(f"parameter 'profile' must be one of {list(PROFILES)}, got {profile!r}")
+            for key, value in PROFILES[profile].items():
+                _set_dotted(data, key, value)
         for key, value in overrides.items():
             node = data
             parts = key.split(".")

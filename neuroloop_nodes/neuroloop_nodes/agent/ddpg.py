@@ -7,7 +7,8 @@ One gradient step (``DDPG.update``):
   y  = clip(y, -1/(1-gamma), 0)                      (ddpg.clip_target)
   y  = augment_q_target(y, q_bonus, q_mask, beta_q)  (Q-augmentation, after
        the clip so a bonus on an optimal step can lift the target above 0;
-       q_mask excludes relabelled goals)
+       q_mask excludes relabelled goals. augmentation.q_bonus_in_clip: the
+       bonus is added before the clip instead, as the reference does)
   L_critic = mean(w * (Q(x, u) - y)^2)               (w: PER IS weights)
   L_actor  = -mean(Q(x, pi(x))) + action_l2 * mean((pi(x)/max_action)^2)
 Then ``soft_update_targets`` (once per update cycle, see the schedule):
@@ -121,6 +122,29 @@ class DDPG:
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.precision == "bf16"):
             return self._update(batch)
 
+    def q_target(self, y: torch.Tensor, batch: Batch) -> torch.Tensor:
+        """Clip and Q-augment a raw TD target r + gamma Q'(s', pi'(s')) in the configured order."""
+        aug = self.aug if self.aug.uses_q else None
+        if aug is not None and aug.q_bonus_in_clip:
+            y = augment_q_target(y, torch.as_tensor(batch.q_bonus), torch.as_tensor(batch.q_mask), aug.beta_q)
+        if self.cfg.clip_target:
+            y = torch.clamp(y, self.clip_lo, 0.0)
+        if aug is not None and not aug.q_bonus_in_clip:
+            y = augment_q_target(y, torch.as_tensor(batch.q_bonus), torch.as_tensor(batch.q_mask), aug.beta_q)
+        return y
+
+    @torch.no_grad()
+    def td_errors(self, obs: np.ndarray, goal: np.ndarray, action: np.ndarray, next_obs: np.ndarray,
+                  reward: np.ndarray) -> np.ndarray:
+        """|clip(r + gamma Q'(s', pi'(s'))) - Q(s, a)| per transition, no augmentation
+        (the reference's insertion-time priority)."""
+        x = self._input(obs, goal)
+        x2 = self._input(next_obs, goal)
+        y = torch.as_tensor(reward, dtype=torch.float32) + self.cfg.gamma * self.critic_target(x2, self.actor_target(x2))
+        if self.cfg.clip_target:
+            y = torch.clamp(y, self.clip_lo, 0.0)
+        return (y - self.critic(x, torch.as_tensor(action))).abs().numpy().astype(np.float64)
+
     def _update(self, batch: Batch) -> tuple[np.ndarray, dict]:
         cfg = self.cfg
         x = self._input(batch.obs, batch.goal)
@@ -130,10 +154,7 @@ class DDPG:
         w = torch.as_tensor(batch.weight)
         with torch.no_grad():
             y = r + cfg.gamma * self.critic_target(x2, self.actor_target(x2)).float()
-            if cfg.clip_target:
-                y = torch.clamp(y, self.clip_lo, 0.0)
-            if self.aug.uses_q:
-                y = augment_q_target(y, torch.as_tensor(batch.q_bonus), torch.as_tensor(batch.q_mask), self.aug.beta_q)
+            y = self.q_target(y, batch)
         q = self.critic(x, u).float()
         td = q - y
         critic_loss = (w * td.square()).mean()

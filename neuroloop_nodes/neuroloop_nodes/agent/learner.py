@@ -107,7 +107,9 @@ class Learner:
         self.buffer = HerReplayBuffer(
             r.capacity, cfg.max_episode_steps, spec.obs_dim, spec.goal_dim, spec.action_dim, spec.compute_reward,
             her_k=r.her_k, prioritized=r.prioritized, alpha=r.alpha, priority_eps=r.priority_eps,
-            priority_floor=r.priority_floor, beta_priority=a.beta_priority, beta_reward=a.beta_reward)
+            priority_floor=r.priority_floor, beta_priority=a.beta_priority, beta_reward=a.beta_reward,
+            priority_mode=r.priority_mode, keep_demonstrations=r.keep_demonstrations,
+            q_bonus_on_relabelled=a.q_bonus_on_relabelled)
         self.env_steps = 0  # online + injected transitions
         self.online_steps = 0
         self.injected_steps = 0
@@ -115,6 +117,7 @@ class Learner:
         self.updates = 0  # gradient steps
         self.version = 0  # update cycles
         self._pending = 0  # online episodes/steps since the last update cycle
+        self._pending_injected = 0  # injected episodes/steps since the last cycle (updates_during_injection)
         self.last_metrics: dict = {}
 
     # -- acting ------------------------------------------------------------------------------
@@ -131,6 +134,16 @@ class Learner:
         goals = np.concatenate([np.repeat(ep.desired_goal[None], T, axis=0), ep.achieved_goal[1:]], axis=0)
         self.agent.update_normalisers(ep.obs, goals)
 
+    def _base_priority(self, ep: Episode) -> np.ndarray | None:
+        """Per-step |TD error| under the current networks (episode_static priorities only)."""
+        if not self.buffer.static_priorities:
+            return None
+        reward = np.asarray(self.spec.compute_reward(ep.achieved_goal[1:], np.repeat(ep.desired_goal[None], ep.n_steps, 0)),
+                            np.float32)
+        goal = np.repeat(ep.desired_goal[None], ep.n_steps, 0).astype(np.float32)
+        return self.agent.td_errors(ep.obs[:-1].astype(np.float32), goal, ep.actions.astype(np.float32),
+                                    ep.obs[1:].astype(np.float32), reward)
+
     def _check(self, ep: Episode, where: str) -> None:
         check_episode(ep, self.spec.obs_dim, self.spec.goal_dim, self.spec.action_dim, where)
 
@@ -141,7 +154,7 @@ class Learner:
         if feedback is not None:
             (prep,) = prepare_demonstrations([(episode, feedback)], self.cfg.augmentation, self.demo_rng)
             bonus, mask = prep.bonus, prep.mask
-        self.buffer.add_episode(episode, bonus, mask, source="online")
+        self.buffer.add_episode(episode, bonus, mask, source="online", base_priority=self._base_priority(episode))
         self._normalise_from(episode)
         T = episode.n_steps
         self.env_steps += T
@@ -158,13 +171,23 @@ class Learner:
                 raise ValueError(f"demonstration {i}: expected an (Episode, Feedback | None) tuple, got {type(item).__name__}")
             self._check(item[0], f"demonstration {i} (episode {getattr(item[0], 'episode_id', '?')})")
         prepared = prepare_demonstrations(demos, self.cfg.augmentation, self.demo_rng)
+        s = self.cfg.schedule
         n = 0
         for i, p in enumerate(prepared):
-            self.buffer.add_episode(p.episode, p.bonus, p.mask, source="demonstration", where=f"demonstration {i}")
+            self.buffer.add_episode(p.episode, p.bonus, p.mask, source="demonstration", where=f"demonstration {i}",
+                                    base_priority=self._base_priority(p.episode))
             self._normalise_from(p.episode)
-            n += p.episode.n_steps
-        self.env_steps += n
-        self.injected_steps += n
+            T = p.episode.n_steps
+            n += T
+            self.env_steps += T
+            self.injected_steps += T
+            if s.updates_during_injection:
+                # the reference trains 10 steps per 20 injected episodes, like online
+                self._pending_injected += 1 if s.unit == "episodes" else T
+                while self._pending_injected >= s.every:
+                    self._pending_injected -= s.every
+                    if len(self.buffer) >= max(s.warmup_transitions, 1) and s.gradient_steps > 0:
+                        self.update(s.gradient_steps)
         return n
 
     # -- learning ---------------------------------------------------------------------------------
@@ -237,7 +260,8 @@ class Learner:
             "demo_rng": self.demo_rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "counters": {k: getattr(self, k) for k in
-                         ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending")},
+                         ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending",
+                          "_pending_injected")},
         }
 
     def load_state_dict(self, d: dict, strict_config: bool = True) -> None:

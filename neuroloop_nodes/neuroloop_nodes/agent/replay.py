@@ -22,6 +22,15 @@ The TD error of a (possibly relabelled) sample updates the priority of its
 transition (slot, t): priority belongs to the transition, the goal is a
 sampling-time choice. Priorities p_i = augment_priority(|delta| + eps) **
 alpha; new transitions get the largest base priority seen so far.
+
+``priority_mode="episode_static"`` is the reference's scheme instead: the
+caller passes each step's |TD error| when the episode is stored; every leaf
+of the episode gets max_t p_t / L, so an episode is drawn with probability
+proportional to its largest step priority and its step uniformly; the
+priorities are never updated and the IS weights are 1.
+``keep_demonstrations`` skips demonstration slots when the ring wraps, so
+only online episodes are overwritten. ``q_bonus_on_relabelled`` lets the Q
+bonus reach hindsight-relabelled samples too (the reference).
 """
 
 from __future__ import annotations
@@ -146,7 +155,12 @@ class HerReplayBuffer:
         priority_floor: float = 1e-3,
         beta_priority: float = 1.0,
         beta_reward: float = 1.0,
+        priority_mode: str = "td",
+        keep_demonstrations: bool = False,
+        q_bonus_on_relabelled: bool = False,
     ) -> None:
+        if priority_mode not in ("td", "episode_static"):
+            raise ValueError(f"priority_mode must be 'td' or 'episode_static', got {priority_mode!r}")
         T = int(max_episode_steps)
         self.T = T
         self.n_slots = int(capacity) // T
@@ -162,6 +176,9 @@ class HerReplayBuffer:
         self.priority_floor = priority_floor
         self.beta_priority = beta_priority
         self.beta_reward = beta_reward
+        self.priority_mode = priority_mode
+        self.keep_demonstrations = keep_demonstrations
+        self.q_bonus_on_relabelled = q_bonus_on_relabelled
 
         S = self.n_slots
         self.obs = np.zeros((S, T + 1, obs_dim), np.float32)
@@ -188,11 +205,25 @@ class HerReplayBuffer:
     def __len__(self) -> int:
         return self.n_transitions
 
+    @property
+    def static_priorities(self) -> bool:
+        return self.prioritized and self.priority_mode == "episode_static"
+
     def add_episode(self, ep: Episode, bonus: np.ndarray | None = None, mask: np.ndarray | None = None,
-                    source: str | None = None, where: str = "episode") -> None:
-        """Store an episode (split into chunks of at most T steps)."""
+                    source: str | None = None, where: str = "episode",
+                    base_priority: np.ndarray | None = None) -> None:
+        """Store an episode (split into chunks of at most T steps).
+
+        base_priority: per-step |TD error| at insertion; required (and only
+        used) with priority_mode="episode_static".
+        """
         check_episode(ep, self.obs_dim, self.goal_dim, self.action_dim, where)
         L = ep.n_steps
+        if self.static_priorities:
+            if base_priority is None or np.shape(base_priority) != (L,):
+                raise ValueError(f"{where}: priority_mode 'episode_static' needs a base priority per step, shape ({L},), "
+                                 f"got {None if base_priority is None else np.shape(base_priority)}")
+            base_priority = np.asarray(base_priority, np.float64)
         if bonus is None:
             bonus = np.zeros((L, 3), np.float32)
         if mask is None:
@@ -202,10 +233,24 @@ class HerReplayBuffer:
         src = SOURCES[source or ep.source] if (source or ep.source) in SOURCES else 0
         for start in range(0, L, self.T):
             stop = min(start + self.T, L)
-            self._write_slot(ep, start, stop, bonus[start:stop], mask[start:stop], src)
+            base = None if base_priority is None else base_priority[start:stop]
+            self._write_slot(ep, start, stop, bonus[start:stop], mask[start:stop], src, base)
 
-    def _write_slot(self, ep: Episode, start: int, stop: int, bonus, mask, src: int) -> None:
-        s, n, T = self.next_slot, stop - start, self.T
+    def _free_slot(self) -> int:
+        """The slot to write next: the ring's next one, skipping kept demonstrations."""
+        s = self.next_slot
+        if not self.keep_demonstrations:
+            return s
+        demo = SOURCES["demonstration"]
+        for _ in range(self.n_slots):
+            if self.length[s] == 0 or self.source[s] != demo:
+                return s
+            s = (s + 1) % self.n_slots
+        raise ValueError(f"replay buffer of {self.n_slots} episode slots is full of demonstrations and "
+                         "replay.keep_demonstrations is on: raise replay.capacity")
+
+    def _write_slot(self, ep: Episode, start: int, stop: int, bonus, mask, src: int, base=None) -> None:
+        s, n, T = self._free_slot(), stop - start, self.T
         if self.length[s] > 0:
             self.n_transitions -= int(self.length[s])
         else:
@@ -225,7 +270,12 @@ class HerReplayBuffer:
         self.source[s] = src
         leaves = s * T + np.arange(T)
         pri = np.zeros(T)
-        pri[:n] = self._priority(np.full(n, self.max_priority if self.prioritized else 1.0), bonus[:, 1], mask[:, 1])
+        if self.static_priorities:
+            p = augment_priority(base + self.priority_eps, bonus[:, 1], mask[:, 1], self.beta_priority,
+                                 self.priority_floor) ** self.alpha
+            pri[:n] = p.max() / n
+        else:
+            pri[:n] = self._priority(np.full(n, self.max_priority if self.prioritized else 1.0), bonus[:, 1], mask[:, 1])
         self.tree.update(leaves, pri)
         self.n_transitions += n
         self.total_added += n
@@ -253,18 +303,22 @@ class HerReplayBuffer:
         env_reward = np.asarray(self.compute_reward(ag_next, goal), np.float32)
         keep = ~relabel
         reward = augment_reward(env_reward, self.bonus[slot, t, 0], self.mask[slot, t, 0] & keep, self.beta_reward)
-        p = self.tree.get(leaves) / self.tree.total
-        w = (self.n_transitions * p) ** (-beta)
-        w = (w / w.max()).astype(np.float32)
+        if self.static_priorities:
+            w = np.ones(batch_size, np.float32)
+        else:
+            p = self.tree.get(leaves) / self.tree.total
+            w = (self.n_transitions * p) ** (-beta)
+            w = (w / w.max()).astype(np.float32)
+        q_mask = self.mask[slot, t, 2] if self.q_bonus_on_relabelled else self.mask[slot, t, 2] & keep
         return Batch(
             obs=obs, goal=goal, action=self.actions[slot, t], reward=reward, next_obs=next_obs, weight=w,
-            index=leaves, relabelled=relabel, q_bonus=self.bonus[slot, t, 2], q_mask=self.mask[slot, t, 2] & keep,
+            index=leaves, relabelled=relabel, q_bonus=self.bonus[slot, t, 2], q_mask=q_mask,
             next_goal_reached=env_reward == 0,
         )
 
     def update_priorities(self, index: np.ndarray, td_abs: np.ndarray) -> None:
-        """Priorities from TD errors (no-op for uniform replay)."""
-        if not self.prioritized:
+        """Priorities from TD errors (no-op for uniform replay and static priorities)."""
+        if not self.prioritized or self.static_priorities:
             return
         base = np.abs(np.asarray(td_abs, np.float64)) + self.priority_eps
         self.max_priority = max(self.max_priority, float(base.max()))
