@@ -142,3 +142,27 @@ def test_every_preset_loads_with_unique_names():
     for p in sorted(preset_dir().glob("*.yaml")):
         ts = load_sweep(p).trials()
         assert ts and len({t.name for t in ts}) == len(ts), p.name
+
+
+def test_a_study_may_use_fewer_seeds():
+    s = spec({"main": {"condition": ["baseline", "q_augmentation"]},
+              "controls": {"condition": "q_augmentation", "labels": ["oracle", "shuffled"], "seeds": [0]}},
+             seeds=(0, 1, 2))
+    ts = s.trials()
+    by: dict = {}
+    for t in ts:
+        f = dict(t.factors)
+        by.setdefault((f["condition"], f["labels"]), []).append(t.seed)
+    assert by[("baseline", None)] == [0, 1, 2] and by[("q_augmentation", "decoded")] == [0, 1, 2]
+    assert by[("q_augmentation", "oracle")] == [0] and by[("q_augmentation", "shuffled")] == [0]
+    with pytest.raises(ConfigError, match="seeds"):
+        spec({"main": {"condition": "baseline", "seeds": []}}).trials()
+
+
+def test_effect_preset_has_the_issue_conditions():
+    eff = load_sweep(preset_dir() / "effect.yaml")
+    cells = {(dict(t.factors)["condition"], dict(t.factors)["labels"]) for t in eff.trials()}
+    assert cells == {("baseline", None), ("q_augmentation", "decoded"), ("q_augmentation", "oracle"),
+                     ("q_augmentation", "shuffled"), ("all", "decoded"), ("none", None)}
+    seeds = [t.seed for t in eff.trials() if dict(t.factors)["condition"] == "baseline"]
+    assert len(seeds) >= 5

@@ -20,6 +20,7 @@ from neuroloop_nodes.experiments import stats
 from neuroloop_nodes.experiments.figures import make_figures
 from neuroloop_nodes.experiments.store import ResultsStore
 from neuroloop_nodes.experiments.sweep import SweepSpec
+from neuroloop_nodes.experiments.tables import per_seed_table
 
 __all__ = ["build_report", "md_table", "trial_costs"]
 
@@ -194,7 +195,8 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
     table = stats.condition_table(summ)
     comps = stats.paired_comparisons(summ)
     floor = stats.noise_floor(summ)
-    summ.to_csv(out / "per_seed.csv", index=False)
+    summ.to_csv(out / "trials.csv", index=False)
+    per_seed_table(summ).to_csv(out / "per_seed.csv", index=False)
     table.to_csv(out / "summary.csv", index=False)
     comps.to_csv(out / "comparisons.csv", index=False)
     floor.to_csv(out / "noise_floor.csv", index=False)
@@ -266,7 +268,8 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
             lines.append(f"- `{n}` after {st.get('attempt')} attempt(s): {st.get('error')}")
         lines.append("")
     lines += ["## Files", "",
-              "`per_seed.csv` (one row per trial), `summary.csv`, `comparisons.csv`, `noise_floor.csv`; the raw "
+              "`trials.csv` (one row per trial, every factor and metric), `per_seed.csv` (condition, labels, seed, "
+              "steps to 0.5 / 0.9, final success), `summary.csv`, `comparisons.csv`, `noise_floor.csv`; the raw "
               "per-evaluation rows are in the sweep directory's `results.parquet`. Regenerate with "
               f"`python -m neuroloop_nodes.experiments.cli report {root}`.", ""]
     md = out / "README.md"

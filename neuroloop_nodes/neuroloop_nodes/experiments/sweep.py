@@ -20,6 +20,7 @@ A sweep file::
       noise:    {condition: q_augmentation, noise_tau: [0.0, 0.2, 0.4]}
       controls: {condition: q_augmentation, labels: [oracle, shuffled]}
       fast:     {condition: baseline, set: {schedule.gradient_steps: 20}}   # `set`: dotted LearnerConfig keys
+      few:      {condition: none, seeds: [0]}   # a study's own seeds (default: the sweep's)
     noise_floor:                      # the same configuration repeated with other seeds
       condition: baseline
       task: [passive]
@@ -195,14 +196,24 @@ class SweepSpec:
             raise ConfigError(f"{self.source or self.name}: base: {exc}") from exc
 
     # -- expansion -------------------------------------------------------------------------
+    def _study_seeds(self, study: str, grid: dict) -> tuple[int, ...]:
+        """A study's own ``seeds`` (a subset of the sweep's, e.g. fewer for controls), else the sweep's."""
+        if "seeds" not in grid:
+            return self.seeds
+        raw = grid["seeds"]
+        seeds = tuple(range(raw)) if isinstance(raw, int) else tuple(int(s) for s in _as_list(raw))
+        if not seeds or len(set(seeds)) != len(seeds):
+            raise ConfigError(f"{self.source}: studies.{study}.seeds must be a positive int or distinct ints, got {raw!r}")
+        return seeds
+
     def _grid(self, study: str, grid: dict) -> list[tuple[dict, dict]]:
         where = f"{self.source + ': ' if self.source else ''}studies.{study}"
         if not isinstance(grid, dict):
             raise ConfigError(f"{where}: must be a mapping of factors, got {grid!r}")
-        extra = {"set"} | ({"replicates", "seed_offset"} if study == "noise_floor" else set())
+        extra = {"set", "seeds"} | ({"replicates", "seed_offset"} if study == "noise_floor" else set())
         unknown = sorted(set(grid) - set(FACTORS) - extra)
         if unknown:
-            raise ConfigError(f"{where}: unknown key(s) {unknown}; factors: {list(FACTORS)}, plus 'set'")
+            raise ConfigError(f"{where}: unknown key(s) {unknown}; factors: {list(FACTORS)}, plus 'set' and 'seeds'")
         overrides = dict(grid.get("set") or {})
         axes = {k: [_check_factor(where, k, v) for v in _as_list(grid.get(k, self.defaults[k]))] for k in FACTORS}
         for k, vals in axes.items():
@@ -224,22 +235,24 @@ class SweepSpec:
         return list(self._trials_cache[1])
 
     def _expand(self) -> list["Trial"]:
-        plan: list[tuple[str, dict, dict, int]] = []  # (study, factors, overrides, replicate)
+        plan: list[tuple[str, dict, dict, int, tuple]] = []  # (study, factors, overrides, replicate, seeds)
         for study, grid in self.studies.items():
-            plan += [(study, f, o, 0) for f, o in self._grid(study, grid)]
+            seeds = self._study_seeds(study, grid)
+            plan += [(study, f, o, 0, seeds) for f, o in self._grid(study, grid)]
         nf = self.noise_floor
         if nf:
             reps = int(nf.get("replicates", 1))
             if reps < 1:
                 raise ConfigError(f"{self.source}: noise_floor.replicates must be >= 1")
+            seeds = self._study_seeds("noise_floor", nf)
             for f, o in self._grid("noise_floor", nf):
-                plan += [("noise_floor", f, o, r) for r in range(reps + 1)]
+                plan += [("noise_floor", f, o, r, seeds) for r in range(reps + 1)]
         offset = int((nf or {}).get("seed_offset", 1000))
         base = self.base_config().to_dict()
         by_key: dict[str, Trial] = {}
         order: list[str] = []
-        for study, f, o, rep in plan:
-            for seed in self.seeds:
+        for study, f, o, rep, seeds in plan:
+            for seed in seeds:
                 s = seed + rep * offset
                 cfg = _resolve(base, f, o, s)
                 cfg["_base_seed"] = seed

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Parity and bisection runs (ours): FetchPickAndPlace-v4, synthetic passive demonstrations
+# (data/synthetic from `./nl decoders generate data/synthetic`), paper schedule, 500k env steps,
+# one torch thread each.
+# Usage: docs/results/parity/run.sh NAME SEED GRANULARITY [--set KEY=VALUE ...]
+# Results: runs/parity/NAME-sSEED/results.csv (one row per evaluation).
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+name=$1; seed=$2; gran=$3; shift 3
+out=runs/parity/$name-s$seed
+mkdir -p "$out" runs/parity/cache
+PYTHONPATH=neuroloop_nodes exec .venv/bin/python -m neuroloop_nodes.agent.cli train --out "$out" --no-progress \
+  --schedule paper --set total_steps="${TOTAL_STEPS:-500000}" --set seed="$seed" --set torch_threads=1 \
+  --set demos.dataset_dir=data/synthetic --set demos.task=passive --set demos.granularity="$gran" \
+  --set demos.cache_file="runs/parity/cache/demos-$gran-${DEMO_TAG:-crossfit}-s$seed.pkl" "$@" >"$out/log.txt" 2>&1
