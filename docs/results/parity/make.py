@@ -1,0 +1,165 @@
+"""Build parity.csv, bisection.csv, curves.png and ../effect/{per_seed.csv, effect.png}
+from the runs of run.sh (runs/parity/*).
+
+    .venv/bin/python docs/results/parity/make.py
+
+Ours: every runs/parity/<variant>-s<seed>/results.csv. The reference rows come from
+reference_runs.csv (the reference implementation run on this machine on the same synthetic data;
+see README.md for how those were produced).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[2]
+sys.path.insert(0, str(ROOT / "neuroloop_nodes"))
+
+from neuroloop_nodes.experiments.tables import PARITY_COLUMNS, parity_row  # noqa: E402
+
+# variant -> (condition written to parity.csv, what differs from the reference profile)
+VARIANTS = {
+    "ref-baseline": ("baseline", "reference profile"),
+    "ref-qaug-oracle-binary": ("q_augmentation_oracle", "reference profile, oracle binary labels"),
+    "ref-qaug-decoded-binary": ("q_augmentation", "reference profile, cross-fitted binary decoder"),
+    "ref-qaug-oracle-binary-norelabel": ("q_augmentation_oracle", "reference profile but q_bonus_on_relabelled=false"),
+    "ref-qaug-oracle-binary-afterclip": ("q_augmentation_oracle", "reference profile but q_bonus_in_clip=false"),
+    "ref-qaug-oracle-binary-last": ("q_augmentation_oracle", "reference profile but binary_mapping=last"),
+    "ref-qaug-oracle-binary-tdper": ("q_augmentation_oracle", "reference profile but priority_mode=td, alpha 0.6"),
+    "ref-qaug-shuffled-binary": ("q_augmentation_shuffled", "reference profile, cross-fitted decoder, labels shuffled"),
+    "ref-qaug-calibrated-binary": ("q_augmentation", "reference profile, calibrated binary decoder"),
+    "ref-all-decoded-binary": ("all", "reference profile, cross-fitted binary decoder"),
+    "ref-none": ("none", "pure online, no demonstrations"),
+    "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
+    "ours-baseline": ("baseline", "neuroloop profile"),
+}
+IN_PARITY = {"ref-baseline", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary"}
+# variant -> (condition, labels) of the effect table (the reference profile, binary labels)
+EFFECT = {"ref-baseline": ("baseline", "none"), "ref-qaug-decoded-binary": ("q_augmentation", "decoded"),
+          "ref-qaug-calibrated-binary": ("q_augmentation", "decoded"),
+          "ref-qaug-oracle-binary": ("q_augmentation", "oracle"),
+          "ref-qaug-shuffled-binary": ("q_augmentation", "shuffled"), "ref-all-decoded-binary": ("all", "decoded"),
+          "ref-none": ("none", "none")}
+# the decoded condition of the effect table uses this decoder's runs when there are any
+DECODED_EFFECT = ("ref-qaug-calibrated-binary", "ref-qaug-decoded-binary")
+
+
+def main() -> None:
+    rows, bis, curves, effect = [], [], [], []
+    for d in sorted((ROOT / "runs" / "parity").glob("*-s*")):
+        m = re.fullmatch(r"(.+)-s(\d+)", d.name)
+        res = d / "results.csv"
+        if not m or not res.is_file() or m.group(1) not in VARIANTS:
+            continue
+        variant, seed = m.group(1), int(m.group(2))
+        cond, what = VARIANTS[variant]
+        row = parity_row("neuroloop", cond, seed, res)
+        df = pd.read_csv(res)
+        bis.append({"variant": variant, "differs": what, **row, "last_step": int(df["env_steps"].max())})
+        if variant in IN_PARITY:
+            rows.append(row)
+        curves.append(df.assign(variant=variant))
+        if variant in EFFECT:
+            effect.append((variant, seed, df))
+    ref = HERE / "reference_runs.csv"
+    if ref.is_file():
+        rows = pd.read_csv(ref).to_dict("records") + rows
+    steps = [c for c in PARITY_COLUMNS if c.startswith("steps_to")]
+    table = pd.DataFrame(rows, columns=PARITY_COLUMNS)
+    table[steps] = table[steps].astype("Int64")
+    table.to_csv(HERE / "parity.csv", index=False)
+    bis = pd.DataFrame(bis)
+    if len(bis):
+        bis[steps] = bis[steps].astype("Int64")
+    bis.to_csv(HERE / "bisection.csv", index=False)
+    if curves:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for (variant, seed), g in pd.concat(curves).groupby(["variant", "seed"]):
+            g = g.sort_values("env_steps")
+            ax.plot(g["env_steps"] / 1e3, g["success_rate"], label=f"{variant} s{seed}", lw=1.3)
+        ax.set_xlabel("env steps (thousands, injected included)")
+        ax.set_ylabel("eval success (25 episodes)")
+        ax.set_title("Ours, paper schedule, synthetic passive data")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        fig.savefig(HERE / "curves.png", dpi=120)
+    write_effect(effect)
+    print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
+          f"../effect/per_seed.csv ({len(effect)} runs)")
+
+
+def write_effect(effect: list) -> None:
+    import numpy as np
+    from scipy import stats as st
+
+    from neuroloop_nodes.experiments.stats import steps_to
+    from neuroloop_nodes.experiments.tables import EFFECT_COLUMNS
+
+    out = HERE.parent / "effect"
+    out.mkdir(exist_ok=True)
+    have = {v for v, _, _ in effect}
+    decoded = next((v for v in DECODED_EFFECT if v in have), None)
+    effect = [e for e in effect if EFFECT[e[0]][1] != "decoded" or e[0] == decoded or EFFECT[e[0]][0] != "q_augmentation"]
+    rows = []
+    for variant, seed, df in effect:
+        cond, labels = EFFECT[variant]
+        df = df.sort_values("env_steps")
+        s, y = df["env_steps"].to_numpy(), df["success_rate"].to_numpy()
+        rows.append({"condition": cond, "labels": labels, "seed": seed,
+                     "steps_to_0.5": steps_to(s, y, 0.5), "steps_to_0.9": steps_to(s, y, 0.9),
+                     "final_success": float(y[-1])})
+    t = pd.DataFrame(rows, columns=EFFECT_COLUMNS)
+    for c in ("steps_to_0.5", "steps_to_0.9"):
+        t[c] = t[c].round().astype("Int64")
+    t.sort_values(["condition", "labels", "seed"]).to_csv(out / "per_seed.csv", index=False)
+    if not effect:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    groups: dict = {}
+    for variant, seed, df in effect:
+        groups.setdefault(EFFECT[variant], []).append(df)
+    for (cond, labels), dfs in sorted(groups.items()):
+        end = min(d["env_steps"].max() for d in dfs)
+        grid = np.arange(0, end + 1, 10_000)
+        ys = np.array([np.interp(grid, d.sort_values("env_steps")["env_steps"], d.sort_values("env_steps")["success_rate"])
+                       for d in dfs])
+        m = ys.mean(axis=0)
+        if len(dfs) > 1:  # 95 % t interval over seeds
+            h = st.t.ppf(0.975, len(dfs) - 1) * ys.std(axis=0, ddof=1) / np.sqrt(len(dfs))
+            lo, hi = m - h, m + h
+        else:  # one seed: the 95 % Wilson interval of its 25 evaluation episodes
+            n, z = 25, 1.96
+            c = (m + z * z / (2 * n)) / (1 + z * z / n)
+            h = z * np.sqrt(m * (1 - m) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+            lo, hi = c - h, c + h
+        lab = f"{cond} ({labels}, {len(dfs)} seed{'s' if len(dfs) > 1 else ''})"
+        ax.plot(grid / 1e3, m, label=lab, lw=1.6)
+        ax.fill_between(grid / 1e3, np.clip(lo, 0, 1), np.clip(hi, 0, 1), alpha=0.15)
+    ax.set_xlabel("env steps (thousands, 16,200 injected included)")
+    ax.set_ylabel("eval success (25 episodes)")
+    ax.set_title("Q-Augmentation vs Baseline, passive synthetic data, binary, paper schedule\n"
+                 "mean and 95 % interval (t over seeds; Wilson over episodes for one seed)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "effect.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()
