@@ -7,7 +7,13 @@ what users of sweeps and ROS parameters trip over.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
+import io
+import textwrap
+import tokenize
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
@@ -97,6 +103,54 @@ class ConfigSection:
             return cls.from_dict(data)
         except ConfigError as exc:
             raise ConfigError(f"{path}: {exc}") from exc
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The documentation of each field of a config dataclass, by field name.
+
+    A field is documented by ``field(metadata={"doc": ...})`` or, as in most
+    of our sections, by its comment: the trailing ``# ...`` on its line, else
+    the ``# ...`` lines right above it. Inherited fields keep the docs of the
+    class that defines them. Undocumented fields are absent.
+    """
+    docs: dict[str, str] = {}
+    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
+        docs.update(_comment_docs(klass))
+    for f in dataclasses.fields(cls):
+        if f.metadata.get("doc"):
+            docs[f.name] = str(f.metadata["doc"])
+    return docs
+
+
+@functools.lru_cache(maxsize=None)
+def _comment_docs(klass: type) -> dict[str, str]:
+    try:
+        src = textwrap.dedent(inspect.getsource(klass))
+    except (OSError, TypeError):  # no source (e.g. defined in a REPL)
+        return {}
+    comments: dict[int, str] = {}
+    code_lines: set[int] = set()
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.COMMENT:
+            comments[tok.start[0]] = tok.string.lstrip("#").strip()
+        elif tok.type not in (tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.ENDMARKER):
+            code_lines.add(tok.start[0])
+    cdef = ast.parse(src).body[0]
+    out: dict[str, str] = {}
+    for node in getattr(cdef, "body", []):
+        if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
+            continue
+        trailing = [comments[n] for n in range(node.lineno, (node.end_lineno or node.lineno) + 1) if n in comments]
+        if trailing:
+            out[node.target.id] = " ".join(trailing)
+            continue
+        above, n = [], node.lineno - 1
+        while n in comments and n not in code_lines:
+            above.insert(0, comments[n])
+            n -= 1
+        if above:
+            out[node.target.id] = " ".join(above)
+    return out
 
 
 def _check_type(name: str, hint: Any, value: Any) -> Any:

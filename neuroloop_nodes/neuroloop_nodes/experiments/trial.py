@@ -141,23 +141,22 @@ def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | N
     return apply_noise(pairs, tau, rng)
 
 
-def _trainer_class():
+def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
+    """The in-process Trainer, also writing the trial's rows as Parquet (with provenance) at every evaluation."""
     from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.loop.session import Callback
 
-    class ExperimentTrainer(Trainer):
-        """The Trainer, also writing the trial's rows as Parquet (with provenance) at every evaluation."""
+    class ParquetResults(Callback):
+        def on_evaluation(self, session, row):
+            store.write_trial_results(session.run_name, pd.DataFrame(session.rows), meta)
 
-        parquet_meta: dict = {}
-        store: ResultsStore | None = None
+        def on_checkpoint(self, session, path):
+            if session.rows:
+                self.on_evaluation(session, session.rows[-1])
 
-        def write_results(self):
-            path = super().write_results()
-            if self.store is not None:
-                df = pd.DataFrame(self.rows)
-                self.store.write_trial_results(self.run_name, df, self.parquet_meta)
-            return path
-
-    return ExperimentTrainer
+    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name)
+    tr.session.callbacks.append(ParquetResults())
+    return tr
 
 
 def _watch_parent(trainer, period_s: float = 2.0) -> None:
@@ -198,11 +197,9 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         out.mkdir(parents=True, exist_ok=True)
         store.write_status(trial.name, status="running", **base, started=time.strftime("%Y-%m-%dT%H:%M:%S"))
         pairs = load_trial_demos(trial, demos, decode_seed) if demos is not None else None
-        Trainer = _trainer_class()
-        tr = Trainer(cfg, out, demos=pairs if pairs is not None else ([] if not cfg.augmentation.injects else None),
-                     progress=False, run_name=trial.name)
-        tr.store = store
-        tr.parquet_meta = {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(), "provenance": provenance()}
+        meta = {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(), "provenance": provenance()}
+        tr = _trainer(cfg, out, pairs if pairs is not None else ([] if not cfg.augmentation.injects else None),
+                      trial, store, meta)
         resumed_from = None
         if tr.checkpoint_path.is_file():
             try:
@@ -210,9 +207,7 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
                 resumed_from = tr.learner.env_steps
             except Exception as exc:  # noqa: BLE001 - unusable checkpoint: start over, say so
                 store.log(f"{trial.name}: checkpoint unusable ({exc}); starting over")
-                tr = Trainer(cfg, out, demos=pairs, progress=False, run_name=trial.name)
-                tr.store, tr.parquet_meta = store, {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(),
-                                                    "provenance": provenance()}
+                tr = _trainer(cfg, out, pairs, trial, store, meta)
         _watch_parent(tr)
         status = tr.run()
         rows = list(tr.rows)

@@ -419,7 +419,7 @@ class LearnerNode(Node):
         self.status_callback()
         self.save_checkpoint()
         self.write_rows()
-        from neuroloop_nodes.tools.summary import write_summary
+        from neuroloop_nodes.loop.report import write_summary
 
         decoded = [(src, y, self.feedback[w]) for w, (src, y) in self.truth.items() if w in self.feedback]
         path = write_summary(self.run_dir, self.rows, {**self.counters, "config": self.cfg.to_dict()},

@@ -1,4 +1,4 @@
-"""End-of-run summary of a learner run: learning-curve plot and a Markdown table."""
+"""The learner's end-of-run report: learning-curve plot and a Markdown summary (Session.write_summary)."""
 
 from __future__ import annotations
 

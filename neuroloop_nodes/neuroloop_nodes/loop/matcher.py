@@ -1,0 +1,161 @@
+"""Which decoded window's feedback belongs to which transition: the matching rule, written once.
+
+A plain object the learner node feeds from its subscriptions and drives from
+a timer (tests drive it with a fake clock): windows, decoded feedback,
+demonstrations and online episodes go in with the time they arrived;
+episodes come out with a per-step :class:`~neuroloop_nodes.types.Feedback`
+once the rule says they are ready.
+
+The rule (docs/design.md, "Feedback matching"):
+
+- a demonstration names, per step, the window whose feedback belongs to it
+  (``window_indices``, -1 = none; the replay aligned them). It waits until
+  every named window has been decoded, or until ``feedback_timeout_s``
+  after the last of its windows was seen (or after its own arrival, if
+  that was later); steps whose window got no feedback carry none (class -1,
+  no error estimate) and each such window counts in ``feedback_missing``;
+- an online episode waits ``online_wait_s`` for the simulated participant's
+  windows (each names an episode and a step); a step takes the feedback of
+  the latest window at or before it, none before the first; that episode's
+  windows without feedback at the end of the wait count in
+  ``feedback_missing``. With ``online_feedback`` off, online episodes pass
+  at once without feedback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from neuroloop_nodes.types import Episode, Feedback, Granularity
+
+__all__ = ["FeedbackMatcher", "Decoded"]
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """One window's decoded feedback."""
+
+    predicted_class: int
+    confidence: float
+    error_estimate: float
+
+
+class FeedbackMatcher:
+    """``on_applied(source, episode_id, step, window, decoded)`` is called for every step that got feedback."""
+
+    def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = 5.0, online_wait_s: float = 1.0,
+                 online_feedback: bool = True,
+                 on_applied: Callable[[str, int, int, int, Decoded], None] | None = None) -> None:
+        self.granularity = Granularity(granularity)
+        self.feedback_timeout_s = feedback_timeout_s
+        self.online_wait_s = online_wait_s
+        self.online_feedback = online_feedback
+        self.on_applied = on_applied
+        self.feedback: dict[int, Decoded] = {}  # window index -> its decoded feedback
+        self.window_seen: dict[int, float] = {}  # recorded windows: index -> when seen
+        self.online_windows: dict[int, list[tuple[int, int]]] = {}  # online episode id -> [(step, window)]
+        self.truth: dict[int, tuple[int, float]] = {}  # window index -> (source, true label), for the report
+        self.pending_demos: dict[int, tuple[Episode, np.ndarray, float]] = {}  # id -> (episode, windows, arrival)
+        self.ready_demos: list[tuple[Episode, Feedback]] = []
+        self.expected_demos: int | None = None  # length of the demonstration stream, once known
+        self.held_online: list[tuple[float, Episode]] = []  # (arrival, episode)
+        self.feedback_applied = 0
+        self.feedback_missing = 0
+
+    # -- inputs -------------------------------------------------------------------------------------
+    def add_feedback(self, window_index: int, decoded: Decoded) -> None:
+        self.feedback[int(window_index)] = decoded
+
+    def add_window(self, window_index: int, now: float, online_episode: int | None = None, step: int = 0,
+                   truth: tuple[int, float] | None = None) -> None:
+        """A window was seen: a recorded one, or (``online_episode``) one the simulated participant
+        sent for ``step`` of that online episode. ``truth``: (source, true label) when known."""
+        w = int(window_index)
+        if truth is not None:
+            self.truth[w] = truth
+        if online_episode is None:
+            self.window_seen[w] = now
+        else:
+            self.online_windows.setdefault(int(online_episode), []).append((int(step), w))
+
+    def add_demonstration(self, episode: Episode, window_indices, now: float, sequence_length: int = 0) -> None:
+        idx = np.asarray(window_indices, dtype=np.int64)
+        if idx.size != episode.n_steps:
+            raise ValueError(f"{idx.size} window indices for {episode.n_steps} steps")
+        if sequence_length:
+            self.expected_demos = int(sequence_length)
+        self.pending_demos[int(episode.episode_id)] = (episode, idx, now)
+
+    def add_online(self, episode: Episode, now: float) -> None:
+        self.held_online.append((now, episode))
+
+    # -- outputs ------------------------------------------------------------------------------------
+    def _demo_ready(self, idx: np.ndarray, arrival: float, now: float) -> bool:
+        need = {int(w) for w in idx if w >= 0}
+        if all(w in self.feedback for w in need):
+            return True
+        last = max([arrival] + [self.window_seen.get(w, arrival) for w in need])
+        return now - last > self.feedback_timeout_s
+
+    def poll_demonstrations(self, now: float) -> int:
+        """Finish the demonstrations whose wait is over; returns how many finished."""
+        done = [eid for eid, (_, idx, t) in self.pending_demos.items() if self._demo_ready(idx, t, now)]
+        for eid in done:
+            ep, idx, _ = self.pending_demos.pop(eid)
+            self.feedback_missing += sum(1 for w in {int(w) for w in idx if w >= 0} if w not in self.feedback)
+            self.ready_demos.append((ep, self._per_step("demonstration", ep, idx)))
+        return len(done)
+
+    @property
+    def demonstrations_complete(self) -> bool:
+        """The whole announced stream arrived and every demonstration finished waiting."""
+        return (self.expected_demos is not None and not self.pending_demos
+                and len(self.ready_demos) >= self.expected_demos)
+
+    def take_demonstrations(self) -> list[tuple[Episode, Feedback]]:
+        """The finished demonstrations, in episode-id order (and forget them)."""
+        out = sorted(self.ready_demos, key=lambda p: p[0].episode_id)
+        self.ready_demos = []
+        return out
+
+    def ready_online(self, now: float) -> list[tuple[Episode, Feedback | None]]:
+        """Online episodes whose wait is over, in arrival order, with their feedback."""
+        out = []
+        while self.held_online and (not self.online_feedback or now - self.held_online[0][0] >= self.online_wait_s):
+            _, ep = self.held_online.pop(0)
+            windows = sorted(self.online_windows.pop(ep.episode_id, []))
+            if not self.online_feedback:
+                out.append((ep, None))
+                continue
+            per_step = np.full(ep.n_steps, -1, np.int64)
+            for step, w in windows:  # forward fill: a step takes the latest window at or before it
+                if 0 <= step < ep.n_steps:
+                    per_step[step:] = w
+            self.feedback_missing += sum(1 for _, w in windows if w not in self.feedback)
+            out.append((ep, self._per_step("online", ep, per_step)))
+        return out
+
+    def decoded_with_truth(self) -> list[tuple[int, float, tuple[int, float, float]]]:
+        """(window source, true label, (class, confidence, error)) for each decoded window whose truth is known."""
+        return [(src, y, (d.predicted_class, d.confidence, d.error_estimate))
+                for w, (src, y) in self.truth.items() if (d := self.feedback.get(w)) is not None]
+
+    def _per_step(self, source: str, ep: Episode, window_of_step: np.ndarray) -> Feedback:
+        T = ep.n_steps
+        cls = np.full(T, -1, np.int64)
+        conf = np.zeros(T, np.float32)
+        err = np.full(T, np.nan, np.float32)
+        for t, w in enumerate(window_of_step):
+            d = self.feedback.get(int(w)) if w >= 0 else None
+            if d is None:
+                continue
+            cls[t], conf[t], err[t] = d.predicted_class, d.confidence, d.error_estimate
+            if self.on_applied is not None:
+                self.on_applied(source, int(ep.episode_id), t, int(w), d)
+        self.feedback_applied += int(((cls >= 0) | np.isfinite(err)).sum())
+        if self.granularity is Granularity.CONTINUOUS:
+            return Feedback(self.granularity, np.full(T, -1, np.int64), conf, err)
+        return Feedback(self.granularity, cls, conf, None)

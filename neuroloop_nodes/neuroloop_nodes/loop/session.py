@@ -1,0 +1,275 @@
+"""One training run of the learner core: the rules both loops follow, written once.
+
+The in-process trainer (``agent/trainer.py``) and the learner node
+(``nodes/learner_node.py``) are drivers: they collect episodes (rollouts in
+an env, or messages from the sim) and evaluations (in an own env, or the
+sim's service) and hand them to a :class:`Session`, which decides what
+happens when. As in stable-baselines3, collecting and training are split:
+the driver collects, ``Session.add_online`` stores and runs the update
+cycles that are due, and :class:`Callback` hooks see every evaluation,
+injection, update and checkpoint.
+
+A driver's loop::
+
+    session = Session(cfg, learner, out_dir)
+    session.resume()                                   # optional
+    session.start()
+    while not session.finished:
+        if session.evaluation_due:
+            session.record_evaluation(success, mean_return, n_episodes)
+        if session.injection_due:                       # and the demonstrations are there
+            session.inject(demos)
+        session.add_online(episode, feedback)           # waits in the backlog while an evaluation is due
+        if session.checkpoint_due():
+            session.save_checkpoint()
+
+The rules (see also docs/design.md):
+
+- evaluations at env step 0 and then at every multiple of
+  ``eval.every_steps`` env steps, injected steps included: after an
+  evaluation or an injection the next one is due at
+  ``(env_steps // every + 1) * every`` (:func:`next_multiple`);
+- while an evaluation is due, online episodes wait in a backlog and join
+  the learner after it, in arrival order, so evaluations happen at exactly
+  those step counts even when a burst of episodes arrives;
+- demonstrations are injected once, when the last evaluation's success rate
+  reached ``demos.finetune_threshold`` (0.0: right after the step-0
+  evaluation, before any online learning); after a resume the last
+  evaluation in the checkpoint decides;
+- the run is finished when ``total_steps`` env steps are reached and no
+  evaluation is due;
+- checkpoints every ``checkpoint_every_steps`` env steps and/or every
+  ``checkpoint_period_s`` seconds; the evaluation rows, the injection state
+  and the backlog travel in the checkpoint, so a resumed run writes the same
+  rows an uninterrupted one does.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from neuroloop_nodes.agent.config import LearnerConfig
+from neuroloop_nodes.agent.learner import Learner
+
+__all__ = ["Session", "Callback", "RESULT_COLUMNS", "next_multiple"]
+
+# One row per evaluation, in this order (results.csv / eval.csv).
+RESULT_COLUMNS = [
+    "run", "env_id", "condition", "labels", "granularity", "task", "noise_tau", "finetune_threshold",
+    "schedule_unit", "schedule_every", "gradient_steps", "prioritized", "seed",
+    "env_steps", "online_steps", "injected_steps", "episodes", "updates", "injected",
+    "success_rate", "mean_return", "eval_episodes", "wall_s",
+]
+
+
+def next_multiple(env_steps: int, every: int) -> int:
+    """The first multiple of ``every`` above ``env_steps``: when the next evaluation (or checkpoint) is due."""
+    return (env_steps // every + 1) * every
+
+
+class Callback:
+    """Hooks into a Session (override what you need; return values are ignored)."""
+
+    def on_evaluation(self, session: "Session", row: dict) -> None:
+        pass
+
+    def on_injection(self, session: "Session", transitions: int) -> None:
+        pass
+
+    def on_update(self, session: "Session", gradient_steps: int) -> None:
+        pass
+
+    def on_checkpoint(self, session: "Session", path: Path) -> None:
+        pass
+
+
+class Session:
+    """The run's state and rules around one :class:`~neuroloop_nodes.agent.learner.Learner`.
+
+    ``out_dir`` receives ``config.yaml`` (at :meth:`start`), ``results_file``
+    (one row per evaluation, rewritten whole after each) and
+    ``checkpoint.pt``. ``checkpoint_every_steps`` defaults to the config's
+    (0 = never by steps); ``checkpoint_period_s`` 0 = never by time.
+    ``clock`` (seconds) is injectable for tests.
+    """
+
+    def __init__(self, cfg: LearnerConfig, learner: Learner, out_dir: str | Path, *, run_name: str | None = None,
+                 results_file: str = "results.csv", checkpoint_every_steps: int | None = None,
+                 checkpoint_period_s: float = 0.0, callbacks: Iterable[Callback] = (),
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.cfg = cfg
+        self.learner = learner
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.run_name = run_name or self.out.name
+        self.results_path = self.out / results_file
+        self.checkpoint_path = self.out / "checkpoint.pt"
+        self.callbacks: list[Callback] = list(callbacks)
+        self.clock = clock
+        self.ckpt_every = cfg.checkpoint_every_steps if checkpoint_every_steps is None else checkpoint_every_steps
+        self.ckpt_period_s = checkpoint_period_s
+        self.rows: list[dict] = []
+        self.injected = not cfg.augmentation.injects  # nothing to inject counts as done
+        self.next_eval = 0
+        self.next_checkpoint = self.ckpt_every or 0
+        self.backlog: list[tuple] = []  # (episode, feedback, train) waiting for a due evaluation
+        self.wall_s = 0.0  # run time before the current start(), summed over resumes
+        self._t_start = clock()
+        self._last_ckpt = clock()
+
+    # -- the rules ----------------------------------------------------------------------------------
+    @property
+    def evaluation_due(self) -> bool:
+        return self.learner.env_steps >= self.next_eval
+
+    @property
+    def injection_due(self) -> bool:
+        return (not self.injected and bool(self.rows)
+                and self.rows[-1]["success_rate"] >= self.cfg.demos.finetune_threshold)
+
+    @property
+    def finished(self) -> bool:
+        return self.learner.env_steps >= self.cfg.total_steps and not self.evaluation_due
+
+    def checkpoint_due(self) -> bool:
+        by_steps = bool(self.ckpt_every) and self.learner.env_steps >= self.next_checkpoint
+        by_time = self.ckpt_period_s > 0 and self.clock() - self._last_ckpt > self.ckpt_period_s
+        return by_steps or by_time
+
+    # -- the run ------------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Mark the start of (this part of) the run and write config.yaml (not before: a refused
+        resume leaves the run's config alone)."""
+        (self.out / "config.yaml").write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
+        self._t_start = self._last_ckpt = self.clock()
+
+    @property
+    def elapsed_s(self) -> float:
+        return self.wall_s + self.clock() - self._t_start
+
+    def _lap(self) -> None:
+        now = self.clock()
+        self.wall_s += now - self._t_start
+        self._t_start = now
+
+    def record_evaluation(self, success_rate: float, mean_return: float, n_episodes: int, **extra: Any) -> dict:
+        """Append the row of the evaluation just run at the current step count; schedules the next one."""
+        c, L = self.cfg, self.learner
+        row = {
+            "run": self.run_name, "env_id": c.env_id, "condition": c.augmentation.condition,
+            "labels": c.augmentation.labels, "granularity": c.demos.granularity, "task": c.demos.task,
+            "noise_tau": c.demos.noise_tau, "finetune_threshold": c.demos.finetune_threshold,
+            "schedule_unit": c.schedule.unit, "schedule_every": c.schedule.every,
+            "gradient_steps": c.schedule.gradient_steps, "prioritized": c.replay.prioritized, "seed": c.seed,
+            "env_steps": L.env_steps, "online_steps": L.online_steps, "injected_steps": L.injected_steps,
+            "episodes": L.episodes, "updates": L.updates, "injected": self.injected,
+            "success_rate": float(success_rate), "mean_return": float(mean_return), "eval_episodes": int(n_episodes),
+            "wall_s": round(self.elapsed_s, 2), **extra,
+        }
+        self.rows.append(row)
+        self.next_eval = next_multiple(L.env_steps, c.eval.every_steps)
+        self.write_results()
+        for cb in self.callbacks:
+            cb.on_evaluation(self, row)
+        return row
+
+    def evaluate(self, env, **extra: Any) -> dict:
+        """Evaluate in ``env`` (the learner's deterministic policy, the fixed seed set) and record it."""
+        res = self.learner.evaluate(env)
+        return self.record_evaluation(res.success_rate, res.mean_return, res.n_episodes, **extra)
+
+    def inject(self, demos: list) -> int:
+        """Inject the demonstrations (one call into the learner core); returns transitions added."""
+        n = self.learner.inject_demonstrations(demos)
+        self.injected = True
+        self.next_eval = next_multiple(self.learner.env_steps, self.cfg.eval.every_steps)
+        for cb in self.callbacks:
+            cb.on_injection(self, n)
+        return n
+
+    def add_online(self, episode, feedback=None, train: bool = True) -> int:
+        """Store one online episode and (``train``) run the update cycles due; while an
+        evaluation is due (or episodes already wait) it joins the backlog. Returns gradient steps."""
+        if self.evaluation_due or self.backlog:
+            self.backlog.append((episode, feedback, train))
+            return 0
+        return self._learn(episode, feedback, train)
+
+    def drain_backlog(self) -> int:
+        """Learn from the waiting episodes until an evaluation falls due again; returns gradient steps."""
+        n = 0
+        while self.backlog and not self.evaluation_due:
+            n += self._learn(*self.backlog.pop(0))
+        return n
+
+    def _learn(self, episode, feedback, train: bool) -> int:
+        self.learner.add_episode(episode, feedback)
+        n = self.learner.maybe_update() if train else 0
+        if n:
+            for cb in self.callbacks:
+                cb.on_update(self, n)
+        return n
+
+    # -- outputs ------------------------------------------------------------------------------------
+    def write_results(self) -> Path:
+        import pandas as pd
+
+        extra = [k for r in self.rows for k in r if k not in RESULT_COLUMNS]
+        cols = RESULT_COLUMNS + list(dict.fromkeys(extra))
+        tmp = self.results_path.with_name(self.results_path.name + ".tmp")
+        pd.DataFrame(self.rows, columns=cols).to_csv(tmp, index=False)
+        tmp.replace(self.results_path)
+        return self.results_path
+
+    def write_summary(self, info: dict | None = None, decoded: list | None = None) -> Path:
+        """summary.md + learning_curve.png (loop/report.py)."""
+        from neuroloop_nodes.loop.report import write_summary
+
+        return write_summary(self.out, self.rows, {**(info or {}), "config": self.cfg.to_dict()},
+                             decoded=decoded, granularity=self.cfg.demos.granularity)
+
+    # -- checkpoints --------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"rows": self.rows, "injected": self.injected, "next_eval": self.next_eval,
+                "next_checkpoint": self.next_checkpoint, "backlog": self.backlog, "wall_s": self.elapsed_s,
+                "run": self.run_name}
+
+    def load_state_dict(self, x: dict) -> None:
+        every = self.cfg.eval.every_steps
+        self.rows = list(x.get("rows", []))
+        self.injected = bool(x.get("injected", self.injected))
+        # checkpoints written before next_eval was saved: the next multiple, or 0 if none evaluated yet
+        self.next_eval = int(x.get("next_eval", next_multiple(self.learner.env_steps, every) if self.rows else 0))
+        if self.ckpt_every:
+            self.next_checkpoint = int(x.get("next_checkpoint", self.ckpt_every))
+        self.backlog = list(x.get("backlog", []))
+        self.wall_s = float(x.get("wall_s", 0.0))
+        self._t_start = self.clock()
+
+    def save_checkpoint(self, **extra: Any) -> Path:
+        """Learner + session state (+ the driver's ``extra``), written atomically."""
+        self._lap()
+        if self.ckpt_every and self.learner.env_steps >= self.next_checkpoint:
+            self.next_checkpoint = next_multiple(self.learner.env_steps, self.ckpt_every)
+        path = self.learner.save(self.checkpoint_path, extra={**extra, **self.state_dict()})
+        self._last_ckpt = self.clock()
+        for cb in self.callbacks:
+            cb.on_checkpoint(self, path)
+        return path
+
+    def resume(self, path: str | Path | None = None) -> dict:
+        """Load learner and session state; returns the checkpoint's extras (the driver's state too)."""
+        path = Path(path) if path else self.checkpoint_path
+        d = Learner.read_checkpoint(path)
+        try:
+            self.learner.load_state_dict(d)
+        except ValueError as exc:
+            raise type(exc)(f"{path}: {exc}") from exc
+        extra = d.get("extra") or {}
+        self.load_state_dict(extra)
+        return extra
