@@ -1,30 +1,34 @@
 # Parameters of one NeuroLoop run, keyed by node name (a ROS 2 parameters file).
 # `./nl up` fills in dataset_dir and artifact (generating synthetic data and
 # training a decoder when none is given) and launches loop.graph.yaml with it.
-# Every key is a typed, validated parameter; see each node's *Config class.
+# Every key is a typed, validated, described parameter (see each node's *Config
+# class, or ask a running node: its parameters carry their descriptions).
+/**:
+  ros__parameters:
+    # Loop-wide settings, given once: ROS applies this section to every node,
+    # and each node uses those it has (the same name everywhere).
+    env_id: FetchPickAndPlace-v4   # sim, learner
+    max_episode_steps: 50          # sim, learner
+    seed: 0                        # sim, learner, decoder (noise), fnirs_replay (simulated participant)
+    granularity: ternary           # decoder (must match the artifact), learner, fnirs_replay (simulated participant)
+    interaction_task: passive      # fnirs_replay (which recordings), learner (reported)
 fnirs_replay:
   ros__parameters:
     source: dataset
     dataset_dir: ""            # filled in by ./nl up
-    interaction_task: passive
     participants: "001"        # replayed; the decoder is trained on the others
     rate_factor: 100.0         # 100x the recorded pace
     simulated_participant: true
     participant: "001"
-    participant_granularity: ternary
     participant_stride_steps: 10
     haemodynamic_delay_s: 5.0  # recording time (0.05 s of wall time at 100x)
 decoder:
   ros__parameters:
     decoder: mlp
     artifact: ""               # filled in by ./nl up
-    granularity: ternary
     noise_tau: 0.0
-    seed: 0
 sim:
   ros__parameters:
-    env_id: FetchPickAndPlace-v4
-    seed: 0
     max_inflight_episodes: 200
     joint_state_every_steps: 10
 learner:
@@ -32,11 +36,9 @@ learner:
     run_dir: runs/loop
     resume: false
     total_steps: 100000
-    seed: 0
     torch_threads: 1
     augmentation.condition: q_augmentation
-    demos.granularity: ternary
-    demos.finetune_threshold: 0.0
+    finetune_threshold: 0.0
     eval.every_steps: 10000
     replay.capacity: 200000
     online_feedback: true

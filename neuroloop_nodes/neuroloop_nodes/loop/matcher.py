@@ -93,6 +93,14 @@ class FeedbackMatcher:
         self.held_online.append((now, episode))
 
     # -- outputs ------------------------------------------------------------------------------------
+    @property
+    def counts(self) -> dict[str, int]:
+        return {"feedback_applied": self.feedback_applied, "feedback_missing": self.feedback_missing}
+
+    def restore_counts(self, counts: dict) -> None:
+        self.feedback_applied = int(counts.get("feedback_applied", 0))
+        self.feedback_missing = int(counts.get("feedback_missing", 0))
+
     def _demo_ready(self, idx: np.ndarray, arrival: float, now: float) -> bool:
         need = {int(w) for w in idx if w >= 0}
         if all(w in self.feedback for w in need):
@@ -114,6 +122,17 @@ class FeedbackMatcher:
         """The whole announced stream arrived and every demonstration finished waiting."""
         return (self.expected_demos is not None and not self.pending_demos
                 and len(self.ready_demos) >= self.expected_demos)
+
+    def demonstrations_ready(self, waited_out: bool, warn: Callable[[str], None] | None = None) -> bool:
+        """Ready to inject: the stream is complete, or (``waited_out``: the driver waited long
+        enough) every demonstration that did arrive finished waiting (``warn`` says so)."""
+        if self.demonstrations_complete:
+            return True
+        if waited_out and not self.pending_demos:
+            if warn is not None:
+                warn(f"no complete demonstration stream; injecting the {len(self.ready_demos)} received")
+            return True
+        return False
 
     def take_demonstrations(self) -> list[tuple[Episode, Feedback]]:
         """The finished demonstrations, in episode-id order (and forget them)."""

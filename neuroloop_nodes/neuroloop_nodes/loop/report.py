@@ -88,3 +88,32 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
     path = run_dir / "summary.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+class FeedbackLog:
+    """``feedback_applied.csv`` (every feedback applied to a step) and ``feedback_received.csv``
+    (window index, receive time in ns of the system clock) in a run directory; appends on resume."""
+
+    APPLIED = ["source", "episode_id", "step", "window_index", "predicted_class", "confidence", "error_estimate"]
+
+    def __init__(self, run_dir: str | Path) -> None:
+        import csv
+
+        run_dir = Path(run_dir)
+        self._files = [(run_dir / "feedback_applied.csv").open("a", newline=""),
+                       (run_dir / "feedback_received.csv").open("a", newline="")]
+        self._applied, self._received = (csv.writer(f) for f in self._files)
+        if self._files[0].tell() == 0:
+            self._applied.writerow(self.APPLIED)
+
+    def applied(self, source: str, episode_id: int, step: int, window: int, d) -> None:
+        """A FeedbackMatcher ``on_applied`` hook."""
+        self._applied.writerow([source, episode_id, step, window, d.predicted_class, f"{d.confidence:.6g}",
+                                f"{d.error_estimate:.6g}"])
+
+    def received(self, window: int, time_ns: int) -> None:
+        self._received.writerow([int(window), int(time_ns)])
+
+    def close(self) -> None:
+        for f in self._files:
+            f.close()

@@ -19,8 +19,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.nodes.common import StopRequested, declare_config, run_node
-from neuroloop_nodes.nodes.recorder_node import message_class, to_rclpy
+from neuroloop_nodes.nodes.common import StopRequested, declare_config, message_class, run_node, to_rclpy
 from neuroloop_nodes.recording.bag import BagError, BagReader
 from neuroloop_nodes.recording.player import Playback, parse_remaps
 from neuroloop_nodes.recording.qos import adapt_offer

@@ -1,13 +1,20 @@
-"""What every NeuroLoop node shares: typed parameters and a clean main loop.
+"""What every NeuroLoop node shares: typed, documented parameters, a clean main loop, QoS and message helpers.
 
 Parameters are declared from the node's ConfigSection dataclass, so the ROS
 parameters, the YAML files and the core's configuration are one model: a
 wrong type or an unknown name fails at start-up with the parameter's name.
+Each parameter's ``ParameterDescriptor.description`` is the field's
+documentation (``configbase.field_docs``), so ``ros2 param describe`` shows it.
+
+Loop-wide settings (``LOOP_WIDE``) are given once, in the parameters
+file's ``/**`` section, which ROS applies to every node: a node declares
+those it uses, under the same name, and ignores the others.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import os
 import signal
 import sys
@@ -21,20 +28,36 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, field_docs
+from neuroloop_nodes.recording.qos import QosSpec
 
 EXIT_BAD_CONFIG = 2
 
+# Settings of the whole loop, given once (loop.yaml's /** section); nodes use these names for them.
+LOOP_WIDE = ("env_id", "max_episode_steps", "seed", "granularity", "interaction_task")
 
-def _flatten_fields(cls: type[ConfigSection], prefix: str = "") -> list[tuple[str, Any]]:
+
+def parameter_fields(cls: type[ConfigSection], prefix: str = "", exclude: tuple[str, ...] = (),
+                     docs: dict[str, str] | None = None) -> list[tuple[str, Any, str]]:
+    """(dotted name, default, description) of each parameter a config class declares.
+
+    Nested sections become dotted names; ``exclude`` drops dotted names (they
+    keep their defaults); ``docs`` supplies descriptions by dotted name where
+    a field has no documentation of its own.
+    """
     hints = typing.get_type_hints(cls)
-    out: list[tuple[str, Any]] = []
+    own = field_docs(cls)
+    out: list[tuple[str, Any, str]] = []
     for f in dataclasses.fields(cls):
+        name = prefix + f.name
+        if name in exclude:
+            continue
         hint = hints[f.name]
         if isinstance(hint, type) and issubclass(hint, ConfigSection):
-            out += _flatten_fields(hint, prefix + f.name + ".")
+            out += parameter_fields(hint, name + ".", exclude, docs)
             continue
         if f.default is not dataclasses.MISSING:
             default = f.default
@@ -46,7 +69,7 @@ def _flatten_fields(cls: type[ConfigSection], prefix: str = "") -> list[tuple[st
             default = default.value  # Enum -> its string
         if isinstance(default, tuple):
             default = list(default)
-        out.append((prefix + f.name, default))
+        out.append((name, default, own.get(f.name) or (docs or {}).get(name, "")))
     return out
 
 
@@ -61,25 +84,27 @@ def _unflatten(values: dict[str, Any]) -> dict[str, Any]:
     return nested
 
 
-def declare_config(node: Node, cls: type[ConfigSection]):
-    """Declare one ROS parameter per config field and return the validated config.
+def declare_config(node: Node, cls: type[ConfigSection], exclude: tuple[str, ...] = (),
+                   docs: dict[str, str] | None = None):
+    """Declare one ROS parameter per config field (described by its documentation) and
+    return the validated config.
 
     Raises ConfigError naming the parameter for unknown names, wrong types
-    and out-of-range values.
+    and out-of-range values. Loop-wide names a node does not use are ignored.
     """
-    fields = _flatten_fields(cls)
-    known = {name for name, _ in fields}
+    fields = parameter_fields(cls, exclude=exclude, docs=docs)
+    known = {name for name, _, _ in fields}
     overrides = getattr(node, "_parameter_overrides", {})
-    unknown = sorted(n for n in overrides if n not in known and n != "use_sim_time")
+    unknown = sorted(n for n in overrides if n not in known and n != "use_sim_time" and n not in LOOP_WIDE)
     if unknown:
         raise ConfigError(
             f"unknown parameter(s) for node '{node.get_name()}': {', '.join(unknown)}; "
             f"valid: {', '.join(sorted(known))}"
         )
     values: dict[str, Any] = {}
-    for name, default in fields:
+    for name, default, doc in fields:
         # Dynamic typing here; the dataclass does the type check with a clear message.
-        desc = ParameterDescriptor(dynamic_typing=True)
+        desc = ParameterDescriptor(description=doc, dynamic_typing=True)
         param = node.declare_parameter(name, default, desc)
         v = param.value
         if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
@@ -88,6 +113,18 @@ def declare_config(node: Node, cls: type[ConfigSection]):
             v = str(v)  # `-p participants:=001` arrives as the integer 1; the field is text
         values[name] = v
     return cls.from_dict(_unflatten(values))
+
+
+def to_rclpy(q: QosSpec) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=q.depth,
+                      reliability=ReliabilityPolicy[q.reliability.upper()],
+                      durability=DurabilityPolicy[q.durability.upper()])
+
+
+def message_class(type_name: str):
+    """'pkg/msg/Type' -> the Python message class (raises ImportError/AttributeError)."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def drain(sub, limit: int = 1000) -> list:

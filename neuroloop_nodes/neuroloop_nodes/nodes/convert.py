@@ -7,12 +7,13 @@ fastest path, and it keeps ROS_PYTHON_CHECK_FIELDS happy.
 from __future__ import annotations
 
 import json
+import math
 from array import array
 from typing import Any
 
 import numpy as np
 
-from neuroloop_nodes.types import ACTION_DIM, GOAL_DIM, OBS_DIM, Episode
+from neuroloop_nodes.types import ACTION_DIM, GOAL_DIM, OBS_DIM, Episode, Granularity
 
 SOURCES = {"online": 0, "demonstration": 1, "evaluation": 2}
 SOURCE_NAMES = {v: k for k, v in SOURCES.items()}
@@ -108,8 +109,24 @@ def msg_to_dict(msg) -> Any:
     return msg
 
 
-def dumps(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, allow_nan=True)
+GRANULARITY_CODE = {"binary": 0, "ternary": 1, "continuous": 2}
+
+
+def msg_to_decoded(msg, granularity: Granularity):
+    """NeuralFeedback -> loop.matcher.Decoded for a learner expecting ``granularity``;
+    raises MessageError naming the bad field."""
+    from neuroloop_nodes.loop.matcher import Decoded
+
+    g, k = GRANULARITY_CODE[granularity.value], granularity.n_classes
+    if msg.granularity != g:
+        raise MessageError(f"field 'granularity' is {msg.granularity}, this learner expects {g} ({granularity.value})")
+    if k and not 0 <= msg.predicted_class < k:
+        raise MessageError(f"field 'predicted_class' is {msg.predicted_class}, expected 0..{k - 1}")
+    if not (math.isfinite(msg.confidence) and 0.0 <= msg.confidence <= 1.0):
+        raise MessageError(f"field 'confidence' is {msg.confidence}, expected [0, 1]")
+    if not k and not (math.isfinite(msg.error_estimate) and 0.0 <= msg.error_estimate <= 1.0):
+        raise MessageError(f"field 'error_estimate' is {msg.error_estimate}, expected [0, 1]")
+    return Decoded(int(msg.predicted_class), float(msg.confidence), float(msg.error_estimate))
 
 
 def actor_state_to_msg(state, msg_cls, stamp=None):

@@ -18,10 +18,8 @@ from rclpy.node import Node
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
-from neuroloop_nodes.nodes.convert import f32, np32
+from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
-
-GRANULARITY_CODE = {"binary": 0, "ternary": 1, "continuous": 2}
 
 
 @dataclass
@@ -30,7 +28,7 @@ class DecoderNodeConfig(ConfigSection):
     artifact: str = ""  # path of a saved decoder artifact (.joblib/.json pair)
     granularity: str = "ternary"  # must match the artifact
     noise_tau: float = 0.0  # label-flip probability (classifiers) / error noise std (continuous)
-    seed: int = 0
+    seed: int = 0  # seed of the decoder noise
     use_window_features: bool = True  # trust FnirsWindow.features when its feature_spec_id matches
 
     def validate(self) -> None:

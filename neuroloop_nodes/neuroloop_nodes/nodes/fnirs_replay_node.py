@@ -53,7 +53,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
     simulated_participant: bool = False
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed)
-    participant_granularity: str = "ternary"  # which label selects the window
+    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
     seed: int = 0
@@ -63,9 +63,9 @@ class FnirsReplayNodeConfig(ConfigSection):
             raise ConfigError(f"parameter 'source' must be dataset or bag, got {self.source!r}")
         if self.interaction_task not in ("passive", "active", "pooled"):
             raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, got {self.interaction_task!r}")
-        if self.participant_granularity not in ("binary", "ternary", "continuous"):
-            raise ConfigError(f"parameter 'participant_granularity' must be binary, ternary or continuous, "
-                              f"got {self.participant_granularity!r}")
+        if self.granularity not in ("binary", "ternary", "continuous"):
+            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, "
+                              f"got {self.granularity!r}")
         for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
@@ -298,7 +298,7 @@ class FnirsReplayNode(Node):
         c = self.config
         ws = WindowSet.concat(window_sets)
         pid = c.participant.zfill(3) if c.participant else (ws.participant[0] if len(ws) else "")
-        keep = (ws.participant == pid) & np.isfinite(ws.labels.get(c.participant_granularity, np.full(len(ws), np.nan)))
+        keep = (ws.participant == pid) & np.isfinite(ws.labels.get(c.granularity, np.full(len(ws), np.nan)))
         if not keep.any():
             raise ConfigError(f"parameter 'participant': no labelled windows of participant {pid!r} to draw from")
         self.pool = ws.subset(keep)
@@ -325,12 +325,12 @@ class FnirsReplayNode(Node):
         lo, hi = self.dev_range
         labels["continuous"] = np.clip((dev - lo) / (hi - lo), 0.0, 1.0)
         steps = sorted(set(range(0, ep.n_steps, c.participant_stride_steps)) | {ep.n_steps - 1})
-        pool_y = self.pool.labels[c.participant_granularity]
+        pool_y = self.pool.labels[c.granularity]
         delay = c.haemodynamic_delay_s / c.rate_factor if c.rate_factor > 0 else 0.0
         due = time.monotonic() + delay
         for t in steps:
-            y = labels[c.participant_granularity][t]
-            if c.participant_granularity == "continuous":
+            y = labels[c.granularity][t]
+            if c.granularity == "continuous":
                 cand = np.argsort(np.abs(pool_y - y))[:20]
             else:
                 cand = np.flatnonzero(pool_y == y)

@@ -13,7 +13,6 @@ file complete. SIGINT/SIGTERM finish the file (summary, footer) and exit 0.
 
 from __future__ import annotations
 
-import importlib
 import json
 import re
 import shutil
@@ -23,10 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.nodes.common import declare_config, run_node
+from neuroloop_nodes.nodes.common import declare_config, message_class, run_node, to_rclpy
 from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
 from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
 from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription
@@ -72,18 +70,6 @@ class RecorderNodeConfig(ConfigSection):
 
 
 DRAIN_MAX = 256  # messages taken per callback beyond the one the executor hands over
-
-
-def to_rclpy(q: QosSpec) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=q.depth,
-                      reliability=ReliabilityPolicy[q.reliability.upper()],
-                      durability=DurabilityPolicy[q.durability.upper()])
-
-
-def message_class(type_name: str):
-    """'pkg/msg/Type' -> the Python message class (raises ImportError/AttributeError)."""
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def output_path(output_dir: str, overwrite: bool) -> Path:

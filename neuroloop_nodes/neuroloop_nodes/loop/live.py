@@ -1,0 +1,205 @@
+"""The learner node's logic without ROS: a Session fed by arriving messages.
+
+The learner node (``nodes/learner_node.py``) converts messages and calls
+``on_*``; a timer calls :meth:`LiveLoop.tick`. The Session decides when to
+evaluate, inject, checkpoint and stop; the FeedbackMatcher which feedback
+belongs to which step. What is left here is what a live loop adds:
+
+- online learning starts (the first policy is published) only after the
+  demonstrations are injected when the finetune threshold is 0.0, at once
+  otherwise;
+- before online learning the learner evaluates in its own env (the sim has
+  no policy yet); afterwards through ``request_evaluation`` (the sim's
+  service) unless ``evaluation: in_process``;
+- injection before online learning runs in a worker thread, so feedback
+  keeps arriving meanwhile (nothing else touches the learner then);
+- online episodes re-delivered after a restart (transient-local history) are
+  dropped by id; counters of rejected messages, windows and feedback.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+from neuroloop_nodes.loop.report import FeedbackLog
+from neuroloop_nodes.loop.session import Callback, Session
+from neuroloop_nodes.types import Episode, Granularity
+
+__all__ = ["LiveLoop"]
+
+
+class LiveLoop(Callback):
+    """``publish_weights()``, ``request_evaluation() -> bool`` (True: asked; the answer comes
+    through :meth:`evaluation_answer`) and ``log(level, text)`` are the node's hooks."""
+
+    def __init__(self, config, publish_weights: Callable[[], None] = lambda: None,
+                 request_evaluation: Callable[[], bool] | None = None,
+                 log: Callable[[str, str], None] = lambda level, text: None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        from neuroloop_nodes.agent.learner import EnvSpec, Learner
+        from neuroloop_nodes.sim.fetch import make_env
+
+        c = self.config = config
+        self.cfg = c.learner_config()
+        self.publish_weights, self.request_evaluation, self.log, self.clock = \
+            publish_weights, request_evaluation, log, clock
+        self.env = make_env(self.cfg.env_id, self.cfg.max_episode_steps)  # compute_reward for HER (+ own evaluations)
+        self.learner = Learner(self.cfg, EnvSpec.from_env(self.env))
+        self.session = Session(self.cfg, self.learner, c.run_dir, results_file="eval.csv", checkpoint_every_steps=0,
+                               checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
+        self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0)
+        self.last_online_id = -1
+        extra = {}
+        if c.resume and self.session.checkpoint_path.exists():
+            extra = self.session.resume()
+            self.counters.update({k: v for k, v in extra.get("counters", {}).items() if k in self.counters})
+            self.last_online_id = int(extra.get("last_online_id", -1))
+            log("info", f"resumed from {self.session.checkpoint_path}: {self.learner.env_steps} env steps, "
+                        f"policy v{self.learner.version}")
+        self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
+        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
+                                       c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied)
+        self.matcher.restore_counts(extra.get("counters", {}))
+        self.phase = "waiting" if not self.session.injected and c.finetune_threshold == 0.0 else "online"
+        self.online_started = False
+        self.inject_thread: threading.Thread | None = None
+        self.evaluating = False  # a request_evaluation is out
+        self.t_start = clock()
+        self.steps_at_start = self.learner.env_steps
+        self.session.start()
+
+    def start(self) -> None:
+        if self.phase == "online":
+            self.start_online()
+
+    # -- inputs -------------------------------------------------------------------------------------
+    def reject(self, what: str, why: str) -> None:
+        self.counters["messages_rejected"] += 1
+        self.log("warning", f"rejected {what}: {why} [{self.counters['messages_rejected']} rejected so far]")
+
+    def on_online_episode(self, ep: Episode) -> None:
+        if ep.source != "online":
+            return self.reject(f"episode {ep.episode_id}", f"field 'source' is {ep.source} on the online topic")
+        if self.last_online_id - 1000 < ep.episode_id <= self.last_online_id:
+            return  # already learned from (re-delivered by the transient-local history after a restart)
+        self.last_online_id = ep.episode_id
+        self.matcher.add_online(ep, self.clock())
+
+    def on_demonstration(self, ep: Episode, window_indices, sequence_length: int) -> None:
+        if len(window_indices) != ep.n_steps:
+            return self.reject(f"demonstration {ep.episode_id}", f"field 'window_indices' has {len(window_indices)} "
+                                                                 f"entries, expected n_steps = {ep.n_steps}")
+        if not self.session.injected:
+            self.matcher.add_demonstration(ep, window_indices, self.clock(), sequence_length)
+
+    def on_window(self, window_index: int, online_episode: int | None, step: int, truth) -> None:
+        self.counters["windows_seen"] += 1
+        self.matcher.add_window(window_index, self.clock(), online_episode, step, truth)
+
+    def on_feedback(self, window_index: int, decoded: Decoded) -> None:
+        self.counters["feedback_received"] += 1
+        if self.feedback_log:
+            self.feedback_log.received(window_index, time.time_ns())
+        self.matcher.add_feedback(window_index, decoded)
+
+    # -- the loop -----------------------------------------------------------------------------------
+    def tick(self) -> bool:
+        """One round; returns True when the run is finished (checkpoint and summary written)."""
+        S, now = self.session, self.clock()
+        self.matcher.poll_demonstrations(now)
+        if self.inject_thread is not None:
+            if self.inject_thread.is_alive():
+                return False
+            self.inject_thread = None
+            self.start_online()
+        for ep, fb in self.matcher.ready_online(now):
+            S.add_online(ep, fb)
+        if S.evaluation_due and not self.evaluating:
+            if self.config.evaluation == "in_process" or not self.online_started or self.request_evaluation is None:
+                S.evaluate(self.env, policy_version=int(self.learner.version))
+            else:
+                self.evaluating = self.request_evaluation()
+        waited_out = now - self.t_start > self.config.demo_wait_s
+        if S.injection_due and self.inject_thread is None and \
+                self.matcher.demonstrations_ready(waited_out, lambda text: self.log("warning", text)):
+            self.inject()
+        S.drain_backlog()
+        if S.checkpoint_due():
+            self.save_checkpoint()
+        if S.finished and not self.evaluating and self.inject_thread is None:
+            self.finish()
+            return True
+        return False
+
+    def evaluation_answer(self, accepted: bool, success_rate: float = 0.0, mean_return: float = 0.0,
+                          n_episodes: int = 0) -> None:
+        """The answer to ``request_evaluation`` (not accepted: e.g. the sim lacks this version yet; asked again)."""
+        self.evaluating = False
+        if accepted:
+            self.session.record_evaluation(success_rate, mean_return, n_episodes,
+                                           policy_version=int(self.learner.version))
+
+    def inject(self) -> None:
+        demos = self.matcher.take_demonstrations()
+
+        def run() -> None:
+            n = self.session.inject(demos)
+            self.log("info", f"injected {len(demos)} demonstrations ({n} transitions) with "
+                             f"{self.cfg.augmentation.condition} augmentation at {self.learner.env_steps} env steps")
+
+        self.phase = "injecting"
+        if self.online_started:  # the sim acts meanwhile: inject between its episodes
+            run()
+            self.phase = "online"
+        else:
+            self.inject_thread = threading.Thread(target=run, name="inject", daemon=True)
+            self.inject_thread.start()
+
+    def start_online(self) -> None:
+        self.online_started = True
+        self.phase = "online"
+        self.publish_weights()
+
+    def on_update(self, session, gradient_steps: int) -> None:  # Session callback
+        self.publish_weights()
+
+    def on_evaluation(self, session, row: dict) -> None:  # Session callback
+        self.log("info", f"eval at {row['env_steps']} env steps: success {row['success_rate']:.2f}, "
+                         f"return {row['mean_return']:.1f}")
+
+    # -- state, files, the end ----------------------------------------------------------------------
+    def status(self) -> dict:
+        """The LearnerStatus fields (phase as a name)."""
+        L, S = self.learner, self.session
+        last = S.rows[-1] if S.rows else {"success_rate": float("nan"), "mean_return": float("nan"), "env_steps": 0}
+        dt = self.clock() - self.t_start
+        return dict(
+            phase=self.phase, augmentation=self.cfg.augmentation.condition, granularity=self.config.granularity,
+            interaction_task=self.config.interaction_task, finetune_threshold=float(self.config.finetune_threshold),
+            env_steps=L.online_steps, injected_steps=L.injected_steps, episodes=L.episodes, updates=L.updates,
+            policy_version=int(L.version), messages_rejected=self.counters["messages_rejected"], **self.matcher.counts,
+            last_eval_success=float(last["success_rate"]), last_eval_return=float(last["mean_return"]),
+            last_eval_env_steps=int(last["env_steps"]),
+            env_steps_per_second=float((L.env_steps - self.steps_at_start) / dt) if dt > 0 else 0.0)
+
+    def save_checkpoint(self) -> None:
+        self.session.save_checkpoint(counters={**self.counters, **self.matcher.counts},
+                                     last_online_id=self.last_online_id)
+
+    def finish(self) -> None:
+        self.phase = "done"
+        self.save_checkpoint()
+        path = self.session.write_summary({**self.counters, **self.matcher.counts}, self.matcher.decoded_with_truth())
+        self.log("info", f"done: {self.learner.env_steps} env steps; summary {path}")
+
+    def close(self) -> None:
+        if self.phase != "done" and self.inject_thread is None:  # Ctrl-C / SIGTERM: leave a usable checkpoint
+            self.save_checkpoint()
+            self.session.write_results()
+        if self.feedback_log:
+            self.feedback_log.close()
+        self.env.close()

@@ -1,0 +1,121 @@
+"""The learner node's parameters: composed from the core sections it uses, plus its own.
+
+Loop-wide settings (``env_id``, ``max_episode_steps``, ``seed``,
+``granularity``, ``interaction_task``) come once from the parameters file's
+``/**`` section. The core's ``ddpg``, ``schedule``, ``replay``,
+``augmentation`` and ``eval`` sections are the learner core's own (the
+node runs exactly what the in-process trainer runs). What the node does not
+use is not a parameter: the ``demos`` section's data source (the
+demonstrations arrive on a topic), ``checkpoint_every_steps`` (the node
+checkpoints every ``checkpoint_period_s``) and ``schedule.overlap``
+(an in-process trainer option).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from neuroloop_nodes.agent.config import (AugmentationConfig, DDPGConfig, DemoConfig, EvalConfig, LearnerConfig,
+                                          ReplayConfig, ScheduleConfig)
+from neuroloop_nodes.configbase import ConfigError, ConfigSection
+
+__all__ = ["LearnerNodeConfig", "EXCLUDED", "CORE_DOCS"]
+
+_CORE = {f.name: f for f in dataclasses.fields(LearnerConfig)}
+_DEMOS = {f.name: f for f in dataclasses.fields(DemoConfig)}
+
+# Core parameters the node leaves at their defaults (not declared).
+EXCLUDED = ("schedule.overlap",)
+
+# Descriptions of the core fields that carry no comment in agent/config.py (yet).
+CORE_DOCS = {
+    "ddpg.actor_hidden": "actor MLP hidden layer sizes",
+    "ddpg.critic_hidden": "critic MLP hidden layer sizes",
+    "ddpg.actor_lr": "Adam learning rate of the actor",
+    "ddpg.critic_lr": "Adam learning rate of the critic",
+    "ddpg.gamma": "discount factor",
+    "ddpg.batch_size": "transitions per gradient step",
+    "schedule.unit": "what the schedule counts: online 'episodes' or online env 'steps'",
+    "schedule.every": "run one update cycle every this many units (online data only)",
+    "schedule.gradient_steps": "gradient steps per update cycle, followed by one soft target update",
+    "augmentation.condition": "which quantity the neural signal modulates: none (no demonstrations), baseline "
+                              "(demonstrations without signal), prioritization, reward, q_augmentation, all",
+    "augmentation.labels": "where the labels come from: decoded, oracle, shuffled, inverted, constant (controls)",
+    "augmentation.mu_reward": "reward bonus per class, index 0 = optimal (n = (x + c * mu[y]) * beta)",
+    "augmentation.mu_priority": "priority bonus per class, index 0 = optimal",
+    "augmentation.mu_q": "Q-target bonus per class, index 0 = optimal",
+    "augmentation.beta_reward": "scale of the reward augmentation",
+    "augmentation.beta_priority": "scale of the priority augmentation",
+    "augmentation.beta_q": "scale of the Q augmentation",
+    "eval.every_steps": "evaluate at env step 0 and every this many env steps (injected ones included)",
+    "eval.n_episodes": "deterministic episodes per evaluation",
+    "eval.seed": "first seed of the fixed evaluation seed set (seed, seed + 1, ...)",
+}
+
+
+def _core(name: str, doc: str):
+    return field(default=_CORE[name].default, metadata={"doc": doc})
+
+
+@dataclass
+class LearnerNodeConfig(ConfigSection):
+    # -- loop-wide (loop.yaml's /** section gives them to every node) --
+    env_id: str = _core("env_id", "Fetch task id (gymnasium-robotics); the sim runs the same")
+    max_episode_steps: int = _core("max_episode_steps", "env steps per episode (the sim's episodes have this length)")
+    seed: int = _core("seed", "seed of the learner's networks, exploration and replay sampling")
+    granularity: str = field(default=_DEMOS["granularity"].default, metadata={
+        "doc": "granularity of the neural feedback expected from the decoder: binary | ternary | continuous"})
+    interaction_task: str = field(default=_DEMOS["task"].default, metadata={
+        "doc": "interaction task of the replayed recordings (passive | active | pooled), reported in the status"})
+    # -- the run --
+    total_steps: int = _core("total_steps", "env steps of the run, injected ones included; done after its evaluation")
+    torch_threads: int = _core("torch_threads", "torch intra-op threads (0 = leave torch's default)")
+    save_replay: bool = _core("save_replay", "include the replay buffer in checkpoints (needed for exact resume)")
+    finetune_threshold: float = field(default=_DEMOS["finetune_threshold"].default, metadata={
+        "doc": "inject the demonstrations once an evaluation's success rate reaches this; 0.0 = before online learning"})
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    # -- the node --
+    run_dir: str = "runs/loop"  # checkpoint.pt, eval.csv, summary.md, learning_curve.png, feedback logs
+    resume: bool = True  # continue from run_dir/checkpoint.pt if it exists
+    status_period_s: float = 1.0  # seconds between LearnerStatus messages
+    checkpoint_period_s: float = 60.0  # seconds between checkpoints (and one at the end)
+    demo_wait_s: float = 120.0  # wait this long for a complete demonstration stream, then inject what arrived
+    feedback_timeout_s: float = 5.0  # a demonstration waits this long after its last window for missing feedback
+    online_feedback: bool = False  # match the simulated participant's feedback to online episodes
+    online_feedback_wait_s: float = 1.0  # online_feedback: an online episode waits this long for its windows
+    evaluation: str = "service"  # service (the sim evaluates) | in_process (own env); before online starts: own env
+    log_feedback: bool = False  # write every applied feedback to run_dir/feedback_applied.csv (+ feedback_received.csv)
+
+    def validate(self) -> None:
+        if self.granularity not in ("binary", "ternary", "continuous"):
+            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, got {self.granularity!r}")
+        if self.interaction_task not in ("passive", "active", "pooled"):
+            raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, "
+                              f"got {self.interaction_task!r}")
+        if not 0.0 <= self.finetune_threshold <= 1.0:
+            raise ConfigError(f"parameter 'finetune_threshold' must be in [0, 1], got {self.finetune_threshold}")
+        for name in ("status_period_s", "checkpoint_period_s"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")
+        for name in ("demo_wait_s", "feedback_timeout_s", "online_feedback_wait_s"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+        if self.evaluation not in ("service", "in_process"):
+            raise ConfigError(f"parameter 'evaluation' must be service or in_process, got {self.evaluation!r}")
+        if not self.run_dir:
+            raise ConfigError("parameter 'run_dir' must not be empty")
+        self.learner_config()  # the core checks the rest, with the same names
+
+    def learner_config(self) -> LearnerConfig:
+        """The core's configuration this node runs (demonstrations come from the topic)."""
+        return LearnerConfig(
+            env_id=self.env_id, max_episode_steps=self.max_episode_steps, total_steps=self.total_steps,
+            seed=self.seed, torch_threads=self.torch_threads, save_replay=self.save_replay,
+            ddpg=self.ddpg, schedule=self.schedule, replay=self.replay, augmentation=self.augmentation,
+            eval=self.eval, demos=DemoConfig(source="none", task=self.interaction_task, granularity=self.granularity,
+                                             finetune_threshold=self.finetune_threshold))
