@@ -37,7 +37,7 @@ The rules (see also docs/design.md):
   evaluation, before any online learning); after a resume the last
   evaluation in the checkpoint decides;
 - the run is finished when ``total_steps`` env steps are reached and no
-  evaluation is due;
+  evaluation is due (episodes that arrive after that are not learned from);
 - checkpoints every ``checkpoint_every_steps`` env steps and/or every
   ``checkpoint_period_s`` seconds; the evaluation rows, the injection state
   and the backlog travel in the checkpoint, so a resumed run writes the same
@@ -194,8 +194,9 @@ class Session:
 
     def add_online(self, episode, feedback=None, train: bool = True) -> int:
         """Store one online episode and (``train``) run the update cycles due; while an
-        evaluation is due (or episodes already wait) it joins the backlog. Returns gradient steps."""
-        if self.evaluation_due or self.backlog:
+        evaluation is due (or episodes already wait, or the run has all its steps) it joins the
+        backlog. Returns gradient steps."""
+        if self.evaluation_due or self.backlog or self._full:
             self.backlog.append((episode, feedback, train))
             return 0
         return self._learn(episode, feedback, train)
@@ -203,9 +204,13 @@ class Session:
     def drain_backlog(self) -> int:
         """Learn from the waiting episodes until an evaluation falls due again; returns gradient steps."""
         n = 0
-        while self.backlog and not self.evaluation_due:
+        while self.backlog and not self.evaluation_due and not self._full:
             n += self._learn(*self.backlog.pop(0))
         return n
+
+    @property
+    def _full(self) -> bool:
+        return self.learner.env_steps >= self.cfg.total_steps
 
     def _learn(self, episode, feedback, train: bool) -> int:
         self.learner.add_episode(episode, feedback)
