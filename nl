@@ -36,7 +36,7 @@ case "$cmd" in
     cd "$ROOT"
     stamp="$(date +%Y%m%d_%H%M%S)"
     run="runs/loop_$stamp"
-    params="$("$VENV/bin/python" -m neuroloop_nodes.tools.prepare \
+    params="$("$VENV/bin/python" -m neuroloop_nodes.loop.prepare \
       --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"

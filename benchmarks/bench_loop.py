@@ -44,16 +44,18 @@ def ros_env(log_dir: Path) -> dict[str, str]:
 
 def make_assets(work: Path) -> tuple[Path, Path]:
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-    from neuroloop_nodes.tools.prepare import train_decoder_without
+    from neuroloop_nodes.loop.prepare import train_decoder_without
 
     ds = work / "dataset"
     generate_dataset(ds, SyntheticConfig.small(seed=5))
     return ds, train_decoder_without(ds, "passive", "ternary", {"001"}, work / "decoder")
 
 
-def learner_overrides(steps: int) -> dict:
+def learner_overrides(steps: int, node: bool = False) -> dict:
+    """The same run for both loops (the node names the demonstration settings without ``demos.``)."""
+    demos = {"granularity": "ternary", "finetune_threshold": 0.0}
     return {"total_steps": steps, "seed": 0, "torch_threads": 1, "augmentation.condition": "q_augmentation",
-            "demos.granularity": "ternary", "demos.finetune_threshold": 0.0, "eval.every_steps": 10000,
+            **{(k if node else f"demos.{k}"): v for k, v in demos.items()}, "eval.every_steps": 10000,
             "eval.n_episodes": 25, "replay.capacity": 200000}
 
 
@@ -83,7 +85,7 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
                                                      simulated_participant=participant)
     params["decoder"]["ros__parameters"].update(artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
-    lp.update(learner_overrides(steps))
+    lp.update(learner_overrides(steps, node=True))
     lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False, online_feedback=participant)
     params["recorder"]["ros__parameters"].update(output_dir=str(work / "graph_bag"))
     pfile = work / "params.yaml"

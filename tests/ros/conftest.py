@@ -110,7 +110,7 @@ def start_node(ros_env, tmp_path):
 @pytest.fixture(scope="session")
 def loop_assets(small_dataset, tmp_path_factory) -> dict[str, Path]:
     """The small SYNTHETIC dataset and a ternary decoder trained without participant 001."""
-    from neuroloop_nodes.tools.prepare import train_decoder_without
+    from neuroloop_nodes.loop.prepare import train_decoder_without
 
     root = tmp_path_factory.mktemp("loop_assets")
     ds_dir = small_dataset[0]

@@ -6,7 +6,7 @@ Success = ``info["is_success"]`` at the last step; return = sum of the env's
 sparse rewards. The env must be a dedicated evaluation env: resetting it
 with a seed reseeds only that env, and the policy takes no RNG, so an
 evaluation never touches the training RNG or the training env (the
-reference code reseeded the training RNG; DESIGN.md 6.4).
+reference code reseeded the training RNG; docs/design.md 5).
 """
 
 from __future__ import annotations

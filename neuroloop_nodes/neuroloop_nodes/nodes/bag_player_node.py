@@ -34,7 +34,7 @@ class BagPlayerConfig(ConfigSection):
     depth: int = 1000  # keep-last depth where the recording did not know the publishers' history
     wait_for_subscribers: int = 0  # start when every publisher has this many matched subscriptions
     wait_timeout_s: float = 10.0  # ... or after this long anyway
-    exit_when_done: bool = True
+    exit_when_done: bool = True  # exit once every message was played
 
     def validate(self) -> None:
         if not self.bag:

@@ -26,9 +26,9 @@ from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DA
 class DecoderNodeConfig(ConfigSection):
     decoder: str = "mlp"  # registry name (neuroloop_nodes.decoders.registry)
     artifact: str = ""  # path of a saved decoder artifact (.joblib/.json pair)
-    granularity: str = "ternary"  # must match the artifact
+    granularity: str = "ternary"  # binary | ternary | continuous; must match the artifact (loop-wide)
     noise_tau: float = 0.0  # label-flip probability (classifiers) / error noise std (continuous)
-    seed: int = 0  # seed of the decoder noise
+    seed: int = 0  # seed of the decoder noise (loop-wide)
     use_window_features: bool = True  # trust FnirsWindow.features when its feature_spec_id matches
 
     def validate(self) -> None:

@@ -40,23 +40,23 @@ TASK_CODE = {"RW": FnirsWindow.TASK_PASSIVE, "RP": FnirsWindow.TASK_ACTIVE}
 @dataclass
 class FnirsReplayNodeConfig(ConfigSection):
     source: str = "dataset"  # dataset | bag
-    dataset_dir: str = ""
+    dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
-    interaction_task: str = "passive"  # passive | active | pooled
+    interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
     participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
     rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up
     max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded
     window_stride: int = 1  # grid samples between window ends (1 = every 1/5.2 s)
     max_lag_s: float = 0.5  # a step takes the nearest window within this lag, else none
-    publish_demonstrations: bool = True
+    publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
     wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
-    simulated_participant: bool = False
+    simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed)
-    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window
+    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
-    seed: int = 0
+    seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
 
     def validate(self) -> None:
         if self.source not in ("dataset", "bag"):

@@ -41,8 +41,8 @@ TOPICS = {
 class ProbeConfig(ConfigSection):
     role: str = "listener"  # talker | listener
     report: str = ""  # listener: where to write the JSON report
-    timeout_s: float = 30.0
-    namespace_prefix: str = "/neuroloop_probe"
+    timeout_s: float = 30.0  # give up after this long
+    namespace_prefix: str = "/neuroloop_probe"  # topics of the probe live under this prefix
 
     def validate(self) -> None:
         if self.role not in ("talker", "listener"):

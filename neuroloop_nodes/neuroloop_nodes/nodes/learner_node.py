@@ -54,7 +54,10 @@ class LearnerNode(Node):
             f"finetune threshold {c.finetune_threshold}, {cfg.total_steps} env steps, run dir {c.run_dir}")
 
     def _log(self, level: str, text: str) -> None:
-        getattr(self.get_logger(), level)(text)
+        if level == "warning":  # one call site per severity (rclpy ties a severity to its call site)
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     # -- inputs ---------------------------------------------------------------------------------------
     def episode_callback(self, msg: Episode) -> None:

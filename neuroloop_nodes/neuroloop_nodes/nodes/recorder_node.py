@@ -37,7 +37,7 @@ class RecorderNodeConfig(ConfigSection):
     topics: str = "all"  # "all" or comma-separated topic names
     regex: str = ""  # record topics matching this (then "all" selects nothing by itself)
     exclude: str = "^/(rosout|parameter_events)$"  # never record topics matching this
-    discovery_period_s: float = 0.5
+    discovery_period_s: float = 0.5  # seconds between looks for new topics and publishers
     depth: int = 1000  # subscription history depth (keep-last)
     chunk_size: int = 65536  # uncompressed bytes per MCAP chunk
     compression: str = "zstd"  # zstd | lz4 | none (per chunk)

@@ -30,18 +30,18 @@ from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES
 
 @dataclass
 class SimNodeConfig(ConfigSection):
-    env_id: str = "FetchPickAndPlace-v4"
-    max_episode_steps: int = 50
-    seed: int = 0
+    env_id: str = "FetchPickAndPlace-v4"  # Fetch task id (loop-wide)
+    max_episode_steps: int = 50  # env steps per episode (loop-wide)
+    seed: int = 0  # seed of the env resets and the exploration noise (loop-wide)
     noise_eps: float = 0.2  # Gaussian exploration std (units of max_action), as the learner's DDPG default
     random_eps: float = 0.3  # probability of a uniformly random action
     wait_for_weights: bool = True  # act only once a policy has arrived (the learner decides when online starts)
     max_episodes: int = 0  # stop producing after this many episodes (0 = no limit)
     publish_clock: bool = False  # publish /clock = simulated time (0.04 s per env step)
-    clock_every_steps: int = 10
+    clock_every_steps: int = 10  # publish_clock: one /clock message per this many env steps
     joint_state_every_steps: int = 10  # 0 = do not publish joint states
-    eval_episodes: int = 25
-    eval_seed: int = 1_000_000
+    eval_episodes: int = 25  # episodes per evaluation when a request names none
+    eval_seed: int = 1_000_000  # first evaluation seed when a request names none
     max_inflight_episodes: int = 0  # pause when the learner lags this many episodes behind (0 = never)
 
     def validate(self) -> None:

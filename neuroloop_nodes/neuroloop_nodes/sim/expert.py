@@ -2,7 +2,7 @@
 
 Why a scripted expert: the dataset's continuous optimality label is the
 distance between the executed action and what near-optimal policies would do
-in the same state and goal (DESIGN.md section 4). The authors used 10 trained
+in the same state and goal (docs/design.md 4). The authors used 10 trained
 DDPG policies; a scripted controller is deterministic, needs no training and
 solves the task, so it is our reference policy for labelling demonstrations
 and for the simulated participant.
@@ -111,7 +111,7 @@ def action_deviations(actions: np.ndarray, obs: np.ndarray, desired_goal: np.nda
     """Per-row Euclidean distance between actions (N, 4) and the expert's.
 
     The whole 4-D action counts (the reference summed only the gripper
-    component, a bug; DESIGN.md section 4). Actions are clipped to the
+    component, a bug; docs/design.md 4). Actions are clipped to the
     env's [-1, 1] box first, since that is what the env executes.
     """
     actions = np.clip(np.asarray(actions, dtype=np.float64).reshape(-1, ACTION_DIM), -1.0, 1.0)

@@ -56,8 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     params = yaml.safe_load(Path(a.params).read_text())
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
-    task = replay.get("interaction_task", "passive")
-    granularity = dec.get("granularity", "ternary")
+    loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
+    task = replay.get("interaction_task", loop_wide.get("interaction_task", "passive"))
+    granularity = dec.get("granularity", loop_wide.get("granularity", "ternary"))
     work = Path(a.work)
     dataset = Path(a.dataset) if a.dataset else work / "synthetic"
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
