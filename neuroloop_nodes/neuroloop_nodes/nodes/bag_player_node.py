@@ -19,8 +19,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.nodes.common import StopRequested, declare_config, run_node
-from neuroloop_nodes.nodes.recorder_node import message_class, to_rclpy
+from neuroloop_nodes.nodes.common import StopRequested, declare_config, message_class, run_node, to_rclpy
 from neuroloop_nodes.recording.bag import BagError, BagReader
 from neuroloop_nodes.recording.player import Playback, parse_remaps
 from neuroloop_nodes.recording.qos import adapt_offer
@@ -35,7 +34,7 @@ class BagPlayerConfig(ConfigSection):
     depth: int = 1000  # keep-last depth where the recording did not know the publishers' history
     wait_for_subscribers: int = 0  # start when every publisher has this many matched subscriptions
     wait_timeout_s: float = 10.0  # ... or after this long anyway
-    exit_when_done: bool = True
+    exit_when_done: bool = True  # exit once every message was played
 
     def validate(self) -> None:
         if not self.bag:

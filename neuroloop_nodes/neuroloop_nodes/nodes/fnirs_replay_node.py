@@ -40,32 +40,32 @@ TASK_CODE = {"RW": FnirsWindow.TASK_PASSIVE, "RP": FnirsWindow.TASK_ACTIVE}
 @dataclass
 class FnirsReplayNodeConfig(ConfigSection):
     source: str = "dataset"  # dataset | bag
-    dataset_dir: str = ""
+    dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
-    interaction_task: str = "passive"  # passive | active | pooled
+    interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
     participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
     rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up
     max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded
     window_stride: int = 1  # grid samples between window ends (1 = every 1/5.2 s)
     max_lag_s: float = 0.5  # a step takes the nearest window within this lag, else none
-    publish_demonstrations: bool = True
+    publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
     wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
-    simulated_participant: bool = False
+    simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed)
-    participant_granularity: str = "ternary"  # which label selects the window
+    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
-    seed: int = 0
+    seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
 
     def validate(self) -> None:
         if self.source not in ("dataset", "bag"):
             raise ConfigError(f"parameter 'source' must be dataset or bag, got {self.source!r}")
         if self.interaction_task not in ("passive", "active", "pooled"):
             raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, got {self.interaction_task!r}")
-        if self.participant_granularity not in ("binary", "ternary", "continuous"):
-            raise ConfigError(f"parameter 'participant_granularity' must be binary, ternary or continuous, "
-                              f"got {self.participant_granularity!r}")
+        if self.granularity not in ("binary", "ternary", "continuous"):
+            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, "
+                              f"got {self.granularity!r}")
         for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
@@ -298,7 +298,7 @@ class FnirsReplayNode(Node):
         c = self.config
         ws = WindowSet.concat(window_sets)
         pid = c.participant.zfill(3) if c.participant else (ws.participant[0] if len(ws) else "")
-        keep = (ws.participant == pid) & np.isfinite(ws.labels.get(c.participant_granularity, np.full(len(ws), np.nan)))
+        keep = (ws.participant == pid) & np.isfinite(ws.labels.get(c.granularity, np.full(len(ws), np.nan)))
         if not keep.any():
             raise ConfigError(f"parameter 'participant': no labelled windows of participant {pid!r} to draw from")
         self.pool = ws.subset(keep)
@@ -325,12 +325,12 @@ class FnirsReplayNode(Node):
         lo, hi = self.dev_range
         labels["continuous"] = np.clip((dev - lo) / (hi - lo), 0.0, 1.0)
         steps = sorted(set(range(0, ep.n_steps, c.participant_stride_steps)) | {ep.n_steps - 1})
-        pool_y = self.pool.labels[c.participant_granularity]
+        pool_y = self.pool.labels[c.granularity]
         delay = c.haemodynamic_delay_s / c.rate_factor if c.rate_factor > 0 else 0.0
         due = time.monotonic() + delay
         for t in steps:
-            y = labels[c.participant_granularity][t]
-            if c.participant_granularity == "continuous":
+            y = labels[c.granularity][t]
+            if c.granularity == "continuous":
                 cand = np.argsort(np.abs(pool_y - y))[:20]
             else:
                 cand = np.flatnonzero(pool_y == y)
