@@ -25,7 +25,7 @@ Label mapping (switchable, ``AugmentationConfig.binary_mapping`` /
               from the undecided midpoint, the regressor's analogue of a
               classifier's margin) ["reference": b = (1 - 2e) * mu[0]].
 
-The defects of the reference code (DESIGN.md 6.4) have explicit definitions:
+The defects of the reference code (docs/design.md) have explicit definitions:
   * reward: the augmented reward is really used. HER recomputes the reward
     from (achieved goal, goal) for every sampled transition; the neural
     bonus is added only to transitions that kept their original desired

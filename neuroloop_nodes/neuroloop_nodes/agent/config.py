@@ -1,6 +1,6 @@
 """Learner configuration: every hyperparameter in one typed, validated place.
 
-Defaults are the reference values of DESIGN.md section 6 (the paper's DDPG +
+Defaults are the reference values of docs/design.md (the paper's DDPG +
 HER set-up). Load from YAML with ``LearnerConfig.from_yaml(path)`` or from a
 dict; unknown keys and out-of-range values raise
 :class:`~neuroloop_nodes.configbase.ConfigError` naming the field and the
@@ -187,7 +187,7 @@ class ReplayConfig(ConfigSection):
 
 @dataclass
 class AugmentationConfig(ConfigSection):
-    """n = (x + c * mu_X[y]) * beta_X (DESIGN.md 6), per quantity X.
+    """n = (x + c * mu_X[y]) * beta_X (docs/design.md), per quantity X.
 
     Index 0 of each mu array is the optimal class. Ternary labels index the
     arrays directly. Binary labels (``binary_mapping``): "last" maps y = 1 (not
@@ -212,10 +212,10 @@ class AugmentationConfig(ConfigSection):
     beta_reward: float = 1.0
     beta_priority: float = 1.0
     beta_q: float = 1.0
-    binary_mapping: str = "last"
-    continuous_mapping: str = "interp"
-    q_bonus_on_relabelled: bool = False
-    q_bonus_in_clip: bool = False
+    binary_mapping: str = "last"  # binary y = 1 -> mu[-1] ("last") or mu[1] ("index", the paper's mu[y])
+    continuous_mapping: str = "interp"  # "interp": abs(2e-1) * interp(e, mu); "reference": (1 - 2e) * mu[0]
+    q_bonus_on_relabelled: bool = False  # Q bonus also on hindsight-relabelled samples of a signal-carrying step
+    q_bonus_in_clip: bool = False  # add the Q bonus before the target clip to [-1/(1-gamma), 0] (else after)
 
     def validate(self) -> None:
         _choice("augmentation.condition", self.condition, CONDITIONS)

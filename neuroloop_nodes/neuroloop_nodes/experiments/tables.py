@@ -4,9 +4,10 @@
 ``condition,labels,seed,steps_to_0.5,steps_to_0.9,final_success``;
 ``parity_table`` turns run directories (each with a trainer ``results.csv``)
 into ``implementation,condition,seed,steps_to_0.1,steps_to_0.3,steps_to_0.5,
-success_at_500k``. Steps are where the success curve first reaches the level, interpolated
-between evaluations as ``stats.steps_to`` does (empty where never reached),
-counting injected steps as the paper does.
+success_at_500k``. Effect steps are where the success curve first reaches the
+level, interpolated between evaluations as ``stats.steps_to`` does; parity
+steps are the first evaluation at or above the level (how the reference runs
+were read). Empty where never reached; injected steps count, as in the paper.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import pandas as pd
 
 from neuroloop_nodes.experiments.stats import steps_to
 
-__all__ = ["EFFECT_COLUMNS", "PARITY_COLUMNS", "per_seed_table", "parity_row", "success_at"]
+__all__ = ["EFFECT_COLUMNS", "PARITY_COLUMNS", "per_seed_table", "parity_row", "first_reach", "success_at"]
 
 EFFECT_COLUMNS = ["condition", "labels", "seed", "steps_to_0.5", "steps_to_0.9", "final_success"]
 PARITY_COLUMNS = ["implementation", "condition", "seed", "steps_to_0.1", "steps_to_0.3", "steps_to_0.5",
@@ -58,9 +59,17 @@ def per_seed_table(summ: pd.DataFrame) -> pd.DataFrame:
     return df.sort_values(["condition", "labels", "seed"]).reset_index(drop=True)
 
 
+def first_reach(steps, success, level: float) -> float:
+    """The first evaluation's env step with success >= level (NaN if never); no interpolation,
+    as the reference runs were read."""
+    steps, success = np.asarray(steps, float), np.asarray(success, float)
+    hit = np.nonzero(success >= level - 1e-12)[0]
+    return float(steps[hit[0]]) if len(hit) else float("nan")
+
+
 def parity_row(implementation: str, condition: str, seed: int, results_csv: str | Path) -> dict:
     df = pd.read_csv(results_csv).sort_values("env_steps")
     s, y = df["env_steps"].to_numpy(), df["success_rate"].to_numpy()
     return {"implementation": implementation, "condition": condition, "seed": int(seed),
-            **{f"steps_to_{lv}": _int_or_none(steps_to(s, y, lv)) for lv in (0.1, 0.3, 0.5)},
+            **{f"steps_to_{lv}": _int_or_none(first_reach(s, y, lv)) for lv in (0.1, 0.3, 0.5)},
             "success_at_500k": success_at(s, y, 500_000)}
