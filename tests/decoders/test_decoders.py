@@ -119,6 +119,16 @@ def test_crossfit_decodes_each_participant_with_other_model(small_dataset):
     assert 0.4 < np.mean(a != b) < 0.6
 
 
+def test_in_sample_fitting_trains_one_model_on_everyone(small_dataset):
+    log = []
+    pairs = decode_demonstrations(small_dataset[0], "passive", "binary", seed=1, fold_log=log, fitting="in_sample")
+    assert {pid for pid, _ in log} == {"001", "002", "003"}
+    assert all(set(trained_on) == {"001", "002", "003"} for _, trained_on in log)  # leaky by definition
+    assert pairs and all(fb.predicted_class.shape == (ep.n_steps,) for ep, fb in pairs)
+    with pytest.raises(ValueError, match="fitting"):
+        decode_demonstrations(small_dataset[0], "passive", "binary", fitting="calibrate")
+
+
 def test_lopo_above_chance(windows):
     r = cross_validate(windows, "binary", "lopo")
     assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"] + 0.05

@@ -269,8 +269,12 @@ class DemoConfig(ConfigSection):
     noise_tau: float = 0.0
     n_expert_episodes: int = 100  # source = expert only
     finetune_threshold: float = 0.0  # inject once eval success >= this; 0.0 = before online learning
+    # source = dataset: "crossfit" decodes each participant with a model trained on the others;
+    # "in_sample" (the reference code's, leaky: the model saw the decoded participant) for replication only
+    fitting: str = "crossfit"
 
     def validate(self) -> None:
+        _choice("demos.fitting", self.fitting, ("crossfit", "in_sample"))
         _choice("demos.source", self.source, ("dataset", "expert", "none"))
         _choice("demos.task", self.task, ("passive", "active", "pooled"))
         _choice("demos.granularity", self.granularity, ("binary", "ternary", "continuous"))

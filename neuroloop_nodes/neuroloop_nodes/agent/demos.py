@@ -91,6 +91,8 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         raise ValueError("demos.source = dataset needs demos.dataset_dir")
     key = {"dataset_dir": str(Path(demo_cfg.dataset_dir).resolve()), "task": demo_cfg.task,
            "granularity": demo_cfg.granularity, "noise_tau": demo_cfg.noise_tau, "seed": seed}
+    if demo_cfg.fitting != "crossfit":  # old caches (crossfit) keep their key
+        key["fitting"] = demo_cfg.fitting
     cache = Path(demo_cfg.cache_file) if demo_cfg.cache_file else None
     if cache is not None and cache.is_file():
         with open(cache, "rb") as f:
@@ -102,7 +104,7 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
     demos = decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,
-                                  noise_tau=demo_cfg.noise_tau, seed=seed)
+                                  noise_tau=demo_cfg.noise_tau, seed=seed, fitting=demo_cfg.fitting)
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         tmp = cache.with_name(cache.name + ".tmp")

@@ -32,7 +32,7 @@ from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTas
 def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | str, granularity: Granularity | str,
                           noise_tau: float = 0.0, seed: int = 0, decoder: str = "mlp", train_stride: int = 5,
                           max_lag_s: float = 0.5, regressor_noise_sigma: float | None = None,
-                          progress: bool = False, fold_log: list | None = None,
+                          progress: bool = False, fold_log: list | None = None, fitting: str = "crossfit",
                           **decoder_kwargs) -> list[tuple[Episode, Feedback]]:
     """[(Episode, Feedback)] for every demonstration episode of ``task``, cross-fitted by participant.
 
@@ -42,7 +42,12 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
     ``regressor_noise_sigma`` is given. Seeded by ``seed`` (decoder training
     uses ``seed`` too). ``fold_log``, if a list, receives one
     (participant, participants the decoding model was trained on) per fold.
+    ``fitting``: "crossfit" (default, out of participant) or "in_sample" (the
+    reference code's: one model trained on every participant, the decoded one
+    included; leaky, for replicating the reference only).
     """
+    if fitting not in ("crossfit", "in_sample"):
+        raise ValueError(f"fitting must be 'crossfit' or 'in_sample', got {fitting!r}")
     from tqdm.auto import tqdm
 
     from neuroloop_nodes.decoders.mlp import MLPConfig
@@ -59,12 +64,14 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
     episodes = load_demonstrations(ds.root, task, participants=participants)
     rng = np.random.default_rng(seed)
     out: list[tuple[Episode, Feedback]] = []
-    for pid in tqdm(participants, desc=f"cross-fit {g.value}", disable=not progress):
-        train = ws.participant != pid
-        y = ws.labels[g.value][train]
-        dec = create(decoder, granularity=g, **decoder_kwargs)
-        dec.fit(ws.features[train], y, groups=ws.participant[train])
-        dec.trained_on = sorted(set(ws.participant[train].tolist()))
+    dec = None
+    for pid in tqdm(participants, desc=f"{fitting} {g.value}", disable=not progress):
+        train = ws.participant != pid if fitting == "crossfit" else np.ones(len(ws.participant), bool)
+        if fitting == "crossfit" or dec is None:
+            y = ws.labels[g.value][train]
+            dec = create(decoder, granularity=g, **decoder_kwargs)
+            dec.fit(ws.features[train], y, groups=ws.participant[train])
+            dec.trained_on = sorted(set(ws.participant[train].tolist()))
         if fold_log is not None:
             fold_log.append((pid, list(dec.trained_on)))
         for s in [s for s in ds.sessions if s.participant == pid]:
