@@ -83,6 +83,7 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
                                                      simulated_participant=participant)
+    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the benchmark's decoder is ternary
     params["decoder"]["ros__parameters"].update(artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
     lp.update(learner_overrides(steps, node=True))

@@ -10,7 +10,8 @@
     env_id: FetchPickAndPlace-v4   # sim, learner
     max_episode_steps: 50          # sim, learner
     seed: 0                        # sim, learner, decoder (noise), fnirs_replay (simulated participant)
-    granularity: ternary           # decoder (must match the artifact), learner, fnirs_replay (simulated participant)
+    granularity: binary            # decoder (must match the artifact), learner, fnirs_replay (simulated participant);
+                                   # binary: where Q-Augmentation's effect was measured (docs/results/effect)
     interaction_task: passive      # fnirs_replay (which recordings), learner (reported)
 fnirs_replay:
   ros__parameters:
@@ -35,7 +36,7 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 100000
+    total_steps: 150000            # about 10 min of wall time on the 2-core developer machine
     torch_threads: 1
     augmentation.condition: q_augmentation
     finetune_threshold: 0.0

@@ -38,6 +38,7 @@ def read_bag(path: Path) -> dict[str, list]:
 
 def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **learner) -> Path:
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participants="001")
     params["decoder"]["ros__parameters"].update(artifact=str(assets["artifact"]))
     lp = params["learner"]["ros__parameters"]

@@ -4,6 +4,30 @@ from __future__ import annotations
 
 from pathlib import Path
 
+# The committed Baseline curve a run is compared with: Baseline (demonstrations, no neural signal),
+# the synthetic passive set, paper schedule, seed 1 (docs/results/effect/per_seed.csv, run
+# ref-baseline-s1 of docs/results/parity/run.sh). (env steps, eval success) at every 50k.
+COMMITTED_BASELINE = ((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
+                      (300000, 0.0), (350000, 0.0), (400000, 0.0), (450000, 0.08), (500000, 0.12))
+# the same run first reached 0.1 at 440k env steps; the reference implementation's Baseline at 380k
+
+
+def baseline_comparison(rows: list[dict]) -> str:
+    """One line: this run's last evaluation against the committed Baseline at the same env steps."""
+    import numpy as np
+
+    if not rows:
+        return "- no evaluation yet, nothing to compare with the committed Baseline"
+    last = rows[-1]
+    steps, succ = np.array(COMMITTED_BASELINE, float).T
+    at = float(last["env_steps"])
+    if at > steps[-1]:
+        return (f"- committed Baseline curve ends at {int(steps[-1])} env steps (success {succ[-1]:.2f}); this run "
+                f"is at {int(at)} with {last['success_rate']:.2f}")
+    base = float(np.interp(at, steps, succ))
+    return (f"- vs the committed Baseline (synthetic passive, paper schedule, seed 1): {last['success_rate']:.2f} "
+            f"here at {int(at)} env steps, Baseline {base:.2f} there (it first reaches 0.1 at 440k)")
+
 
 def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: list | None = None,
                   granularity: str = "ternary") -> Path:
@@ -65,9 +89,14 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
             for src, name in ((0, "recorded windows"), (1, "simulated participant")):
                 sel = [(int(yt), c) for s_, yt, (c, _, _) in decoded if s_ == src]
                 if sel:
-                    acc = np.mean([a == b for a, b in sel])
-                    signal_lines.append(f"- decoded vs true {granularity} label, {name}: accuracy {acc:.2f} "
-                                        f"over {len(sel)} windows (chance {1 / k:.2f})")
+                    yt_, yp_ = np.array(sel).T
+                    acc = np.mean(yt_ == yp_)
+                    # balanced accuracy: online class priors differ from the dataset's (mostly "not optimal")
+                    present = [c for c in range(k) if (yt_ == c).any()]
+                    bal = np.mean([np.mean(yp_[yt_ == c] == c) for c in present])
+                    signal_lines.append(f"- decoded vs true {granularity} label, {name}: accuracy {acc:.2f}, "
+                                        f"balanced accuracy {bal:.2f} over {len(sel)} windows "
+                                        f"(chance {1 / k:.2f}; {len(present)} true classes present)")
         ax2.set_title("neural feedback vs ground truth", fontsize=10)
     fig.tight_layout()
     fig.savefig(run_dir / "learning_curve.png")
@@ -77,9 +106,10 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              f"- condition: {aug.get('condition')}, labels: {aug.get('labels')}, "
              f"granularity: {cfg.get('demos', {}).get('granularity')}, "
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
-             *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines, "",
-             "Pick-and-place typically needs a few hundred thousand env steps before evaluation success "
-             "rises (docs/results/learner); a short run shows the loop working, not a learned policy.", "",
+             *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
+             baseline_comparison(rows), "",
+             "Without neural signal pick-and-place needs a few hundred thousand env steps before evaluation "
+             "success rises; with oracle labels Q-Augmentation reaches 0.5 at about 140k (docs/results/effect).", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:

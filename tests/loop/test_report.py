@@ -1,0 +1,24 @@
+"""The run summary: balanced accuracy per window source and the line comparing with the committed Baseline."""
+
+from neuroloop_nodes.loop.report import baseline_comparison, write_summary
+
+
+def _row(steps, success):
+    return {"env_steps": steps, "injected_steps": 16200, "episodes": 10, "updates": 5, "success_rate": success,
+            "mean_return": -40.0, "wall_s": 1.0}
+
+
+def test_baseline_comparison_interpolates_the_committed_curve():
+    assert "Baseline 0.00" in baseline_comparison([_row(120000, 0.4)]) and "0.40 here" in baseline_comparison(
+        [_row(120000, 0.4)])
+    assert "Baseline 0.10" in baseline_comparison([_row(475000, 0.9)])
+    assert "ends at 500000" in baseline_comparison([_row(900000, 0.9)])
+    assert "no evaluation" in baseline_comparison([])
+
+
+def test_summary_reports_balanced_accuracy(tmp_path):
+    # simulated participant: 9 "not optimal" windows all decoded right, 1 optimal decoded wrong
+    decoded = [(1, 1, (1, 0.9, 0.0))] * 9 + [(1, 0, (1, 0.9, 0.0))]
+    md = write_summary(tmp_path, [_row(0, 0.0), _row(20000, 0.1)], {"config": {}}, decoded, "binary").read_text()
+    assert "accuracy 0.90, balanced accuracy 0.50" in md
+    assert "committed Baseline" in md
