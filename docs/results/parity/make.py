@@ -57,6 +57,9 @@ def main() -> None:
         if not m or not res.is_file() or m.group(1) not in VARIANTS:
             continue
         variant, seed = m.group(1), int(m.group(2))
+        log = d / "log.txt"
+        if not (log.is_file() and '"status"' in log.read_text()[-2000:]):
+            continue  # still running (or died): only finished or deliberately stopped runs count
         cond, what = VARIANTS[variant]
         row = parity_row("neuroloop", cond, seed, res)
         df = pd.read_csv(res)

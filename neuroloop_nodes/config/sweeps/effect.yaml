@@ -3,11 +3,11 @@
 # the reference profile's definitions of the Q bonus (see docs/results/parity/README.md for why),
 # long enough for Baseline to pass 0.9 success (about 930k env steps on the synthetic set).
 #   python -m neuroloop_nodes.experiments.cli run --preset effect --report-dir docs/results/effect
-# Cost: 14 trials x 1.1M env steps; about 70 min per trial on one core of the 2-core developer
-# machine (230 env steps/s at this schedule), so about 8 h with 2 workers; use --ray on a cluster.
+# Cost: 18 trials x 1.1M env steps; about 80 min per trial on one core of the 2-core developer
+# machine (230 env steps/s at this schedule), so about 12 h with 2 workers; use --ray on a cluster.
 name: effect
 description: >
-  Baseline, Q-Augmentation with decoded (calibrated decoder), oracle and shuffled labels, All, and
+  Baseline, Q-Augmentation with decoded (cross-fitted decoder), oracle and shuffled labels, All, and
   pure online (none); passive task, binary granularity, paper schedule, 1.1 M env steps, 5 seeds for
   Baseline and decoded Q-Augmentation, 2 for the controls.
 seeds: [0, 1, 2, 3, 4]
