@@ -195,7 +195,7 @@ def test_online_episode_with_live_feedback(reach_env):
 
     cfg = LearnerConfig.from_dict(dict(env_id="FetchReach-v4", replay=dict(capacity=1000),
                                        ddpg=dict(actor_hidden=[8], critic_hidden=[8]),
-                                       augmentation=dict(condition="q_augmentation")))
+                                       augmentation=dict(condition="q_augmentation", binary_mapping="last")))
     L = Learner(cfg, EnvSpec.from_env(reach_env))
     reach_env.reset(seed=0)
     ep = reach_env.rollout(L.policy(True))

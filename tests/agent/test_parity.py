@@ -21,6 +21,7 @@ def test_profile_fills_every_switch_and_explicit_keys_win():
         section, name = key.split(".")
         assert getattr(getattr(ref, section), name) == value, key
         assert getattr(getattr(ours, section), name) == PROFILES["neuroloop"][key], key
+    assert LearnerConfig() == ours  # the dataclass defaults are the neuroloop profile
     mixed = LearnerConfig.from_dict({"profile": "reference", "replay": {"alpha": 0.7}})
     assert mixed.replay.alpha == 0.7 and mixed.replay.priority_mode == "episode_static"
     # a round trip keeps the resolved values; switching profile by override resets them

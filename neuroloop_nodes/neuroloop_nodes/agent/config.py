@@ -128,7 +128,7 @@ class ScheduleConfig(ConfigSection):
     # Run the schedule's update cycles while demonstrations are injected too,
     # counting injected episodes/steps (the reference trains 10 steps per 20
     # injected episodes); False = injection adds data only.
-    updates_during_injection: bool = False
+    updates_during_injection: bool = True
 
     def validate(self) -> None:
         _choice("schedule.unit", self.unit, ("episodes", "steps"))
@@ -168,7 +168,7 @@ class ReplayConfig(ConfigSection):
     # Never overwrite demonstration episodes when the ring is full (the
     # reference's buffer of 7e5 episodes never evicts anything); online
     # episodes are overwritten oldest first.
-    keep_demonstrations: bool = False
+    keep_demonstrations: bool = True
 
     def validate(self) -> None:
         _choice("replay.priority_mode", self.priority_mode, ("td", "episode_static"))
@@ -212,9 +212,9 @@ class AugmentationConfig(ConfigSection):
     beta_reward: float = 1.0
     beta_priority: float = 1.0
     beta_q: float = 1.0
-    binary_mapping: str = "last"  # binary y = 1 -> mu[-1] ("last") or mu[1] ("index", the paper's mu[y])
-    continuous_mapping: str = "interp"  # "interp": abs(2e-1) * interp(e, mu); "reference": (1 - 2e) * mu[0]
-    q_bonus_on_relabelled: bool = False  # Q bonus also on hindsight-relabelled samples of a signal-carrying step
+    binary_mapping: str = "index"  # binary y = 1 -> mu[-1] ("last") or mu[1] ("index", the paper's mu[y])
+    continuous_mapping: str = "reference"  # "interp": abs(2e-1) * interp(e, mu); "reference": (1 - 2e) * mu[0]
+    q_bonus_on_relabelled: bool = True  # Q bonus also on hindsight-relabelled samples of a signal-carrying step
     q_bonus_in_clip: bool = False  # add the Q bonus before the target clip to [-1/(1-gamma), 0] (else after)
 
     def validate(self) -> None:
@@ -301,8 +301,8 @@ class EvalConfig(ConfigSection):
 # Where NeuroLoop deliberately differs from the reference implementation, one
 # switch each; a profile sets them all. "reference" reproduces the reference
 # code (its clear bugs stay fixed: the discarded reward bonus, |priority|,
-# the reseeded training RNG); "neuroloop" holds our definitions. Keys given
-# explicitly next to ``profile`` win over the profile.
+# the reseeded training RNG); "neuroloop" holds our defaults (the dataclass
+# defaults equal it). Keys given explicitly next to ``profile`` win over it.
 PROFILES: dict[str, dict[str, object]] = {
     "reference": {
         "augmentation.binary_mapping": "index",
@@ -314,15 +314,26 @@ PROFILES: dict[str, dict[str, object]] = {
         "replay.alpha": 1.0,
         "replay.keep_demonstrations": True,
     },
+    # Our defaults, chosen from side-by-side runs (docs/results/parity, oracle binary Q-Augmentation,
+    # paper schedule, seed 1; steps to 0.5 success):
     "neuroloop": {
-        "augmentation.binary_mapping": "last",
-        "augmentation.continuous_mapping": "interp",
-        "augmentation.q_bonus_on_relabelled": False,
+        # mu[1]: with mu[-1] = -1 on every failed-episode step the effect came 80k steps later
+        "augmentation.binary_mapping": "index",
+        # not measured; the reference's, since a weaker good/bad contrast measured slower with binary labels
+        "augmentation.continuous_mapping": "reference",
+        # decisive: bonus only on kept goals (20 % of samples) never reached 0.1 by 200k; on all: 0.5 at 140k
+        "augmentation.q_bonus_on_relabelled": True,
+        # after the clip reached 0.5 at 130k, inside it at 140k: no worse, and it lets the bonus mark a
+        # good step even where the target is already at its bound 0
         "augmentation.q_bonus_in_clip": False,
-        "schedule.updates_during_injection": False,
+        # not measured separately (160 gradient steps for the 324 passive episodes); the reference's
+        "schedule.updates_during_injection": True,
+        # Schaul-style transition PER reached 0.4 at 120k, the reference's static episode priorities at 110k:
+        # no measurable difference, and ours is the prioritised replay the design asks for
         "replay.priority_mode": "td",
         "replay.alpha": 0.6,
-        "replay.keep_demonstrations": False,
+        # runs here stay below 1M transitions; never evicting the demonstrations is the paper's set-up
+        "replay.keep_demonstrations": True,
     },
 }
 
