@@ -231,7 +231,7 @@ def make_windows(
 
     Labels: each grid sample takes the label of the last raw sample at or
     before it (as-of join), and a window takes the label of its last sample
-    (DESIGN.md section 4). ``stride`` is in grid samples (5 = about 1 s).
+    (docs/design.md). ``stride`` is in grid samples (5 = about 1 s).
     """
     if stride < 1:
         raise FeatureError(f"stride must be >= 1, got {stride}")

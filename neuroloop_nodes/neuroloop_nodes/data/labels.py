@@ -1,4 +1,4 @@
-"""The three optimality labels of the robot domain (DESIGN.md section 4).
+"""The three optimality labels of the robot domain (docs/design.md).
 
 continuous: per step, Euclidean distance between the executed action and the
   scripted expert's action (whole 4-D action), min-max normalised to [0, 1]

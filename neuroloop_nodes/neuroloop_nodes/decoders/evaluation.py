@@ -34,7 +34,7 @@ def dataset_windows(dataset: Dataset, stride: int = 5, labelled_only: bool = Tru
         parts.append(ws)
     ws = WindowSet.concat(parts)
     if len(ws) and "continuous" in ws.labels:
-        # min-max normalise the continuous labels over the dataset (DESIGN.md section 4)
+        # min-max normalise the continuous labels over the dataset (docs/design.md)
         c = ws.labels["continuous"]
         lo, hi = np.nanmin(c), np.nanmax(c)
         ws.labels["continuous"] = (c - lo) / (hi - lo if hi > lo else 1.0)
