@@ -36,7 +36,7 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 150000            # about 10 min of wall time on the 2-core developer machine
+    total_steps: 150000            # about 16 min of wall time on the current 2-core developer machine
     torch_threads: 1
     augmentation.condition: q_augmentation
     finetune_threshold: 0.0

@@ -26,7 +26,8 @@ from neuroloop_nodes.experiments.tables import PARITY_COLUMNS, parity_row  # noq
 VARIANTS = {
     "ref-baseline": ("baseline", "reference profile"),
     "ref-qaug-oracle-binary": ("q_augmentation_oracle", "reference profile, oracle binary labels"),
-    "ref-qaug-decoded-binary": ("q_augmentation", "reference profile, cross-fitted binary decoder"),
+    "ref-qaug-decoded-binary": ("q_augmentation_crossfit", "reference profile, cross-fitted binary decoder"),
+    "ref-qaug-insample-binary": ("q_augmentation", "reference profile, in-sample binary decoder (leaky, as the reference)"),
     "ref-qaug-oracle-binary-norelabel": ("q_augmentation_oracle", "reference profile but q_bonus_on_relabelled=false"),
     "ref-qaug-oracle-binary-afterclip": ("q_augmentation_oracle", "reference profile but q_bonus_in_clip=false"),
     "ref-qaug-oracle-binary-last": ("q_augmentation_oracle", "reference profile but binary_mapping=last"),
@@ -38,7 +39,7 @@ VARIANTS = {
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
     "ours-baseline": ("baseline", "neuroloop profile"),
 }
-IN_PARITY = {"ref-baseline", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary"}
+IN_PARITY = {"ref-baseline", "ref-qaug-insample-binary", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary"}
 # variant -> (condition, labels) of the effect table (the reference profile, binary labels)
 EFFECT = {"ref-baseline": ("baseline", "none"), "ref-qaug-decoded-binary": ("q_augmentation", "decoded"),
           "ref-qaug-calibrated-binary": ("q_augmentation", "decoded"),
