@@ -273,7 +273,15 @@ def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(st
     m = learner2.wait_for(r"resumed from .*checkpoint.pt: (\d+) env steps", timeout=90)
     assert int(m.group(1)) == steps
     m = learner2.wait_for(r"eval at (\d+) env steps", timeout=120)
-    assert int(m.group(1)) > steps  # it learns on from where it was
+    first = int(m.group(1))
+    if first == steps:  # the checkpoint was written with this evaluation due: it is owed, then the run goes on
+        assert extra["next_eval"] <= steps, extra["next_eval"]
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not any(
+                int(x) > steps for x in __import__("re").findall(r"eval at (\d+) env steps", learner2.output())):
+            time.sleep(0.2)
+        first = max(int(x) for x in __import__("re").findall(r"eval at (\d+) env steps", learner2.output()))
+    assert first > steps  # it learns on from where it was
     assert learner2.stop() == 0, learner2.output()
     rows = (run_dir / "eval.csv").read_text().splitlines()[1:]
     assert len(rows) > rows_before  # evaluations before the crash survive in the resumed run's results
