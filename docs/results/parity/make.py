@@ -3,7 +3,8 @@ from the runs of run.sh (runs/parity/*).
 
     .venv/bin/python docs/results/parity/make.py
 
-Ours: every runs/parity/<variant>-s<seed>/results.csv. The reference rows come from
+Ours: every finished runs/parity/<variant>-s<seed>/results.csv (copied to runs/ here, which
+is committed, so the tables rebuild without rerunning). The reference rows come from
 reference_runs.csv (the reference implementation run on this machine on the same synthetic data;
 see README.md for how those were produced).
 """
@@ -50,17 +51,29 @@ EFFECT = {"ref-baseline": ("baseline", "none"), "ref-qaug-decoded-binary": ("q_a
 DECODED_EFFECT = ("ref-qaug-calibrated-binary", "ref-qaug-decoded-binary")
 
 
+def _finished_runs() -> list[tuple[str, Path]]:
+    """(run name, results.csv) of every finished run: runs/parity/* when present (copied into
+    runs/ here for the record), else the committed copies in runs/ of this folder."""
+    committed = HERE / "runs"
+    live = ROOT / "runs" / "parity"
+    out = {}
+    for d in sorted(live.glob("*-s*")) if live.is_dir() else []:
+        log, res = d / "log.txt", d / "results.csv"
+        if res.is_file() and log.is_file() and '"status"' in log.read_text()[-2000:]:
+            committed.mkdir(exist_ok=True)  # only finished or deliberately stopped runs count
+            (committed / f"{d.name}.csv").write_text(res.read_text())
+    for res in sorted(committed.glob("*.csv")):
+        out[res.stem] = res
+    return sorted(out.items())
+
+
 def main() -> None:
     rows, bis, curves, effect = [], [], [], []
-    for d in sorted((ROOT / "runs" / "parity").glob("*-s*")):
-        m = re.fullmatch(r"(.+)-s(\d+)", d.name)
-        res = d / "results.csv"
-        if not m or not res.is_file() or m.group(1) not in VARIANTS:
+    for name, res in _finished_runs():
+        m = re.fullmatch(r"(.+)-s(\d+)", name)
+        if not m or m.group(1) not in VARIANTS:
             continue
         variant, seed = m.group(1), int(m.group(2))
-        log = d / "log.txt"
-        if not (log.is_file() and '"status"' in log.read_text()[-2000:]):
-            continue  # still running (or died): only finished or deliberately stopped runs count
         cond, what = VARIANTS[variant]
         row = parity_row("neuroloop", cond, seed, res)
         df = pd.read_csv(res)
