@@ -138,9 +138,8 @@ class Learner:
         """Per-step |TD error| under the current networks (episode_static priorities only)."""
         if not self.buffer.static_priorities:
             return None
-        reward = np.asarray(self.spec.compute_reward(ep.achieved_goal[1:], np.repeat(ep.desired_goal[None], ep.n_steps, 0)),
-                            np.float32)
         goal = np.repeat(ep.desired_goal[None], ep.n_steps, 0).astype(np.float32)
+        reward = np.asarray(self.spec.compute_reward(ep.achieved_goal[1:], goal), np.float32)
         return self.agent.td_errors(ep.obs[:-1].astype(np.float32), goal, ep.actions.astype(np.float32),
                                     ep.obs[1:].astype(np.float32), reward)
 
