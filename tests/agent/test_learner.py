@@ -102,6 +102,19 @@ def test_checkpoint_from_another_config_is_refused(tiny_cfg, reach_env, tmp_path
         Learner.load(tmp_path / "missing.pt", tiny_cfg, spec)
 
 
+def test_checkpoint_older_than_a_setting_resumes_with_its_default(tiny_cfg, reach_env, tmp_path):
+    import torch
+
+    spec = EnvSpec.from_env(reach_env)
+    path = Learner(tiny_cfg, spec).save(tmp_path / "c.pt")
+    d = torch.load(path, weights_only=False)
+    del d["config"]["demos"]["fitting"]  # written before demos.fitting existed
+    torch.save(d, path)
+    Learner.load(path, tiny_cfg, spec)  # the default ("crossfit") is what it ran with
+    with pytest.raises(ConfigError, match="demos.fitting: checkpoint 'crossfit' vs now 'in_sample'"):
+        Learner.load(path, tiny_cfg.with_overrides({"demos.fitting": "in_sample"}), spec)
+
+
 def _rows(tr):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in tr.rows]
 

@@ -267,7 +267,9 @@ class Learner:
         if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"not a NeuroLoop learner checkpoint (format {d.get('format') if isinstance(d, dict) else None!r})")
         if strict_config:
-            diff = config_differences(d["config"], self.cfg.to_dict(), LearnerConfig.RESUMABLE_KEYS)
+            # a checkpoint written before a setting existed ran with that setting's default
+            saved = _with_defaults(d["config"], LearnerConfig().to_dict())
+            diff = config_differences(saved, self.cfg.to_dict(), LearnerConfig.RESUMABLE_KEYS)
             if diff:
                 raise ConfigError("checkpoint was written with a different configuration: "
                                   + "; ".join(f"{k}: checkpoint {a!r} vs now {b!r}" for k, a, b in diff))
@@ -319,6 +321,17 @@ class Learner:
         except ConfigError as exc:
             raise ConfigError(f"{path}: {exc}") from exc
         return learner
+
+
+def _with_defaults(saved: dict, defaults: dict) -> dict:
+    """``saved`` with the keys it lacks taken from ``defaults``, recursively."""
+    out = dict(saved)
+    for k, v in defaults.items():
+        if k not in out:
+            out[k] = v
+        elif isinstance(v, dict) and isinstance(out[k], dict):
+            out[k] = _with_defaults(out[k], v)
+    return out
 
 
 def config_differences(a: dict, b: dict, ignore: tuple[str, ...] = (), prefix: str = "") -> list[tuple[str, object, object]]:
