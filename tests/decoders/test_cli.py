@@ -12,7 +12,9 @@ def test_evaluate_prints_table(small_dataset, tmp_path, capsys):
                  "-q", "--json", str(out)]) == 0
     text = capsys.readouterr().out
     assert "macroF1" in text and "SYNTHETIC" in text and "binary" in text
-    assert "f1_macro" in json.loads(out.read_text())["binary"]["pooled"]
+    res = json.loads(out.read_text())
+    assert set(res) == {"in_sample", "crossfit", "calibrated"} and "calibrated" in text
+    assert "f1_macro" in res["crossfit"]["binary"]["pooled"] and "001" in res["calibrated"]["binary"]["participants"]
 
 
 def test_train_saves_loadable_artifact(small_dataset, tmp_path, capsys):

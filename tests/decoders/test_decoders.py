@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec, compute_features
+from neuroloop_nodes.data.features import DEFAULT_SPEC, NO_NORMALISER, SESSION_CAUSAL, FeatureSpec, compute_features
 from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders import registry
 from neuroloop_nodes.decoders.crossfit import decode_demonstrations
@@ -17,7 +17,8 @@ from neuroloop_nodes.types import Feedback, Granularity
 
 @pytest.fixture(scope="module")
 def windows(small_dataset):
-    return dataset_windows(load_dataset(small_dataset[0], "passive"))
+    # raw features: these tests check raw-window vs feature parity (normalised decoders: below)
+    return dataset_windows(load_dataset(small_dataset[0], "passive"), normaliser=NO_NORMALISER)
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +86,19 @@ def test_artifact_roundtrip_and_spec_mismatch(windows, binary_decoder, tmp_path)
         registry.load_artifact(tmp_path / "bin")
 
 
+def test_normalised_artifact_records_normaliser(small_dataset, tmp_path):
+    ws = dataset_windows(load_dataset(small_dataset[0], "passive"), normaliser=SESSION_CAUSAL)
+    dec = registry.create("mlp", granularity="binary", normaliser=SESSION_CAUSAL)
+    dec.fit(ws.features, ws.labels["binary"], groups=ws.participant)
+    dec.save(tmp_path / "n")
+    meta = json.loads((tmp_path / "n.json").read_text())
+    assert meta["normaliser"] == SESSION_CAUSAL.to_dict() and meta["input_spec_id"].endswith(SESSION_CAUSAL.spec_id)
+    loaded = registry.load_artifact(tmp_path / "n")
+    assert loaded.normaliser == SESSION_CAUSAL and loaded.input_spec_id == dec.input_spec_id
+    with pytest.raises(ValueError, match="normalised per session"):
+        loaded.decode(ws.samples[0])  # a raw window alone cannot be normalised
+
+
 def test_noise_flips_uniformly_to_other_classes():
     rng = np.random.default_rng(0)
     c = np.zeros(30000, np.int64)
@@ -114,6 +128,11 @@ def test_crossfit_decodes_each_participant_with_other_model(small_dataset):
         assert has.mean() > 0.9  # nearly every step has a window ending within 0.5 s
         assert set(np.unique(fb.predicted_class[has])) <= {0, 1, 2}
     noisy = decode_demonstrations(small_dataset[0], "passive", "ternary", noise_tau=0.5, seed=1)
+    cal_log = []
+    cal = decode_demonstrations(small_dataset[0], "passive", "binary", seed=1, fitting="calibrated", fold_log=cal_log)
+    assert len(cal) == len(pairs) and all(pid in trained for pid, trained in cal_log)
+    with pytest.raises(ValueError, match="fitting"):
+        decode_demonstrations(small_dataset[0], "passive", "binary", fitting="lopo")
     a = np.concatenate([fb.predicted_class for _, fb in pairs])
     b = np.concatenate([fb.predicted_class for _, fb in noisy])
     assert 0.4 < np.mean(a != b) < 0.6
@@ -129,7 +148,8 @@ def test_in_sample_fitting_trains_one_model_on_everyone(small_dataset):
         decode_demonstrations(small_dataset[0], "passive", "binary", fitting="calibrate")
 
 
-def test_lopo_above_chance(windows):
+def test_lopo_above_chance(small_dataset):
+    windows = dataset_windows(load_dataset(small_dataset[0], "passive"), normaliser=SESSION_CAUSAL)
     r = cross_validate(windows, "binary", "lopo")
     assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"] + 0.05
     assert len(r.folds) == 3 and {f["group"] for f in r.folds} == {"001", "002", "003"}

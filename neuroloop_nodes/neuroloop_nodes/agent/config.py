@@ -270,15 +270,19 @@ class DemoConfig(ConfigSection):
     n_expert_episodes: int = 100  # source = expert only
     finetune_threshold: float = 0.0  # inject once eval success >= this; 0.0 = before online learning
     # source = dataset: "crossfit" decodes each participant with a model trained on the others;
+    # "calibrated" adds the first part of the participant's own session, as a real BCI calibrates;
     # "in_sample" (the reference code's, leaky: the model saw the decoded participant) for replication only
     fitting: str = "crossfit"
+    # label-free per-session feature normalisation before decoding (data/features.py): none | session_causal
+    normaliser: str = "none"
 
     def validate(self) -> None:
-        _choice("demos.fitting", self.fitting, ("crossfit", "in_sample"))
         _choice("demos.source", self.source, ("dataset", "expert", "none"))
         _choice("demos.task", self.task, ("passive", "active", "pooled"))
         _choice("demos.granularity", self.granularity, ("binary", "ternary", "continuous"))
         _range("demos.noise_tau", self.noise_tau, 0.0, 1.0)
+        _choice("demos.fitting", self.fitting, ("in_sample", "crossfit", "calibrated"))
+        _choice("demos.normaliser", self.normaliser, ("none", "session_causal"))
         _range("demos.n_expert_episodes", self.n_expert_episodes, 1, 1_000_000)
         _range("demos.finetune_threshold", self.finetune_threshold, 0.0, 1.0)
 

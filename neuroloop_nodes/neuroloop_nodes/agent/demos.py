@@ -9,7 +9,7 @@
                       labels and a *synthetic* noisy feedback (for tests and
                       smoke runs only; not a decoder's output).
 With ``demos.cache_file`` set, decoded demonstrations are cached in a pickle
-keyed by (dataset, task, granularity, noise_tau, seed) and reused by later
+keyed by (dataset, task, granularity, noise_tau, fitting, normaliser, seed) and reused by later
 runs (decoding cross-fits one MLP per participant).
 """
 
@@ -93,6 +93,8 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
            "granularity": demo_cfg.granularity, "noise_tau": demo_cfg.noise_tau, "seed": seed}
     if demo_cfg.fitting != "crossfit":  # old caches (crossfit) keep their key
         key["fitting"] = demo_cfg.fitting
+    if demo_cfg.normaliser != "none":
+        key["normaliser"] = demo_cfg.normaliser
     cache = Path(demo_cfg.cache_file) if demo_cfg.cache_file else None
     if cache is not None and cache.is_file():
         with open(cache, "rb") as f:
@@ -101,10 +103,12 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
             got = data.get("key") if isinstance(data, dict) else None
             raise ValueError(f"{cache}: cached demonstrations were decoded with {got}, this run needs {key}")
         return data["demos"]
+    from neuroloop_nodes.data.features import NormaliserSpec
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
     demos = decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,
-                                  noise_tau=demo_cfg.noise_tau, seed=seed, fitting=demo_cfg.fitting)
+                                  noise_tau=demo_cfg.noise_tau, seed=seed, fitting=demo_cfg.fitting,
+                                  normaliser=NormaliserSpec(demo_cfg.normaliser))
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         tmp = cache.with_name(cache.name + ".tmp")

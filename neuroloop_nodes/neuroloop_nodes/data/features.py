@@ -260,3 +260,125 @@ def frame_to_arrays(df: pd.DataFrame, spec: FeatureSpec = DEFAULT_SPEC) -> tuple
     """(times in POSIX seconds, values (M, C)) from a frame with 'time' and channel columns."""
     t = pd.to_datetime(df["time"]).astype("int64").to_numpy() / 1e9
     return t, df[list(spec.channels)].to_numpy(dtype=np.float64)
+
+
+# ----------------------------------------------------------------------------- per-session normalisation
+
+NORMALISERS = ("session_causal", "none")
+
+
+@dataclass(frozen=True)
+class NormaliserSpec:
+    """Label-free, causal per-session feature normalisation, as it runs live.
+
+    Why: participants differ by channel offsets, trends and gains as much as
+    the classes differ, and a pooled scaler cannot remove that. Each
+    session's features are z-scored by running statistics of that session
+    alone: an expanding mean/variance from the session start (the baseline),
+    blending into an exponentially weighted one with time constant ``tau_s``
+    (tracks slow drift). A window's statistics include itself and earlier
+    windows only, and the weights are by elapsed time, so stride-1 (live)
+    and stride-5 (training) streams get nearly the same statistics.
+    """
+
+    method: str = "session_causal"  # session_causal | none
+    tau_s: float = 120.0
+    clip: float = 8.0
+
+    def __post_init__(self):
+        if self.method not in NORMALISERS:
+            raise FeatureError(f"normaliser 'method' must be one of {list(NORMALISERS)}, got {self.method!r}")
+        if not self.tau_s > 0 or not self.clip > 0:
+            raise FeatureError(f"normaliser 'tau_s' and 'clip' must be > 0, got {self.tau_s}, {self.clip}")
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "tau_s": self.tau_s, "clip": self.clip}
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "NormaliserSpec":
+        d = d or {"method": "none"}
+        unknown = set(d) - {"method", "tau_s", "clip"}
+        if unknown:
+            raise FeatureError(f"normaliser: unknown field(s) {sorted(unknown)}")
+        return cls(**d)
+
+    @property
+    def spec_id(self) -> str:
+        blob = json.dumps(self.to_dict(), sort_keys=True).encode()
+        return "sn1-" + hashlib.sha256(blob).hexdigest()[:12]
+
+
+NO_NORMALISER = NormaliserSpec("none")
+SESSION_CAUSAL = NormaliserSpec()
+# Off by default: on the default synthetic passive set, LOPO binary macro-F1 is 0.754 raw and 0.713
+# session_causal (ternary 0.484 / 0.478); see docs/results/decoders/README.md.
+DEFAULT_NORMALISER = NO_NORMALISER
+
+
+class SessionNormaliser:
+    """Running per-feature statistics of one session/stream; ``__call__`` normalises causally.
+
+    A window whose end time is not after the last one seen (a re-sent or
+    out-of-order window) is normalised with the current statistics and does
+    not update them.
+    """
+
+    def __init__(self, spec: NormaliserSpec = SESSION_CAUSAL):
+        self.spec = spec
+        self.mean = self.var = None
+        self.t_first = self.t_last = None
+        self.n = 0
+
+    def update(self, x: np.ndarray, t: float) -> None:
+        x = np.asarray(x, dtype=np.float64)
+        if self.mean is None:
+            self.mean, self.var, self.t_first, self.t_last, self.n = x.copy(), np.zeros_like(x), t, t, 1
+            return
+        dt = t - self.t_last
+        if not dt > 0:
+            return
+        elapsed = self.t_last - self.t_first + dt
+        w = max(dt / (elapsed + dt), 1.0 - np.exp(-dt / self.spec.tau_s))  # expanding, then exponential
+        d = x - self.mean
+        self.mean = self.mean + w * d
+        self.var = (1.0 - w) * (self.var + w * d * d)
+        self.t_last, self.n = t, self.n + 1
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        if self.spec.method == "none":
+            return x
+        if self.mean is None:
+            return np.zeros_like(x)
+        scale = np.sqrt(self.var) + 1e-6 * (np.abs(self.mean) + 1e-12)
+        z = np.where(self.var > 0, (x - self.mean) / scale, 0.0)
+        return np.clip(z, -self.spec.clip, self.spec.clip)
+
+    def __call__(self, x: np.ndarray, t: float) -> np.ndarray:
+        """Update with this window (time t, seconds) and return its normalised features."""
+        if self.spec.method == "none":
+            return np.asarray(x, dtype=np.float64)
+        self.update(x, t)
+        return self.transform(x)
+
+
+def normalise_session(features: np.ndarray, end_time: np.ndarray, spec: NormaliserSpec = SESSION_CAUSAL) -> np.ndarray:
+    """Causally normalised features (N, F) of ONE session's windows, in time order of ``end_time``."""
+    features = np.asarray(features, dtype=np.float64)
+    if spec.method == "none" or len(features) == 0:
+        return features.copy()
+    order = np.argsort(end_time, kind="stable")
+    norm = SessionNormaliser(spec)
+    out = np.empty_like(features)
+    for i in order:
+        out[i] = norm(features[i], float(end_time[i]))
+    return out
+
+
+def normalise_windows(ws: "WindowSet", spec: NormaliserSpec = SESSION_CAUSAL) -> "WindowSet":
+    """A copy of ``ws`` whose features are normalised session by session (``normalise_session``)."""
+    out = ws.subset(np.ones(len(ws), bool))
+    for key in np.unique(ws.session.astype(str)) if len(ws) else []:
+        m = ws.session.astype(str) == key
+        out.features[m] = normalise_session(ws.features[m], ws.end_time[m], spec)
+    return out

@@ -2,6 +2,7 @@
 
     python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--label-strength X] [--seed N]
     python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
+        [--fitting in_sample crossfit calibrated]   (lopo: one table per fitting mode, per participant)
     python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
     python -m neuroloop_nodes.decoders.cli info DATASET
 
@@ -53,11 +54,19 @@ def _load(a):
     return ds
 
 
+def _normaliser(a):
+    from neuroloop_nodes.data.features import NormaliserSpec
+
+    return NormaliserSpec(a.normaliser)
+
+
 def _cmd_evaluate(a) -> int:
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
 
     ds = _load(a)
-    ws = dataset_windows(ds, stride=a.stride)
+    ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
+    if a.scheme == "lopo":
+        return _evaluate_fitting(a, ds, ws)
     rows = []
     for g in a.granularity:
         t0 = time.perf_counter()
@@ -80,15 +89,50 @@ def _cmd_evaluate(a) -> int:
     return 0
 
 
+def _evaluate_fitting(a, ds, ws) -> int:
+    """One table per fitting mode: per participant macro-F1 / R2 on the windows that mode scores."""
+    from neuroloop_nodes.decoders.crossfit import evaluate_fitting
+
+    out = {}
+    for mode in a.fitting:
+        res = {g: evaluate_fitting(ws, g, mode, a.calibration_fraction, progress=not a.quiet) for g in a.granularity}
+        out[mode] = res
+        print(f"\n{a.task} | fitting {mode}{' (leaky: replication only)' if mode == 'in_sample' else ''}"
+              f"{f' (calibration: first {a.calibration_fraction:.0%} of each session)' if mode == 'calibrated' else ''}"
+              f" | {len(ws)} windows, {len(set(ws.participant))} participants{' | SYNTHETIC data' if ds.synthetic else ''}")
+        head = "".join(f"{g[:4] + (' R2' if g == 'continuous' else ' macroF1'):>15}" for g in a.granularity)
+        print(f"{'participant':<12}{head}")
+        pids = sorted({p for r in res.values() for p in r["participants"]})
+        key = lambda g: "r2" if g == "continuous" else "f1_macro"  # noqa: E731
+        for pid in pids + ["pooled", "min"]:
+            cells = []
+            for g in a.granularity:
+                r = res[g]
+                if pid == "pooled":
+                    v = r["pooled"][key(g)]
+                elif pid == "min":
+                    v = min(m[key(g)] for m in r["participants"].values())
+                else:
+                    v = r["participants"].get(pid, {}).get(key(g), float("nan"))
+                cells.append(f"{v:>15.3f}")
+            print(f"{pid:<12}{''.join(cells)}")
+        bal = "  ".join(f"{g} {res[g]['pooled']['balanced_accuracy']:.3f}" for g in a.granularity if g != "continuous")
+        if bal:
+            print(f"{'balAcc':<12}{bal}")
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=2, default=str))
+    return 0
+
+
 def _cmd_train(a) -> int:
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
     from neuroloop_nodes.decoders.registry import create
 
     ds = _load(a)
-    ws = dataset_windows(ds, stride=a.stride)
+    ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
     g = a.granularity[0]
     r = cross_validate(ws, g, a.scheme, progress=not a.quiet)
-    dec = create("mlp", granularity=g)
+    dec = create("mlp", granularity=g, normaliser=_normaliser(a))  # recorded: the node normalises the same way
     dec.fit(ws.features, ws.labels[g], groups=ws.participant)
     dec.metrics = {f"{a.scheme}_cv": r.pooled}
     dec.trained_on = sorted(set(ws.participant.tolist()))
@@ -123,6 +167,12 @@ def build_parser() -> argparse.ArgumentParser:
                         default=["binary", "ternary", "continuous"] if name != "train" else ["binary"])
         sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
+        sp.add_argument("--normaliser", choices=["none", "session_causal"], default="none",
+                        help="label-free per-session feature normalisation (data/features.py)")
+        if name == "evaluate":
+            sp.add_argument("--fitting", nargs="+", choices=["in_sample", "crossfit", "calibrated"],
+                            default=["in_sample", "crossfit", "calibrated"], help="(lopo) fitting modes to report")
+            sp.add_argument("--calibration-fraction", type=float, default=0.3)
         if name == "train":
             sp.add_argument("--out", required=True, help="artifact path without suffix")
         sp.set_defaults(func=func)

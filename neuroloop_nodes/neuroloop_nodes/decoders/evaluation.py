@@ -17,18 +17,25 @@ import numpy as np
 from sklearn.metrics import balanced_accuracy_score, f1_score, mean_absolute_error, r2_score
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
 
-from neuroloop_nodes.data.features import WindowSet, make_windows
+from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset
 from neuroloop_nodes.types import Granularity
 
 
-def dataset_windows(dataset: Dataset, stride: int = 5, labelled_only: bool = True) -> WindowSet:
-    """All windows of a loaded dataset (never crossing a session), with labels of their last sample."""
+def dataset_windows(dataset: Dataset, stride: int = 5, labelled_only: bool = True,
+                    normaliser: NormaliserSpec = DEFAULT_NORMALISER) -> WindowSet:
+    """All windows of a loaded dataset (never crossing a session), with labels of their last sample.
+
+    Features are normalised per session by ``normaliser`` (label-free, causal; default on) over
+    ALL of the session's windows in time order, before unlabelled ones are dropped, as live.
+    """
     parts = []
     for s in dataset.sessions:
         ws = make_windows(s.times, s.values, stride=stride, sample_labels=s.sample_labels,
                           sample_episode=s.sample_episode, participant=s.participant, condition=s.condition,
                           session=s.key)
+        if len(ws):
+            ws.features = normalise_session(ws.features, ws.end_time, normaliser)
         if labelled_only and len(ws):
             ws = ws.subset(np.isfinite(ws.labels["binary"]))
         parts.append(ws)

@@ -11,6 +11,12 @@ about 80 % of the time on unseen people; the argmax class is unchanged. For
 the regressor, confidence is 1 - held-out mean absolute error (one number
 per model; the learner derives its own from the error estimate).
 
+Inputs: features of ``feature_spec``, normalised per session by
+``normaliser`` (data/features.py; recorded in the artifact). A decoder with
+a session normaliser decodes feature vectors its caller normalised with the
+session's running statistics (crossfit, decoder node); a raw window alone
+cannot be normalised, so ``decode(window)`` refuses it.
+
 Classes are balanced by oversampling in ``fit`` (active sessions are mostly
 "not optimal"); otherwise the MLP learns the majority class.
 """
@@ -35,7 +41,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec, compute_features
+from neuroloop_nodes.data.features import DEFAULT_SPEC, NO_NORMALISER, FeatureSpec, NormaliserSpec, compute_features
 from neuroloop_nodes.decoders.registry import DecodeResult, register
 from neuroloop_nodes.types import Granularity
 
@@ -88,14 +94,21 @@ class MLPDecoder:
     name = "mlp"
 
     def __init__(self, granularity: Granularity | str = Granularity.BINARY, config: MLPConfig | None = None,
-                 feature_spec: FeatureSpec = DEFAULT_SPEC):
+                 feature_spec: FeatureSpec = DEFAULT_SPEC, normaliser: NormaliserSpec = NO_NORMALISER):
         self.granularity = Granularity(granularity)
+        self.normaliser = normaliser
         self.config = config or MLPConfig()
         self.feature_spec = feature_spec
         self.model = None
         self.regression_confidence = float("nan")
         self.metrics: dict = {}
         self.trained_on: list[str] = []
+
+    @property
+    def input_spec_id(self) -> str:
+        """What the model's input means: the feature spec, plus the normaliser if any."""
+        fs = self.feature_spec.spec_id
+        return fs if self.normaliser.method == "none" else f"{fs}+{self.normaliser.spec_id}"
 
     @property
     def n_classes(self) -> int:
@@ -127,6 +140,8 @@ class MLPDecoder:
             split = GroupShuffleSplit(n_splits=1, test_size=self.config.calibration_fraction,
                                       random_state=self.config.seed)
             tr, cal = next(split.split(X, y, groups))
+            if self.granularity is not Granularity.CONTINUOUS and len(np.unique(y[tr])) < len(np.unique(y)):
+                tr, cal = np.arange(len(y)), None  # the held-out groups took a class away: no temperature scaling
         else:
             tr = np.arange(len(y))
         is_clf = self.granularity is not Granularity.CONTINUOUS
@@ -167,6 +182,10 @@ class MLPDecoder:
         x = np.asarray(x, dtype=np.float64)
         spec = self.feature_spec
         if x.ndim == 3:
+            if self.normaliser.method != "none":
+                raise ValueError(f"this decoder takes features normalised per session ({self.normaliser.to_dict()}); "
+                                 "normalise with data.features.SessionNormaliser and pass features (N, "
+                                 f"{spec.n_features}), not raw windows")
             return compute_features(x, spec)
         if x.ndim == 2 and x.shape[1] == spec.n_features:
             if not np.all(np.isfinite(x)):
@@ -217,6 +236,8 @@ class MLPDecoder:
             "config": self.config.to_dict(),
             "feature_spec": self.feature_spec.to_dict(),
             "feature_spec_id": self.feature_spec.spec_id,
+            "normaliser": self.normaliser.to_dict(),
+            "input_spec_id": self.input_spec_id,
             "metrics": self.metrics,
             "trained_on": self.trained_on,
             "versions": {"python": platform.python_version(), "numpy": np.__version__,
@@ -244,7 +265,12 @@ class MLPDecoder:
         if meta.get("versions", {}).get("scikit-learn") != sklearn.__version__:
             warnings.warn(f"{meta_path}: trained with scikit-learn {meta.get('versions', {}).get('scikit-learn')}, "
                           f"running {sklearn.__version__}", stacklevel=2)
-        dec = cls(meta["granularity"], MLPConfig.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]))
+        try:
+            norm = NormaliserSpec.from_dict(meta.get("normaliser"))
+        except ValueError as exc:
+            raise ArtifactError(f"{meta_path}: field 'normaliser': {exc}") from None
+        dec = cls(meta["granularity"], MLPConfig.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]),
+                  norm)
         blob = joblib.load(model_path)
         dec.model, dec.regression_confidence = blob["model"], blob["regression_confidence"]
         dec.metrics, dec.trained_on = meta.get("metrics", {}), meta.get("trained_on", [])

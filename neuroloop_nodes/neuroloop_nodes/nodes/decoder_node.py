@@ -2,7 +2,13 @@
 
 The decoder comes from the pluggable registry (``decoder`` parameter; "mlp"
 loads a trained artifact), so a real-time decoder replaces the MLP without
-touching any other node. Decoder noise (label flip with probability
+touching any other node. If the artifact was trained on session-normalised
+features (its ``normaliser``, data/features.py), the node keeps one causal
+``SessionNormaliser`` per stream (participant, interaction task) and
+normalises each window's features with it in arrival order, exactly as the
+offline cross-fitting does; a window that already carries normalised
+features (``feature_spec_id`` = the artifact's ``input_spec_id``; the
+simulated participant's re-sent recorded windows) is used as it is. Decoder noise (label flip with probability
 ``noise_tau``, or Gaussian noise on the continuous error) is seeded.
 """
 
@@ -59,6 +65,9 @@ class DecoderNode(Node):
         if got != c.granularity:
             raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but artifact {c.artifact} decodes {got!r}")
         self.spec = self.decoder.feature_spec
+        self.normaliser_spec = getattr(self.decoder, "normaliser", None)
+        self.input_spec_id = getattr(self.decoder, "input_spec_id", self.spec.spec_id)
+        self.normalisers: dict = {}  # (participant, interaction_task) -> SessionNormaliser
         self.decoder_id = f"{c.decoder}:{c.artifact.rsplit('/', 1)[-1]}"
         self.n_decoded = self.n_rejected = 0
         self.pub = self.create_publisher(NeuralFeedback, TOPIC_FEEDBACK, TRAINING_DATA)
@@ -66,7 +75,26 @@ class DecoderNode(Node):
         self.get_logger().info(f"ready: {self.decoder_id} ({got}), noise_tau {c.noise_tau}, feature spec {self.spec.spec_id}")
 
     def _input(self, w: FnirsWindow) -> np.ndarray:
-        """The features to decode; raises ValueError naming the field that is wrong."""
+        """The (normalised, if the decoder wants it) features to decode; ValueError names the wrong field."""
+        from neuroloop_nodes.data.features import SessionNormaliser, compute_features
+
+        normalise = self.normaliser_spec is not None and self.normaliser_spec.method != "none"
+        if normalise and len(w.features) and w.feature_spec_id == self.input_spec_id:
+            x = np32(w.features).astype(np.float64)  # normalised at the source
+            if x.size != self.spec.n_features:
+                raise ValueError(f"field 'features' has {x.size} values, feature spec {self.spec.spec_id} has {self.spec.n_features}")
+            if not np.all(np.isfinite(x)):
+                raise ValueError("window contains NaN or inf")
+            return x
+        x = self._raw_input(w)
+        x = x if x.ndim == 1 else compute_features(x.astype(np.float64), self.spec)
+        if normalise:
+            key = (w.participant, int(w.interaction_task))
+            norm = self.normalisers.setdefault(key, SessionNormaliser(self.normaliser_spec))
+            x = norm(x, w.header.stamp.sec + w.header.stamp.nanosec * 1e-9)
+        return x
+
+    def _raw_input(self, w: FnirsWindow) -> np.ndarray:
         if self.config.use_window_features and len(w.features) and w.feature_spec_id == self.spec.spec_id:
             x = np32(w.features)
             if x.size != self.spec.n_features:
