@@ -155,3 +155,28 @@ def test_lopo_above_chance(small_dataset):
     assert len(r.folds) == 3 and {f["group"] for f in r.folds} == {"001", "002", "003"}
     r = cross_validate(windows, "ternary", "episode")
     assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"]
+
+
+def test_lda_decoder_is_a_drop_in_decoder(windows, tmp_path):
+    from neuroloop_nodes.decoders.lda import LDAConfig, LDADecoder
+
+    assert "lda" in registry.available()
+    for g in ("binary", "ternary", "continuous"):
+        dec = registry.create("lda", granularity=g)
+        assert isinstance(dec, LDADecoder)
+        dec.fit(windows.features, windows.labels[g], groups=windows.participant)
+        cls, conf, proba, err = dec.decode_batch(windows.samples[:20])  # raw windows, same features as training
+        assert cls.shape == conf.shape == err.shape == (20,)
+        if g == "continuous":
+            assert np.all((err >= 0) & (err <= 1)) and np.all(cls == -1)
+        else:
+            assert proba.shape == (20, Granularity(g).n_classes) and np.allclose(proba.sum(1), 1, atol=1e-5)
+            assert set(np.unique(cls)) <= set(range(Granularity(g).n_classes)) and np.all(conf >= 1 / proba.shape[1] - 1e-6)
+        dec.save(tmp_path / g)
+        loaded = registry.load_artifact(tmp_path / g)
+        assert isinstance(loaded, LDADecoder) and loaded.config == dec.config
+        np.testing.assert_array_equal(loaded.decode_batch(windows.features[:20])[0], cls)
+    with pytest.raises(ValueError, match="shrinkage"):
+        LDAConfig(shrinkage="lots")
+    r = cross_validate(windows, "binary", "lopo", decoder="lda")
+    assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"] + 0.05

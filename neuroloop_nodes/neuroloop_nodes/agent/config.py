@@ -275,6 +275,8 @@ class DemoConfig(ConfigSection):
     fitting: str = "crossfit"
     # label-free per-session feature normalisation before decoding (data/features.py): none | session_causal
     normaliser: str = "none"
+    # source = dataset: the registered decoder that decodes the demonstrations: mlp (the paper's) | lda
+    decoder: str = "mlp"
 
     def validate(self) -> None:
         _choice("demos.source", self.source, ("dataset", "expert", "none"))
@@ -283,6 +285,7 @@ class DemoConfig(ConfigSection):
         _range("demos.noise_tau", self.noise_tau, 0.0, 1.0)
         _choice("demos.fitting", self.fitting, ("in_sample", "crossfit", "calibrated"))
         _choice("demos.normaliser", self.normaliser, ("none", "session_causal"))
+        _choice("demos.decoder", self.decoder, ("mlp", "lda"))
         _range("demos.n_expert_episodes", self.n_expert_episodes, 1, 1_000_000)
         _range("demos.finetune_threshold", self.finetune_threshold, 0.0, 1.0)
 

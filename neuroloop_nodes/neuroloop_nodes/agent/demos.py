@@ -9,7 +9,7 @@
                       labels and a *synthetic* noisy feedback (for tests and
                       smoke runs only; not a decoder's output).
 With ``demos.cache_file`` set, decoded demonstrations are cached in a pickle
-keyed by (dataset, task, granularity, noise_tau, fitting, normaliser, seed) and reused by later
+keyed by (dataset, task, granularity, noise_tau, fitting, normaliser, decoder, seed) and reused by later
 runs (decoding cross-fits one MLP per participant).
 """
 
@@ -95,6 +95,8 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         key["fitting"] = demo_cfg.fitting
     if demo_cfg.normaliser != "none":
         key["normaliser"] = demo_cfg.normaliser
+    if demo_cfg.decoder != "mlp":
+        key["decoder"] = demo_cfg.decoder
     cache = Path(demo_cfg.cache_file) if demo_cfg.cache_file else None
     if cache is not None and cache.is_file():
         with open(cache, "rb") as f:
@@ -108,7 +110,7 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
 
     demos = decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,
                                   noise_tau=demo_cfg.noise_tau, seed=seed, fitting=demo_cfg.fitting,
-                                  normaliser=NormaliserSpec(demo_cfg.normaliser))
+                                  normaliser=NormaliserSpec(demo_cfg.normaliser), decoder=demo_cfg.decoder)
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         tmp = cache.with_name(cache.name + ".tmp")

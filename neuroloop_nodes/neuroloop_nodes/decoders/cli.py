@@ -70,7 +70,7 @@ def _cmd_evaluate(a) -> int:
     rows = []
     for g in a.granularity:
         t0 = time.perf_counter()
-        r = cross_validate(ws, g, a.scheme, progress=not a.quiet)
+        r = cross_validate(ws, g, a.scheme, decoder=a.decoder, progress=not a.quiet)
         rows.append((g, r, time.perf_counter() - t0))
     print(f"\n{a.task} | {a.scheme} CV | {len(ws)} windows, {len(set(ws.participant))} participants"
           f"{' | SYNTHETIC data' if ds.synthetic else ''}")
@@ -95,9 +95,9 @@ def _evaluate_fitting(a, ds, ws) -> int:
 
     out = {}
     for mode in a.fitting:
-        res = {g: evaluate_fitting(ws, g, mode, a.calibration_fraction, progress=not a.quiet) for g in a.granularity}
+        res = {g: evaluate_fitting(ws, g, mode, a.calibration_fraction, decoder=a.decoder, progress=not a.quiet) for g in a.granularity}
         out[mode] = res
-        print(f"\n{a.task} | fitting {mode}{' (leaky: replication only)' if mode == 'in_sample' else ''}"
+        print(f"\n{a.task} | {a.decoder} | fitting {mode}{' (leaky: replication only)' if mode == 'in_sample' else ''}"
               f"{f' (calibration: first {a.calibration_fraction:.0%} of each session)' if mode == 'calibrated' else ''}"
               f" | {len(ws)} windows, {len(set(ws.participant))} participants{' | SYNTHETIC data' if ds.synthetic else ''}")
         head = "".join(f"{g[:4] + (' R2' if g == 'continuous' else ' macroF1'):>15}" for g in a.granularity)
@@ -131,8 +131,8 @@ def _cmd_train(a) -> int:
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
     g = a.granularity[0]
-    r = cross_validate(ws, g, a.scheme, progress=not a.quiet)
-    dec = create("mlp", granularity=g, normaliser=_normaliser(a))  # recorded: the node normalises the same way
+    r = cross_validate(ws, g, a.scheme, decoder=a.decoder, progress=not a.quiet)
+    dec = create(a.decoder, granularity=g, normaliser=_normaliser(a))  # recorded: the node normalises the same way
     dec.fit(ws.features, ws.labels[g], groups=ws.participant)
     dec.metrics = {f"{a.scheme}_cv": r.pooled}
     dec.trained_on = sorted(set(ws.participant.tolist()))
@@ -167,6 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
                         default=["binary", "ternary", "continuous"] if name != "train" else ["binary"])
         sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
+        sp.add_argument("--decoder", choices=["mlp", "lda"], default="mlp", help="registered decoder to evaluate/train")
         sp.add_argument("--normaliser", choices=["none", "session_causal"], default="none",
                         help="label-free per-session feature normalisation (data/features.py)")
         if name == "evaluate":

@@ -147,6 +147,7 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
     """
     from tqdm.auto import tqdm
 
+    from neuroloop_nodes.decoders.lda import LDAConfig
     from neuroloop_nodes.decoders.mlp import MLPConfig
 
     g = Granularity(granularity)
@@ -156,6 +157,8 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
     ds = data if isinstance(data, Dataset) else load_dataset(data, task)
     if decoder == "mlp" and "config" not in decoder_kwargs:
         decoder_kwargs["config"] = MLPConfig(seed=seed)
+    elif decoder == "lda" and "config" not in decoder_kwargs:
+        decoder_kwargs["config"] = LDAConfig(seed=seed)
     ws = dataset_windows(ds, stride=train_stride, normaliser=normaliser)
     participants = sorted({s.participant for s in ds.sessions})
     if len(participants) < 2 and fitting != "in_sample":

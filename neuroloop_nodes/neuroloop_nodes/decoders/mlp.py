@@ -92,12 +92,13 @@ class MLPDecoder:
     """An MLP decoder for one granularity; ``decode`` works one window at a time."""
 
     name = "mlp"
+    config_class = MLPConfig
 
-    def __init__(self, granularity: Granularity | str = Granularity.BINARY, config: MLPConfig | None = None,
+    def __init__(self, granularity: Granularity | str = Granularity.BINARY, config: ConfigSection | None = None,
                  feature_spec: FeatureSpec = DEFAULT_SPEC, normaliser: NormaliserSpec = NO_NORMALISER):
         self.granularity = Granularity(granularity)
         self.normaliser = normaliser
-        self.config = config or MLPConfig()
+        self.config = config or self.config_class()
         self.feature_spec = feature_spec
         self.model = None
         self.regression_confidence = float("nan")
@@ -269,7 +270,7 @@ class MLPDecoder:
             norm = NormaliserSpec.from_dict(meta.get("normaliser"))
         except ValueError as exc:
             raise ArtifactError(f"{meta_path}: field 'normaliser': {exc}") from None
-        dec = cls(meta["granularity"], MLPConfig.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]),
+        dec = cls(meta["granularity"], cls.config_class.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]),
                   norm)
         blob = joblib.load(model_path)
         dec.model, dec.regression_confidence = blob["model"], blob["regression_confidence"]

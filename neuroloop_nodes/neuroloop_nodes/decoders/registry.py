@@ -57,7 +57,7 @@ def register(name: str, factory: Callable[..., Any] | None = None):
 
 
 def _ensure_builtin() -> None:
-    from neuroloop_nodes.decoders import mlp  # noqa: F401  (registers "mlp")
+    from neuroloop_nodes.decoders import lda, mlp  # noqa: F401  (register "lda", "mlp")
 
 
 def available() -> list[str]:
