@@ -180,3 +180,28 @@ def test_lda_decoder_is_a_drop_in_decoder(windows, tmp_path):
         LDAConfig(shrinkage="lots")
     r = cross_validate(windows, "binary", "lopo", decoder="lda")
     assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"] + 0.05
+
+
+def test_third_party_decoder_plugs_in_through_an_entry_point(tmp_path, monkeypatch):
+    """A package installed beside NeuroLoop adds a decoder by declaring an entry point only."""
+    import sys
+
+    pkg = tmp_path / "site"
+    (pkg / "nl_plugin_demo").mkdir(parents=True)
+    (pkg / "nl_plugin_demo" / "__init__.py").write_text(
+        "class Threshold:\n    name = 'threshold-demo'\n    def __init__(self, granularity='binary'):\n"
+        "        self.granularity = granularity\n")
+    dist = pkg / "nl_plugin_demo-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: nl-plugin-demo\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[neuroloop.decoders]\nthreshold-demo = nl_plugin_demo:Threshold\n"
+                                          "broken-demo = nl_plugin_demo:Missing\n")
+    monkeypatch.syspath_prepend(str(pkg))
+    monkeypatch.setattr(registry, "_plugins_loaded", False)
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    with pytest.warns(UserWarning, match="decoder plugin 'broken-demo'.*failed to load"):
+        names = registry.available()
+    assert "threshold-demo" in names and "broken-demo" not in names and {"mlp", "lda"} <= set(names)
+    dec = registry.create("threshold-demo", granularity="ternary")
+    assert type(dec).__module__ == "nl_plugin_demo" and dec.granularity == "ternary"
+    sys.modules.pop("nl_plugin_demo", None)

@@ -5,6 +5,12 @@ decoders by name, so a real-time decoder (e.g. over Lab Streaming Layer) can
 be added with ``register("lsl", LslDecoder)`` without touching them. Any
 registered class must offer the ``Decoder`` protocol below; artifacts store
 their registry name, so ``load_artifact`` finds the class again.
+
+Third-party decoders plug in without editing NeuroLoop: a package installed
+beside it declares an entry point in the ``neuroloop.decoders`` group, e.g.
+in its pyproject.toml ``[project.entry-points."neuroloop.decoders"]
+mydec = "mypkg.decoder:MyDecoder"``; the entry point's name is the decoder
+name (``decoder: mydec``) and its object the factory.
 """
 
 from __future__ import annotations
@@ -56,8 +62,29 @@ def register(name: str, factory: Callable[..., Any] | None = None):
     return _do(factory) if factory is not None else _do
 
 
+ENTRY_POINT_GROUP = "neuroloop.decoders"
+_plugins_loaded = False
+
+
 def _ensure_builtin() -> None:
+    global _plugins_loaded
     from neuroloop_nodes.decoders import lda, mlp  # noqa: F401  (register "lda", "mlp")
+
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _REGISTRY:
+            continue  # a built-in or an explicit register() wins
+        try:
+            _REGISTRY[ep.name] = ep.load()
+        except Exception as exc:  # a broken plugin must not take the built-in decoders down
+            import warnings
+
+            warnings.warn(f"decoder plugin {ep.name!r} ({ep.value}, entry point group {ENTRY_POINT_GROUP!r}) "
+                          f"failed to load: {exc!r}", stacklevel=2)
 
 
 def available() -> list[str]:
