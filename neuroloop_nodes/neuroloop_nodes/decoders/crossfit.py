@@ -33,7 +33,7 @@ from neuroloop_nodes.data.demonstrations import load_demonstrations
 from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset, load_dataset
 from neuroloop_nodes.decoders.evaluation import dataset_windows
-from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
+from neuroloop_nodes.decoders.noise import apply_noise
 from neuroloop_nodes.decoders.registry import create
 from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTask
 
@@ -201,13 +201,7 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
                 out.append((ep, fb))
     # noise after decoding, in a fixed order so results depend only on seed
     out.sort(key=lambda pair: pair[0].episode_id)
-    sigma = noise_tau if regressor_noise_sigma is None else regressor_noise_sigma
-    for _, fb in out:
-        if g is Granularity.CONTINUOUS:
-            has = np.isfinite(fb.error_estimate)
-            fb.error_estimate[has] = perturb_errors(fb.error_estimate[has], sigma, rng).astype(np.float32)
-        elif noise_tau > 0:
-            fb.predicted_class = flip_labels(fb.predicted_class, g.n_classes, noise_tau, rng)
+    out = apply_noise(out, noise_tau, rng, regressor_noise_sigma)
     return out
 
 

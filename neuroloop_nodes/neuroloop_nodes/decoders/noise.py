@@ -31,3 +31,28 @@ def perturb_errors(errors: np.ndarray, sigma: float, rng: np.random.Generator) -
         raise ValueError(f"regressor noise sigma must be >= 0, got {sigma}")
     e = np.asarray(errors, dtype=np.float64)
     return np.clip(e + rng.normal(0.0, sigma, e.shape), 0.0, 1.0) if sigma > 0 else e.copy()
+
+
+def apply_noise(pairs: list, tau: float, rng: np.random.Generator, sigma: float | None = None) -> list:
+    """(Episode, Feedback) pairs with decoder noise on copies of their feedback, in list order.
+
+    Classifiers: labels flipped w.p. ``tau``; continuous: N(0, sigma^2) on the error estimate
+    (``sigma`` defaults to ``tau``). The one place this loop lives: the cross-fitting, the sweep
+    trials and the decoder node (one window at a time, same primitives) all add noise this way.
+    """
+    from neuroloop_nodes.types import Feedback, Granularity
+
+    sigma = tau if sigma is None else sigma
+    out = []
+    for ep, fb in pairs:
+        if fb is None:
+            out.append((ep, fb))
+            continue
+        cls, err = fb.predicted_class.copy(), None if fb.error_estimate is None else fb.error_estimate.copy()
+        if Granularity(fb.granularity) is Granularity.CONTINUOUS:
+            has = np.isfinite(err)
+            err[has] = perturb_errors(err[has], sigma, rng).astype(np.float32)
+        elif tau > 0:
+            cls = flip_labels(cls, Granularity(fb.granularity).n_classes, tau, rng)
+        out.append((ep, Feedback(fb.granularity, cls, fb.confidence.copy(), err)))
+    return out

@@ -105,24 +105,9 @@ def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log
 
 def apply_noise(pairs: list, tau: float, rng) -> list:
     """The trial's decoder noise on (copies of) decoded pairs, as decode_demonstrations applies it."""
-    import numpy as np
+    from neuroloop_nodes.decoders.noise import apply_noise as _apply
 
-    from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
-    from neuroloop_nodes.types import Feedback, Granularity
-
-    out = []
-    for ep, fb in pairs:
-        if fb is None:
-            out.append((ep, fb))
-            continue
-        cls, err = fb.predicted_class.copy(), None if fb.error_estimate is None else fb.error_estimate.copy()
-        if fb.granularity is Granularity.CONTINUOUS:
-            has = np.isfinite(err)
-            err[has] = perturb_errors(err[has], tau, rng).astype(np.float32)
-        elif tau > 0:
-            cls = flip_labels(cls, fb.granularity.n_classes, tau, rng)
-        out.append((ep, Feedback(fb.granularity, cls, fb.confidence.copy(), err)))
-    return out
+    return _apply(pairs, tau, rng)
 
 
 def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | None:
