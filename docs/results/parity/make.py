@@ -35,12 +35,14 @@ VARIANTS = {
     "ref-qaug-oracle-binary-tdper": ("q_augmentation_oracle", "reference profile but priority_mode=td, alpha 0.6"),
     "ref-qaug-shuffled-binary": ("q_augmentation_shuffled", "reference profile, cross-fitted decoder, labels shuffled"),
     "ref-qaug-calibrated-binary": ("q_augmentation", "reference profile, calibrated binary decoder"),
+    "ref-qaug-lda-binary": ("q_augmentation_crossfit_lda", "reference profile, cross-fitted shrinkage-LDA binary decoder"),
     "ref-all-decoded-binary": ("all", "reference profile, cross-fitted binary decoder"),
     "ref-none": ("none", "pure online, no demonstrations"),
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
     "ours-baseline": ("baseline", "neuroloop profile"),
 }
-IN_PARITY = {"ref-baseline", "ref-qaug-insample-binary", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary"}
+IN_PARITY = {"ref-baseline", "ref-qaug-insample-binary", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary",
+             "ref-qaug-lda-binary"}
 # variant -> (condition, labels) of the effect table (the reference profile, binary labels)
 EFFECT = {"ref-baseline": ("baseline", "none"), "ref-qaug-decoded-binary": ("q_augmentation", "decoded"),
           "ref-qaug-calibrated-binary": ("q_augmentation", "decoded"),

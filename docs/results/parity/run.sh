@@ -9,8 +9,10 @@ cd "$(dirname "$0")/../../.."
 name=$1; seed=$2; gran=$3; shift 3
 out=runs/parity/$name-s$seed
 mkdir -p "$out" runs/parity/cache
-tag=crossfit  # decoded demonstrations are cached per fitting mode
+tag=crossfit  # decoded demonstrations are cached per fitting mode (and decoder, when not the MLP)
 for a in "$@"; do [[ "$a" == demos.fitting=* ]] && tag="${a#demos.fitting=}"; done
+for a in "$@"; do [[ "$a" == demos.decoder=* && "$a" != demos.decoder=mlp ]] && dec="-${a#demos.decoder=}"; done
+tag="$tag${dec:-}"
 PYTHONPATH=neuroloop_nodes exec .venv/bin/python -m neuroloop_nodes.agent.cli train --out "$out" --no-progress \
   --schedule paper --set total_steps="${TOTAL_STEPS:-500000}" --set seed="$seed" --set torch_threads=1 \
   --set demos.dataset_dir=data/synthetic --set demos.task=passive --set demos.granularity="$gran" \
