@@ -1,0 +1,1 @@
+"""Window sources: where fNIRS windows come from (a recording, a live LSL stream)."""

@@ -1,0 +1,140 @@
+"""Player -> LSL -> window source, as real processes, inside a network namespace of their own.
+
+The namespace holds only a loopback interface, so nothing LSL sends can leave the machine even
+if a configuration were wrong; the configuration itself is checked on the host's interfaces by
+benchmarks/lsl_network_check.py.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from neuroloop_nodes.data.features import make_windows
+from neuroloop_nodes.data.loader import load_dataset
+
+pytest.importorskip("pylsl")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _netns_prefix():
+    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
+        return None
+    probe = subprocess.run(["unshare", "--net", "true"], capture_output=True)
+    return ["unshare", "--net"] if probe.returncode == 0 else None
+
+
+def _run_in_netns(script: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    prefix = _netns_prefix()
+    if prefix is None:
+        if os.environ.get("CI"):
+            pytest.fail("LSL tests need root and unshare (a private network namespace); CI has both")
+        pytest.skip("LSL tests run in a private network namespace: needs root, unshare and ip")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))
+    env.pop("LSLAPICFG", None)
+    cmd = prefix + ["sh", "-c", f'ip link set lo up && exec "{sys.executable}" -c "$0"', script]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+CONSUMER = textwrap.dedent("""
+    import json, os, subprocess, sys, time
+    from neuroloop_nodes.sources.lsl import WindowSource
+    args = json.loads(os.environ["NL_TEST_ARGS"])
+    def player():
+        return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", args["dataset"],
+                                 "--participant", "001", "--condition", args["condition"], "--rate", "20",
+                                 "--burst", "7", "--name", args["name"]])
+    p = player()
+    src = WindowSource(name=args["name"], resolve_timeout_s=20)
+    wins, restarted = [], False
+    while True:
+        wins += src.poll(0.2)
+        if p.poll() is not None:
+            if args.get("restart") and not restarted:
+                time.sleep(3.0)  # the device disappears, then comes back
+                p, restarted = player(), True
+                continue
+            wins += src.poll(1.0)
+            break
+    print(json.dumps({"end": [w.end_time for w in wins], "features": [w.features.tolist() for w in wins],
+                      "segments": [w.segment for w in wins], "gaps": src.gaps, "samples": src.samples}))
+""")
+
+
+@pytest.fixture(scope="module")
+def session(small_dataset):
+    ds = load_dataset(small_dataset[0], "passive")
+    s = next(s for s in ds.sessions if s.participant == "001")
+    return small_dataset[0], s
+
+
+def _consume(dataset, condition, name, restart=False):
+    os.environ["NL_TEST_ARGS"] = json.dumps({"dataset": str(dataset), "condition": condition, "name": name,
+                                             "restart": restart})
+    try:
+        r = _run_in_netns(CONSUMER)
+    finally:
+        os.environ.pop("NL_TEST_ARGS", None)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_lsl_windows_equal_the_offline_windows(session):
+    dataset, s = session
+    off = make_windows(s.times, s.values, stride=5)
+    got = _consume(dataset, s.condition, "nl-test-equal")
+    end, feat = np.array(got["end"]), np.array(got["features"])
+    assert got["samples"] == len(s.times) and got["gaps"] == 0
+    assert abs(len(end) - len(off)) <= 1 and len(off) > 20
+    n = min(len(end), len(off))
+    shift = end[:n] - off.end_time[:n]  # the LSL clock is the recording clock plus one constant
+    assert np.ptp(shift) < 1e-4
+    scale = off.features.std(axis=0) + 1e-12
+    assert np.max(np.abs(feat[:n] - off.features[:n]) / scale) < 1e-2
+
+
+def test_player_restart_reconnects_and_no_window_spans_the_gap(session):
+    dataset, s = session
+    got = _consume(dataset, s.condition, "nl-test-restart", restart=True)
+    off = make_windows(s.times, s.values, stride=5)
+    assert got["gaps"] >= 1 and got["samples"] == 2 * len(s.times)  # reconnected: the second run arrived whole
+    seg = np.array(got["segments"])
+    assert set(seg.tolist()) >= {0, 1}
+    assert abs(int(np.sum(seg == seg.max())) - len(off)) <= 1  # the new segment is cut like a fresh session
+
+
+def test_wrong_stream_is_refused_with_what_it_offered(session):
+    dataset, s = session
+    script = textwrap.dedent("""
+        import subprocess, sys
+        from neuroloop_nodes.data.features import FeatureSpec
+        from neuroloop_nodes.sources.lsl import LslError, WindowSource
+        p = subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", sys.argv[1],
+                              "--participant", "001", "--condition", sys.argv[2], "--rate", "50", "--name", "nl-test-wrong"])
+        spec = FeatureSpec(channels=("a", "b"))
+        try:
+            WindowSource(name="nl-test-wrong", spec=spec, resolve_timeout_s=20)
+        except LslError as e:
+            print("REFUSED", e)
+        try:
+            WindowSource(name="nl-test-absent", resolve_timeout_s=1)
+        except LslError as e:
+            print("ABSENT", e)
+        p.kill()
+    """)
+    prefix = _netns_prefix()
+    if prefix is None:
+        pytest.skip("needs a private network namespace")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))
+    r = subprocess.run(prefix + ["sh", "-c", f'ip link set lo up && exec "{sys.executable}" -c "$0" "$1" "$2"',
+                                 script, str(dataset), s.condition], capture_output=True, text=True, timeout=90, env=env)
+    assert "REFUSED LSL stream 'nl-test-wrong' offers 8 channels" in r.stdout, r.stdout + r.stderr[-2000:]
+    assert "expects 2 channels ['a', 'b']" in r.stdout
+    assert "ABSENT no LSL stream named 'nl-test-absent'" in r.stdout
