@@ -6,6 +6,7 @@
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
 #   ./nl doctor             exchange every message type between two processes
 #   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
+#   ./nl lsl list | play DATASET     LSL streams visible here; stream a recorded session (loopback only)
 #   ./nl setup              only the set-up
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -59,11 +60,15 @@ case "$cmd" in
   run|launch|doctor|bag)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
+  lsl)
+    activate
+    cd "$ROOT"
+    exec "$VENV/bin/python" -m neuroloop_nodes.sources.lsl "$@" ;;
   decoders|learn|sweep)
     activate
     cd "$ROOT"
     mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo agent.cli ;; sweep) echo experiments.cli ;; esac)
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
-  help|-h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' ;;
+  help|-h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//' ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;
 esac
