@@ -37,7 +37,7 @@ def config_path() -> Path:
     """The project's loopback-only liblsl configuration (source tree or installed share/)."""
     here = Path(__file__).resolve()
     for cand in (here.parents[2] / "config" / "lsl_api.cfg",  # source checkout: neuroloop_nodes/config
-                 here.parents[4] / "share" / "neuroloop_nodes" / "config" / "lsl_api.cfg"):  # installed
+                 here.parents[5] / "share" / "neuroloop_nodes" / "config" / "lsl_api.cfg"):  # colcon install
         if cand.is_file():
             return cand
     raise LslError("config/lsl_api.cfg (NeuroLoop's loopback-only LSL configuration) not found; "
