@@ -8,7 +8,13 @@ Layout under a dataset root (the real repository keeps it under
     TaskData/PID_COND_MMDDYY.pickle              the robot episodes
 
 PID is a 3-digit participant id, COND two letters (R = robot domain; W =
-watch/passive, P = play/active). Quirks handled here: nanosecond naive
+watch/passive, P = play/active). MMDDYY is month, day, year
+(``002_FW_091424`` = 14 Sep 2024). The public dataset also names
+FilteredData files ``PID_processed_COND.csv`` and adds suffixes
+(``008_FW_processed_o.csv``, ``013_processed_FW_b.csv``); both spellings are
+read. A file in one of the three directories whose name matches no pattern,
+or whose condition is not a robot-domain one, is listed in ``skipped`` with
+the reason, never dropped silently. Quirks handled here: nanosecond naive
 timestamps, ``pid`` zero-padded in FilteredData but not in LabeledData,
 numpy-repr array strings with embedded newlines, duplicate files for one
 session (picked deterministically, the choice reported), and the per-session
@@ -20,13 +26,14 @@ column; ``load_dataset`` keeps the valid sessions and lists what it skipped.
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from neuroloop_nodes.data.features import CHANNELS
+from neuroloop_nodes.data.features import CHANNELS, DEFAULT_SPEC
 from neuroloop_nodes.types import InteractionTask
 
 CONDITIONS = {"RW": InteractionTask.PASSIVE, "RP": InteractionTask.ACTIVE}
@@ -34,8 +41,37 @@ LABEL_COLUMNS = {"continuous": "continuous_optimal", "binary": "binary_optimal",
 SYNTHETIC_MARKER = "SYNTHETIC_DATASET.json"
 
 _FILTERED_RE = re.compile(r"^(\d{3})_([A-Z]{2})_processed(.*)\.csv$")
+_FILTERED_ALT_RE = re.compile(r"^(\d{3})_processed_([A-Z]{2})(.*)\.csv$")  # PID_processed_COND[suffix].csv
 _LABELED_RE = re.compile(r"^(\d{3})_([A-Z]{2})_LabeledData(.*)\.csv$")
 _TASK_RE = re.compile(r"^(\d{3})_([A-Z]{2})_(\d{6})(.*)\.pickle$")
+
+
+def parse_filtered_name(name: str) -> tuple[str, str, str] | None:
+    """(pid, condition, suffix) of a FilteredData file name in either spelling, or None.
+
+    ``PID_COND_processed[suffix].csv`` and ``PID_processed_COND[suffix].csv``
+    (both occur in the public fNIRS2RL repository); the suffix is what
+    follows the standard name (``_o``, ``_b``, `` (1)``), '' if nothing.
+    """
+    m = _FILTERED_RE.match(name) or _FILTERED_ALT_RE.match(name)
+    return (m.group(1), m.group(2), m.group(3)) if m else None
+
+
+def taskdata_date(name: str):
+    """The recording date in a TaskData file name ``PID_COND_MMDDYY.pickle`` (a ``datetime.date``).
+
+    MMDDYY is month, day, two-digit year: ``002_FW_091424.pickle`` is 14 Sep 2024.
+    Raises ValueError naming the file when the six digits are not a valid MMDDYY date.
+    """
+    import datetime
+
+    m = _TASK_RE.match(name)
+    if not m:
+        raise ValueError(f"{name}: not a TaskData file name (PID_COND_MMDDYY.pickle)")
+    try:
+        return datetime.datetime.strptime(m.group(3), "%m%d%y").date()
+    except ValueError:
+        raise ValueError(f"{name}: '{m.group(3)}' is not a valid MMDDYY date (month, day, year)") from None
 
 
 class DataFormatError(ValueError):
@@ -124,19 +160,31 @@ def _pick(paths: list[Path], kind: str, notes: list[str], prefer_date: str | Non
     if len(paths) == 1:
         return paths[0]
     def rank(p: Path):
-        m = (_TASK_RE if kind == "TaskData" else _FILTERED_RE if kind == "FilteredData" else _LABELED_RE).match(p.name)
-        suffix = m.group(m.lastindex) if m else p.name
-        date_ok = prefer_date is not None and kind == "TaskData" and m and m.group(3) == prefer_date
+        if kind == "FilteredData":
+            parsed = parse_filtered_name(p.name)
+            suffix, date_ok = (parsed[2] if parsed else p.name), False
+        else:
+            m = (_TASK_RE if kind == "TaskData" else _LABELED_RE).match(p.name)
+            suffix = m.group(m.lastindex) if m else p.name
+            date_ok = prefer_date is not None and kind == "TaskData" and m and m.group(3) == prefer_date
         return (suffix == "", bool(date_ok), p.name)
     chosen = max(paths, key=rank)
     notes.append(f"{kind}: {len(paths)} files for one session ({', '.join(p.name for p in sorted(paths))}); using {chosen.name}")
     return chosen
 
 
-def _index_files(root: Path) -> dict[str, dict[str, list[Path]]]:
+_PATTERNS = {
+    "FilteredData": "PID_COND_processed.csv or PID_processed_COND.csv",
+    "LabeledData": "PID_COND_LabeledData.csv",
+    "TaskData": "PID_COND_MMDDYY.pickle",
+}
+
+
+def _index_files(root: Path, unmatched: list[tuple[str, str]] | None = None) -> dict[str, dict[str, list[Path]]]:
+    """Session key -> kind -> files; every other file in the three directories goes to ``unmatched``."""
     found: dict[str, dict[str, list[Path]]] = {}
     dirs = {
-        "FilteredData": (root / "fNIRS" / "FilteredData", _FILTERED_RE),
+        "FilteredData": (root / "fNIRS" / "FilteredData", None),
         "LabeledData": (root / "fNIRS" / "LabeledData", _LABELED_RE),
         "TaskData": (root / "TaskData", _TASK_RE),
     }
@@ -146,9 +194,16 @@ def _index_files(root: Path) -> dict[str, dict[str, list[Path]]]:
         if not d.is_dir():
             continue
         for p in sorted(d.iterdir()):
-            m = rx.match(p.name)
-            if m:
-                found.setdefault(f"{m.group(1)}_{m.group(2)}", {}).setdefault(kind, []).append(p)
+            if rx is None:
+                parsed = parse_filtered_name(p.name)
+                key = f"{parsed[0]}_{parsed[1]}" if parsed else None
+            else:
+                m = rx.match(p.name)
+                key = f"{m.group(1)}_{m.group(2)}" if m else None
+            if key is not None:
+                found.setdefault(key, {}).setdefault(kind, []).append(p)
+            elif unmatched is not None and not p.name.startswith(".") and p.is_file():
+                unmatched.append((str(p.relative_to(root)), f"file name matches no {kind} pattern ({_PATTERNS[kind]})"))
     return found
 
 
@@ -264,30 +319,38 @@ def estimate_clock_offset(labeled: pd.DataFrame | None, fnirs_times: np.ndarray 
     Preferred: the median of (fNIRS time - task time) over LabeledData rows,
     each of which pairs an fNIRS sample with the task step nearest in time
     (the median ignores the up-to-one-step jitter of that pairing; about
-    +100.7 s for 002_RW). Fallback without LabeledData: the first fNIRS
-    sample marked TASK_BEGIN minus the first task timestamp (within about
-    one burst gap, ~1 s). None if neither is available.
+    +100.7 s for 002_RW; it differs per session: +87.6 s, -2.4 s, -0.06 s
+    were measured on other real sessions). Fallback without LabeledData:
+    the first fNIRS sample marked TASK_BEGIN minus the first task timestamp
+    (within about one burst gap, ~1 s). When no sample is marked TASK_BEGIN
+    (some real files hold ``0`` in MARKER) the first fNIRS sample is used
+    and the method says so. None if neither is available.
     """
     if labeled is not None and len(labeled):
         d = labeled["_t_fnirs"].to_numpy() - labeled["_t_task"].to_numpy()
         return float(np.median(d)), f"median of LabeledData time - dateTimestamps over {len(d)} rows"
     if fnirs_times is not None and task_first_time is not None:
-        i = 0
-        if fnirs_markers is not None:
-            hits = np.flatnonzero(fnirs_markers.astype(str).str.contains("TASK_BEGIN", na=False).to_numpy())
-            if len(hits):
-                i = int(hits[0])
-        return float(fnirs_times[i] - task_first_time), "first TASK_BEGIN fNIRS sample - first task timestamp"
+        if fnirs_markers is None:
+            return (float(fnirs_times[0] - task_first_time),
+                    "first fNIRS sample - first task timestamp (no MARKER column)")
+        hits = np.flatnonzero(fnirs_markers.astype(str).str.contains("TASK_BEGIN", na=False).to_numpy())
+        if len(hits):
+            return (float(fnirs_times[int(hits[0])] - task_first_time),
+                    "first TASK_BEGIN fNIRS sample - first task timestamp")
+        seen = sorted({str(v) for v in fnirs_markers.head(10000).tolist()})
+        shown = ", ".join(repr(v) for v in seen[:5]) + (", ..." if len(seen) > 5 else "")
+        return (float(fnirs_times[0] - task_first_time),
+                f"first fNIRS sample - first task timestamp (no sample marked TASK_BEGIN; MARKER holds {shown})")
     return None, "unavailable"
 
 
 def load_session(filtered: Path, labeled: Path | None = None, task: Path | None = None,
                  notes: list[str] | None = None) -> Session:
     """Load and validate one session; raise DataFormatError on the first problem."""
-    m = _FILTERED_RE.match(Path(filtered).name)
-    if not m:
-        raise DataFormatError(filtered, "file name is not PID_COND_processed.csv")
-    pid, cond = m.group(1), m.group(2)
+    parsed = parse_filtered_name(Path(filtered).name)
+    if not parsed:
+        raise DataFormatError(filtered, f"file name is not {_PATTERNS['FilteredData']}")
+    pid, cond, _ = parsed
     times, values, fdf = read_filtered(filtered, expect_pid=pid)
     labels = {g: np.full(len(times), np.nan) for g in LABEL_COLUMNS}
     episode = np.full(len(times), -1, np.int64)
@@ -315,6 +378,12 @@ def load_session(filtered: Path, labeled: Path | None = None, task: Path | None 
         task_first = td.first_time
         synthetic = td.synthetic
     offset, method = estimate_clock_offset(ldf, times, fdf.get("MARKER"), task_first)
+    if ldf is None and task_first is not None and not method.startswith("first TASK_BEGIN"):
+        session_notes.append(f"clock offset from the first fNIRS sample, not a TASK_BEGIN marker: {method}")
+    duration = float(times[-1] - times[0])
+    if duration < DEFAULT_SPEC.window_seconds:
+        session_notes.append(f"{Path(filtered).name}: {len(times)} samples over {duration:.2f} s, shorter than one "
+                             f"{DEFAULT_SPEC.window_seconds:.2f}-s window: it yields no windows")
     if "synthetic" in fdf.columns:
         synthetic = True
     return Session(pid, cond, Path(filtered), Path(labeled) if labeled else None, Path(task) if task else None,
@@ -334,11 +403,18 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
     task = InteractionTask(task)
     conds = [c for c, t in CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
     want = None if participants is None else {str(p).zfill(3) for p in participants}
-    index = _index_files(root)
     sessions, skipped, notes = [], [], []
+    index = _index_files(root, unmatched=skipped)
     for key in sorted(index):
         pid, cond = key.split("_")
-        if cond not in conds or (want is not None and pid not in want):
+        if want is not None and pid not in want:
+            continue
+        if cond not in CONDITIONS:
+            names = ", ".join(p.name for ps in index[key].values() for p in ps)
+            skipped.append((key, f"condition {cond} is not a robot-domain condition "
+                                 f"({', '.join(CONDITIONS)}); files: {names}"))
+            continue
+        if cond not in conds:
             continue
         files = index[key]
         if "FilteredData" not in files:
@@ -365,7 +441,10 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
             skipped.append((key, str(exc)))
             continue
         sessions.append(s)
-        notes += [f"{key}: {n}" for n in snotes]
+        notes += [f"{key}: {n}" for n in s.notes]
+        if len(s.times) and s.times[-1] - s.times[0] < DEFAULT_SPEC.window_seconds:
+            warnings.warn(f"{key}: session {s.filtered_path.name} is shorter than one "
+                          f"{DEFAULT_SPEC.window_seconds:.2f}-s window and yields no windows", stacklevel=2)
     if want is not None:
         missing = sorted(want - {s.participant for s in sessions} - {k.split("_")[0] for k, _ in skipped})
         skipped += [(p, f"no {'/'.join(conds)} files") for p in missing]

@@ -53,11 +53,33 @@ def _load(a):
     return ds
 
 
+def _check_groups(ds, ws, scheme: str, dataset: str) -> None:
+    """Exit 2 with what is missing when the windows cannot be cross-validated (fewer than 2 groups)."""
+    import numpy as np
+
+    if scheme == "lopo":
+        groups, what = sorted(set(ws.participant.tolist())), "participants"
+    else:
+        groups = sorted(set(np.char.add(ws.session.astype(str), np.char.add("#", ws.episode.astype(str))).tolist()))
+        what = "episodes"
+    if len(groups) >= 2:
+        return
+    have = {str(k) for k in ws.session.tolist()}
+    empty = [s.key for s in ds.sessions if s.key not in have]
+    counts = ", ".join(f"{g}: {int((ws.participant == g).sum())} windows" for g in sorted(set(ws.participant.tolist())))
+    print(f"error: {scheme} cross-validation needs windows from at least 2 {what}; {dataset} gives "
+          f"{len(groups)} ({counts or 'no labelled windows at all'})"
+          + (f"; sessions with no labelled windows: {', '.join(empty)} (shorter than one window or unlabelled)"
+             if empty else ""), file=sys.stderr)
+    raise SystemExit(2)
+
+
 def _cmd_evaluate(a) -> int:
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
 
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride)
+    _check_groups(ds, ws, a.scheme, a.dataset)
     rows = []
     for g in a.granularity:
         t0 = time.perf_counter()
@@ -86,6 +108,7 @@ def _cmd_train(a) -> int:
 
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride)
+    _check_groups(ds, ws, a.scheme, a.dataset)
     g = a.granularity[0]
     r = cross_validate(ws, g, a.scheme, progress=not a.quiet)
     dec = create("mlp", granularity=g)
@@ -141,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     except DataFormatError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except SystemExit as exc:  # a subcommand's clear error (already printed): its exit code
+        return exc.code if isinstance(exc.code, int) else 2
 
 
 def generate_main() -> int:
