@@ -3,7 +3,8 @@
     python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--label-strength X] [--seed N]
     python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
     python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
-    python -m neuroloop_nodes.decoders.cli info DATASET
+    python -m neuroloop_nodes.decoders.cli info DATASET|ARTIFACT
+    python -m neuroloop_nodes.decoders.cli inspect ARTIFACT
 
 Each subcommand is also a console-script-ready function: ``generate_main``,
 ``evaluate_main``, ``train_main``; ``main`` dispatches the subcommands.
@@ -120,9 +121,65 @@ def _cmd_train(a) -> int:
     return 0
 
 
+def _is_artifact(path: str) -> bool:
+    p = Path(path)
+    if p.is_dir():
+        return False
+    return p.suffix in (".json", ".joblib") or p.with_suffix(".json").is_file() or p.with_suffix(".joblib").is_file()
+
+
 def _cmd_info(a) -> int:
+    if _is_artifact(a.dataset):
+        return _inspect(a.dataset)
     _load(a)
     return 0
+
+
+def _inspect(path: str) -> int:
+    """What a decoder artifact holds, and whether this build can load it (exit 2 if not, with the reason)."""
+    from neuroloop_nodes.data.features import DEFAULT_SPEC
+    from neuroloop_nodes.decoders import registry
+
+    meta_path, model_path = registry.artifact_paths(path)
+    size = lambda q: f"{q.stat().st_size} bytes" if q.exists() else "MISSING"  # noqa: E731
+    print(f"artifact:      {meta_path.with_suffix('')}")
+    print(f"files:         {meta_path.name} ({size(meta_path)}), {model_path.name} ({size(model_path)})")
+    try:
+        _, meta = registry.read_artifact_meta(path)
+    except (OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    spec = meta.get("feature_spec") or {}
+    print(f"decoder:       {meta.get('decoder')} ({meta.get('granularity')}), artifact version "
+          f"{meta.get('artifact_version', '?')}")
+    same = meta.get("feature_spec_id") == DEFAULT_SPEC.spec_id
+    print(f"feature spec:  {meta.get('feature_spec_id')} ({len(spec.get('channels', []))} channels x "
+          f"{len(spec.get('stats', []))} stats, {spec.get('window_samples')} samples at {spec.get('sample_rate_hz')} Hz); "
+          f"{'matches this build' if same else 'this build computes ' + DEFAULT_SPEC.spec_id}")
+    if "config" in meta:
+        print(f"config:        {json.dumps(meta['config'], sort_keys=True)}")
+    trained = meta.get("trained_on") or []
+    print(f"trained on:    {len(trained)} participant(s){': ' + ', '.join(map(str, trained)) if trained else ''}")
+    for k in ("dataset", "task", "synthetic_data"):
+        if k in meta:
+            print(f"{k + ':':<15}{meta[k]}")
+    for name, m in (meta.get("metrics") or {}).items():
+        shown = {k: round(v, 3) if isinstance(v, float) else v for k, v in (m.items() if isinstance(m, dict) else [])}
+        print(f"metrics {name}: {json.dumps(shown) if shown else m}")
+    if meta.get("versions"):
+        print(f"versions:      {', '.join(f'{k} {v}' for k, v in meta['versions'].items())}")
+    try:
+        dec = registry.load_artifact(path)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"loads:         NO", flush=True)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"loads:         yes ({type(dec).__name__}, {dec.granularity.value})")
+    return 0
+
+
+def _cmd_inspect(a) -> int:
+    return _inspect(a.artifact)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -135,9 +192,12 @@ def build_parser() -> argparse.ArgumentParser:
     gp.add_argument("--stamping", choices=["episode", "from_peak"], default=None)
     gp.add_argument("--seed", type=int, default=0)
     gp.set_defaults(func=_cmd_generate)
+    ip = sub.add_parser("inspect", help="what a decoder artifact holds and whether it loads")
+    ip.add_argument("artifact", help="artifact path (with or without .joblib/.json)")
+    ip.set_defaults(func=_cmd_inspect)
     for name, func, helptext in (("evaluate", _cmd_evaluate, "grouped CV metrics table"),
                                  ("train", _cmd_train, "train on all data, save an artifact"),
-                                 ("info", _cmd_info, "load and report a dataset")):
+                                 ("info", _cmd_info, "load and report a dataset (or inspect an artifact)")):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("dataset")
         sp.add_argument("--task", choices=["passive", "active", "pooled"], default="passive")

@@ -73,15 +73,69 @@ def create(name: str, **kwargs):
     return _REGISTRY[name](**kwargs)
 
 
-def load_artifact(path: str | Path, feature_spec=None):
-    """Load a saved decoder of any registered kind (the JSON metadata names it)."""
-    _ensure_builtin()
-    meta_path = Path(path).with_suffix(".json")
+def artifact_paths(path: str | Path) -> tuple[Path, Path]:
+    """(<base>.json, <base>.joblib) of an artifact given as its base, its .json or its .joblib."""
+    base = Path(path).with_suffix("")  # the convention MLPDecoder.save/load use
+    return base.with_suffix(".json"), base.with_suffix(".joblib")
+
+
+def read_artifact_meta(path: str | Path) -> tuple[Path, dict]:
+    """An artifact's JSON metadata, checked; every error names the file and the field.
+
+    Refuses a file that is not valid JSON (a truncated copy), that is not an
+    object, or whose ``feature_spec`` no longer hashes to its
+    ``feature_spec_id`` (the spec was edited but the id was not: the id the
+    loader checks would not describe the features the model was trained on).
+    """
+    from neuroloop_nodes.decoders.mlp import ArtifactError
+
+    meta_path, _ = artifact_paths(path)
     try:
-        meta = json.loads(meta_path.read_text())
+        text = meta_path.read_text()
     except FileNotFoundError:
         raise FileNotFoundError(f"decoder artifact metadata not found: {meta_path}") from None
+    try:
+        meta = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{meta_path}: not valid JSON ({exc}; {len(text)} bytes: truncated or corrupt?); "
+                            "copy the artifact again or retrain") from None
+    if not isinstance(meta, dict):
+        raise ArtifactError(f"{meta_path}: expected a JSON object, got {type(meta).__name__}")
+    if "feature_spec" in meta or "feature_spec_id" in meta:
+        from neuroloop_nodes.data.features import FeatureSpec
+
+        try:
+            spec = FeatureSpec.from_dict(meta["feature_spec"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ArtifactError(f"{meta_path}: field 'feature_spec' is missing or malformed ({exc!r})") from None
+        if spec.spec_id != meta.get("feature_spec_id"):
+            raise ArtifactError(
+                f"{meta_path}: field 'feature_spec' hashes to {spec.spec_id!r} but field 'feature_spec_id' is "
+                f"{meta.get('feature_spec_id')!r}: the metadata was edited after training; refusing it "
+                "(retrain the decoder, or restore the original .json)")
+    return meta_path, meta
+
+
+def load_artifact(path: str | Path, feature_spec=None):
+    """Load a saved decoder of any registered kind (the JSON metadata names it).
+
+    Errors name the file: a missing or truncated ``.json`` / ``.joblib``, an
+    unknown decoder name, a feature spec whose id does not match its content
+    or this build's spec.
+    """
+    _ensure_builtin()
+    from neuroloop_nodes.decoders.mlp import ArtifactError
+
+    meta_path, model_path = artifact_paths(path)
+    _, meta = read_artifact_meta(path)
     name = meta.get("decoder")
     if name not in _REGISTRY:
         raise KeyError(f"{meta_path}: field 'decoder' is {name!r}; registered: {', '.join(sorted(_REGISTRY))}")
-    return _REGISTRY[name].load(path, feature_spec=feature_spec)
+    try:
+        return _REGISTRY[name].load(path, feature_spec=feature_spec)
+    except (ArtifactError, FileNotFoundError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # noqa: BLE001 - a truncated or corrupt model file: say which file
+        raise ArtifactError(f"{model_path}: cannot load the decoder model ({type(exc).__name__}: {exc}); "
+                            f"the file ({model_path.stat().st_size if model_path.exists() else 0} bytes) is "
+                            "truncated or corrupt: copy the artifact again or retrain") from exc
