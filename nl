@@ -5,6 +5,7 @@
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
 #   ./nl doctor             exchange every message type between two processes
+#   ./nl bag info|play|recover BAG   like `ros2 bag`: inspect, replay, complete a cut-off bag
 #   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
 #   ./nl setup              only the set-up
 set -euo pipefail
@@ -64,6 +65,6 @@ case "$cmd" in
     cd "$ROOT"
     mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo agent.cli ;; sweep) echo experiments.cli ;; esac)
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
-  help|-h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' ;;
+  help|-h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0" ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;
 esac

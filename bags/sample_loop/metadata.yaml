@@ -12,8 +12,8 @@ rosbag2_bagfile_information:
       type: neuroloop_msgs/msg/FnirsWindow
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 1000
         reliability: reliable
         durability: transient_local
         deadline:
@@ -34,8 +34,8 @@ rosbag2_bagfile_information:
       type: neuroloop_msgs/msg/Episode
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 1000
         reliability: reliable
         durability: transient_local
         deadline:
@@ -56,8 +56,8 @@ rosbag2_bagfile_information:
       type: neuroloop_msgs/msg/NeuralFeedback
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 1000
         reliability: reliable
         durability: transient_local
         deadline:
@@ -78,8 +78,8 @@ rosbag2_bagfile_information:
       type: neuroloop_msgs/msg/Episode
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 1000
         reliability: reliable
         durability: transient_local
         deadline:
@@ -100,8 +100,8 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 5
         reliability: best_effort
         durability: volatile
         deadline:
@@ -122,8 +122,8 @@ rosbag2_bagfile_information:
       type: neuroloop_msgs/msg/LearnerStatus
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 1
         reliability: reliable
         durability: transient_local
         deadline:
@@ -144,8 +144,8 @@ rosbag2_bagfile_information:
       type: neuroloop_msgs/msg/PolicyWeights
       serialization_format: cdr
       offered_qos_profiles:
-      - history: unknown
-        depth: 0
+      - history: keep_last
+        depth: 1
         reliability: reliable
         durability: transient_local
         deadline:
@@ -176,6 +176,9 @@ rosbag2_bagfile_information:
     neuroloop_recorder: '{"chunk_size": 65536, "compression": "zstd", "depth": 1000,
       "discovery_period_s": 0.5, "exclude": "^/(rosout|parameter_events)$", "flush_interval_s":
       0.5, "fsync": false, "keep_empty": false, "metadata_interval_s": 1.0, "output_dir":
-      "bags/run_20261213_131028", "overwrite": false, "progress_period_s": 5.0, "regex":
-      "", "topics": "all"}'
+      "bags/sample_loop", "output_dir_recorded": "bags/run_20261213_131028", "overwrite":
+      false, "progress_period_s": 5.0, "regex": "", "topics": "all"}'
+    sample_note: recorded as bags/run_20261213_131028 and moved here; this metadata.yaml's
+      QoS history/depth were filled in afterwards from nodes/qos.py (the MCAP channel
+      records keep what discovery reported)
   ros_distro: jazzy

@@ -261,8 +261,10 @@ def test_cli_bag_info_and_recover(tmp_path, typestore, definitions, capsys):
 
     w, _ = write_bag(tmp_path / "c", typestore, definitions, n=50, chunk_size=2048)
     data = (tmp_path / "c" / "c_0.mcap").read_bytes()  # a bag as a crash leaves it: chunks, no summary
+    meta = (tmp_path / "c" / "metadata.yaml").read_bytes()  # and metadata.yaml as the writer last wrote it
     w.close()
     (tmp_path / "c" / "c_0.mcap").write_bytes(data[: len(data) - 100])
+    (tmp_path / "c" / "metadata.yaml").write_bytes(meta)
     assert main(["bag", "info", str(tmp_path / "c")]) == 0
     out = capsys.readouterr().out
     assert "NOT FINISHED" in out and "bag recover" in out and "Topic: /t/FnirsWindow" in out

@@ -111,6 +111,7 @@ def test_recorder_records_every_type_and_two_readers_decode_it(start_node, tmp_p
         assert q.durability == ("transient_local" if k in ("PolicyWeights", "LearnerStatus") else "volatile")
         assert q.deadline_ns == 2**63 - 1  # the graph reports "infinite", stored as 9223372036 s 854775807 ns
     assert "neuroloop_recorder" in info.custom_data
+    assert json.loads(info.custom_data["neuroloop_recorder"])["output_dir"] == str(bag)  # where the bag really is
 
 
 def test_kill_9_recorder_leaves_a_readable_bag_and_recover_completes_it(start_node, tmp_path):
@@ -141,6 +142,8 @@ def test_kill_9_recorder_leaves_a_readable_bag_and_recover_completes_it(start_no
 
     report = recover(bag)
     assert not report.was_complete and report.messages == scan.message_count
+    assert {b.name for b in report.backups} == {"crash_0.mcap.orig", "metadata.yaml.orig"}  # nothing lost
+    assert not report.lost_vs_metadata
     with AnyReader([bag]) as ar:
         got = {}
         for con, _ts, raw in ar.messages():

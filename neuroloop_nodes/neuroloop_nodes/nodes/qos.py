@@ -23,3 +23,17 @@ TOPIC_WEIGHTS = "policy_weights"
 TOPIC_STATUS = "learner_status"
 TOPIC_JOINTS = "joint_states"
 SERVICE_EVALUATE = "evaluate"
+
+
+# What each of the graph's own publishers declares, by topic (relative name). The recorder
+# fills in history and depth from here, which DDS discovery does not carry
+# (recording/qos.py with_declared_history).
+DECLARED = {
+    TOPIC_WINDOWS: TRAINING_DATA,
+    TOPIC_FEEDBACK: TRAINING_DATA,
+    TOPIC_EPISODES: TRAINING_DATA,
+    TOPIC_DEMONSTRATIONS: TRAINING_DATA,
+    TOPIC_WEIGHTS: LATCHED,
+    TOPIC_STATUS: LATCHED,
+    TOPIC_JOINTS: VISUALISATION,
+}

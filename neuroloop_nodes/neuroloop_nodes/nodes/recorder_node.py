@@ -27,7 +27,7 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node, to_rclpy
 from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
 from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
-from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription
+from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription, with_declared_history
 
 
 @dataclass
@@ -94,16 +94,26 @@ class RecorderNode(Node):
         self.regex = re.compile(c.regex) if c.regex else None
         self.exclude = re.compile(c.exclude) if c.exclude else None
         try:
-            self.writer = BagWriter(output_path(c.output_dir, c.overwrite), chunk_size=c.chunk_size,
+            out = output_path(c.output_dir, c.overwrite)
+            # output_dir in custom_data: where the bag really is (a suffix may have been added)
+            settings = {**c.to_dict(), "output_dir": str(out)}
+            if str(out) != c.output_dir:
+                settings["output_dir_requested"] = c.output_dir
+            self.writer = BagWriter(out, chunk_size=c.chunk_size,
                                     compression=c.compression, flush_interval_s=c.flush_interval_s,
                                     metadata_interval_s=c.metadata_interval_s, fsync=c.fsync,
                                     overwrite=c.overwrite,
-                                    custom_data={"neuroloop_recorder": json.dumps(c.to_dict(), sort_keys=True)})
+                                    custom_data={"neuroloop_recorder": json.dumps(settings, sort_keys=True),
+                                                 "qos_history_depth": "of the graph's own topics: as their publishers declare "
+                                                 "them (nodes/qos.py); DDS discovery does not carry them"})
         except (BagError, OSError) as exc:
             raise ConfigError(f"cannot create the bag at '{c.output_dir}': {exc}") from None
         self.subs = {}
         self.skipped: set[str] = set()
         self.offered: dict[str, list[QosSpec]] = {}
+        from neuroloop_nodes.nodes.qos import DECLARED
+
+        self.declared = {k: QosSpec.from_rclpy(v) for k, v in DECLARED.items()}
         self.write_error = ""
         self.started = time.monotonic()
         self.last_progress = (self.started, 0)
@@ -128,8 +138,9 @@ class RecorderNode(Node):
             if not pubs:
                 continue  # QoS unknown until a publisher appears
             offered = []
+            declared = self.declared.get(name.lstrip("/"))
             for p in pubs:
-                q = QosSpec.from_rclpy(p.qos_profile)
+                q = with_declared_history(QosSpec.from_rclpy(p.qos_profile), declared)
                 if q not in offered:
                     offered.append(q)
             if name in self.subs:

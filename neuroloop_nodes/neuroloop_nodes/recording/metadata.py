@@ -20,6 +20,7 @@ from neuroloop_nodes.recording.qos import QosSpec, load_profiles
 
 VERSION = 9
 METADATA_FILE = "metadata.yaml"
+METADATA_MODE = 0o644  # as rosbag2 (and our .mcap writer) leave it
 
 
 @dataclass
@@ -130,11 +131,12 @@ class BagInfo:
 
 
 def write_metadata(bag_dir: Path | str, info: BagInfo, fsync: bool = False) -> Path:
-    """Atomically (re)write <bag_dir>/metadata.yaml: a reader never sees half a file."""
+    """Atomically (re)write <bag_dir>/metadata.yaml (mode 644): a reader never sees half a file."""
     bag_dir = Path(bag_dir)
     target = bag_dir / METADATA_FILE
     fd, tmp = tempfile.mkstemp(prefix=".metadata.", suffix=".yaml.tmp", dir=bag_dir)
     try:
+        os.fchmod(fd, METADATA_MODE)  # mkstemp makes 0600; a bag is shared like the .mcap beside it
         with os.fdopen(fd, "w") as fh:
             fh.write(info.to_yaml())
             if fsync:

@@ -114,6 +114,25 @@ class QosSpec:
 
 
 
+def with_declared_history(offered: QosSpec, declared: QosSpec | None) -> QosSpec:
+    """The offered profile with the history and depth its publisher declared, where discovery lost them.
+
+    DDS discovery does not carry history or depth: rclpy reports every
+    remote publisher as ``history: unknown, depth: 0`` (rosbag2 records just
+    that). For the graph's own topics the publishing code's profile is known
+    (``nodes/qos.py``); when it agrees with what was discovered (reliability
+    and durability) its history and depth are taken. Otherwise, or when
+    discovery did report a history, the offer is returned unchanged.
+    """
+    if declared is None or offered.history != "unknown":
+        return offered
+    if (offered.reliability, offered.durability) != (declared.reliability, declared.durability):
+        return offered
+    from dataclasses import replace
+
+    return replace(offered, history=declared.history, depth=int(declared.depth))
+
+
 def dump_profiles(profiles: list[QosSpec]) -> str:
     """The YAML text rosbag2 puts in an MCAP channel's ``offered_qos_profiles`` metadata."""
     if not profiles:

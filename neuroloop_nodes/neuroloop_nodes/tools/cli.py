@@ -173,7 +173,15 @@ def cmd_bag_info(ns: argparse.Namespace) -> int:
         print(f"  Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
               f"Serialization Format: {t.serialization_format} | QoS: {q}")
     if reader.info is not None and reader.info.message_count != scan.message_count:
-        print(f"note: metadata.yaml says {reader.info.message_count} messages (it lags a crashed writer)")
+        said, held = reader.info.message_count, scan.message_count
+        if said < held:
+            why = ("it lags the file: the writer rewrites it about once a second, and had not since its last chunk"
+                   if not scan.complete else "it lags the file")
+        else:
+            why = (f"MORE than the file holds ({said - held} messages missing from the file: it was cut after "
+                   f"the metadata was written, e.g. a truncated copy; `./nl bag recover` refuses to drop them "
+                   f"unless given --accept-loss)")
+        print(f"note: metadata.yaml says {said} messages, the file holds {held}: {why}")
     return 0
 
 
@@ -196,7 +204,7 @@ def cmd_bag_recover(ns: argparse.Namespace) -> int:
     from neuroloop_nodes.recording.bag import BagError, recover
 
     try:
-        report = recover(ns.bag, force=ns.force, keep_original=ns.keep_original)
+        report = recover(ns.bag, force=ns.force, keep_original=not ns.no_backup, accept_loss=ns.accept_loss)
     except (BagError, OSError) as exc:
         raise SystemExit(f"error: {exc}") from None
     print(report)
@@ -219,7 +227,11 @@ def add_bag_commands(sub) -> None:
     rc = bs.add_parser("recover", help="make a cut-off bag (writer crashed) complete again")
     rc.add_argument("bag")
     rc.add_argument("--force", action="store_true", help="rewrite even a complete bag")
-    rc.add_argument("--keep-original", action="store_true", help="keep the old file as *.mcap.orig")
+    rc.add_argument("--keep-original", action="store_true",
+                    help="(the default now) keep the old .mcap and metadata.yaml as *.orig before rewriting")
+    rc.add_argument("--no-backup", action="store_true", help="do not keep *.orig copies of what is rewritten")
+    rc.add_argument("--accept-loss", action="store_true",
+                    help="rewrite even when the file holds fewer messages than metadata.yaml counts")
     rc.set_defaults(func=cmd_bag_recover)
 
 
