@@ -19,6 +19,8 @@ frozen for that backward pass, which also saves a third of its cost).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import torch
 
@@ -66,6 +68,12 @@ class DDPG:
     def __init__(self, obs_dim: int, goal_dim: int, action_dim: int, max_action: float, cfg: DDPGConfig,
                  aug: AugmentationConfig | None = None, seed: int = 0) -> None:
         self.cfg = cfg
+        if cfg.precision == "bf16":
+            from neuroloop_nodes.agent.cpu import bf16_problem
+
+            why = bf16_problem()
+            if why is not None:
+                warnings.warn(f"parameter 'ddpg.precision' is bf16 but {why}", RuntimeWarning, stacklevel=2)
         self.aug = aug or AugmentationConfig()
         self.obs_dim, self.goal_dim, self.action_dim = obs_dim, goal_dim, action_dim
         self.max_action = float(max_action)

@@ -1,0 +1,216 @@
+"""DDPG by hand: the TD target (gamma, clip, where the Q bonus enters), the losses, the soft target
+update, the normaliser, exploration, and the bf16 capability check (detection mocked)."""
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from neuroloop_nodes.agent import cpu
+from neuroloop_nodes.agent.config import AugmentationConfig, DDPGConfig
+from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
+from neuroloop_nodes.agent.normaliser import Normaliser
+from neuroloop_nodes.agent.replay import Batch
+
+OBS, GOAL, ACT = 3, 2, 2
+
+
+def make(gamma=0.9, clip=True, condition="baseline", in_clip=False, beta_q=1.0, **kw):
+    cfg = DDPGConfig.from_dict(dict(actor_hidden=[4], critic_hidden=[4], gamma=gamma, clip_target=clip, **kw))
+    aug = AugmentationConfig.from_dict(dict(condition=condition, q_bonus_in_clip=in_clip, beta_q=beta_q))
+    return DDPG(OBS, GOAL, ACT, 1.0, cfg, aug, seed=0)
+
+
+def constant(critic, value):
+    """Make a critic output ``value`` for every input: last layer weights 0, bias = value."""
+    last = critic.net[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.fill_(value)
+
+
+def batch(reward, q_bonus=None, q_mask=None, weight=None):
+    n = len(reward)
+    rng = np.random.default_rng(0)
+    f = lambda *s: rng.normal(size=s).astype(np.float32)  # noqa: E731
+    return Batch(obs=f(n, OBS), goal=f(n, GOAL), action=np.clip(f(n, ACT), -1, 1), reward=np.asarray(reward, np.float32),
+                 next_obs=f(n, OBS), weight=np.ones(n, np.float32) if weight is None else np.asarray(weight, np.float32),
+                 index=np.arange(n), relabelled=np.zeros(n, bool),
+                 q_bonus=np.zeros(n, np.float32) if q_bonus is None else np.asarray(q_bonus, np.float32),
+                 q_mask=np.zeros(n, bool) if q_mask is None else np.asarray(q_mask, bool),
+                 next_goal_reached=np.zeros(n, bool))
+
+
+def test_td_target_gamma_and_clip_by_hand():
+    d = make(gamma=0.9)  # clip to [-1/(1-0.9), 0] = [-10, 0]
+    constant(d.critic_target, -4.0)  # Q'(s', pi'(s')) = -4 everywhere
+    constant(d.critic, -2.0)  # Q(s, a) = -2 before the step
+    td, m = d.update(batch([-1.0, -1.0, 0.0]))
+    y = np.array([-1 + 0.9 * -4, -1 + 0.9 * -4, 0 + 0.9 * -4])  # -4.6, -4.6, -3.6: inside the clip
+    np.testing.assert_allclose(td, np.abs(-2.0 - y), rtol=1e-6)
+    assert m["critic_loss"] == pytest.approx(np.mean((-2.0 - y) ** 2), rel=1e-6)
+    assert m["q_mean"] == pytest.approx(-2.0)
+    # gamma matters: the same batch with gamma 0.5 (clip [-2, 0])
+    d = make(gamma=0.5)
+    constant(d.critic_target, -1.0)
+    constant(d.critic, 0.0)
+    td, _ = d.update(batch([-1.0, 0.0]))
+    np.testing.assert_allclose(td, [1.5, 0.5], rtol=1e-6)  # y = -1.5, -0.5
+
+
+def test_clip_bounds_the_target_and_can_be_switched_off():
+    d = make(gamma=0.9)
+    constant(d.critic_target, -20.0)  # y = -1 - 18 = -19 -> clipped to -10
+    constant(d.critic, 0.0)
+    np.testing.assert_allclose(d.update(batch([-1.0]))[0], [10.0], rtol=1e-6)
+    d = make(gamma=0.9)
+    constant(d.critic_target, 5.0)  # y = 4.5 -> clipped to 0
+    constant(d.critic, 0.0)
+    np.testing.assert_allclose(d.update(batch([0.0]))[0], [0.0], atol=1e-7)
+    d = make(gamma=0.9, clip=False)
+    constant(d.critic_target, -20.0)
+    constant(d.critic, 0.0)
+    np.testing.assert_allclose(d.update(batch([-1.0]))[0], [19.0], rtol=1e-6)
+
+
+def test_q_bonus_after_the_clip_on_exactly_the_masked_transitions():
+    d = make(gamma=0.9, condition="q_augmentation", beta_q=1.0)
+    constant(d.critic_target, 0.0)  # y = r
+    constant(d.critic, 0.0)
+    # y = 0 (at the clip's top): a +1 bonus after the clip lifts it to 1; masked-out rows keep y
+    td, _ = d.update(batch([0.0, 0.0, -1.0, -1.0], q_bonus=[1.0, 1.0, -0.1, -0.1], q_mask=[True, False, True, False]))
+    np.testing.assert_allclose(td, [1.0, 0.0, 1.1, 1.0], rtol=1e-6)
+    # before the clip (the reference): the +1 on y = 0 is clipped away
+    d = make(gamma=0.9, condition="q_augmentation", in_clip=True)
+    constant(d.critic_target, 0.0)
+    constant(d.critic, 0.0)
+    td, _ = d.update(batch([0.0, -1.0], q_bonus=[1.0, -0.1], q_mask=[True, True]))
+    np.testing.assert_allclose(td, [0.0, 1.1], rtol=1e-6)
+    # beta_q scales (y + b)
+    d = make(gamma=0.9, condition="q_augmentation", beta_q=2.0)
+    constant(d.critic_target, 0.0)
+    constant(d.critic, 0.0)
+    np.testing.assert_allclose(d.update(batch([-1.0], q_bonus=[0.5], q_mask=[True]))[0], [1.0], rtol=1e-6)
+    # conditions without Q augmentation ignore the bonus even where masked
+    d = make(gamma=0.9, condition="reward")
+    constant(d.critic_target, 0.0)
+    constant(d.critic, 0.0)
+    np.testing.assert_allclose(d.update(batch([-1.0], q_bonus=[5.0], q_mask=[True]))[0], [1.0], rtol=1e-6)
+
+
+def test_importance_weights_scale_the_critic_loss():
+    d = make(gamma=0.9)
+    constant(d.critic_target, 0.0)
+    constant(d.critic, 0.0)
+    _, m = d.update(batch([-1.0, -2.0], weight=[1.0, 0.25]))
+    assert m["critic_loss"] == pytest.approx((1.0 * 1 + 0.25 * 4) / 2, rel=1e-6)
+
+
+def test_one_step_moves_the_critic_towards_the_target_and_leaves_targets_alone():
+    d = make(gamma=0.9, critic_lr=1e-2)
+    constant(d.critic_target, -4.0)
+    b = batch([-1.0] * 8)
+    targ_before = [p.clone() for p in d.critic_target.parameters()]
+    td0, _ = d.update(b)
+    td1, _ = d.update(b)
+    assert td1.mean() < td0.mean()
+    assert all(torch.equal(a, p) for a, p in zip(targ_before, d.critic_target.parameters()))
+    assert d.n_updates == 2
+
+
+def test_soft_target_update_is_polyak_averaging():
+    d = make(polyak=0.9)
+    with torch.no_grad():
+        for p in d.actor.parameters():
+            p.add_(1.0)
+        for p in d.critic.parameters():
+            p.mul_(3.0)
+    pairs = [(d.actor_target, d.actor), (d.critic_target, d.critic)]
+    before = [[(t.clone(), o.clone()) for t, o in zip(targ.parameters(), net.parameters())] for targ, net in pairs]
+    d.soft_update_targets()
+    for (targ, _), old in zip(pairs, before):
+        for t, (old_t, online) in zip(targ.parameters(), old):
+            torch.testing.assert_close(t, 0.9 * old_t + 0.1 * online)
+    d = make(polyak=1.0)  # polyak 1: targets never move
+    t0 = [p.clone() for p in d.actor_target.parameters()]
+    with torch.no_grad():
+        for p in d.actor.parameters():
+            p.add_(1.0)
+    d.soft_update_targets()
+    assert all(torch.equal(a, b) for a, b in zip(t0, d.actor_target.parameters()))
+
+
+def test_normaliser_statistics_eps_and_clip():
+    rng = np.random.default_rng(0)
+    n = Normaliser(3, eps=0.01, clip=5.0)
+    a, b = rng.normal(2.0, 3.0, (100, 3)), rng.normal(-1.0, 0.5, (50, 3))
+    n.update(a)
+    n.update(b)
+    both = np.concatenate([a, b])
+    np.testing.assert_allclose(n.mean, both.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(n.std, both.std(0), rtol=1e-4)  # population std over everything seen
+    x = both[:4]
+    np.testing.assert_allclose(n(x), np.clip((x - both.mean(0)) / both.std(0), -5, 5), rtol=1e-4, atol=1e-5)
+    assert np.all(n(np.full(3, 1e6)) == 5.0) and np.all(n(np.full(3, -1e6)) == -5.0)
+    torch.testing.assert_close(n(torch.as_tensor(x, dtype=torch.float32)), torch.as_tensor(n(x)))
+    c = Normaliser(2, eps=0.01)
+    c.update(np.ones((10, 2)))  # constant input: std floored at eps, not 0
+    np.testing.assert_allclose(c.std, 0.01, rtol=1e-6)
+    r = Normaliser(3)
+    r.load_state_dict(n.state_dict())
+    np.testing.assert_array_equal(r.mean, n.mean)
+    with pytest.raises(ValueError, match="size"):
+        Normaliser(4).load_state_dict(n.state_dict())
+
+
+def _policy(noise_eps, random_eps, rng, bias=0.0):
+    w = np.zeros((OBS + GOAL, ACT), np.float32)
+    layers = [(w, np.full(ACT, bias, np.float32))]
+    norms = (np.zeros(OBS, np.float32), np.ones(OBS, np.float32), np.zeros(GOAL, np.float32),
+             np.ones(GOAL, np.float32), 5.0)
+    return numpy_policy(layers, norms, 2.0, rng, noise_eps, random_eps)
+
+
+def test_exploration_noise_and_random_actions():
+    obs, goal = np.zeros(OBS), np.zeros(GOAL)
+    det = _policy(0.2, 0.3, None, bias=0.5)(obs, None, goal)
+    np.testing.assert_allclose(det, 2.0 * np.tanh(0.5), rtol=1e-6)  # no rng: deterministic
+    rng = np.random.default_rng(0)
+    p = _policy(0.1, 0.0, rng)  # mean action 0: Gaussian noise of std noise_eps * max_action
+    u = np.array([p(obs, None, goal) for _ in range(4000)])
+    assert u.std() == pytest.approx(0.1 * 2.0, rel=0.05) and abs(u.mean()) < 0.02
+    p = _policy(0.0, 1.0, np.random.default_rng(1), bias=0.5)  # always random: uniform on [-2, 2]
+    u = np.array([p(obs, None, goal) for _ in range(4000)])
+    assert u.min() >= -2.0 and u.max() <= 2.0 and abs(u.mean()) < 0.1 and u.std() == pytest.approx(4 / 12**0.5, rel=0.05)
+    p = _policy(0.0, 0.3, np.random.default_rng(2), bias=0.5)  # 30 % random
+    u = np.array([p(obs, None, goal) for _ in range(4000)])
+    frac_policy = np.mean(np.all(np.isclose(u, 2.0 * np.tanh(0.5)), axis=1))
+    assert frac_policy == pytest.approx(0.7, abs=0.03)
+    p = _policy(10.0, 0.0, np.random.default_rng(3))  # huge noise: still clipped to max_action
+    u = np.array([p(obs, None, goal) for _ in range(200)])
+    assert u.min() >= -2.0 and u.max() <= 2.0
+
+
+def test_bf16_check_parses_cpuinfo_flags(monkeypatch):
+    text = "processor\t: 0\nflags\t\t: fpu sse avx2 amx_bf16 amx_tile\n"
+    assert cpu.cpu_flags(text) == {"fpu", "sse", "avx2", "amx_bf16", "amx_tile"}
+    assert cpu.bf16_problem({"avx2", "amx_bf16"}, "AVX512") is None
+    assert cpu.bf16_problem({"avx512f", "avx512_bf16"}, "AVX512") is None
+    why = cpu.bf16_problem({"avx2", "fma"}, "AVX2")
+    assert "neither AMX nor AVX512-BF16" in why and "AVX2" in why and "23x slower" in why
+    assert cpu.cpu_flags("no flags here") is None
+    monkeypatch.setattr(cpu, "cpu_flags", lambda cpuinfo=None: None)  # not Linux: unknown, say so
+    assert "cannot tell" in cpu.bf16_problem(None, "AVX2")
+
+
+def test_bf16_without_amx_warns_with_the_reason(monkeypatch):
+    monkeypatch.setattr(cpu, "cpu_flags", lambda cpuinfo=None: {"avx2", "fma"})
+    monkeypatch.setattr(cpu, "torch_capability", lambda: "AVX2")
+    with pytest.warns(RuntimeWarning, match=r"'ddpg.precision' is bf16 but this CPU has neither AMX nor AVX512-BF16"):
+        make(precision="bf16")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make(precision="fp32")  # fp32 never warns
+        monkeypatch.setattr(cpu, "cpu_flags", lambda cpuinfo=None: {"avx512f", "amx_bf16"})
+        make(precision="bf16")  # an AMX CPU: no warning
