@@ -14,7 +14,9 @@ belongs to which step. What is left here is what a live loop adds:
 - injection before online learning runs in a worker thread, so feedback
   keeps arriving meanwhile (nothing else touches the learner then);
 - online episodes re-delivered after a restart (transient-local history) are
-  dropped by id; counters of rejected messages, windows and feedback.
+  dropped by id; counters of rejected messages, windows and feedback;
+- demonstrations received but not yet injected are saved with each
+  checkpoint and restored on resume (re-delivered copies are dropped by id).
 """
 
 from __future__ import annotations
@@ -64,6 +66,9 @@ class LiveLoop(Callback):
         self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
                                        c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied)
         self.matcher.restore_counts(extra.get("counters", {}))
+        if extra.get("demonstrations") and not self.session.injected:
+            n = self.matcher.restore_demo_state(extra["demonstrations"], clock())
+            log("info", f"resumed {n} demonstrations received before the restart, not yet injected")
         self.phase = "waiting" if not self.session.injected and c.finetune_threshold == 0.0 else "online"
         self.online_started = False
         self.inject_thread: threading.Thread | None = None
@@ -187,8 +192,12 @@ class LiveLoop(Callback):
             env_steps_per_second=float((L.env_steps - self.steps_at_start) / dt) if dt > 0 else 0.0)
 
     def save_checkpoint(self) -> None:
+        # Demonstrations received but not injected yet travel in the checkpoint: a learner killed
+        # before injecting resumes with them (their windows' feedback may be gone from the
+        # decoder's history by then). The injection thread owns them while it runs.
+        demos = self.matcher.demo_state() if not self.session.injected and self.inject_thread is None else None
         self.session.save_checkpoint(counters={**self.counters, **self.matcher.counts},
-                                     last_online_id=self.last_online_id)
+                                     last_online_id=self.last_online_id, demonstrations=demos)
 
     def finish(self) -> None:
         self.phase = "done"

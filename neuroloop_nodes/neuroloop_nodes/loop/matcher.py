@@ -81,13 +81,54 @@ class FeedbackMatcher:
         else:
             self.online_windows.setdefault(int(online_episode), []).append((int(step), w))
 
-    def add_demonstration(self, episode: Episode, window_indices, now: float, sequence_length: int = 0) -> None:
+    def add_demonstration(self, episode: Episode, window_indices, now: float, sequence_length: int = 0) -> bool:
+        """Hold a demonstration until its feedback is in; False (ignored) if it is already held or
+        finished (re-delivered by the transient-local history after a restart)."""
         idx = np.asarray(window_indices, dtype=np.int64)
         if idx.size != episode.n_steps:
             raise ValueError(f"{idx.size} window indices for {episode.n_steps} steps")
         if sequence_length:
             self.expected_demos = int(sequence_length)
-        self.pending_demos[int(episode.episode_id)] = (episode, idx, now)
+        eid = int(episode.episode_id)
+        if eid in self.pending_demos or any(int(e.episode_id) == eid for e, _ in self.ready_demos):
+            return False
+        self.pending_demos[eid] = (episode, idx, now)
+        return True
+
+    # -- what survives a restart ------------------------------------------------------------------
+    def demo_state(self) -> dict:
+        """The demonstrations received but not yet taken, with the feedback they wait for (for a checkpoint).
+
+        Finished ones keep their per-step feedback; waiting ones keep their
+        window indices, the feedback already decoded for those windows and
+        when those windows were seen.
+        """
+        need = {int(w) for _, idx, _ in self.pending_demos.values() for w in idx if w >= 0}
+        return {
+            "ready": list(self.ready_demos),
+            "pending": [(ep, idx) for ep, idx, _ in self.pending_demos.values()],
+            "feedback": {w: self.feedback[w] for w in need if w in self.feedback},
+            "window_seen": sorted(w for w in need if w in self.window_seen),
+            "expected": self.expected_demos,
+        }
+
+    def restore_demo_state(self, state: dict, now: float) -> int:
+        """Take back what :meth:`demo_state` saved; waiting ones wait afresh from ``now``. Returns how many."""
+        for w, d in (state.get("feedback") or {}).items():
+            self.feedback.setdefault(int(w), d)
+        for w in state.get("window_seen") or []:
+            self.window_seen.setdefault(int(w), now)
+        ready_ids = {int(e.episode_id) for e, _ in self.ready_demos}
+        for e, f in state.get("ready") or []:
+            if int(e.episode_id) not in ready_ids:
+                self.ready_demos.append((e, f))
+                ready_ids.add(int(e.episode_id))
+        for e, idx in state.get("pending") or []:
+            if int(e.episode_id) not in ready_ids:
+                self.pending_demos.setdefault(int(e.episode_id), (e, np.asarray(idx, np.int64), now))
+        if state.get("expected") is not None:
+            self.expected_demos = int(state["expected"])
+        return len(self.ready_demos) + len(self.pending_demos)
 
     def add_online(self, episode: Episode, now: float) -> None:
         self.held_online.append((now, episode))

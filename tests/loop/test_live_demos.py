@@ -1,0 +1,86 @@
+"""Demonstrations received but not yet injected survive a learner death (checkpoint + resume)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from neuroloop_nodes.loop.live import LiveLoop
+from neuroloop_nodes.loop.matcher import Decoded
+from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
+from neuroloop_nodes.types import Episode
+
+
+class Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+def demo(eid: int, T: int = 5) -> Episode:
+    rng = np.random.default_rng(eid)
+    return Episode(obs=rng.normal(size=(T + 1, 25)).astype(np.float32),
+                   achieved_goal=rng.normal(size=(T + 1, 3)).astype(np.float32),
+                   desired_goal=np.zeros(3, np.float32), actions=np.zeros((T, 4), np.float32),
+                   rewards=-np.ones(T, np.float32), successes=np.zeros(T, bool), episode_id=eid,
+                   source="demonstration")
+
+
+def make_loop(run_dir, clock):
+    cfg = LearnerNodeConfig.from_dict(dict(
+        env_id="FetchReach-v4", total_steps=1000, torch_threads=1, run_dir=str(run_dir), resume=True,
+        finetune_threshold=1.0,  # not injected during the test: the demonstrations stay waiting
+        evaluation="in_process", feedback_timeout_s=5.0, demo_wait_s=1000.0,
+        ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
+        replay=dict(capacity=2000), augmentation=dict(condition="q_augmentation"),
+        eval=dict(every_steps=500, n_episodes=1)))
+    return LiveLoop(cfg, clock=clock)
+
+
+def test_waiting_and_finished_demonstrations_survive_a_learner_death(tmp_path):
+    clock = Clock()
+    loop = make_loop(tmp_path, clock)
+    loop.start()
+    loop.tick()  # step-0 evaluation in its own env
+    assert loop.session.rows and not loop.session.injected
+    for w in (10, 11):
+        loop.on_window(w, None, 0, None)
+    loop.on_demonstration(demo(1), [10, 10, 11, 11, -1], sequence_length=3)
+    loop.on_demonstration(demo(2), [-1] * 5, sequence_length=3)
+    loop.on_feedback(10, Decoded(2, 0.9, float("nan")))
+    loop.tick()
+    assert set(loop.matcher.pending_demos) == {1} and [e.episode_id for e, _ in loop.matcher.ready_demos] == [2]
+    loop.save_checkpoint()
+    # the learner dies here (kill -9: no close()); a new one resumes from the checkpoint
+    clock.t = 100.0
+    again = make_loop(tmp_path, clock)
+    m = again.matcher
+    assert set(m.pending_demos) == {1} and [e.episode_id for e, _ in m.ready_demos] == [2]
+    np.testing.assert_array_equal(m.pending_demos[1][0].obs, demo(1).obs)
+    assert m.feedback[10] == Decoded(2, 0.9, float("nan")) or m.feedback[10].predicted_class == 2
+    assert m.expected_demos == 3
+    # the replay's transient-local history re-delivers what it sent: nothing doubles
+    again.on_demonstration(demo(1), [10, 10, 11, 11, -1], sequence_length=3)
+    again.on_demonstration(demo(2), [-1] * 5, sequence_length=3)
+    again.on_demonstration(demo(3), [-1] * 5, sequence_length=3)
+    again.on_feedback(11, Decoded(1, 0.6, float("nan")))
+    again.tick()
+    assert m.demonstrations_complete
+    got = m.take_demonstrations()
+    assert [e.episode_id for e, _ in got] == [1, 2, 3]
+    np.testing.assert_array_equal(got[0][1].predicted_class, [2, 2, 1, 1, -1])  # window 10 from before the death
+    np.testing.assert_array_equal(got[1][1].predicted_class, [-1] * 5)
+
+
+def test_nothing_is_saved_once_injected(tmp_path):
+    clock = Clock()
+    loop = make_loop(tmp_path, clock)
+    loop.start()
+    loop.tick()
+    loop.on_demonstration(demo(1), [-1] * 5, sequence_length=1)
+    loop.tick()
+    loop.session.injected = True  # as after the injection
+    loop.save_checkpoint()
+    again = make_loop(tmp_path, clock)
+    assert not again.matcher.ready_demos and not again.matcher.pending_demos
