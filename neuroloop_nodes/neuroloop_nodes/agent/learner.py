@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from neuroloop_nodes.agent.augmentation import prepare_demonstrations
+from neuroloop_nodes.agent.augmentation import OnlineControls, prepare_demonstrations
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
@@ -101,6 +101,7 @@ class Learner:
         self.rng = np.random.default_rng(cfg.seed)  # exploration
         self.sample_rng = np.random.default_rng([cfg.seed, 2])  # replay sampling and HER relabelling
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
+        self.online_controls = OnlineControls()  # label controls across online episodes (augmentation.py)
         self.agent = DDPG(spec.obs_dim, spec.goal_dim, spec.action_dim, spec.max_action, cfg.ddpg,
                           cfg.augmentation, seed=cfg.seed)
         r, a = cfg.replay, cfg.augmentation
@@ -151,7 +152,7 @@ class Learner:
         self._check(episode, f"episode {episode.episode_id}")
         bonus = mask = None
         if feedback is not None:
-            (prep,) = prepare_demonstrations([(episode, feedback)], self.cfg.augmentation, self.demo_rng)
+            prep = self.online_controls.prepare(episode, feedback, self.cfg.augmentation, self.demo_rng)
             bonus, mask = prep.bonus, prep.mask
         self.buffer.add_episode(episode, bonus, mask, source="online", base_priority=self._base_priority(episode))
         self._normalise_from(episode)
@@ -170,6 +171,7 @@ class Learner:
                 raise ValueError(f"demonstration {i}: expected an (Episode, Feedback | None) tuple, got {type(item).__name__}")
             self._check(item[0], f"demonstration {i} (episode {getattr(item[0], 'episode_id', '?')})")
         prepared = prepare_demonstrations(demos, self.cfg.augmentation, self.demo_rng)
+        self.online_controls.observe([fb for _, fb in demos], prepared)
         s = self.cfg.schedule
         n = 0
         for i, p in enumerate(prepared):
@@ -257,6 +259,7 @@ class Learner:
             "rng": self.rng.bit_generator.state,
             "sample_rng": self.sample_rng.bit_generator.state,
             "demo_rng": self.demo_rng.bit_generator.state,
+            "online_controls": self.online_controls.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "counters": {k: getattr(self, k) for k in
                          ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending",
@@ -280,6 +283,8 @@ class Learner:
         self.rng.bit_generator.state = d["rng"]
         self.sample_rng.bit_generator.state = d["sample_rng"]
         self.demo_rng.bit_generator.state = d["demo_rng"]
+        if d.get("online_controls") is not None:  # checkpoints before issue 12 have none
+            self.online_controls.load_state_dict(d["online_controls"])
         torch.set_rng_state(d["torch_rng"])
         for k, v in d["counters"].items():
             setattr(self, k, int(v))

@@ -195,8 +195,22 @@ class FeedbackMatcher:
                 if 0 <= step < ep.n_steps:
                     per_step[step:] = w
             self.feedback_missing += sum(1 for _, w in windows if w not in self.feedback)
+            self._true_labels(ep, per_step)
             out.append((ep, self._per_step("online", ep, per_step)))
         return out
+
+    def _true_labels(self, ep: Episode, window_of_step: np.ndarray) -> None:
+        """Put the simulated participant's true label of each step's window in ``ep.labels`` (the
+        ``oracle`` label control's online source); -1 / NaN where a step has no window or its truth
+        is unknown. Nothing is set when none of the episode's windows carried a truth."""
+        truths = [self.truth.get(int(w)) if w >= 0 else None for w in window_of_step]
+        if all(t is None for t in truths):
+            return
+        if self.granularity is Granularity.CONTINUOUS:
+            lab = np.array([np.nan if t is None else float(t[1]) for t in truths], np.float32)
+        else:
+            lab = np.array([-1 if t is None else int(t[1]) for t in truths], np.int64)
+        ep.labels[self.granularity.value] = lab
 
     def decoded_with_truth(self) -> list[tuple[int, float, tuple[int, float, float]]]:
         """(window source, true label, (class, confidence, error)) for each decoded window whose truth is known."""

@@ -1,0 +1,119 @@
+"""Label controls on online feedback (issue 12): what oracle, shuffled and constant mean when
+episodes arrive one at a time, and that the learner runs them."""
+
+import numpy as np
+import pytest
+
+from neuroloop_nodes.agent import augmentation as A
+from neuroloop_nodes.agent.config import AugmentationConfig
+from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+from neuroloop_nodes.types import Episode, Feedback, Granularity
+
+T = Granularity.TERNARY
+
+
+def ep(eid, n=4, labels=None):
+    return Episode(obs=np.zeros((n + 1, 25), np.float32), achieved_goal=np.zeros((n + 1, 3), np.float32),
+                   desired_goal=np.zeros(3, np.float32), actions=np.zeros((n, 4), np.float32),
+                   rewards=-np.ones(n, np.float32), successes=np.zeros(n, bool), episode_id=eid, source="online",
+                   labels=labels or {})
+
+
+def fb(classes, conf=1.0):
+    c = np.asarray(classes, np.int64)
+    return Feedback(T, c, np.full(len(c), conf, np.float32), None)
+
+
+def cfg(labels):
+    return AugmentationConfig(condition="q_augmentation", labels=labels)  # mu_q = (1.0, -0.1, -1.0)
+
+
+def seeded(labels):
+    """Controls that have seen 20 demonstration steps: 10 optimal (q bonus +1), 10 class 2 (-1)."""
+    oc = A.OnlineControls()
+    demos = [(ep(100, 10), fb([0] * 10)), (ep(101, 10), fb([2] * 10))]
+    oc.observe([f for _, f in demos], A.prepare_demonstrations(demos, cfg("decoded"), np.random.default_rng(0)))
+    return oc
+
+
+def test_constant_is_the_running_mean_over_everything_seen_not_this_episodes():
+    oc = seeded("constant")
+    p = oc.prepare(ep(1), fb([0, 0, 0, -1]), cfg("constant"), np.random.default_rng(0))
+    # (10 * 1 + 10 * -1 + 3 * 1) / 23, on the steps with a signal only
+    np.testing.assert_allclose(p.bonus[:, 2], [3 / 23] * 3 + [0.0], rtol=1e-6)
+    assert p.mask[:, 2].tolist() == [True, True, True, False]
+    # the episode's own mean (what the control did before) would be +1: the episode's label
+    assert not np.allclose(p.bonus[:3, 2], 1.0)
+
+
+def test_shuffled_draws_from_every_decoded_step_seen_not_within_the_episode():
+    oc = A.OnlineControls()
+    many = [(ep(100 + i, 10), fb([2] * 10)) for i in range(10)]  # 100 steps decoded as class 2
+    oc.observe([f for _, f in many], A.prepare_demonstrations(many, cfg("decoded"), np.random.default_rng(0)))
+    p = oc.prepare(ep(1, 8), fb([0] * 7 + [-1]), cfg("shuffled"), np.random.default_rng(1))
+    q = p.bonus[:7, 2]
+    assert np.mean(q == np.float32(-1.0)) > 0.8  # mostly the pool's class 2, not this episode's class 0
+    assert p.mask[:, 2].tolist() == [True] * 7 + [False]  # no signal stays no signal
+    decoded = oc.prepare(ep(2, 8), fb([0] * 8), cfg("decoded"), np.random.default_rng(1))
+    np.testing.assert_allclose(decoded.bonus[:, 2], 1.0)  # the decoded labels themselves are untouched
+
+
+def test_oracle_uses_the_true_labels_the_matcher_attaches():
+    m = FeedbackMatcher("ternary", online_wait_s=0.0)
+    e = ep(7, 6)
+    m.add_online(e, now=0.0)
+    m.add_window(50, 0.0, online_episode=7, step=1, truth=(1, 2))  # true label 2 from step 1
+    m.add_window(51, 0.0, online_episode=7, step=4, truth=(1, 0))  # true label 0 from step 4
+    m.add_feedback(50, Decoded(0, 0.7, float("nan")))  # the decoder got window 50 wrong
+    m.add_feedback(51, Decoded(0, 0.6, float("nan")))
+    ((got, f),) = m.ready_online(1.0)
+    np.testing.assert_array_equal(got.labels["ternary"], [-1, 2, 2, 2, 0, 0])
+    np.testing.assert_array_equal(f.predicted_class, [-1, 0, 0, 0, 0, 0])
+    oc = A.OnlineControls()
+    p = oc.prepare(got, f, cfg("oracle"), np.random.default_rng(0))
+    np.testing.assert_allclose(p.bonus[:, 2], [0.0, -1.0, -1.0, -1.0, 1.0, 1.0])  # confidence 1
+    assert p.mask[:, 2].tolist() == [False] + [True] * 5  # the same steps as the decoded feedback
+    with pytest.raises(ValueError, match=r"online episode 9: labels 'oracle' with online feedback needs"):
+        oc.prepare(ep(9), fb([0] * 4), cfg("oracle"), np.random.default_rng(0))
+
+
+def test_inverted_online_is_per_step():
+    p = A.OnlineControls().prepare(ep(1), fb([0, 2, -1, 1]), cfg("inverted"), np.random.default_rng(0))
+    np.testing.assert_allclose(p.bonus[:, 2], [-1.0, 1.0, 0.0, -0.1], rtol=1e-6)
+
+
+def test_state_round_trip():
+    oc = seeded("constant")
+    oc.prepare(ep(1), fb([1, 1, 1, 1]), cfg("constant"), np.random.default_rng(0))
+    again = A.OnlineControls()
+    again.load_state_dict(oc.state_dict())
+    assert again.n == oc.n == 24 and np.array_equal(again.bonus_count, oc.bonus_count)
+    a = oc.prepare(ep(2), fb([0, 1, 2, 0]), cfg("shuffled"), np.random.default_rng(5))
+    b = again.prepare(ep(2), fb([0, 1, 2, 0]), cfg("shuffled"), np.random.default_rng(5))
+    np.testing.assert_array_equal(a.bonus, b.bonus)
+
+
+@pytest.mark.parametrize("labels", ["oracle", "shuffled", "constant"])
+def test_the_learner_runs_each_control_on_online_feedback(tiny_cfg, labels, tmp_path):
+    import dataclasses
+
+    from neuroloop_nodes.agent.learner import EnvSpec, Learner
+    from neuroloop_nodes.sim.fetch import make_env
+
+    cfg = dataclasses.replace(tiny_cfg, augmentation=AugmentationConfig(condition="all", labels=labels))
+    env = make_env(cfg.env_id)
+    learner = Learner(cfg, EnvSpec.from_env(env))
+    env.reset(seed=0)
+    e = env.rollout(learner.policy(explore=True))
+    e.episode_id = 3
+    m = FeedbackMatcher("ternary", online_wait_s=0.0)
+    m.add_online(e, 0.0)
+    m.add_window(1, 0.0, online_episode=3, step=0, truth=(1, 2))
+    m.add_feedback(1, Decoded(0, 0.9, float("nan")))
+    ((e, f),) = m.ready_online(1.0)
+    learner.add_episode(e, f)  # before issue 12, oracle raised here: no episode.labels online
+    assert learner.episodes == 1 and learner.online_controls.n == e.n_steps
+    learner.save(tmp_path / "c.pt")
+    again = Learner(cfg, EnvSpec.from_env(env))
+    again.load_state_dict(Learner.read_checkpoint(tmp_path / "c.pt"))
+    assert again.online_controls.n == e.n_steps
