@@ -47,20 +47,32 @@ def test_clock_offsets_recovered(small_dataset):
 
 
 def test_demonstrations_match_definitions(small_dataset):
+    """Labels re-derived here from the episodes themselves (final object-goal distance, the scripted
+    expert's actions), not from the stored success flags: binary = failed, ternary splits the
+    failures at the calibrated threshold, which is the median accumulated deviation of the failures."""
+    from neuroloop_nodes.data.taskdata import SUCCESS_DISTANCE
+    from neuroloop_nodes.sim.expert import action_deviations
+
     root, meta = small_dataset
     eps = load_demonstrations(root, "passive")
     assert eps and len({e.episode_id for e in eps}) == len(eps)
     thr = meta["ternary_thresholds"]["RW"]
+    failed_sums = []
     for e in eps:
         e.validate()
         assert e.source == "demonstration" and e.participant in {"001", "002", "003"}
         assert e.step_times.shape == (e.n_steps,) and np.all(np.diff(e.step_times) > 0)
-        b = e.labels["binary"]
-        assert np.all(b == (0 if e.successes[-1] else 1))  # episode stamping: every step
-        if not e.successes[-1]:
-            assert set(e.labels["ternary"]) <= {1, 2}
+        failed = np.linalg.norm(e.achieved_goal[-1] - e.desired_goal) >= SUCCESS_DISTANCE
+        dev = action_deviations(e.actions, e.obs[:-1], e.desired_goal)
+        assert np.all(e.labels["binary"] == int(failed)), e.episode_id  # episode stamping: every step
+        if failed:
+            failed_sums.append(dev.sum())
+            assert np.all(e.labels["ternary"] == (2 if dev.sum() >= thr else 1)), (e.episode_id, dev.sum(), thr)
+        else:
+            assert np.all(e.labels["ternary"] == 0)
         assert 0.0 <= e.labels["continuous"].min() and e.labels["continuous"].max() <= 1.0
-    assert thr > 0
+    assert len(failed_sums) >= 2
+    assert thr == pytest.approx(np.median(failed_sums), rel=1e-6)  # the calibration rule, recomputed
     active = load_demonstrations(root, "active")
     assert np.mean([e.labels["binary"][0] for e in active]) > 0.5  # active: mostly not optimal
 
@@ -77,13 +89,29 @@ def test_stamping_rules():
 
 
 def test_windows_never_cross_sessions(small_dataset):
-    ws = dataset_windows(load_dataset(small_dataset[0]), stride=1)
+    """Every window's 21 samples are its own session's signal, resampled on the 5.2 Hz grid inside that
+    session's recording: recomputed here from the raw samples of the session the window names."""
+    ds = load_dataset(small_dataset[0])
+    ws = dataset_windows(ds, stride=1)
     assert len(ws) > 100 and ws.features.shape[1] == 48 and ws.samples.shape[1:] == (21, 8)
-    for key in set(ws.session):
-        t = ws.end_time[ws.session == key]
-        assert np.all(np.diff(t) > 0)
-    # windows span exactly 20 grid intervals of 1/5.2 s
-    assert np.all(np.isfinite(ws.labels["binary"]))
+    by_key = {s.key: s for s in ds.sessions}
+    offsets = np.arange(20, -1, -1) / 5.2
+    checked = 0
+    for i in range(0, len(ws), 7):
+        s = by_key[ws.session[i]]
+        grid = ws.end_time[i] - offsets
+        assert s.times[0] - 1e-6 <= grid[0] and grid[-1] <= s.times[-1] + 1e-6  # inside its own session
+        expect = np.column_stack([np.interp(grid, s.times, s.values[:, c]) for c in range(8)])
+        np.testing.assert_allclose(ws.samples[i], expect, rtol=1e-4, atol=1e-4)  # grid times: float rounding
+        assert ws.participant[i] == s.participant and ws.condition[i] == s.condition
+        checked += 1
+    assert checked > 20
+    # and a window spliced across two sessions would not match: the check can fail
+    a, b = ds.sessions[0], ds.sessions[1]
+    spliced = np.vstack([ws.samples[ws.session == a.key][0][:10], ws.samples[ws.session == b.key][0][10:]])
+    grid = ws.end_time[ws.session == a.key][0] - offsets
+    expect = np.column_stack([np.interp(grid, a.times, a.values[:, c]) for c in range(8)])
+    assert not np.allclose(spliced, expect)
 
 
 def test_config_is_strict():

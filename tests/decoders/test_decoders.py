@@ -1,4 +1,4 @@
-"""MLP decoders: registry, parity, artifacts, CV above chance, noise, cross-fitting."""
+"""MLP decoders: registry, parity, artifacts, CV above chance and above a label-free control, noise, cross-fitting."""
 
 import json
 
@@ -129,9 +129,36 @@ def test_in_sample_fitting_trains_one_model_on_everyone(small_dataset):
         decode_demonstrations(small_dataset[0], "passive", "binary", fitting="calibrate")
 
 
-def test_lopo_above_chance(windows):
+def _labels_permuted_within_participant(ws, rng):
+    """The same windows and class balance per participant, with the labels' information removed."""
+    import copy
+
+    out = copy.copy(ws)
+    out.labels = {k: v.copy() for k, v in ws.labels.items()}
+    for pid in np.unique(ws.participant):
+        idx = np.flatnonzero(ws.participant == pid)
+        perm = rng.permutation(idx)
+        for k in out.labels:
+            out.labels[k][idx] = ws.labels[k][perm]
+    return out
+
+
+def test_lopo_above_chance_and_above_a_label_free_control(windows):
+    """LOPO (at chance without label signal: test_label_strength.py) beats chance and beats the same
+    CV on labels permuted within each participant, so the F1 comes from the labels' information.
+
+    (By-episode CV is not asserted above chance: it reads above chance even without any label
+    signal, through the drift neighbouring episodes share; here only its grouping is checked.)"""
     r = cross_validate(windows, "binary", "lopo")
     assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"] + 0.05
     assert len(r.folds) == 3 and {f["group"] for f in r.folds} == {"001", "002", "003"}
+    control = cross_validate(_labels_permuted_within_participant(windows, np.random.default_rng(0)), "binary", "lopo")
+    assert control.pooled["f1_macro"] < control.pooled["chance_f1_macro"] + 0.05, control.pooled  # no information
+    assert r.pooled["f1_macro"] > control.pooled["f1_macro"] + 0.05, (r.pooled, control.pooled)
+
+
+def test_episode_cv_predicts_every_window_out_of_fold(windows):
     r = cross_validate(windows, "ternary", "episode")
-    assert r.pooled["f1_macro"] > r.pooled["chance_f1_macro"]
+    n = int(np.isfinite(windows.labels["ternary"]).sum())
+    assert len(r.folds) == 5 and r.oof_pred.shape == (n,)
+    assert np.all(np.isin(r.oof_pred, [0, 1, 2]))  # every labelled window predicted once, by a model not fit on it
