@@ -107,10 +107,30 @@ def test_priorities_from_td_errors_and_neural_priority():
     assert b.max_priority == 3.0
     s = b.sample(64, np.random.default_rng(0), beta=1.0)
     assert s.weight.max() == 1.0 and np.all(s.weight > 0)
-    # IS weight ~ 1 / P: the most frequent (priority 3) gets the smallest weight
-    w0 = s.weight[s.index == 0]
-    if len(w0):
-        assert np.all(w0 <= s.weight.min() + 1e-6)
+    # IS weights, every sample checked: w_i = (N P(i))^-beta / max_j w_j with P(i) = p_i / sum p
+    P = b.tree.get(s.index) / b.tree.total
+    expect = (b.n_transitions * P) ** -1.0
+    np.testing.assert_allclose(s.weight, expect / expect.max(), rtol=1e-5)
+    # the most likely transition (priority 3) is in this batch and gets the smallest weight
+    assert (s.index == 0).any() and np.all(s.weight[s.index == 0] <= s.weight.min() + 1e-6)
+    half = b.sample(64, np.random.default_rng(0), beta=0.5)  # beta anneals the correction
+    P = b.tree.get(half.index) / b.tree.total
+    expect = (b.n_transitions * P) ** -0.5
+    np.testing.assert_allclose(half.weight, expect / expect.max(), rtol=1e-5)
+
+
+def test_alpha_shapes_priorities():
+    b = buf(T=10, capacity=20, prioritized=True, alpha=0.6, priority_eps=0.01)
+    b.add_episode(make_ep(seed=0))
+    np.testing.assert_allclose(b.tree.get(np.arange(10)), 1.0)  # max priority 1.0 so far: 1**alpha
+    b.update_priorities(np.array([0, 1, 2]), np.array([3.0, -0.5, 0.0]))
+    np.testing.assert_allclose(b.tree.get([0, 1, 2]), np.array([3.01, 0.51, 0.01]) ** 0.6, rtol=1e-6)
+    b.add_episode(make_ep(seed=1))  # new transitions enter at the largest base priority seen, ^alpha
+    np.testing.assert_allclose(b.tree.get(np.arange(10, 20)), 3.01 ** 0.6, rtol=1e-6)
+    flat = buf(T=10, capacity=20, prioritized=True, alpha=0.0)  # alpha 0: uniform whatever the TD error
+    flat.add_episode(make_ep(seed=0))
+    flat.update_priorities(np.array([0, 1]), np.array([9.0, 0.1]))
+    np.testing.assert_allclose(flat.tree.get(np.arange(10)), 1.0)
 
 
 def test_uniform_replay_has_unit_weights_and_ignores_td():
@@ -128,7 +148,7 @@ def test_ring_overwrite_and_long_episode_chunks():
     b = buf(T=10, capacity=30)  # 3 slots
     b.add_episode(make_ep(T=25, seed=0))  # 3 chunks: 10, 10, 5 steps
     assert b.n_transitions == 25 and b.length.tolist() == [10, 10, 5]
-    assert b.tree.total == pytest.approx(25 * 1.0 ** 0.6)
+    assert b.tree.total == pytest.approx(25.0)  # 25 new transitions at the initial priority 1.0
     s = b.sample(2000, np.random.default_rng(0))
     slot = s.index // 10
     assert np.all(s.index % 10 < b.length[slot])  # padding never sampled
