@@ -84,3 +84,31 @@ def test_nothing_is_saved_once_injected(tmp_path):
     loop.save_checkpoint()
     again = make_loop(tmp_path, clock)
     assert not again.matcher.ready_demos and not again.matcher.pending_demos
+
+
+def online(eid: int, T: int = 50) -> Episode:
+    e = demo(eid, T)
+    return Episode(obs=e.obs, achieved_goal=e.achieved_goal, desired_goal=e.desired_goal, actions=e.actions,
+                   rewards=e.rewards, successes=e.successes, episode_id=eid, source="online")
+
+
+def test_a_restarted_sims_episodes_are_new_and_redelivered_copies_are_not(tmp_path):
+    """A restarted sim numbers its episodes from 0 again: they are new (newer stamps), not re-deliveries."""
+    clock = Clock()
+    loop = make_loop(tmp_path, clock)
+    t = 1_000_000_000_000
+    for i in range(5):
+        loop.on_online_episode(online(i), stamp_ns=t + i)
+    assert len(loop.matcher.held_online) == 5
+    loop.save_checkpoint()
+    # the learner dies and resumes; the (old) sim's transient-local history re-delivers 3 and 4
+    again = make_loop(tmp_path, clock)
+    for i in (3, 4):
+        again.on_online_episode(online(i), stamp_ns=t + i)
+    assert len(again.matcher.held_online) == 0 and again.counters["episodes_redelivered"] == 2
+    # the sim restarts: ids 0, 1, 2 again, published later
+    for i in range(3):
+        again.on_online_episode(online(i), stamp_ns=t + 10**9 + i)
+    assert [e.episode_id for _, e in again.matcher.held_online] == [0, 1, 2]
+    again.on_online_episode(online(1), stamp_ns=t + 10**9 + 1)  # and a copy of one of those is still a copy
+    assert len(again.matcher.held_online) == 3

@@ -53,13 +53,15 @@ class LiveLoop(Callback):
         self.learner = Learner(self.cfg, EnvSpec.from_env(self.env))
         self.session = Session(self.cfg, self.learner, c.run_dir, results_file="eval.csv", checkpoint_every_steps=0,
                                checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
-        self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0)
+        self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
         self.last_online_id = -1
+        self.last_online_stamp = -1  # ns, the newest sim stamp of an online episode taken
         extra = {}
         if c.resume and self.session.checkpoint_path.exists():
             extra = self.session.resume()
             self.counters.update({k: v for k, v in extra.get("counters", {}).items() if k in self.counters})
             self.last_online_id = int(extra.get("last_online_id", -1))
+            self.last_online_stamp = int(extra.get("last_online_stamp", -1))
             log("info", f"resumed from {self.session.checkpoint_path}: {self.learner.env_steps} env steps, "
                         f"policy v{self.learner.version}")
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
@@ -86,12 +88,19 @@ class LiveLoop(Callback):
         self.counters["messages_rejected"] += 1
         self.log("warning", f"rejected {what}: {why} [{self.counters['messages_rejected']} rejected so far]")
 
-    def on_online_episode(self, ep: Episode) -> None:
+    def on_online_episode(self, ep: Episode, stamp_ns: int | None = None) -> None:
+        """``stamp_ns``: when the sim published it (its header stamp). A restarted sim numbers its
+        episodes from 0 again: an episode stamped after the newest one taken is new whatever its id;
+        one with an id already taken and an older stamp is a re-delivered copy."""
         if ep.source != "online":
             return self.reject(f"episode {ep.episode_id}", f"field 'source' is {ep.source} on the online topic")
-        if self.last_online_id - 1000 < ep.episode_id <= self.last_online_id:
+        newer = stamp_ns is not None and stamp_ns > self.last_online_stamp
+        if not newer and self.last_online_id - 1000 < ep.episode_id <= self.last_online_id:
+            self.counters["episodes_redelivered"] += 1
             return  # already learned from (re-delivered by the transient-local history after a restart)
         self.last_online_id = ep.episode_id
+        if stamp_ns is not None:
+            self.last_online_stamp = max(self.last_online_stamp, int(stamp_ns))
         self.matcher.add_online(ep, self.clock())
 
     def on_demonstration(self, ep: Episode, window_indices, sequence_length: int) -> None:
@@ -197,7 +206,8 @@ class LiveLoop(Callback):
         # decoder's history by then). The injection thread owns them while it runs.
         demos = self.matcher.demo_state() if not self.session.injected and self.inject_thread is None else None
         self.session.save_checkpoint(counters={**self.counters, **self.matcher.counts},
-                                     last_online_id=self.last_online_id, demonstrations=demos)
+                                     last_online_id=self.last_online_id, last_online_stamp=self.last_online_stamp,
+                                     demonstrations=demos)
 
     def finish(self) -> None:
         self.phase = "done"

@@ -62,7 +62,8 @@ class LearnerNode(Node):
     # -- inputs ---------------------------------------------------------------------------------------
     def episode_callback(self, msg: Episode) -> None:
         try:
-            self.loop.on_online_episode(msg_to_episode(msg))
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self.loop.on_online_episode(msg_to_episode(msg), stamp_ns=stamp or None)
         except MessageError as exc:
             self.loop.reject("online episode", str(exc))
 

@@ -88,6 +88,7 @@ class SimNode(Node):
         self.create_subscription(PolicyWeights, TOPIC_WEIGHTS, self.weights_callback, LATCHED)
         self.create_service(Evaluate, SERVICE_EVALUATE, self.evaluate_callback)
         self.learner_episodes = 0
+        self.learner_base: int | None = None
         if c.max_inflight_episodes:
             self.create_subscription(LearnerStatus, TOPIC_STATUS, self.status_callback, LATCHED)
         self._joint_names, self._joint_qpos = self._joints()
@@ -125,6 +126,17 @@ class SimNode(Node):
 
     def status_callback(self, msg: LearnerStatus) -> None:
         self.learner_episodes = int(msg.episodes)
+        if self.learner_base is None:  # what the learner had learned before this sim started (a restart)
+            self.learner_base = self.learner_episodes
+
+    def inflight(self) -> int:
+        """Episodes this sim published that the learner has not learned from yet (flow control).
+
+        Counted from this sim's own start: after a sim restart the learner's episode count includes
+        the earlier sim's episodes, and this sim's ids start from 0 again."""
+        if self.learner_base is None:
+            return self.episode_id  # no status yet
+        return self.episode_id - max(0, self.learner_episodes - self.learner_base)
 
     def evaluate_callback(self, request, response):
         from neuroloop_nodes.agent.evaluation import evaluate
@@ -172,7 +184,7 @@ class SimNode(Node):
         idle = ((c.wait_for_weights and self.policy is None)
                 or (c.max_episodes and self.episode_id >= c.max_episodes)
                 # flow control: the learner is behind; DDS would otherwise drop old episodes
-                or (c.max_inflight_episodes and self.episode_id - self.learner_episodes >= c.max_inflight_episodes))
+                or (c.max_inflight_episodes and self.inflight() >= c.max_inflight_episodes))
         if idle:
             time.sleep(0.005)  # the timer fires at once again; do not spin a core while idle
             return
