@@ -83,3 +83,17 @@ def test_simulated_participant_falls_back_to_the_nearest_label(participant):
     fake = _fake(only_ok, thr)
     FnirsReplayNode.online_episode_callback(fake, episode_to_msg(dataclasses.replace(failed, source="online"), EpisodeMsg))
     assert fake.pending and all(w.ternary_label in (1, 2) for _, _, w in fake.pending)  # truth kept
+
+
+def test_sim_flow_control_counts_from_its_own_start():
+    """A restarted sim starts at episode 0 while the learner's count includes the earlier sim's episodes."""
+    from neuroloop_nodes.nodes.sim_node import SimNode
+
+    sim = SimpleNamespace(episode_id=7, learner_base=None, learner_episodes=0)
+    assert SimNode.inflight(sim) == 7  # no status yet: all of them
+    SimNode.status_callback(sim, SimpleNamespace(episodes=1200))  # a learner that already learned 1200
+    assert sim.learner_base == 1200 and SimNode.inflight(sim) == 7  # before the fix: 7 - 1200 < 0, never throttled
+    SimNode.status_callback(sim, SimpleNamespace(episodes=1205))
+    assert SimNode.inflight(sim) == 2
+    SimNode.status_callback(sim, SimpleNamespace(episodes=1100))  # the learner resumed from an older checkpoint
+    assert SimNode.inflight(sim) == 7
