@@ -87,9 +87,9 @@ def test_nothing_is_saved_once_injected(tmp_path):
 
 
 def online(eid: int, T: int = 50) -> Episode:
-    e = demo(eid, T)
-    return Episode(obs=e.obs, achieved_goal=e.achieved_goal, desired_goal=e.desired_goal, actions=e.actions,
-                   rewards=e.rewards, successes=e.successes, episode_id=eid, source="online")
+    e = demo(eid, T)  # FetchReach-v4 dims: 10-D observations
+    return Episode(obs=e.obs[:, :10].copy(), achieved_goal=e.achieved_goal, desired_goal=e.desired_goal,
+                   actions=e.actions, rewards=e.rewards, successes=e.successes, episode_id=eid, source="online")
 
 
 def test_a_restarted_sims_episodes_are_new_and_redelivered_copies_are_not(tmp_path):
@@ -100,6 +100,8 @@ def test_a_restarted_sims_episodes_are_new_and_redelivered_copies_are_not(tmp_pa
     for i in range(5):
         loop.on_online_episode(online(i), stamp_ns=t + i)
     assert len(loop.matcher.held_online) == 5
+    loop.tick()  # handed to the session (its backlog: the step-0 evaluation first)
+    assert not loop.matcher.held_online
     loop.save_checkpoint()
     # the learner dies and resumes; the (old) sim's transient-local history re-delivers 3 and 4
     again = make_loop(tmp_path, clock)
@@ -112,3 +114,22 @@ def test_a_restarted_sims_episodes_are_new_and_redelivered_copies_are_not(tmp_pa
     assert [e.episode_id for _, e in again.matcher.held_online] == [0, 1, 2]
     again.on_online_episode(online(1), stamp_ns=t + 10**9 + 1)  # and a copy of one of those is still a copy
     assert len(again.matcher.held_online) == 3
+
+
+def test_episodes_still_waiting_for_feedback_at_a_death_are_taken_again(tmp_path):
+    """A checkpoint written while episodes wait in the matcher must not call them taken."""
+    clock = Clock()
+    loop = make_loop(tmp_path, clock)
+    t = 2_000_000_000_000
+    for i in range(3):
+        loop.on_online_episode(online(i), stamp_ns=t + i)
+    loop.tick()  # 0, 1, 2 handed to the session
+    for i in (3, 4):
+        loop.on_online_episode(online(i), stamp_ns=t + i)  # still waiting in the matcher
+    loop.save_checkpoint()
+    again = make_loop(tmp_path, clock)  # the learner died; the sim's history re-delivers 0..4
+    assert len(again.session.backlog) + again.learner.episodes == 3
+    for i in range(5):
+        again.on_online_episode(online(i), stamp_ns=t + i)
+    assert [e.episode_id for _, e in again.matcher.held_online] == [3, 4]  # before: dropped as copies, lost
+    assert again.counters["episodes_redelivered"] == 3

@@ -56,12 +56,17 @@ class LiveLoop(Callback):
         self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
         self.last_online_id = -1
         self.last_online_stamp = -1  # ns, the newest sim stamp of an online episode taken
+        # What a checkpoint may call "already taken": only episodes handed to the session. Ones still
+        # waiting in the matcher for their feedback are not in the checkpoint; after a restart their
+        # re-delivered copies must be taken again (a soak found one lost when the last received id was saved).
+        self._held: dict[int, tuple[int, int]] = {}  # id(episode) -> (episode id, stamp) while in the matcher
+        self.taken_id, self.taken_stamp = -1, -1
         extra = {}
         if c.resume and self.session.checkpoint_path.exists():
             extra = self.session.resume()
             self.counters.update({k: v for k, v in extra.get("counters", {}).items() if k in self.counters})
-            self.last_online_id = int(extra.get("last_online_id", -1))
-            self.last_online_stamp = int(extra.get("last_online_stamp", -1))
+            self.last_online_id = self.taken_id = int(extra.get("last_online_id", -1))
+            self.last_online_stamp = self.taken_stamp = int(extra.get("last_online_stamp", -1))
             log("info", f"resumed from {self.session.checkpoint_path}: {self.learner.env_steps} env steps, "
                         f"policy v{self.learner.version}")
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
@@ -101,6 +106,7 @@ class LiveLoop(Callback):
         self.last_online_id = ep.episode_id
         if stamp_ns is not None:
             self.last_online_stamp = max(self.last_online_stamp, int(stamp_ns))
+        self._held[id(ep)] = (int(ep.episode_id), -1 if stamp_ns is None else int(stamp_ns))
         self.matcher.add_online(ep, self.clock())
 
     def on_demonstration(self, ep: Episode, window_indices, sequence_length: int) -> None:
@@ -132,6 +138,10 @@ class LiveLoop(Callback):
             self.start_online()
         for ep, fb in self.matcher.ready_online(now):
             S.add_online(ep, fb)
+            mark = self._held.pop(id(ep), None)
+            if mark is not None:  # the newest episode the session holds (learned or in its backlog)
+                self.taken_id = mark[0]
+                self.taken_stamp = max(self.taken_stamp, mark[1])
         if S.evaluation_due and not self.evaluating:
             if self.config.evaluation == "in_process" or not self.online_started or self.request_evaluation is None:
                 S.evaluate(self.env, policy_version=int(self.learner.version))
@@ -206,7 +216,7 @@ class LiveLoop(Callback):
         # decoder's history by then). The injection thread owns them while it runs.
         demos = self.matcher.demo_state() if not self.session.injected and self.inject_thread is None else None
         self.session.save_checkpoint(counters={**self.counters, **self.matcher.counts},
-                                     last_online_id=self.last_online_id, last_online_stamp=self.last_online_stamp,
+                                     last_online_id=self.taken_id, last_online_stamp=self.taken_stamp,
                                      demonstrations=demos)
 
     def finish(self) -> None:
