@@ -4,7 +4,8 @@
     python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
         [--fitting in_sample crossfit calibrated]   (lopo: one table per fitting mode, per participant)
     python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
-    python -m neuroloop_nodes.decoders.cli info DATASET
+    python -m neuroloop_nodes.decoders.cli info DATASET|ARTIFACT
+    python -m neuroloop_nodes.decoders.cli inspect ARTIFACT
 
 Each subcommand is also a console-script-ready function: ``generate_main``,
 ``evaluate_main``, ``train_main``; ``main`` dispatches the subcommands.
@@ -60,11 +61,33 @@ def _normaliser(a):
     return NormaliserSpec(a.normaliser)
 
 
+def _check_groups(ds, ws, scheme: str, dataset: str) -> None:
+    """Exit 2 with what is missing when the windows cannot be cross-validated (fewer than 2 groups)."""
+    import numpy as np
+
+    if scheme == "lopo":
+        groups, what = sorted(set(ws.participant.tolist())), "participants"
+    else:
+        groups = sorted(set(np.char.add(ws.session.astype(str), np.char.add("#", ws.episode.astype(str))).tolist()))
+        what = "episodes"
+    if len(groups) >= 2:
+        return
+    have = {str(k) for k in ws.session.tolist()}
+    empty = [s.key for s in ds.sessions if s.key not in have]
+    counts = ", ".join(f"{g}: {int((ws.participant == g).sum())} windows" for g in sorted(set(ws.participant.tolist())))
+    print(f"error: {scheme} cross-validation needs windows from at least 2 {what}; {dataset} gives "
+          f"{len(groups)} ({counts or 'no labelled windows at all'})"
+          + (f"; sessions with no labelled windows: {', '.join(empty)} (shorter than one window or unlabelled)"
+             if empty else ""), file=sys.stderr)
+    raise SystemExit(2)
+
+
 def _cmd_evaluate(a) -> int:
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
 
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
+    _check_groups(ds, ws, a.scheme, a.dataset)
     if a.scheme == "lopo":
         return _evaluate_fitting(a, ds, ws)
     rows = []
@@ -130,6 +153,7 @@ def _cmd_train(a) -> int:
 
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
+    _check_groups(ds, ws, a.scheme, a.dataset)
     g = a.granularity[0]
     r = cross_validate(ws, g, a.scheme, decoder=a.decoder, progress=not a.quiet)
     dec = create(a.decoder, granularity=g, normaliser=_normaliser(a))  # recorded: the node normalises the same way
@@ -141,9 +165,65 @@ def _cmd_train(a) -> int:
     return 0
 
 
+def _is_artifact(path: str) -> bool:
+    p = Path(path)
+    if p.is_dir():
+        return False
+    return p.suffix in (".json", ".joblib") or p.with_suffix(".json").is_file() or p.with_suffix(".joblib").is_file()
+
+
 def _cmd_info(a) -> int:
+    if _is_artifact(a.dataset):
+        return _inspect(a.dataset)
     _load(a)
     return 0
+
+
+def _inspect(path: str) -> int:
+    """What a decoder artifact holds, and whether this build can load it (exit 2 if not, with the reason)."""
+    from neuroloop_nodes.data.features import DEFAULT_SPEC
+    from neuroloop_nodes.decoders import registry
+
+    meta_path, model_path = registry.artifact_paths(path)
+    size = lambda q: f"{q.stat().st_size} bytes" if q.exists() else "MISSING"  # noqa: E731
+    print(f"artifact:      {meta_path.with_suffix('')}")
+    print(f"files:         {meta_path.name} ({size(meta_path)}), {model_path.name} ({size(model_path)})")
+    try:
+        _, meta = registry.read_artifact_meta(path)
+    except (OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    spec = meta.get("feature_spec") or {}
+    print(f"decoder:       {meta.get('decoder')} ({meta.get('granularity')}), artifact version "
+          f"{meta.get('artifact_version', '?')}")
+    same = meta.get("feature_spec_id") == DEFAULT_SPEC.spec_id
+    print(f"feature spec:  {meta.get('feature_spec_id')} ({len(spec.get('channels', []))} channels x "
+          f"{len(spec.get('stats', []))} stats, {spec.get('window_samples')} samples at {spec.get('sample_rate_hz')} Hz); "
+          f"{'matches this build' if same else 'this build computes ' + DEFAULT_SPEC.spec_id}")
+    if "config" in meta:
+        print(f"config:        {json.dumps(meta['config'], sort_keys=True)}")
+    trained = meta.get("trained_on") or []
+    print(f"trained on:    {len(trained)} participant(s){': ' + ', '.join(map(str, trained)) if trained else ''}")
+    for k in ("dataset", "task", "synthetic_data"):
+        if k in meta:
+            print(f"{k + ':':<15}{meta[k]}")
+    for name, m in (meta.get("metrics") or {}).items():
+        shown = {k: round(v, 3) if isinstance(v, float) else v for k, v in (m.items() if isinstance(m, dict) else [])}
+        print(f"metrics {name}: {json.dumps(shown) if shown else m}")
+    if meta.get("versions"):
+        print(f"versions:      {', '.join(f'{k} {v}' for k, v in meta['versions'].items())}")
+    try:
+        dec = registry.load_artifact(path)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"loads:         NO", flush=True)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"loads:         yes ({type(dec).__name__}, {dec.granularity.value})")
+    return 0
+
+
+def _cmd_inspect(a) -> int:
+    return _inspect(a.artifact)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -156,9 +236,12 @@ def build_parser() -> argparse.ArgumentParser:
     gp.add_argument("--stamping", choices=["episode", "from_peak"], default=None)
     gp.add_argument("--seed", type=int, default=0)
     gp.set_defaults(func=_cmd_generate)
+    ip = sub.add_parser("inspect", help="what a decoder artifact holds and whether it loads")
+    ip.add_argument("artifact", help="artifact path (with or without .joblib/.json)")
+    ip.set_defaults(func=_cmd_inspect)
     for name, func, helptext in (("evaluate", _cmd_evaluate, "grouped CV metrics table"),
                                  ("train", _cmd_train, "train on all data, save an artifact"),
-                                 ("info", _cmd_info, "load and report a dataset")):
+                                 ("info", _cmd_info, "load and report a dataset (or inspect an artifact)")):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("dataset")
         sp.add_argument("--task", choices=["passive", "active", "pooled"], default="passive")
@@ -192,6 +275,8 @@ def main(argv: list[str] | None = None) -> int:
     except DataFormatError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except SystemExit as exc:  # a subcommand's clear error (already printed): its exit code
+        return exc.code if isinstance(exc.code, int) else 2
 
 
 def generate_main() -> int:

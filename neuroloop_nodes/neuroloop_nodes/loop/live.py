@@ -14,7 +14,9 @@ belongs to which step. What is left here is what a live loop adds:
 - injection before online learning runs in a worker thread, so feedback
   keeps arriving meanwhile (nothing else touches the learner then);
 - online episodes re-delivered after a restart (transient-local history) are
-  dropped by id; counters of rejected messages, windows and feedback.
+  dropped by id; counters of rejected messages, windows and feedback;
+- demonstrations received but not yet injected are saved with each
+  checkpoint and restored on resume (re-delivered copies are dropped by id).
 """
 
 from __future__ import annotations
@@ -51,19 +53,29 @@ class LiveLoop(Callback):
         self.learner = Learner(self.cfg, EnvSpec.from_env(self.env))
         self.session = Session(self.cfg, self.learner, c.run_dir, results_file="eval.csv", checkpoint_every_steps=0,
                                checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
-        self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0)
+        self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
         self.last_online_id = -1
+        self.last_online_stamp = -1  # ns, the newest sim stamp of an online episode taken
+        # What a checkpoint may call "already taken": only episodes handed to the session. Ones still
+        # waiting in the matcher for their feedback are not in the checkpoint; after a restart their
+        # re-delivered copies must be taken again (a soak found one lost when the last received id was saved).
+        self._held: dict[int, tuple[int, int]] = {}  # id(episode) -> (episode id, stamp) while in the matcher
+        self.taken_id, self.taken_stamp = -1, -1
         extra = {}
         if c.resume and self.session.checkpoint_path.exists():
             extra = self.session.resume()
             self.counters.update({k: v for k, v in extra.get("counters", {}).items() if k in self.counters})
-            self.last_online_id = int(extra.get("last_online_id", -1))
+            self.last_online_id = self.taken_id = int(extra.get("last_online_id", -1))
+            self.last_online_stamp = self.taken_stamp = int(extra.get("last_online_stamp", -1))
             log("info", f"resumed from {self.session.checkpoint_path}: {self.learner.env_steps} env steps, "
                         f"policy v{self.learner.version}")
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
         self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
                                        c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied)
         self.matcher.restore_counts(extra.get("counters", {}))
+        if extra.get("demonstrations") and not self.session.injected:
+            n = self.matcher.restore_demo_state(extra["demonstrations"], clock())
+            log("info", f"resumed {n} demonstrations received before the restart, not yet injected")
         self.phase = "waiting" if not self.session.injected and c.finetune_threshold == 0.0 else "online"
         self.online_started = False
         self.inject_thread: threading.Thread | None = None
@@ -81,12 +93,20 @@ class LiveLoop(Callback):
         self.counters["messages_rejected"] += 1
         self.log("warning", f"rejected {what}: {why} [{self.counters['messages_rejected']} rejected so far]")
 
-    def on_online_episode(self, ep: Episode) -> None:
+    def on_online_episode(self, ep: Episode, stamp_ns: int | None = None) -> None:
+        """``stamp_ns``: when the sim published it (its header stamp). A restarted sim numbers its
+        episodes from 0 again: an episode stamped after the newest one taken is new whatever its id;
+        one with an id already taken and an older stamp is a re-delivered copy."""
         if ep.source != "online":
             return self.reject(f"episode {ep.episode_id}", f"field 'source' is {ep.source} on the online topic")
-        if self.last_online_id - 1000 < ep.episode_id <= self.last_online_id:
+        newer = stamp_ns is not None and stamp_ns > self.last_online_stamp
+        if not newer and self.last_online_id - 1000 < ep.episode_id <= self.last_online_id:
+            self.counters["episodes_redelivered"] += 1
             return  # already learned from (re-delivered by the transient-local history after a restart)
         self.last_online_id = ep.episode_id
+        if stamp_ns is not None:
+            self.last_online_stamp = max(self.last_online_stamp, int(stamp_ns))
+        self._held[id(ep)] = (int(ep.episode_id), -1 if stamp_ns is None else int(stamp_ns))
         self.matcher.add_online(ep, self.clock())
 
     def on_demonstration(self, ep: Episode, window_indices, sequence_length: int) -> None:
@@ -118,6 +138,10 @@ class LiveLoop(Callback):
             self.start_online()
         for ep, fb in self.matcher.ready_online(now):
             S.add_online(ep, fb)
+            mark = self._held.pop(id(ep), None)
+            if mark is not None:  # the newest episode the session holds (learned or in its backlog)
+                self.taken_id = mark[0]
+                self.taken_stamp = max(self.taken_stamp, mark[1])
         if S.evaluation_due and not self.evaluating:
             if self.config.evaluation == "in_process" or not self.online_started or self.request_evaluation is None:
                 S.evaluate(self.env, policy_version=int(self.learner.version))
@@ -187,8 +211,13 @@ class LiveLoop(Callback):
             env_steps_per_second=float((L.env_steps - self.steps_at_start) / dt) if dt > 0 else 0.0)
 
     def save_checkpoint(self) -> None:
+        # Demonstrations received but not injected yet travel in the checkpoint: a learner killed
+        # before injecting resumes with them (their windows' feedback may be gone from the
+        # decoder's history by then). The injection thread owns them while it runs.
+        demos = self.matcher.demo_state() if not self.session.injected and self.inject_thread is None else None
         self.session.save_checkpoint(counters={**self.counters, **self.matcher.counts},
-                                     last_online_id=self.last_online_id)
+                                     last_online_id=self.taken_id, last_online_stamp=self.taken_stamp,
+                                     demonstrations=demos)
 
     def finish(self) -> None:
         self.phase = "done"
