@@ -5,6 +5,7 @@
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
 #   ./nl doctor             exchange every message type between two processes
+#   ./nl report RUN_DIR     write RUN_DIR/report.html (one self-contained page: curves, decoding, video)
 #   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
 #   ./nl setup              only the set-up
 set -euo pipefail
@@ -45,6 +46,13 @@ case "$cmd" in
     rc=$?
     set -e
     echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png), bag bags/run_$stamp"
+    if [[ -d "$run" ]]; then
+      if page="$("$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$run" --bag "bags/run_$stamp" | tail -n 1)"; then
+        echo "nl: report $page"
+      else
+        echo "nl: could not write the report page (rerun: ./nl report $run)" >&2
+      fi
+    fi
     exit $rc ;;
   test)
     "$ROOT/scripts/setup.sh"; activate
@@ -59,11 +67,14 @@ case "$cmd" in
   run|launch|doctor|bag)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
+  report)
+    activate
+    exec "$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$@" ;;
   decoders|learn|sweep)
     activate
     cd "$ROOT"
     mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo agent.cli ;; sweep) echo experiments.cli ;; esac)
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
-  help|-h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//' ;;
+  help|-h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//' ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;
 esac

@@ -1,0 +1,488 @@
+"""One self-contained HTML page per run: ``./nl report RUN_DIR`` (and the end of ``./nl up``).
+
+What it reads: the run directory the learner wrote (``eval.csv`` or
+``results.csv``, ``config.yaml``, ``feedback_applied.csv``,
+``feedback_received.csv``, ``checkpoint.pt``) and the run's bag (found from
+``params.yaml``'s recorder ``output_dir``, or given): ``/fnirs/windows``,
+``/neural_feedback``, ``/learner_status``, ``/episodes``, read with rosbags
+from the definitions embedded in the bag (no ROS needed).
+
+What it shows, every image inlined as base64 (the page needs no network):
+
+- the learning curve with each evaluation's 95 % Wilson interval (binomial:
+  ``eval_episodes`` episodes per evaluation);
+- the feedback timeline: when each window's feedback arrived, decoded class
+  against the true label, and the running agreement;
+- the confusion matrix with balanced accuracy, per window source (recorded
+  windows, simulated participant);
+- the distribution of the augmentation applied: per transition that got
+  feedback, the bonus ``beta_X * c * mu_X[y]`` of each quantity the condition
+  augments (docs/design.md 4);
+- throughput and latency: env steps per second over the run, decode latency,
+  window -> feedback and window -> learner latency (p50 / p99);
+- an animated GIF of the final policy's first evaluation episodes, rendered
+  offscreen with MuJoCo (``loop/video.py``).
+
+Each section says plainly when its input is missing (no bag, no checkpoint).
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import io
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "write_report", "main"]
+
+SOURCE_NAMES = {0: "recorded windows", 1: "simulated participant"}
+CONDITION_QUANTITIES = {"none": (), "baseline": (), "prioritization": ("priority",), "reward": ("reward",),
+                        "q_augmentation": ("q",), "all": ("reward", "priority", "q")}
+
+
+def wilson_interval(successes, n, z: float = 1.959964) -> tuple[np.ndarray, np.ndarray]:
+    """95 % Wilson score interval of a binomial proportion (vectorised); n = 0 gives (0, 1)."""
+    k, n = np.asarray(successes, float), np.asarray(n, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = np.where(n > 0, k / n, 0.0)
+        denom = 1 + z * z / n
+        centre = (p + z * z / (2 * n)) / denom
+        half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    lo, hi = np.where(n > 0, centre - half, 0.0), np.where(n > 0, centre + half, 1.0)
+    return np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+
+
+def balanced_accuracy(y_true, y_pred) -> float:
+    """Mean per-class recall over the classes present in y_true (NaN if none)."""
+    y_true, y_pred = np.asarray(y_true), np.asarray(y_pred)
+    present = np.unique(y_true)
+    if present.size == 0:
+        return float("nan")
+    return float(np.mean([np.mean(y_pred[y_true == c] == c) for c in present]))
+
+
+@dataclass
+class RunData:
+    run_dir: Path
+    bag: Path | None
+    evals: "object"  # pandas DataFrame (may be empty)
+    config: dict
+    windows: dict = field(default_factory=dict)  # window_index -> (source, log_ns, publish_ns, truth)
+    feedback: dict = field(default_factory=dict)  # window_index -> (log_ns, class, confidence, error, latency_ms)
+    status: list = field(default_factory=list)  # (log_ns, env_steps + injected_steps, env_steps_per_second)
+    episodes: list = field(default_factory=list)  # log_ns of each online episode
+    granularity: str = "binary"
+    notes: list = field(default_factory=list)
+
+
+def find_bag(run_dir: Path) -> Path | None:
+    """The bag the run's recorder wrote, from params.yaml (paths relative to where ./nl up ran)."""
+    import yaml
+
+    params = run_dir / "params.yaml"
+    if not params.is_file():
+        return None
+    try:
+        out = yaml.safe_load(params.read_text())["recorder"]["ros__parameters"]["output_dir"]
+    except (KeyError, TypeError, yaml.YAMLError):
+        return None
+    p = Path(out)
+    for cand in ([p] if p.is_absolute() else [Path.cwd() / p, run_dir.parent.parent / p, run_dir.parent / p]):
+        if cand.is_dir() and any(cand.glob("*.mcap")):
+            return cand
+    return None
+
+
+def load_run(run_dir: str | Path, bag: str | Path | None = None) -> RunData:
+    import pandas as pd
+    import yaml
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"no run directory at {run_dir}")
+    res = next((run_dir / f for f in ("eval.csv", "results.csv") if (run_dir / f).is_file()), None)
+    evals = pd.read_csv(res) if res else pd.DataFrame()
+    cfg_path = run_dir / "config.yaml"
+    config = yaml.safe_load(cfg_path.read_text()) if cfg_path.is_file() else {}
+    bag = Path(bag) if bag else find_bag(run_dir)
+    data = RunData(run_dir, bag, evals, config or {})
+    data.granularity = (config or {}).get("demos", {}).get("granularity", "binary")
+    if res is None:
+        data.notes.append(f"no eval.csv or results.csv in {run_dir}")
+    if bag is None:
+        data.notes.append("no bag found (params.yaml names none, or it is gone): the timeline, confusion matrix "
+                          "and latency sections are empty; give it with --bag")
+    else:
+        _read_bag(data, bag)
+    return data
+
+
+def _read_bag(data: RunData, bag: Path) -> None:
+    """Raw messages and their times from our streaming reader (cut-off bags too), decoded by rosbags
+    from the definitions embedded in the bag."""
+    from rosbags.highlevel import AnyReader
+
+    from neuroloop_nodes.recording.bag import BagReader
+
+    label = {"binary": "binary_label", "ternary": "ternary_label", "continuous": "continuous_label"}[data.granularity]
+    topics = ("/fnirs/windows", "/neural_feedback", "/learner_status", "/episodes")
+    with AnyReader([bag]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for bm in BagReader(bag).messages(topics=[t for t in topics if t in types]):
+            m = reader.deserialize(bm.data, types[bm.topic])
+            if bm.topic == "/fnirs/windows":
+                truth = getattr(m, label) if m.labels_known else None
+                data.windows[int(m.window_index)] = (int(m.source), bm.log_time_ns, bm.publish_time_ns, truth)
+            elif bm.topic == "/neural_feedback":
+                data.feedback[int(m.window_index)] = (bm.log_time_ns, int(m.predicted_class), float(m.confidence),
+                                                      float(m.error_estimate), float(m.decode_latency_ms))
+            elif bm.topic == "/learner_status":
+                data.status.append((bm.log_time_ns, int(m.env_steps) + int(m.injected_steps),
+                                    float(m.env_steps_per_second)))
+            elif bm.topic == "/episodes":
+                data.episodes.append(bm.log_time_ns)
+
+
+# -- figures ----------------------------------------------------------------------------------------
+def _png(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def learning_curve(data: RunData) -> tuple[str | None, list[str]]:
+    df = data.evals
+    if not len(df):
+        return None, ["no evaluation yet"]
+    plt = _plt()
+    n = df["eval_episodes"].to_numpy(float) if "eval_episodes" in df else np.full(len(df), 25.0)
+    p = df["success_rate"].to_numpy(float)
+    lo, hi = wilson_interval(np.round(p * n), n)
+    x = df["env_steps"].to_numpy(float)
+    fig, ax = plt.subplots(figsize=(7, 3.4))
+    ax.fill_between(x, lo, hi, alpha=0.25, label="95 % Wilson interval")
+    ax.plot(x, p, marker="o", lw=1.5, label="evaluation success")
+    if "injected_steps" in df and df["injected_steps"].max() > 0:
+        ax.axvline(df.loc[df["injected_steps"] > 0, "env_steps"].min(), color="grey", ls=":", lw=1,
+                   label="demonstrations injected")
+    ax.set_xlabel("env steps (injected included)")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    last = len(df) - 1
+    lines = [f"{len(df)} evaluations of {int(n[last])} deterministic episodes each; last at {int(x[last])} env steps: "
+             f"success {p[last]:.2f} (95 % interval {lo[last]:.2f}-{hi[last]:.2f})"]
+    return _png(fig), lines
+
+
+def _joined(data: RunData):
+    """(window index, source, arrival s, truth, class, confidence, error) of every decoded window with a truth."""
+    if not data.windows:
+        return None
+    t0 = min(v[1] for v in data.windows.values())
+    rows = []
+    for w, (src, _, _, truth) in data.windows.items():
+        fb = data.feedback.get(w)
+        if fb is None or truth is None:
+            continue
+        rows.append((w, src, (fb[0] - t0) / 1e9, float(truth), fb[1], fb[2], fb[3]))
+    return np.array(rows, float) if rows else None
+
+
+def feedback_timeline(data: RunData) -> tuple[str | None, list[str]]:
+    j = _joined(data)
+    if j is None:
+        return None, ["no decoded window with a known label in the bag"]
+    plt = _plt()
+    j = j[np.argsort(j[:, 2])]
+    t, truth, cls, src = j[:, 2], j[:, 3], j[:, 4], j[:, 1]
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.2), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    rng = np.random.default_rng(0)
+    if data.granularity == "continuous":
+        ax.scatter(t, j[:, 6], s=2, alpha=0.3, label="decoded error estimate")
+        ax.scatter(t, truth, s=2, alpha=0.3, label="true action error")
+        ax.set_ylabel("error")
+        agree = 1 - np.abs(j[:, 6] - truth)
+        ax2.set_ylabel("1 - |error|")
+    else:
+        ok = cls == truth
+        jit = rng.uniform(-0.3, 0.3, len(t))
+        ax.scatter(t[ok], cls[ok] + jit[ok], s=2, alpha=0.3, color="tab:green", label="decoded = true")
+        ax.scatter(t[~ok], cls[~ok] + jit[~ok], s=2, alpha=0.3, color="tab:red", label="decoded != true")
+        k = 2 if data.granularity == "binary" else 3
+        ax.set_yticks(range(k))
+        ax.set_ylabel("decoded class")
+        agree = ok.astype(float)
+        ax2.set_ylabel("agreement")
+    ax.legend(loc="upper right", fontsize=7, markerscale=4)
+    for s, name in SOURCE_NAMES.items():
+        sel = src == s
+        if sel.sum() >= 2:
+            win = max(1, min(200, int(sel.sum()) // 5))
+            run = np.convolve(agree[sel], np.ones(win) / win, mode="valid")  # mean of the last `win` windows
+            ax2.plot(t[sel][win - 1:], run, lw=1, label=f"{name} (last {win} windows)")
+    ax2.set_ylim(0, 1.02)
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7, loc="lower right")
+    ax2.set_xlabel("feedback arrival (s since the first window)")
+    fig.tight_layout()
+    per = ", ".join(f"{int((src == s).sum())} {n}" for s, n in SOURCE_NAMES.items())
+    return _png(fig), [f"{len(j)} decoded windows with a known label ({per}) over {t.max() - t.min():.0f} s"]
+
+
+def confusion(data: RunData) -> tuple[str | None, list[str]]:
+    j = _joined(data)
+    if j is None:
+        return None, ["no decoded window with a known label in the bag"]
+    plt = _plt()
+    sources = [s for s in SOURCE_NAMES if (j[:, 1] == s).any()]
+    fig, axes = plt.subplots(1, len(sources), figsize=(3.4 * len(sources), 3.2), squeeze=False)
+    lines = []
+    for ax, s in zip(axes[0], sources):
+        sel = j[j[:, 1] == s]
+        if data.granularity == "continuous":
+            ax.scatter(sel[:, 3], sel[:, 6], s=3, alpha=0.3)
+            ok = np.std(sel[:, 3]) > 0 and np.std(sel[:, 6]) > 0 and len(sel) > 2
+            r = float(np.corrcoef(sel[:, 3], sel[:, 6])[0, 1]) if ok else float("nan")
+            ax.set_xlabel("true action error")
+            ax.set_ylabel("decoded error estimate")
+            ax.set_title(f"{SOURCE_NAMES[s]}: r = {r:.2f}", fontsize=9)
+            lines.append(f"{SOURCE_NAMES[s]}: Pearson r {r:.2f} over {len(sel)} windows")
+            continue
+        k = 2 if data.granularity == "binary" else 3
+        yt, yp = sel[:, 3].astype(int), sel[:, 4].astype(int)
+        cm = np.zeros((k, k), int)
+        for a, b in zip(yt, yp):
+            if 0 <= a < k and 0 <= b < k:
+                cm[a, b] += 1
+        ax.imshow(cm, cmap="Blues")
+        for a in range(k):
+            for b in range(k):
+                ax.text(b, a, str(cm[a, b]), ha="center", va="center", fontsize=9,
+                        color="white" if cm[a, b] > cm.max() / 2 else "black")
+        ax.set_xticks(range(k))
+        ax.set_yticks(range(k))
+        ax.set_xlabel("decoded class")
+        ax.set_ylabel("true class")
+        bal, acc = balanced_accuracy(yt, yp), float(np.mean(yt == yp))
+        ax.set_title(f"{SOURCE_NAMES[s]}\nbalanced accuracy {bal:.2f}", fontsize=9)
+        lines.append(f"{SOURCE_NAMES[s]}: balanced accuracy {bal:.2f}, accuracy {acc:.2f} over {len(sel)} windows "
+                     f"(chance {1 / k:.2f}; {len(np.unique(yt))} true classes present)")
+    fig.tight_layout()
+    return _png(fig), lines
+
+
+def augmentation(data: RunData) -> tuple[str | None, list[str]]:
+    import pandas as pd
+
+    from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
+
+    path = data.run_dir / "feedback_applied.csv"
+    aug = data.config.get("augmentation", {})
+    cond = aug.get("condition", "?")
+    quantities = CONDITION_QUANTITIES.get(cond, ())
+    if not path.is_file():
+        return None, ["no feedback_applied.csv (the learner's log_feedback was off)"]
+    df = pd.read_csv(path)
+    if not len(df):
+        return None, ["no feedback was applied"]
+    if not quantities:
+        return None, [f"condition {cond}: no quantity is augmented ({len(df)} transitions got feedback)"]
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(quantities), figsize=(3.6 * len(quantities), 3.0), squeeze=False)
+    lines = []
+    for ax, q in zip(axes[0], quantities):
+        mu, beta = aug.get(f"mu_{q}", [1.0, -0.1, -1.0]), float(aug.get(f"beta_{q}", 1.0))
+        for src, part in df.groupby("source"):
+            if data.granularity == "continuous":
+                b, mask = regressor_bonus(part["error_estimate"].to_numpy(float), mu, aug.get("continuous_mapping", "reference"))
+            else:
+                b, mask = classifier_bonus(part["predicted_class"].to_numpy(int), part["confidence"].to_numpy(float), mu,
+                                           data.granularity, aug.get("binary_mapping", "index"))
+            b = b[mask] * beta
+            ax.hist(b, bins=40, alpha=0.6, label=f"{src} ({len(b)})")
+            lines.append(f"{q} bonus, {src} transitions: mean {b.mean():+.3f}, median {np.median(b):+.3f}, "
+                         f"{np.mean(b > 0):.0%} positive, over {len(b)} transitions")
+        ax.set_xlabel(f"beta_{q} * c * mu_{q}[y]")
+        ax.set_ylabel("transitions")
+        ax.set_title(f"{q} augmentation ({cond})", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _png(fig), lines
+
+
+def _pct(a, q) -> float:
+    return float(np.percentile(a, q)) if len(a) else float("nan")
+
+
+def throughput(data: RunData) -> tuple[str | None, list[tuple[str, str]]]:
+    """A figure (env steps over time, latency histograms) and a table of (what, value)."""
+    rows: list[tuple[str, str]] = []
+    df = data.evals
+    if len(df) > 1 and "wall_s" in df:
+        d_steps, d_wall = df["env_steps"].iloc[-1] - df["env_steps"].iloc[0], df["wall_s"].iloc[-1] - df["wall_s"].iloc[0]
+        if d_wall > 0:
+            rows.append(("env steps per second (between first and last evaluation, injected included)",
+                         f"{d_steps / d_wall:.0f}"))
+        rows.append(("wall time at the last evaluation", f"{df['wall_s'].iloc[-1]:.0f} s"))
+    lat_dec = np.array([v[4] for v in data.feedback.values()])
+    w2f, w2l = [], []
+    for w, (log_ns, *_rest) in data.feedback.items():
+        win = data.windows.get(w)
+        if win is not None and win[2] > 0:
+            w2f.append((log_ns - win[2]) / 1e6)
+    recv = data.run_dir / "feedback_received.csv"
+    if recv.is_file() and data.windows:
+        arr = np.loadtxt(recv, delimiter=",", dtype=np.int64, ndmin=2)
+        for w, t_ns in arr:
+            win = data.windows.get(int(w))
+            if win is not None and win[2] > 0:
+                w2l.append((t_ns - win[2]) / 1e6)
+    w2f, w2l = np.array(w2f), np.array(w2l)
+    if data.feedback:
+        t = np.array([v[0] for v in data.feedback.values()])
+        span = (t.max() - t.min()) / 1e9
+        rows.append(("windows decoded", f"{len(data.feedback)}" + (f" ({len(t) / span:.1f} per second)" if span > 0 else "")))
+    if data.episodes:
+        e = np.array(data.episodes)
+        span = (e.max() - e.min()) / 1e9
+        rows.append(("online episodes recorded", f"{len(e)}" + (f" ({len(e) / span:.2f} per second)" if span > 0 else "")))
+    for name, a in (("decode latency per batch (decoder)", lat_dec),
+                    ("window published -> feedback recorded", w2f),
+                    ("window published -> feedback at the learner", w2l)):
+        if len(a):
+            rows.append((name, f"p50 {_pct(a, 50):.1f} ms, p99 {_pct(a, 99):.1f} ms (n = {len(a)})"))
+    if not data.status and not len(lat_dec):
+        return None, rows
+    plt = _plt()
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(8, 3.0))
+    if data.status:
+        st = np.array(data.status, float)
+        ax.plot((st[:, 0] - st[0, 0]) / 1e9, st[:, 1], lw=1.2)
+        ax.set_xlabel("wall time (s since the first status)")
+        ax.set_ylabel("env steps (injected included)")
+        ax.grid(alpha=0.3)
+        ax.set_title("progress", fontsize=9)
+    for name, a in (("decode", lat_dec), ("window -> feedback", w2f), ("window -> learner", w2l)):
+        a = a[np.isfinite(a) & (a > 0)] if len(a) else a
+        if len(a):
+            ax2.hist(a, bins=np.logspace(np.log10(max(a.min(), 1e-3)), np.log10(a.max() + 1e-3), 40), alpha=0.5, label=name)
+    ax2.set_xscale("log")
+    ax2.set_xlabel("latency (ms)")
+    ax2.set_ylabel("windows")
+    ax2.legend(fontsize=7)
+    ax2.set_title("latency", fontsize=9)
+    fig.tight_layout()
+    return _png(fig), rows
+
+
+# -- the page ---------------------------------------------------------------------------------------
+CSS = """body{font-family:system-ui,sans-serif;max-width:960px;margin:2em auto;padding:0 1em;color:#222}
+h1{font-size:1.5em}h2{font-size:1.15em;margin-top:1.8em;border-bottom:1px solid #ddd}
+img{max-width:100%;display:block;margin:.5em 0}table{border-collapse:collapse;font-size:.9em}
+td,th{border:1px solid #ddd;padding:.25em .6em;text-align:left}.note{color:#a33}code{background:#f4f4f4}"""
+
+
+def _section(title: str, img: str | None, lines: list[str], alt: str, mime: str = "image/png") -> str:
+    out = [f"<h2>{html.escape(title)}</h2>"]
+    if img:
+        out.append(f'<img alt="{html.escape(alt)}" src="data:{mime};base64,{img}">')
+    out += [f"<p>{html.escape(s)}</p>" for s in lines]
+    return "\n".join(out)
+
+
+def write_report(run_dir: str | Path, bag: str | Path | None = None, out: str | Path | None = None,
+                 video: bool = True, video_episodes: int = 2, video_stride: int = 2) -> Path:
+    """Write ``RUN_DIR/report.html`` (or ``out``); returns its path."""
+    data = load_run(run_dir, bag)
+    out = Path(out) if out else data.run_dir / "report.html"
+    cfg, aug = data.config, data.config.get("augmentation", {})
+    parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>NeuroLoop run {html.escape(data.run_dir.name)}"
+             f"</title><style>{CSS}</style></head><body>",
+             f"<h1>NeuroLoop run <code>{html.escape(data.run_dir.name)}</code></h1>",
+             "<p>" + html.escape(f"condition {aug.get('condition', '?')}, labels {aug.get('labels', '?')}, "
+                                 f"granularity {data.granularity}, finetune threshold "
+                                 f"{cfg.get('demos', {}).get('finetune_threshold', '?')}, seed {cfg.get('seed', '?')}, "
+                                 f"{cfg.get('env_id', '?')}; bag {data.bag or 'none'}") + "</p>"]
+    parts += [f'<p class="note">{html.escape(n)}</p>' for n in data.notes]
+    img, lines = learning_curve(data)
+    parts.append(_section("Learning curve", img, lines, "learning curve"))
+    img, lines = feedback_timeline(data)
+    parts.append(_section("Feedback timeline", img, lines, "feedback timeline"))
+    img, lines = confusion(data)
+    parts.append(_section("Decoded vs true label", img, lines, "confusion matrix"))
+    img, lines = augmentation(data)
+    parts.append(_section("Applied augmentation", img, lines, "augmentation distribution"))
+    img, rows = throughput(data)
+    parts.append(_section("Throughput and latency", img, [], "throughput and latency"))
+    if rows:
+        parts.append("<table>" + "".join(f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td></tr>" for a, b in rows)
+                     + "</table>")
+    parts.append(_video_section(data, out, video, video_episodes, video_stride))
+    parts.append("</body></html>")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(parts))
+    return out
+
+
+def _video_section(data: RunData, out: Path, video: bool, n_episodes: int, stride: int) -> str:
+    title = "The final policy"
+    if not video:
+        return _section(title, None, ["video not rendered (--no-video)"], "")
+    if not (data.run_dir / "checkpoint.pt").is_file():
+        return _section(title, None, ["no checkpoint.pt in the run directory: nothing to render"], "")
+    from neuroloop_nodes.loop.video import VideoError, render_run_video
+
+    gif = out.with_name(out.stem + "_policy.gif")
+    try:
+        info = render_run_video(data.run_dir, gif, n_episodes=n_episodes, frame_stride=stride)
+    except VideoError as exc:
+        return _section(title, None, [f"could not render offscreen: {exc}"], "")
+    b64 = base64.b64encode(gif.read_bytes()).decode()
+    gif.unlink()
+    ok = sum(info["successes"])
+    return _section(title, b64, [f"policy v{info['policy_version']} at {info['env_steps']} env steps, deterministic, "
+                                 f"evaluation seeds {', '.join(map(str, info['seeds']))}: {ok} of {len(info['seeds'])} "
+                                 f"solved (MuJoCo offscreen, {info['backend']}, one frame per {stride} env steps)"],
+                    "final policy video", mime="image/gif")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="nl report", description="write a run's self-contained HTML report page")
+    ap.add_argument("run_dir")
+    ap.add_argument("--bag", help="the run's bag (default: from the run's params.yaml)")
+    ap.add_argument("--out", help="output file (default RUN_DIR/report.html)")
+    ap.add_argument("--no-video", action="store_true", help="skip rendering the final policy")
+    ap.add_argument("--video-episodes", type=int, default=2)
+    ns = ap.parse_args(argv)
+    try:
+        path = write_report(ns.run_dir, ns.bag, ns.out, video=not ns.no_video, video_episodes=ns.video_episodes)
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,77 @@
+"""The run report page (loop/report_page.py): its statistics, and a page built from the committed sample bag."""
+
+from __future__ import annotations
+
+import base64
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from neuroloop_nodes.loop.report_page import balanced_accuracy, wilson_interval, write_report
+
+from ..conftest import REPO
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson_interval([0, 25, 5], [25, 25, 10])
+    # 0/25: upper bound 0.133 (not 0 as the normal approximation says); 25/25 mirrors it; 5/10: 0.237-0.763
+    np.testing.assert_allclose(lo, [0.0, 0.8668, 0.2366], atol=1e-3)
+    np.testing.assert_allclose(hi, [0.1332, 1.0, 0.7634], atol=1e-3)
+    lo, hi = wilson_interval([0], [0])
+    assert (lo[0], hi[0]) == (0.0, 1.0)
+
+
+def test_balanced_accuracy_weights_each_true_class_equally():
+    # 9 of class 1 right, the one class-0 window wrong: accuracy 0.9, balanced 0.5
+    assert balanced_accuracy([1] * 9 + [0], [1] * 10) == pytest.approx(0.5)
+    assert balanced_accuracy([0, 0, 1, 1], [0, 1, 1, 1]) == pytest.approx(0.75)
+
+
+def _run_dir(tmp_path):
+    run = tmp_path / "loop_x"
+    run.mkdir()
+    rows = ["run,env_steps,injected_steps,success_rate,mean_return,eval_episodes,wall_s",
+            "x,0,0,0.0,-50.0,25,1.0", "x,1000,500,0.2,-45.0,25,11.0", "x,2000,500,0.4,-40.0,25,21.0"]
+    (run / "eval.csv").write_text("\n".join(rows) + "\n")
+    cfg = {"seed": 0, "env_id": "FetchPickAndPlace-v4", "demos": {"granularity": "ternary", "finetune_threshold": 0.0},
+           "augmentation": {"condition": "all", "labels": "decoded", "mu_q": [1.0, -0.1, -1.0],
+                            "mu_reward": [0.0, -0.5, -1.0], "mu_priority": [1.0, -0.1, -1.0], "beta_q": 2.0}}
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    (run / "feedback_applied.csv").write_text(
+        "source,episode_id,step,window_index,predicted_class,confidence,error_estimate\n"
+        "demonstration,1,0,3,0,0.5,nan\ndemonstration,1,1,3,2,1.0,nan\nonline,0,0,9,1,1.0,nan\n")
+    return run
+
+
+def test_page_from_the_sample_bag_is_self_contained(tmp_path):
+    run = _run_dir(tmp_path)
+    page = write_report(run, bag=REPO / "bags" / "sample_loop", video=False).read_text()
+    assert page.startswith("<!doctype html>") and "report.html" not in page
+    # every image is inline and decodes as a PNG; nothing is fetched from anywhere
+    imgs = re.findall(r'<img[^>]* src="([^"]+)"', page)
+    assert len(imgs) == 5, imgs
+    for src in imgs:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not re.search(r'(src|href)="(https?:)?//', page)
+    text = re.sub(r"<[^>]+>", " ", page)
+    assert "3 evaluations of 25 deterministic episodes each; last at 2000 env steps: success 0.40 (95 % interval 0.23-0.59)" in text
+    assert re.search(r"recorded windows: balanced accuracy 0\.\d\d, accuracy 0\.\d\d over \d+ windows", text)
+    # condition "all" augments three quantities; beta_q = 2 doubles the Q bonus:
+    # demonstration steps 2 * 0.5 * mu_q[0] = 1.0 and 2 * 1.0 * mu_q[2] = -2.0; online 2 * 1.0 * mu_q[1] = -0.2
+    assert "q bonus, demonstration transitions: mean -0.500, median -0.500, 50% positive, over 2" in text
+    assert "q bonus, online transitions: mean -0.200" in text
+    assert "reward bonus, demonstration transitions: mean -0.500" in text  # 0.5 * 0.0 and 1.0 * -1.0
+    assert "priority bonus, online transitions: mean -0.100" in text
+    assert re.search(r"windows decoded\s+740", text)
+    assert "video not rendered" in text
+
+
+def test_page_says_what_is_missing(tmp_path):
+    run = _run_dir(tmp_path)
+    (run / "feedback_applied.csv").unlink()
+    page = write_report(run, video=True).read_text()
+    assert "no bag found" in page and "no feedback_applied.csv" in page
+    assert "no checkpoint.pt in the run directory" in page
