@@ -1,7 +1,7 @@
 # One episode of robot transitions, batched so one message carries T steps
 # (keeps the message rate far below rclpy's ceiling).
 
-std_msgs/Header header          # stamp = time the episode ended
+std_msgs/Header header          # stamp = when it was published, on the loop clock (online: the episode's end)
 
 uint8 SOURCE_ONLINE=0           # collected by the sim/robot with the current policy
 uint8 SOURCE_DEMONSTRATION=1    # a recorded demonstration (from the dataset)

@@ -1,9 +1,16 @@
 # One window of prefrontal fNIRS (4 s = 21 samples at 5.2 Hz by default),
 # as the replay node streams it and the decoder consumes it.
 
-# stamp = time of the window's last sample, on the fNIRS recording clock
-# (offset-corrected to the task clock); frame_id unused.
+# stamp = when this window was published, on the loop clock (the publishing
+# node's clock: system time, or /clock with use_sim_time), like every other
+# message of the loop; frame_id "fnirs".
 std_msgs/Header header
+
+# Time of the window's last sample on the fNIRS recording clock (the
+# dataset's, offset-corrected to the task clock; for a simulated
+# participant's window, that of the recorded window it replays).
+# sample_times are relative to this time.
+builtin_interfaces/Time recording_stamp
 
 # Interaction tasks (the paper's terms).
 uint8 TASK_PASSIVE=0   # condition RW: the participant watched the robot
@@ -21,7 +28,7 @@ uint8 source
 string[] channel_names      # e.g. L_O_DSI, L_D_DSI, L_O_DSphi, ... (n_channels)
 uint32 n_samples            # rows of the raw window
 float32[] samples           # raw window, row-major, n_samples x n_channels
-float32[] sample_times      # seconds of each sample relative to header.stamp (<= 0)
+float32[] sample_times      # seconds of each sample relative to recording_stamp (<= 0)
 float32[] features          # feature vector of the window (48 by default)
 string feature_spec_id      # identifies how `features` was computed; decoders check it
 

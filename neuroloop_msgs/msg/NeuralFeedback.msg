@@ -1,6 +1,8 @@
 # The decoder's reading of one FnirsWindow: how good was the robot's action.
 
-# stamp = stamp of the decoded window (not the decode time).
+# stamp = when this feedback was published, on the loop clock (the decoder's
+# clock); the decoded window is window_index (its FnirsWindow.header.stamp
+# says when it was published, its recording_stamp where it lies in the recording).
 std_msgs/Header header
 
 uint8 GRANULARITY_BINARY=0      # classes 0 = optimal, 1 = not optimal

@@ -35,13 +35,13 @@ def _run_dir(tmp_path):
     rows = ["run,env_steps,injected_steps,success_rate,mean_return,eval_episodes,wall_s",
             "x,0,0,0.0,-50.0,25,1.0", "x,1000,500,0.2,-45.0,25,11.0", "x,2000,500,0.4,-40.0,25,21.0"]
     (run / "eval.csv").write_text("\n".join(rows) + "\n")
-    cfg = {"seed": 0, "env_id": "FetchPickAndPlace-v4", "demos": {"granularity": "ternary", "finetune_threshold": 0.0},
+    cfg = {"seed": 0, "env_id": "FetchPickAndPlace-v4", "demos": {"granularity": "binary", "finetune_threshold": 0.0},
            "augmentation": {"condition": "all", "labels": "decoded", "mu_q": [1.0, -0.1, -1.0],
                             "mu_reward": [0.0, -0.5, -1.0], "mu_priority": [1.0, -0.1, -1.0], "beta_q": 2.0}}
     (run / "config.yaml").write_text(yaml.safe_dump(cfg))
     (run / "feedback_applied.csv").write_text(
         "source,episode_id,step,window_index,predicted_class,confidence,error_estimate\n"
-        "demonstration,1,0,3,0,0.5,nan\ndemonstration,1,1,3,2,1.0,nan\nonline,0,0,9,1,1.0,nan\n")
+        "demonstration,1,0,3,0,0.5,nan\ndemonstration,1,1,3,1,1.0,nan\nonline,0,0,9,1,1.0,nan\n")
     return run
 
 
@@ -60,12 +60,13 @@ def test_page_from_the_sample_bag_is_self_contained(tmp_path):
     assert "3 evaluations of 25 deterministic episodes each; last at 2000 env steps: success 0.40 (95 % interval 0.23-0.59)" in text
     assert re.search(r"recorded windows: balanced accuracy 0\.\d\d, accuracy 0\.\d\d over \d+ windows", text)
     # condition "all" augments three quantities; beta_q = 2 doubles the Q bonus:
-    # demonstration steps 2 * 0.5 * mu_q[0] = 1.0 and 2 * 1.0 * mu_q[2] = -2.0; online 2 * 1.0 * mu_q[1] = -0.2
-    assert "q bonus, demonstration transitions: mean -0.500, median -0.500, 50% positive, over 2" in text
+    # binary, mapping "index" (y = 1 -> mu[1]): demonstration steps 2 * 0.5 * mu_q[0] = 1.0 and
+    # 2 * 1.0 * mu_q[1] = -0.2; online 2 * 1.0 * mu_q[1] = -0.2
+    assert "q bonus, demonstration transitions: mean +0.400, median +0.400, 50% positive, over 2" in text
     assert "q bonus, online transitions: mean -0.200" in text
-    assert "reward bonus, demonstration transitions: mean -0.500" in text  # 0.5 * 0.0 and 1.0 * -1.0
+    assert "reward bonus, demonstration transitions: mean -0.250" in text  # 0.5 * 0.0 and 1.0 * -0.5
     assert "priority bonus, online transitions: mean -0.100" in text
-    assert re.search(r"windows decoded\s+740", text)
+    assert re.search(r"windows decoded\s+1049", text)
     assert "video not rendered" in text
 
 

@@ -165,6 +165,57 @@ def test_the_policy_version_advanced_and_evaluations_were_recorded(loop_run):
     assert {e.policy_version for e in bag["/episodes"]} <= set(versions) | {0}
 
 
+def test_every_recorded_message_is_stamped_on_the_loop_clock(loop_run):
+    """header.stamp is the publisher's clock at publication for every topic; a window's place in the
+    recording is its own field (FnirsWindow.recording_stamp), on the dataset's clock."""
+    from rosbags.highlevel import AnyReader
+
+    stamped, lags = Counter(), defaultdict(list)
+    recording = []
+    with AnyReader([loop_run["bag"]]) as reader:
+        for conn, log_ns, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if not hasattr(msg, "header"):
+                continue
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            assert stamp > 0, (conn.topic, msg.header)
+            stamped[conn.topic] += 1
+            lags[conn.topic].append((log_ns - stamp) / 1e9)  # received (recorder) minus stamped (publisher)
+            if conn.topic == "/fnirs/windows":
+                recording.append(msg.recording_stamp.sec + msg.recording_stamp.nanosec * 1e-9)
+    assert set(stamped) >= {"/fnirs/windows", "/neural_feedback", "/demonstrations", "/episodes", "/policy_weights",
+                            "/learner_status", "/joint_states"}, stamped
+    for topic, lag in lags.items():
+        # the same clock as the recorder's receive time: published at most a few seconds before it was recorded
+        assert 0 <= min(lag) and max(lag) < 10.0, (topic, min(lag), max(lag))
+    # the synthetic dataset's clock lies in autumn 2024 (data/synthetic.py), far from the loop's
+    assert recording and all(1.72e9 < t < 1.735e9 for t in recording), (min(recording), max(recording))
+
+
+def test_the_report_page_shows_the_run(loop_run, tmp_path):
+    """./nl report on a real run: every section has its figure, the final policy is on an animated GIF."""
+    import base64
+    import io
+    import re
+
+    from PIL import Image
+
+    from neuroloop_nodes.loop.report_page import write_report
+
+    page = write_report(loop_run["run"], bag=loop_run["bag"], out=tmp_path / "report.html", video_episodes=1,
+                        video_stride=5).read_text()
+    imgs = re.findall(r'<img alt="([^"]+)" src="data:(image/\w+);base64,([^"]+)"', page)
+    assert [a for a, _, _ in imgs] == ["learning curve", "feedback timeline", "confusion matrix",
+                                       "augmentation distribution", "throughput and latency", "final policy video"], \
+        re.sub(r"base64,[^\"]+", "", page)
+    gif = Image.open(io.BytesIO(base64.b64decode(imgs[-1][2])))
+    assert imgs[-1][1] == "image/gif" and gif.n_frames >= 5 and gif.size == (320, 240)
+    text = re.sub(r"<[^>]+>", " ", page)
+    assert re.search(r"simulated participant: balanced accuracy \d\.\d\d", text)
+    assert re.search(r"window published -&gt; feedback at the learner\s+p50 [\d.]+ ms", text)
+    assert "could not render" not in text and "no bag found" not in text
+
+
 def test_mcap_ros2_support_decodes_every_message(loop_run):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -197,7 +248,8 @@ def test_replaying_the_bag_into_a_decoder_reproduces_the_feedback(loop_run, star
             a, b = getattr(f, k), getattr(r, k)
             assert a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b)), (w, k, a, b)
         assert np.array_equal(f.class_probabilities, r.class_probabilities)
-        assert (f.header.stamp.sec, f.header.stamp.nanosec) == (r.header.stamp.sec, r.header.stamp.nanosec)
+        # stamped when the replay's decoder published it (the loop clock), after the original run
+        assert (r.header.stamp.sec, r.header.stamp.nanosec) > (f.header.stamp.sec, f.header.stamp.nanosec)
 
 
 MALFORMED = """

@@ -320,11 +320,12 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
                 b, mask = classifier_bonus(part["predicted_class"].to_numpy(int), part["confidence"].to_numpy(float), mu,
                                            data.granularity, aug.get("binary_mapping", "index"))
             b = b[mask] * beta
-            ax.hist(b, bins=40, alpha=0.6, label=f"{src} ({len(b)})")
+            # each source as a share of its own transitions: the few demonstrations stay visible
+            ax.hist(b, bins=40, alpha=0.6, weights=np.full(len(b), 1.0 / max(len(b), 1)), label=f"{src} ({len(b)})")
             lines.append(f"{q} bonus, {src} transitions: mean {b.mean():+.3f}, median {np.median(b):+.3f}, "
                          f"{np.mean(b > 0):.0%} positive, over {len(b)} transitions")
         ax.set_xlabel(f"beta_{q} * c * mu_{q}[y]")
-        ax.set_ylabel("transitions")
+        ax.set_ylabel("share of transitions")
         ax.set_title(f"{q} augmentation ({cond})", fontsize=9)
         ax.legend(fontsize=7)
     fig.tight_layout()

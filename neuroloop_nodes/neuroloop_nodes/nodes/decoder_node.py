@@ -121,7 +121,7 @@ class DecoderNode(Node):
             else:
                 err, flipped = float(self._perturb(np.array([err]), c.noise_tau, rng)[0]), True
         fb = NeuralFeedback()
-        fb.header.stamp = w.header.stamp
+        fb.header.stamp = self.get_clock().now().to_msg()  # the loop clock; the window is window_index
         fb.window_index, fb.participant, fb.episode_id, fb.step_index = w.window_index, w.participant, w.episode_id, w.step_index
         fb.granularity = GRANULARITY_CODE[self.decoder.granularity.value]
         fb.predicted_class = int(cls)

@@ -186,6 +186,7 @@ class FnirsReplayNode(Node):
         except BagError as exc:
             raise ConfigError(f"parameter 'bag': {exc}") from None
         wanted = {"/" + TOPIC_WINDOWS: "window_raw", "/" + TOPIC_DEMONSTRATIONS: "demo_raw"}
+        self._check_bag_types(reader, wanted)
         t_first = None
         for m in reader.messages(topics=list(wanted)):  # streams, so a cut-off bag replays what it holds
             t = m.log_time_ns * 1e-9
@@ -196,6 +197,21 @@ class FnirsReplayNode(Node):
         self.events.sort(key=lambda e: (e[0], e[1]))
         self.n_demos = sum(1 for e in self.events if e[2] == "demo_raw")
         self._summary = f"bag {c.bag}"
+
+    def _check_bag_types(self, reader, topics) -> None:
+        """Raw CDR replays only into the message definition it was recorded with."""
+        from neuroloop_nodes.recording.msgdefs import MessageDefinitions
+
+        defs = MessageDefinitions()
+        for name in topics:
+            t = reader.topics.get(name)
+            if t is None or not t.type_description_hash:
+                continue
+            now = defs.type_hash(t.type)
+            if now and now != t.type_description_hash:
+                raise ConfigError(f"parameter 'bag': {name} was recorded as {t.type} {t.type_description_hash}, "
+                                  f"the installed definition is {now}; its raw messages cannot be replayed "
+                                  f"(record the bag again, or replay its dataset with source: dataset)")
 
     # -- streaming -------------------------------------------------------------------------------------
     def _matched(self) -> bool:
@@ -249,12 +265,11 @@ class FnirsReplayNode(Node):
     def _publish(self, kind: str, payload) -> None:
         if kind == "window":
             s, ws, i, index = payload
-            self.windows_pub.publish(self._window_msg(ws, i, index, int(ws.episode[i]), -1, FnirsWindow.SOURCE_RECORDING,
-                                                      s.participant, s.condition))
-            self.published_windows += 1
+            self._publish_window(self._window_msg(ws, i, index, int(ws.episode[i]), -1, FnirsWindow.SOURCE_RECORDING,
+                                                  s.participant, s.condition))
         elif kind == "demo":
             ep, idx = payload
-            msg = episode_to_msg(ep, Episode)
+            msg = episode_to_msg(ep, Episode, stamp=self.get_clock().now().to_msg())
             msg.window_indices = [int(v) for v in idx]
             msg.sequence_index, msg.sequence_length = self._demo_seq, self.n_demos
             self._demo_seq += 1
@@ -265,10 +280,17 @@ class FnirsReplayNode(Node):
         elif kind == "demo_raw":
             self.demos_pub.publish(payload)
 
+    def _publish_window(self, w: FnirsWindow) -> None:
+        """Stamp on the loop clock as it goes out (the recording's time is in recording_stamp)."""
+        w.header.stamp = self.get_clock().now().to_msg()
+        self.windows_pub.publish(w)
+        self.published_windows += 1
+
     def _window_msg(self, ws, i, index, episode_id, step_index, source, participant, condition) -> FnirsWindow:
         w = FnirsWindow()
         t = float(ws.end_time[i])
-        w.header.stamp.sec, w.header.stamp.nanosec = int(t), int(round((t % 1.0) * 1e9)) % 1_000_000_000
+        sec = int(np.floor(t))
+        w.recording_stamp.sec, w.recording_stamp.nanosec = sec, min(int(round((t - sec) * 1e9)), 999_999_999)
         w.header.frame_id = "fnirs"
         w.participant, w.interaction_task = participant, TASK_CODE.get(condition, 0)
         w.window_index, w.episode_id, w.step_index, w.source = int(index), int(episode_id), int(step_index), source
@@ -351,8 +373,7 @@ class FnirsReplayNode(Node):
         now = time.monotonic()
         while self.pending and self.pending[0][0] <= now:
             _, _, w = heapq.heappop(self.pending)
-            self.windows_pub.publish(w)
-            self.published_windows += 1
+            self._publish_window(w)
 
 
 def _cond(ep) -> str:

@@ -56,6 +56,7 @@ def samples() -> dict[str, object]:
     rng = np.random.default_rng(7)
     w = FnirsWindow()
     w.header.stamp.sec, w.header.stamp.nanosec = 1726337742, 454374912
+    w.recording_stamp.sec, w.recording_stamp.nanosec = 1726337742, 454374912
     w.header.frame_id = "fnirs"
     w.participant, w.interaction_task = "002", FnirsWindow.TASK_ACTIVE
     w.window_index, w.episode_id, w.step_index = 41, 3, 17
