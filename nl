@@ -5,6 +5,7 @@
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
 #   ./nl doctor             exchange every message type between two processes
+#   ./nl topic list|echo T|hz T, ./nl node list   like `ros2 topic` / `ros2 node` on a running graph
 #   ./nl report RUN_DIR     write RUN_DIR/report.html (one self-contained page: curves, decoding, video)
 #   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
 #   ./nl setup              only the set-up
@@ -42,10 +43,11 @@ case "$cmd" in
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
     set +e
-    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch neuroloop_nodes loop params_file:="$ROOT/$params" "$@"
+    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes loop \
+      params_file:="$ROOT/$params" "$@"
     rc=$?
     set -e
-    echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png), bag bags/run_$stamp"
+    echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png, node logs: $run/logs), bag bags/run_$stamp"
     if [[ -d "$run" ]]; then
       if page="$("$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$run" --bag "bags/run_$stamp" | tail -n 1)"; then
         echo "nl: report $page"
@@ -64,7 +66,7 @@ case "$cmd" in
     set -e
     if [[ $rc == 5 ]]; then echo "nl: pytest collected no tests: that is a failure" >&2; exit 1; fi
     exit $rc ;;
-  run|launch|doctor|bag)
+  run|launch|doctor|bag|topic|node)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
   report)
@@ -75,6 +77,6 @@ case "$cmd" in
     cd "$ROOT"
     mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo agent.cli ;; sweep) echo experiments.cli ;; esac)
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
-  help|-h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//' ;;
+  help|-h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//' ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;
 esac

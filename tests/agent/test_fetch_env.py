@@ -40,3 +40,20 @@ def test_rollout_and_rng_state_round_trip():
     assert np.array_equal(a.obs, b.obs) and np.array_equal(a.desired_goal, b.desired_goal)
     assert a.obs.shape == (51, env.obs_dim) and a.actions.shape == (50, 4)
     assert np.allclose(env.compute_reward(a.achieved_goal[1:], np.repeat(a.desired_goal[None], 50, 0)), a.rewards)
+
+
+def test_making_an_env_does_not_print_the_adroit_notice():
+    """gymnasium-robotics prints a notice about its Adroit envs on import; every node used to show it.
+    Only that notice is dropped (sim/fetch.import_gymnasium_robotics)."""
+    import subprocess
+    import sys
+
+    code = ("import farama_notifications as f; assert f.GYMNASIUM_ROBOTICS_ADROIT_WARNING;"
+            "from neuroloop_nodes.sim.fetch import make_env; make_env('FetchReach-v4');"
+            "import gymnasium_robotics, sys; print(gymnasium_robotics.__version__)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "Adroit" not in p.stderr and "Adroit" not in p.stdout, p.stderr
+    # the notice exists for this version: without our import the same process would print it
+    p = subprocess.run([sys.executable, "-c", "import gymnasium_robotics"], capture_output=True, text=True, timeout=120)
+    assert "AdroitHand" in p.stderr

@@ -35,11 +35,37 @@ import numpy as np
 
 from neuroloop_nodes.types import Episode
 
-__all__ = ["FetchEnv", "make_env", "SUPPORTED_ENVS"]
+__all__ = ["FetchEnv", "make_env", "SUPPORTED_ENVS", "import_gymnasium_robotics"]
 
 SUPPORTED_ENVS = ("FetchPickAndPlace-v4", "FetchReach-v4", "FetchPush-v4", "FetchSlide-v4")
 
 Policy = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (obs, ag, g) -> action
+
+
+def import_gymnasium_robotics():
+    """``import gymnasium_robotics`` without its Adroit notice.
+
+    On import, gymnasium-robotics prints a notice from the farama_notifications
+    package to stderr when its version has one; for 1.2.1-1.4.2 that is a
+    note about the Adroit hand envs' rewards, which we do not use. Every node
+    printed it. Only that notice is dropped (matched by its text); any other
+    notice for the installed version still prints.
+    """
+    import sys
+
+    if "gymnasium_robotics" not in sys.modules:
+        try:
+            import farama_notifications
+
+            notes = farama_notifications.notifications.get("gymnasium_robotics", {})
+            adroit = getattr(farama_notifications, "GYMNASIUM_ROBOTICS_ADROIT_WARNING", None)
+            for version in [v for v, text in notes.items() if adroit is not None and text == adroit]:
+                del notes[version]
+        except ImportError:  # pragma: no cover - a dependency of gymnasium-robotics
+            pass
+    import gymnasium_robotics
+
+    return gymnasium_robotics
 
 
 class FetchEnv:
@@ -51,9 +77,8 @@ class FetchEnv:
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
         import gymnasium
-        import gymnasium_robotics
 
-        gymnasium.register_envs(gymnasium_robotics)
+        gymnasium.register_envs(import_gymnasium_robotics())
         self.env_id = env_id
         self.max_episode_steps = int(max_episode_steps)
         self._gym = gymnasium.make(env_id, max_episode_steps=max_episode_steps)

@@ -1,4 +1,4 @@
-"""`neuroloop` / `./nl`: the pip-only stand-in for `ros2 run` and `ros2 launch`.
+"""`neuroloop` / `./nl`: the pip-only stand-in for `ros2 run`, `ros2 launch`, `ros2 bag`, `ros2 topic`, `ros2 node`.
 
 There is no `ros2` CLI on PyPI, so this resolves executables exactly as
 `ros2 run` does (ament index -> <prefix>/lib/<package>/<executable>) and
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -65,6 +66,59 @@ def _pump(name: str, stream, out) -> None:
         out.flush()
 
 
+# With --log-dir, a node's line reaches the console only if it matters to a person watching.
+IMPORTANT = re.compile(r"\[(WARN|ERROR|FATAL)\]|Traceback|Error|eval at \d+ env steps|injected \d+ demonstrations|done: ")
+
+
+class _Console:
+    """Lines above one status line that is redrawn in place (a terminal) or printed now and then (a pipe)."""
+
+    def __init__(self, out, tty: bool) -> None:
+        self.out, self.tty, self.status, self.lock = out, tty, "", threading.Lock()
+
+    def print(self, text: str) -> None:
+        with self.lock:
+            if self.tty and self.status:
+                self.out.write("\r\033[K")
+            self.out.write(text.rstrip("\n") + "\n")
+            if self.tty and self.status:
+                self.out.write(self.status)
+            self.out.flush()
+
+    def set_status(self, line: str) -> None:
+        with self.lock:
+            self.status = line
+            self.out.write(("\r\033[K" + line) if self.tty else line + "\n")
+            self.out.flush()
+
+    def end(self) -> None:
+        with self.lock:
+            if self.tty and self.status:
+                self.out.write("\n")
+                self.out.flush()
+            self.status = ""
+
+
+def _pump_to_log(name: str, stream, log, console: _Console) -> None:
+    for raw in iter(stream.readline, b""):
+        line = raw.decode(errors="replace")
+        log.write(line)
+        log.flush()
+        if IMPORTANT.search(line):
+            console.print(f"[{name}] {line}")
+
+
+def _total_steps(params_file: str | None) -> int:
+    """The learner's total_steps in a parameters file (0 when it gives none)."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(Path(params_file).read_text()) if params_file else {}
+        return int(doc["learner"]["ros__parameters"].get("total_steps", 0))
+    except (OSError, KeyError, TypeError, ValueError, AttributeError, yaml.YAMLError):
+        return 0
+
+
 def cmd_launch(ns: argparse.Namespace) -> int:
     from neuroloop_nodes.tools.graph import GraphError, load_graph
 
@@ -92,26 +146,54 @@ def cmd_launch(ns: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+    log_dir = Path(ns.log_dir) if ns.log_dir else None
+    console = _Console(sys.stdout, sys.stdout.isatty())
+    say = console.print if log_dir else (lambda text: print(text, flush=True))
+    logs = []
+    if log_dir:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        say(f"[launch] full node logs in {log_dir}/<node>.log; one status line below")
     for spec in nodes:
         if spec.delay_s:
             time.sleep(spec.delay_s)
         exe = resolve_executable(spec.package, spec.executable)
         p = subprocess.Popen([str(exe), *spec.ros_args()], env=env, stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT, start_new_session=True)
-        threading.Thread(target=_pump, args=(spec.name, p.stdout, sys.stdout), daemon=True).start()
+        if log_dir:
+            logs.append((log_dir / f"{spec.name}.log").open("a"))
+            threading.Thread(target=_pump_to_log, args=(spec.name, p.stdout, logs[-1], console), daemon=True).start()
+        else:
+            threading.Thread(target=_pump, args=(spec.name, p.stdout, sys.stdout), daemon=True).start()
         procs.append((spec.name, p, spec.required))
-        print(f"[launch] started {spec.name} ({spec.package}/{spec.executable}) pid {p.pid}", flush=True)
+        say(f"[launch] started {spec.name} ({spec.package}/{spec.executable}) pid {p.pid}")
+    progress = None
+    if log_dir:
+        from neuroloop_nodes.tools.progress import Progress
+
+        try:
+            progress = Progress(_total_steps(overrides.get("params_file"))).start()
+        except Exception as exc:  # noqa: BLE001 - no status line is no reason to stop a run
+            say(f"[launch] no status line ({exc})")
+    period = 0.5 if console.tty else ns.status_period_s
+    next_status = time.monotonic()
     code = 0
     while not stopping:
         for name, p, required in procs:
             rc = p.poll()
             if rc is not None and required:
-                print(f"[launch] required node {name} exited with {rc}; stopping the graph", flush=True)
+                say(f"[launch] required node {name} exited with {rc}; stopping the graph")
                 code = rc
                 stopping = True
         if all(p.poll() is not None for _, p, _ in procs):
             break
+        if progress is not None and time.monotonic() >= next_status:
+            console.set_status(progress.line())
+            next_status = time.monotonic() + period
         time.sleep(0.1)
+    if progress is not None:
+        console.set_status(progress.line())
+        console.end()
+        progress.stop()
     # Stop in reverse start order (producers before consumers, the recorder last), each in
     # turn, so what is in flight is still decoded, learned from and recorded.
     deadline = time.monotonic() + ns.grace_s
@@ -129,7 +211,9 @@ def cmd_launch(ns: argparse.Namespace) -> int:
                 p.kill()
     bad = [(n, p.returncode) for n, p, _ in procs if p.returncode not in (0, None)]
     for n, rc in bad:
-        print(f"[launch] {n} exited with {rc}", flush=True)
+        print(f"[launch] {n} exited with {rc}" + (f" (log: {log_dir / (n + '.log')})" if log_dir else ""), flush=True)
+    for fh in logs:
+        fh.close()
     return code or (1 if bad else 0)
 
 
@@ -236,10 +320,17 @@ def main(argv: list[str] | None = None) -> int:
     la.add_argument("graph", help="graph name (loop), file name (loop.graph.yaml) or a path")
     la.add_argument("arguments", nargs="*", help="launch arguments name:=value")
     la.add_argument("--grace-s", type=float, default=15.0, help="seconds nodes get to stop on SIGINT")
+    la.add_argument("--log-dir", help="each node's output to DIR/<node>.log; the console shows warnings, "
+                                      "milestones and one live status line of the loop")
+    la.add_argument("--status-period-s", type=float, default=10.0,
+                    help="--log-dir, output not a terminal: print the status line this often")
     la.set_defaults(func=cmd_launch)
     d = sub.add_parser("doctor", help="exchange every message type between two processes")
     d.set_defaults(func=cmd_doctor)
     add_bag_commands(sub)
+    from neuroloop_nodes.tools.introspect import add_commands as add_introspection_commands
+
+    add_introspection_commands(sub)
     ns = ap.parse_args(argv)
     return ns.func(ns)
 
