@@ -98,7 +98,31 @@ if [[ "$(cat "$WS/install/.neuroloop-src" 2>/dev/null)" != "$SRC_HASH" ]]; then
   echo "$SRC_HASH" > "$WS/install/.neuroloop-src"
 fi
 
-# 5. Check that what was built can be used.
+# 5. System packages from Debian, where apt-get works (root): headless Chromium for the report
+#    page's browser test, EGL/OSMesa for rendering the report's video offscreen. Without them
+#    the browser test skips (and says why) and the report says it could not render.
+APT_PKGS=(chromium-headless-shell libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6)
+missing=()
+for p in "${APT_PKGS[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+if (( ${#missing[@]} )) && [[ "${NEUROLOOP_NO_APT:-0}" != 1 ]]; then
+  APT_MARK="$VENV/.neuroloop-apt-tried-$(echo "${missing[*]}" | sha256sum | cut -c1-8)"
+  if [[ -f "$APT_MARK" ]]; then
+    :  # tried before and failed: say so once, not at every run
+  elif [[ "$(id -u)" == 0 ]] && command -v apt-get >/dev/null; then
+    say "installing Debian packages: ${missing[*]} (apt-get, about a minute)"
+    mkdir -p "$WS/log"
+    if ! (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+            "${missing[@]}") > "$WS/log/apt.txt" 2>&1; then
+      say "could not install ${missing[*]} (log: ros2_ws/log/apt.txt): the report page's browser test will skip"
+      touch "$APT_MARK"
+    fi
+  else
+    say "not root or no apt-get: ${missing[*]} not installed; the report page's browser test will skip"
+    touch "$APT_MARK"
+  fi
+fi
+
+# 6. Check that what was built can be used.
 # shellcheck disable=SC1091
 ( set +u; source "$WS/install/setup.bash"
   "$VENV/bin/python" -c "import rclpy, neuroloop_msgs.msg, neuroloop_nodes" ) \

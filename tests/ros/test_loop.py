@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
+from ..loop.test_report_browser import browser  # noqa: F401 - the fixture (skips, or fails in CI, without Chromium)
 from .conftest import REPO, NodeProcess
 
 pytestmark = pytest.mark.ros
@@ -192,7 +193,15 @@ def test_every_recorded_message_is_stamped_on_the_loop_clock(loop_run):
     assert recording and all(1.72e9 < t < 1.735e9 for t in recording), (min(recording), max(recording))
 
 
-def test_the_report_page_shows_the_run(loop_run, tmp_path):
+@pytest.fixture(scope="module")
+def report_page(loop_run, module_tmp) -> Path:
+    from neuroloop_nodes.loop.report_page import write_report
+
+    return write_report(loop_run["run"], bag=loop_run["bag"], out=module_tmp / "report.html", video_episodes=1,
+                        video_stride=5)
+
+
+def test_the_report_page_shows_the_run(report_page):
     """./nl report on a real run: every section has its figure, the final policy is on an animated GIF."""
     import base64
     import io
@@ -200,10 +209,7 @@ def test_the_report_page_shows_the_run(loop_run, tmp_path):
 
     from PIL import Image
 
-    from neuroloop_nodes.loop.report_page import write_report
-
-    page = write_report(loop_run["run"], bag=loop_run["bag"], out=tmp_path / "report.html", video_episodes=1,
-                        video_stride=5).read_text()
+    page = report_page.read_text()
     imgs = re.findall(r'<img alt="([^"]+)" src="data:(image/\w+);base64,([^"]+)"', page)
     assert [a for a, _, _ in imgs] == ["learning curve", "feedback timeline", "confusion matrix",
                                        "augmentation distribution", "throughput and latency", "final policy video"], \
@@ -214,6 +220,15 @@ def test_the_report_page_shows_the_run(loop_run, tmp_path):
     assert re.search(r"simulated participant: balanced accuracy \d\.\d\d", text)
     assert re.search(r"window published -&gt; feedback at the learner\s+p50 [\d.]+ ms", text)
     assert "could not render" not in text and "no bag found" not in text
+
+
+def test_the_report_page_with_its_video_opens_in_a_headless_browser(report_page, browser):
+    from neuroloop_nodes.loop.browser_check import check_page
+
+    res = check_page(report_page, browser=browser)
+    assert res["errors"] == [], res["errors"]
+    assert len(res["images"]) == 6 and all(i["complete"] and i["width"] > 0 for i in res["images"]), res["images"]
+    assert res["images"][-1]["type"] == "image/gif" and res["images"][-1]["width"] == 320
 
 
 def test_mcap_ros2_support_decodes_every_message(loop_run):
