@@ -12,6 +12,7 @@ NODES = {
     "learner": "neuroloop_nodes.nodes.learner_node:main",
     "recorder": "neuroloop_nodes.nodes.recorder_node:main",
     "bag_player": "neuroloop_nodes.nodes.bag_player_node:main",
+    "viz": "neuroloop_nodes.nodes.viz_node:main",
     "interface_probe": "neuroloop_nodes.nodes.interface_probe:main",
 }
 # ROS-free command-line tools.

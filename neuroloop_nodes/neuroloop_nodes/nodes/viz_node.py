@@ -1,0 +1,254 @@
+"""Viz node: the loop live in Foxglove, over the foxglove-sdk WebSocket server (127.0.0.1 only by default).
+
+Connect Foxglove to ``ws://127.0.0.1:8765`` and open ``foxglove/neuroloop_layout.json``.
+Channels served:
+
+- the loop's topics as they are (``/fnirs/windows``, ``/neural_feedback``,
+  ``/episodes``, ``/demonstrations``, ``/learner_status``, ``/joint_states``):
+  the CDR bytes with their ros2msg definitions, decoded by Foxglove itself;
+  ``/policy_weights`` (large) only with ``forward_weights: true``;
+- ``/viz/fnirs`` (JSON): per window, each channel's last sample, so a Plot
+  panel draws the fNIRS channels as series (``/viz/fnirs.L_O_DSI``, ...);
+- ``/viz/decoding`` (JSON): per decoded window, the decoded class and
+  confidence against the true label (``agree`` 1/0), by window source;
+- ``/viz/learner`` (JSON): env steps, last evaluation success, feedback
+  applied, from ``/learner_status``;
+- ``/viz/scene`` (foxglove.SceneUpdate): the robot in 3D. The arm's links
+  follow ``/joint_states`` live (a MuJoCo model of the same env is posed with
+  the received joint positions, each geom drawn as the box bounding it, in
+  frame ``world``); the object and the goal are those of the last online
+  episode's final step (the sim publishes no object pose while an episode runs).
+
+All message times are the messages' header stamps (the loop clock). The server
+binds ``host`` (127.0.0.1); any other address is refused (exit code 2) unless
+``allow_remote: true``.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.nodes.common import declare_config, message_class, run_node
+from neuroloop_nodes.nodes.qos import (LATCHED, TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_JOINTS,
+                                       TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, VISUALISATION)
+
+TOPICS = {  # topic -> type; the loop's topics the viz node serves
+    "/" + TOPIC_WINDOWS: "neuroloop_msgs/msg/FnirsWindow",
+    "/" + TOPIC_FEEDBACK: "neuroloop_msgs/msg/NeuralFeedback",
+    "/" + TOPIC_EPISODES: "neuroloop_msgs/msg/Episode",
+    "/" + TOPIC_DEMONSTRATIONS: "neuroloop_msgs/msg/Episode",
+    "/" + TOPIC_STATUS: "neuroloop_msgs/msg/LearnerStatus",
+    "/" + TOPIC_JOINTS: "sensor_msgs/msg/JointState",
+}
+RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+QOS = {"/" + TOPIC_STATUS: LATCHED, "/" + TOPIC_JOINTS: VISUALISATION, "/" + TOPIC_WEIGHTS: LATCHED}
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class VizNodeConfig(ConfigSection):
+    host: str = "127.0.0.1"  # address the WebSocket server binds; loopback only unless allow_remote
+    port: int = 8765  # TCP port (0 = any free port, logged at start)
+    allow_remote: bool = False  # permit a non-loopback host (exposes the loop to the network)
+    env_id: str = "FetchPickAndPlace-v4"  # the robot model drawn in 3D (loop-wide)
+    scene_period_s: float = 0.1  # at most one scene update per this many seconds
+    forward_weights: bool = False  # also serve /policy_weights (about 0.5 MB per message)
+
+    def validate(self) -> None:
+        if not is_loopback(self.host) and not self.allow_remote:
+            raise ConfigError(f"parameter 'host' is {self.host!r}, not a loopback address: the viz server binds "
+                              f"127.0.0.1 unless allow_remote is true")
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"parameter 'port' must be in 0..65535, got {self.port}")
+        if self.scene_period_s < 0:
+            raise ConfigError(f"parameter 'scene_period_s' must be >= 0, got {self.scene_period_s}")
+
+
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+class Scene:
+    """The Fetch model posed from joint states; its geoms as boxes in frame 'world'."""
+
+    def __init__(self, env_id: str) -> None:
+        import mujoco
+
+        from neuroloop_nodes.sim.fetch import make_env
+
+        self._mj = mujoco
+        self.env = make_env(env_id)
+        self.env.reset(seed=0)
+        m = self.model = self.env.raw.model
+        self.data = self.env.raw.data
+        self.joint_adr = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j): int(m.jnt_qposadr[j])
+                          for j in range(m.njnt)}
+        self.object_joint = self.joint_adr.get("object0:joint")
+        body = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or "world"  # noqa: E731
+        self.geoms = [(g, body(g)) for g in range(m.ngeom) if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
+        self.goal = None
+
+    def set_joints(self, names, positions) -> None:
+        for n, p in zip(names, positions):
+            adr = self.joint_adr.get(n)
+            if adr is not None:
+                self.data.qpos[adr] = float(p)
+
+    def set_object(self, position, euler) -> None:
+        if self.object_joint is None:
+            return
+        from gymnasium_robotics.utils.rotations import euler2quat
+
+        self.data.qpos[self.object_joint:self.object_joint + 3] = position
+        self.data.qpos[self.object_joint + 3:self.object_joint + 7] = euler2quat(np.asarray(euler, float))
+
+    def update(self, stamp_ns: int):
+        """A foxglove.SceneUpdate of every geom (and the goal)."""
+        from foxglove.messages import (Color, CubePrimitive, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
+                                       Timestamp, Vector3)
+
+        mj, m, d = self._mj, self.model, self.data
+        mj.mj_kinematics(m, d)
+        ts = Timestamp(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+        quat = np.zeros(4)
+        by_body: dict[str, list] = {}
+        for g, body in self.geoms:
+            aabb = m.geom_aabb[g]  # centre and half sizes in the geom's frame
+            mj.mju_mat2Quat(quat, d.geom_xmat[g])
+            centre = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3) @ aabb[:3]
+            rgba = m.geom_rgba[g] if m.geom_matid[g] < 0 else m.mat_rgba[m.geom_matid[g]]
+            by_body.setdefault(body, []).append(CubePrimitive(
+                pose=Pose(position=Vector3(x=float(centre[0]), y=float(centre[1]), z=float(centre[2])),
+                          orientation=Quaternion(w=float(quat[0]), x=float(quat[1]), y=float(quat[2]), z=float(quat[3]))),
+                size=Vector3(x=float(2 * aabb[3]), y=float(2 * aabb[4]), z=float(2 * aabb[5])),
+                color=Color(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(max(rgba[3], 0.3)))))
+        entities = [SceneEntity(timestamp=ts, frame_id="world", id=body, cubes=cubes) for body, cubes in by_body.items()]
+        if self.goal is not None:
+            g = self.goal
+            entities.append(SceneEntity(timestamp=ts, frame_id="world", id="goal", spheres=[SpherePrimitive(
+                pose=Pose(position=Vector3(x=float(g[0]), y=float(g[1]), z=float(g[2])),
+                          orientation=Quaternion(w=1.0)),
+                size=Vector3(x=0.05, y=0.05, z=0.05), color=Color(r=1.0, g=0.1, b=0.1, a=0.8))]))
+        return SceneUpdate(entities=entities)
+
+
+class VizNode(Node):
+    def __init__(self) -> None:
+        super().__init__("viz")
+        self.config = c = declare_config(self, VizNodeConfig)
+        import foxglove
+        from foxglove.channels import SceneUpdateChannel
+
+        from neuroloop_nodes.recording.msgdefs import MessageDefinitions
+
+        self.scene = Scene(c.env_id)
+        topics = dict(TOPICS)
+        if c.forward_weights:
+            topics["/" + TOPIC_WEIGHTS] = "neuroloop_msgs/msg/PolicyWeights"
+        defs = MessageDefinitions()
+        self.server = foxglove.start_server(name="neuroloop", host=c.host, port=c.port)
+        self.raw_channels = {t: foxglove.Channel(t, message_encoding="cdr", schema=foxglove.Schema(
+            name=typ, encoding="ros2msg", data=defs.definition(typ).text.encode())) for t, typ in topics.items()}
+        self.fnirs_channel = foxglove.Channel("/viz/fnirs", schema={"type": "object", "title": "fNIRS window, last sample"})
+        self.decoding_channel = foxglove.Channel("/viz/decoding", schema={"type": "object", "title": "decoded vs true"})
+        self.learner_channel = foxglove.Channel("/viz/learner", schema={"type": "object", "title": "learner status"})
+        self.scene_channel = SceneUpdateChannel("/viz/scene")
+        self.classes = {t: message_class(typ) for t, typ in topics.items()}
+        self.truth: dict[int, tuple[int, float]] = {}  # window_index -> (source, label), recent windows
+        self.granularity_label = {0: "binary_label", 1: "ternary_label", 2: "continuous_label"}
+        self.last_scene = 0.0
+        self.counts = dict.fromkeys(topics, 0)
+        for topic in topics:
+            self.create_subscription(self.classes[topic], topic, lambda data, t=topic: self.message_callback(t, data),
+                                     QOS.get(topic, RELIABLE), raw=True)
+        self.get_logger().info(f"ready: Foxglove WebSocket server on ws://{c.host}:{self.server.port} "
+                               f"({len(self.raw_channels)} loop topics + /viz/fnirs, /viz/decoding, /viz/learner, /viz/scene)")
+
+    def message_callback(self, topic: str, data: bytes) -> None:
+        msg = deserialize_message(data, self.classes[topic])
+        t = _stamp_ns(msg) if hasattr(msg, "header") else time.time_ns()
+        t = t or time.time_ns()
+        self.raw_channels[topic].log(data, log_time=t)
+        self.counts[topic] += 1
+        if topic == "/" + TOPIC_WINDOWS:
+            self._window(msg, t)
+        elif topic == "/" + TOPIC_FEEDBACK:
+            self._feedback(msg, t)
+        elif topic == "/" + TOPIC_STATUS:
+            self.learner_channel.log({
+                "env_steps": int(msg.env_steps) + int(msg.injected_steps), "online_env_steps": int(msg.env_steps),
+                "last_eval_success": None if np.isnan(msg.last_eval_success) else float(msg.last_eval_success),
+                "last_eval_env_steps": int(msg.last_eval_env_steps), "feedback_applied": int(msg.feedback_applied),
+                "feedback_missing": int(msg.feedback_missing), "env_steps_per_second": float(msg.env_steps_per_second),
+                "phase": int(msg.phase), "policy_version": int(msg.policy_version)}, log_time=t)
+        elif topic == "/" + TOPIC_JOINTS:
+            self.scene.set_joints(msg.name, msg.position)
+            self._scene(t)
+        elif topic == "/" + TOPIC_EPISODES and msg.n_steps:
+            obs = np.frombuffer(msg.observations, np.float32).reshape(int(msg.n_steps) + 1, int(msg.obs_dim))
+            self.scene.set_object(obs[-1, 3:6], obs[-1, 11:14])  # Fetch obs: object position, rotation (euler)
+            self.scene.goal = np.frombuffer(msg.desired_goal, np.float32).copy()
+            self._scene(t, force=True)
+
+    def _window(self, w, t: int) -> None:
+        n_ch = len(w.channel_names)
+        samples = np.frombuffer(w.samples, np.float32)
+        if n_ch and samples.size == int(w.n_samples) * n_ch and samples.size:
+            last = samples.reshape(int(w.n_samples), n_ch)[-1]
+            rec = w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9
+            self.fnirs_channel.log({"window_index": int(w.window_index), "source": int(w.source),
+                                    "recording_time": rec, **{str(k): float(v) for k, v in zip(w.channel_names, last)}},
+                                   log_time=t)
+        if w.labels_known:
+            self.truth[int(w.window_index)] = (int(w.source), w)
+            if len(self.truth) > 5000:
+                self.truth.pop(next(iter(self.truth)))
+
+    def _feedback(self, fb, t: int) -> None:
+        src, w = self.truth.pop(int(fb.window_index), (None, None))
+        out = {"window_index": int(fb.window_index), "decoded_class": int(fb.predicted_class),
+               "confidence": float(fb.confidence), "decode_latency_ms": float(fb.decode_latency_ms)}
+        if not np.isnan(fb.error_estimate):
+            out["error_estimate"] = float(fb.error_estimate)
+        if w is not None:
+            truth = getattr(w, self.granularity_label.get(int(fb.granularity), "binary_label"))
+            out.update(source=src, true_label=float(truth),
+                       agree=int(fb.predicted_class == int(truth)) if fb.predicted_class >= 0 else None)
+        self.decoding_channel.log(out, log_time=t)
+
+    def _scene(self, t: int, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now - self.last_scene >= self.config.scene_period_s:
+            self.last_scene = now
+            self.scene_channel.log(self.scene.update(t), log_time=t)
+
+    def close(self) -> None:
+        self.server.stop()
+        self.scene.env.close()
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(VizNode, args))
+
+
+if __name__ == "__main__":
+    main()
