@@ -104,7 +104,9 @@ class Scene:
                           for j in range(m.njnt)}
         self.object_joint = self.joint_adr.get("object0:joint")
         body = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or "world"  # noqa: E731
-        self.geoms = [(g, body(g)) for g in range(m.ngeom) if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
+        # not the floor plane, not the mocap target's axis markers (drawn at the origin)
+        self.geoms = [(g, body(g)) for g in range(m.ngeom)
+                      if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE and "mocap" not in body(g)]
         self.goal = None
 
     def set_joints(self, names, positions) -> None:
