@@ -127,4 +127,5 @@ def node_args(loop_assets, tmp_path) -> dict[str, list[str]]:
         "sim": [],
         "learner": ["-p", f"run_dir:={tmp_path / 'run'}"],
         "recorder": ["-p", f"output_dir:={tmp_path / 'bag'}"],
+        "viz": ["-p", "port:=0"],
     }

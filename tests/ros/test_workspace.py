@@ -16,7 +16,8 @@ from .conftest import INSTALL, REPO
 
 pytestmark = pytest.mark.ros
 
-NODES = ["fnirs_replay", "decoder", "sim", "learner", "recorder"]
+GRAPH_NODES = ["fnirs_replay", "decoder", "sim", "learner", "recorder"]  # launch/loop.graph.yaml
+NODES = GRAPH_NODES + ["viz"]
 
 
 def test_every_message_type_crosses_dds_between_two_processes(start_node, tmp_path):
@@ -131,7 +132,7 @@ def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
     launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop",
                                          f"params_file:={tmp_path / 'params.yaml'}"])
-    for name in NODES:
+    for name in GRAPH_NODES:
         launcher.wait_for(rf"\[{name}\].*ready", timeout=90)
     assert launcher.stop(signal.SIGINT, timeout=40) == 0, launcher.output()
     assert "Traceback" not in launcher.output()
