@@ -368,6 +368,20 @@ def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(st
     assert BagReader(bag_dir).complete
 
 
+def test_fnirs_replay_refuses_a_bag_recorded_with_another_definition(start_node, tmp_path):
+    """Raw CDR replays only into the definition it was recorded with (e.g. bags from before
+    FnirsWindow.recording_stamp): the node says so and exits 2 instead of sending garbage."""
+    from neuroloop_nodes.recording.bag import BagWriter
+
+    with BagWriter(tmp_path / "old") as w:
+        w.add_topic("/fnirs/windows", "neuroloop_msgs/msg/FnirsWindow", type_hash="RIHS01_" + "0" * 64)
+        w.write("/fnirs/windows", b"\0\1\0\0" + bytes(60), 1)
+    replay = start_node("fnirs_replay", "--ros-args", "-p", "source:=bag", "-p", f"bag:={tmp_path / 'old'}")
+    assert replay.wait(60) == 2, replay.output()
+    assert "was recorded as neuroloop_msgs/msg/FnirsWindow RIHS01_000" in replay.output()
+    assert "cannot be replayed" in replay.output()
+
+
 def test_fnirs_replay_streams_a_recorded_bag(start_node, tmp_path):
     """The committed sample bag replays through fnirs_replay (source: bag) byte for byte."""
     from neuroloop_nodes.recording.bag import BagReader
