@@ -6,6 +6,8 @@
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
 #   ./nl doctor             exchange every message type between two processes
 #   ./nl bag info|play|recover BAG   like `ros2 bag`: inspect, replay, complete a cut-off bag
+#   ./nl topic list|echo T|hz T, ./nl node list   like `ros2 topic` / `ros2 node` on a running graph
+#   ./nl report RUN_DIR     write RUN_DIR/report.html (one self-contained page: curves, decoding, video)
 #   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
 #   ./nl lsl list | play DATASET     LSL streams visible here; stream a recorded session (loopback only)
 #   ./nl setup              only the set-up
@@ -43,10 +45,18 @@ case "$cmd" in
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
     set +e
-    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch neuroloop_nodes loop params_file:="$ROOT/$params" "$@"
+    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes loop \
+      params_file:="$ROOT/$params" "$@"
     rc=$?
     set -e
-    echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png), bag bags/run_$stamp"
+    echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png, node logs: $run/logs), bag bags/run_$stamp"
+    if [[ -d "$run" ]]; then
+      if page="$("$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$run" --bag "bags/run_$stamp" | tail -n 1)"; then
+        echo "nl: report $page"
+      else
+        echo "nl: could not write the report page (rerun: ./nl report $run)" >&2
+      fi
+    fi
     exit $rc ;;
   test)
     "$ROOT/scripts/setup.sh"; activate
@@ -58,13 +68,16 @@ case "$cmd" in
     set -e
     if [[ $rc == 5 ]]; then echo "nl: pytest collected no tests: that is a failure" >&2; exit 1; fi
     exit $rc ;;
-  run|launch|doctor|bag)
+  run|launch|doctor|bag|topic|node)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
   lsl)
     activate
     cd "$ROOT"
     exec "$VENV/bin/python" -m neuroloop_nodes.sources.lsl "$@" ;;
+  report)
+    activate
+    exec "$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$@" ;;
   decoders|learn|sweep)
     activate
     cd "$ROOT"
