@@ -107,7 +107,7 @@ def loop_run(module_tmp, loop_assets, ros_env_base):
 def test_windows_are_decoded_and_the_bag_holds_every_topic(loop_run):
     bag = read_bag(loop_run["bag"])
     for topic in ("/fnirs/windows", "/neural_feedback", "/demonstrations", "/episodes", "/policy_weights",
-                  "/learner_status", "/joint_states"):
+                  "/learner_status", "/joint_states", "/scene_poses"):
         assert bag[topic], f"no {topic} in the bag"
     windows = {w.window_index: w for w in bag["/fnirs/windows"]}
     feedback = {f.window_index: f for f in bag["/neural_feedback"]}
@@ -185,7 +185,7 @@ def test_every_recorded_message_is_stamped_on_the_loop_clock(loop_run):
             if conn.topic == "/fnirs/windows":
                 recording.append(msg.recording_stamp.sec + msg.recording_stamp.nanosec * 1e-9)
     assert set(stamped) >= {"/fnirs/windows", "/neural_feedback", "/demonstrations", "/episodes", "/policy_weights",
-                            "/learner_status", "/joint_states"}, stamped
+                            "/learner_status", "/joint_states", "/scene_poses"}, stamped
     for topic, lag in lags.items():
         # the same clock as the recorder's receive time: published at most a few seconds before it was recorded
         assert 0 <= min(lag) and max(lag) < 10.0, (topic, min(lag), max(lag))

@@ -20,7 +20,8 @@ from .conftest import REPO
 
 pytestmark = pytest.mark.ros
 
-LOOP_TOPICS = {"/fnirs/windows", "/neural_feedback", "/episodes", "/demonstrations", "/learner_status", "/joint_states"}
+LOOP_TOPICS = {"/fnirs/windows", "/neural_feedback", "/episodes", "/demonstrations", "/learner_status", "/joint_states",
+               "/scene_poses"}
 VIZ_TOPICS = {"/viz/fnirs", "/viz/decoding", "/viz/learner", "/viz/scene"}
 
 
@@ -106,6 +107,12 @@ def test_foxglove_clients_receive_and_decode_every_channel(start_node, tmp_path)
     assert {"robot0:shoulder_pan_link", "robot0:gripper_link", "table0", "object0"} <= ids, ids
     arm = [next(e for e in s.entities if e.id == "robot0:wrist_roll_link").cubes[0].pose.position for s in scenes]
     assert len({(round(p.x, 4), round(p.y, 4), round(p.z, 4)) for p in arm}) > 1  # the arm moves
+    # the object is drawn where the sim's /scene_poses put it (PoseArray: [object, goal])
+    obj = {(round(m.poses[0].position.x, 4), round(m.poses[0].position.y, 4), round(m.poses[0].position.z, 4))
+           for _, m in got["/scene_poses"]}
+    drawn = {(round(c.pose.position.x, 4), round(c.pose.position.y, 4), round(c.pose.position.z, 4))
+             for s in scenes for e in s.entities if e.id == "object0" for c in e.cubes}
+    assert obj & drawn, (sorted(obj)[:3], sorted(drawn)[:3])
     check_layout(got)
 
 

@@ -22,4 +22,5 @@ TOPIC_DEMONSTRATIONS = "demonstrations"
 TOPIC_WEIGHTS = "policy_weights"
 TOPIC_STATUS = "learner_status"
 TOPIC_JOINTS = "joint_states"
+TOPIC_SCENE_POSES = "scene_poses"  # geometry_msgs/PoseArray: [object, goal] in the world frame (visualisation)
 SERVICE_EVALUATE = "evaluate"

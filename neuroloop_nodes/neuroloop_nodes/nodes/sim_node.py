@@ -3,8 +3,9 @@
 The actor side of an actor-learner split: it runs exploratory episodes with
 the newest PolicyWeights, publishes each as one Episode message, serves
 deterministic evaluations on request (Evaluate service), publishes joint
-states for visualisation and, optionally, /clock so the graph can run on sim
-time. A real robot node would offer the same topics and service.
+states and the object's and goal's poses (``scene_poses``, a PoseArray:
+[object, goal] in frame ``world``) for visualisation and, optionally, /clock
+so the graph can run on sim time. A real robot node would offer the same topics and service.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from geometry_msgs.msg import Pose, PoseArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -24,8 +26,8 @@ from neuroloop_msgs.srv import Evaluate
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
-from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_STATUS, TOPIC_WEIGHTS,
-                                       TRAINING_DATA, VISUALISATION)
+from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_SCENE_POSES,
+                                       TOPIC_STATUS, TOPIC_WEIGHTS, TRAINING_DATA, VISUALISATION)
 
 
 @dataclass
@@ -39,7 +41,7 @@ class SimNodeConfig(ConfigSection):
     max_episodes: int = 0  # stop producing after this many episodes (0 = no limit)
     publish_clock: bool = False  # publish /clock = simulated time (0.04 s per env step)
     clock_every_steps: int = 10  # publish_clock: one /clock message per this many env steps
-    joint_state_every_steps: int = 10  # 0 = do not publish joint states
+    joint_state_every_steps: int = 10  # 0 = do not publish joint states (nor the object's and goal's poses)
     eval_episodes: int = 25  # episodes per evaluation when a request names none
     eval_seed: int = 1_000_000  # first evaluation seed when a request names none
     max_inflight_episodes: int = 0  # pause when the learner lags this many episodes behind (0 = never)
@@ -84,6 +86,7 @@ class SimNode(Node):
         self.acked_episode = -1
         self.episodes_pub = self.create_publisher(Episode, TOPIC_EPISODES, TRAINING_DATA)
         self.joints_pub = self.create_publisher(JointState, TOPIC_JOINTS, VISUALISATION)
+        self.poses_pub = self.create_publisher(PoseArray, TOPIC_SCENE_POSES, VISUALISATION)
         self.clock_pub = self.create_publisher(Clock, "/clock", QoSProfile(depth=10)) if c.publish_clock else None
         self.create_subscription(PolicyWeights, TOPIC_WEIGHTS, self.weights_callback, LATCHED)
         self.create_service(Evaluate, SERVICE_EVALUATE, self.evaluate_callback)
@@ -91,6 +94,9 @@ class SimNode(Node):
         if c.max_inflight_episodes:
             self.create_subscription(LearnerStatus, TOPIC_STATUS, self.status_callback, LATCHED)
         self._joint_names, self._joint_qpos = self._joints()
+        import mujoco
+
+        self._object_body = mujoco.mj_name2id(self.env.raw.model, mujoco.mjtObj.mjOBJ_BODY, "object0")  # -1: Reach
         self.timer = self.create_timer(0.0, self.episode_callback)
         self.t_start = time.monotonic()
         self.get_logger().info(f"ready: {c.env_id}, seed {c.seed}, "
@@ -166,6 +172,24 @@ class SimNode(Node):
             js.name = self._joint_names
             js.position = [float(v) for v in self.env.raw.data.qpos[self._joint_qpos]]
             self.joints_pub.publish(js)
+            self._publish_scene_poses(js.header.stamp)
+
+    def _publish_scene_poses(self, stamp) -> None:
+        raw = self.env.raw
+        msg = PoseArray()
+        msg.header.stamp, msg.header.frame_id = stamp, "world"
+        poses = []
+        if self._object_body >= 0:
+            p, q = raw.data.xpos[self._object_body], raw.data.xquat[self._object_body]  # quat: w, x, y, z
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
+            pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (float(v) for v in q)
+            poses.append(pose)
+        goal = Pose()
+        goal.position.x, goal.position.y, goal.position.z = (float(v) for v in np.asarray(raw.goal, float)[:3])
+        goal.orientation.w = 1.0
+        msg.poses = poses + [goal]
+        self.poses_pub.publish(msg)
 
     def episode_callback(self) -> None:
         c = self.config

@@ -16,8 +16,9 @@ Channels served:
 - ``/viz/scene`` (foxglove.SceneUpdate): the robot in 3D. The arm's links
   follow ``/joint_states`` live (a MuJoCo model of the same env is posed with
   the received joint positions, each geom drawn as the box bounding it, in
-  frame ``world``); the object and the goal are those of the last online
-  episode's final step (the sim publishes no object pose while an episode runs).
+  frame ``world``); the object and the goal follow the sim's ``/scene_poses``
+  live (bags recorded before that topic existed: the last online episode's
+  final step).
 
 All message times are the messages' header stamps (the loop clock). The server
 binds ``host`` (127.0.0.1); any other address is refused (exit code 2) unless
@@ -40,7 +41,7 @@ from rclpy.serialization import deserialize_message
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node
 from neuroloop_nodes.nodes.qos import (LATCHED, TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_JOINTS,
-                                       TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, VISUALISATION)
+                                       TOPIC_SCENE_POSES, TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, VISUALISATION)
 
 TOPICS = {  # topic -> type; the loop's topics the viz node serves
     "/" + TOPIC_WINDOWS: "neuroloop_msgs/msg/FnirsWindow",
@@ -49,10 +50,12 @@ TOPICS = {  # topic -> type; the loop's topics the viz node serves
     "/" + TOPIC_DEMONSTRATIONS: "neuroloop_msgs/msg/Episode",
     "/" + TOPIC_STATUS: "neuroloop_msgs/msg/LearnerStatus",
     "/" + TOPIC_JOINTS: "sensor_msgs/msg/JointState",
+    "/" + TOPIC_SCENE_POSES: "geometry_msgs/msg/PoseArray",
 }
 RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-QOS = {"/" + TOPIC_STATUS: LATCHED, "/" + TOPIC_JOINTS: VISUALISATION, "/" + TOPIC_WEIGHTS: LATCHED}
+QOS = {"/" + TOPIC_STATUS: LATCHED, "/" + TOPIC_JOINTS: VISUALISATION, "/" + TOPIC_SCENE_POSES: VISUALISATION,
+       "/" + TOPIC_WEIGHTS: LATCHED}
 
 
 def is_loopback(host: str) -> bool:
@@ -115,13 +118,16 @@ class Scene:
             if adr is not None:
                 self.data.qpos[adr] = float(p)
 
-    def set_object(self, position, euler) -> None:
+    def set_object(self, position, euler=None, quat=None) -> None:
+        """quat (w, x, y, z), or euler angles as in the Fetch observation."""
         if self.object_joint is None:
             return
-        from gymnasium_robotics.utils.rotations import euler2quat
+        if quat is None:
+            from gymnasium_robotics.utils.rotations import euler2quat
 
+            quat = euler2quat(np.asarray(euler, float))
         self.data.qpos[self.object_joint:self.object_joint + 3] = position
-        self.data.qpos[self.object_joint + 3:self.object_joint + 7] = euler2quat(np.asarray(euler, float))
+        self.data.qpos[self.object_joint + 3:self.object_joint + 7] = quat
 
     def update(self, stamp_ns: int):
         """A foxglove.SceneUpdate of every geom (and the goal)."""
@@ -178,6 +184,7 @@ class VizNode(Node):
         self.truth: dict[int, tuple[int, float]] = {}  # window_index -> (source, label), recent windows
         self.granularity_label = {0: "binary_label", 1: "ternary_label", 2: "continuous_label"}
         self.last_scene = 0.0
+        self.live_poses = False  # /scene_poses seen: the object and goal come from it, not from episodes
         self.counts = dict.fromkeys(topics, 0)
         for topic in topics:
             self.create_subscription(self.classes[topic], topic, lambda data, t=topic: self.message_callback(t, data),
@@ -205,7 +212,14 @@ class VizNode(Node):
         elif topic == "/" + TOPIC_JOINTS:
             self.scene.set_joints(msg.name, msg.position)
             self._scene(t)
-        elif topic == "/" + TOPIC_EPISODES and msg.n_steps:
+        elif topic == "/" + TOPIC_SCENE_POSES and msg.poses:
+            self.live_poses = True
+            *obj, goal = msg.poses  # [object, goal] ([goal] for envs without an object)
+            if obj:
+                p, q = obj[0].position, obj[0].orientation
+                self.scene.set_object([p.x, p.y, p.z], quat=[q.w, q.x, q.y, q.z])
+            self.scene.goal = np.array([goal.position.x, goal.position.y, goal.position.z])
+        elif topic == "/" + TOPIC_EPISODES and msg.n_steps and not self.live_poses:
             obs = np.frombuffer(msg.observations, np.float32).reshape(int(msg.n_steps) + 1, int(msg.obs_dim))
             self.scene.set_object(obs[-1, 3:6], obs[-1, 11:14])  # Fetch obs: object position, rotation (euler)
             self.scene.goal = np.frombuffer(msg.desired_goal, np.float32).copy()
