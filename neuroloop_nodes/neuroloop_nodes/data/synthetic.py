@@ -91,9 +91,10 @@ class SyntheticConfig(ConfigSection):
 
 def _make_env(max_steps: int):
     import gymnasium as gym
-    import gymnasium_robotics
 
-    gym.register_envs(gymnasium_robotics)
+    from neuroloop_nodes.sim.fetch import import_gymnasium_robotics
+
+    gym.register_envs(import_gymnasium_robotics())  # without its Adroit notice
     return gym.make("FetchPickAndPlace-v4", max_episode_steps=max_steps)
 
 
