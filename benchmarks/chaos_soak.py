@@ -188,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         while True:
             gap = rng.uniform(*a.period)
             if time.monotonic() + gap > end:
+                time.sleep(max(0.0, end - time.monotonic()))  # the graph runs the full --minutes
                 break
             time.sleep(gap)
             name = order[i % len(order)]
