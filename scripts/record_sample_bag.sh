@@ -18,10 +18,13 @@ p["fnirs_replay"]["ros__parameters"]["dataset_dir"] = dataset
 p["decoder"]["ros__parameters"]["artifact"] = decoder
 p["learner"]["ros__parameters"].update({"run_dir": f"{tmp}/run", "total_steps": 1500, "eval.every_steps": 750,
                                         "eval.n_episodes": 5, "replay.capacity": 20000})
-p["recorder"]["ros__parameters"]["output_dir"] = f"{tmp}/sample_loop"
+p["recorder"]["ros__parameters"]["output_dir"] = "bags/sample_loop"  # recorded in place: its metadata names it
 yaml.safe_dump(p, open(f"{tmp}/params.yaml", "w"))
 PY
-"$ROOT/nl" launch neuroloop_nodes loop params_file:="$tmp/params.yaml" > "$tmp/launch.log" 2>&1 || { tail -40 "$tmp/launch.log"; exit 1; }
-rm -rf "$OUT"
-cp -r "$tmp/sample_loop" "$OUT"
+# the committed bag is kept aside until the new one is complete
+[[ -d "$OUT" ]] && mv "$OUT" "$tmp/previous"
+cd "$ROOT"
+if ! "$ROOT/nl" launch neuroloop_nodes loop params_file:="$tmp/params.yaml" > "$tmp/launch.log" 2>&1; then
+  tail -40 "$tmp/launch.log"; rm -rf "$OUT"; [[ -d "$tmp/previous" ]] && mv "$tmp/previous" "$OUT"; exit 1
+fi
 "$ROOT/nl" bag info "$OUT"

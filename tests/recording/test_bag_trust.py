@@ -94,7 +94,7 @@ def test_the_graphs_declared_profiles_cover_its_topics():
     assert (decl["fnirs/windows"].history, decl["fnirs/windows"].depth) == ("keep_last", 1000)
     assert (decl["policy_weights"].depth, decl["joint_states"].reliability) == (1, "best_effort")
     assert set(decl) == {qos.TOPIC_WINDOWS, qos.TOPIC_FEEDBACK, qos.TOPIC_EPISODES, qos.TOPIC_DEMONSTRATIONS,
-                         qos.TOPIC_WEIGHTS, qos.TOPIC_STATUS, qos.TOPIC_JOINTS}
+                         qos.TOPIC_WEIGHTS, qos.TOPIC_STATUS, qos.TOPIC_JOINTS, qos.TOPIC_SCENE_POSES}
 
 
 def test_sample_bag_metadata_names_its_own_folder_and_real_qos():

@@ -46,14 +46,20 @@ def _decoder(ch: dict):
     raise AssertionError(f"unexpected encoding {ch['encoding']}")
 
 
-def collect(port: int, want: set[str], timeout: float = 60.0) -> tuple[dict, dict]:
-    """Subscribe to every channel; returns (channels by topic, decoded messages by topic)."""
+def collect(port: int, want: set[str], timeout: float = 60.0, at_least: dict | None = None) -> tuple[dict, dict]:
+    """Subscribe to every channel until each of ``want`` has a message and each topic of
+    ``at_least`` that many; returns (channels by topic, decoded messages by topic)."""
+    at_least = at_least or {}
+
+    def done():
+        return want <= set(got) and all(len(got.get(t, ())) >= n for t, n in at_least.items())
+
     from websockets.sync.client import connect
 
     channels, got, subs = {}, {}, {}
     deadline = time.monotonic() + timeout
     with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], max_size=None) as ws:
-        while time.monotonic() < deadline and not want <= set(got):
+        while time.monotonic() < deadline and not done():
             try:
                 frame = ws.recv(timeout=0.5)
             except TimeoutError:
@@ -80,7 +86,8 @@ def test_foxglove_clients_receive_and_decode_every_channel(start_node, tmp_path)
     port = int(viz.wait_for(r"WebSocket server on ws://127\.0\.0\.1:(\d+)", 90).group(1))
     player = start_node("bag_player", "--ros-args", "-p", f"bag:={REPO / 'bags' / 'sample_loop'}", "-p", "rate:=2.0",
                         "-p", "wait_for_subscribers:=1")
-    channels, got = collect(port, LOOP_TOPICS | VIZ_TOPICS)
+    # enough scenes that the arm has moved between some of them (the bag's first ones may be still)
+    channels, got = collect(port, LOOP_TOPICS | VIZ_TOPICS, at_least={"/viz/scene": 12})
     player.stop()
     assert viz.stop() == 0, viz.output()
     assert LOOP_TOPICS | VIZ_TOPICS <= set(channels), sorted(channels)
