@@ -51,8 +51,9 @@ def test_full_definition_is_the_msg_text_then_each_dependency_once(definitions):
     root = definitions.msg_text("neuroloop_msgs/msg/FnirsWindow")
     assert d.text.startswith(root.rstrip("\n") + "\n" + SEPARATOR + "\nMSG: ")
     blocks = d.text.split(SEPARATOR + "\n")[1:]
-    assert [b.splitlines()[0] for b in blocks] == ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
-    assert blocks[0].split("\n", 1)[1].rstrip() == definitions.msg_text("std_msgs/Header").rstrip()
+    # direct dependencies in sorted order, each once (Time is also Header's: not repeated)
+    assert [b.splitlines()[0] for b in blocks] == ["MSG: builtin_interfaces/Time", "MSG: std_msgs/Header"]
+    assert blocks[1].split("\n", 1)[1].rstrip() == definitions.msg_text("std_msgs/Header").rstrip()
     expected = json.loads((PREFIXES[0] / "share/neuroloop_msgs/msg/FnirsWindow.json").read_text())["type_hashes"][0]
     assert d.type_hash == expected["hash_string"] and d.type_hash.startswith("RIHS01_")
     # Same-package names, arrays, bounded strings and constants.
