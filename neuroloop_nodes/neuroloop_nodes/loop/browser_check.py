@@ -17,6 +17,7 @@ import itertools
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -51,7 +52,7 @@ def check_page(page: str | Path, screenshot: str | Path | None = None, width: in
         proc = subprocess.Popen([browser, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                                  "--remote-debugging-address=127.0.0.1", "--remote-debugging-port=0",
                                  f"--user-data-dir={profile}", f"--window-size={width},900", "about:blank"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         try:
             port_file = Path(profile) / "DevToolsActivePort"
             deadline = time.monotonic() + timeout_s
@@ -63,11 +64,21 @@ def check_page(page: str | Path, screenshot: str | Path | None = None, width: in
             with connect(f"ws://127.0.0.1:{port}{path}", max_size=None, open_timeout=timeout_s) as ws:
                 return _drive(ws, url, screenshot, width, deadline)
         finally:
-            proc.terminate()
+            # Debian's launcher is a script whose browser outlives it: end the whole process group
+            _signal_group(proc, signal.SIGTERM)
             try:
                 proc.wait(10)
             except subprocess.TimeoutExpired:
-                proc.kill()
+                pass
+            _signal_group(proc, signal.SIGKILL)
+            proc.wait()
+
+
+def _signal_group(proc: subprocess.Popen, sig: int) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except ProcessLookupError:
+        pass
 
 
 def _drive(ws, url: str, screenshot, width: int, deadline: float) -> dict:
