@@ -15,6 +15,8 @@ windows from non-contiguous samples that crossed participants).
 
 from __future__ import annotations
 
+import functools
+
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -94,6 +96,15 @@ class FeatureSpec:
 DEFAULT_SPEC = FeatureSpec()
 
 
+@functools.lru_cache(maxsize=8)
+def _time_axis(n: int, rate: float) -> tuple[float, np.ndarray, float]:
+    """Window time axis (s from the window start): its mean, centred values and their sum of squares."""
+    t = np.arange(n) / rate
+    tc = t - t.mean()
+    tc.flags.writeable = False
+    return float(t.mean()), tc, float(np.sum(tc**2))
+
+
 def compute_features(windows: np.ndarray, spec: FeatureSpec = DEFAULT_SPEC) -> np.ndarray:
     """Features of windows (N, window_samples, channels) -> (N, 48); (S, C) -> (48,).
 
@@ -112,21 +123,23 @@ def compute_features(windows: np.ndarray, spec: FeatureSpec = DEFAULT_SPEC) -> n
             f"window must have shape ({spec.window_samples}, {len(spec.channels)}) "
             f"(samples x channels {', '.join(spec.channels)}), got {np.shape(windows)}"
         )
-    if not np.all(np.isfinite(w)):
+    if not np.isfinite(w).all():
         bad = np.argwhere(~np.isfinite(w))[0]
         raise FeatureError(f"window contains NaN/inf (window {bad[0]}, sample {bad[1]}, channel {spec.channels[bad[2]]})")
-    t = np.arange(spec.window_samples) / spec.sample_rate_hz
-    tc = t - t.mean()
+    t_mean, tc, tc_ss = _time_axis(spec.window_samples, spec.sample_rate_hz)
+    # Plain array arithmetic, no einsum or errstate: one window is decoded per message, and
+    # numpy's per-call overhead, not the arithmetic, is its cost (benchmarks/bench_decoders.py).
     mean = w.mean(axis=1)
     dev = w - mean[:, None, :]
-    m2 = (dev**2).mean(axis=1)
+    dev2 = dev * dev
+    m2 = dev2.mean(axis=1)
     std = np.sqrt(m2)
-    slope = np.einsum("s,nsc->nc", tc, dev) / np.sum(tc**2)
-    intercept = mean - slope * t.mean()
-    with np.errstate(divide="ignore", invalid="ignore"):
-        skew = (dev**3).mean(axis=1) / m2**1.5
-        kurt = (dev**4).mean(axis=1) / m2**2 - 3.0
-    flat = m2 <= 1e-24 * np.maximum(1.0, mean**2)
+    slope = (tc @ dev) / tc_ss
+    intercept = mean - slope * t_mean
+    flat = m2 <= 1e-24 * np.maximum(1.0, mean * mean)
+    safe = np.where(flat, 1.0, m2)
+    skew = (dev2 * dev).mean(axis=1) / (safe * np.sqrt(safe))
+    kurt = (dev2 * dev2).mean(axis=1) / (safe * safe) - 3.0
     skew[flat] = 0.0
     kurt[flat] = 0.0
     table = {"mean": mean, "std": std, "slope": slope, "intercept": intercept, "skewness": skew, "kurtosis": kurt}

@@ -104,6 +104,7 @@ class MLPDecoder:
         self.regression_confidence = float("nan")
         self.metrics: dict = {}
         self.trained_on: list[str] = []
+        self._fast = (None, None)  # (model it was compiled from, numpy forward or None)
 
     @property
     def input_spec_id(self) -> str:
@@ -195,17 +196,34 @@ class MLPDecoder:
         raise ValueError(f"expected windows (N, {spec.window_samples}, {len(spec.channels)}) or features "
                          f"(N, {spec.n_features}), got shape {x.shape}")
 
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_fast"] = (None, None)  # closures do not pickle; recompiled on first use
+        return state
+
+    @property
+    def forward(self):
+        """The model as numpy operations (decoders/fastpath.py), checked against it once; None: use
+        scikit-learn. Compiled lazily so that a model assigned after fit or load is the one used."""
+        if getattr(self, "_fast", (None, None))[0] is not self.model:
+            from neuroloop_nodes.decoders.fastpath import compile_model
+
+            f = compile_model(self.model, self.feature_spec.n_features, self.granularity is not Granularity.CONTINUOUS)
+            self._fast = (self.model, f)
+        return self._fast[1]
+
     def decode_batch(self, x: np.ndarray):
         """Windows (N, 21, 8) or features (N, 48) -> (classes, confidence, probabilities, error_estimate)."""
         if self.model is None:
             raise RuntimeError("decoder is not trained; call fit() or load an artifact")
         X = self._features(x)
         n = X.shape[0]
+        fast = self.forward
         if self.granularity is Granularity.CONTINUOUS:
-            err = np.clip(self.model.predict(X), 0.0, 1.0)
+            err = np.clip(fast(X) if fast else self.model.predict(X), 0.0, 1.0)
             return (np.full(n, -1, np.int64), np.full(n, self.regression_confidence, np.float32),
                     np.zeros((n, 0), np.float32), err.astype(np.float32))
-        proba = self.model.predict_proba(X)
+        proba = fast(X) if fast else self.model.predict_proba(X)
         full = np.zeros((n, self.n_classes))
         full[:, np.asarray(self.model.classes_, dtype=np.int64)] = proba
         cls = full.argmax(axis=1).astype(np.int64)
