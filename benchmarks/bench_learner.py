@@ -115,6 +115,9 @@ def bench_sb3(schedule: str, steps: int, warmup: int, seed: int = 0) -> dict:
 
 
 def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> dict:
+    """One PER sample + priority update from a full buffer: the compiled sum tree (the default) and the
+    numpy one, interleaved on the same buffer; cpprb's C++ PrioritizedReplayBuffer too if installed."""
+    from neuroloop_nodes.agent import replay
     from neuroloop_nodes.agent.replay import HerReplayBuffer
     from neuroloop_nodes.types import Episode
 
@@ -130,21 +133,46 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
     for _ in range(buf.n_slots):
         buf.add_episode(ep)
     fill_s = time.perf_counter() - t0
+    compiled = replay._kernels()
+    variants = {"compiled": compiled, "numpy": None} if compiled is not None else {"numpy": None}
+    times = {k: ([], []) for k in variants}
     for _ in range(20):
         b = buf.sample(batch, rng, 0.5)
         buf.update_priorities(b.index, rng.random(batch))
-    ts, tu = [], []
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        b = buf.sample(batch, rng, 0.5)
-        t1 = time.perf_counter()
-        buf.update_priorities(b.index, rng.random(batch))
-        t2 = time.perf_counter()
-        ts.append(t1 - t0)
-        tu.append(t2 - t1)
-    return {"transitions": buf.n_transitions, "buffer_MiB": buf.nbytes / 2**20, "fill_s": fill_s,
-            "sample_ms": 1e3 * float(np.median(ts)), "update_ms": 1e3 * float(np.median(tu)),
-            "sample_plus_update_ms": 1e3 * float(np.median(np.add(ts, tu)))}
+    try:
+        for i in range(iters):
+            for name, kern in variants.items():
+                replay._KERNELS[:] = [kern]
+                t0 = time.perf_counter()
+                b = buf.sample(batch, rng, 0.5)
+                t1 = time.perf_counter()
+                buf.update_priorities(b.index, rng.random(batch))
+                t2 = time.perf_counter()
+                times[name][0].append(t1 - t0)
+                times[name][1].append(t2 - t1)
+    finally:
+        replay._KERNELS[:] = [compiled]
+    res = {"transitions": buf.n_transitions, "buffer_MiB": buf.nbytes / 2**20, "fill_s": fill_s}
+    for name, (ts, tu) in times.items():
+        res[f"{name}_sample_ms"] = 1e3 * float(np.median(ts))
+        res[f"{name}_update_ms"] = 1e3 * float(np.median(tu))
+        res[f"{name}_sample_plus_update_ms"] = 1e3 * float(np.median(np.add(ts, tu)))
+    res["sample_plus_update_ms"] = res[f"{next(iter(variants))}_sample_plus_update_ms"]
+    try:  # the well-kept C++ option, priorities only (it owns its storage, so HER would need a copy)
+        import cpprb
+
+        rb = cpprb.PrioritizedReplayBuffer(capacity, {"i": {"dtype": np.int64}}, alpha=1.0)
+        rb.add(i=np.arange(capacity), priorities=rng.random(capacity))
+        ts = []
+        for _ in range(iters):
+            t0 = time.perf_counter()
+            s = rb.sample(batch, beta=0.5)
+            rb.update_priorities(s["indexes"], rng.random(batch))
+            ts.append(time.perf_counter() - t0)
+        res["cpprb_tree_only_sample_plus_update_ms"] = 1e3 * float(np.median(ts))
+    except ImportError:
+        pass
+    return res
 
 
 def bench_sim(steps: int = 3000) -> dict:

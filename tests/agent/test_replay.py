@@ -35,6 +35,34 @@ def test_sum_tree_totals_and_updates():
         t.update([0], [-1.0])
 
 
+@pytest.mark.parametrize("capacity", [1, 7, 1000])
+def test_compiled_sum_tree_equals_the_numpy_one(monkeypatch, capacity):
+    """The numba walk (the default) and the numpy code it replaces give bit-identical trees and draws,
+    repeated indices included (the last value wins)."""
+    from neuroloop_nodes.agent import replay
+
+    if replay._kernels() is None:
+        pytest.skip("numba is not installed: only the numpy code runs")
+    rng = np.random.default_rng(3)
+    steps = [(rng.integers(0, capacity, 64), rng.random(64) * (rng.random(64) > 0.3)) for _ in range(20)]
+
+    def run():
+        t, r, draws = SumTree(capacity), np.random.default_rng(0), []
+        for idx, vals in steps:
+            t.update(idx, vals)
+            if t.total > 0:
+                draws.append(t.sample(32, r))
+        return t.tree.copy(), draws
+
+    compiled = run()
+    monkeypatch.setattr(replay, "_KERNELS", [None])
+    plain = run()
+    np.testing.assert_array_equal(compiled[0], plain[0])
+    assert len(compiled[1]) == len(plain[1]) > 0
+    for a, b in zip(compiled[1], plain[1]):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_sum_tree_never_returns_zero_leaf():
     t = SumTree(8)
     t.update(np.arange(8), [0, 1, 0, 0, 2, 0, 0, 0])

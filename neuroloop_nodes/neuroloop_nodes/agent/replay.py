@@ -46,6 +46,54 @@ from neuroloop_nodes.types import Episode
 __all__ = ["SumTree", "HerReplayBuffer", "Batch", "check_episode"]
 
 
+_KERNELS: list = []
+
+
+def _kernels():
+    """(find, update) compiled by numba, or None where numba is missing (the numpy code then runs).
+
+    Why numba: the tree walk is 20 dependent steps per sample; as numpy it is 20 rounds of
+    whole-batch operations (1.6 ms for 256 samples + updates from a 1M-leaf tree on our 2-core
+    Xeon), compiled it is 0.15 ms; cpprb's C++ buffer measured 0.47 ms and owns the storage,
+    which HER relabelling needs to own (benchmarks/bench_learner.py prints the comparison).
+    """
+    if not _KERNELS:
+        try:
+            import numba
+        except ImportError:
+            _KERNELS.append(None)
+            return None
+
+        @numba.njit(cache=True, nogil=True)
+        def find(tree, size, depth, values):
+            out = np.empty(values.shape[0], np.int64)
+            for k in range(values.shape[0]):
+                v, node = values[k], 1
+                for _ in range(depth):
+                    left = 2 * node
+                    lv = tree[left]
+                    if v >= lv and tree[left + 1] > 0:  # never into a subtree without mass
+                        v -= lv
+                        node = left + 1
+                    else:
+                        node = left
+                out[k] = node - size
+            return out
+
+        @numba.njit(cache=True, nogil=True)
+        def update(tree, size, idx, values):
+            for k in range(idx.shape[0]):  # in order: for a repeated index the last value wins
+                pos = idx[k] + size
+                tree[pos] = values[k]
+                pos >>= 1
+                while pos >= 1:
+                    tree[pos] = tree[2 * pos] + tree[2 * pos + 1]
+                    pos >>= 1
+
+        _KERNELS.append((find, update))
+    return _KERNELS[0]
+
+
 class SumTree:
     """Binary sum tree over ``capacity`` leaves in one float64 array (root at 1)."""
 
@@ -74,6 +122,10 @@ class SumTree:
             raise ValueError("SumTree priorities must be finite and >= 0")
         if idx.min() < 0 or idx.max() >= self.capacity:
             raise IndexError(f"SumTree leaf index out of range [0, {self.capacity})")
+        kernels = _kernels()
+        if kernels is not None:
+            kernels[1](self.tree, self.size, idx, values.astype(np.float64, copy=False))
+            return
         # keep the last occurrence of each index
         rev_unique, rev_first = np.unique(idx[::-1], return_index=True)
         last = idx.size - 1 - rev_first
@@ -91,6 +143,9 @@ class SumTree:
         descent only enters subtrees with positive mass.
         """
         values = np.array(values, dtype=np.float64)
+        kernels = _kernels()
+        if kernels is not None and values.ndim == 1:
+            return kernels[0](self.tree, self.size, self.depth, values)
         node = np.ones(values.shape, np.int64)
         tree = self.tree
         for _ in range(self.depth):
