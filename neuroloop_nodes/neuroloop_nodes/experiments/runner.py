@@ -20,9 +20,10 @@ whose runner dies (even by SIGKILL) notices within seconds, checkpoints its
 trial and exits, so a rerun never races an orphaned worker.
 
 Ray: ``ray.init(address=...)``, one ``@ray.remote(num_cpus=1)`` task per
-trial; Ray schedules them over the cluster and retries tasks whose worker
-died (``max_retries``); exceptions come back as failed payloads and are
-retried here like local ones. Decoded demonstrations go through the object
+trial; Ray schedules them over the cluster. A worker that dies, or a node
+that is lost, fails its task (Ray's own ``max_retries`` is 0) and the trial
+is retried here like a local one, so the outcome counts it; the outcome also
+says which node finished each trial. Decoded demonstrations go through the object
 store. Workers write checkpoints under the sweep directory, so resuming a
 half-finished trial needs a filesystem shared by the nodes; without one a
 rerun restarts unfinished trials from scratch (finished ones are still
@@ -69,6 +70,7 @@ class SweepOutcome:
     failed: dict[str, str] = field(default_factory=dict)  # name -> last error
     retried: dict[str, int] = field(default_factory=dict)  # name -> attempts used
     interrupted: list[str] = field(default_factory=list)
+    nodes: dict[str, str] = field(default_factory=dict)  # name -> Ray node id that finished it (Ray only)
     wall_s: float = 0.0
 
     @property
@@ -78,7 +80,15 @@ class SweepOutcome:
     def as_dict(self) -> dict:
         return {"root": str(self.root), "total": self.total, "skipped": len(self.skipped), "done": len(self.done),
                 "failed": self.failed, "retried": self.retried, "interrupted": self.interrupted,
-                "complete": self.complete, "wall_s": round(self.wall_s, 1)}
+                "complete": self.complete, "wall_s": round(self.wall_s, 1),
+                **({"trials_per_node": _count(self.nodes.values())} if self.nodes else {})}
+
+
+def _count(values) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for v in values:
+        out[v] = out.get(v, 0) + 1
+    return out
 
 
 def _init_worker() -> None:
@@ -171,10 +181,13 @@ def _record(payload: dict, trial: Trial, store: ResultsStore, attempts: dict, re
                                final_success=payload.get("final_success"), host=payload.get("host"))
         outcome.done.append(name)
         outcome.failed.pop(name, None)
+        if payload.get("ray_node"):
+            outcome.nodes[name] = payload["ray_node"]
         if attempts[name] > 1:
             outcome.retried[name] = attempts[name]
+        where = f", node {payload['ray_node'][:12]}" if payload.get("ray_node") else ""
         say(f"done {name} (attempt {attempts[name]}, {payload.get('wall_s', 0):.1f} s, "
-            f"final success {payload.get('final_success')}, resumed from {payload.get('resumed_from')})")
+            f"final success {payload.get('final_success')}, resumed from {payload.get('resumed_from')}{where})")
         return False
     if st == "interrupted":
         outcome.interrupted.append(name)
@@ -257,6 +270,14 @@ def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, o
             ex.shutdown(wait=not broken, cancel_futures=True)
 
 
+def _on_ray_node(trial_fn, *args, **kwargs):
+    """A trial in a Ray worker; its payload says which node ran it."""
+    import ray
+
+    p = trial_fn(*args, **kwargs)
+    return dict(p, ray_node=ray.get_runtime_context().get_node_id()) if isinstance(p, dict) else p
+
+
 def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, outcome, say) -> None:
     try:
         import ray
@@ -277,19 +298,23 @@ def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, out
         else:  # ship this checkout's package to the cluster (Ray's py_modules); deps must be installed there
             pkg = str(Path(next(iter(neuroloop_nodes.__path__))))
             ray.init(address=address, log_to_driver=False, runtime_env={"env_vars": env_vars, "py_modules": [pkg]})
-    say(f"ray: {ray.cluster_resources().get('CPU', 0):.0f} CPUs in the cluster")
+    alive = [n for n in ray.nodes() if n.get("Alive")]
+    say(f"ray: {len(alive)} node(s), {ray.cluster_resources().get('CPU', 0):.0f} CPUs in the cluster")
     try:
         refs_demo = {}
         for k, path in demo_paths.items():  # through the object store: nodes need no shared disk for data
             with open(path, "rb") as fh:
                 refs_demo[k] = ray.put(pickle.load(fh))
-        task = ray.remote(num_cpus=1, max_retries=retries)(trial_fn)
+        # Ray's own retries would hide a lost worker from the outcome: this driver retries instead
+        # (a crashed worker or lost node comes back as an exception, counted as a failed attempt).
+        task = ray.remote(num_cpus=1, max_retries=0)(_on_ray_node)
         attempts = {t.name: 0 for t in pending}
         inflight = {}
 
         def submit(t):
             attempts[t.name] += 1
-            ref = task.remote(t, str(store.root), refs_demo.get(demos_key(t)), attempt=attempts[t.name], **kwargs)
+            ref = task.remote(trial_fn, t, str(store.root), refs_demo.get(demos_key(t)), attempt=attempts[t.name],
+                              **kwargs)
             inflight[ref] = t
 
         for t in pending:
@@ -300,7 +325,7 @@ def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, out
                 t = inflight.pop(ref)
                 try:
                     p = ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 - worker died past max_retries, or similar
+                except Exception as exc:  # noqa: BLE001 - its worker died or its node was lost
                     p = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "attempt": attempts[t.name]}
                 if _record(p, t, store, attempts, retries, outcome, say):
                     submit(t)
