@@ -214,3 +214,16 @@ def test_bf16_without_amx_warns_with_the_reason(monkeypatch):
         make(precision="fp32")  # fp32 never warns
         monkeypatch.setattr(cpu, "cpu_flags", lambda cpuinfo=None: {"avx512f", "amx_bf16"})
         make(precision="bf16")  # an AMX CPU: no warning
+
+
+def test_auto_precision_follows_the_cpu(monkeypatch):
+    monkeypatch.setattr(cpu, "torch_capability", lambda: "AVX2")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # auto never warns: it picks
+        monkeypatch.setattr(cpu, "cpu_flags", lambda cpuinfo=None: {"avx2", "fma"})
+        a = make(precision="auto")
+        assert a.precision == "fp32" and "neither AMX" in a.precision_reason
+        monkeypatch.setattr(cpu, "cpu_flags", lambda cpuinfo=None: {"avx512f", "amx_bf16"})
+        b = make(precision="auto")
+        assert b.precision == "bf16" and "natively" in b.precision_reason
+    assert make(precision="fp32").precision == "fp32"

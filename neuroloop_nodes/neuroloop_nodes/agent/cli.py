@@ -59,6 +59,9 @@ def _train(args) -> int:
         args.config = str(out / "config.yaml")
     cfg = build_config(args.config, args.set, args.schedule)
     trainer = Trainer(cfg, out, progress=not args.no_progress, run_name=args.run_name)
+    agent = trainer.learner.agent
+    if cfg.ddpg.precision == "auto":
+        print(f"ddpg.precision: {agent.precision} ({agent.precision_reason})", file=sys.stderr)
     if args.resume:
         if trainer.checkpoint_path.is_file():
             trainer.resume()

@@ -81,7 +81,10 @@ class DDPGConfig(ConfigSection):
     random_eps: float = 0.3  # probability of a uniformly random action
     clip_obs: float = 5.0  # normalised observations and goals clipped to [-clip, clip]
     norm_eps: float = 0.01  # floor of the normaliser's std
-    precision: str = "fp32"  # "bf16": gradient steps under bfloat16 autocast (AMX CPUs; master weights fp32)
+    # "bf16": gradient steps under bfloat16 autocast (master weights fp32), fast only where the CPU
+    # multiplies bf16 natively (AMX / AVX512-BF16); "auto": bf16 there, fp32 elsewhere (the choice is
+    # logged). fp32 by default: the same numbers on every machine.
+    precision: str = "fp32"
 
     def validate(self) -> None:
         for name in ("actor_hidden", "critic_hidden"):
@@ -98,7 +101,7 @@ class DDPGConfig(ConfigSection):
         _range("ddpg.random_eps", self.random_eps, 0.0, 1.0)
         _range("ddpg.clip_obs", self.clip_obs, 0.0, lo_open=True)
         _range("ddpg.norm_eps", self.norm_eps, 0.0, lo_open=True)
-        _choice("ddpg.precision", self.precision, ("fp32", "bf16"))
+        _choice("ddpg.precision", self.precision, ("fp32", "bf16", "auto"))
 
 
 SCHEDULE_PRESETS = {

@@ -68,11 +68,15 @@ class DDPG:
     def __init__(self, obs_dim: int, goal_dim: int, action_dim: int, max_action: float, cfg: DDPGConfig,
                  aug: AugmentationConfig | None = None, seed: int = 0) -> None:
         self.cfg = cfg
-        if cfg.precision == "bf16":
+        self.precision, self.precision_reason = cfg.precision, "as configured"
+        if cfg.precision in ("bf16", "auto"):
             from neuroloop_nodes.agent.cpu import bf16_problem
 
             why = bf16_problem()
-            if why is not None:
+            if cfg.precision == "auto":
+                self.precision = "fp32" if why else "bf16"
+                self.precision_reason = f"auto: {why}" if why else "auto: this CPU multiplies bfloat16 natively"
+            elif why is not None:
                 warnings.warn(f"parameter 'ddpg.precision' is bf16 but {why}", RuntimeWarning, stacklevel=2)
         self.aug = aug or AugmentationConfig()
         self.obs_dim, self.goal_dim, self.action_dim = obs_dim, goal_dim, action_dim
@@ -127,7 +131,7 @@ class DDPG:
     # -- learning -------------------------------------------------------------------------
     def update(self, batch: Batch) -> tuple[np.ndarray, dict]:
         """One gradient step on critic and actor; returns (|TD error|, metrics)."""
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.precision == "bf16"):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.precision == "bf16"):
             return self._update(batch)
 
     def q_target(self, y: torch.Tensor, batch: Batch) -> torch.Tensor:
