@@ -7,12 +7,13 @@ and critic 3x256, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future
 k = 4, one env, Gaussian action noise 0.2, and the same update-to-data ratio:
   her    40 gradient steps per 100 env steps (HER paper)
   paper  10 gradient steps per 20 episodes = per 1000 env steps (Santaniello et al.)
-Ours is timed in fp32 (the default) and with ``ddpg.precision = bf16``
-(bfloat16 autocast for the gradient steps, fp32 master weights; uses AMX on
-this CPU), each sequential (the default loop: collect, then update) and with
-``schedule.overlap`` (the due update cycles train in a second thread while
-the next cycle's episodes are collected with the frozen policy; same number
-of updates per env step). SB3 runs fp32, sequential.
+Ours is timed in fp32 (the default), sequential (the default loop: collect,
+then update) and with ``schedule.overlap`` (the due update cycles train in a
+second thread while the next cycle's episodes are collected with the frozen
+policy; same number of updates per env step), and in bf16 (``ddpg.precision =
+bf16``) only where the CPU multiplies bfloat16 natively (AMX / AVX512-BF16,
+agent/cpu.py; what ``precision: auto`` picks), unless --bf16-anyway. SB3 runs
+fp32, sequential.
 Throughput = env steps per second of wall time, gradient updates included,
 after a warm-up (the buffer holds data, the first cycles are done). Ours runs
 with its defaults otherwise (prioritised replay on, one soft target update per
@@ -234,23 +235,37 @@ def main(argv=None) -> int:
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch default)")
     p.add_argument("--skip-sb3", action="store_true")
     p.add_argument("--json", help="write the results here too")
+    p.add_argument("--bf16-anyway", action="store_true", help="time bf16 even where it is emulated")
     a = p.parse_args(argv)
     torch.set_flush_denormal(True)
     if a.threads:
         torch.set_num_threads(a.threads)
-    res = {"torch_threads": torch.get_num_threads(), "net": HIDDEN, "batch": 256}
+    from machine import describe, machine_info
+
+    res = {"machine": machine_info(), "torch_threads": torch.get_num_threads(), "net": HIDDEN, "batch": 256}
+    print(describe(res["machine"]), flush=True)
     print(f"torch {torch.__version__}, {res['torch_threads']} threads, actor/critic {HIDDEN}, batch 256", flush=True)
     res["sim"] = bench_sim()
     print("raw sim:", json.dumps({k: round(v) for k, v in res["sim"].items()}), flush=True)
     res["per"] = bench_per()
     print("PER 1M, batch 256:", json.dumps({k: round(v, 3) for k, v in res["per"].items()}), flush=True)
+    from neuroloop_nodes.agent.cpu import bf16_problem
+
+    why = bf16_problem()
+    variants = [("fp32", False), ("fp32", True)]
+    if why and not a.bf16_anyway:
+        print(f"bf16 variants skipped: {why} (--bf16-anyway times them)", flush=True)
+        res["bf16_skipped"] = why
+    else:
+        variants += [("bf16", False), ("bf16", True)]
+    res["precision_auto"] = "fp32" if why else "bf16"
     for sched, steps in (("her", a.steps_her), ("paper", a.steps_paper)):
         row = {}
         if not a.skip_sb3:
             sb3 = bench_sb3(sched, steps, a.warmup)
             print(f"[{sched}] sb3 fp32          : {sb3['steps_per_s']:7.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
             row["sb3"] = sb3
-        for prec, overlap in (("fp32", False), ("fp32", True), ("bf16", False), ("bf16", True)):
+        for prec, overlap in variants:
             name = f"{prec}{'+overlap' if overlap else ''}"
             ours = bench_ours(sched, steps, a.warmup, precision=prec, overlap=overlap)
             row[f"ours_{name}"] = ours
@@ -262,6 +277,7 @@ def main(argv=None) -> int:
             print(msg, flush=True)
         res[sched] = row
     if a.json:
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps(res, indent=2))
     return 0
 

@@ -91,8 +91,10 @@ class DDPG:
         self.critic_target.load_state_dict(self.critic.state_dict())
         for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
             p.requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, foreach=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, foreach=True)
+        # fused: one kernel per parameter group instead of a dozen foreach passes (measured ~8 % of an
+        # update at 3x256, batch 256, one thread; benchmarks/bench_learner.py)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, fused=True)
         self.o_norm = Normaliser(obs_dim, cfg.norm_eps, cfg.clip_obs)
         self.g_norm = Normaliser(goal_dim, cfg.norm_eps, cfg.clip_obs)
         self.clip_lo = -1.0 / (1.0 - cfg.gamma)

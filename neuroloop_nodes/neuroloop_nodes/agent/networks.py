@@ -12,7 +12,7 @@ def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
     layers: list[nn.Module] = []
     d = in_dim
     for h in hidden:
-        layers += [nn.Linear(d, h), nn.ReLU()]
+        layers += [nn.Linear(d, h), nn.ReLU(inplace=True)]  # in place: one 256x256 buffer fewer per layer
         d = h
     layers.append(nn.Linear(d, out_dim))
     return nn.Sequential(*layers)
