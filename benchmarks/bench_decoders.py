@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 from machine import describe, machine_info  # noqa: E402
 
 
-def _time(dec, windows, fast: bool) -> np.ndarray:
-    dec._fast = (dec.model, dec.forward if fast else None)
+def _time(dec, windows, forward) -> np.ndarray:
+    dec._fast = (dec.model, forward)  # forward None: scikit-learn
     lat = np.empty(len(windows))
     for k, w in enumerate(windows):
         t = time.perf_counter_ns()
@@ -76,7 +76,8 @@ def main() -> int:
     for name in ("mlp", "lda"):
         for g in ("binary", "ternary", "continuous"):
             dec = create(name, granularity=g).fit(ws.features, ws.labels[g], groups=ws.participant)
-            if dec.forward is None:
+            forward = dec.forward
+            if forward is None:
                 print(f"{name:<8}{g:<12} no fast path (scikit-learn only)")
             windows = ws.samples[rng.integers(0, len(ws), a.windows)]
             for w in windows[:50]:
@@ -84,8 +85,8 @@ def main() -> int:
             # interleave blocks so both see the same machine load
             sk, fa = [], []
             for block in np.array_split(windows, 10):
-                sk.append(_time(dec, block, fast=False))
-                fa.append(_time(dec, block, fast=True))
+                sk.append(_time(dec, block, None))
+                fa.append(_time(dec, block, forward))
             sk, fa = np.concatenate(sk), np.concatenate(fa)
             row = {"sklearn_p50": float(np.median(sk)), "sklearn_p99": float(np.percentile(sk, 99)),
                    "fast_p50": float(np.median(fa)), "fast_p99": float(np.percentile(fa, 99))}
