@@ -176,6 +176,52 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
     return res
 
 
+def bench_update(batch: int = 256, iters: int = 60) -> dict:
+    """One DDPG gradient step (critic + actor) at the benchmark's networks, against this core's matmul
+    rate: how close to compute-bound the update is (its FLOPs counted from the layer shapes)."""
+    from neuroloop_nodes.agent.config import AugmentationConfig, DDPGConfig
+    from neuroloop_nodes.agent.ddpg import DDPG
+    from neuroloop_nodes.agent.replay import Batch
+
+    obs, goal, act = 25, 3, 4
+    agent = DDPG(obs, goal, act, 1.0, DDPGConfig.from_dict(dict(actor_hidden=HIDDEN, critic_hidden=HIDDEN,
+                                                                 batch_size=batch)),
+                 AugmentationConfig.from_dict(dict(condition="baseline")))
+    r = np.random.default_rng(0)
+    f32 = np.float32
+    b = Batch(obs=r.normal(size=(batch, obs)).astype(f32), goal=r.normal(size=(batch, goal)).astype(f32),
+              action=r.uniform(-1, 1, (batch, act)).astype(f32), reward=-np.ones(batch, f32),
+              next_obs=r.normal(size=(batch, obs)).astype(f32), weight=np.ones(batch, f32), index=np.arange(batch),
+              relabelled=np.zeros(batch, bool), q_bonus=np.zeros(batch, f32), q_mask=np.zeros(batch, bool),
+              next_goal_reached=np.zeros(batch, bool))
+    for _ in range(10):
+        agent.update(b)
+    ts = []
+    for _ in range(iters):
+        t0 = time.perf_counter()
+        agent.update(b)
+        ts.append(time.perf_counter() - t0)
+    upd = float(np.median(ts))
+
+    def flops(sizes):
+        return sum(2 * batch * i * o for i, o in zip(sizes[:-1], sizes[1:]))
+
+    fa, fc = flops([obs + goal, *HIDDEN, act]), flops([obs + goal + act, *HIDDEN, 1])
+    # target: actor + critic forward; critic step: forward + backward (2x); actor step: actor and
+    # critic forward, backward through both (input gradients of the critic, weight gradients of the actor)
+    total = (fa + fc) + 3 * fc + (fa + fc) + (2 * fc + 2 * fa)
+    a_, w_ = torch.randn(batch, HIDDEN[0]), torch.randn(HIDDEN[0], HIDDEN[0])
+    for _ in range(20):
+        a_ @ w_
+    t0 = time.perf_counter()
+    for _ in range(500):
+        a_ @ w_
+    mm = (time.perf_counter() - t0) / 500
+    peak = 2 * batch * HIDDEN[0] ** 2 / mm / 1e9
+    return {"update_ms": 1e3 * upd, "mflop_per_update": total / 1e6, "update_gflops": total / upd / 1e9,
+            "matmul_gflops": peak, "fraction_of_matmul_rate": total / upd / 1e9 / peak}
+
+
 def bench_sim(steps: int = 3000) -> dict:
     import gymnasium
     import gymnasium_robotics
@@ -247,6 +293,11 @@ def main(argv=None) -> int:
     print(f"torch {torch.__version__}, {res['torch_threads']} threads, actor/critic {HIDDEN}, batch 256", flush=True)
     res["sim"] = bench_sim()
     print("raw sim:", json.dumps({k: round(v) for k, v in res["sim"].items()}), flush=True)
+    res["update"] = bench_update()
+    u = res["update"]
+    print(f"one update (3x{HIDDEN[0]}, batch 256): {u['update_ms']:.1f} ms = {u['update_gflops']:.1f} GFLOP/s, "
+          f"{100 * u['fraction_of_matmul_rate']:.0f} % of this core's {HIDDEN[0]}x{HIDDEN[0]} matmul rate "
+          f"({u['matmul_gflops']:.1f} GFLOP/s)", flush=True)
     res["per"] = bench_per()
     print("PER 1M, batch 256:", json.dumps({k: round(v, 3) for k, v in res["per"].items()}), flush=True)
     from neuroloop_nodes.agent.cpu import bf16_problem
