@@ -16,7 +16,6 @@ is printed too).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -28,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "neuroloop_nodes"))
 
 import numpy as np  # noqa: E402
 
-from machine import describe, machine_info  # noqa: E402
+from machine import describe, machine_info, write_json  # noqa: E402
 
 
 def _time(dec, windows, forward) -> np.ndarray:
@@ -96,9 +95,7 @@ def main() -> int:
     worst = max(r["fast_p99"] for r in res["latency_us"].values())
     print(f"worst fast-path p99: {worst:.0f} us (goal < 500 us)")
     res["worst_fast_p99_us"] = worst
-    if a.json:
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps(res, indent=2))
+    write_json(a.json, res)
     return 0
 
 

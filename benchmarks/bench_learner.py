@@ -286,7 +286,7 @@ def main(argv=None) -> int:
     torch.set_flush_denormal(True)
     if a.threads:
         torch.set_num_threads(a.threads)
-    from machine import describe, machine_info
+    from machine import describe, machine_info, write_json
 
     res = {"machine": machine_info(), "torch_threads": torch.get_num_threads(), "net": HIDDEN, "batch": 256}
     print(describe(res["machine"]), flush=True)
@@ -327,9 +327,7 @@ def main(argv=None) -> int:
                 msg += f"  -> {row[f'speedup_{name}']:.2f}x SB3"
             print(msg, flush=True)
         res[sched] = row
-    if a.json:
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps(res, indent=2))
+    write_json(a.json, res)
     return 0
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "neuroloop_nodes"))
 
-from machine import describe, machine_info  # noqa: E402
+from machine import describe, machine_info, write_json  # noqa: E402
 
 
 def _sweep(args: list[str], env: dict) -> tuple[dict, float]:
@@ -64,9 +64,7 @@ def main() -> int:
     print(f"Ray, {a.workers} nodes: {res['ray_wall_s']:.0f} s (+{res['ray_cluster_start_s']:.0f} s to start the "
           f"cluster); trials per node {sorted(nodes.values(), reverse=True)}; ratio local/Ray "
           f"{res['local_wall_s'] / res['ray_wall_s']:.2f}", flush=True)
-    if a.json:
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps(res, indent=2))
+    write_json(a.json, res)
     return 0
 
 

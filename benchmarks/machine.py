@@ -39,3 +39,12 @@ def machine_info() -> dict:
 def describe(info: dict) -> str:
     return (f"{info['cpu_model']} ({', '.join(info['cpu_flags']) or 'no AVX2'}; torch dispatches "
             f"{info['torch_cpu_capability']}), {info['cores']} cores, load {info['load_average_1min']:.2f}")
+
+
+def write_json(path: str | None, figures: dict) -> None:
+    """Write a benchmark's figures (its --json FILE), creating the folder; nothing when path is None."""
+    if path:
+        import json
+
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(json.dumps(figures, indent=2, default=str))

@@ -36,6 +36,8 @@ VARIANTS = {
     "ref-qaug-shuffled-binary": ("q_augmentation_shuffled", "reference profile, cross-fitted decoder, labels shuffled"),
     "ref-qaug-calibrated-binary": ("q_augmentation", "reference profile, calibrated binary decoder"),
     "ref-qaug-lda-binary": ("q_augmentation_crossfit_lda", "reference profile, cross-fitted shrinkage-LDA binary decoder"),
+    "ref-qaug-decoded-binary-every4": ("q_augmentation_crossfit", "reference profile, cross-fitted binary decoder, "
+                                       "10 gradient steps every 4 episodes (5x the updates per env step)"),
     "ref-all-decoded-binary": ("all", "reference profile, cross-fitted binary decoder"),
     "ref-none": ("none", "pure online, no demonstrations"),
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
@@ -144,6 +146,7 @@ def write_effect(effect: list) -> None:
     t.sort_values(["condition", "labels", "seed"]).to_csv(out / "per_seed.csv", index=False)
     if not effect:
         return
+    write_paired(effect, out)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -178,6 +181,34 @@ def write_effect(effect: list) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "effect.png", dpi=120)
+
+
+def write_paired(effect: list, out: Path, lo: int = 200_000, hi: int = 400_000) -> None:
+    """paired.csv: per seed, mean eval success over lo..hi of Baseline and of each Q-Aug label kind, their
+    difference, and (last rows) the mean difference with its 95 % t interval over the seeds both reached hi."""
+    from neuroloop_nodes.experiments.stats import t_ci
+
+    def window_mean(df):
+        df = df[(df["env_steps"] >= lo) & (df["env_steps"] <= hi)]
+        return float(df["success_rate"].mean()) if df["env_steps"].max() >= hi else None
+
+    base = {seed: window_mean(df) for v, seed, df in effect if EFFECT[v][0] == "baseline"}
+    rows = []
+    for v, seed, df in effect:
+        cond, labels = EFFECT[v]
+        if cond != "q_augmentation" or base.get(seed) is None or window_mean(df) is None:
+            continue
+        q = window_mean(df)
+        rows.append({"labels": labels, "seed": seed, "baseline": round(base[seed], 4), "q_augmentation": round(q, 4),
+                     "difference": round(q - base[seed], 4)})
+    t = pd.DataFrame(rows, columns=["labels", "seed", "baseline", "q_augmentation", "difference"])
+    summary = []
+    for labels, g in t.groupby("labels"):
+        m, h = t_ci(g["difference"].to_numpy())
+        summary.append({"labels": labels, "seed": f"mean of {len(g)}", "baseline": round(g["baseline"].mean(), 4),
+                        "q_augmentation": round(g["q_augmentation"].mean(), 4),
+                        "difference": f"{m:+.3f} (95 % t CI {m - h:+.3f} to {m + h:+.3f})" if len(g) > 1 else f"{m:+.3f}"})
+    pd.concat([t, pd.DataFrame(summary)]).to_csv(out / "paired.csv", index=False)
 
 
 if __name__ == "__main__":
