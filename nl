@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # NeuroLoop's front door.
 #   ./nl up [launch args]   set up (idempotent), then run the loop graph with defaults
+#                           (NEUROLOOP_SOURCE=lsl ./nl up: the live path, the session streamed over LSL)
 #   ./nl test [pytest args] set up (idempotent), then run the test suite
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
@@ -40,12 +41,18 @@ case "$cmd" in
     cd "$ROOT"
     stamp="$(date +%Y%m%d_%H%M%S)"
     run="runs/loop_$stamp"
+    graph=loop overlay=()
+    case "${NEUROLOOP_SOURCE:-dataset}" in
+      dataset) ;;
+      lsl) graph=loop_lsl overlay=(--overlay neuroloop_nodes/config/lsl.yaml) ;;
+      *) echo "nl: NEUROLOOP_SOURCE must be dataset or lsl, got '$NEUROLOOP_SOURCE'" >&2; exit 2 ;;
+    esac
     params="$("$VENV/bin/python" -m neuroloop_nodes.loop.prepare \
-      --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" --work data \
+      --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" ${overlay[@]+"${overlay[@]}"} --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
     set +e
-    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes loop \
+    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes "$graph" \
       params_file:="$ROOT/$params" "$@"
     rc=$?
     set -e

@@ -14,6 +14,8 @@ NODES = {
     "bag_player": "neuroloop_nodes.nodes.bag_player_node:main",
     "viz": "neuroloop_nodes.nodes.viz_node:main",
     "interface_probe": "neuroloop_nodes.nodes.interface_probe:main",
+    # not a ROS node, but started like one (--ros-args --params-file: its `lsl_player` section)
+    "lsl_player": "neuroloop_nodes.sources.lsl:player_main",
 }
 # ROS-free command-line tools.
 TOOLS = {

@@ -36,3 +36,28 @@ def small_dataset(tmp_path_factory):
     out = tmp_path_factory.mktemp("synthetic_small")
     meta = generate_dataset(out, SyntheticConfig.small(seed=3))
     return out, meta
+
+
+def netns_prefix() -> list[str] | None:
+    """``unshare --net`` when this process may make a private network namespace (root), else None.
+
+    Tests that start LSL run inside one: it holds only a loopback interface, so nothing LSL
+    sends can leave the machine even if a configuration were wrong."""
+    import shutil
+    import subprocess
+
+    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
+        return None
+    probe = subprocess.run(["unshare", "--net", "true"], capture_output=True)
+    return ["unshare", "--net"] if probe.returncode == 0 else None
+
+
+@pytest.fixture(scope="session")
+def netns() -> list[str]:
+    """The command prefix that runs a command in a private network namespace (see netns_prefix)."""
+    prefix = netns_prefix()
+    if prefix is None:
+        if os.environ.get("CI"):
+            pytest.fail("LSL tests need root and unshare (a private network namespace); CI has both")
+        pytest.skip("LSL tests run in a private network namespace: needs root, unshare and ip")
+    return prefix

@@ -24,7 +24,8 @@ float32[] desired_goal          # goal_dim (constant within a Fetch episode)
 float32[] actions               # T x action_dim, in [-1, 1]
 float32[] rewards               # T, the environment's sparse reward
 bool[] successes                # T, info["is_success"] after each step
-float64[] step_times            # T, seconds on the episode's clock (sim time or task clock)
+float64[] step_times            # T, seconds: demonstrations on the task clock; online: the loop clock
+                                # when each action was chosen (live windows are matched to them)
 int64[] window_indices          # T (demonstrations): FnirsWindow.window_index whose feedback belongs
                                 # to each step, -1 = none; empty for online episodes (their windows
                                 # name the step instead: FnirsWindow.episode_id / step_index)

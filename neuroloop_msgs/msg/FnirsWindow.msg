@@ -19,10 +19,12 @@ uint8 TASK_ACTIVE=1    # condition RP: the participant teleoperated the robot
 string participant          # 3-digit participant id, e.g. "002"
 uint8 interaction_task      # TASK_PASSIVE or TASK_ACTIVE
 uint32 window_index         # running index within this stream (0, 1, ...)
-int64 episode_id            # task episode of the window's last sample; -1 if unknown
-int32 step_index            # step within that episode of the last sample; -1 if unknown
+int64 episode_id            # task episode of the window's last sample (simulated participant, live:
+                            # the online episode it reacts to); -1 if unknown
+int32 step_index            # step within that episode; -1 if unknown
 uint8 SOURCE_RECORDING=0    # replayed from a dataset or bag, aligned to a demonstration episode
 uint8 SOURCE_PARTICIPANT=1  # simulated participant: a recorded window chosen for an online action's label
+uint8 SOURCE_LIVE=2         # a live stream (LSL); episode_id / step_index name the online step it reacts to
 uint8 source
 
 string[] channel_names      # e.g. L_O_DSI, L_D_DSI, L_O_DSphi, ... (n_channels)

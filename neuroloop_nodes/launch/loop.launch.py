@@ -6,46 +6,8 @@ Reads the same graph description as `./nl launch neuroloop_nodes loop`
 
 from pathlib import Path
 
-from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
-from launch.event_handlers import OnProcessExit
-from launch.events import Shutdown
-from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
-
-from neuroloop_nodes.tools.graph import load_graph
-
-GRAPH = Path(__file__).with_name("loop.graph.yaml")
+from neuroloop_nodes.tools.ros2_launch import launch_description
 
 
-def generate_launch_description() -> LaunchDescription:
-    import yaml
-
-    doc = yaml.safe_load(GRAPH.read_text())
-    share = lambda pkg: get_package_share_directory(pkg)  # noqa: E731
-    # Launch arguments are resolved by the launch system; our loader gets their placeholders.
-    placeholders = {k: f"__ARG_{k}__" for k in doc.get("arguments", {})}
-    _, specs = load_graph(GRAPH, placeholders, share)
-    actions = [
-        DeclareLaunchArgument(k, default_value=str(v.get("default", "")).replace(
-            "$(share neuroloop_nodes)", share("neuroloop_nodes")), description=v.get("description", ""))
-        for k, v in doc.get("arguments", {}).items()
-    ]
-    for spec in specs:
-        params = []
-        if spec.params_file:
-            pf = spec.params_file
-            for k, ph in placeholders.items():
-                if ph in pf:
-                    pf = LaunchConfiguration(k)
-            params.append(pf)
-        if spec.parameters:
-            params.append(spec.parameters)
-        node = Node(package=spec.package, executable=spec.executable, name=spec.name,
-                    parameters=params, remappings=list(spec.remappings.items()), output="screen")
-        actions.append(node)
-        if spec.required:
-            actions.append(RegisterEventHandler(OnProcessExit(
-                target_action=node, on_exit=[EmitEvent(event=Shutdown(reason=f"{spec.name} exited"))])))
-    return LaunchDescription(actions)
+def generate_launch_description():
+    return launch_description(Path(__file__).with_name("loop.graph.yaml"))

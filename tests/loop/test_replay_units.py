@@ -1,25 +1,22 @@
-"""The fNIRS replay's pure parts without a ROS graph: nearest_windows and the simulated participant."""
+"""The fNIRS replay's pure parts without a ROS graph: the alignment rule, the simulated participant,
+live-window matching, and a window's message."""
 
 from __future__ import annotations
 
 import dataclasses
-import heapq
-import time
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-pytest.importorskip("rclpy")
-
-from neuroloop_msgs.msg import Episode as EpisodeMsg, FnirsWindow  # noqa: E402
-from neuroloop_nodes.data.demonstrations import load_demonstrations  # noqa: E402
-from neuroloop_nodes.data.labels import episode_labels  # noqa: E402
-from neuroloop_nodes.data.loader import load_dataset  # noqa: E402
-from neuroloop_nodes.decoders.evaluation import dataset_windows  # noqa: E402
-from neuroloop_nodes.nodes.convert import episode_to_msg  # noqa: E402
-from neuroloop_nodes.nodes.fnirs_replay_node import FnirsReplayNode, nearest_windows  # noqa: E402
-from neuroloop_nodes.sim.expert import action_deviations  # noqa: E402
+from neuroloop_nodes.data.alignment import episode_condition, episode_id, episode_participant, nearest_windows
+from neuroloop_nodes.data.demonstrations import load_demonstrations
+from neuroloop_nodes.data.labels import episode_labels
+from neuroloop_nodes.data.loader import load_dataset
+from neuroloop_nodes.decoders.evaluation import dataset_windows
+from neuroloop_nodes.sim.expert import action_deviations
+from neuroloop_nodes.sources.live import LiveMatcher, StreamClock
+from neuroloop_nodes.sources.participant import SimulatedParticipant
 
 
 def test_nearest_windows():
@@ -32,57 +29,87 @@ def test_nearest_windows():
     np.testing.assert_array_equal(nearest_windows(np.array([0.1]), ends, 1.0), [0])  # before the first window
 
 
+def test_episode_ids_round_trip():
+    for pid, cond, i in [("001", "RW", 0), ("015", "RP", 37), ("123", "RW", 9999)]:
+        eid = episode_id(pid, cond, i)
+        assert episode_condition(eid) == cond and episode_participant(eid) == pid and eid % 10000 == i
+    with pytest.raises(ValueError, match="condition must be one of"):
+        episode_id("001", "FW", 0)
+
+
+def test_one_alignment_rule_for_replay_and_crossfit():
+    """The replay side and the cross-fitting import the rule and the id decoding from one module."""
+    import inspect
+
+    from neuroloop_nodes.decoders import crossfit
+    from neuroloop_nodes.sources import recorded
+
+    for mod in (crossfit, recorded):
+        src = inspect.getsource(mod)
+        assert "from neuroloop_nodes.data.alignment import" in src and "searchsorted" not in src
+        assert "// 10000" not in src
+
+
 @pytest.fixture(scope="module")
 def participant(small_dataset):
-    """A simulated participant (the node's state without a node) drawing from participant 001's windows."""
+    """Participant 001's labelled windows and the passive demonstrations."""
     root, meta = small_dataset
     ws = dataset_windows(load_dataset(root, "passive"))
-    pool = ws.subset(ws.participant == "001")
     demos = load_demonstrations(root, "passive")
-    return pool, meta["ternary_thresholds"]["RW"], demos
-
-
-def _fake(pool, thr):
-    fake = SimpleNamespace(
-        config=SimpleNamespace(granularity="ternary", participant_stride_steps=5, haemodynamic_delay_s=4.0,
-                               rate_factor=100.0),
-        pool=pool, pool_pid="001", rng=np.random.default_rng(0), threshold=thr, dev_range=(0.0, 5.0),
-        next_window_index=1000, participant_counter=0, pending=[], synthetic=True,
-        get_logger=lambda: SimpleNamespace(warning=lambda text: None))
-    fake._window_msg = lambda *a: FnirsReplayNode._window_msg(fake, *a)
-    return fake
+    return ws.subset(ws.participant == "001"), demos
 
 
 def test_simulated_participant_reacts_with_a_recorded_window_of_the_actions_label(participant):
-    pool, thr, demos = participant
+    pool, demos = participant
     failed = next(e for e in demos if not e.successes[-1])
     ep = dataclasses.replace(failed, source="online", episode_id=42)
-    fake = _fake(pool, thr)
-    t0 = time.monotonic()
-    FnirsReplayNode.online_episode_callback(fake, episode_to_msg(ep, EpisodeMsg))
-    out = [heapq.heappop(fake.pending) for _ in range(len(fake.pending))]
+    sp = SimulatedParticipant([pool], demos, "ternary", "001", stride_steps=5, seed=0, synthetic=True)
+    out = sp.react(ep, 1000)
     steps = sorted(set(range(0, ep.n_steps, 5)) | {ep.n_steps - 1})
-    assert [w.step_index for _, _, w in out] == steps
-    assert [w.window_index for _, _, w in out] == list(range(1000, 1000 + len(steps)))
-    truth = episode_labels(action_deviations(ep.actions, ep.obs[:-1], ep.desired_goal), False, thr)
-    for due, _, w in out:
-        assert w.source == FnirsWindow.SOURCE_PARTICIPANT and w.episode_id == 42 and w.participant == "001"
-        assert w.labels_known and w.ternary_label == truth["ternary"][w.step_index] and w.binary_label == 1
+    assert [w.step_index for w in out] == steps
+    assert [w.index for w in out] == list(range(1000, 1000 + len(steps)))
+    truth = episode_labels(action_deviations(ep.actions, ep.obs[:-1], ep.desired_goal), False, sp.threshold)
+    for w in out:
+        assert w.kind == "participant" and w.episode_id == 42 and w.participant == "001" and w.synthetic
+        assert w.labels_known and w.labels["ternary"] == truth["ternary"][w.step_index] and w.labels["binary"] == 1
         # the recorded window it sends was recorded with that same label
-        sent = np.asarray(w.features, np.float32)
-        i = int(np.flatnonzero(np.all(pool.features.astype(np.float32) == sent, axis=1))[0])
-        assert pool.labels["ternary"][i] == w.ternary_label
-        assert t0 + 0.04 - 0.01 <= due <= time.monotonic() + 0.04  # haemodynamic delay / rate factor
-    assert fake.next_window_index == 1000 + len(steps)
+        i = int(np.flatnonzero(np.all(pool.features == w.features, axis=1))[0])
+        assert pool.labels["ternary"][i] == w.labels["ternary"]
 
 
 def test_simulated_participant_falls_back_to_the_nearest_label(participant):
-    pool, thr, demos = participant
+    pool, demos = participant
     only_ok = pool.subset(pool.labels["ternary"] == 0)  # this participant "never produced" labels 1 and 2
     failed = next(e for e in demos if not e.successes[-1])
-    fake = _fake(only_ok, thr)
-    FnirsReplayNode.online_episode_callback(fake, episode_to_msg(dataclasses.replace(failed, source="online"), EpisodeMsg))
-    assert fake.pending and all(w.ternary_label in (1, 2) for _, _, w in fake.pending)  # truth kept
+    sp = SimulatedParticipant([only_ok], demos, "ternary", "001", stride_steps=10)
+    out = sp.react(dataclasses.replace(failed, source="online"), 0)
+    assert out and all(w.labels["ternary"] in (1, 2) for w in out)  # truth kept
+
+
+def test_stream_clock_anchors_on_the_earliest_arrival_and_restarts():
+    c = StreamClock(rate=10.0, max_gap_s=2.0)
+    # samples stamped in recorded time, sent 10x faster; a burst arrives when its last sample is due
+    c.observe(np.array([100.0, 100.2, 100.4]), arrival=1000.04 + 0.0)  # the last one on time, latency 0
+    assert c.to_loop(100.4) == pytest.approx(1000.04)
+    c.observe(np.array([100.6, 100.8]), arrival=1000.09)  # 0.01 s late: the anchor stays
+    assert c.to_loop(100.8) == pytest.approx(1000.08)
+    c.observe(np.array([50.0, 50.2]), arrival=2000.0)  # a restarted stream clock: a new anchor
+    assert c.restarts == 1 and c.to_loop(50.2) == pytest.approx(2000.0)
+
+
+def test_live_window_takes_the_online_step_nearest_its_end_minus_the_delay():
+    m = LiveMatcher(delay_s=5.0, max_lag_s=0.5, wait_s=2.0)
+    w1, w2, w3 = (SimpleNamespace(episode_id=-1, step_index=-1) for _ in range(3))
+    m.add_window(w1, loop_end=105.02, now=105.5)  # reacts to t = 100.02
+    m.add_window(w2, loop_end=130.0, now=130.5)  # t = 125: the robot was idle then
+    assert m.ready(now=105.6) == []  # no step at or after 100.02 seen yet: waits
+    m.add_episode(7, 99.9 + 0.04 * np.arange(50))  # steps at 99.90 .. 101.86
+    assert m.ready(now=105.7) == [w1] and (w1.episode_id, w1.step_index) == (7, 3)
+    m.add_window(w3, loop_end=105.98, now=106.2)  # t = 100.98: step 27
+    assert m.ready(now=106.3) == [w3] and (w3.episode_id, w3.step_index) == (7, 27)
+    assert m.ready(now=131.0) == []  # w2 still waits for a later step, until wait_s
+    assert m.ready(now=132.6) == [w2] and w2.episode_id == -1
+    assert (m.matched, m.unmatched) == (2, 1)
 
 
 def test_sim_flow_control_counts_from_its_own_start():

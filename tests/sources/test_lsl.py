@@ -7,7 +7,6 @@ benchmarks/lsl_network_check.py.
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -24,19 +23,7 @@ pytest.importorskip("pylsl")
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _netns_prefix():
-    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
-        return None
-    probe = subprocess.run(["unshare", "--net", "true"], capture_output=True)
-    return ["unshare", "--net"] if probe.returncode == 0 else None
-
-
-def _run_in_netns(script: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    prefix = _netns_prefix()
-    if prefix is None:
-        if os.environ.get("CI"):
-            pytest.fail("LSL tests need root and unshare (a private network namespace); CI has both")
-        pytest.skip("LSL tests run in a private network namespace: needs root, unshare and ip")
+def _run_in_netns(prefix: list[str], script: str, timeout: float = 120) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))
     env.pop("LSLAPICFG", None)
     cmd = prefix + ["sh", "-c", f'ip link set lo up && exec "{sys.executable}" -c "$0"', script]
@@ -75,21 +62,21 @@ def session(small_dataset):
     return small_dataset[0], s
 
 
-def _consume(dataset, condition, name, restart=False):
+def _consume(netns, dataset, condition, name, restart=False):
     os.environ["NL_TEST_ARGS"] = json.dumps({"dataset": str(dataset), "condition": condition, "name": name,
                                              "restart": restart})
     try:
-        r = _run_in_netns(CONSUMER)
+        r = _run_in_netns(netns, CONSUMER)
     finally:
         os.environ.pop("NL_TEST_ARGS", None)
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def test_lsl_windows_equal_the_offline_windows(session):
+def test_lsl_windows_equal_the_offline_windows(session, netns):
     dataset, s = session
     off = make_windows(s.times, s.values, stride=5)
-    got = _consume(dataset, s.condition, "nl-test-equal")
+    got = _consume(netns, dataset, s.condition, "nl-test-equal")
     end, feat = np.array(got["end"]), np.array(got["features"])
     assert got["samples"] == len(s.times) and got["gaps"] == 0
     assert abs(len(end) - len(off)) <= 1 and len(off) > 20
@@ -100,9 +87,9 @@ def test_lsl_windows_equal_the_offline_windows(session):
     assert np.max(np.abs(feat[:n] - off.features[:n]) / scale) < 1e-2
 
 
-def test_player_restart_reconnects_and_no_window_spans_the_gap(session):
+def test_player_restart_reconnects_and_no_window_spans_the_gap(session, netns):
     dataset, s = session
-    got = _consume(dataset, s.condition, "nl-test-restart", restart=True)
+    got = _consume(netns, dataset, s.condition, "nl-test-restart", restart=True)
     off = make_windows(s.times, s.values, stride=5)
     assert got["gaps"] >= 1 and got["samples"] == 2 * len(s.times)  # reconnected: the second run arrived whole
     seg = np.array(got["segments"])
@@ -110,7 +97,7 @@ def test_player_restart_reconnects_and_no_window_spans_the_gap(session):
     assert abs(int(np.sum(seg == seg.max())) - len(off)) <= 1  # the new segment is cut like a fresh session
 
 
-def test_wrong_stream_is_refused_with_what_it_offered(session):
+def test_wrong_stream_is_refused_with_what_it_offered(session, netns):
     dataset, s = session
     script = textwrap.dedent("""
         import subprocess, sys
@@ -129,11 +116,8 @@ def test_wrong_stream_is_refused_with_what_it_offered(session):
             print("ABSENT", e)
         p.kill()
     """)
-    prefix = _netns_prefix()
-    if prefix is None:
-        pytest.skip("needs a private network namespace")
     env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))
-    r = subprocess.run(prefix + ["sh", "-c", f'ip link set lo up && exec "{sys.executable}" -c "$0" "$1" "$2"',
+    r = subprocess.run(netns + ["sh", "-c", f'ip link set lo up && exec "{sys.executable}" -c "$0" "$1" "$2"',
                                  script, str(dataset), s.condition], capture_output=True, text=True, timeout=90, env=env)
     assert "REFUSED LSL stream 'nl-test-wrong' offers 8 channels" in r.stdout, r.stdout + r.stderr[-2000:]
     assert "expects 2 channels ['a', 'b']" in r.stdout

@@ -8,8 +8,7 @@ dataset defines them (``data.labels``: whole-action deviation, outcome,
 calibrated ternary threshold, the chosen stamping). Continuous labels are
 min-max normalised jointly over the loaded episodes.
 
-Episode ids are unique across a dataset: ``int(pid) * 100000 + c * 10000 +
-index`` with c = 0 for RW (passive) and 1 for RP (active).
+Episode ids are unique across a dataset (``data.alignment.episode_id``).
 """
 
 from __future__ import annotations
@@ -18,15 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.data.alignment import episode_id
 from neuroloop_nodes.data.labels import Stamping, calibrate_threshold, episode_labels, normalise_continuous
 from neuroloop_nodes.data.loader import CONDITIONS, DataFormatError, _index_files, _pick, resolve_root
 from neuroloop_nodes.data.taskdata import TaskData, read_taskdata
 from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.types import Episode, InteractionTask
-
-
-def episode_id(pid: str, cond: str, index: int) -> int:
-    return int(pid) * 100000 + (0 if cond == "RW" else 1) * 10000 + int(index)
 
 
 def read_task_sessions(dataset_dir, task=InteractionTask.POOLED, participants=None):

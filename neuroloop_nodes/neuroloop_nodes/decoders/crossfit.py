@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.data.alignment import episode_condition, nearest_windows
 from neuroloop_nodes.data.demonstrations import load_demonstrations
 from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset, load_dataset
@@ -196,7 +197,7 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
                     c2, f2, _, e2 = cal_dec.decode_batch(feats[early])
                     cls, conf, err = cls.copy(), conf.copy(), err.copy()
                     cls[early], conf[early], err[early] = c2, f2, e2
-            for ep in (e for e in episodes if e.participant == pid and _cond(e) == s.condition):
+            for ep in (e for e in episodes if e.participant == pid and episode_condition(e.episode_id) == s.condition):
                 fb = _align(ep, s.clock_offset_s, full.end_time, cls, conf, err, g, max_lag_s)
                 out.append((ep, fb))
     # noise after decoding, in a fixed order so results depend only on seed
@@ -205,19 +206,14 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
     return out
 
 
-def _cond(ep: Episode) -> str:
-    return "RW" if (ep.episode_id // 10000) % 10 == 0 else "RP"
-
-
 def _align(ep: Episode, offset: float, end_time: np.ndarray, cls, conf, err, g: Granularity, max_lag_s: float) -> Feedback:
-    t = ep.step_times + offset
-    j = np.clip(np.searchsorted(end_time, t), 1, len(end_time) - 1) if len(end_time) > 1 else np.zeros(len(t), int)
-    if len(end_time) > 1:
-        j = np.where(np.abs(end_time[j - 1] - t) <= np.abs(end_time[j] - t), j - 1, j)
-    near = np.abs(end_time[j] - t) <= max_lag_s
+    """Per step, the feedback of its nearest window (data/alignment.py), none beyond max_lag_s."""
+    j = nearest_windows(ep.step_times + offset, end_time, max_lag_s)
+    near = j >= 0
+    j = np.maximum(j, 0)
     pc = np.where(near, cls[j], -1).astype(np.int64)
     cf = np.where(near, conf[j], 0.0).astype(np.float32)
     ee = np.where(near, err[j], np.nan).astype(np.float32) if g is Granularity.CONTINUOUS else None
     if g is Granularity.CONTINUOUS:
-        pc = np.full(len(t), -1, np.int64)
+        pc = np.full(len(j), -1, np.int64)
     return Feedback(g, pc, cf, ee)

@@ -5,7 +5,8 @@
 - a decoder artifact trained on every participant except the ones the run
   replays (so the live decoder meets people it has not seen, as the
   cross-fitting does offline), unless ``--decoder`` names one;
-- a run parameters file: the packaged loop.yaml with those paths filled in.
+- a run parameters file: the packaged loop.yaml (with each ``--overlay`` merged in, e.g.
+  config/lsl.yaml for the live LSL path) with those paths filled in.
 Prints the parameters file's path (the launcher's params_file argument).
 """
 
@@ -43,6 +44,14 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
     return d.save(out, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held_out)}).with_suffix("")
 
 
+def merge_params(base: dict, overlay: dict) -> dict:
+    """``overlay``'s nodes and their ros__parameters over ``base``'s (new nodes added)."""
+    out = {k: {"ros__parameters": dict((v or {}).get("ros__parameters") or {})} for k, v in base.items()}
+    for node, section in overlay.items():
+        out.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update((section or {}).get("ros__parameters") or {})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="neuroloop-prepare", description=__doc__.splitlines()[0])
     ap.add_argument("--params", required=True, help="base ROS parameters file (loop.yaml)")
@@ -52,8 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--run-dir", default=None, help="run directory (default from the params file)")
     ap.add_argument("--bag-dir", default=None, help="recorder output directory (default from the params file)")
     ap.add_argument("--out", required=True, help="write the run's parameters file here")
+    ap.add_argument("--overlay", action="append", default=[],
+                    help="a parameters file whose node sections override the base's, key by key (repeatable)")
     a = ap.parse_args(argv)
     params = yaml.safe_load(Path(a.params).read_text())
+    for path in a.overlay:
+        params = merge_params(params, yaml.safe_load(Path(path).read_text()) or {})
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
@@ -83,6 +96,11 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
     replay["dataset_dir"] = str(dataset)
     dec["artifact"] = str(artifact)
+    if "lsl_player" in params:  # the live path: the player streams the replayed participant's session
+        player = params["lsl_player"].setdefault("ros__parameters", {})
+        player["dataset_dir"] = str(dataset)
+        first = str(replay.get("participants", "001")).split(",")[0].strip()
+        player["participant"] = first.zfill(3) if first not in ("", "all") else player.get("participant", "001")
     if a.run_dir:
         params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
     if a.bag_dir:

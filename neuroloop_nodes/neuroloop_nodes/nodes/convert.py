@@ -31,6 +31,36 @@ def np32(field) -> np.ndarray:
     return np.frombuffer(field, dtype=np.float32) if len(field) else np.zeros(0, np.float32)
 
 
+TASK_CODE = {"RW": 0, "RP": 1}  # FnirsWindow.TASK_PASSIVE / TASK_ACTIVE
+WINDOW_SOURCE_CODE = {"recording": 0, "participant": 1, "live": 2}  # FnirsWindow.SOURCE_*
+
+
+def window_to_msg(w, msg_cls, stamp=None):
+    """A source's WindowOut (sources/base.py) as an FnirsWindow."""
+    m = msg_cls()
+    if stamp is not None:
+        m.header.stamp = stamp
+    m.header.frame_id = "fnirs"
+    t = float(w.recording_time)
+    sec = int(math.floor(t))
+    m.recording_stamp.sec, m.recording_stamp.nanosec = sec, min(int(round((t - sec) * 1e9)), 999_999_999)
+    m.participant, m.interaction_task = str(w.participant), TASK_CODE.get(w.condition, 0)
+    m.window_index, m.episode_id, m.step_index = int(w.index), int(w.episode_id), int(w.step_index)
+    m.source = WINDOW_SOURCE_CODE[w.kind]
+    m.channel_names = list(w.spec.channels)
+    m.n_samples = int(w.samples.shape[0])
+    m.samples = f32(w.samples)
+    m.sample_times = f32(-(np.arange(m.n_samples)[::-1]) / w.spec.sample_rate_hz)
+    m.features = f32(w.features)
+    m.feature_spec_id = w.spec.spec_id
+    m.labels_known = w.labels_known
+    if m.labels_known:
+        m.binary_label, m.ternary_label = int(w.labels["binary"]), int(w.labels["ternary"])
+        m.continuous_label = float(w.labels["continuous"])
+    m.synthetic = bool(w.synthetic)
+    return m
+
+
 class MessageError(ValueError):
     """An incoming message is malformed; the text names the field."""
 

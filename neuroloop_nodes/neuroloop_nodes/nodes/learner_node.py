@@ -77,7 +77,8 @@ class LearnerNode(Node):
     def window_callback(self, first: FnirsWindow) -> None:
         label = f"{self.config.granularity}_label"
         for msg in [first] + drain(self.windows_sub):  # a burst in one callback, not one spin each
-            online = int(msg.episode_id) if msg.source == FnirsWindow.SOURCE_PARTICIPANT else None
+            tagged = msg.source in (FnirsWindow.SOURCE_PARTICIPANT, FnirsWindow.SOURCE_LIVE) and msg.episode_id >= 0
+            online = int(msg.episode_id) if tagged else None
             truth = (int(msg.source), getattr(msg, label)) if msg.labels_known else None
             self.loop.on_window(int(msg.window_index), online, int(msg.step_index), truth)
 

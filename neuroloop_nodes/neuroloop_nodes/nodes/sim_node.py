@@ -214,14 +214,17 @@ class SimNode(Node):
             return
         policy = self._explore
         seed = int(self.rng.integers(2**31 - 1))
+        stamps: list[float] = []
+        clock = self.get_clock()
 
         def stepping_policy(o, ag, g):
             a = policy(o, ag, g)
+            stamps.append(clock.now().nanoseconds * 1e-9)  # the loop clock as the action is taken (live windows match it)
             self._after_step()
             return a
 
         ep = self.env.rollout(stepping_policy, seed=seed, source="online", episode_id=self.episode_id)
-        ep.step_times = (self.total_steps - ep.n_steps + np.arange(ep.n_steps)) * self.env.raw.dt
+        ep.step_times = np.asarray(stamps, np.float64)
         msg = episode_to_msg(ep, Episode, stamp=self.get_clock().now().to_msg(),
                              policy_version=max(self.policy_version, 0))
         self.episodes_pub.publish(msg)

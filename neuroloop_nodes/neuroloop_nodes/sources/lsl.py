@@ -10,6 +10,7 @@ for a real lab network. ``player``/``WindowSource`` call it themselves.
 
     python -m neuroloop_nodes.sources.lsl play DATASET --participant 001 --condition RW [--rate 1] [--burst 7]
     python -m neuroloop_nodes.sources.lsl list          # the LSL streams visible from here
+    lsl_player --ros-args --params-file loop.yaml        # the player as a graph process (its `lsl_player` section)
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
+from neuroloop_nodes.sources.live import StreamClock
 from neuroloop_nodes.sources.windower import LiveWindow, OnlineWindower
 
 STREAM_TYPE = "NIRS"
@@ -69,12 +71,15 @@ def _pylsl():
 
 def play(times: np.ndarray, values: np.ndarray, name: str = DEFAULT_NAME, channels=DEFAULT_SPEC.channels,
          rate_factor: float = 1.0, burst: int = 7, source_id: str = "neuroloop-player", wait_s: float = 10.0,
-         log=print) -> int:
+         repeat: int = 1, pause_s: float = 3.0, log=print, on_push=None) -> int:
     """Stream samples (times: recording seconds, values (M, C)) as an LSL outlet; returns samples sent.
 
     Each sample keeps its recorded spacing in its LSL timestamp (anchored at the outlet's start);
     samples are released in bursts of ``burst`` (the Imagent sends about 7 at once) when the
-    burst's last sample is due, at ``rate_factor`` times the recorded pace.
+    burst's last sample is due, at ``rate_factor`` times the recorded pace. ``repeat`` plays the
+    session that many times (0 = until stopped), each after a ``pause_s`` (recording seconds)
+    pause, longer than the window source's gap limit, so no window spans two repetitions.
+    ``on_push(lsl_timestamp, wall_time)``, if given, is called per burst (benchmarks).
     """
     pylsl = _pylsl()
     if rate_factor <= 0:
@@ -92,15 +97,21 @@ def play(times: np.ndarray, values: np.ndarray, name: str = DEFAULT_NAME, channe
     while not outlet.have_consumers() and time.monotonic() < deadline:
         time.sleep(0.05)
     lsl0, wall0, t0 = pylsl.local_clock(), time.monotonic(), times[0]
-    sent = 0
-    for i in range(0, len(times), max(1, burst)):
-        j = min(len(times), i + max(1, burst))
-        delay = wall0 + (times[j - 1] - t0) / rate_factor - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        for k in range(i, j):
-            outlet.push_sample(values[k].tolist(), lsl0 + (times[k] - t0), pushthrough=(k == j - 1))
-        sent = j
+    span = times[-1] - t0 + pause_s
+    sent, k_rep = 0, 0
+    while repeat == 0 or k_rep < repeat:
+        shift = k_rep * span
+        for i in range(0, len(times), max(1, burst)):
+            j = min(len(times), i + max(1, burst))
+            delay = wall0 + (times[j - 1] - t0 + shift) / rate_factor - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            for k in range(i, j):
+                outlet.push_sample(values[k].tolist(), lsl0 + (times[k] - t0 + shift), pushthrough=(k == j - 1))
+            if on_push is not None:
+                on_push(lsl0 + (times[j - 1] - t0 + shift), time.time())
+            sent += j - i
+        k_rep += 1
     log(f"lsl player: sent {sent} samples of stream {name!r} ({rate_factor:g}x, bursts of {burst})")
     time.sleep(0.5)  # let the last chunk leave before the outlet is destroyed
     return sent
@@ -110,7 +121,9 @@ class WindowSource:
     """Resolve one LSL NIRS stream, check its channels, and yield the training-grid windows of it."""
 
     def __init__(self, name: str = DEFAULT_NAME, spec: FeatureSpec = DEFAULT_SPEC, hop: int = 5,
-                 resolve_timeout_s: float = 10.0, max_gap_s: float = 2.0):
+                 resolve_timeout_s: float = 10.0, max_gap_s: float = 2.0, rate: float = 1.0):
+        """``rate``: how much faster than real time the stream's timestamps run (1 for a device;
+        a player at 10x stamps recorded time), for ``clock`` (stream time -> loop clock)."""
         pylsl = _pylsl()
         self.spec, self.name = spec, name
         found = [s for s in pylsl.resolve_byprop("name", name, timeout=resolve_timeout_s) if s.type() == STREAM_TYPE]
@@ -120,10 +133,7 @@ class WindowSource:
                            f"visible: {visible or 'none'}")
         self.inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=True)
         info = self.inlet.info(timeout=resolve_timeout_s)
-        labels, ch = [], info.desc().child("channels").child("channel")
-        while not ch.empty():
-            labels.append(ch.child_value("label"))
-            ch = ch.next_sibling()
+        labels = stream_channels(info)
         expected = list(spec.channels)
         if info.channel_count() != len(expected) or labels != expected:
             raise LslError(f"LSL stream {name!r} offers {info.channel_count()} channels {labels}; the decoder's "
@@ -131,6 +141,7 @@ class WindowSource:
         self.windower = OnlineWindower(spec, hop, max_gap_s)
         self.samples = self.clock_errors = 0
         self.offset = 0.0  # remote LSL clock -> ours (time_correction)
+        self.clock = StreamClock(rate, max_gap_s)  # our LSL clock -> the loop clock (system time)
 
     @property
     def gaps(self) -> int:
@@ -146,10 +157,105 @@ class WindowSource:
         except Exception:  # pylsl's TimeoutError / LostError while the outlet is away: keep the last estimate
             self.clock_errors += 1
         self.samples += len(ts)
-        return self.windower.push(np.asarray(ts) + self.offset, np.asarray(chunk, dtype=np.float64))
+        t = np.asarray(ts) + self.offset
+        self.clock.observe(t, time.time())
+        return self.windower.push(t, np.asarray(chunk, dtype=np.float64))
 
     def close(self) -> None:
         self.inlet.close_stream()
+
+
+PLAYER_PARAMETERS = {  # the `lsl_player` section of a parameters file: name -> (type, default, meaning)
+    "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session"),
+    "participant": (str, "001", "whose FilteredData session to stream"),
+    "interaction_task": (str, "passive", "passive (RW) or active (RP) session (loop-wide)"),
+    "rate_factor": (float, 1.0, "times the recorded pace"),
+    "burst": (int, 7, "samples released together"),
+    "stream_name": (str, DEFAULT_NAME, "LSL stream name"),
+    "wait_for_consumer_s": (float, 120.0, "wait this long for an inlet before streaming"),
+    "repeat": (int, 1, "play the session this many times (0 = until stopped)"),
+}
+
+
+def player_parameters(argv: list[str]) -> dict:
+    """The player's settings from ROS-style arguments (``--ros-args --params-file F -p name:=value``),
+    so the graph launchers start it like a node; errors name the file or parameter."""
+    import yaml
+
+    values = {k: d for k, (_, d, _) in PLAYER_PARAMETERS.items()}
+    node, given = "lsl_player", {}
+    args = argv[argv.index("--ros-args") + 1:] if "--ros-args" in argv else []
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a == "--params-file" and i + 1 < len(args):
+            try:
+                doc = yaml.safe_load(Path(args[i + 1]).read_text()) or {}
+            except (OSError, yaml.YAMLError) as exc:
+                raise SystemExit(f"lsl_player: --params-file {args[i + 1]}: {exc}") from None
+            for section in ("/**", "lsl_player", "/lsl_player"):
+                params = (doc.get(section) or {}).get("ros__parameters") or {}
+                given.update({k: v for k, v in params.items() if k in PLAYER_PARAMETERS or section.endswith("lsl_player")})
+            i += 2
+        elif a == "-p" and i + 1 < len(args):
+            k, _, v = args[i + 1].partition(":=")
+            given[k] = yaml.safe_load(v)
+            i += 2
+        elif a == "-r" and i + 1 < len(args):
+            if args[i + 1].startswith("__node:="):
+                node = args[i + 1].split(":=", 1)[1]
+            i += 2
+        else:
+            i += 1
+    for k, v in given.items():
+        if k not in PLAYER_PARAMETERS:
+            raise SystemExit(f"lsl_player: unknown parameter {k!r}; known: {', '.join(PLAYER_PARAMETERS)}")
+        typ = PLAYER_PARAMETERS[k][0]
+        try:
+            values[k] = typ(v) if not (typ is int and isinstance(v, float)) else int(v)
+        except (TypeError, ValueError):
+            raise SystemExit(f"lsl_player: parameter {k!r} must be {typ.__name__}, got {v!r}") from None
+    if values["interaction_task"] not in ("passive", "active"):
+        raise SystemExit(f"lsl_player: parameter 'interaction_task' must be passive or active, "
+                         f"got {values['interaction_task']!r}")
+    values["node"] = node
+    return values
+
+
+def player_main(argv: list[str] | None = None) -> int:
+    """The `lsl_player` executable: stream one session as set in a parameters file (see PLAYER_PARAMETERS)."""
+    import signal
+
+    argv = sys.argv[1:] if argv is None else argv
+    p = player_parameters(argv)
+    if not p["dataset_dir"]:
+        print("lsl_player: parameter 'dataset_dir' is empty: the dataset whose session to stream", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    cond = "RW" if p["interaction_task"] == "passive" else "RP"
+    try:
+        return _play_session(p["dataset_dir"], p["participant"], cond, p["stream_name"], p["rate_factor"],
+                             p["burst"], p["wait_for_consumer_s"], p["repeat"])
+    except KeyboardInterrupt:
+        return 0
+
+
+def _play_session(dataset: str, participant: str, condition: str, name: str, rate: float, burst: int,
+                  wait_s: float, repeat: int) -> int:
+    from neuroloop_nodes.data.loader import load_dataset
+
+    ds = load_dataset(dataset)
+    pid = participant.zfill(3)
+    ses = [s for s in ds.sessions if s.participant == pid and s.condition == condition]
+    if not ses:
+        print(f"error: {dataset}: no FilteredData session {pid}_{condition}; have "
+              f"{sorted(s.key for s in ds.sessions)}", file=sys.stderr)
+        return 2
+    print(f"lsl player: streaming {pid}_{condition} of {dataset} as {name!r} at {rate:g}x "
+          f"({'until stopped' if repeat == 0 else f'{repeat} time(s)'})", flush=True)
+    play(ses[0].times, ses[0].values, name, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
+         log=lambda text: print(text, flush=True))
+    return 0
 
 
 def _main(argv=None) -> int:
@@ -163,23 +269,60 @@ def _main(argv=None) -> int:
     pl.add_argument("--rate", type=float, default=1.0, help="times the recorded pace")
     pl.add_argument("--burst", type=int, default=7, help="samples released together")
     pl.add_argument("--wait", type=float, default=10.0, help="seconds to wait for a consumer first")
-    sub.add_parser("list", help="list the LSL streams visible from here")
+    pl.add_argument("--repeat", type=int, default=1, help="play the session this many times (0 = until stopped)")
+    ls = sub.add_parser("list", help="list the LSL streams visible from here")
+    ls.add_argument("--decoder", help="also check each stream against this decoder artifact's feature spec")
+    ls.add_argument("--wait", type=float, default=2.0, help="seconds to listen for streams")
     a = p.parse_args(argv)
     if a.cmd == "list":
-        pylsl = _pylsl()
-        for s in pylsl.resolve_streams(wait_time=2.0):
-            print(f"{s.name()}\t{s.type()}\t{s.channel_count()} ch\t{s.hostname()}\t{s.source_id()}")
-        return 0
-    from neuroloop_nodes.data.loader import load_dataset
+        return list_streams(a.decoder, a.wait)
+    return _play_session(a.dataset, a.participant, a.condition, a.name, a.rate, a.burst, a.wait, a.repeat)
 
-    ds = load_dataset(a.dataset)
-    pid = a.participant.zfill(3)
-    ses = [s for s in ds.sessions if s.participant == pid and s.condition == a.condition]
-    if not ses:
-        print(f"error: {a.dataset}: no FilteredData session {pid}_{a.condition}; have "
-              f"{sorted(s.key for s in ds.sessions)}", file=sys.stderr)
-        return 2
-    play(ses[0].times, ses[0].values, a.name, rate_factor=a.rate, burst=a.burst, wait_s=a.wait)
+
+def stream_channels(info) -> list[str]:
+    """The channel labels a stream declares (desc/channels/channel/label)."""
+    labels, ch = [], info.desc().child("channels").child("channel")
+    while not ch.empty():
+        labels.append(ch.child_value("label"))
+        ch = ch.next_sibling()
+    return labels
+
+
+def list_streams(decoder: str | None = None, wait_s: float = 2.0, out=print) -> int:
+    """Print the LSL streams visible with this process's configuration: name, type, channels, rate,
+    host, and whether each matches the feature spec (the decoder artifact's, or the default)."""
+    pylsl = _pylsl()
+    spec, whose = DEFAULT_SPEC, "the default feature spec"
+    if decoder:
+        from neuroloop_nodes.decoders.registry import read_artifact_meta
+
+        try:
+            _, meta = read_artifact_meta(decoder)
+            spec = FeatureSpec.from_dict(meta["feature_spec"])
+        except (OSError, ValueError, KeyError) as exc:
+            out(f"error: --decoder {decoder}: {exc}")
+            return 2
+        whose = f"decoder {decoder}"
+    out(f"LSL configuration: {os.environ.get('LSLAPICFG')}")
+    streams = pylsl.resolve_streams(wait_time=wait_s)
+    if not streams:
+        out("no LSL streams visible")
+        return 0
+    out(f"{len(streams)} stream(s); matched against {whose} ({spec.spec_id}: {len(spec.channels)} channels "
+        f"{', '.join(spec.channels)})")
+    for s in streams:
+        rate = "irregular" if s.nominal_srate() == pylsl.IRREGULAR_RATE else f"{s.nominal_srate():g} Hz"
+        try:
+            inlet = pylsl.StreamInlet(s)
+            labels = stream_channels(inlet.info(timeout=2.0))
+            inlet.close_stream()
+        except Exception as exc:  # noqa: BLE001 - a stream that vanished between resolve and open
+            labels = [f"<unreadable: {exc}>"]
+        ok = s.type() == STREAM_TYPE and s.channel_count() == len(spec.channels) and labels == list(spec.channels)
+        why = "matches" if ok else (f"does not match: type {s.type()!r} (expected {STREAM_TYPE!r}), "
+                                    f"{s.channel_count()} channels {labels} (expected {list(spec.channels)})")
+        out(f"  {s.name()}\ttype {s.type()}\t{s.channel_count()} ch\t{rate}\thost {s.hostname()}\t"
+            f"source_id {s.source_id()}\t{why}")
     return 0
 
 

@@ -1,0 +1,90 @@
+"""The live path as real processes: lsl_player -> LSL -> fnirs_replay (source: lsl) -> decoder -> learner.
+
+Started by the graph launcher from loop_lsl.graph.yaml with config/lsl.yaml merged into the
+parameters (what `NEUROLOOP_SOURCE=lsl ./nl up` does), inside a private network namespace (only
+a loopback interface), so neither LSL nor DDS can leave the machine. The learner must apply
+feedback decoded from the live windows to the online steps those windows name.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from .conftest import REPO
+
+pytestmark = pytest.mark.ros
+pytest.importorskip("pylsl")
+
+
+def lsl_params(tmp_path: Path, assets: dict) -> Path:
+    from neuroloop_nodes.loop.prepare import merge_params
+
+    base = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params = merge_params(base, yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
+    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    params["decoder"]["ros__parameters"]["artifact"] = str(assets["artifact"])
+    # 4x: the stream's clock runs 4x real time, so the delay and the windows' spacing shrink with it
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), rate_factor=4.0,
+                                                     lsl_stream="nl-test-loop")
+    params["lsl_player"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participant="001",
+                                                   rate_factor=4.0, stream_name="nl-test-loop")
+    params["learner"]["ros__parameters"].update({
+        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
+        "online_feedback_wait_s": 3.0, "log_feedback": True})
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+def test_live_lsl_windows_reach_the_learner_as_feedback(loop_assets, ros_env, netns, tmp_path):
+    from rosbags.highlevel import AnyReader
+
+    params = lsl_params(tmp_path, loop_assets)
+    env = dict(ros_env)
+    env.pop("LSLAPICFG", None)
+    cmd = netns + ["sh", "-c", 'ip link set lo up && exec "$0" launch neuroloop_nodes loop_lsl "$1"',
+                   str(REPO / "nl"), f"params_file:={params}"]
+    log = tmp_path / "launch.log"
+    with log.open("wb") as fh:
+        p = subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=REPO, start_new_session=True)
+        try:
+            rc = p.wait(150)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGINT)
+            p.wait(30)
+            raise AssertionError(f"the live graph did not finish in 150 s:\n{log.read_text()[-6000:]}")
+    out = log.read_text(errors="replace")
+    assert rc == 0, out[-6000:]
+    assert "Traceback" not in out, out[-6000:]
+    assert "[fnirs_replay]" in out and "LSL stream 'nl-test-loop' open" in out, out[-4000:]
+
+    # what was on the topics: every window is a live one; tagged ones name online episodes
+    windows, episodes = {}, set()
+    with AnyReader([tmp_path / "bag"]) as reader:
+        for conn, _, raw in reader.messages():
+            m = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/fnirs/windows":
+                windows[int(m.window_index)] = m
+            elif conn.topic == "/episodes":
+                episodes.add(int(m.episode_id))
+    assert len(windows) >= 10
+    assert {int(w.source) for w in windows.values()} == {2}  # FnirsWindow.SOURCE_LIVE
+    tagged = {i: w for i, w in windows.items() if w.episode_id >= 0}
+    assert tagged and {int(w.episode_id) for w in tagged.values()} <= episodes
+
+    # the learner applied their decoded feedback to exactly the online steps they name (and after)
+    with (tmp_path / "run" / "feedback_applied.csv").open() as f:
+        applied = list(csv.DictReader(f))
+    online = [r for r in applied if r["source"] == "online"]
+    assert len(online) >= 20, applied[:5]
+    for r in online:
+        w = tagged[int(r["window_index"])]
+        assert int(r["episode_id"]) == w.episode_id and int(r["step"]) >= w.step_index
