@@ -93,6 +93,7 @@ class MLPDecoder:
 
     name = "mlp"
     config_class = MLPConfig
+    requires_artifact = True  # must be trained: the decoder node needs an artifact or a train_dataset
 
     def __init__(self, granularity: Granularity | str = Granularity.BINARY, config: ConfigSection | None = None,
                  feature_spec: FeatureSpec = DEFAULT_SPEC, normaliser: NormaliserSpec = NO_NORMALISER):

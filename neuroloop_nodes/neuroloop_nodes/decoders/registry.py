@@ -11,6 +11,11 @@ beside it declares an entry point in the ``neuroloop.decoders`` group, e.g.
 in its pyproject.toml ``[project.entry-points."neuroloop.decoders"]
 mydec = "mypkg.decoder:MyDecoder"``; the entry point's name is the decoder
 name (``decoder: mydec``) and its object the factory.
+
+``build`` is how the decoder node makes one from its parameters: a decoder is its name plus
+keyword arguments (``decoder_params``); an artifact is one way to give its trained state, and
+is required only by decoders that say so (``requires_artifact = True``: the built-in MLP and
+LDA, which may instead be trained at start on ``train_dataset``).
 """
 
 from __future__ import annotations
@@ -166,3 +171,62 @@ def load_artifact(path: str | Path, feature_spec=None):
         raise ArtifactError(f"{model_path}: cannot load the decoder model ({type(exc).__name__}: {exc}); "
                             f"the file ({model_path.stat().st_size if model_path.exists() else 0} bytes) is "
                             "truncated or corrupt: copy the artifact again or retrain") from exc
+
+
+def build(name: str, granularity: str, artifact: str = "", params: dict | None = None, train_dataset: str = "",
+          train_task: str = "passive", train_exclude: str = "", log=lambda text: None):
+    """A decoder from the decoder node's parameters; ConfigError names the parameter at fault.
+
+    - ``artifact`` given: loaded (its recorded decoder name must be ``name``);
+    - else the factory registered as ``name`` is called as ``factory(granularity=..., **params)``;
+      if the decoder ``requires_artifact`` (it must be trained), it is trained on
+      ``train_dataset``'s windows of ``train_task`` except the participants in ``train_exclude``,
+      or refused naming 'artifact' and 'train_dataset'.
+    """
+    from neuroloop_nodes.configbase import ConfigError
+
+    _ensure_builtin()
+    if name not in _REGISTRY:
+        raise ConfigError(f"parameter 'decoder': unknown decoder {name!r}; registered: {', '.join(sorted(_REGISTRY))} "
+                          f"(a plugin registers through the {ENTRY_POINT_GROUP!r} entry-point group)")
+    if artifact:
+        try:
+            _, meta = read_artifact_meta(artifact)
+            if meta.get("decoder") not in (None, name):
+                raise ConfigError(f"parameter 'artifact': {artifact} holds a {meta.get('decoder')!r} decoder, "
+                                  f"but parameter 'decoder' is {name!r}")
+            return load_artifact(artifact)
+        except (FileNotFoundError, KeyError, ValueError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"parameter 'artifact': {exc}") from None
+    factory = _REGISTRY[name]
+    kwargs = dict(params or {})
+    if kwargs and hasattr(factory, "config_class"):  # built-ins take their settings as one typed config
+        try:
+            kwargs = {"config": factory.config_class.from_dict(kwargs, where="decoder_params")}
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"parameter 'decoder_params': {exc}") from None
+    if getattr(factory, "requires_artifact", False) and not train_dataset:
+        raise ConfigError(f"parameter 'artifact' is empty, and decoder {name!r} must be trained: give a trained "
+                          f"artifact (./nl decoders train ...) or parameter 'train_dataset' (a dataset to train "
+                          f"it on at start)")
+    try:
+        dec = factory(granularity=granularity, **kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"parameter 'decoder_params': decoder {name!r} cannot be made with "
+                          f"{sorted((params or {}))}: {exc}") from None
+    if not isinstance(dec, Decoder):
+        raise ConfigError(f"parameter 'decoder': {name!r} made a {type(dec).__name__}, which lacks the Decoder "
+                          f"protocol (name, granularity, decode, decode_batch; decoders/registry.py)")
+    if getattr(factory, "requires_artifact", False):
+        from neuroloop_nodes.loop.prepare import train_decoder_without
+
+        held = {p.strip().zfill(3) for p in train_exclude.split(",") if p.strip()}
+        log(f"training decoder {name!r} ({granularity}) on {train_dataset} ({train_task}), without {sorted(held)}")
+        try:
+            dec = train_decoder_without(train_dataset, train_task, granularity, held, decoder=name,
+                                        decoder_params=kwargs)
+        except (FileNotFoundError, ValueError) as exc:
+            raise ConfigError(f"parameter 'train_dataset': {exc}") from None
+    return dec

@@ -21,11 +21,13 @@ import yaml
 
 
 def train_decoder_without(dataset: str | Path, task: str, granularity: str, held_out: set[str],
-                          out: str | Path, log: bool = False) -> Path:
-    """Train the MLP decoder on every participant of ``task`` except ``held_out``; save it to ``out``.
+                          out: str | Path | None = None, log: bool = False, decoder: str = "mlp",
+                          decoder_params: dict | None = None):
+    """Train a registered decoder on every participant of ``task`` except ``held_out``.
 
     The live decoder then meets the replayed participants as new people, as
-    the offline cross-fitting does (decoders/crossfit.py).
+    the offline cross-fitting does (decoders/crossfit.py). With ``out``, saves it and returns the
+    artifact's path; without, returns the decoder.
     """
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
@@ -38,9 +40,11 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
     if log:
         print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
               f"(held out: {sorted(held_out) or 'none'})", flush=True)
-    d = create("mlp", granularity=granularity)
+    d = create(decoder, granularity=granularity, **(decoder_params or {}))
     d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
     d.trained_on = sorted(set(ws.participant[mask].tolist()))
+    if out is None:
+        return d
     return d.save(out, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held_out)}).with_suffix("")
 
 

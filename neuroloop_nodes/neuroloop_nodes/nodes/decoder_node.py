@@ -1,8 +1,12 @@
 """Decoder node: FnirsWindow -> NeuralFeedback (class + confidence per window).
 
-The decoder comes from the pluggable registry (``decoder`` parameter; "mlp"
-loads a trained artifact), so a real-time decoder replaces the MLP without
-touching any other node. If the artifact was trained on session-normalised
+The decoder is made from its registry name plus parameters
+(``decoders.registry.build``): ``decoder`` (a built-in, ``mlp`` / ``lda``, or a plugin
+from the ``neuroloop.decoders`` entry-point group), ``decoder_params`` (keyword arguments, "k=v,..." or
+YAML/JSON), and ``artifact`` when its trained state comes from a file. Decoders that must be
+trained (the built-ins) need an artifact or ``train_dataset`` (trained at start on it, without
+``train_exclude``); a plugin that needs neither runs from its name alone. So a real-time
+decoder replaces the MLP without touching any other node. If the artifact was trained on session-normalised
 features (its ``normaliser``, data/features.py), the node keeps one causal
 ``SessionNormaliser`` per stream (participant, interaction task) and
 normalises each window's features with it in arrival order, exactly as the
@@ -19,10 +23,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import yaml
 from rclpy.node import Node
 
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.data.features import DEFAULT_SPEC
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -30,8 +36,12 @@ from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DA
 
 @dataclass
 class DecoderNodeConfig(ConfigSection):
-    decoder: str = "mlp"  # registry name (neuroloop_nodes.decoders.registry)
-    artifact: str = ""  # path of a saved decoder artifact (.joblib/.json pair)
+    decoder: str = "mlp"  # registry name: mlp | lda | a plugin's entry-point name (neuroloop.decoders group)
+    artifact: str = ""  # a saved decoder artifact (.joblib/.json pair); needed by decoders that must be trained, unless train_dataset
+    decoder_params: str = ""  # keyword arguments for the decoder: "threshold=0.3,name=x" or a YAML/JSON mapping string
+    train_dataset: str = ""  # no artifact: train the decoder at start on this dataset (fNIRS2RL layout)
+    train_task: str = "passive"  # train_dataset: which recordings (passive | active | pooled)
+    train_exclude: str = ""  # train_dataset: participants left out (comma-separated; the ones replayed)
     granularity: str = "ternary"  # binary | ternary | continuous; must match the artifact (loop-wide)
     noise_tau: float = 0.0  # label-flip probability (classifiers) / error noise std (continuous)
     seed: int = 0  # seed of the decoder noise (loop-wide)
@@ -46,6 +56,27 @@ class DecoderNodeConfig(ConfigSection):
             raise ConfigError(f"parameter 'seed' must be >= 0, got {self.seed}")
 
 
+def parse_decoder_params(text: str) -> dict:
+    """``decoder_params``: "k=v,k=v" (values read as YAML scalars) or a YAML/JSON mapping "{k: v}"."""
+    text = text.strip()
+    if not text:
+        return {}
+    try:
+        if text.startswith("{"):
+            params = yaml.safe_load(text)
+        else:
+            pairs = [p.split("=", 1) for p in text.split(",") if p.strip()]
+            if any(len(p) != 2 for p in pairs):
+                raise ValueError("expected name=value pairs separated by commas")
+            params = {k.strip(): yaml.safe_load(v) for k, v in pairs}
+    except (yaml.YAMLError, ValueError) as exc:
+        raise ConfigError(f"parameter 'decoder_params' must be 'name=value,...' or a mapping '{{name: value}}', "
+                          f"got {text!r} ({exc})") from None
+    if not isinstance(params, dict):
+        raise ConfigError(f"parameter 'decoder_params' must be a mapping, got {text!r}")
+    return params
+
+
 class DecoderNode(Node):
     def __init__(self) -> None:
         super().__init__("decoder")
@@ -54,21 +85,21 @@ class DecoderNode(Node):
         from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 
         self._flip, self._perturb = flip_labels, perturb_errors
-        if not c.artifact:
-            raise ConfigError("parameter 'artifact' is empty: give the path of a trained decoder "
-                              "(python -m neuroloop_nodes.decoders.cli train ...; ./nl up makes one)")
-        try:
-            self.decoder = registry.load_artifact(c.artifact)
-        except (FileNotFoundError, KeyError, ValueError) as exc:
-            raise ConfigError(f"parameter 'artifact': {exc}") from None
-        got = self.decoder.granularity.value
+        params = parse_decoder_params(c.decoder_params)
+        self.decoder = registry.build(c.decoder, c.granularity, c.artifact, params, c.train_dataset, c.train_task,
+                                      c.train_exclude, log=self.get_logger().info)
+        from neuroloop_nodes.types import Granularity
+
+        self.granularity = Granularity(self.decoder.granularity)  # a plugin may give the name
+        got = self.granularity.value
         if got != c.granularity:
-            raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but artifact {c.artifact} decodes {got!r}")
-        self.spec = self.decoder.feature_spec
+            raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but decoder {c.decoder!r} "
+                              f"({c.artifact or 'no artifact'}) decodes {got!r}")
+        self.spec = getattr(self.decoder, "feature_spec", DEFAULT_SPEC)
         self.normaliser_spec = getattr(self.decoder, "normaliser", None)
         self.input_spec_id = getattr(self.decoder, "input_spec_id", self.spec.spec_id)
         self.normalisers: dict = {}  # (participant, interaction_task) -> SessionNormaliser
-        self.decoder_id = f"{c.decoder}:{c.artifact.rsplit('/', 1)[-1]}"
+        self.decoder_id = f"{c.decoder}:{c.artifact.rsplit('/', 1)[-1]}" if c.artifact else c.decoder
         self.n_decoded = self.n_rejected = 0
         self.pub = self.create_publisher(NeuralFeedback, TOPIC_FEEDBACK, TRAINING_DATA)
         self.sub = self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
@@ -143,15 +174,15 @@ class DecoderNode(Node):
         if c.noise_tau > 0:
             # Noise is a function of (seed, window) alone: batching and replays give the same flips.
             rng = np.random.default_rng([c.seed, int(w.window_index)])
-            if self.decoder.granularity.n_classes:
-                new = int(self._flip(np.array([cls]), self.decoder.granularity.n_classes, c.noise_tau, rng)[0])
+            if self.granularity.n_classes:
+                new = int(self._flip(np.array([cls]), self.granularity.n_classes, c.noise_tau, rng)[0])
                 flipped, cls = new != cls, new
             else:
                 err, flipped = float(self._perturb(np.array([err]), c.noise_tau, rng)[0]), True
         fb = NeuralFeedback()
         fb.header.stamp = self.get_clock().now().to_msg()  # the loop clock; the window is window_index
         fb.window_index, fb.participant, fb.episode_id, fb.step_index = w.window_index, w.participant, w.episode_id, w.step_index
-        fb.granularity = GRANULARITY_CODE[self.decoder.granularity.value]
+        fb.granularity = GRANULARITY_CODE[self.granularity.value]
         fb.predicted_class = int(cls)
         fb.confidence = float(conf)
         fb.class_probabilities = f32(proba)
