@@ -5,7 +5,8 @@
 #   ./nl test [pytest args] set up (idempotent), then run the test suite
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
-#   ./nl doctor             exchange every message type between two processes
+#   ./nl doctor [--lsl]     exchange every message type between two processes; --lsl: the LSL
+#                           streams visible here, checked against the decoder's feature spec
 #   ./nl bag info|play|recover BAG   like `ros2 bag`: inspect, replay, complete a cut-off bag
 #   ./nl topic list|echo T|hz T, ./nl node list   like `ros2 topic` / `ros2 node` on a running graph
 #   ./nl report RUN_DIR     write RUN_DIR/report.html (one self-contained page: curves, decoding, video)

@@ -122,3 +122,34 @@ def test_wrong_stream_is_refused_with_what_it_offered(session, netns):
     assert "REFUSED LSL stream 'nl-test-wrong' offers 8 channels" in r.stdout, r.stdout + r.stderr[-2000:]
     assert "expects 2 channels ['a', 'b']" in r.stdout
     assert "ABSENT no LSL stream named 'nl-test-absent'" in r.stdout
+
+
+def test_doctor_lsl_lists_the_streams_and_says_which_match_the_decoder(session, netns, tmp_path):
+    """`./nl doctor --lsl`: every visible stream with its type, channels and rate, checked against
+    the decoder artifact's feature spec: the player's stream matches, a 2-channel EEG one does not."""
+    from neuroloop_nodes.loop.prepare import train_decoder_without
+
+    dataset, s = session
+    art = train_decoder_without(dataset, "passive", "binary", {"001"}, tmp_path / "lda", decoder="lda")
+    other = textwrap.dedent("""
+        import time
+        from neuroloop_nodes.sources.lsl import _pylsl
+        pylsl = _pylsl()
+        info = pylsl.StreamInfo("nl-test-eeg", "EEG", 2, 100.0, "float32", "nl-test-eeg")
+        outlet = pylsl.StreamOutlet(info)
+        time.sleep(30)
+    """)
+    script = (f'ip link set lo up || exit 3; "{sys.executable}" -m neuroloop_nodes.sources.lsl play "$1" '
+              f'--participant 001 --condition {s.condition} --rate 20 --name nl-test-doctor --wait 30 >/dev/null 2>&1 & '
+              f'p1=$!; "{sys.executable}" -c "$2" >/dev/null 2>&1 & p2=$!; '
+              f'sleep 2; "$3" doctor --lsl --decoder "$4" --wait 3; rc=$?; kill $p1 $p2; exit $rc')
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))
+    env.pop("LSLAPICFG", None)
+    r = subprocess.run(netns + ["sh", "-c", script, "sh", str(dataset), other, str(ROOT / "nl"), str(art)],
+                       capture_output=True, text=True, timeout=90, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    assert "lsl_api.cfg" in r.stdout  # the project's loopback configuration was used
+    lines = {ln.split()[0]: ln for ln in r.stdout.splitlines() if ln.startswith("  ")}
+    assert "type NIRS\t8 ch\tirregular" in lines["nl-test-doctor"] and lines["nl-test-doctor"].endswith("matches")
+    assert "type EEG\t2 ch\t100 Hz" in lines["nl-test-eeg"] and "does not match" in lines["nl-test-eeg"]
+    assert f"decoder {art}" in r.stdout

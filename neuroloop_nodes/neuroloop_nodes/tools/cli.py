@@ -218,8 +218,15 @@ def cmd_launch(ns: argparse.Namespace) -> int:
 
 
 def cmd_doctor(ns: argparse.Namespace) -> int:
-    """Start two probe processes and exchange every neuroloop_msgs type over DDS."""
+    """Start two probe processes and exchange every neuroloop_msgs type over DDS; with --lsl, list
+    the LSL streams visible with NeuroLoop's loopback configuration and check them against the
+    decoder's feature spec instead."""
     import tempfile
+
+    if ns.lsl:
+        from neuroloop_nodes.sources.lsl import list_streams
+
+        return list_streams(ns.decoder, ns.wait)
 
     exe = resolve_executable("neuroloop_nodes", "interface_probe")
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -337,7 +344,11 @@ def main(argv: list[str] | None = None) -> int:
     la.add_argument("--status-period-s", type=float, default=10.0,
                     help="--log-dir, output not a terminal: print the status line this often")
     la.set_defaults(func=cmd_launch)
-    d = sub.add_parser("doctor", help="exchange every message type between two processes")
+    d = sub.add_parser("doctor", help="exchange every message type between two processes (--lsl: the LSL streams)")
+    d.add_argument("--lsl", action="store_true", help="list the LSL streams visible here (loopback config), their "
+                                                      "type, channels and rate, and whether they match the decoder")
+    d.add_argument("--decoder", help="--lsl: check against this decoder artifact's feature spec (default: ours)")
+    d.add_argument("--wait", type=float, default=2.0, help="--lsl: seconds to listen for streams")
     d.set_defaults(func=cmd_doctor)
     add_bag_commands(sub)
     from neuroloop_nodes.tools.introspect import add_commands as add_introspection_commands
