@@ -241,7 +241,7 @@ def player_main(argv: list[str] | None = None) -> int:
 
 
 def _play_session(dataset: str, participant: str, condition: str, name: str, rate: float, burst: int,
-                  wait_s: float, repeat: int) -> int:
+                  wait_s: float, repeat: int, push_log: str | None = None) -> int:
     from neuroloop_nodes.data.loader import load_dataset
 
     ds = load_dataset(dataset)
@@ -253,8 +253,14 @@ def _play_session(dataset: str, participant: str, condition: str, name: str, rat
         return 2
     print(f"lsl player: streaming {pid}_{condition} of {dataset} as {name!r} at {rate:g}x "
           f"({'until stopped' if repeat == 0 else f'{repeat} time(s)'})", flush=True)
-    play(ses[0].times, ses[0].values, name, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
-         log=lambda text: print(text, flush=True))
+    log_file = open(push_log, "w", buffering=1) if push_log else None  # noqa: SIM115 - closed below; line-buffered
+    on_push = (lambda ts, wall: log_file.write(f"{float(ts)!r},{float(wall)!r}\n")) if log_file else None
+    try:
+        play(ses[0].times, ses[0].values, name, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
+             log=lambda text: print(text, flush=True), on_push=on_push)
+    finally:
+        if log_file:
+            log_file.close()
     return 0
 
 
@@ -270,13 +276,15 @@ def _main(argv=None) -> int:
     pl.add_argument("--burst", type=int, default=7, help="samples released together")
     pl.add_argument("--wait", type=float, default=10.0, help="seconds to wait for a consumer first")
     pl.add_argument("--repeat", type=int, default=1, help="play the session this many times (0 = until stopped)")
+    pl.add_argument("--push-log", help="write 'LSL timestamp of a burst's last sample,wall time pushed' per burst")
     ls = sub.add_parser("list", help="list the LSL streams visible from here")
     ls.add_argument("--decoder", help="also check each stream against this decoder artifact's feature spec")
     ls.add_argument("--wait", type=float, default=2.0, help="seconds to listen for streams")
     a = p.parse_args(argv)
     if a.cmd == "list":
         return list_streams(a.decoder, a.wait)
-    return _play_session(a.dataset, a.participant, a.condition, a.name, a.rate, a.burst, a.wait, a.repeat)
+    return _play_session(a.dataset, a.participant, a.condition, a.name, a.rate, a.burst, a.wait, a.repeat,
+                         a.push_log)
 
 
 def stream_channels(info) -> list[str]:
