@@ -214,6 +214,7 @@ def run_rate(rate: float, seconds: float, dataset: Path, root: Path) -> dict:
         "sample_to_window_published": percentiles(lat_pub),
         "window_end_to_published": percentiles(lat_end),
         "sample_to_feedback_in_learner": percentiles(lat_fb),
+        "feedback_over_100ms": int(np.sum(np.asarray(lat_fb) > 0.1)),
         "cpu_core_fraction": {n: round((cpu1[n] - cpu0[n]) / wall, 3) for n in cpu0},
         "fnirs_replay_summary": summary.strip(),
     }

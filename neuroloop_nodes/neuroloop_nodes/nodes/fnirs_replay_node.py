@@ -61,6 +61,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     lsl_hop: int = 5  # source = lsl: grid samples between window ends
     lsl_max_gap_s: float = 2.0  # source = lsl: a longer gap in the samples ends a segment (counted)
     live_match_wait_s: float = 2.0  # source = lsl: a window waits this long (loop time) for the online step it reacts to
+    lsl_poll_period_s: float = 0.02  # source = lsl: how often to take the samples that arrived (adds at most this latency)
 
     def validate(self) -> None:
         if self.source not in SOURCES:
@@ -71,12 +72,14 @@ class FnirsReplayNodeConfig(ConfigSection):
             raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, "
                               f"got {self.granularity!r}")
         for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s",
-                     "lsl_resolve_timeout_s", "lsl_max_gap_s", "live_match_wait_s"):
+                     "lsl_resolve_timeout_s", "lsl_max_gap_s", "live_match_wait_s", "lsl_poll_period_s"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
         for name in ("max_inflight_windows", "window_stride", "participant_stride_steps", "lsl_hop"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
+        if self.lsl_poll_period_s <= 0:
+            raise ConfigError(f"parameter 'lsl_poll_period_s' must be > 0, got {self.lsl_poll_period_s}")
         if self.source == "lsl" and self.rate_factor <= 0:
             raise ConfigError(f"parameter 'rate_factor' must be > 0 with source: lsl (the stream's pace; "
                               f"1 for a device), got {self.rate_factor}")
@@ -118,7 +121,8 @@ class FnirsReplayNode(Node):
             self.create_subscription(Episode, TOPIC_EPISODES, self.online_episode_callback, TRAINING_DATA)
         self.pacer = None
         self.t_wait = time.monotonic()
-        self.create_timer(0.005, self.stream_callback)
+        # recorded sources pace events to 5 ms; polling a live stream that often costs a fifth of a core
+        self.create_timer(c.lsl_poll_period_s if self.live is not None else 0.005, self.stream_callback)
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
 
     def _schedule(self):
