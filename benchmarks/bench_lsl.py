@@ -8,6 +8,7 @@ Per window:
   to the window's publication by fnirs_replay (its header stamp);
 - end -> published: from the window's last grid point (its time on the stream clock, mapped to
   the wall clock through the player's push log) to publication: adds the wait for the burst;
+- sample -> feedback published: to the decoder's publication of the window's feedback;
 - sample -> feedback in the learner: to the learner's receipt of the window's feedback
   (feedback_received.csv);
 - dropped: windows published but never received as feedback by the learner; late: windows
@@ -84,13 +85,15 @@ class WindowListener:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
-        from neuroloop_msgs.msg import FnirsWindow
-        from neuroloop_nodes.nodes.qos import TOPIC_WINDOWS, TRAINING_DATA
+        from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
+        from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
 
         rclpy.init()
         self.node = rclpy.create_node("bench_lsl_listener")
         self.rows: list[tuple] = []
+        self.decoded: dict[int, float] = {}  # window index -> the decoder's publish stamp
         self.node.create_subscription(FnirsWindow, TOPIC_WINDOWS, self._cb, TRAINING_DATA)
+        self.node.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self._fb, TRAINING_DATA)
         self.ex = SingleThreadedExecutor()
         self.ex.add_node(self.node)
         self.stop = False
@@ -100,6 +103,9 @@ class WindowListener:
     def _cb(self, m) -> None:
         self.rows.append((int(m.window_index), m.recording_stamp.sec + m.recording_stamp.nanosec * 1e-9,
                           m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, int(m.episode_id), int(m.source)))
+
+    def _fb(self, m) -> None:
+        self.decoded.setdefault(int(m.window_index), m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
 
     def _spin(self) -> None:
         while not self.stop:
@@ -191,7 +197,7 @@ def run_rate(rate: float, seconds: float, dataset: Path, root: Path) -> dict:
         for row in csv.reader(f):
             received.setdefault(int(row[0]), int(row[1]) * 1e-9)
     rows = sorted(listener.rows)
-    lat_pub, lat_end, lat_fb, late = [], [], [], 0
+    lat_pub, lat_end, lat_fb, lat_dec, late = [], [], [], [], 0
     hop_s = 5 / 5.2 / rate
     for idx, end, pub, _, _ in rows:
         b = int(np.searchsorted(pushes[:, 0], end - 1e-6))  # the first burst reaching the window's end
@@ -203,6 +209,8 @@ def run_rate(rate: float, seconds: float, dataset: Path, root: Path) -> dict:
         late += (pub - push_wall) > hop_s
         if idx in received:
             lat_fb.append(received[idx] - push_wall)
+        if idx in listener.decoded:
+            lat_dec.append(listener.decoded[idx] - push_wall)
     published = {r[0] for r in rows}
     replay_log = logs["fnirs_replay"].read_text(errors="replace")
     summary = next((ln.split("LSL: ", 1)[1] for ln in replay_log.splitlines() if "LSL: " in ln), "")
@@ -213,6 +221,7 @@ def run_rate(rate: float, seconds: float, dataset: Path, root: Path) -> dict:
         "dropped": len(published - set(received)), "late": int(late), "late_threshold_ms": round(hop_s * 1e3, 1),
         "sample_to_window_published": percentiles(lat_pub),
         "window_end_to_published": percentiles(lat_end),
+        "sample_to_feedback_published": percentiles(lat_dec),
         "sample_to_feedback_in_learner": percentiles(lat_fb),
         "feedback_over_100ms": int(np.sum(np.asarray(lat_fb) > 0.1)),
         "cpu_core_fraction": {n: round((cpu1[n] - cpu0[n]) / wall, 3) for n in cpu0},

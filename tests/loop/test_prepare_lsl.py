@@ -1,0 +1,60 @@
+"""`NEUROLOOP_SOURCE=lsl ./nl up`'s parameters: config/lsl.yaml merged over loop.yaml, no dead keys."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+import yaml
+
+from neuroloop_nodes.loop.prepare import main as prepare, merge_params
+from neuroloop_nodes.sources.lsl import PLAYER_PARAMETERS, player_parameters
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "neuroloop_nodes" / "config"
+
+
+def test_lsl_overlay_fills_the_player_and_keeps_the_rest(small_dataset, tmp_path):
+    out = tmp_path / "params.yaml"
+    rc = prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(CONFIG / "lsl.yaml"),
+                  "--dataset", str(small_dataset[0]), "--decoder", str(tmp_path / "some_decoder"), "--out", str(out)])
+    assert rc == 0
+    p = yaml.safe_load(out.read_text())
+    base = yaml.safe_load((CONFIG / "loop.yaml").read_text())
+    replay = p["fnirs_replay"]["ros__parameters"]
+    assert replay["source"] == "lsl" and replay["dataset_dir"] == str(small_dataset[0])
+    assert replay["participants"] == base["fnirs_replay"]["ros__parameters"]["participants"]  # kept from loop.yaml
+    player = p["lsl_player"]["ros__parameters"]
+    assert player["dataset_dir"] == str(small_dataset[0]) and player["participant"] == "001"
+    assert p["learner"]["ros__parameters"]["demo_wait_s"] == 0.0
+    assert p["learner"]["ros__parameters"]["total_steps"] == base["learner"]["ros__parameters"]["total_steps"]
+    # the player reads its section (and the loop-wide interaction_task) from the same file
+    got = player_parameters(["--ros-args", "-r", "__node:=lsl_player", "--params-file", str(out)])
+    assert got["dataset_dir"] == str(small_dataset[0]) and got["repeat"] == 0 and got["interaction_task"] == "passive"
+
+
+def test_lsl_yaml_has_no_dead_keys():
+    """Every key config/lsl.yaml sets is a parameter of the node it names."""
+    from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
+
+    pytest.importorskip("rclpy")
+    from neuroloop_nodes.nodes.fnirs_replay_node import FnirsReplayNodeConfig
+
+    overlay = yaml.safe_load((CONFIG / "lsl.yaml").read_text())
+    fields = {"fnirs_replay": {f.name for f in dataclasses.fields(FnirsReplayNodeConfig)},
+              "learner": {f.name for f in dataclasses.fields(LearnerNodeConfig)}, "lsl_player": set(PLAYER_PARAMETERS)}
+    for node, section in overlay.items():
+        keys = set(section["ros__parameters"])
+        assert keys <= fields[node], (node, keys - fields[node])
+
+
+def test_player_parameters_name_what_is_wrong(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump({"lsl_player": {"ros__parameters": {"rate": 2.0}}}))
+    with pytest.raises(SystemExit, match="unknown parameter 'rate'"):
+        player_parameters(["--ros-args", "--params-file", str(f)])
+    with pytest.raises(SystemExit, match="parameter 'burst' must be int"):
+        player_parameters(["--ros-args", "-p", "burst:=many"])
+    assert merge_params({"a": {"ros__parameters": {"x": 1, "y": 2}}}, {"a": {"ros__parameters": {"y": 3}}, "b": {}}) \
+        == {"a": {"ros__parameters": {"x": 1, "y": 3}}, "b": {"ros__parameters": {}}}
