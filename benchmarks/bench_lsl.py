@@ -18,6 +18,7 @@ Per window:
 Runs inside a private network namespace when it may (root): nothing can leave the machine.
 
     scripts/setup.sh && .venv/bin/python benchmarks/bench_lsl.py [--seconds 40] [--rates 1 10] [--json FILE]
+(it sources ros2_ws/install/setup.bash itself)
 """
 
 from __future__ import annotations
@@ -236,9 +237,13 @@ def main() -> int:
     ap.add_argument("--json", help="write the figures (and the CPU model) to this file")
     ap.add_argument("--no-netns", action="store_true", help="do not enter a private network namespace")
     a = ap.parse_args()
-    if not a.no_netns and not os.environ.get("NL_BENCH_IN_NETNS") and os.geteuid() == 0 and shutil.which("unshare"):
-        cmd = ["unshare", "--net", "sh", "-c", 'ip link set lo up && exec "$0" "$@"', sys.executable, *sys.argv]
-        return subprocess.call(cmd, env={**os.environ, "NL_BENCH_IN_NETNS": "1"})
+    if not os.environ.get("NL_BENCH_READY"):  # once: the ROS environment, and a private network namespace
+        env = {**ros_env(Path(tempfile.gettempdir()) / "bench_lsl_roslog"), "NL_BENCH_READY": "1"}
+        cmd = [sys.executable, *sys.argv]
+        if not a.no_netns and os.geteuid() == 0 and shutil.which("unshare"):
+            cmd = ["unshare", "--net", "sh", "-c", 'ip link set lo up && exec "$0" "$@"', *cmd]
+            env["NL_BENCH_IN_NETNS"] = "1"
+        return subprocess.call(cmd, env=env)
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
     out = {"benchmark": "bench_lsl", "cpu_model": cpu_model(), "cpus": os.cpu_count(),
