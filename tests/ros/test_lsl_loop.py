@@ -88,3 +88,16 @@ def test_live_lsl_windows_reach_the_learner_as_feedback(loop_assets, ros_env, ne
     for r in online:
         w = tagged[int(r["window_index"])]
         assert int(r["episode_id"]) == w.episode_id and int(r["step"]) >= w.step_index
+
+
+def test_a_missing_live_stream_is_named_and_stops_the_node(ros_env, netns):
+    env = dict(ros_env)
+    env.pop("LSLAPICFG", None)
+    exe = REPO / "ros2_ws/install/neuroloop_nodes/lib/neuroloop_nodes/fnirs_replay"
+    r = subprocess.run(netns + ["sh", "-c", 'ip link set lo up && exec "$0" --ros-args "$@"', str(exe),
+                                "-p", "source:=lsl", "-p", "lsl_stream:=nl-test-absent", "-p", "wait_for_nodes:=''",
+                                "-p", "lsl_resolve_timeout_s:=2.0"],
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "parameter 'lsl_stream': no LSL stream named 'nl-test-absent' of type 'NIRS'" in r.stderr
+    assert "lsl_resolve_timeout_s = 2 s" in r.stderr and "Traceback" not in r.stderr

@@ -97,7 +97,7 @@ class FnirsReplayNode(Node):
         self.last_decoded = -1
         self.published_windows = 0
         self.participant = None
-        self.lsl = self.live = None
+        self.lsl = self.live = self.lsl_deadline = None
         if c.source == "lsl":
             from neuroloop_nodes.sources.live import LiveMatcher
 
@@ -194,11 +194,19 @@ class FnirsReplayNode(Node):
         c = self.config
         if self.lsl is None:
             from neuroloop_nodes.data.features import DEFAULT_SPEC
-            from neuroloop_nodes.sources.lsl import LslError, WindowSource
+            from neuroloop_nodes.sources.lsl import LslError, StreamNotFound, WindowSource
 
-            try:
-                self.lsl = WindowSource(c.lsl_stream, DEFAULT_SPEC, c.lsl_hop, c.lsl_resolve_timeout_s,
+            if self.lsl_deadline is None:
+                self.lsl_deadline = time.monotonic() + c.lsl_resolve_timeout_s
+            try:  # in slices of at most 1 s, so a stop request is seen while the stream is not there yet
+                self.lsl = WindowSource(c.lsl_stream, DEFAULT_SPEC, c.lsl_hop,
+                                        max(0.1, min(1.0, self.lsl_deadline - time.monotonic())),
                                         c.lsl_max_gap_s, c.rate_factor)
+            except StreamNotFound as exc:
+                if time.monotonic() < self.lsl_deadline:
+                    return
+                raise ConfigError(f"parameter 'lsl_stream': {exc} (waited lsl_resolve_timeout_s = "
+                                  f"{c.lsl_resolve_timeout_s:g} s)") from None
             except LslError as exc:
                 raise ConfigError(f"parameter 'lsl_stream': {exc}") from None
             self.get_logger().info(f"LSL stream {c.lsl_stream!r} open: {len(DEFAULT_SPEC.channels)} channels, "

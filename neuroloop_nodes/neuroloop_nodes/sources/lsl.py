@@ -35,6 +35,10 @@ class LslError(RuntimeError):
     """An LSL stream is missing or is not what the decoder expects."""
 
 
+class StreamNotFound(LslError):
+    """No stream of that name and type is visible (yet)."""
+
+
 def config_path() -> Path:
     """The project's loopback-only liblsl configuration (source tree or installed share/)."""
     here = Path(__file__).resolve()
@@ -129,7 +133,7 @@ class WindowSource:
         found = [s for s in pylsl.resolve_byprop("name", name, timeout=resolve_timeout_s) if s.type() == STREAM_TYPE]
         if not found:
             visible = [f"{s.name()} ({s.type()})" for s in pylsl.resolve_streams(wait_time=1.0)]
-            raise LslError(f"no LSL stream named {name!r} of type {STREAM_TYPE!r} within {resolve_timeout_s:g} s; "
+            raise StreamNotFound(f"no LSL stream named {name!r} of type {STREAM_TYPE!r} within {resolve_timeout_s:g} s; "
                            f"visible: {visible or 'none'}")
         self.inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=True)
         info = self.inlet.info(timeout=resolve_timeout_s)
