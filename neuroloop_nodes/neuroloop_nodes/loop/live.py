@@ -149,7 +149,7 @@ class LiveLoop(Callback):
                 self.evaluating = self.request_evaluation()
         waited_out = now - self.t_start > self.config.demo_wait_s
         if S.injection_due and self.inject_thread is None and \
-                self.matcher.demonstrations_ready(waited_out, lambda text: self.log("warning", text)):
+                self.matcher.demonstrations_ready(waited_out, self._no_demo_stream):
             self.inject()
         S.drain_backlog()
         if S.checkpoint_due():
@@ -158,6 +158,11 @@ class LiveLoop(Callback):
             self.finish()
             return True
         return False
+
+    def _no_demo_stream(self, text: str) -> None:
+        """A warning when demonstrations were expected (demo_wait_s > 0); with demo_wait_s 0 (a live
+        stream brings none, config/lsl.yaml) it is the plan, so only said."""
+        self.log("warning" if self.config.demo_wait_s > 0 else "info", text)
 
     def evaluation_answer(self, accepted: bool, success_rate: float = 0.0, mean_return: float = 0.0,
                           n_episodes: int = 0) -> None:
