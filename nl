@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # NeuroLoop's front door.
 #   ./nl up [launch args]   set up (idempotent), then run the loop graph with defaults
+#                           (NEUROLOOP_SOURCE=lsl ./nl up: the live path, the session streamed over LSL)
 #   ./nl test [pytest args] set up (idempotent), then run the test suite
 #   ./nl run PKG EXE [args] like `ros2 run`   (needs a set-up workspace)
 #   ./nl launch PKG GRAPH   like `ros2 launch` (needs a set-up workspace)
-#   ./nl doctor             exchange every message type between two processes
+#   ./nl doctor [--lsl]     exchange every message type between two processes; --lsl: the LSL
+#                           streams visible here, checked against the decoder's feature spec
 #   ./nl bag info|play|recover BAG   like `ros2 bag`: inspect, replay, complete a cut-off bag
 #   ./nl topic list|echo T|hz T, ./nl node list   like `ros2 topic` / `ros2 node` on a running graph
 #   ./nl report RUN_DIR     write RUN_DIR/report.html (one self-contained page: curves, decoding, video)
@@ -40,12 +42,18 @@ case "$cmd" in
     cd "$ROOT"
     stamp="$(date +%Y%m%d_%H%M%S)"
     run="runs/loop_$stamp"
+    graph=loop overlay=()
+    case "${NEUROLOOP_SOURCE:-dataset}" in
+      dataset) ;;
+      lsl) graph=loop_lsl overlay=(--overlay neuroloop_nodes/config/lsl.yaml) ;;
+      *) echo "nl: NEUROLOOP_SOURCE must be dataset or lsl, got '$NEUROLOOP_SOURCE'" >&2; exit 2 ;;
+    esac
     params="$("$VENV/bin/python" -m neuroloop_nodes.loop.prepare \
-      --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" --work data \
+      --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" ${overlay[@]+"${overlay[@]}"} --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
     set +e
-    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes loop \
+    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes "$graph" \
       params_file:="$ROOT/$params" "$@"
     rc=$?
     set -e

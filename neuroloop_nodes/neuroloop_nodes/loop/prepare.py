@@ -5,7 +5,8 @@
 - a decoder artifact trained on every participant except the ones the run
   replays (so the live decoder meets people it has not seen, as the
   cross-fitting does offline), unless ``--decoder`` names one;
-- a run parameters file: the packaged loop.yaml with those paths filled in.
+- a run parameters file: the packaged loop.yaml (with each ``--overlay`` merged in, e.g.
+  config/lsl.yaml for the live LSL path) with those paths filled in.
 Prints the parameters file's path (the launcher's params_file argument).
 """
 
@@ -20,11 +21,13 @@ import yaml
 
 
 def train_decoder_without(dataset: str | Path, task: str, granularity: str, held_out: set[str],
-                          out: str | Path, log: bool = False) -> Path:
-    """Train the MLP decoder on every participant of ``task`` except ``held_out``; save it to ``out``.
+                          out: str | Path | None = None, log: bool = False, decoder: str = "mlp",
+                          decoder_params: dict | None = None):
+    """Train a registered decoder on every participant of ``task`` except ``held_out``.
 
     The live decoder then meets the replayed participants as new people, as
-    the offline cross-fitting does (decoders/crossfit.py).
+    the offline cross-fitting does (decoders/crossfit.py). With ``out``, saves it and returns the
+    artifact's path; without, returns the decoder.
     """
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
@@ -37,10 +40,20 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
     if log:
         print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
               f"(held out: {sorted(held_out) or 'none'})", flush=True)
-    d = create("mlp", granularity=granularity)
+    d = create(decoder, granularity=granularity, **(decoder_params or {}))
     d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
     d.trained_on = sorted(set(ws.participant[mask].tolist()))
+    if out is None:
+        return d
     return d.save(out, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held_out)}).with_suffix("")
+
+
+def merge_params(base: dict, overlay: dict) -> dict:
+    """``overlay``'s nodes and their ros__parameters over ``base``'s (new nodes added)."""
+    out = {k: {"ros__parameters": dict((v or {}).get("ros__parameters") or {})} for k, v in base.items()}
+    for node, section in overlay.items():
+        out.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update((section or {}).get("ros__parameters") or {})
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,8 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--run-dir", default=None, help="run directory (default from the params file)")
     ap.add_argument("--bag-dir", default=None, help="recorder output directory (default from the params file)")
     ap.add_argument("--out", required=True, help="write the run's parameters file here")
+    ap.add_argument("--overlay", action="append", default=[],
+                    help="a parameters file whose node sections override the base's, key by key (repeatable)")
     a = ap.parse_args(argv)
     params = yaml.safe_load(Path(a.params).read_text())
+    for path in a.overlay:
+        params = merge_params(params, yaml.safe_load(Path(path).read_text()) or {})
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
@@ -83,6 +100,11 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
     replay["dataset_dir"] = str(dataset)
     dec["artifact"] = str(artifact)
+    if "lsl_player" in params:  # the live path: the player streams the replayed participant's session
+        player = params["lsl_player"].setdefault("ros__parameters", {})
+        player["dataset_dir"] = str(dataset)
+        first = str(replay.get("participants", "001")).split(",")[0].strip()
+        player["participant"] = first.zfill(3) if first not in ("", "all") else player.get("participant", "001")
     if a.run_dir:
         params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
     if a.bag_dir:
