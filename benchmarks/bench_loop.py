@@ -29,17 +29,13 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "neuroloop_nodes"))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+from machine import ros_env as _ros_env  # noqa: E402
 
 
 def ros_env(log_dir: Path) -> dict[str, str]:
-    setup = REPO / "ros2_ws/install/setup.bash"
-    if not setup.is_file():
-        sys.exit("ros2_ws is not built: run scripts/setup.sh first")
-    out = subprocess.run(["bash", "-c", f"set +u; source {setup} && env -0"], capture_output=True, check=True).stdout
-    env = dict(i.split("=", 1) for i in out.decode().split("\0") if "=" in i)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(60 + os.getpid() % 30),
-               ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED="1")
-    return env
+    return _ros_env(log_dir, 60, 30)
 
 
 def make_assets(work: Path) -> tuple[Path, Path]:

@@ -48,3 +48,19 @@ def write_json(path: str | None, figures: dict) -> None:
 
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(figures, indent=2, default=str))
+
+
+def ros_env(log_dir: Path, domain_base: int = 60, domains: int = 30) -> dict[str, str]:
+    """This checkout's ROS environment (ros2_ws/install/setup.bash) for benchmark processes: loopback
+    discovery only, a domain of the benchmark's own, logs under ``log_dir``, no inherited LSLAPICFG."""
+    import subprocess
+
+    setup = Path(__file__).resolve().parents[1] / "ros2_ws/install/setup.bash"
+    if not setup.is_file():
+        sys.exit("ros2_ws is not built: run scripts/setup.sh first")
+    out = subprocess.run(["bash", "-c", f"set +u; source {setup} && env -0"], capture_output=True, check=True).stdout
+    env = dict(i.split("=", 1) for i in out.decode().split("\0") if "=" in i)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain_base + os.getpid() % domains),
+               ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED="1")
+    env.pop("LSLAPICFG", None)
+    return env

@@ -41,8 +41,8 @@ def small_dataset(tmp_path_factory):
 def netns_prefix() -> list[str] | None:
     """``unshare --net`` when this process may make a private network namespace (root), else None.
 
-    Tests that start LSL run inside one: it holds only a loopback interface, so nothing LSL
-    sends can leave the machine even if a configuration were wrong."""
+    Tests that start LSL or a Ray cluster run inside one: it holds only a loopback interface, so
+    nothing their discovery sends can leave the machine even if a configuration were wrong."""
     import shutil
     import subprocess
 
@@ -58,6 +58,6 @@ def netns() -> list[str]:
     prefix = netns_prefix()
     if prefix is None:
         if os.environ.get("CI"):
-            pytest.fail("LSL tests need root and unshare (a private network namespace); CI has both")
-        pytest.skip("LSL tests run in a private network namespace: needs root, unshare and ip")
+            pytest.fail("LSL and Ray tests need root and unshare (a private network namespace); CI has both")
+        pytest.skip("LSL and Ray tests run in a private network namespace: needs root, unshare and ip")
     return prefix

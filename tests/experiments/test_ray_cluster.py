@@ -4,11 +4,11 @@ the sweep."""
 
 import json
 import os
+import subprocess
+import sys
 import textwrap
 
 import yaml
-
-from tests.netns import run_in_netns
 
 from .conftest import REPO
 
@@ -49,7 +49,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-def test_sweep_survives_a_lost_worker_node(tmp_path, fake_sweep):
+def test_sweep_survives_a_lost_worker_node(tmp_path, fake_sweep, netns):
     d = fake_sweep.to_dict()
     d["base"]["total_steps"] = 3000  # 16 "evaluations" of 0.2 s: ~3 s per trial
     sweep = tmp_path / "fake.yaml"
@@ -58,7 +58,8 @@ def test_sweep_survives_a_lost_worker_node(tmp_path, fake_sweep):
     args = {"port": 6390 + (os.getpid() % 500) * 4, "sweep": str(sweep), "out": str(tmp_path / "out"), "names": names}
     env = dict(os.environ, PYTHONPATH=f"{REPO}{os.pathsep}{REPO / 'neuroloop_nodes'}", NL_TEST_ARGS=json.dumps(args),
                FAKE_TRIAL_SLEEP="0.2")
-    p = run_in_netns(SCRIPT, "Ray cluster", env, timeout=240)
+    cmd = netns + ["sh", "-c", f'ip link set lo up && exec "{sys.executable}" -c "$0"', SCRIPT]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
     assert p.returncode == 0, p.stderr[-3000:]
     res = json.loads(p.stdout.strip().splitlines()[-1])
     assert res["killed"], f"no trial was caught running on the worker node: {res['stderr']}"
