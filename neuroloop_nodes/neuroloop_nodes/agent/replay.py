@@ -58,13 +58,14 @@ def _kernels():
     which HER relabelling needs to own (benchmarks/bench_learner.py prints the comparison).
     """
     if not _KERNELS:
-        try:
-            import numba
-        except ImportError:
+        from neuroloop_nodes.jit import njit
+
+        jit = njit()
+        if jit is None:
             _KERNELS.append(None)
             return None
 
-        @numba.njit(cache=True, nogil=True)
+        @jit
         def find(tree, size, depth, values):
             out = np.empty(values.shape[0], np.int64)
             for k in range(values.shape[0]):
@@ -80,7 +81,7 @@ def _kernels():
                 out[k] = node - size
             return out
 
-        @numba.njit(cache=True, nogil=True)
+        @jit
         def update(tree, size, idx, values):
             for k in range(idx.shape[0]):  # in order: for a repeated index the last value wins
                 pos = idx[k] + size

@@ -105,6 +105,60 @@ def _time_axis(n: int, rate: float) -> tuple[float, np.ndarray, float]:
     return float(t.mean()), tc, float(np.sum(tc**2))
 
 
+_KERNEL: list = []
+
+
+def _moments_kernel():
+    """The compiled per-channel statistics (mean, std, slope, intercept, skewness, kurtosis), or None."""
+    if not _KERNEL:
+        from neuroloop_nodes.jit import njit
+
+        jit = njit()
+        if jit is None:
+            _KERNEL.append(None)
+        else:
+            @jit
+            def moments(w, tc, tc_ss, t_mean):
+                n, s, c = w.shape
+                out = np.empty((n, c, 6))
+                for i in range(n):
+                    for j in range(c):
+                        m = 0.0
+                        for k in range(s):
+                            m += w[i, k, j]
+                        m /= s
+                        m2 = m3 = m4 = sl = 0.0
+                        for k in range(s):
+                            d = w[i, k, j] - m
+                            d2 = d * d
+                            m2 += d2
+                            m3 += d2 * d
+                            m4 += d2 * d2
+                            sl += tc[k] * d
+                        m2 /= s
+                        m3 /= s
+                        m4 /= s
+                        slope = sl / tc_ss
+                        flat = m2 <= 1e-24 * max(1.0, m * m)
+                        out[i, j, 0] = m
+                        out[i, j, 1] = np.sqrt(m2)
+                        out[i, j, 2] = slope
+                        out[i, j, 3] = m - slope * t_mean
+                        out[i, j, 4] = 0.0 if flat else m3 / (m2 * np.sqrt(m2))
+                        out[i, j, 5] = 0.0 if flat else m4 / (m2 * m2) - 3.0
+                return out
+            _KERNEL.append(moments)
+    return _KERNEL[0]
+
+
+@functools.lru_cache(maxsize=8)
+def _stat_order(stats: tuple[str, ...]) -> np.ndarray | None:
+    """Columns of the kernel's output in ``stats`` order (None: already in order)."""
+    if tuple(stats) == STATS:
+        return None
+    return np.array([STATS.index(s) for s in stats])
+
+
 def compute_features(windows: np.ndarray, spec: FeatureSpec = DEFAULT_SPEC) -> np.ndarray:
     """Features of windows (N, window_samples, channels) -> (N, 48); (S, C) -> (48,).
 
@@ -127,6 +181,12 @@ def compute_features(windows: np.ndarray, spec: FeatureSpec = DEFAULT_SPEC) -> n
         bad = np.argwhere(~np.isfinite(w))[0]
         raise FeatureError(f"window contains NaN/inf (window {bad[0]}, sample {bad[1]}, channel {spec.channels[bad[2]]})")
     t_mean, tc, tc_ss = _time_axis(spec.window_samples, spec.sample_rate_hz)
+    kernel = _moments_kernel()
+    if kernel is not None:  # one compiled pass instead of ~25 numpy calls (one window: ~150 -> ~10 us)
+        st = kernel(np.ascontiguousarray(w), tc, tc_ss, t_mean)
+        order = _stat_order(spec.stats)
+        feats = (st if order is None else st[:, :, order]).reshape(w.shape[0], -1)  # channel-major
+        return feats[0] if single else feats
     # Plain array arithmetic, no einsum or errstate: one window is decoded per message, and
     # numpy's per-call overhead, not the arithmetic, is its cost (benchmarks/bench_decoders.py).
     mean = w.mean(axis=1)
