@@ -38,6 +38,7 @@ VARIANTS = {
     "ref-qaug-lda-binary": ("q_augmentation_crossfit_lda", "reference profile, cross-fitted shrinkage-LDA binary decoder"),
     "ref-qaug-decoded-binary-every4": ("q_augmentation_crossfit", "reference profile, cross-fitted binary decoder, "
                                        "10 gradient steps every 4 episodes (5x the updates per env step)"),
+    "ref-baseline-every4": ("baseline", "reference profile, 10 gradient steps every 4 episodes"),
     "ref-all-decoded-binary": ("all", "reference profile, cross-fitted binary decoder"),
     "ref-none": ("none", "pure online, no demonstrations"),
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
@@ -116,6 +117,7 @@ def main() -> None:
         fig.tight_layout()
         fig.savefig(HERE / "curves.png", dpi=120)
     write_effect(effect)
+    write_schedule_probe(curves)
     print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
           f"../effect/per_seed.csv ({len(effect)} runs)")
 
@@ -181,6 +183,33 @@ def write_effect(effect: list) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "effect.png", dpi=120)
+
+
+SCHEDULE_PROBE = {"ref-baseline-every4": "baseline", "ref-qaug-decoded-binary-every4": "q_augmentation (decoded)"}
+
+
+def write_schedule_probe(curves: list) -> None:
+    """effect/schedule_every4.csv: runs at 10 gradient steps every 4 episodes (5x the paper's updates per
+    env step): first evaluation at or above each level, its env step and the run's wall seconds there."""
+    rows = []
+    for df in curves:
+        v = df["variant"].iloc[0]
+        if v not in SCHEDULE_PROBE:
+            continue
+        df = df.sort_values("env_steps")
+        row = {"condition": SCHEDULE_PROBE[v], "seed": int(df["seed"].iloc[0]), "last_step": int(df["env_steps"].max()),
+               "final_success": float(df["success_rate"].iloc[-1]), "max_success": float(df["success_rate"].max())}
+        for lvl in (0.1, 0.3, 0.5, 0.9):
+            hit = df[df["success_rate"] >= lvl]
+            row[f"step_to_{lvl}"] = int(hit["env_steps"].iloc[0]) if len(hit) else None
+            row[f"wall_s_to_{lvl}"] = round(float(hit["wall_s"].iloc[0])) if len(hit) else None
+        rows.append(row)
+    if rows:
+        t = pd.DataFrame(rows).sort_values(["condition", "seed"])
+        for c in t.columns:
+            if c.startswith(("step_to", "wall_s_to")):
+                t[c] = t[c].astype("Int64")
+        t.to_csv(HERE.parent / "effect" / "schedule_every4.csv", index=False)
 
 
 def write_paired(effect: list, out: Path, lo: int = 200_000, hi: int = 400_000) -> None:
