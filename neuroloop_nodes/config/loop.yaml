@@ -17,7 +17,7 @@ fnirs_replay:
   ros__parameters:
     source: dataset
     dataset_dir: ""            # filled in by ./nl up
-    participants: "001"        # replayed; the decoder is trained on the others
+    participants: all          # replayed: every participant's demonstrations (324 episodes in the default set)
     rate_factor: 100.0         # 100x the recorded pace
     simulated_participant: true
     participant: "001"
@@ -25,7 +25,8 @@ fnirs_replay:
     haemodynamic_delay_s: 5.0  # recording time (0.05 s of wall time at 100x)
 decoder:
   ros__parameters:
-    decoder: mlp
+    decoder: per_participant   # one model per participant, so none decodes a window it was trained on
+    decoder_params: "fitting=calibrated"  # the other participants + the first 30 % of this one's session
     artifact: ""               # filled in by ./nl up
     noise_tau: 0.0
 sim:
@@ -36,7 +37,8 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 150000            # about 16 min of wall time on the current 2-core developer machine
+    total_steps: 110000            # env steps, the 16,200 injected ones included
+    schedule.every: 4
     torch_threads: 1
     augmentation.condition: q_augmentation
     finetune_threshold: 0.0

@@ -9,6 +9,7 @@
 fnirs_replay:
   ros__parameters:
     source: lsl
+    participants: "001"            # the streamed participant; the decoder is trained on the others
     lsl_stream: NeuroLoop-fNIRS
     rate_factor: 1.0               # the stream runs at real time (a device)
     simulated_participant: false
@@ -22,6 +23,10 @@ lsl_player:
     rate_factor: 1.0
     burst: 7                       # the Imagent sends about 7 samples at once
     repeat: 0                      # loop the session until the graph stops
+decoder:
+  ros__parameters:
+    decoder: mlp                   # one model for the live person (a window's recording time is on the LSL clock)
+    decoder_params: ""
 learner:
   ros__parameters:
     demo_wait_s: 0.0               # no demonstrations from a live stream: online at once

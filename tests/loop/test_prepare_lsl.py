@@ -24,7 +24,9 @@ def test_lsl_overlay_fills_the_player_and_keeps_the_rest(small_dataset, tmp_path
     base = yaml.safe_load((CONFIG / "loop.yaml").read_text())
     replay = p["fnirs_replay"]["ros__parameters"]
     assert replay["source"] == "lsl" and replay["dataset_dir"] == str(small_dataset[0])
-    assert replay["participants"] == base["fnirs_replay"]["ros__parameters"]["participants"]  # kept from loop.yaml
+    assert replay["participants"] == "001"  # the streamed participant, not loop.yaml's "all"
+    assert p["decoder"]["ros__parameters"]["decoder"] == "mlp"  # one model for a live person
+    assert p["sim"] == base["sim"]  # the rest kept from loop.yaml
     player = p["lsl_player"]["ros__parameters"]
     assert player["dataset_dir"] == str(small_dataset[0]) and player["participant"] == "001"
     assert p["learner"]["ros__parameters"]["demo_wait_s"] == 0.0
@@ -39,11 +41,13 @@ def test_lsl_yaml_has_no_dead_keys():
     from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
 
     pytest.importorskip("rclpy")
+    from neuroloop_nodes.nodes.decoder_node import DecoderNodeConfig
     from neuroloop_nodes.nodes.fnirs_replay_node import FnirsReplayNodeConfig
 
     overlay = yaml.safe_load((CONFIG / "lsl.yaml").read_text())
     fields = {"fnirs_replay": {f.name for f in dataclasses.fields(FnirsReplayNodeConfig)},
-              "learner": {f.name for f in dataclasses.fields(LearnerNodeConfig)}, "lsl_player": set(PLAYER_PARAMETERS)}
+              "learner": {f.name for f in dataclasses.fields(LearnerNodeConfig)}, "lsl_player": set(PLAYER_PARAMETERS),
+              "decoder": {f.name for f in dataclasses.fields(DecoderNodeConfig)}}
     for node, section in overlay.items():
         keys = set(section["ros__parameters"])
         assert keys <= fields[node], (node, keys - fields[node])

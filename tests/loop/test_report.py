@@ -14,6 +14,10 @@ def test_baseline_comparison_interpolates_the_committed_curve():
     assert "Baseline 0.10" in baseline_comparison([_row(475000, 0.9)])
     assert "ends at 500000" in baseline_comparison([_row(900000, 0.9)])
     assert "no evaluation" in baseline_comparison([])
+    # the curve of the run's own schedule: every 4 episodes reaches 0.5 near 130k
+    line = baseline_comparison([_row(130000, 0.7)], schedule_every=4)
+    assert "Baseline 0.52" in line and "every 4 episodes" in line and "0.70 here" in line
+    assert "no committed Baseline" in baseline_comparison([_row(1000, 0.0)], schedule_every=7)
 
 
 def test_summary_reports_balanced_accuracy(tmp_path):

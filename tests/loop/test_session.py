@@ -232,3 +232,21 @@ def test_row_columns_and_extras(tmp_path):
     assert row["policy_version"] == 3 and row["wall_s"] == 2.0 and row["granularity"] == "ternary"
     header = (tmp_path / "eval.csv").read_text().splitlines()[0].split(",")
     assert header[-1] == "policy_version" and header[0] == "run"
+
+
+def test_stop_at_success_ends_the_run_at_the_first_evaluation_that_reaches_it(tmp_path):
+    successes = [0.0, 0.2, 0.5, 0.95, 1.0]
+    s, _ = make_session(tmp_path, make_cfg(eval=dict(stop_at_success=0.9)))
+    drive(s, [1] * 200, success=lambda i: successes[min(i, len(successes) - 1)])
+    assert s.finished and s.target_reached
+    assert [r["success_rate"] for r in s.rows] == [0.0, 0.2, 0.5, 0.95]
+    assert s.learner.env_steps < s.cfg.total_steps
+    never, _ = make_session(tmp_path / "b")  # 0 = off: runs to total_steps even at success 1.0
+    drive(never, [1] * 200, success=lambda i: 1.0)
+    assert never.learner.env_steps == 1000 and not never.target_reached
+
+
+def test_stop_at_success_is_validated_and_resumable():
+    with pytest.raises(Exception, match="eval.stop_at_success"):
+        make_cfg(eval=dict(stop_at_success=1.5))
+    assert "eval.stop_at_success" in LearnerConfig.RESUMABLE_KEYS

@@ -109,13 +109,15 @@ def start_node(ros_env, tmp_path):
 
 @pytest.fixture(scope="session")
 def loop_assets(small_dataset, tmp_path_factory) -> dict[str, Path]:
-    """The small SYNTHETIC dataset and a ternary decoder trained without participant 001."""
-    from neuroloop_nodes.loop.prepare import train_decoder_without
+    """The small SYNTHETIC dataset, a ternary decoder trained without participant 001 and a
+    ternary per-participant bundle (calibrated), as ./nl up makes by default."""
+    from neuroloop_nodes.loop.prepare import train_decoder_without, train_per_participant
 
     root = tmp_path_factory.mktemp("loop_assets")
     ds_dir = small_dataset[0]
     artifact = train_decoder_without(ds_dir, "passive", "ternary", {"001"}, root / "decoder_ternary")
-    return {"dataset": ds_dir, "artifact": artifact}
+    bundle = train_per_participant(ds_dir, "passive", "ternary", "calibrated", root / "bundle_ternary")
+    return {"dataset": ds_dir, "artifact": artifact, "bundle": bundle}
 
 
 @pytest.fixture

@@ -41,7 +41,7 @@ def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **l
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participants="001")
-    params["decoder"]["ros__parameters"].update(artifact=str(assets["artifact"]))
+    params["decoder"]["ros__parameters"].update(artifact=str(assets["bundle"]))  # loop.yaml's per_participant
     lp = params["learner"]["ros__parameters"]
     lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
                "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True})
@@ -101,7 +101,7 @@ def loop_run(module_tmp, loop_assets, ros_env_base):
         for p in started:
             if p.proc.poll() is None:
                 p.proc.kill()
-    return {"run": run_dir, "bag": bag_dir, "env": env, "nodes": g.nodes, "params": params}
+    return {"run": run_dir, "bag": bag_dir, "env": env, "nodes": g.nodes, "params": params, "assets": loop_assets}
 
 
 def test_windows_are_decoded_and_the_bag_holds_every_topic(loop_run):
@@ -116,6 +116,19 @@ def test_windows_are_decoded_and_the_bag_holds_every_topic(loop_run):
     recorded = [w for w in windows.values() if w.source == 0]
     participant = [w for w in windows.values() if w.source == 1]
     assert len(recorded) > 200 and participant, (len(recorded), len(participant))
+    # the per-participant bundle decoded each window with the model that was not trained on it
+    from neuroloop_nodes.decoders.registry import load_artifact
+
+    bundle = load_artifact(loop_run["assets"]["bundle"])
+    early = 0
+    for w in recorded[::7] + participant[::7]:
+        start = w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - bundle.feature_spec.window_seconds
+        model = bundle.model_for(w.participant, f"{w.participant}_RW", start)
+        early += model is bundle.members[w.participant].early
+        want = model.decode_batch(np.asarray(w.features, np.float64)[None])
+        assert feedback[w.window_index].predicted_class == want[0][0], w.window_index
+    assert feedback[recorded[0].window_index].decoder_id.startswith("per_participant:")
+    assert 0 < early < len(recorded[::7] + participant[::7])  # both models of participant 001 were used
     # counts in metadata.yaml agree with what the reader found
     meta = yaml.safe_load((loop_run["bag"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}

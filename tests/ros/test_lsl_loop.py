@@ -29,7 +29,7 @@ def lsl_params(tmp_path: Path, assets: dict) -> Path:
     base = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params = merge_params(base, yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
-    params["decoder"]["ros__parameters"]["artifact"] = str(assets["artifact"])
+    params["decoder"]["ros__parameters"]["artifact"] = str(assets["artifact"])  # lsl.yaml's decoder: mlp
     # 4x: the stream's clock runs 4x real time, so the delay and the windows' spacing shrink with it
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), rate_factor=4.0,
                                                      lsl_stream="nl-test-loop")

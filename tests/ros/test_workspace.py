@@ -126,7 +126,7 @@ def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
     params["fnirs_replay"]["ros__parameters"]["dataset_dir"] = str(loop_assets["dataset"])
-    params["decoder"]["ros__parameters"]["artifact"] = str(loop_assets["artifact"])
+    params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
     params["learner"]["ros__parameters"]["run_dir"] = str(tmp_path / "run")
     params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))

@@ -296,16 +296,20 @@ class DemoConfig(ConfigSection):
 @dataclass
 class EvalConfig(ConfigSection):
     """Every ``every_steps`` env steps (injected ones included), ``n_episodes``
-    deterministic episodes on seeds ``seed, seed + 1, ...`` in a separate env."""
+    deterministic episodes on seeds ``seed, seed + 1, ...`` in a separate env.
+    ``stop_at_success`` > 0 ends the run at the first evaluation that reaches it
+    (sweeps that measure time to a success level need not run on)."""
 
     every_steps: int = 10_000
     n_episodes: int = 25
     seed: int = 1_000_000
+    stop_at_success: float = 0.0
 
     def validate(self) -> None:
         _range("eval.every_steps", self.every_steps, 1)
         _range("eval.n_episodes", self.n_episodes, 1, 100_000)
         _range("eval.seed", self.seed, 0, 2**31 - 1)
+        _range("eval.stop_at_success", self.stop_at_success, 0.0, 1.0)
 
 
 # Where NeuroLoop deliberately differs from the reference implementation, one
@@ -381,7 +385,8 @@ class LearnerConfig(ConfigSection):
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     # Keys that may differ between a checkpoint and the config resuming it.
-    RESUMABLE_KEYS = ("total_steps", "checkpoint_every_steps", "save_replay", "torch_threads")
+    RESUMABLE_KEYS = ("total_steps", "checkpoint_every_steps", "save_replay", "torch_threads",
+                      "eval.stop_at_success")
 
     @classmethod
     def from_dict(cls, data, where: str = ""):

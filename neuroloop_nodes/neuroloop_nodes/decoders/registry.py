@@ -73,7 +73,7 @@ _plugins_loaded = False
 
 def _ensure_builtin() -> None:
     global _plugins_loaded
-    from neuroloop_nodes.decoders import lda, mlp  # noqa: F401  (register "lda", "mlp")
+    from neuroloop_nodes.decoders import lda, mlp, per_participant  # noqa: F401  (register "lda", "mlp", "per_participant")
 
     if _plugins_loaded:
         return

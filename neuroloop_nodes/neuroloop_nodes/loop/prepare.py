@@ -2,9 +2,12 @@
 
 - a SYNTHETIC dataset in the fNIRS2RL layout (data/synthetic.py), unless
   ``--dataset`` names one;
-- a decoder artifact trained on every participant except the ones the run
-  replays (so the live decoder meets people it has not seen, as the
-  cross-fitting does offline), unless ``--decoder`` names one;
+- a decoder artifact, unless ``--decoder`` names one. With ``decoder: per_participant`` (the
+  default run) a bundle with one model per participant, fitted as the offline fitting mode
+  ``fitting`` in ``decoder_params`` says (``calibrated`` by default: the other participants plus
+  the first 30 % of this participant's session; decoders/per_participant.py), so every
+  participant can be replayed and none is decoded by a model that saw the window. Otherwise one
+  model trained on every participant except the ones the run replays;
 - a run parameters file: the packaged loop.yaml (with each ``--overlay`` merged in, e.g.
   config/lsl.yaml for the live LSL path) with those paths filled in.
 Prints the parameters file's path (the launcher's params_file argument).
@@ -39,13 +42,29 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
         raise ValueError(f"no participants left to train the decoder on (holding out {sorted(held_out)})")
     if log:
         print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
-              f"(held out: {sorted(held_out) or 'none'})", flush=True)
+              f"(held out: {sorted(held_out) or 'none'})", file=sys.stderr, flush=True)
     d = create(decoder, granularity=granularity, **(decoder_params or {}))
     d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
     d.trained_on = sorted(set(ws.participant[mask].tolist()))
     if out is None:
         return d
     return d.save(out, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held_out)}).with_suffix("")
+
+
+def train_per_participant(dataset: str | Path, task: str, granularity: str, fitting: str, out: str | Path,
+                          calibration_fraction: float = 0.3, seed: int = 0, log: bool = False) -> Path:
+    """Fit and save a per-participant decoder bundle (decoders/per_participant.py); returns its base path."""
+    from neuroloop_nodes.data.loader import load_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
+
+    ws = dataset_windows(load_dataset(dataset, task), stride=5)
+    if log:
+        print(f"[prepare] training one {granularity} decoder per participant ({fitting}) on "
+              f"{len(set(ws.participant))} participants; about a minute, once", file=sys.stderr, flush=True)
+    d = PerParticipantDecoder.fit_bundle(ws, granularity, fitting, calibration_fraction=calibration_fraction,
+                                         seed=seed, progress=log)
+    return d.save(out, extra={"dataset": str(dataset), "task": task}).with_suffix("")
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -84,9 +103,26 @@ def main(argv: list[str] | None = None) -> int:
         from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
         print(f"[prepare] generating the default SYNTHETIC dataset in {dataset} (15 passive + 13 active "
-              f"participants, 2-3 min each; about a minute, once)", flush=True)
+              f"participants, 2-3 min each; about a minute, once)", file=sys.stderr, flush=True)
         generate_dataset(dataset, SyntheticConfig(), progress=True)
     artifact = a.decoder
+    if not artifact and dec.get("decoder") == "per_participant":
+        from neuroloop_nodes.nodes.decoder_node import parse_decoder_params
+
+        opts = parse_decoder_params(str(dec.get("decoder_params", "")))
+        fitting = str(opts.get("fitting", "calibrated"))
+        fraction = float(opts.get("calibration_fraction", 0.3))
+        if fitting not in ("crossfit", "calibrated"):
+            print(f"[prepare] error: decoder_params 'fitting' must be crossfit or calibrated, got {fitting!r}",
+                  file=sys.stderr)
+            return 2
+        artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_{fitting}{fraction:g}_per_participant")
+        if not Path(artifact + ".joblib").exists():
+            try:
+                train_per_participant(dataset, task, granularity, fitting, artifact, fraction, log=True)
+            except ValueError as exc:
+                print(f"[prepare] error: {exc}", file=sys.stderr)
+                return 2
     if not artifact:
         replayed = [p.strip().zfill(3) for p in str(replay.get("participants", "all")).split(",")]
         # cached per dataset, task, granularity and held-out participants

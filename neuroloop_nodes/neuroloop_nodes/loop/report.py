@@ -4,29 +4,44 @@ from __future__ import annotations
 
 from pathlib import Path
 
-# The committed Baseline curve a run is compared with: Baseline (demonstrations, no neural signal),
-# the synthetic passive set, paper schedule, seed 1 (docs/results/effect/per_seed.csv, run
-# ref-baseline-s1 of docs/results/parity/run.sh). (env steps, eval success) at every 50k.
-COMMITTED_BASELINE = ((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
-                      (300000, 0.0), (350000, 0.0), (400000, 0.0), (450000, 0.08), (500000, 0.12))
-# the same run first reached 0.1 at 440k env steps; the reference implementation's Baseline at 380k
+# The committed Baseline curves a run is compared with: Baseline (demonstrations, no neural signal),
+# the synthetic passive set, reference profile, (env steps, eval success). Keyed by the update
+# schedule (10 gradient steps every N online episodes), since that moves the curve 3-4x:
+#  - every 20 (the paper's): seed 1, run ref-baseline-s1 of docs/results/parity/run.sh, every 50k;
+#    it first reaches 0.1 at 440k (the reference implementation's Baseline at 380k);
+#  - every 4 (./nl up's): the mean of seeds 1-3, runs ref-baseline-every4-s{1,2,3}
+#    (docs/results/effect/schedule_every4.csv), every 10k up to 150k where all three ran.
+COMMITTED_BASELINES = {
+    20: dict(label="paper schedule, seed 1", first_0_5="not by 500k",
+             curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
+                    (300000, 0.0), (350000, 0.0), (400000, 0.0), (450000, 0.08), (500000, 0.12))),
+    4: dict(label="10 gradient steps every 4 episodes, mean of 3 seeds", first_0_5="110k-130k",
+            curve=((0, 0.0), (60000, 0.0), (70000, 0.03), (80000, 0.07), (90000, 0.05), (100000, 0.28),
+                   (110000, 0.43), (120000, 0.48), (130000, 0.52), (140000, 0.68), (150000, 0.71))),
+}
+COMMITTED_BASELINE = COMMITTED_BASELINES[20]["curve"]  # the paper schedule's
 
 
-def baseline_comparison(rows: list[dict]) -> str:
-    """One line: this run's last evaluation against the committed Baseline at the same env steps."""
+def baseline_comparison(rows: list[dict], schedule_every: int = 20) -> str:
+    """One line: this run's last evaluation against the committed Baseline of its schedule at the same env steps."""
     import numpy as np
 
     if not rows:
         return "- no evaluation yet, nothing to compare with the committed Baseline"
+    ref = COMMITTED_BASELINES.get(int(schedule_every))
+    if ref is None:
+        return (f"- no committed Baseline for 10 gradient steps every {schedule_every} episodes (committed: every "
+                f"{', '.join(str(k) for k in sorted(COMMITTED_BASELINES))}); this run ends at "
+                f"{int(rows[-1]['env_steps'])} env steps with {rows[-1]['success_rate']:.2f}")
     last = rows[-1]
-    steps, succ = np.array(COMMITTED_BASELINE, float).T
+    steps, succ = np.array(ref["curve"], float).T
     at = float(last["env_steps"])
     if at > steps[-1]:
-        return (f"- committed Baseline curve ends at {int(steps[-1])} env steps (success {succ[-1]:.2f}); this run "
-                f"is at {int(at)} with {last['success_rate']:.2f}")
+        return (f"- committed Baseline curve ({ref['label']}) ends at {int(steps[-1])} env steps (success "
+                f"{succ[-1]:.2f}); this run is at {int(at)} with {last['success_rate']:.2f}")
     base = float(np.interp(at, steps, succ))
-    return (f"- vs the committed Baseline (synthetic passive, paper schedule, seed 1): {last['success_rate']:.2f} "
-            f"here at {int(at)} env steps, Baseline {base:.2f} there (it first reaches 0.1 at 440k)")
+    return (f"- vs the committed Baseline (synthetic passive, {ref['label']}): {last['success_rate']:.2f} "
+            f"here at {int(at)} env steps, Baseline {base:.2f} there (it first reaches 0.5 {ref['first_0_5']})")
 
 
 def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: list | None = None,
@@ -107,9 +122,10 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              f"granularity: {cfg.get('demos', {}).get('granularity')}, "
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
              *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
-             baseline_comparison(rows), "",
-             "Without neural signal pick-and-place needs a few hundred thousand env steps before evaluation "
-             "success rises; with oracle labels Q-Augmentation reaches 0.5 at about 140k (docs/results/effect).", "",
+             baseline_comparison(rows, int(cfg.get("schedule", {}).get("every", 20))), "",
+             "At the paper's schedule (10 gradient steps every 20 episodes) pick-and-place needs a few hundred "
+             "thousand env steps before evaluation success rises; at 10 every 4 episodes Baseline reaches 0.5 at "
+             "110k-130k and decoded Q-Augmentation at 90k-110k (docs/results/effect).", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:

@@ -134,7 +134,15 @@ class Session:
 
     @property
     def finished(self) -> bool:
+        if self.target_reached:
+            return True
         return self.learner.env_steps >= self.cfg.total_steps and not self.evaluation_due
+
+    @property
+    def target_reached(self) -> bool:
+        """eval.stop_at_success > 0 and the last evaluation reached it."""
+        stop = self.cfg.eval.stop_at_success
+        return stop > 0 and bool(self.rows) and self.rows[-1]["success_rate"] >= stop
 
     def checkpoint_due(self) -> bool:
         by_steps = bool(self.ckpt_every) and self.learner.env_steps >= self.next_checkpoint

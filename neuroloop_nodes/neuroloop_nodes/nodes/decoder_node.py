@@ -30,8 +30,11 @@ from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
-from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, f32, np32
+from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
+
+
+CONDITION_OF_TASK = {code: cond for cond, code in TASK_CODE.items()}  # FnirsWindow.interaction_task -> RW / RP
 
 
 @dataclass
@@ -156,7 +159,13 @@ class DecoderNode(Node):
                                           f"[{self.n_rejected} rejected so far]")
         if not batch:
             return
-        classes, conf, proba, err = self.decoder.decode_batch(np.stack(inputs))
+        if hasattr(self.decoder, "decode_windows"):  # a per-participant bundle: route each window to its model
+            stamps = [w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - self.spec.window_seconds for w in batch]
+            sessions = [f"{w.participant}_{CONDITION_OF_TASK.get(int(w.interaction_task), '?')}" for w in batch]
+            classes, conf, proba, err = self.decoder.decode_windows(np.stack(inputs), [w.participant for w in batch],
+                                                                    sessions, stamps)
+        else:
+            classes, conf, proba, err = self.decoder.decode_batch(np.stack(inputs))
         latency_ms = (time.perf_counter() - t0) * 1e3
         for w, cls, p, e, pr in zip(batch, classes, conf, err, proba):
             self.pub.publish(self._feedback(w, int(cls), float(p), float(e), pr, latency_ms))

@@ -87,6 +87,9 @@ class FnirsReplayNodeConfig(ConfigSection):
             raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
 
 
+FINISHED_PERIOD_S = 0.05  # timer period once the recorded stream is done
+
+
 class FnirsReplayNode(Node):
     def __init__(self) -> None:
         super().__init__("fnirs_replay")
@@ -122,7 +125,7 @@ class FnirsReplayNode(Node):
         self.pacer = None
         self.t_wait = time.monotonic()
         # recorded sources pace events to 5 ms; polling a live stream that often costs a fifth of a core
-        self.create_timer(c.lsl_poll_period_s if self.live is not None else 0.005, self.stream_callback)
+        self.timer = self.create_timer(c.lsl_poll_period_s if self.live is not None else 0.005, self.stream_callback)
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
 
     def _schedule(self):
@@ -188,6 +191,10 @@ class FnirsReplayNode(Node):
             self._publish(kind, payload)
         if self.pacer.done:
             self.get_logger().info(f"replay finished: {self.published_windows} windows, {self.n_demos} demonstrations")
+            # only the simulated participant is left: a 5 ms timer's executor overhead alone took
+            # 30 % of a core for the rest of the run; its windows wait 5 s of recording time anyway
+            self.timer.cancel()
+            self.timer = self.create_timer(FINISHED_PERIOD_S, self.stream_callback)
 
     def _stream_live(self) -> None:
         """Open the LSL stream once the graph is up (a player waits for its inlet), then publish its windows."""

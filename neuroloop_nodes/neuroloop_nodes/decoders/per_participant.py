@@ -1,0 +1,193 @@
+"""One decoder per participant, chosen by each window's participant (registered as "per_participant").
+
+Why: the loop replays every participant's demonstrations, and an honest decoder must meet each
+one as a new person (``crossfit``) or after a short calibration (``calibrated``), exactly as the
+offline fitting modes in decoders/crossfit.py do. One pooled model cannot: it would have seen
+the windows it decodes. This bundle holds, per participant p, the model of p's fitting split
+(the same ``fitting_split`` / ``fit_decoder`` as offline), plus in ``calibrated`` mode p's
+out-of-participant model for the calibration part itself (a window that starts at or before
+the calibration end of its session), so no window is decoded by a model trained on it.
+A participant the bundle does not know gets a model trained on everyone in the bundle.
+
+The decoder node calls ``decode_windows`` with each window's participant, session condition
+and recording time; ``decode_batch`` (no participant known) uses the everyone model.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import joblib
+import numpy as np
+
+from neuroloop_nodes.decoders.registry import register
+from neuroloop_nodes.types import Granularity
+
+FITTINGS = ("crossfit", "calibrated")
+
+
+@dataclass
+class Member:
+    """What decodes participant ``participant``'s windows."""
+
+    model: object  # the fitting split's model
+    early: object | None = None  # calibrated: the out-of-participant model for the calibration part
+    cal_end: dict[str, float] = field(default_factory=dict)  # session key (e.g. 001_RW) -> fNIRS time
+
+
+@register("per_participant")
+class PerParticipantDecoder:
+    name = "per_participant"
+    requires_artifact = True  # a bundle is trained from a dataset (./nl up's prepare step)
+
+    def __init__(self, granularity: Granularity | str = Granularity.BINARY, fitting: str = "calibrated",
+                 members: dict[str, Member] | None = None, everyone=None, calibration_fraction: float = 0.3):
+        if fitting not in FITTINGS:
+            raise ValueError(f"fitting must be one of {list(FITTINGS)}, got {fitting!r}")
+        self.granularity = Granularity(granularity)
+        self.fitting = fitting
+        self.members = members or {}
+        self.everyone = everyone
+        self.calibration_fraction = calibration_fraction
+        self.trained_on = sorted(self.members)
+
+    # what the decoder node reads off a decoder: the sub-models' input definition
+    @property
+    def _any(self):
+        if self.everyone is None:
+            raise RuntimeError("per_participant decoder is not trained; use fit_bundle() or load an artifact")
+        return self.everyone
+
+    @property
+    def feature_spec(self):
+        return self._any.feature_spec
+
+    @property
+    def normaliser(self):
+        return self._any.normaliser
+
+    @property
+    def input_spec_id(self) -> str:
+        return self._any.input_spec_id
+
+    def decode_batch(self, x: np.ndarray):
+        return self._any.decode_batch(x)
+
+    def decode(self, x: np.ndarray):
+        return self._any.decode(x)
+
+    def decode_windows(self, x: np.ndarray, participants, sessions, start_times):
+        """Decode features ``x`` (N, F); window i is participant[i]'s, of session key sessions[i]
+        (``<participant>_<condition>``), starting at fNIRS time start_times[i]."""
+        x = np.asarray(x)
+        n = len(x)
+        route = []  # the model for each window
+        for p, s, t in zip(participants, sessions, start_times):
+            m = self.members.get(str(p))
+            if m is None:
+                route.append(self._any)
+            elif m.early is not None and t <= m.cal_end.get(str(s), -np.inf):
+                route.append(m.early)
+            else:
+                route.append(m.model)
+        out = None
+        for model in {id(r): r for r in route}.values():
+            idx = np.flatnonzero([r is model for r in route])
+            part = model.decode_batch(x[idx])
+            if out is None:
+                out = [np.empty((n,) + a.shape[1:], a.dtype) for a in part]
+            for o, a in zip(out, part):
+                o[idx] = a
+        if out is None:
+            return self._any.decode_batch(x)
+        return tuple(out)
+
+    def model_for(self, participant: str, session: str, start_time: float):
+        """The model that decodes this window (tests and reports)."""
+        m = self.members.get(str(participant))
+        if m is None:
+            return self._any
+        if m.early is not None and start_time <= m.cal_end.get(str(session), -np.inf):
+            return m.early
+        return m.model
+
+    # ------------------------------------------------------------------ training
+    @classmethod
+    def fit_bundle(cls, ws, granularity: Granularity | str, fitting: str = "calibrated", decoder: str = "mlp",
+                   calibration_fraction: float = 0.3, calibration_weight: int = 3, seed: int = 0,
+                   progress: bool = False) -> "PerParticipantDecoder":
+        """Fit every participant's model on windows ``ws`` (a WindowSet) by the offline fitting splits."""
+        from tqdm.auto import tqdm
+
+        from neuroloop_nodes.decoders.crossfit import fit_decoder, fitting_split
+        from neuroloop_nodes.decoders.lda import LDAConfig
+        from neuroloop_nodes.decoders.mlp import MLPConfig
+
+        if fitting not in FITTINGS:
+            raise ValueError(f"fitting must be one of {list(FITTINGS)}, got {fitting!r}")
+        g = Granularity(granularity)
+        ws = ws.subset(np.isfinite(ws.labels[g.value]))
+        participants = sorted(set(ws.participant.astype(str)))
+        if len(participants) < 2:
+            raise ValueError(f"a per-participant decoder needs at least 2 participants with labelled windows, "
+                             f"got {participants}")
+        kw = {"config": MLPConfig(seed=seed) if decoder == "mlp" else LDAConfig(seed=seed)}
+        everyone = fit_decoder(ws, fitting_split(ws, participants[0], "in_sample"), g, decoder, **kw)
+        members = {}
+        for pid in tqdm(participants, desc=f"{fitting} {g.value} decoders", disable=not progress):
+            cross = fit_decoder(ws, fitting_split(ws, pid, "crossfit"), g, decoder, **kw)
+            if fitting == "crossfit":
+                members[pid] = Member(cross)
+                continue
+            sp = fitting_split(ws, pid, "calibrated", calibration_fraction)
+            cal = fit_decoder(ws, sp, g, decoder, calibration_weight, **kw)
+            members[pid] = Member(cal, cross, dict(sp.cal_end))
+        return cls(g, fitting, members, everyone, calibration_fraction)
+
+    # ------------------------------------------------------------------ artifacts
+    def save(self, path: str | Path, extra: dict | None = None) -> Path:
+        """<path>.joblib (the models) and <path>.json (what they are, for people and the loader)."""
+        spec = self.feature_spec
+        path = Path(path).with_suffix("")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        joblib.dump({"members": self.members, "everyone": self.everyone}, path.with_suffix(".joblib"))
+        meta = {
+            "decoder": self.name,
+            "granularity": self.granularity.value,
+            "fitting": self.fitting,
+            "calibration_fraction": self.calibration_fraction,
+            "member_decoder": getattr(self.everyone, "name", "?"),
+            "feature_spec": spec.to_dict(),
+            "feature_spec_id": spec.spec_id,
+            "input_spec_id": self.input_spec_id,
+            "participants": {p: {"trained_on": list(getattr(m.model, "trained_on", [])),
+                                 "calibration_end": m.cal_end,
+                                 "calibration_part_trained_on": list(getattr(m.early, "trained_on", []))}
+                             for p, m in self.members.items()},
+        }
+        meta.update(extra or {})
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
+        return path.with_suffix(".joblib")
+
+    @classmethod
+    def load(cls, path: str | Path, feature_spec=None) -> "PerParticipantDecoder":
+        from neuroloop_nodes.data.features import DEFAULT_SPEC
+        from neuroloop_nodes.decoders.mlp import ArtifactError
+
+        path = Path(path).with_suffix("")
+        meta_path, model_path = path.with_suffix(".json"), path.with_suffix(".joblib")
+        for p in (meta_path, model_path):
+            if not p.exists():
+                raise ArtifactError(f"decoder artifact file missing: {p}")
+        meta = json.loads(meta_path.read_text())
+        expect = feature_spec or DEFAULT_SPEC
+        if meta.get("feature_spec_id") != expect.spec_id:
+            raise ArtifactError(f"{meta_path}: field 'feature_spec_id' is {meta.get('feature_spec_id')!r} but this "
+                                f"build computes features {expect.spec_id!r}; retrain the decoder")
+        if meta.get("fitting") not in FITTINGS:
+            raise ArtifactError(f"{meta_path}: field 'fitting' must be one of {list(FITTINGS)}, got {meta.get('fitting')!r}")
+        blob = joblib.load(model_path)
+        return cls(meta["granularity"], meta["fitting"], blob["members"], blob["everyone"],
+                   float(meta.get("calibration_fraction", 0.3)))
