@@ -47,21 +47,24 @@ def make_assets(work: Path) -> tuple[Path, Path]:
     return ds, train_decoder_without(ds, "passive", "ternary", {"001"}, work / "decoder")
 
 
-def learner_overrides(steps: int, node: bool = False) -> dict:
+def learner_overrides(steps: int, node: bool = False, schedule: str = "every4") -> dict:
     """The same run for both loops (the node names the demonstration settings without ``demos.``)."""
+    from neuroloop_nodes.agent.config import SCHEDULE_PRESETS
+
     demos = {"granularity": "ternary", "finetune_threshold": 0.0}
-    return {"total_steps": steps, "seed": 0, "torch_threads": 1, "augmentation.condition": "q_augmentation",
+    sched = {f"schedule.{k}": v for k, v in SCHEDULE_PRESETS[schedule].items()}
+    return {"total_steps": steps, "seed": 0, "torch_threads": 1, "augmentation.condition": "q_augmentation", **sched,
             **{(k if node else f"demos.{k}"): v for k, v in demos.items()}, "eval.every_steps": 10000,
             "eval.n_episodes": 25, "replay.capacity": 200000}
 
 
-def run_in_process(ds: Path, work: Path, steps: int) -> dict:
+def run_in_process(ds: Path, work: Path, steps: int, schedule: str) -> dict:
     from neuroloop_nodes.agent.config import LearnerConfig
     from neuroloop_nodes.agent.trainer import Trainer
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
     demos = [p for p in decode_demonstrations(ds, "passive", "ternary") if p[0].participant == "001"]
-    cfg = LearnerConfig().with_overrides({**learner_overrides(steps), "demos.dataset_dir": str(ds)})
+    cfg = LearnerConfig().with_overrides({**learner_overrides(steps, schedule=schedule), "demos.dataset_dir": str(ds)})
     tr = Trainer(cfg, work / "inproc", demos=demos, progress=False)
     c0 = time.process_time()
     tr.run()
@@ -73,16 +76,16 @@ def run_in_process(ds: Path, work: Path, steps: int) -> dict:
     return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
 
 
-def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool) -> dict:
+def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool, schedule: str) -> dict:
     work = work / ("graph_participant" if participant else "graph")
     work.mkdir()
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
                                                      simulated_participant=participant)
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the benchmark's decoder is ternary
-    params["decoder"]["ros__parameters"].update(artifact=str(artifact))
+    params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
-    lp.update(learner_overrides(steps, node=True))
+    lp.update(learner_overrides(steps, node=True, schedule=schedule))
     lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False, online_feedback=participant)
     params["recorder"]["ros__parameters"].update(output_dir=str(work / "graph_bag"))
     pfile = work / "params.yaml"
@@ -150,6 +153,8 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000, help="env steps per run (injected included)")
+    ap.add_argument("--schedule", default="every4", choices=("paper", "her", "every4"),
+                    help="update schedule of both loops (agent/config.py SCHEDULE_PRESETS; every4 is ./nl up's)")
     a = ap.parse_args()
     import torch
 
@@ -157,12 +162,12 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
         work = Path(tmp)
         ds, artifact = make_assets(work)
-        print(f"[bench] in-process trainer, {a.steps} steps ...", flush=True)
-        inproc = run_in_process(ds, work, a.steps)
+        print(f"[bench] schedule {a.schedule}; in-process trainer, {a.steps} steps ...", flush=True)
+        inproc = run_in_process(ds, work, a.steps, a.schedule)
         print(f"[bench] ROS graph (5 processes), {a.steps} steps ...", flush=True)
-        graph = run_graph(ds, artifact, work, a.steps, participant=False)
+        graph = run_graph(ds, artifact, work, a.steps, participant=False, schedule=a.schedule)
         print(f"[bench] ROS graph with the simulated participant, {a.steps} steps ...", flush=True)
-        live = run_graph(ds, artifact, work, a.steps, participant=True)
+        live = run_graph(ds, artifact, work, a.steps, participant=True, schedule=a.schedule)
     print()
     print("| run | online env steps | wall s | env steps/s |")
     print("| --- | ---: | ---: | ---: |")

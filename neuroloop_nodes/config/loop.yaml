@@ -27,6 +27,8 @@ decoder:
   ros__parameters:
     decoder: per_participant   # one model per participant, so none decodes a window it was trained on
     decoder_params: "fitting=calibrated"  # the other participants + the first 30 % of this one's session
+                               # (./nl up's prepare step reads: fitting crossfit|calibrated, calibration_fraction,
+                               # member_decoder mlp|lda)
     artifact: ""               # filled in by ./nl up
     noise_tau: 0.0
 sim:

@@ -62,3 +62,29 @@ def test_player_parameters_name_what_is_wrong(tmp_path):
         player_parameters(["--ros-args", "-p", "burst:=many"])
     assert merge_params({"a": {"ros__parameters": {"x": 1, "y": 2}}}, {"a": {"ros__parameters": {"y": 3}}, "b": {}}) \
         == {"a": {"ros__parameters": {"x": 1, "y": 3}}, "b": {"ros__parameters": {}}}
+
+
+def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path):
+    """loop.yaml's decoder is a per-participant bundle; prepare reads its decoder_params."""
+    from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
+    from neuroloop_nodes.decoders.registry import load_artifact
+
+    overlay = tmp_path / "lda.yaml"
+    overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=crossfit,member_decoder=lda"}}}))
+    out = tmp_path / "params.yaml"
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
+                    "--work", str(tmp_path / "work"), "--out", str(out)]) == 0
+    p = yaml.safe_load(out.read_text())
+    assert p["fnirs_replay"]["ros__parameters"]["participants"] == "all"
+    bundle = load_artifact(p["decoder"]["ros__parameters"]["artifact"])
+    assert isinstance(bundle, PerParticipantDecoder) and bundle.fitting == "crossfit"
+    assert bundle.everyone.name == "lda" and sorted(bundle.members) == ["001", "002", "003"]
+    # cached: a second run reuses the artifact (its name has no dot for the suffix rule to eat)
+    model = Path(p["decoder"]["ros__parameters"]["artifact"] + ".joblib")
+    before = model.stat().st_mtime_ns
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
+                    "--work", str(tmp_path / "work"), "--out", str(out)]) == 0
+    assert model.stat().st_mtime_ns == before
+    overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=in_sample"}}}))
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
+                    "--work", str(tmp_path / "work"), "--out", str(out)]) == 2

@@ -39,6 +39,11 @@ VARIANTS = {
     "ref-qaug-decoded-binary-every4": ("q_augmentation_crossfit", "reference profile, cross-fitted binary decoder, "
                                        "10 gradient steps every 4 episodes (5x the updates per env step)"),
     "ref-baseline-every4": ("baseline", "reference profile, 10 gradient steps every 4 episodes"),
+    "ref-qaug-decoded-binary-every2": ("q_augmentation_crossfit", "reference profile, cross-fitted binary decoder, "
+                                       "10 gradient steps every 2 episodes (10x), stopped at 0.9"),
+    "ref-qaug-decoded-binary-every1": ("q_augmentation_crossfit", "reference profile, cross-fitted binary decoder, "
+                                       "10 gradient steps every episode (20x), stopped at 0.9"),
+    "ref-baseline-every2": ("baseline", "reference profile, 10 gradient steps every 2 episodes, stopped at 0.9"),
     "ref-all-decoded-binary": ("all", "reference profile, cross-fitted binary decoder"),
     "ref-none": ("none", "pure online, no demonstrations"),
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
@@ -118,6 +123,7 @@ def main() -> None:
         fig.savefig(HERE / "curves.png", dpi=120)
     write_effect(effect)
     write_schedule_probe(curves)
+    write_utd(curves)
     print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
           f"../effect/per_seed.csv ({len(effect)} runs)")
 
@@ -210,6 +216,73 @@ def write_schedule_probe(curves: list) -> None:
             if c.startswith(("step_to", "wall_s_to")):
                 t[c] = t[c].astype("Int64")
         t.to_csv(HERE.parent / "effect" / "schedule_every4.csv", index=False)
+
+
+# the update-to-data curve: the same runs at several schedules (10 gradient steps every N episodes)
+UTD_VARIANTS = {"ref-qaug-decoded-binary": "q_augmentation (decoded)", "ref-baseline": "baseline"}
+
+
+def write_utd(curves: list) -> None:
+    """effect/utd.csv and utd.png: env steps and wall time to 0.5 and 0.9 against the gradient steps
+    per env step, per run (each on one core, usually beside one other run on the second core)."""
+    rows = []
+    for df in curves:
+        v = df["variant"].iloc[0]
+        base = re.sub(r"-every\d+$", "", v)
+        if base not in UTD_VARIANTS:
+            continue
+        df = df.sort_values("env_steps")
+        every, grad = int(df["schedule_every"].iloc[0]), int(df["gradient_steps"].iloc[0])
+        row = {"condition": UTD_VARIANTS[base], "seed": int(df["seed"].iloc[0]), "schedule_every": every,
+               "updates_per_env_step": round(grad / (every * 50), 4), "last_step": int(df["env_steps"].max()),
+               "last_wall_s": round(float(df["wall_s"].max())), "max_success": float(df["success_rate"].max())}
+        for lvl in (0.5, 0.9):
+            hit = df[df["success_rate"] >= lvl]
+            row[f"steps_to_{lvl}"] = int(hit["env_steps"].iloc[0]) if len(hit) else None
+            row[f"wall_s_to_{lvl}"] = round(float(hit["wall_s"].iloc[0])) if len(hit) else None
+        rows.append(row)
+    if not rows:
+        return
+    t = pd.DataFrame(rows).sort_values(["condition", "updates_per_env_step", "seed"])
+    for c in t.columns:
+        if c.startswith(("steps_to", "wall_s_to")):
+            t[c] = t[c].astype("Int64")
+    out = HERE.parent / "effect"
+    t.to_csv(out / "utd.csv", index=False)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    colours = {"q_augmentation (decoded)": "tab:blue", "baseline": "tab:grey"}
+    for ax, (what, unit, scale) in zip(axes, (("steps_to", "env steps (thousands)", 1e3),
+                                              ("wall_s_to", "wall minutes (one core)", 60.0))):
+        for (cond, lvl), marker in (((c, l), m) for c in colours for l, m in ((0.5, "o"), (0.9, "s"))):
+            g = t[t["condition"] == cond]
+            if not len(g):
+                continue
+            x = g["updates_per_env_step"].to_numpy(float)
+            y = g[f"{what}_{lvl}"].astype("Float64").to_numpy(float, na_value=float("nan")) / scale
+            jitter = 1 + 0.04 * (g["seed"].to_numpy() - 2)
+            ax.scatter(x * jitter, y, color=colours[cond], marker=marker, s=22,
+                       facecolors=colours[cond] if lvl == 0.9 else "none", label=f"{cond}, to {lvl}")
+            # not reached: the run's end, as a lower bound
+            never = pd.isna(g[f"{what}_{lvl}"]).to_numpy()
+            end = (g["last_step"] if what == "steps_to" else g["last_wall_s"]).to_numpy(float) / scale
+            ax.scatter((x * jitter)[never], end[never], color=colours[cond], marker="^", s=18, alpha=0.5)
+            med = g.groupby("updates_per_env_step")[f"{what}_{lvl}"].median()
+            ax.plot(med.index, med.to_numpy(float, na_value=float("nan")) / scale, color=colours[cond],
+                    lw=1, ls="-" if lvl == 0.9 else ":")
+        ax.set_xscale("log")
+        ax.set_xlabel("gradient steps per env step (paper 0.01)")
+        ax.set_ylabel(unit)
+        ax.grid(alpha=0.3)
+    axes[0].set_title("env steps to 0.5 (open) and 0.9 (filled); ^ = not reached by then", fontsize=9)
+    axes[1].set_title("wall time to 0.5 / 0.9, each run on one core of this 2-core Xeon", fontsize=9)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "utd.png", dpi=120)
 
 
 def write_paired(effect: list, out: Path, lo: int = 200_000, hi: int = 400_000) -> None:

@@ -48,7 +48,7 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="YAML file with LearnerConfig keys")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one key, dotted (e.g. --set ddpg.batch_size=128); repeatable")
-    p.add_argument("--schedule", choices=["paper", "her"], help="update schedule preset")
+    p.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
 
 
 def _train(args) -> int:

@@ -110,6 +110,9 @@ SCHEDULE_PRESETS = {
     # Andrychowicz et al. (HER): 40 gradient steps and one target update per 100 env steps
     # (per worker: 2 episodes of 50 steps per cycle).
     "her": dict(unit="steps", every=100, gradient_steps=40),
+    # ./nl up's: the paper's cycle 5x as often (0.05 updates per env step); Baseline reaches 0.5
+    # 3-4x sooner in env steps than at the paper's (docs/results/effect, "The update schedule").
+    "every4": dict(unit="episodes", every=4, gradient_steps=10),
 }
 
 

@@ -230,3 +230,28 @@ def build(name: str, granularity: str, artifact: str = "", params: dict | None =
         except (FileNotFoundError, ValueError) as exc:
             raise ConfigError(f"parameter 'train_dataset': {exc}") from None
     return dec
+
+
+def parse_decoder_params(text: str) -> dict:
+    """``decoder_params``: "k=v,k=v" (values read as YAML scalars) or a YAML/JSON mapping "{k: v}"."""
+    import yaml
+
+    from neuroloop_nodes.configbase import ConfigError
+
+    text = text.strip()
+    if not text:
+        return {}
+    try:
+        if text.startswith("{"):
+            params = yaml.safe_load(text)
+        else:
+            pairs = [p.split("=", 1) for p in text.split(",") if p.strip()]
+            if any(len(p) != 2 for p in pairs):
+                raise ValueError("expected name=value pairs separated by commas")
+            params = {k.strip(): yaml.safe_load(v) for k, v in pairs}
+    except (yaml.YAMLError, ValueError) as exc:
+        raise ConfigError(f"parameter 'decoder_params' must be 'name=value,...' or a mapping '{{name: value}}', "
+                          f"got {text!r} ({exc})") from None
+    if not isinstance(params, dict):
+        raise ConfigError(f"parameter 'decoder_params' must be a mapping, got {text!r}")
+    return params

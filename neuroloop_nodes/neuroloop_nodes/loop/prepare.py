@@ -52,7 +52,8 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
 
 
 def train_per_participant(dataset: str | Path, task: str, granularity: str, fitting: str, out: str | Path,
-                          calibration_fraction: float = 0.3, seed: int = 0, log: bool = False) -> Path:
+                          calibration_fraction: float = 0.3, seed: int = 0, log: bool = False,
+                          member_decoder: str = "mlp") -> Path:
     """Fit and save a per-participant decoder bundle (decoders/per_participant.py); returns its base path."""
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
@@ -60,10 +61,10 @@ def train_per_participant(dataset: str | Path, task: str, granularity: str, fitt
 
     ws = dataset_windows(load_dataset(dataset, task), stride=5)
     if log:
-        print(f"[prepare] training one {granularity} decoder per participant ({fitting}) on "
+        print(f"[prepare] training one {granularity} {member_decoder} decoder per participant ({fitting}) on "
               f"{len(set(ws.participant))} participants; about a minute, once", file=sys.stderr, flush=True)
-    d = PerParticipantDecoder.fit_bundle(ws, granularity, fitting, calibration_fraction=calibration_fraction,
-                                         seed=seed, progress=log)
+    d = PerParticipantDecoder.fit_bundle(ws, granularity, fitting, member_decoder,
+                                         calibration_fraction=calibration_fraction, seed=seed, progress=log)
     return d.save(out, extra={"dataset": str(dataset), "task": task}).with_suffix("")
 
 
@@ -107,19 +108,23 @@ def main(argv: list[str] | None = None) -> int:
         generate_dataset(dataset, SyntheticConfig(), progress=True)
     artifact = a.decoder
     if not artifact and dec.get("decoder") == "per_participant":
-        from neuroloop_nodes.nodes.decoder_node import parse_decoder_params
+        from neuroloop_nodes.decoders.registry import parse_decoder_params
 
         opts = parse_decoder_params(str(dec.get("decoder_params", "")))
         fitting = str(opts.get("fitting", "calibrated"))
         fraction = float(opts.get("calibration_fraction", 0.3))
-        if fitting not in ("crossfit", "calibrated"):
-            print(f"[prepare] error: decoder_params 'fitting' must be crossfit or calibrated, got {fitting!r}",
-                  file=sys.stderr)
+        member = str(opts.get("member_decoder", "mlp"))
+        if fitting not in ("crossfit", "calibrated") or member not in ("mlp", "lda"):
+            print(f"[prepare] error: decoder_params 'fitting' must be crossfit or calibrated and 'member_decoder' "
+                  f"mlp or lda, got {fitting!r} and {member!r}", file=sys.stderr)
             return 2
-        artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_{fitting}{fraction:g}_per_participant")
+        # no dot in the name: artifact paths drop their suffix (decoders/registry.py artifact_paths)
+        tag = f"{fitting}{round(fraction * 100)}pct" if fitting == "calibrated" else fitting
+        artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_{tag}_{member}_per_participant")
         if not Path(artifact + ".joblib").exists():
             try:
-                train_per_participant(dataset, task, granularity, fitting, artifact, fraction, log=True)
+                train_per_participant(dataset, task, granularity, fitting, artifact, fraction, log=True,
+                                      member_decoder=member)
             except ValueError as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2

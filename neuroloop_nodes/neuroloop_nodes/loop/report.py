@@ -63,13 +63,18 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
                              gridspec_kw={"width_ratios": [1.7, 1][:panels]})
     ax = axes[0] if panels > 1 else axes
     if len(df):
-        ax.plot(df["env_steps"], df["success_rate"], marker="o", lw=1.5)
+        ax.plot(df["env_steps"], df["success_rate"], marker="o", lw=1.5, label="this run")
         if "injected_steps" in df and df["injected_steps"].max() > 0:
             first = df.loc[df["injected_steps"] > 0, "env_steps"].min()
             ax.axvline(first, color="grey", ls=":", lw=1, label="demonstrations injected")
-            ax.legend(loc="lower right", fontsize=8)
     cfg = info.get("config", {})
     aug = cfg.get("augmentation", {})
+    ref = COMMITTED_BASELINES.get(int(cfg.get("schedule", {}).get("every", 20)))
+    if ref is not None and len(df):  # the committed Baseline of this schedule, over this run's span
+        steps, succ = np.array([p for p in ref["curve"] if p[0] <= max(df["env_steps"].max(), 1)], float).T
+        ax.plot(steps, succ, ls="--", color="grey", lw=1.2, label=f"committed Baseline ({ref['label']})")
+    if len(df):
+        ax.legend(loc="upper left", fontsize=7)
     ax.set_title(f"{aug.get('condition', '?')} ({cfg.get('demos', {}).get('granularity', '?')}), "
                  f"seed {cfg.get('seed', '?')}", fontsize=10)
     ax.set_xlabel("env steps (injected included)")

@@ -23,12 +23,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import yaml
 from rclpy.node import Node
 
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC
+from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -57,27 +57,6 @@ class DecoderNodeConfig(ConfigSection):
             raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, got {self.granularity!r}")
         if self.seed < 0:
             raise ConfigError(f"parameter 'seed' must be >= 0, got {self.seed}")
-
-
-def parse_decoder_params(text: str) -> dict:
-    """``decoder_params``: "k=v,k=v" (values read as YAML scalars) or a YAML/JSON mapping "{k: v}"."""
-    text = text.strip()
-    if not text:
-        return {}
-    try:
-        if text.startswith("{"):
-            params = yaml.safe_load(text)
-        else:
-            pairs = [p.split("=", 1) for p in text.split(",") if p.strip()]
-            if any(len(p) != 2 for p in pairs):
-                raise ValueError("expected name=value pairs separated by commas")
-            params = {k.strip(): yaml.safe_load(v) for k, v in pairs}
-    except (yaml.YAMLError, ValueError) as exc:
-        raise ConfigError(f"parameter 'decoder_params' must be 'name=value,...' or a mapping '{{name: value}}', "
-                          f"got {text!r} ({exc})") from None
-    if not isinstance(params, dict):
-        raise ConfigError(f"parameter 'decoder_params' must be a mapping, got {text!r}")
-    return params
 
 
 class DecoderNode(Node):
