@@ -39,7 +39,7 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 110000            # env steps, the 16,200 injected ones included
+    total_steps: 130000            # env steps, the 16,200 injected ones included
     schedule.every: 4
     torch_threads: 1
     augmentation.condition: q_augmentation

@@ -17,7 +17,9 @@ def ws(small_dataset):
 
 @pytest.fixture(scope="module")
 def bundle(ws):
-    return PerParticipantDecoder.fit_bundle(ws, "binary", "calibrated", calibration_fraction=0.3)
+    # LDA members fit in milliseconds; the routing does not depend on the member kind (the ROS loop
+    # test runs the default MLP bundle in the real decoder node)
+    return PerParticipantDecoder.fit_bundle(ws, "binary", "calibrated", "lda", calibration_fraction=0.3)
 
 
 def test_each_member_was_trained_without_the_windows_it_decodes(ws, bundle):
@@ -50,8 +52,11 @@ def test_decode_windows_routes_each_window_and_keeps_the_order(ws, bundle):
         np.testing.assert_allclose(got[2][j], want[2][0], rtol=1e-6)
 
 
-def test_crossfit_bundle_has_no_calibration_part(ws):
-    b = PerParticipantDecoder.fit_bundle(ws, "binary", "crossfit")
+def test_crossfit_bundle_has_no_calibration_part(ws, small_dataset):
+    # built as the decoder node does when given a dataset instead of an artifact
+    b = build("per_participant", "binary", params={"fitting": "crossfit", "member_decoder": "lda"},
+              train_dataset=str(small_dataset[0]))
+    assert b.everyone.name == "lda"
     for p, m in b.members.items():
         assert m.early is None and p not in m.model.trained_on and not m.cal_end
 
@@ -68,6 +73,12 @@ def test_artifact_round_trip_and_errors(ws, bundle, tmp_path):
     (tmp_path / "bundle.json").write_text(meta.replace('"calibrated"', '"leaky"', 1))
     with pytest.raises(ArtifactError, match="field 'fitting'"):
         load_artifact(base)
+    from neuroloop_nodes.configbase import ConfigError
+
+    with pytest.raises(ConfigError, match="parameter 'artifact' is empty"):
+        build("per_participant", "binary")
+    with pytest.raises(ConfigError, match="not \\['threshold'\\]"):
+        build("per_participant", "binary", params={"threshold": 1}, train_dataset="x")
     with pytest.raises(ValueError, match="at least 2 participants"):
         PerParticipantDecoder.fit_bundle(ws.subset(ws.participant == ws.participant[0]), "binary")
     with pytest.raises(ValueError, match="fitting must be one of"):

@@ -15,6 +15,7 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 HERE = Path(__file__).resolve().parent
@@ -271,14 +272,19 @@ def write_utd(curves: list) -> None:
             never = pd.isna(g[f"{what}_{lvl}"]).to_numpy()
             end = (g["last_step"] if what == "steps_to" else g["last_wall_s"]).to_numpy(float) / scale
             ax.scatter((x * jitter)[never], end[never], color=colours[cond], marker="^", s=18, alpha=0.5)
-            med = g.groupby("updates_per_env_step")[f"{what}_{lvl}"].median()
-            ax.plot(med.index, med.to_numpy(float, na_value=float("nan")) / scale, color=colours[cond],
+            # median with "not reached" counted as later than any reached value (censored): drawn
+            # only where at least half the seeds reached the level
+            med = g.groupby("updates_per_env_step")[f"{what}_{lvl}"].apply(
+                lambda v: np.median(v.astype("Float64").to_numpy(float, na_value=np.inf)))
+            med = med.replace(np.inf, np.nan)
+            ax.plot(med.index, med.to_numpy(float) / scale, color=colours[cond], marker="",
                     lw=1, ls="-" if lvl == 0.9 else ":")
         ax.set_xscale("log")
         ax.set_xlabel("gradient steps per env step (paper 0.01)")
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
-    axes[0].set_title("env steps to 0.5 (open) and 0.9 (filled); ^ = not reached by then", fontsize=9)
+    axes[0].set_title("env steps to 0.5 (open) and 0.9 (filled); ^ = not reached by then;\n"
+                      "lines: median over seeds where at least half reached it", fontsize=9)
     axes[1].set_title("wall time to 0.5 / 0.9, each run on one core of this 2-core Xeon", fontsize=9)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
