@@ -115,7 +115,7 @@ def write_params(out: Path, ds: Path, art: Path) -> Path:
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["/**"]["ros__parameters"]["granularity"] = "ternary"
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001")
-    params["decoder"]["ros__parameters"].update(artifact=str(art))
+    params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(art))
     params["learner"]["ros__parameters"].update({
         "run_dir": str(out / "run"), "resume": True, "total_steps": 10**9, "eval.every_steps": 5000,
         "eval.n_episodes": 5, "checkpoint_period_s": 5.0, "replay.capacity": 200_000, "log_feedback": True})
