@@ -216,6 +216,23 @@ def test_bf16_without_amx_warns_with_the_reason(monkeypatch):
         make(precision="bf16")  # an AMX CPU: no warning
 
 
+def test_a_bf16_update_learns_like_fp32():
+    """The bf16 autocast path on any CPU (emulated where not native): same loss direction as fp32."""
+    import warnings as w
+
+    with w.catch_warnings():
+        w.simplefilter("ignore", RuntimeWarning)  # "emulated" on CPUs without AMX / AVX512-BF16
+        a, b = make(precision="fp32"), make(precision="bf16")
+    b.critic.load_state_dict(a.critic.state_dict())
+    b.actor.load_state_dict(a.actor.state_dict())
+    data = batch([-1.0, -1.0, 0.0, -1.0])
+    first_a, first_b = a.update(data)[0], b.update(data)[0]
+    np.testing.assert_allclose(first_b, first_a, rtol=0.05, atol=0.05)  # bf16 keeps ~3 significant digits
+    for _ in range(30):
+        last_a, last_b = a.update(data)[0], b.update(data)[0]
+    assert np.all(np.isfinite(last_b)) and last_b.mean() < first_b.mean() and last_a.mean() < first_a.mean()
+
+
 def test_auto_precision_follows_the_cpu(monkeypatch):
     monkeypatch.setattr(cpu, "torch_capability", lambda: "AVX2")
     with warnings.catch_warnings():
