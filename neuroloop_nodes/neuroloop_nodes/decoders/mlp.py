@@ -87,6 +87,24 @@ def _balance(X, y, groups, rng):
     return X[idx], y[idx], (groups[idx] if groups is not None else None)
 
 
+def read_checked_meta(path: str | Path, feature_spec: FeatureSpec | None = None) -> tuple[Path, Path, dict]:
+    """(<base>.json, <base>.joblib, metadata) of an artifact whose files exist and whose features
+    are ``feature_spec``'s (default: ours); ArtifactError names the file and field otherwise."""
+    path = Path(path).with_suffix("")
+    meta_path, model_path = path.with_suffix(".json"), path.with_suffix(".joblib")
+    for p in (meta_path, model_path):
+        if not p.exists():
+            raise ArtifactError(f"decoder artifact file missing: {p}")
+    meta = json.loads(meta_path.read_text())
+    expect = feature_spec or DEFAULT_SPEC
+    got = meta.get("feature_spec_id")
+    if got != expect.spec_id:
+        raise ArtifactError(
+            f"{meta_path}: field 'feature_spec_id' is {got!r} but this build computes features "
+            f"{expect.spec_id!r} ({expect.to_dict()}); retrain the decoder for this feature spec")
+    return meta_path, model_path, meta
+
+
 @register("mlp")
 class MLPDecoder:
     """An MLP decoder for one granularity; ``decode`` works one window at a time."""
@@ -270,18 +288,7 @@ class MLPDecoder:
     @classmethod
     def load(cls, path: str | Path, feature_spec: FeatureSpec | None = None) -> "MLPDecoder":
         """Load an artifact; refuse it if its feature spec differs from ``feature_spec`` (default: ours)."""
-        path = Path(path).with_suffix("")
-        meta_path, model_path = path.with_suffix(".json"), path.with_suffix(".joblib")
-        for p in (meta_path, model_path):
-            if not p.exists():
-                raise ArtifactError(f"decoder artifact file missing: {p}")
-        meta = json.loads(meta_path.read_text())
-        expect = feature_spec or DEFAULT_SPEC
-        got = meta.get("feature_spec_id")
-        if got != expect.spec_id:
-            raise ArtifactError(
-                f"{meta_path}: field 'feature_spec_id' is {got!r} but this build computes features "
-                f"{expect.spec_id!r} ({expect.to_dict()}); retrain the decoder for this feature spec")
+        meta_path, model_path, meta = read_checked_meta(path, feature_spec)
         if meta.get("versions", {}).get("scikit-learn") != sklearn.__version__:
             warnings.warn(f"{meta_path}: trained with scikit-learn {meta.get('versions', {}).get('scikit-learn')}, "
                           f"running {sklearn.__version__}", stacklevel=2)

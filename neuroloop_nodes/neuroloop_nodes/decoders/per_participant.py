@@ -83,15 +83,7 @@ class PerParticipantDecoder:
         (``<participant>_<condition>``), starting at fNIRS time start_times[i]."""
         x = np.asarray(x)
         n = len(x)
-        route = []  # the model for each window
-        for p, s, t in zip(participants, sessions, start_times):
-            m = self.members.get(str(p))
-            if m is None:
-                route.append(self._any)
-            elif m.early is not None and t <= m.cal_end.get(str(s), -np.inf):
-                route.append(m.early)
-            else:
-                route.append(m.model)
+        route = [self.model_for(p, s, t) for p, s, t in zip(participants, sessions, start_times)]
         out = None
         for model in {id(r): r for r in route}.values():
             idx = np.flatnonzero([r is model for r in route])
@@ -146,6 +138,26 @@ class PerParticipantDecoder:
             members[pid] = Member(cal, cross, dict(sp.cal_end))
         return cls(g, fitting, members, everyone, calibration_fraction)
 
+    @classmethod
+    def train_from_dataset(cls, dataset: str, task: str, granularity: str, params: dict) -> "PerParticipantDecoder":
+        """What the decoder node's ``train_dataset`` does (decoders/registry.py build); ConfigError
+        names the parameter."""
+        from neuroloop_nodes.configbase import ConfigError
+        from neuroloop_nodes.data.loader import load_dataset
+        from neuroloop_nodes.decoders.evaluation import dataset_windows
+
+        unknown = set(params) - {"fitting", "member_decoder", "calibration_fraction"}
+        if unknown:
+            raise ConfigError(f"parameter 'decoder_params': decoder 'per_participant' takes fitting, member_decoder "
+                              f"and calibration_fraction, not {sorted(unknown)}")
+        try:
+            ws = dataset_windows(load_dataset(dataset, task), stride=5)
+            return cls.fit_bundle(ws, granularity, str(params.get("fitting", "calibrated")),
+                                  str(params.get("member_decoder", "mlp")),
+                                  calibration_fraction=float(params.get("calibration_fraction", 0.3)))
+        except (FileNotFoundError, ValueError) as exc:
+            raise ConfigError(f"parameter 'train_dataset' / 'decoder_params': {exc}") from None
+
     # ------------------------------------------------------------------ artifacts
     def save(self, path: str | Path, extra: dict | None = None) -> Path:
         """<path>.joblib (the models) and <path>.json (what they are, for people and the loader)."""
@@ -173,19 +185,9 @@ class PerParticipantDecoder:
 
     @classmethod
     def load(cls, path: str | Path, feature_spec=None) -> "PerParticipantDecoder":
-        from neuroloop_nodes.data.features import DEFAULT_SPEC
-        from neuroloop_nodes.decoders.mlp import ArtifactError
+        from neuroloop_nodes.decoders.mlp import ArtifactError, read_checked_meta
 
-        path = Path(path).with_suffix("")
-        meta_path, model_path = path.with_suffix(".json"), path.with_suffix(".joblib")
-        for p in (meta_path, model_path):
-            if not p.exists():
-                raise ArtifactError(f"decoder artifact file missing: {p}")
-        meta = json.loads(meta_path.read_text())
-        expect = feature_spec or DEFAULT_SPEC
-        if meta.get("feature_spec_id") != expect.spec_id:
-            raise ArtifactError(f"{meta_path}: field 'feature_spec_id' is {meta.get('feature_spec_id')!r} but this "
-                                f"build computes features {expect.spec_id!r}; retrain the decoder")
+        meta_path, model_path, meta = read_checked_meta(path, feature_spec)
         if meta.get("fitting") not in FITTINGS:
             raise ArtifactError(f"{meta_path}: field 'fitting' must be one of {list(FITTINGS)}, got {meta.get('fitting')!r}")
         blob = joblib.load(model_path)

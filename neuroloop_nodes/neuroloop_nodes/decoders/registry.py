@@ -202,26 +202,13 @@ def build(name: str, granularity: str, artifact: str = "", params: dict | None =
             raise ConfigError(f"parameter 'artifact': {exc}") from None
     factory = _REGISTRY[name]
     kwargs = dict(params or {})
-    if name == "per_participant":  # a bundle is fitted from windows with their sessions, not (X, y)
+    if hasattr(factory, "train_from_dataset"):  # fitted from a dataset's sessions, not from (X, y)
         if not train_dataset:
-            raise ConfigError("parameter 'artifact' is empty, and decoder 'per_participant' must be trained: give "
-                              "the bundle ./nl up's prepare step made (data/decoders/*_per_participant) or "
-                              "parameter 'train_dataset'")
-        from neuroloop_nodes.data.loader import load_dataset
-        from neuroloop_nodes.decoders.evaluation import dataset_windows
-
-        unknown = set(kwargs) - {"fitting", "member_decoder", "calibration_fraction"}
-        if unknown:
-            raise ConfigError(f"parameter 'decoder_params': decoder 'per_participant' takes fitting, member_decoder "
-                              f"and calibration_fraction, not {sorted(unknown)}")
-        log(f"training decoder 'per_participant' ({granularity}, {kwargs}) on {train_dataset} ({train_task})")
-        try:
-            ws = dataset_windows(load_dataset(train_dataset, train_task), stride=5)
-            return factory.fit_bundle(ws, granularity, str(kwargs.get("fitting", "calibrated")),
-                                      str(kwargs.get("member_decoder", "mlp")),
-                                      calibration_fraction=float(kwargs.get("calibration_fraction", 0.3)))
-        except (FileNotFoundError, ValueError) as exc:
-            raise ConfigError(f"parameter 'train_dataset' / 'decoder_params': {exc}") from None
+            raise ConfigError(f"parameter 'artifact' is empty, and decoder {name!r} must be trained: give "
+                              f"its artifact (for per_participant the bundle ./nl up's prepare step made, "
+                              f"data/decoders/*_per_participant) or parameter 'train_dataset'")
+        log(f"training decoder {name!r} ({granularity}, {kwargs}) on {train_dataset} ({train_task})")
+        return factory.train_from_dataset(train_dataset, train_task, granularity, kwargs)
     if kwargs and hasattr(factory, "config_class"):  # built-ins take their settings as one typed config
         try:
             kwargs = {"config": factory.config_class.from_dict(kwargs, where="decoder_params")}
