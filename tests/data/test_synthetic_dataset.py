@@ -67,7 +67,9 @@ def test_demonstrations_match_definitions(small_dataset):
         assert np.all(e.labels["binary"] == int(failed)), e.episode_id  # episode stamping: every step
         if failed:
             failed_sums.append(dev.sum())
-            assert np.all(e.labels["ternary"] == (2 if dev.sum() >= thr else 1)), (e.episode_id, dev.sum(), thr)
+            if abs(dev.sum() - thr) > 1e-5 * thr:  # the median episode itself sits on the threshold, and the
+                # pickle stores float32 actions: its recomputed sum may land a hair below it
+                assert np.all(e.labels["ternary"] == (2 if dev.sum() >= thr else 1)), (e.episode_id, dev.sum(), thr)
         else:
             assert np.all(e.labels["ternary"] == 0)
         assert 0.0 <= e.labels["continuous"].min() and e.labels["continuous"].max() <= 1.0
@@ -119,3 +121,50 @@ def test_config_is_strict():
         SyntheticConfig.from_dict({"label_strenght": 1.0})
     with pytest.raises(ConfigError):
         SyntheticConfig(label_strength=-1.0)
+
+
+def test_mixed_passive_policy_mixes_within_episodes(tmp_path):
+    """The default passive robot follows the paper's description: every episode mixes near-optimal and
+    forced suboptimal steps, about half each overall, and outcomes are not two populations."""
+    from neuroloop_nodes.data.synthetic import generate_dataset
+    from neuroloop_nodes.sim.expert import action_deviations
+
+    assert SyntheticConfig().passive_policy == "mixed"
+    meta = generate_dataset(tmp_path, SyntheticConfig.small(n_active=0, n_passive=2, passive_policy="mixed", seed=5))
+    assert meta["config"]["passive_policy"] == "mixed"
+    eps = load_demonstrations(tmp_path, "passive")
+    shares, mixed = [], 0
+    for e in eps:
+        dev = action_deviations(e.actions, e.obs[:-1], e.desired_goal)
+        bad = dev > 0.3  # a forced step is pulled >= 40 % towards a wrong direction; clean steps are ~0.1
+        shares.append(bad.mean())
+        mixed += bool(bad.any() and (~bad).any())
+    assert mixed >= 0.8 * len(eps), (mixed, len(eps))
+    assert 0.3 < np.mean(shares) < 0.7, np.mean(shares)
+    assert np.std(shares) > 0.1  # the slow level moves the share between episodes
+    failed = [int(e.labels["binary"][0]) for e in eps]
+    assert 0 < np.mean(failed) < 1
+
+
+def test_generator_presets_and_errors():
+    v1 = SyntheticConfig.v1()
+    assert (v1.passive_policy, v1.error_drive, v1.session_minutes_max) == ("bimodal", 0.0, 3.0)
+    assert SyntheticConfig.v1(seed=4).seed == 4
+    with pytest.raises(ConfigError, match="passive_policy"):
+        SyntheticConfig(passive_policy="half")
+    with pytest.raises(ConfigError, match="suboptimal_share"):
+        SyntheticConfig(suboptimal_share=1.0)
+    with pytest.raises(ConfigError, match="error_drive"):
+        SyntheticConfig(error_drive=1.5)
+
+
+def test_generate_cli_rejects_unknown_setting(tmp_path, capsys):
+    from neuroloop_nodes.decoders.cli import main
+
+    assert main(["generate", str(tmp_path / "d"), "--set", "suboptimal_shar=0.4"]) == 2
+    err = capsys.readouterr().err
+    assert "suboptimal_shar" in err and "suboptimal_share" in err
+    assert not (tmp_path / "d").exists()  # nothing written
+    assert main(["generate", str(tmp_path / "d"), "--set", "suboptimal_share=2"]) == 2
+    assert "suboptimal_share must be in (0, 1), got 2" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()

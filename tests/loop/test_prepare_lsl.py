@@ -88,3 +88,47 @@ def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path):
     overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=in_sample"}}}))
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
                     "--work", str(tmp_path / "work"), "--out", str(out)]) == 2
+
+
+def test_an_old_default_dataset_is_kept_aside_and_caches_follow_the_contents(small_dataset, tmp_path, monkeypatch):
+    """A default dataset made by an older generator configuration is moved aside (not deleted) and the
+    current default is generated; decoders are cached under the dataset's contents, so the new data
+    never reuses the old data's decoder."""
+    import json
+    import shutil
+
+    import neuroloop_nodes.data.synthetic as synthetic
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, dataset_fingerprint
+
+    work = tmp_path / "work"
+    old = work / "synthetic"
+    shutil.copytree(small_dataset[0], old)
+    marker = json.loads((old / SYNTHETIC_MARKER).read_text())
+    marker["config"] = synthetic.SyntheticConfig.v1().to_dict()
+    (old / SYNTHETIC_MARKER).write_text(json.dumps(marker))
+    old_fp = dataset_fingerprint(old)
+    made = []
+
+    def fake_generate(out, cfg, progress=False):  # the small set stands in for a few minutes of generation
+        shutil.copytree(small_dataset[0], out)
+        m = json.loads((Path(out) / SYNTHETIC_MARKER).read_text())
+        m["config"] = cfg.to_dict()
+        (Path(out) / SYNTHETIC_MARKER).write_text(json.dumps(m))
+        made.append(cfg)
+
+    monkeypatch.setattr(synthetic, "generate_dataset", fake_generate)
+    overlay = tmp_path / "lda.yaml"
+    overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=crossfit,member_decoder=lda"}}}))
+    out = tmp_path / "params.yaml"
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
+                    "--out", str(out)]) == 0
+    assert made == [synthetic.SyntheticConfig()]
+    assert (work / f"synthetic.old-{old_fp}" / SYNTHETIC_MARKER).is_file()  # kept, not deleted
+    new_fp = dataset_fingerprint(old)
+    assert new_fp != old_fp
+    artifact = yaml.safe_load(out.read_text())["decoder"]["ros__parameters"]["artifact"]
+    assert f"synthetic-{new_fp[:8]}_" in Path(artifact).name
+    # the current default is left alone on the next run
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
+                    "--out", str(out)]) == 0
+    assert len(made) == 1 and len(list(work.glob("synthetic.old-*"))) == 1

@@ -1,6 +1,8 @@
 """Summarise the evaluate runs of this folder (lopo_<decoder>_<normaliser>.json) as one table.
 
-    .venv/bin/python docs/results/decoders/make.py     # prints summary.csv's rows as markdown
+    .venv/bin/python docs/results/decoders/make.py [FOLDER]   # prints FOLDER/summary.csv's rows as markdown
+
+FOLDER: this folder (generator v2, the default data) or v1/ (the generator before 2026-12-17).
 
 Each JSON is written by
     ./nl decoders evaluate data/synthetic --task passive [--decoder lda] [--normaliser session_causal] --json FILE
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -18,8 +21,9 @@ HERE = Path(__file__).resolve().parent
 
 
 def main() -> None:
+    here = Path(sys.argv[1]).resolve() if len(sys.argv) > 1 else HERE
     rows = []
-    for f in sorted(HERE.glob("lopo_*.json")):
+    for f in sorted(here.glob("lopo_*.json")):
         m = re.fullmatch(r"lopo_(?:(mlp|lda)_)?(none|session_causal)", f.stem)
         if not m:
             continue
@@ -35,7 +39,7 @@ def main() -> None:
                     row[f"{g}_balacc"] = round(r["pooled"]["balanced_accuracy"], 3)
             rows.append(row)
     t = pd.DataFrame(rows).sort_values(["fitting", "decoder", "normaliser"])
-    t.to_csv(HERE / "summary.csv", index=False)
+    t.to_csv(here / "summary.csv", index=False)
     cols = list(t.columns)
     print("| " + " | ".join(cols) + " |\n|" + " --- |" * len(cols))
     for r in t.itertuples(index=False):

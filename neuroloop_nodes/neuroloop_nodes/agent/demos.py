@@ -9,7 +9,7 @@
                       labels and a *synthetic* noisy feedback (for tests and
                       smoke runs only; not a decoder's output).
 With ``demos.cache_file`` set, decoded demonstrations are cached in a pickle
-keyed by (dataset, task, granularity, noise_tau, fitting, normaliser, decoder, seed) and reused by later
+keyed by (dataset path and contents, task, granularity, noise_tau, fitting, normaliser, decoder, seed) and reused by later
 runs (decoding cross-fits one MLP per participant).
 """
 
@@ -89,8 +89,11 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         return expert_demonstrations(demo_cfg.n_expert_episodes, demo_cfg.granularity, seed, env_id, max_episode_steps)
     if not demo_cfg.dataset_dir:
         raise ValueError("demos.source = dataset needs demos.dataset_dir")
+    from neuroloop_nodes.data.loader import dataset_fingerprint
+
     key = {"dataset_dir": str(Path(demo_cfg.dataset_dir).resolve()), "task": demo_cfg.task,
-           "granularity": demo_cfg.granularity, "noise_tau": demo_cfg.noise_tau, "seed": seed}
+           "granularity": demo_cfg.granularity, "noise_tau": demo_cfg.noise_tau, "seed": seed,
+           "dataset": dataset_fingerprint(demo_cfg.dataset_dir)}  # a regenerated dataset is not the cached one
     if demo_cfg.fitting != "crossfit":  # old caches (crossfit) keep their key
         key["fitting"] = demo_cfg.fitting
     if demo_cfg.normaliser != "none":

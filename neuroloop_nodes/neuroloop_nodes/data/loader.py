@@ -46,6 +46,23 @@ _LABELED_RE = re.compile(r"^(\d{3})_([A-Z]{2})_LabeledData(.*)\.csv$")
 _TASK_RE = re.compile(r"^(\d{3})_([A-Z]{2})_(\d{6})(.*)\.pickle$")
 
 
+def dataset_fingerprint(dataset_dir: str | Path) -> str:
+    """A short id of a dataset's contents, for cache keys: a regenerated or edited dataset at the same
+    path must not reuse what was decoded or trained from the old one. Hashes the synthetic marker (its
+    generator configuration and seed) and every data file's relative path and size; reading every byte
+    of a real dataset on each run would cost more than the caches save."""
+    import hashlib
+
+    root = Path(dataset_dir)
+    h = hashlib.sha256()
+    marker = root / SYNTHETIC_MARKER
+    if marker.is_file():
+        h.update(marker.read_bytes())
+    for f in sorted(p for p in root.rglob("*") if p.is_file() and p.suffix in (".csv", ".pickle", ".pkl")):
+        h.update(f"{f.relative_to(root).as_posix()}:{f.stat().st_size}\n".encode())
+    return h.hexdigest()[:12]
+
+
 def parse_filtered_name(name: str) -> tuple[str, str, str] | None:
     """(pid, condition, suffix) of a FilteredData file name in either spelling, or None.
 

@@ -1,6 +1,6 @@
 """Command line: generate a synthetic dataset, train and evaluate decoders.
 
-    python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--label-strength X] [--seed N]
+    python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--preset v1] [--set KEY=VALUE] [--label-strength X] [--seed N]
     python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
         [--fitting in_sample crossfit calibrated]   (lopo: one table per fitting mode, per participant)
     python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
@@ -34,7 +34,23 @@ def _cmd_generate(a) -> int:
     kw["seed"] = a.seed
     if a.stamping:
         kw["stamping"] = a.stamping
-    cfg = SyntheticConfig.small(**kw) if a.small else SyntheticConfig(**kw)
+    for item in a.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or key not in SyntheticConfig.__dataclass_fields__:
+            print(f"error: --set {item!r}: expected KEY=VALUE with KEY one of "
+                  f"{sorted(SyntheticConfig.__dataclass_fields__)}", file=sys.stderr)
+            return 2
+        import yaml
+
+        kw[key] = yaml.safe_load(value)  # numbers and words as YAML reads them
+    base = SyntheticConfig.small() if a.small else (SyntheticConfig.v1() if a.preset == "v1" else SyntheticConfig())
+    from neuroloop_nodes.configbase import ConfigError
+
+    try:
+        cfg = SyntheticConfig.from_dict({**base.to_dict(), **kw}, where="generate --set")
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     meta = generate_dataset(a.out, cfg, progress=not a.quiet)
     print(f"wrote SYNTHETIC dataset to {a.out}: {cfg.n_passive} passive + {cfg.n_active} active sessions, "
           f"{meta['env_steps']} env steps in {meta['total_seconds']:.1f} s "
@@ -235,6 +251,10 @@ def build_parser() -> argparse.ArgumentParser:
     gp.add_argument("--label-strength", type=float, default=None)
     gp.add_argument("--stamping", choices=["episode", "from_peak"], default=None)
     gp.add_argument("--seed", type=int, default=0)
+    gp.add_argument("--preset", choices=["default", "v1"], default="default",
+                    help="v1: the generator before the mixed passive policy (early committed results)")
+    gp.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="any SyntheticConfig field, e.g. --set suboptimal_share=0.4 (repeatable)")
     gp.set_defaults(func=_cmd_generate)
     ip = sub.add_parser("inspect", help="what a decoder artifact holds and whether it loads")
     ip.add_argument("artifact", help="artifact path (with or without .joblib/.json)")

@@ -16,6 +16,7 @@ Prints the parameters file's path (the launcher's params_file argument).
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -98,14 +99,23 @@ def main(argv: list[str] | None = None) -> int:
     granularity = dec.get("granularity", loop_wide.get("granularity", "ternary"))
     work = Path(a.work)
     dataset = Path(a.dataset) if a.dataset else work / "synthetic"
-    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, dataset_fingerprint
 
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    if not a.dataset and (dataset / SYNTHETIC_MARKER).exists():
+        made_with = json.loads((dataset / SYNTHETIC_MARKER).read_text()).get("config")
+        if made_with != SyntheticConfig().to_dict():  # an older generator's default: keep it, make the new one
+            old = dataset.with_name(f"{dataset.name}.old-{dataset_fingerprint(dataset)}")
+            print(f"[prepare] {dataset} was generated with another configuration than today's default; "
+                  f"moved it to {old}", file=sys.stderr, flush=True)
+            dataset.rename(old)
     if not a.dataset and not (dataset / SYNTHETIC_MARKER).exists():
-        from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-
         print(f"[prepare] generating the default SYNTHETIC dataset in {dataset} (15 passive + 13 active "
-              f"participants, 2-3 min each; about a minute, once)", file=sys.stderr, flush=True)
+              f"participants, 3-5 min each; a few minutes, once)", file=sys.stderr, flush=True)
         generate_dataset(dataset, SyntheticConfig(), progress=True)
+    # decoders are cached per dataset contents, not only its name
+    data_tag = f"{dataset.name}-{dataset_fingerprint(dataset)[:8]}"
     artifact = a.decoder
     if not artifact and dec.get("decoder") == "per_participant":
         from neuroloop_nodes.decoders.registry import parse_decoder_params
@@ -120,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         # no dot in the name: artifact paths drop their suffix (decoders/registry.py artifact_paths)
         tag = f"{fitting}{round(fraction * 100)}pct" if fitting == "calibrated" else fitting
-        artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_{tag}_{member}_per_participant")
+        artifact = str(work / "decoders" / f"{data_tag}_{task}_{granularity}_{tag}_{member}_per_participant")
         if not Path(artifact + ".joblib").exists():
             try:
                 train_per_participant(dataset, task, granularity, fitting, artifact, fraction, log=True,
@@ -131,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     if not artifact:
         replayed = [p.strip().zfill(3) for p in str(replay.get("participants", "all")).split(",")]
         # cached per dataset, task, granularity and held-out participants
-        artifact = str(work / "decoders" / f"{dataset.name}_{task}_{granularity}_without_{'-'.join(replayed)}")
+        artifact = str(work / "decoders" / f"{data_tag}_{task}_{granularity}_without_{'-'.join(replayed)}")
         if not Path(artifact + ".joblib").exists():
             held = set(replayed) if replayed != ["all"] else set()
             try:
