@@ -18,6 +18,10 @@ def test_baseline_comparison_interpolates_the_committed_curve():
     line = baseline_comparison([_row(130000, 0.7)], schedule_every=4)
     assert "Baseline 0.52" in line and "every 4 episodes" in line and "0.70 here" in line
     assert "no committed Baseline" in baseline_comparison([_row(1000, 0.0)], schedule_every=7)
+    # another demonstration set (here: none injected) is not compared with the default set's Baseline
+    other = {**_row(130000, 0.7), "injected_steps": 0}
+    assert "no committed Baseline" in baseline_comparison([other], schedule_every=4) and "0 injected" in \
+        baseline_comparison([other], schedule_every=4)
 
 
 def test_summary_reports_balanced_accuracy(tmp_path):

@@ -11,29 +11,41 @@ from pathlib import Path
 #    it first reaches 0.1 at 440k (the reference implementation's Baseline at 380k);
 #  - every 4 (./nl up's): the mean of seeds 1-3, runs ref-baseline-every4-s{1,2,3}
 #    (docs/results/effect/schedule_every4.csv), every 10k up to 150k where all three ran.
+# Keyed by (schedule.every, injected demonstration steps). The injected count tells which default
+# synthetic set a run used: generator v1's 324 passive episodes (16,200 steps; every result committed
+# before 2026-12-17) or v2's 519 (25,950 steps; the default since). Another count: no comparison.
+V1_STEPS, V2_STEPS = 16200, 25950
 COMMITTED_BASELINES = {
-    20: dict(label="paper schedule, seed 1", first_0_5="not by 500k",
-             curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
-                    (300000, 0.0), (350000, 0.0), (400000, 0.0), (450000, 0.08), (500000, 0.12))),
-    4: dict(label="10 gradient steps every 4 episodes, mean of 3 seeds", first_0_5="110k-130k",
-            curve=((0, 0.0), (60000, 0.0), (70000, 0.03), (80000, 0.07), (90000, 0.05), (100000, 0.28),
-                   (110000, 0.43), (120000, 0.48), (130000, 0.52), (140000, 0.68), (150000, 0.71))),
+    (20, V1_STEPS): dict(label="generator-v1 data, paper schedule, seed 1", first_0_5="not by 500k",
+                         curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
+                                (300000, 0.0), (350000, 0.0), (400000, 0.0), (450000, 0.08), (500000, 0.12))),
+    (4, V1_STEPS): dict(label="generator-v1 data, 10 gradient steps every 4 episodes, mean of 3 seeds",
+                        first_0_5="110k-130k",
+                        curve=((0, 0.0), (60000, 0.0), (70000, 0.03), (80000, 0.07), (90000, 0.05), (100000, 0.28),
+                               (110000, 0.43), (120000, 0.48), (130000, 0.52), (140000, 0.68), (150000, 0.71))),
 }
-COMMITTED_BASELINE = COMMITTED_BASELINES[20]["curve"]  # the paper schedule's
+COMMITTED_BASELINE = COMMITTED_BASELINES[(20, V1_STEPS)]["curve"]  # the paper schedule's
+
+
+def committed_baseline(schedule_every: int, injected_steps: int) -> dict | None:
+    return COMMITTED_BASELINES.get((int(schedule_every), int(injected_steps)))
 
 
 def baseline_comparison(rows: list[dict], schedule_every: int = 20) -> str:
-    """One line: this run's last evaluation against the committed Baseline of its schedule at the same env steps."""
+    """One line: this run's last evaluation against the committed Baseline of its schedule and data at the
+    same env steps."""
     import numpy as np
 
     if not rows:
         return "- no evaluation yet, nothing to compare with the committed Baseline"
-    ref = COMMITTED_BASELINES.get(int(schedule_every))
-    if ref is None:
-        return (f"- no committed Baseline for 10 gradient steps every {schedule_every} episodes (committed: every "
-                f"{', '.join(str(k) for k in sorted(COMMITTED_BASELINES))}); this run ends at "
-                f"{int(rows[-1]['env_steps'])} env steps with {rows[-1]['success_rate']:.2f}")
     last = rows[-1]
+    injected = int(max(r.get("injected_steps", 0) for r in rows))
+    ref = committed_baseline(schedule_every, injected)
+    if ref is None:
+        have = ", ".join(f"every {e} on {n:,} injected steps" for e, n in sorted(COMMITTED_BASELINES))
+        return (f"- no committed Baseline for 10 gradient steps every {schedule_every} episodes with {injected:,} "
+                f"injected demonstration steps (committed: {have}); this run ends at "
+                f"{int(last['env_steps'])} env steps with {last['success_rate']:.2f}")
     steps, succ = np.array(ref["curve"], float).T
     at = float(last["env_steps"])
     if at > steps[-1]:
@@ -69,7 +81,8 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
             ax.axvline(first, color="grey", ls=":", lw=1, label="demonstrations injected")
     cfg = info.get("config", {})
     aug = cfg.get("augmentation", {})
-    ref = COMMITTED_BASELINES.get(int(cfg.get("schedule", {}).get("every", 20)))
+    ref = committed_baseline(int(cfg.get("schedule", {}).get("every", 20)),
+                             int(df["injected_steps"].max()) if len(df) and "injected_steps" in df else 0)
     if ref is not None and len(df):  # the committed Baseline of this schedule, over this run's span
         steps, succ = np.array([p for p in ref["curve"] if p[0] <= max(df["env_steps"].max(), 1)], float).T
         ax.plot(steps, succ, ls="--", color="grey", lw=1.2, label=f"committed Baseline ({ref['label']})")
@@ -128,7 +141,7 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
              *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
              baseline_comparison(rows, int(cfg.get("schedule", {}).get("every", 20))), "",
-             "At the paper's schedule (10 gradient steps every 20 episodes) pick-and-place needs a few hundred "
+             "On the generator-v1 data, at the paper's schedule (10 gradient steps every 20 episodes) pick-and-place needs a few hundred "
              "thousand env steps before evaluation success rises; at 10 every 4 episodes Baseline reaches 0.5 at "
              "110k-130k and decoded Q-Augmentation at 90k-110k (docs/results/effect).", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
