@@ -17,7 +17,7 @@ fnirs_replay:
   ros__parameters:
     source: dataset
     dataset_dir: ""            # filled in by ./nl up
-    participants: all          # replayed: every participant's demonstrations (324 episodes in the default set)
+    participants: all          # replayed: every participant's demonstrations (519 episodes in the default set)
     rate_factor: 100.0         # 100x the recorded pace
     simulated_participant: true
     participant: "001"
@@ -39,7 +39,7 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 130000            # env steps, the 16,200 injected ones included
+    total_steps: 130000            # env steps, the 25,950 injected ones included
     schedule.every: 4
     torch_threads: 1
     augmentation.condition: q_augmentation

@@ -30,3 +30,10 @@ def test_summary_reports_balanced_accuracy(tmp_path):
     md = write_summary(tmp_path, [_row(0, 0.0), _row(20000, 0.1)], {"config": {}}, decoded, "binary").read_text()
     assert "accuracy 0.90, balanced accuracy 0.50" in md
     assert "committed Baseline" in md
+
+
+def test_the_default_set_of_each_generator_gets_its_own_baseline():
+    v2 = {**_row(100000, 0.5), "injected_steps": 25950}
+    line = baseline_comparison([v2], schedule_every=4)
+    assert "generator v2" in line and "Baseline 0.60" in line
+    assert "generator-v1" in baseline_comparison([_row(100000, 0.5)], schedule_every=4)

@@ -49,7 +49,12 @@ VARIANTS = {
     "ref-none": ("none", "pure online, no demonstrations"),
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
     "ours-baseline": ("baseline", "neuroloop profile"),
+    # generator v2 (the default data since 2026-12-17; DATASET=data/synthetic or its copy data/calib_mixA)
+    "v2A-baseline": ("baseline", "neuroloop profile, generator-v2 data, stopped at 0.8 or 650-700k"),
+    "v2-baseline-every4": ("baseline", "neuroloop profile, generator-v2 data, 10 gradient steps every 4 episodes"),
 }
+# generator-v2 runs: variant -> (condition, labels, schedule) of ../effect/generator_v2.csv
+GENERATOR_V2 = {"v2A-baseline": ("baseline", "none", "paper"), "v2-baseline-every4": ("baseline", "none", "every4")}
 IN_PARITY = {"ref-baseline", "ref-qaug-insample-binary", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary",
              "ref-qaug-lda-binary"}
 # variant -> (condition, labels) of the effect table (the reference profile, binary labels)
@@ -123,6 +128,7 @@ def main() -> None:
         fig.tight_layout()
         fig.savefig(HERE / "curves.png", dpi=120)
     write_effect(effect)
+    write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
     print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
@@ -221,6 +227,56 @@ def write_schedule_probe(curves: list) -> None:
 
 # the update-to-data curve: the same runs at several schedules (10 gradient steps every N episodes)
 UTD_VARIANTS = {"ref-qaug-decoded-binary": "q_augmentation (decoded)", "ref-baseline": "baseline"}
+
+
+def write_generator_v2(curves: list) -> None:
+    """effect/generator_v2.csv and generator_v2.png: the runs on generator-v2 data (per_seed.csv's
+    columns plus the schedule and the run's last step), beside the v1 Baseline of the same schedule."""
+    from neuroloop_nodes.experiments.stats import steps_to
+
+    rows, runs = [], []
+    for df in curves:
+        v = df["variant"].iloc[0]
+        if v not in GENERATOR_V2:
+            continue
+        cond, labels, schedule = GENERATOR_V2[v]
+        df = df.sort_values("env_steps")
+        x, y = df["env_steps"].to_numpy(float), df["success_rate"].to_numpy(float)
+        s5, s9 = steps_to(x, y, 0.5), steps_to(x, y, 0.9)
+        rows.append({"condition": cond, "labels": labels, "seed": int(df["seed"].iloc[0]), "schedule": schedule,
+                     "steps_to_0.5": None if np.isnan(s5) else int(round(s5)),
+                     "steps_to_0.9": None if np.isnan(s9) else int(round(s9)),
+                     "final_success": float(y[-1]), "last_step": int(x[-1]), "max_success": float(y.max())})
+        runs.append((v, int(df["seed"].iloc[0]), x, y))
+    if not rows:
+        return
+    t = pd.DataFrame(rows).sort_values(["schedule", "condition", "seed"])
+    for c in ("steps_to_0.5", "steps_to_0.9"):
+        t[c] = t[c].astype("Int64")
+    out = HERE.parent / "effect"
+    t.to_csv(out / "generator_v2.csv", index=False)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for v, seed, x, y in runs:
+        ax.plot(x / 1e3, y, lw=1.3, label=f"{v} s{seed}")
+    for df in curves:  # the v1 Baseline at the paper schedule, for comparison
+        if df["variant"].iloc[0] == "ref-baseline":
+            g = df.sort_values("env_steps")
+            ax.plot(g["env_steps"] / 1e3, g["success_rate"], lw=0.9, ls="--", color="grey",
+                    label=f"v1 data: ref-baseline s{int(g['seed'].iloc[0])}")
+    ax.axvspan(400, 600, color="tab:green", alpha=0.08, label="target: Baseline to 0.5 in 400-600k")
+    ax.axhline(0.5, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("env steps (thousands, injected included)")
+    ax.set_ylabel("eval success (25 episodes)")
+    ax.set_title("Baseline on generator-v2 data (519 mixed episodes) vs v1 (324 bimodal)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "generator_v2.png", dpi=120)
 
 
 def write_utd(curves: list) -> None:

@@ -63,7 +63,7 @@ def train_per_participant(dataset: str | Path, task: str, granularity: str, fitt
     ws = dataset_windows(load_dataset(dataset, task), stride=5)
     if log:
         print(f"[prepare] training one {granularity} {member_decoder} decoder per participant ({fitting}) on "
-              f"{len(set(ws.participant))} participants; about a minute, once", file=sys.stderr, flush=True)
+              f"{len(set(ws.participant))} participants; 2-3 minutes on a quiet 2-core machine, once", file=sys.stderr, flush=True)
     d = PerParticipantDecoder.fit_bundle(ws, granularity, fitting, member_decoder,
                                          calibration_fraction=calibration_fraction, seed=seed, progress=log)
     return d.save(out, extra={"dataset": str(dataset), "task": task}).with_suffix("")

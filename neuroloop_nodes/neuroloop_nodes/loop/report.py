@@ -23,6 +23,16 @@ COMMITTED_BASELINES = {
                         first_0_5="110k-130k",
                         curve=((0, 0.0), (60000, 0.0), (70000, 0.03), (80000, 0.07), (90000, 0.05), (100000, 0.28),
                                (110000, 0.43), (120000, 0.48), (130000, 0.52), (140000, 0.68), (150000, 0.71))),
+    # docs/results/effect/generator_v2.csv (in-process runs, neuroloop profile)
+    (20, V2_STEPS): dict(label="default data (generator v2), paper schedule, mean of seeds 1-2", first_0_5="515k-528k",
+                         curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
+                                (300000, 0.0), (350000, 0.08), (400000, 0.14), (450000, 0.34), (500000, 0.32),
+                                (520000, 0.4), (530000, 0.64), (550000, 0.44), (600000, 0.52))),
+    (4, V2_STEPS): dict(label="default data (generator v2), 10 gradient steps every 4 episodes, seed 1",
+                        first_0_5="at 97.5k",
+                        curve=((0, 0.0), (30000, 0.0), (40000, 0.0), (50000, 0.0), (60000, 0.0), (70000, 0.08),
+                               (80000, 0.32), (90000, 0.2), (100000, 0.6), (110000, 0.6), (120000, 0.76),
+                               (130000, 0.8), (140000, 0.8), (150000, 0.72))),
 }
 COMMITTED_BASELINE = COMMITTED_BASELINES[(20, V1_STEPS)]["curve"]  # the paper schedule's
 
@@ -141,9 +151,10 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
              *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
              baseline_comparison(rows, int(cfg.get("schedule", {}).get("every", 20))), "",
-             "On the generator-v1 data, at the paper's schedule (10 gradient steps every 20 episodes) pick-and-place needs a few hundred "
-             "thousand env steps before evaluation success rises; at 10 every 4 episodes Baseline reaches 0.5 at "
-             "110k-130k and decoded Q-Augmentation at 90k-110k (docs/results/effect).", "",
+             "On the default data (generator v2), Baseline at the paper's schedule (10 gradient steps every 20 episodes) "
+             "first reaches 0.5 at 515k-528k env steps, and at 10 every 4 episodes at 97.5k (one seed, in-process); "
+             "on generator v1 at every 4, Baseline at 110k-130k and decoded Q-Augmentation at 90k-110k "
+             "(docs/results/effect).", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
