@@ -24,7 +24,7 @@ COMMITTED_BASELINES = {
                         curve=((0, 0.0), (60000, 0.0), (70000, 0.03), (80000, 0.07), (90000, 0.05), (100000, 0.28),
                                (110000, 0.43), (120000, 0.48), (130000, 0.52), (140000, 0.68), (150000, 0.71))),
     # docs/results/effect/generator_v2.csv (in-process runs, neuroloop profile)
-    (20, V2_STEPS): dict(label="default data (generator v2), paper schedule, mean of seeds 1-2", first_0_5="515k-528k",
+    (20, V2_STEPS): dict(label="default data (generator v2), paper schedule, mean of seeds 1-2", first_0_5="at 515k-548k (3 seeds, median 528k)",
                          curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
                                 (300000, 0.0), (350000, 0.08), (400000, 0.14), (450000, 0.34), (500000, 0.32),
                                 (520000, 0.4), (530000, 0.64), (550000, 0.44), (600000, 0.52))),
@@ -152,7 +152,7 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
              baseline_comparison(rows, int(cfg.get("schedule", {}).get("every", 20))), "",
              "On the default data (generator v2), Baseline at the paper's schedule (10 gradient steps every 20 episodes) "
-             "first reaches 0.5 at 515k-528k env steps, and at 10 every 4 episodes at 97.5k (one seed, in-process); "
+             "first reaches 0.5 at 515k-548k env steps (median of 3 seeds 528k), and at 10 every 4 episodes at 97.5k (one seed, in-process); "
              "on generator v1 at every 4, Baseline at 110k-130k and decoded Q-Augmentation at 90k-110k "
              "(docs/results/effect).", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
