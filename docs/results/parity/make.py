@@ -120,19 +120,24 @@ def main() -> None:
         for (variant, seed), g in pd.concat(curves).groupby(["variant", "seed"]):
             g = g.sort_values("env_steps")
             ax.plot(g["env_steps"] / 1e3, g["success_rate"], label=f"{variant} s{seed}", lw=1.3)
-        ax.set_xlabel("env steps (thousands, injected included)")
-        ax.set_ylabel("eval success (25 episodes)")
-        ax.set_title("Ours, paper schedule, synthetic passive data")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        fig.savefig(HERE / "curves.png", dpi=120)
+        _save_curves(fig, ax, "Ours, paper schedule, synthetic passive data", HERE / "curves.png")
     write_effect(effect)
     write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
     print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
           f"../effect/per_seed.csv ({len(effect)} runs)")
+
+
+def _save_curves(fig, ax, title: str, path: Path) -> None:
+    """Axes, title and file of a success-against-env-steps figure (curves.png, generator_v2.png)."""
+    ax.set_xlabel("env steps (thousands, injected included)")
+    ax.set_ylabel("eval success (25 episodes)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 def write_effect(effect: list) -> None:
@@ -270,13 +275,8 @@ def write_generator_v2(curves: list) -> None:
                     label=f"v1 data: ref-baseline s{int(g['seed'].iloc[0])}")
     ax.axvspan(400, 600, color="tab:green", alpha=0.08, label="target: Baseline to 0.5 in 400-600k")
     ax.axhline(0.5, color="k", lw=0.6, ls=":")
-    ax.set_xlabel("env steps (thousands, injected included)")
-    ax.set_ylabel("eval success (25 episodes)")
-    ax.set_title("Baseline on generator-v2 data (519 mixed episodes) vs v1 (324 bimodal)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(out / "generator_v2.png", dpi=120)
+    _save_curves(fig, ax, "Baseline on generator-v2 data (519 mixed episodes) vs v1 (324 bimodal)",
+                 out / "generator_v2.png")
 
 
 def write_utd(curves: list) -> None:
