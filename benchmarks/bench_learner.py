@@ -140,17 +140,20 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
     for _ in range(20):
         b = buf.sample(batch, rng, 0.5)
         buf.update_priorities(b.index, rng.random(batch))
+    block = 25  # interleaved in blocks, not call by call: the numpy code's sweeps would evict the tree's
+    # hot upper levels before every compiled call, which no training loop does (the median is a warm call)
     try:
-        for i in range(iters):
+        for i in range(0, iters, block):
             for name, kern in variants.items():
                 replay._KERNELS[:] = [kern]
-                t0 = time.perf_counter()
-                b = buf.sample(batch, rng, 0.5)
-                t1 = time.perf_counter()
-                buf.update_priorities(b.index, rng.random(batch))
-                t2 = time.perf_counter()
-                times[name][0].append(t1 - t0)
-                times[name][1].append(t2 - t1)
+                for _ in range(block):
+                    t0 = time.perf_counter()
+                    b = buf.sample(batch, rng, 0.5)
+                    t1 = time.perf_counter()
+                    buf.update_priorities(b.index, rng.random(batch))
+                    t2 = time.perf_counter()
+                    times[name][0].append(t1 - t0)
+                    times[name][1].append(t2 - t1)
     finally:
         replay._KERNELS[:] = [compiled]
     res = {"transitions": buf.n_transitions, "buffer_MiB": buf.nbytes / 2**20, "fill_s": fill_s}

@@ -215,3 +215,50 @@ def test_one_million_transitions_fit_well_under_1_gib():
     b = HerReplayBuffer(1_000_000, 50, 25, 3, 4, reward_fn)
     assert b.capacity == 1_000_000
     assert b.nbytes < 300 * 2**20
+
+
+@pytest.mark.parametrize("q_bonus_on_relabelled", [False, True])
+def test_compiled_sampling_and_priorities_equal_the_numpy_code(monkeypatch, q_bonus_on_relabelled):
+    """The fused numba gather and priority kernels (the default) give the numpy code's batches and trees
+    bit for bit: relabelled goals, bonuses and masks, IS weights, and priorities after TD updates."""
+    from neuroloop_nodes.agent import replay
+
+    if replay._kernels() is None:
+        pytest.skip("numba is not installed: only the numpy code runs")
+
+    def run():
+        b = buf(T=10, capacity=120, alpha=0.6, beta_priority=2.0, q_bonus_on_relabelled=q_bonus_on_relabelled)
+        r = np.random.default_rng(5)
+        for i in range(15):  # wraps the 12-slot ring; short episodes leave padding
+            T = 10 if i % 3 else 7
+            bonus = r.normal(size=(T, 3)).astype(np.float32)
+            b.add_episode(make_ep(T=T, seed=i), bonus=bonus, mask=r.random((T, 3)) > 0.4)
+        out = []
+        for _ in range(6):
+            batch = b.sample(64, r, beta=0.4)
+            b.update_priorities(batch.index, r.normal(size=64) * 3)
+            out.append(batch)
+        return out, b.tree.tree.copy(), b.max_priority
+
+    compiled = run()
+    monkeypatch.setattr(replay, "_KERNELS", [None])
+    plain = run()
+    np.testing.assert_array_equal(compiled[1], plain[1])
+    assert compiled[2] == plain[2]
+    for a, b in zip(compiled[0], plain[0]):
+        for field in ("obs", "goal", "action", "reward", "next_obs", "weight", "index", "relabelled", "q_bonus",
+                      "q_mask", "next_goal_reached"):
+            x, y = getattr(a, field), getattr(b, field)
+            assert x.dtype == y.dtype and x.shape == y.shape, field
+            np.testing.assert_array_equal(x, y, err_msg=field)
+    assert any(bt.relabelled.any() and (~bt.relabelled).any() for bt in compiled[0])
+
+
+def test_td_priorities_refuse_non_finite_errors_and_keep_the_tree():
+    b = buf()
+    b.add_episode(make_ep())
+    before = b.tree.tree.copy()
+    batch = b.sample(8, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="finite"):
+        b.update_priorities(batch.index, np.full(8, np.nan))
+    np.testing.assert_array_equal(b.tree.tree, before)

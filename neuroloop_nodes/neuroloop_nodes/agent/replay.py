@@ -50,12 +50,14 @@ _KERNELS: list = []
 
 
 def _kernels():
-    """(find, update) compiled by numba, or None where numba is missing (the numpy code then runs).
+    """(find, update, draw, td_priorities) compiled by numba, or None where numba is missing (the numpy
+    code then runs, and the tests hold the two to the same batches and trees bit for bit).
 
-    Why numba: the tree walk is 20 dependent steps per sample; as numpy it is 20 rounds of
-    whole-batch operations (1.6 ms for 256 samples + updates from a 1M-leaf tree on our 2-core
-    Xeon), compiled it is 0.15 ms; cpprb's C++ buffer measured 0.47 ms and owns the storage,
-    which HER relabelling needs to own (benchmarks/bench_learner.py prints the comparison).
+    Why numba: the tree walk is 20 dependent steps per sample and a batch is ~40 small numpy calls of
+    5-10 us dispatch each; compiled, one PER sample + update of 256 from a full 1M buffer is 0.62 ms
+    against the numpy code's 2.69 ms on our 2-core Xeon (benchmarks/bench_learner.py prints both).
+    cpprb's C++ buffer measured 0.47 ms for the tree alone and owns the storage, which HER
+    relabelling needs to own.
     """
     if not _KERNELS:
         from neuroloop_nodes.jit import njit
@@ -67,19 +69,20 @@ def _kernels():
 
         @jit
         def find(tree, size, depth, values):
-            out = np.empty(values.shape[0], np.int64)
-            for k in range(values.shape[0]):
-                v, node = values[k], 1
-                for _ in range(depth):
-                    left = 2 * node
+            # Level by level over the batch, branch-free: the loads of one level are independent, so the
+            # CPU overlaps their cache misses (the lower levels of a 1M-leaf tree are out of cache);
+            # sample by sample they form one chain of 20 dependent misses. 2x faster at 256 x 1M here.
+            n = values.shape[0]
+            v = values.copy()
+            node = np.ones(n, np.int64)
+            for _ in range(depth):
+                for k in range(n):
+                    left = 2 * node[k]
                     lv = tree[left]
-                    if v >= lv and tree[left + 1] > 0:  # never into a subtree without mass
-                        v -= lv
-                        node = left + 1
-                    else:
-                        node = left
-                out[k] = node - size
-            return out
+                    right = (v[k] >= lv) & (tree[left + 1] > 0)  # never into a subtree without mass
+                    v[k] -= lv * right
+                    node[k] = left + right
+            return node - size
 
         @jit
         def update(tree, size, idx, values):
@@ -91,7 +94,78 @@ def _kernels():
                     tree[pos] = tree[2 * pos] + tree[2 * pos + 1]
                     pos >>= 1
 
-        _KERNELS.append((find, update))
+        @jit
+        def gather(obs, ag, goal, actions, bonus, mask, length, leaves, T, u_relabel, u_future, future_p):
+            # One pass over the batch instead of ~12 fancy-indexing calls (each a full numpy dispatch and
+            # its own walk over the scattered rows): same draws, same float arithmetic as the numpy code.
+            B, D, G, A = leaves.shape[0], obs.shape[2], ag.shape[2], actions.shape[2]
+            o = np.empty((B, D), np.float32)
+            o2 = np.empty((B, D), np.float32)
+            ag2 = np.empty((B, G), np.float32)
+            g = np.empty((B, G), np.float32)
+            a = np.empty((B, A), np.float32)
+            b_r = np.empty(B, np.float32)
+            b_q = np.empty(B, np.float32)
+            m_r = np.empty(B, np.bool_)
+            m_q = np.empty(B, np.bool_)
+            rel = np.empty(B, np.bool_)
+            for k in range(B):
+                s, t = leaves[k] // T, leaves[k] % T
+                for j in range(D):  # element loops: 1.4x faster than row-view copies here
+                    o[k, j] = obs[s, t, j]
+                for j in range(D):
+                    o2[k, j] = obs[s, t + 1, j]
+                for j in range(G):
+                    ag2[k, j] = ag[s, t + 1, j]
+                for j in range(A):
+                    a[k, j] = actions[s, t, j]
+                rel[k] = u_relabel[k] < future_p
+                if rel[k]:
+                    f = t + 1 + np.int64(np.floor(u_future[k] * (length[s] - t)))
+                    for j in range(G):
+                        g[k, j] = ag[s, f, j]
+                else:
+                    for j in range(G):
+                        g[k, j] = goal[s, j]
+                b_r[k], b_q[k] = bonus[s, t, 0], bonus[s, t, 2]
+                m_r[k], m_q[k] = mask[s, t, 0], mask[s, t, 2]
+            return o, o2, ag2, g, a, b_r, b_q, m_r, m_q, rel
+
+        @jit
+        def draw(tree, size, depth, u_strat, obs, ag, goal, actions, bonus, mask, length, T, u_relabel, u_future,
+                 future_p):
+            # SumTree.sample's stratified values and walk, then the batch: one call, not ~40 numpy calls
+            # (each 5-10 us of dispatch on a 2 GHz core, most of the PER cost at batch 256).
+            total = tree[1]
+            seg, cap = total / u_strat.shape[0], np.nextafter(total, 0.0)
+            values = np.empty(u_strat.shape[0], np.float64)
+            for k in range(u_strat.shape[0]):
+                values[k] = min((np.float64(k) + u_strat[k]) * seg, cap)
+            leaves = find(tree, size, depth, values)
+            p_leaf = np.empty(leaves.shape[0], np.float64)
+            for k in range(leaves.shape[0]):
+                p_leaf[k] = tree[leaves[k] + size]
+            return (leaves, p_leaf) + gather(obs, ag, goal, actions, bonus, mask, length, leaves, T, u_relabel,
+                                             u_future, future_p)
+
+        @jit
+        def td_priorities(td_abs, leaves, T, bonus, mask, eps, beta, floor):
+            # base |delta| + eps, then augment_priority, as the numpy code; NaN max = refuse. The ** alpha
+            # stays in numpy: LLVM's pow differs from numpy's in the last bit.
+            n = leaves.shape[0]
+            out = np.empty(n, np.float64)
+            top = 0.0
+            for k in range(n):
+                base = abs(td_abs[k]) + eps
+                if not np.isfinite(base):
+                    return out, np.nan
+                top = max(top, base)
+                s, t = leaves[k] // T, leaves[k] % T
+                p = (base + np.float64(bonus[s, t, 1])) * beta if mask[s, t, 1] else base
+                out[k] = max(p, floor)
+            return out, top
+
+        _KERNELS.append((find, update, draw, td_priorities))
     return _KERNELS[0]
 
 
@@ -346,29 +420,41 @@ class HerReplayBuffer:
         if self.n_transitions == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         T = self.T
-        leaves = self.tree.sample(batch_size, rng)
-        slot, t = np.divmod(leaves, T)
-        L = self.length[slot]
-        obs = self.obs[slot, t]
-        next_obs = self.obs[slot, t + 1]
-        ag_next = self.ag[slot, t + 1]
-        goal = self.goal[slot].copy()
-        relabel = rng.random(batch_size) < self.future_p
-        future_t = t + 1 + np.floor(rng.random(batch_size) * (L - t)).astype(np.int64)
-        goal[relabel] = self.ag[slot[relabel], future_t[relabel]]
+        kernels = _kernels()
+        if self.tree.total <= 0:
+            raise ValueError("cannot sample from an empty SumTree")
+        if kernels is not None:
+            u_strat, u_relabel, u_future = rng.random(batch_size), rng.random(batch_size), rng.random(batch_size)
+            leaves, p_leaf, obs, next_obs, ag_next, goal, action, b_r, b_q, m_r, m_q, relabel = kernels[2](
+                self.tree.tree, self.tree.size, self.tree.depth, u_strat, self.obs, self.ag, self.goal, self.actions,
+                self.bonus, self.mask, self.length, T, u_relabel, u_future, self.future_p)
+        else:
+            leaves = self.tree.sample(batch_size, rng)
+            u_relabel, u_future = rng.random(batch_size), rng.random(batch_size)
+            p_leaf = self.tree.get(leaves)
+            slot, t = np.divmod(leaves, T)
+            L = self.length[slot]
+            obs, next_obs, ag_next = self.obs[slot, t], self.obs[slot, t + 1], self.ag[slot, t + 1]
+            action = self.actions[slot, t]
+            goal = self.goal[slot].copy()
+            relabel = u_relabel < self.future_p
+            future_t = t + 1 + np.floor(u_future * (L - t)).astype(np.int64)
+            goal[relabel] = self.ag[slot[relabel], future_t[relabel]]
+            b_r, b_q = self.bonus[slot, t, 0], self.bonus[slot, t, 2]
+            m_r, m_q = self.mask[slot, t, 0], self.mask[slot, t, 2]
         env_reward = np.asarray(self.compute_reward(ag_next, goal), np.float32)
         keep = ~relabel
-        reward = augment_reward(env_reward, self.bonus[slot, t, 0], self.mask[slot, t, 0] & keep, self.beta_reward)
+        reward = augment_reward(env_reward, b_r, m_r & keep, self.beta_reward)
         if self.static_priorities:
             w = np.ones(batch_size, np.float32)
         else:
-            p = self.tree.get(leaves) / self.tree.total
+            p = p_leaf / self.tree.total
             w = (self.n_transitions * p) ** (-beta)
             w = (w / w.max()).astype(np.float32)
-        q_mask = self.mask[slot, t, 2] if self.q_bonus_on_relabelled else self.mask[slot, t, 2] & keep
+        q_mask = m_q if self.q_bonus_on_relabelled else m_q & keep
         return Batch(
-            obs=obs, goal=goal, action=self.actions[slot, t], reward=reward, next_obs=next_obs, weight=w,
-            index=leaves, relabelled=relabel, q_bonus=self.bonus[slot, t, 2], q_mask=q_mask,
+            obs=obs, goal=goal, action=action, reward=reward, next_obs=next_obs, weight=w,
+            index=leaves, relabelled=relabel, q_bonus=b_q, q_mask=q_mask,
             next_goal_reached=env_reward == 0,
         )
 
@@ -376,9 +462,22 @@ class HerReplayBuffer:
         """Priorities from TD errors (no-op for uniform replay and static priorities)."""
         if not self.prioritized or self.static_priorities:
             return
-        base = np.abs(np.asarray(td_abs, np.float64)) + self.priority_eps
+        index = np.asarray(index, np.int64)
+        td_abs = np.asarray(td_abs, np.float64)
+        kernels = _kernels()
+        if kernels is not None and index.ndim == td_abs.ndim == 1 and index.shape == td_abs.shape:
+            if index.size and (index.min() < 0 or index.max() >= self.capacity):
+                raise IndexError(f"replay index out of range [0, {self.capacity})")
+            values, top = kernels[3](td_abs, index, self.T, self.bonus, self.mask, self.priority_eps,
+                                     self.beta_priority, self.priority_floor)
+            if not np.isfinite(top):
+                raise ValueError("TD errors for priorities must be finite")
+            self.max_priority = max(self.max_priority, top)
+            kernels[1](self.tree.tree, self.tree.size, index, values**self.alpha)
+            return
+        base = np.abs(td_abs) + self.priority_eps
         self.max_priority = max(self.max_priority, float(base.max()))
-        slot, t = np.divmod(np.asarray(index), self.T)
+        slot, t = np.divmod(index, self.T)
         self.tree.update(index, self._priority(base, self.bonus[slot, t, 1], self.mask[slot, t, 1]))
 
     # -- checkpointing ------------------------------------------------------------------
