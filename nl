@@ -48,6 +48,7 @@ case "$cmd" in
       lsl) graph=loop_lsl overlay=(--overlay neuroloop_nodes/config/lsl.yaml) ;;
       *) echo "nl: NEUROLOOP_SOURCE must be dataset or lsl, got '$NEUROLOOP_SOURCE'" >&2; exit 2 ;;
     esac
+    graph="${NEUROLOOP_GRAPH:-$graph}"  # e.g. loop_2sims (neuroloop_nodes/launch/*.graph.yaml)
     params="$("$VENV/bin/python" -m neuroloop_nodes.loop.prepare \
       --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" ${overlay[@]+"${overlay[@]}"} --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \

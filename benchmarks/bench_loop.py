@@ -76,8 +76,9 @@ def run_in_process(ds: Path, work: Path, steps: int, schedule: str) -> dict:
     return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
 
 
-def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool, schedule: str) -> dict:
-    work = work / ("graph_participant" if participant else "graph")
+def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool, schedule: str,
+              sims: int = 1) -> dict:
+    work = work / (("graph_participant" if participant else "graph") + (f"_{sims}sims" if sims > 1 else ""))
     work.mkdir()
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
@@ -86,7 +87,9 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
     lp.update(learner_overrides(steps, node=True, schedule=schedule))
-    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False, online_feedback=participant)
+    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False, online_feedback=participant,
+              n_sims=sims)
+    params["sim"]["ros__parameters"]["n_sims"] = sims
     params["recorder"]["ros__parameters"].update(output_dir=str(work / "graph_bag"))
     pfile = work / "params.yaml"
     pfile.write_text(yaml.safe_dump(params))
@@ -98,6 +101,15 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
         log = (work / f"{name}.log").open("wb")
         procs[name] = subprocess.Popen([str(lib / name), "--ros-args", "--params-file", str(pfile)], env=env,
                                        stdout=log, stderr=subprocess.STDOUT)
+    sim_params = params["sim"]["ros__parameters"]
+    for k in range(1, sims):  # as launch/loop_2sims.graph.yaml starts them: own namespace, shared training topics
+        log = (work / f"sim_{k}.log").open("wb")
+        args = ["-r", "__node:=sim", "-r", f"__ns:=/sim_{k}", "--params-file", str(pfile), "-p", f"sim_index:={k}",
+                "-r", "episodes:=/episodes", "-r", "policy_weights:=/policy_weights",
+                "-r", "learner_status:=/learner_status"]
+        args += [a for key, v in sim_params.items() for a in ("-p", f"{key}:={v}")]
+        procs[f"sim_{k}"] = subprocess.Popen([str(lib / "sim"), "--ros-args", *args], env=env, stdout=log,
+                                             stderr=subprocess.STDOUT)
     cpu = {}
     tick = os.sysconf("SC_CLK_TCK")
     while procs["learner"].poll() is None:
@@ -155,6 +167,9 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=20000, help="env steps per run (injected included)")
     ap.add_argument("--schedule", default="every4", choices=("paper", "her", "every4"),
                     help="update schedule of both loops (agent/config.py SCHEDULE_PRESETS; every4 is ./nl up's)")
+    ap.add_argument("--sims", type=int, nargs="+", default=[1],
+                    help="sims feeding the learner, one graph run (without the participant) per count, e.g. 1 2")
+    ap.add_argument("--no-participant", action="store_true", help="skip the run with the simulated participant")
     a = ap.parse_args()
     import torch
 
@@ -164,22 +179,31 @@ def main() -> int:
         ds, artifact = make_assets(work)
         print(f"[bench] schedule {a.schedule}; in-process trainer, {a.steps} steps ...", flush=True)
         inproc = run_in_process(ds, work, a.steps, a.schedule)
-        print(f"[bench] ROS graph (5 processes), {a.steps} steps ...", flush=True)
-        graph = run_graph(ds, artifact, work, a.steps, participant=False, schedule=a.schedule)
-        print(f"[bench] ROS graph with the simulated participant, {a.steps} steps ...", flush=True)
-        live = run_graph(ds, artifact, work, a.steps, participant=True, schedule=a.schedule)
+        graphs = {}
+        for n in a.sims:
+            print(f"[bench] ROS graph ({4 + n} processes, {n} sim{'s' * (n > 1)}), {a.steps} steps ...", flush=True)
+            graphs[n] = run_graph(ds, artifact, work, a.steps, participant=False, schedule=a.schedule, sims=n)
+        live = None
+        if not a.no_participant:
+            print(f"[bench] ROS graph with the simulated participant, {a.steps} steps ...", flush=True)
+            live = run_graph(ds, artifact, work, a.steps, participant=True, schedule=a.schedule)
     print()
-    print("| run | online env steps | wall s | env steps/s |")
-    print("| --- | ---: | ---: | ---: |")
-    print(f"| in-process Trainer | {inproc['online_steps']} | {inproc['wall_s']:.1f} | {inproc['steps_per_s']:.0f} |")
-    print(f"| ROS graph, same settings | {graph['online_steps']} | {graph['wall_s']:.1f} | {graph['steps_per_s']:.0f} |")
-    print(f"| ROS graph + simulated participant (online feedback) | {live['online_steps']} | {live['wall_s']:.1f} | "
-          f"{live['steps_per_s']:.0f} |")
-    for label, g in (("same settings", graph), ("with participant", live)):
+    print(f"schedule {a.schedule}")
+    print("| run | online env steps | wall s | env steps/s | / in-process |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    rows = [("in-process Trainer", inproc)] + [(f"ROS graph, {n} sim{'s' * (n > 1)}, same settings", g)
+                                                for n, g in graphs.items()]
+    rows += [("ROS graph + simulated participant (online feedback)", live)] if live else []
+    for label, g in rows:
+        print(f"| {label} | {g['online_steps']} | {g['wall_s']:.1f} | {g['steps_per_s']:.0f} | "
+              f"{g['steps_per_s'] / inproc['steps_per_s']:.2f} |")
+    for label, g in rows[1:]:
         print(f"CPU seconds per node ({label}): " + ", ".join(f"{k} {v:.1f}" for k, v in g["cpu_s"].items()))
+    graph = graphs[a.sims[0]]
     ratio = graph["steps_per_s"] / inproc["steps_per_s"]
-    print(f"\ngraph / in-process throughput at the same settings: {ratio:.2f} (goal >= 0.85); "
-          f"with the simulated participant: {live['steps_per_s'] / inproc['steps_per_s']:.2f}")
+    print(f"\ngraph ({a.sims[0]} sim) / in-process throughput at the same settings: {ratio:.2f} (goal >= 0.85; "
+          f">= 1.2 at the HER schedule)" + (f"; with the simulated participant: "
+                                             f"{live['steps_per_s'] / inproc['steps_per_s']:.2f}" if live else ""))
     print(f"window publish -> feedback in learner, 100x replay, {graph['latency_n']} of {graph['windows']} windows: "
           f"p50 {graph['latency_ms_p50']:.2f} ms, p99 {graph['latency_ms_p99']:.2f} ms (goal p99 < 20 ms)")
     return 0

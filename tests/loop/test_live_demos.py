@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from neuroloop_nodes.loop.live import LiveLoop
 from neuroloop_nodes.loop.matcher import Decoded
@@ -27,9 +28,9 @@ def demo(eid: int, T: int = 5) -> Episode:
                    source="demonstration")
 
 
-def make_loop(run_dir, clock):
+def make_loop(run_dir, clock, **extra):
     cfg = LearnerNodeConfig.from_dict(dict(
-        env_id="FetchReach-v4", total_steps=1000, torch_threads=1, run_dir=str(run_dir), resume=True,
+        **extra, env_id="FetchReach-v4", total_steps=1000, torch_threads=1, run_dir=str(run_dir), resume=True,
         finetune_threshold=1.0,  # not injected during the test: the demonstrations stay waiting
         evaluation="in_process", feedback_timeout_s=5.0, demo_wait_s=1000.0,
         ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
@@ -133,3 +134,27 @@ def test_episodes_still_waiting_for_feedback_at_a_death_are_taken_again(tmp_path
         again.on_online_episode(online(i), stamp_ns=t + i)
     assert [e.episode_id for _, e in again.matcher.held_online] == [3, 4]  # before: dropped as copies, lost
     assert again.counters["episodes_redelivered"] == 3
+
+
+def test_two_sims_interleaved_episodes_are_all_taken_and_copies_judged_per_sim(tmp_path):
+    """With n_sims 2 the ids interleave (sim k: k, k + 2, ...) and the two sims' stamps in any order:
+    an older-stamped episode of one sim is not a copy of the other's newer one. Per sim, re-deliveries
+    after a learner restart are still recognised."""
+    clock = Clock()
+    loop = make_loop(tmp_path, clock, n_sims=2)
+    t = 3_000_000_000_000
+    arrivals = [(0, t + 5), (2, t + 9), (1, t + 1), (4, t + 12), (3, t + 4), (5, t + 6)]  # sim 1 lags behind
+    for eid, stamp in arrivals:
+        loop.on_online_episode(online(eid), stamp_ns=stamp)
+    assert sorted(e.episode_id for _, e in loop.matcher.held_online) == [0, 1, 2, 3, 4, 5]
+    assert loop.counters["episodes_redelivered"] == 0
+    loop.tick()
+    loop.save_checkpoint()
+    again = make_loop(tmp_path, clock, n_sims=2)
+    for eid, stamp in arrivals:  # both sims' histories re-delivered after the restart
+        again.on_online_episode(online(eid), stamp_ns=stamp)
+    assert not again.matcher.held_online and again.counters["episodes_redelivered"] == 6
+    again.on_online_episode(online(7), stamp_ns=t + 7)  # sim 1's next one, older than sim 0's newest
+    assert [e.episode_id for _, e in again.matcher.held_online] == [7]
+    with pytest.raises(Exception, match="n_sims"):
+        make_loop(tmp_path / "bad", clock, n_sims=0)

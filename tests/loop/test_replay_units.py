@@ -116,7 +116,7 @@ def test_sim_flow_control_counts_from_its_own_start():
     """A restarted sim starts at episode 0 while the learner's count includes the earlier sim's episodes."""
     from neuroloop_nodes.nodes.sim_node import SimNode
 
-    sim = SimpleNamespace(episode_id=7, learner_base=None, learner_episodes=0)
+    sim = SimpleNamespace(n_published=7, learner_base=None, learner_episodes=0, config=SimpleNamespace(n_sims=1))
     assert SimNode.inflight(sim) == 7  # no status yet: all of them
     SimNode.status_callback(sim, SimpleNamespace(episodes=1200))  # a learner that already learned 1200
     assert sim.learner_base == 1200 and SimNode.inflight(sim) == 7  # before the fix: 7 - 1200 < 0, never throttled
@@ -124,3 +124,8 @@ def test_sim_flow_control_counts_from_its_own_start():
     assert SimNode.inflight(sim) == 2
     SimNode.status_callback(sim, SimpleNamespace(episodes=1100))  # the learner resumed from an older checkpoint
     assert SimNode.inflight(sim) == 7
+    # one of two sims: half of what the learner took since this sim started is its share
+    two = SimpleNamespace(n_published=7, learner_base=None, learner_episodes=0, config=SimpleNamespace(n_sims=2))
+    SimNode.status_callback(two, SimpleNamespace(episodes=100))
+    SimNode.status_callback(two, SimpleNamespace(episodes=110))
+    assert SimNode.inflight(two) == 2

@@ -138,6 +138,35 @@ def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp
     assert "Traceback" not in launcher.output()
 
 
+def test_two_sims_feed_one_learner_through_the_launcher(start_node, loop_assets, tmp_path):
+    """launch/loop_2sims.graph.yaml as real processes: the second sim (namespace /sim_1, its own seed
+    stream) publishes on the shared episodes topic, the learner takes both sims' episodes and ends
+    the run, and the launcher stops the graph when the learner is done."""
+    import yaml
+
+    from ..ros.test_loop import read_bag
+
+    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(loop_assets["dataset"]), participants="001")
+    params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
+    params["learner"]["ros__parameters"].update(run_dir=str(tmp_path / "run"), total_steps=3000,
+                                                **{"eval.every_steps": 100000, "eval.n_episodes": 2})
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop_2sims",
+                                         f"params_file:={tmp_path / 'params.yaml'}"])
+    launcher.wait_for(r"\[sim_1_sim\].*ready: .*sim 2 of 2", timeout=90)
+    assert launcher.wait(240) == 0, launcher.output()[-3000:]
+    out = launcher.output()
+    assert "Traceback" not in out and "sim 1 of 2" in out
+    ids = sorted(e.episode_id for e in read_bag(tmp_path / "bag")["/episodes"])
+    assert any(i % 2 == 0 for i in ids) and any(i % 2 == 1 for i in ids), ids
+    assert len(ids) == len(set(ids))
+    summary = (tmp_path / "run" / "summary.md").read_text()
+    assert "episodes_redelivered: 0" in summary
+
+
 def test_launch_rejects_unknown_arguments(ros_env):
     out = subprocess.run([str(REPO / "nl"), "launch", "neuroloop_nodes", "loop", "param_file:=x.yaml"],
                          capture_output=True, text=True, env=ros_env)

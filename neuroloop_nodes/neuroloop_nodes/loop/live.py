@@ -54,19 +54,23 @@ class LiveLoop(Callback):
         self.session = Session(self.cfg, self.learner, c.run_dir, results_file="eval.csv", checkpoint_every_steps=0,
                                checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
         self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
-        self.last_online_id = -1
-        self.last_online_stamp = -1  # ns, the newest sim stamp of an online episode taken
+        # One stream per sim (episode id mod n_sims): [newest id taken, newest sim stamp (ns)]. Re-delivery
+        # is judged within a stream; across sims ids and stamps interleave in any order.
+        self.n_sims = int(getattr(c, "n_sims", 1))
+        self.last_online: dict[int, list[int]] = {}
         # What a checkpoint may call "already taken": only episodes handed to the session. Ones still
         # waiting in the matcher for their feedback are not in the checkpoint; after a restart their
         # re-delivered copies must be taken again (a soak found one lost when the last received id was saved).
         self._held: dict[int, tuple[int, int]] = {}  # id(episode) -> (episode id, stamp) while in the matcher
-        self.taken_id, self.taken_stamp = -1, -1
+        self.taken: dict[int, list[int]] = {}
         extra = {}
         if c.resume and self.session.checkpoint_path.exists():
             extra = self.session.resume()
             self.counters.update({k: v for k, v in extra.get("counters", {}).items() if k in self.counters})
-            self.last_online_id = self.taken_id = int(extra.get("last_online_id", -1))
-            self.last_online_stamp = self.taken_stamp = int(extra.get("last_online_stamp", -1))
+            streams = extra.get("online_streams") or {0: [extra.get("last_online_id", -1),
+                                                          extra.get("last_online_stamp", -1)]}
+            self.taken = {int(k): [int(v[0]), int(v[1])] for k, v in streams.items()}
+            self.last_online = {k: list(v) for k, v in self.taken.items()}
             log("info", f"resumed from {self.session.checkpoint_path}: {self.learner.env_steps} env steps, "
                         f"policy v{self.learner.version}")
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
@@ -99,13 +103,14 @@ class LiveLoop(Callback):
         one with an id already taken and an older stamp is a re-delivered copy."""
         if ep.source != "online":
             return self.reject(f"episode {ep.episode_id}", f"field 'source' is {ep.source} on the online topic")
-        newer = stamp_ns is not None and stamp_ns > self.last_online_stamp
-        if not newer and self.last_online_id - 1000 < ep.episode_id <= self.last_online_id:
+        last = self.last_online.setdefault(int(ep.episode_id) % self.n_sims, [-1, -1])
+        newer = stamp_ns is not None and stamp_ns > last[1]
+        if not newer and last[0] - 1000 * self.n_sims < ep.episode_id <= last[0]:
             self.counters["episodes_redelivered"] += 1
             return  # already learned from (re-delivered by the transient-local history after a restart)
-        self.last_online_id = ep.episode_id
+        last[0] = int(ep.episode_id)
         if stamp_ns is not None:
-            self.last_online_stamp = max(self.last_online_stamp, int(stamp_ns))
+            last[1] = max(last[1], int(stamp_ns))
         self._held[id(ep)] = (int(ep.episode_id), -1 if stamp_ns is None else int(stamp_ns))
         self.matcher.add_online(ep, self.clock())
 
@@ -140,8 +145,8 @@ class LiveLoop(Callback):
             S.add_online(ep, fb)
             mark = self._held.pop(id(ep), None)
             if mark is not None:  # the newest episode the session holds (learned or in its backlog)
-                self.taken_id = mark[0]
-                self.taken_stamp = max(self.taken_stamp, mark[1])
+                t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
+                t[0], t[1] = mark[0], max(t[1], mark[1])
         if S.evaluation_due and not self.evaluating:
             if self.config.evaluation == "in_process" or not self.online_started or self.request_evaluation is None:
                 S.evaluate(self.env, policy_version=int(self.learner.version))
@@ -221,7 +226,9 @@ class LiveLoop(Callback):
         # decoder's history by then). The injection thread owns them while it runs.
         demos = self.matcher.demo_state() if not self.session.injected and self.inject_thread is None else None
         self.session.save_checkpoint(counters={**self.counters, **self.matcher.counts},
-                                     last_online_id=self.taken_id, last_online_stamp=self.taken_stamp,
+                                     last_online_id=self.taken.get(0, [-1, -1])[0],
+                                     last_online_stamp=self.taken.get(0, [-1, -1])[1],
+                                     online_streams={k: list(v) for k, v in self.taken.items()},
                                      demonstrations=demos)
 
     def finish(self) -> None:

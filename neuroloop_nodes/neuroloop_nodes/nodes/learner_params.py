@@ -69,6 +69,8 @@ class LearnerNodeConfig(ConfigSection):
         "doc": "granularity of the neural feedback expected from the decoder: binary | ternary | continuous"})
     interaction_task: str = field(default=_DEMOS["task"].default, metadata={
         "doc": "interaction task of the replayed recordings (passive | active | pooled), reported in the status"})
+    n_sims: int = field(default=1, metadata={
+        "doc": "sims feeding this learner (loop-wide: each numbers its episodes sim_index + n_sims * k)"})
     # -- the run --
     total_steps: int = _core("total_steps", "env steps of the run, injected ones included; done after its evaluation")
     torch_threads: int = _core("torch_threads", "torch intra-op threads (0 = leave torch's default)")
@@ -100,6 +102,8 @@ class LearnerNodeConfig(ConfigSection):
                               f"got {self.interaction_task!r}")
         if not 0.0 <= self.finetune_threshold <= 1.0:
             raise ConfigError(f"parameter 'finetune_threshold' must be in [0, 1], got {self.finetune_threshold}")
+        if self.n_sims < 1:
+            raise ConfigError(f"parameter 'n_sims' must be >= 1, got {self.n_sims}")
         for name in ("status_period_s", "checkpoint_period_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")

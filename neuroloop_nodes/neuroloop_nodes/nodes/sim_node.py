@@ -45,18 +45,23 @@ class SimNodeConfig(ConfigSection):
     eval_episodes: int = 25  # episodes per evaluation when a request names none
     eval_seed: int = 1_000_000  # first evaluation seed when a request names none
     max_inflight_episodes: int = 0  # pause when the learner lags this many episodes behind (0 = never)
+    n_sims: int = 1  # sims feeding the learner (loop-wide: sim, learner); each runs as its own process
+    sim_index: int = 0  # this sim among them: its episode ids are sim_index + n_sims * k, its seed (seed, index);
+    # only sim 0 serves evaluations (one answer per request)
 
     def validate(self) -> None:
         from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 
         if self.env_id not in SUPPORTED_ENVS:
             raise ConfigError(f"parameter 'env_id' must be one of {', '.join(SUPPORTED_ENVS)}, got {self.env_id!r}")
-        for name in ("max_episode_steps", "clock_every_steps", "eval_episodes"):
+        for name in ("max_episode_steps", "clock_every_steps", "eval_episodes", "n_sims"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
         for name in ("max_episodes", "joint_state_every_steps", "seed", "max_inflight_episodes"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+        if not 0 <= self.sim_index < self.n_sims:
+            raise ConfigError(f"parameter 'sim_index' must be in [0, n_sims = {self.n_sims}), got {self.sim_index}")
         if not 0.0 <= self.random_eps <= 1.0:
             raise ConfigError(f"parameter 'random_eps' must be in [0, 1], got {self.random_eps}")
         if self.noise_eps < 0:
@@ -77,10 +82,12 @@ class SimNode(Node):
         self._actor_from_state = actor_from_state
         self.env = make_env(c.env_id, c.max_episode_steps)
         self.eval_env = make_env(c.env_id, c.max_episode_steps)  # own env, own RNG: evaluation never perturbs training
-        self.rng = np.random.default_rng(c.seed)
+        # sim 0 keeps the single-sim stream; the others draw independent ones from (seed, index)
+        self.rng = np.random.default_rng(c.seed if c.sim_index == 0 else [c.seed, c.sim_index])
         self.policy = None
         self.policy_version = -1
-        self.episode_id = 0
+        self.n_published = 0  # this sim's episodes; their ids interleave with the other sims'
+        self.episode_id = c.sim_index
         self.total_steps = 0
         self.rejected = 0
         self.acked_episode = -1
@@ -89,7 +96,8 @@ class SimNode(Node):
         self.poses_pub = self.create_publisher(PoseArray, TOPIC_SCENE_POSES, VISUALISATION)
         self.clock_pub = self.create_publisher(Clock, "/clock", QoSProfile(depth=10)) if c.publish_clock else None
         self.create_subscription(PolicyWeights, TOPIC_WEIGHTS, self.weights_callback, LATCHED)
-        self.create_service(Evaluate, SERVICE_EVALUATE, self.evaluate_callback)
+        if c.sim_index == 0:
+            self.create_service(Evaluate, SERVICE_EVALUATE, self.evaluate_callback)
         self.learner_episodes = 0
         self.learner_base: int | None = None
         if c.max_inflight_episodes:
@@ -100,7 +108,7 @@ class SimNode(Node):
         self._object_body = mujoco.mj_name2id(self.env.raw.model, mujoco.mjtObj.mjOBJ_BODY, "object0")  # -1: Reach
         self.timer = self.create_timer(0.0, self.episode_callback)
         self.t_start = time.monotonic()
-        self.get_logger().info(f"ready: {c.env_id}, seed {c.seed}, "
+        self.get_logger().info(f"ready: {c.env_id}, seed {c.seed}, sim {c.sim_index + 1} of {c.n_sims}, "
                                f"{'waiting for policy weights' if c.wait_for_weights else 'acting at once'}")
 
     def _joints(self):
@@ -139,10 +147,11 @@ class SimNode(Node):
         """Episodes this sim published that the learner has not learned from yet (flow control).
 
         Counted from this sim's own start: after a sim restart the learner's episode count includes
-        the earlier sim's episodes, and this sim's ids start from 0 again."""
+        the earlier sim's episodes, and this sim's ids start from 0 again. With several sims the
+        learner's count is shared; each sim takes its share of it."""
         if self.learner_base is None:
-            return self.episode_id  # no status yet
-        return self.episode_id - max(0, self.learner_episodes - self.learner_base)
+            return self.n_published  # no status yet
+        return self.n_published - max(0, self.learner_episodes - self.learner_base) // self.config.n_sims
 
     def evaluate_callback(self, request, response):
         from neuroloop_nodes.agent.evaluation import evaluate
@@ -206,7 +215,7 @@ class SimNode(Node):
     def episode_callback(self) -> None:
         c = self.config
         idle = ((c.wait_for_weights and self.policy is None)
-                or (c.max_episodes and self.episode_id >= c.max_episodes)
+                or (c.max_episodes and self.n_published >= c.max_episodes)
                 # flow control: the learner is behind; DDS would otherwise drop old episodes
                 or (c.max_inflight_episodes and self.inflight() >= c.max_inflight_episodes))
         if idle:
@@ -228,10 +237,11 @@ class SimNode(Node):
         msg = episode_to_msg(ep, Episode, stamp=self.get_clock().now().to_msg(),
                              policy_version=max(self.policy_version, 0))
         self.episodes_pub.publish(msg)
-        self.episode_id += 1
-        if self.episode_id % 200 == 0:
+        self.n_published += 1
+        self.episode_id = c.sim_index + c.n_sims * self.n_published
+        if self.n_published % 200 == 0:
             rate = self.total_steps / (time.monotonic() - self.t_start)
-            self.get_logger().info(f"{self.episode_id} episodes, {self.total_steps} steps ({rate:.0f} steps/s), "
+            self.get_logger().info(f"{self.n_published} episodes, {self.total_steps} steps ({rate:.0f} steps/s), "
                                    f"policy v{self.policy_version}")
 
     def close(self) -> None:

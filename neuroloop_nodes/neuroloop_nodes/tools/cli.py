@@ -160,12 +160,12 @@ def cmd_launch(ns: argparse.Namespace) -> int:
         p = subprocess.Popen([str(exe), *spec.ros_args()], env=env, stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT, start_new_session=True)
         if log_dir:
-            logs.append((log_dir / f"{spec.name}.log").open("a"))
-            threading.Thread(target=_pump_to_log, args=(spec.name, p.stdout, logs[-1], console), daemon=True).start()
+            logs.append((log_dir / f"{spec.label}.log").open("a"))
+            threading.Thread(target=_pump_to_log, args=(spec.label, p.stdout, logs[-1], console), daemon=True).start()
         else:
-            threading.Thread(target=_pump, args=(spec.name, p.stdout, sys.stdout), daemon=True).start()
-        procs.append((spec.name, p, spec.required))
-        say(f"[launch] started {spec.name} ({spec.package}/{spec.executable}) pid {p.pid}")
+            threading.Thread(target=_pump, args=(spec.label, p.stdout, sys.stdout), daemon=True).start()
+        procs.append((spec.label, p, spec.required))
+        say(f"[launch] started {spec.label} ({spec.package}/{spec.executable}) pid {p.pid}")
     progress = None
     if log_dir:
         from neuroloop_nodes.tools.progress import Progress

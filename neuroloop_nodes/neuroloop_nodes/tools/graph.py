@@ -29,9 +29,21 @@ class NodeSpec:
     remappings: dict = field(default_factory=dict)
     required: bool = False  # if it exits, the whole graph stops
     delay_s: float = 0.0
+    namespace: str = ""  # e.g. /sim_1: a second instance of a node, its relative topics under it
+    # Take this node's parameters from another node's section of params_file (a section keyed "sim"
+    # does not reach the node /sim_1/sim); explicit ``parameters`` still win. ./nl launch only.
+    params_section: str = ""
+
+    @property
+    def label(self) -> str:
+        """Unique among the graph's nodes: the namespace joined to the name (its log file's name)."""
+        ns = self.namespace.strip("/").replace("/", "_")
+        return f"{ns}_{self.name}" if ns else self.name
 
     def ros_args(self) -> list[str]:
         args = ["--ros-args", "-r", f"__node:={self.name}"]
+        if self.namespace:
+            args += ["-r", f"__ns:=/{self.namespace.strip('/')}"]
         if self.params_file:
             args += ["--params-file", self.params_file]
         for k, v in self.parameters.items():
@@ -94,7 +106,32 @@ def load_graph(path: Path, overrides: dict[str, str], share_of) -> tuple[dict[st
             spec.params_file = substitute(spec.params_file, arguments, share_of)
         spec.parameters = {k: substitute(v, arguments, share_of) if isinstance(v, str) else v
                            for k, v in spec.parameters.items()}
+        if spec.params_section:
+            spec.parameters = {**_section(spec, path), **spec.parameters}
         nodes.append(spec)
     if not nodes:
         raise GraphError(f"{path}: no nodes")
+    labels = [n.label for n in nodes]
+    if len(set(labels)) != len(labels):
+        raise GraphError(f"{path}: two nodes share a name and namespace: {sorted(labels)}")
     return arguments, nodes
+
+
+def _section(spec: NodeSpec, path: Path) -> dict:
+    """The flattened ros__parameters of ``spec.params_section`` in its params file ({} if it has none)."""
+    pf = Path(spec.params_file or "")
+    if not pf.is_file():
+        if "__ARG_" in str(pf):  # ros2 launch resolves the file later: the section cannot be read here
+            return {}
+        raise GraphError(f"{path}: node {spec.label}: params_section {spec.params_section!r} needs a params_file, "
+                         f"got {spec.params_file!r}")
+    doc = yaml.safe_load(pf.read_text()) or {}
+    section = (doc.get(spec.params_section) or {}).get("ros__parameters") or {}
+
+    def flat(d: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    return flat(section)

@@ -41,7 +41,7 @@ def launch_description(graph: Path) -> LaunchDescription:
             params.append(pf)
         if spec.parameters:
             params.append(spec.parameters)
-        node = Node(package=spec.package, executable=spec.executable, name=spec.name,
+        node = Node(package=spec.package, executable=spec.executable, name=spec.name, namespace=spec.namespace or None,
                     parameters=params, remappings=list(spec.remappings.items()), output="screen")
         actions.append(node)
         if spec.required:
