@@ -46,7 +46,10 @@ learner:
     finetune_threshold: 0.0
     eval.every_steps: 10000
     replay.capacity: 200000
-    online_feedback: true
+    # The simulated participant's windows are decoded and scored (summary: balanced accuracy) but not
+    # applied to the robot's own episodes: applied, at the decoder's balanced accuracy of 0.66 they
+    # slowed learning (0.44 at 130k on 2 seeds, against 0.68-0.84 on 3 seeds without; docs/results/effect).
+    online_feedback: false
     online_feedback_wait_s: 0.5
     log_feedback: true
 recorder:

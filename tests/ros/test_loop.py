@@ -44,7 +44,8 @@ def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **l
     params["decoder"]["ros__parameters"].update(artifact=str(assets["bundle"]))  # loop.yaml's per_participant
     lp = params["learner"]["ros__parameters"]
     lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
-               "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True})
+               "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True,
+               "online_feedback": True})  # under test here; off in ./nl up's default (docs/results/effect)
     lp.update(learner)
     params["recorder"]["ros__parameters"].update(output_dir=str(bag_dir), flush_interval_s=0.2)
     path = tmp_path / "params.yaml"

@@ -125,6 +125,7 @@ def main() -> None:
     write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
+    write_default_runs()
     print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
           f"../effect/per_seed.csv ({len(effect)} runs)")
 
@@ -373,6 +374,53 @@ def write_paired(effect: list, out: Path, lo: int = 200_000, hi: int = 400_000) 
                         "q_augmentation": round(g["q_augmentation"].mean(), 4),
                         "difference": f"{m:+.3f} (95 % t CI {m - h:+.3f} to {m + h:+.3f})" if len(g) > 1 else f"{m:+.3f}"})
     pd.concat([t, pd.DataFrame(summary)]).to_csv(out / "paired.csv", index=False)
+
+
+def write_default_runs() -> None:
+    """../effect/default_run/runs.csv and curves.png: the `./nl up` runs on generator-v2 data, with the
+    simulated participant's online feedback applied (online_feedback_on/) and not (online_feedback_off/).
+    nl_up_wall_s.csv holds each run's wall time from the command to the report page, as the shell measured
+    it (not in the run's own files)."""
+    import yaml
+
+    base = HERE.parent / "effect" / "default_run"
+    wall = pd.read_csv(base / "nl_up_wall_s.csv").set_index("run")["nl_up_wall_s"] if \
+        (base / "nl_up_wall_s.csv").is_file() else pd.Series(dtype=float)
+    rows, curves = [], []
+    for arm in ("online_feedback_off", "online_feedback_on"):
+        for d in sorted((base / arm).glob("loop_*")):
+            df = pd.read_csv(d / "eval.csv").sort_values("env_steps")
+            params = yaml.safe_load((d / "params.yaml").read_text())
+            seed = int(params["/**"]["ros__parameters"]["seed"])
+            at = df.set_index("env_steps")["success_rate"]
+            late = at[(at.index >= 90_000) & (at.index <= 130_000)]
+            reached = df.loc[df["success_rate"] >= 0.5, "env_steps"]
+            rows.append({"run": d.name, "online_feedback": arm.endswith("_on"), "seed": seed,
+                         **{f"success_at_{k // 1000}k": round(float(at.get(k, np.nan)), 2)
+                            for k in (90_000, 100_000, 110_000, 120_000, 130_000)},
+                         "mean_90k_130k": round(float(late.mean()), 3),
+                         "first_step_at_0.5": int(reached.iloc[0]) if len(reached) else None,
+                         "learner_wall_s": round(float(df["wall_s"].iloc[-1]), 1),
+                         "nl_up_wall_s": wall.get(d.name, np.nan)})
+            curves.append((arm, seed, df))
+    if not rows:
+        return
+    table = pd.DataFrame(rows)
+    table["first_step_at_0.5"] = table["first_step_at_0.5"].astype("Int64")
+    table.to_csv(base / "runs.csv", index=False)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for arm, seed, df in curves:
+        on = arm.endswith("_on")
+        ax.plot(df["env_steps"] / 1e3, df["success_rate"], color="tab:red" if on else "tab:blue",
+                ls="--" if on else "-", lw=1.4, label=f"online feedback {'on' if on else 'off'}, seed {seed}")
+    ax.axhline(0.5, color="grey", lw=0.8, ls=":")
+    _save_curves(fig, ax, "./nl up on generator-v2 data (Q-Augmentation, calibrated decoder, every 4 episodes)",
+                 base / "curves.png")
 
 
 if __name__ == "__main__":

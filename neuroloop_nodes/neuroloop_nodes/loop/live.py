@@ -234,7 +234,10 @@ class LiveLoop(Callback):
     def finish(self) -> None:
         self.phase = "done"
         self.save_checkpoint()
-        path = self.session.write_summary({**self.counters, **self.matcher.counts}, self.matcher.decoded_with_truth())
+        online = ("applied to the online episodes" if self.config.online_feedback else
+                  "off (windows from the online episodes are decoded and scored, not applied)")
+        path = self.session.write_summary({"online_feedback": online, **self.counters, **self.matcher.counts},
+                                          self.matcher.decoded_with_truth())
         self.log("info", f"done: {self.learner.env_steps} env steps; summary {path}")
 
     def close(self) -> None:

@@ -153,8 +153,10 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              baseline_comparison(rows, int(cfg.get("schedule", {}).get("every", 20))), "",
              "On the default data (generator v2), Baseline at the paper's schedule (10 gradient steps every 20 episodes) "
              "first reaches 0.5 at 515k-548k env steps (median of 3 seeds 528k), and at 10 every 4 episodes at 97.5k (one seed, in-process); "
-             "on generator v1 at every 4, Baseline at 110k-130k and decoded Q-Augmentation at 90k-110k "
-             "(docs/results/effect).", "",
+             "on generator v1 at every 4, Baseline at 110k-130k and decoded Q-Augmentation at 90k-110k. "
+             "./nl up's defaults reached 0.68 / 0.76 / 0.84 at 130k on seeds 0-2 with the simulated participant's "
+             "online feedback off, 0.44 / 0.44 on seeds 0-1 with it applied "
+             "(docs/results/effect, docs/results/effect/default_run).", "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
