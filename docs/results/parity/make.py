@@ -52,12 +52,21 @@ VARIANTS = {
     # generator v2 (the default data since 2026-12-17; DATASET=data/synthetic or its copy data/calib_mixA)
     "v2A-baseline": ("baseline", "neuroloop profile, generator-v2 data, stopped at 0.8 or 650-700k"),
     "v2-baseline-every4": ("baseline", "neuroloop profile, generator-v2 data, 10 gradient steps every 4 episodes"),
+    "v2A-qaug-decoded-cal": ("q_augmentation_calibrated_lda", "neuroloop profile, generator-v2 data, calibrated "
+                             "shrinkage-LDA binary decoder, stopped at 0.8 or 650k"),
+    "v2A-qaug-shuffled-cal": ("q_augmentation_shuffled", "neuroloop profile, generator-v2 data, calibrated LDA, "
+                              "labels shuffled"),
+    "v2A-qaug-oracle": ("q_augmentation_oracle", "neuroloop profile, generator-v2 data, oracle binary labels"),
 }
+# The effect on the default data (generator v2, neuroloop profile): ../effect/{per_seed.csv, effect.png, paired.csv}
+EFFECT_V2 = {"v2A-baseline": ("baseline", "none"), "v2A-qaug-decoded-cal": ("q_augmentation", "decoded"),
+             "v2A-qaug-shuffled-cal": ("q_augmentation", "shuffled"), "v2A-qaug-oracle": ("q_augmentation", "oracle")}
 # generator-v2 runs: variant -> (condition, labels, schedule) of ../effect/generator_v2.csv
 GENERATOR_V2 = {"v2A-baseline": ("baseline", "none", "paper"), "v2-baseline-every4": ("baseline", "none", "every4")}
 IN_PARITY = {"ref-baseline", "ref-qaug-insample-binary", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary",
              "ref-qaug-lda-binary"}
-# variant -> (condition, labels) of the effect table (the reference profile, binary labels)
+# variant -> (condition, labels) of the generator-v1 effect table (the reference profile, binary labels),
+# ../effect/generator_v1/
 EFFECT = {"ref-baseline": ("baseline", "none"), "ref-qaug-decoded-binary": ("q_augmentation", "decoded"),
           "ref-qaug-calibrated-binary": ("q_augmentation", "decoded"),
           "ref-qaug-oracle-binary": ("q_augmentation", "oracle"),
@@ -84,7 +93,7 @@ def _finished_runs() -> list[tuple[str, Path]]:
 
 
 def main() -> None:
-    rows, bis, curves, effect = [], [], [], []
+    rows, bis, curves, effect, effect_v2 = [], [], [], [], []
     for name, res in _finished_runs():
         m = re.fullmatch(r"(.+)-s(\d+)", name)
         if not m or m.group(1) not in VARIANTS:
@@ -99,6 +108,8 @@ def main() -> None:
         curves.append(df.assign(variant=variant))
         if variant in EFFECT:
             effect.append((variant, seed, df))
+        if variant in EFFECT_V2:
+            effect_v2.append((variant, seed, df))
     ref = HERE / "reference_runs.csv"
     if ref.is_file():
         rows = pd.read_csv(ref).to_dict("records") + rows
@@ -121,7 +132,10 @@ def main() -> None:
             g = g.sort_values("env_steps")
             ax.plot(g["env_steps"] / 1e3, g["success_rate"], label=f"{variant} s{seed}", lw=1.3)
         _save_curves(fig, ax, "Ours, paper schedule, synthetic passive data", HERE / "curves.png")
-    write_effect(effect)
+    write_effect(effect, EFFECT, HERE.parent / "effect" / "generator_v1", DECODED_EFFECT, 16_200, "generator-v1 data, "
+                 "reference profile")
+    write_effect(effect_v2, EFFECT_V2, HERE.parent / "effect", ("v2A-qaug-decoded-cal",), 25_950,
+                 "generator-v2 data (the default), neuroloop profile")
     write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
@@ -141,21 +155,22 @@ def _save_curves(fig, ax, title: str, path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
-def write_effect(effect: list) -> None:
+def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, injected: int, what: str) -> None:
+    """per_seed.csv, effect.png and paired.csv of one effect study in ``out``; ``mapping``: variant ->
+    (condition, labels); of several decoded variants, the first of ``decoded_pref`` with runs counts."""
     import numpy as np
     from scipy import stats as st
 
     from neuroloop_nodes.experiments.stats import steps_to
     from neuroloop_nodes.experiments.tables import EFFECT_COLUMNS
 
-    out = HERE.parent / "effect"
-    out.mkdir(exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     have = {v for v, _, _ in effect}
-    decoded = next((v for v in DECODED_EFFECT if v in have), None)
-    effect = [e for e in effect if EFFECT[e[0]][1] != "decoded" or e[0] == decoded or EFFECT[e[0]][0] != "q_augmentation"]
+    decoded = next((v for v in decoded_pref if v in have), None)
+    effect = [e for e in effect if mapping[e[0]][1] != "decoded" or e[0] == decoded or mapping[e[0]][0] != "q_augmentation"]
     rows = []
     for variant, seed, df in effect:
-        cond, labels = EFFECT[variant]
+        cond, labels = mapping[variant]
         df = df.sort_values("env_steps")
         s, y = df["env_steps"].to_numpy(), df["success_rate"].to_numpy()
         rows.append({"condition": cond, "labels": labels, "seed": seed,
@@ -167,7 +182,7 @@ def write_effect(effect: list) -> None:
     t.sort_values(["condition", "labels", "seed"]).to_csv(out / "per_seed.csv", index=False)
     if not effect:
         return
-    write_paired(effect, out)
+    write_paired(effect, out, mapping)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -176,7 +191,7 @@ def write_effect(effect: list) -> None:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     groups: dict = {}
     for variant, seed, df in effect:
-        groups.setdefault(EFFECT[variant], []).append(df)
+        groups.setdefault(mapping[variant], []).append(df)
     for (cond, labels), dfs in sorted(groups.items()):
         end = min(d["env_steps"].max() for d in dfs)
         grid = np.arange(0, end + 1, 10_000)
@@ -194,9 +209,9 @@ def write_effect(effect: list) -> None:
         lab = f"{cond} ({labels}, {len(dfs)} seed{'s' if len(dfs) > 1 else ''})"
         ax.plot(grid / 1e3, m, label=lab, lw=1.6)
         ax.fill_between(grid / 1e3, np.clip(lo, 0, 1), np.clip(hi, 0, 1), alpha=0.15)
-    ax.set_xlabel("env steps (thousands, 16,200 injected included)")
+    ax.set_xlabel(f"env steps (thousands, {injected:,} injected included)")
     ax.set_ylabel("eval success (25 episodes)")
-    ax.set_title("Q-Augmentation vs Baseline, passive synthetic data, binary, paper schedule\n"
+    ax.set_title(f"Q-Augmentation vs Baseline, passive synthetic data ({what}), binary, paper schedule\n"
                  "mean and 95 % interval (t over seeds; Wilson over episodes for one seed)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -348,32 +363,53 @@ def write_utd(curves: list) -> None:
     fig.savefig(out / "utd.png", dpi=120)
 
 
-def write_paired(effect: list, out: Path, lo: int = 200_000, hi: int = 400_000) -> None:
+def write_paired(effect: list, out: Path, mapping: dict, lo: int = 200_000, hi: int = 400_000) -> None:
     """paired.csv: per seed, mean eval success over lo..hi of Baseline and of each Q-Aug label kind, their
-    difference, and (last rows) the mean difference with its 95 % t interval over the seeds both reached hi."""
-    from neuroloop_nodes.experiments.stats import t_ci
+    difference, and (last rows) the mean difference with its 95 % t interval over the seeds both reached hi;
+    the same for steps to 0.5 (Q-Aug minus Baseline, negative = earlier) where both reached it."""
+    from neuroloop_nodes.experiments.stats import steps_to, t_ci
+
+    def to_half(df):
+        df = df.sort_values("env_steps")
+        return steps_to(df["env_steps"].to_numpy(), df["success_rate"].to_numpy(), 0.5)
 
     def window_mean(df):
         df = df[(df["env_steps"] >= lo) & (df["env_steps"] <= hi)]
         return float(df["success_rate"].mean()) if df["env_steps"].max() >= hi else None
 
-    base = {seed: window_mean(df) for v, seed, df in effect if EFFECT[v][0] == "baseline"}
+    base = {seed: (window_mean(df), to_half(df)) for v, seed, df in effect if mapping[v][0] == "baseline"}
     rows = []
     for v, seed, df in effect:
-        cond, labels = EFFECT[v]
-        if cond != "q_augmentation" or base.get(seed) is None or window_mean(df) is None:
+        cond, labels = mapping[v]
+        if cond != "q_augmentation" or seed not in base:
             continue
-        q = window_mean(df)
-        rows.append({"labels": labels, "seed": seed, "baseline": round(base[seed], 4), "q_augmentation": round(q, 4),
-                     "difference": round(q - base[seed], 4)})
-    t = pd.DataFrame(rows, columns=["labels", "seed", "baseline", "q_augmentation", "difference"])
+        q, b = window_mean(df), base[seed][0]
+        qs, bs = to_half(df), base[seed][1]
+        if (q is None or b is None) and (qs is None or bs is None):
+            continue
+        rows.append({"labels": labels, "seed": seed, "baseline": None if b is None else round(b, 4),
+                     "q_augmentation": None if q is None else round(q, 4),
+                     "difference": None if q is None or b is None else round(q - b, 4),
+                     "baseline_steps_to_0.5": bs, "q_augmentation_steps_to_0.5": qs,
+                     "steps_to_0.5_difference": None if qs is None or bs is None else round(qs - bs)})
+    cols = ["labels", "seed", "baseline", "q_augmentation", "difference", "baseline_steps_to_0.5",
+            "q_augmentation_steps_to_0.5", "steps_to_0.5_difference"]
+    t = pd.DataFrame(rows, columns=cols)
     summary = []
     for labels, g in t.groupby("labels"):
-        m, h = t_ci(g["difference"].to_numpy())
-        summary.append({"labels": labels, "seed": f"mean of {len(g)}", "baseline": round(g["baseline"].mean(), 4),
-                        "q_augmentation": round(g["q_augmentation"].mean(), 4),
-                        "difference": f"{m:+.3f} (95 % t CI {m - h:+.3f} to {m + h:+.3f})" if len(g) > 1 else f"{m:+.3f}"})
-    pd.concat([t, pd.DataFrame(summary)]).to_csv(out / "paired.csv", index=False)
+        row = {"labels": labels, "seed": f"mean of {len(g)}"}
+        for col, fmt in (("difference", "{:+.3f}"), ("steps_to_0.5_difference", "{:+,.0f}")):
+            d = g[col].dropna().to_numpy(float)
+            if len(d) == 0:
+                continue
+            m, h = t_ci(d)
+            row[col] = (f"{fmt.format(m)} (95 % t CI {fmt.format(m - h)} to {fmt.format(m + h)}, {len(d)} seeds)"
+                        if len(d) > 1 else fmt.format(m))
+        summary.append(row)
+    out_t = pd.concat([t, pd.DataFrame(summary)])
+    for c in ("baseline_steps_to_0.5", "q_augmentation_steps_to_0.5"):
+        out_t[c] = pd.to_numeric(out_t[c]).round().astype("Int64")
+    out_t.to_csv(out / "paired.csv", index=False)
 
 
 def write_default_runs() -> None:

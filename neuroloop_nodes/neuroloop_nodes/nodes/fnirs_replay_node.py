@@ -96,7 +96,8 @@ class FnirsReplayNode(Node):
         self.config = c = declare_config(self, FnirsReplayNodeConfig)
         self.windows_pub = self.create_publisher(FnirsWindow, TOPIC_WINDOWS, TRAINING_DATA)
         self.demos_pub = self.create_publisher(Episode, TOPIC_DEMONSTRATIONS, TRAINING_DATA)
-        self.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self.feedback_callback, TRAINING_DATA)
+        fb_sub = self.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self.feedback_callback, TRAINING_DATA)
+        self._feedback_topic = fb_sub.topic_name  # fully qualified, as the graph queries name it
         self.last_decoded = -1
         self.published_windows = 0
         self.participant = None
@@ -159,6 +160,15 @@ class FnirsReplayNode(Node):
         if "decoder" in names and not subscribed(self.windows_pub.topic_name, "decoder"):
             return False
         if "learner" in names and self.n_demos and not subscribed(self.demos_pub.topic_name, "learner"):
+            return False
+        # The learner must also see the windows and the decoder's feedback from the first one: a feedback
+        # published before the two matched waits in the decoder's history until they do (bench_loop
+        # measured every window of a 3-s replay arriving 3.7-4.6 s late without this check).
+        if "learner" in names and not (subscribed(self.windows_pub.topic_name, "learner")
+                                       and subscribed(self._feedback_topic, "learner")):
+            return False
+        if "decoder" in names and "learner" in names and not any(
+                i.node_name == "decoder" for i in self.get_publishers_info_by_topic(self._feedback_topic)):
             return False
         return True
 
