@@ -166,3 +166,30 @@ def test_effect_preset_has_the_issue_conditions():
                      ("q_augmentation", "shuffled"), ("all", "decoded"), ("none", None)}
     seeds = [t.seed for t in eff.trials() if dict(t.factors)["condition"] == "baseline"]
     assert len(seeds) >= 5
+
+
+def test_a_sweep_decodes_its_demonstrations_as_its_base_demos_section_says(small_dataset, tmp_path, monkeypatch):
+    """base.demos (fitting, decoder, normaliser) reaches the sweep's one decoding per (task, granularity),
+    and the cache file says how it was decoded, so a crossfit cache is never read for a calibrated sweep."""
+    from neuroloop_nodes.decoders import crossfit
+    from neuroloop_nodes.experiments import trial as trial_mod
+    from neuroloop_nodes.experiments.store import ResultsStore
+
+    calls = []
+
+    def fake_decode(data_dir, task, gran, **kw):
+        calls.append((task, gran, kw["fitting"], kw["decoder"], kw["normaliser"].method))
+        return []
+
+    monkeypatch.setattr(crossfit, "decode_demonstrations", fake_decode)
+    s = SweepSpec.from_dict({"name": "t", "seeds": [0], "dataset": {"dir": str(small_dataset[0])},
+                             "base": {"demos": {"fitting": "calibrated", "decoder": "lda"}},
+                             "studies": {"main": {"condition": ["q_augmentation"], "granularity": ["binary"]}}})
+    store = ResultsStore(tmp_path)
+    paths = trial_mod.prepare_demos(s, store, s.trials(), log=lambda *a: None)
+    assert calls == [("passive", "binary", "calibrated", "lda", "none")]
+    assert [p.name for p in paths.values()] == ["passive-binary-decode0-calibrated-lda-none.pkl"]
+    plain = SweepSpec.from_dict({"name": "t", "seeds": [0], "dataset": {"dir": str(small_dataset[0])},
+                                 "studies": {"main": {"condition": ["q_augmentation"], "granularity": ["binary"]}}})
+    assert trial_mod.demos_file(store, ("passive", "binary"), 0, plain.base_config().demos).name == \
+        "passive-binary-decode0.pkl"  # the default decoding keeps its old cache name

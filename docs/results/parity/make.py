@@ -135,7 +135,7 @@ def main() -> None:
     write_effect(effect, EFFECT, HERE.parent / "effect" / "generator_v1", DECODED_EFFECT, 16_200, "generator-v1 data, "
                  "reference profile")
     write_effect(effect_v2, EFFECT_V2, HERE.parent / "effect", ("v2A-qaug-decoded-cal",), 25_950,
-                 "generator-v2 data (the default), neuroloop profile")
+                 "generator-v2 data (the default), neuroloop profile", window=(200_000, 350_000))  # runs stop at 0.8
     write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
@@ -155,7 +155,8 @@ def _save_curves(fig, ax, title: str, path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
-def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, injected: int, what: str) -> None:
+def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, injected: int, what: str,
+                 window: tuple = (200_000, 400_000)) -> None:
     """per_seed.csv, effect.png and paired.csv of one effect study in ``out``; ``mapping``: variant ->
     (condition, labels); of several decoded variants, the first of ``decoded_pref`` with runs counts."""
     import numpy as np
@@ -182,7 +183,7 @@ def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, in
     t.sort_values(["condition", "labels", "seed"]).to_csv(out / "per_seed.csv", index=False)
     if not effect:
         return
-    write_paired(effect, out, mapping)
+    write_paired(effect, out, mapping, *window)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -371,7 +372,8 @@ def write_paired(effect: list, out: Path, mapping: dict, lo: int = 200_000, hi: 
 
     def to_half(df):
         df = df.sort_values("env_steps")
-        return steps_to(df["env_steps"].to_numpy(), df["success_rate"].to_numpy(), 0.5)
+        s = steps_to(df["env_steps"].to_numpy(), df["success_rate"].to_numpy(), 0.5)
+        return None if s is None or pd.isna(s) else float(s)
 
     def window_mean(df):
         df = df[(df["env_steps"] >= lo) & (df["env_steps"] <= hi)]

@@ -44,8 +44,12 @@ def demos_key(trial: Trial) -> tuple[str, str] | None:
     return cfg["demos"]["task"], cfg["demos"]["granularity"]
 
 
-def demos_file(store: ResultsStore, key: tuple[str, str], decode_seed: int) -> Path:
-    return store.demos_dir / f"{key[0]}-{key[1]}-decode{decode_seed}.pkl"
+def demos_file(store: ResultsStore, key: tuple[str, str], decode_seed: int, demos=None) -> Path:
+    """The decoded demonstrations of one (task, granularity); ``demos`` (the base's DemoConfig) names the
+    fitting mode, decoder and normaliser in the file unless they are the defaults (crossfit, mlp, none)."""
+    how = "" if demos is None or (demos.fitting, demos.decoder, demos.normaliser) == ("crossfit", "mlp", "none") \
+        else f"-{demos.fitting}-{demos.decoder}-{demos.normaliser}"
+    return store.demos_dir / f"{key[0]}-{key[1]}-decode{decode_seed}{how}.pkl"
 
 
 def prepare_dataset(spec: SweepSpec, store: ResultsStore, log=print) -> Path | None:
@@ -77,7 +81,8 @@ def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log
     data_dir = prepare_dataset(spec, store, log) if kind != "expert" else None
     out = {}
     for key in keys:
-        path = demos_file(store, key, spec.decode_seed)
+        how = spec.base_config().demos  # base.demos: fitting, decoder, normaliser of every trial's decoding
+        path = demos_file(store, key, spec.decode_seed, how)
         out[key] = path
         if path.is_file():
             continue
@@ -91,9 +96,12 @@ def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log
                                           base.env_id, base.max_episode_steps,
                                           label_noise=float((arg or {}).get("label_noise", 0.25)))
         else:
+            from neuroloop_nodes.data.features import NormaliserSpec
             from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
-            pairs = decode_demonstrations(data_dir, task, gran, noise_tau=0.0, seed=spec.decode_seed)
+            pairs = decode_demonstrations(data_dir, task, gran, noise_tau=0.0, seed=spec.decode_seed,
+                                          fitting=how.fitting, decoder=how.decoder,
+                                          normaliser=NormaliserSpec(how.normaliser))
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         with open(tmp, "wb") as fh:
             pickle.dump(pairs, fh, protocol=pickle.HIGHEST_PROTOCOL)
