@@ -132,10 +132,10 @@ def main() -> None:
             g = g.sort_values("env_steps")
             ax.plot(g["env_steps"] / 1e3, g["success_rate"], label=f"{variant} s{seed}", lw=1.3)
         _save_curves(fig, ax, "Ours, paper schedule, synthetic passive data", HERE / "curves.png")
-    write_effect(effect, EFFECT, HERE.parent / "effect" / "generator_v1", DECODED_EFFECT, 16_200, "generator-v1 data, "
+    write_effect(effect, EFFECT, HERE.parent / "effect" / "generator_v1", DECODED_EFFECT, 16_200, "generator v1, "
                  "reference profile")
     write_effect(effect_v2, EFFECT_V2, HERE.parent / "effect", ("v2A-qaug-decoded-cal",), 25_950,
-                 "generator-v2 data (the default), neuroloop profile", window=(200_000, 350_000))  # runs stop at 0.8
+                 "generator v2 (default), neuroloop profile", window=(200_000, 350_000))  # runs stop at 0.8
     write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
@@ -212,7 +212,7 @@ def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, in
         ax.fill_between(grid / 1e3, np.clip(lo, 0, 1), np.clip(hi, 0, 1), alpha=0.15)
     ax.set_xlabel(f"env steps (thousands, {injected:,} injected included)")
     ax.set_ylabel("eval success (25 episodes)")
-    ax.set_title(f"Q-Augmentation vs Baseline, passive synthetic data ({what}), binary, paper schedule\n"
+    ax.set_title(f"Q-Augmentation vs Baseline, passive synthetic data, binary, paper schedule; {what}\n"
                  "mean and 95 % interval (t over seeds; Wilson over episodes for one seed)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
