@@ -30,4 +30,5 @@ decoder:
 learner:
   ros__parameters:
     demo_wait_s: 0.0               # no demonstrations from a live stream: online at once
+    online_feedback: true          # the live windows react to the robot's own steps: the point of this path
     online_feedback_wait_s: 8.0    # > haemodynamic delay + window completion (~1.4 s in bursts) + decode
