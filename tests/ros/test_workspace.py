@@ -130,11 +130,13 @@ def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp
     params["learner"]["ros__parameters"]["run_dir"] = str(tmp_path / "run")
     params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop",
+    # --grace-s 60: the learner may be inside its step-0 evaluation (25 episodes, up to ~16 s on a busy
+    # 2-core machine) when SIGINT comes; what is checked is that every node stops cleanly, not how fast
+    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "--grace-s", "60", "neuroloop_nodes", "loop",
                                          f"params_file:={tmp_path / 'params.yaml'}"])
     for name in GRAPH_NODES:
         launcher.wait_for(rf"\[{name}\].*ready", timeout=90)
-    assert launcher.stop(signal.SIGINT, timeout=40) == 0, launcher.output()
+    assert launcher.stop(signal.SIGINT, timeout=90) == 0, launcher.output()
     assert "Traceback" not in launcher.output()
 
 
