@@ -158,3 +158,53 @@ def test_two_sims_interleaved_episodes_are_all_taken_and_copies_judged_per_sim(t
     assert [e.episode_id for _, e in again.matcher.held_online] == [7]
     with pytest.raises(Exception, match="n_sims"):
         make_loop(tmp_path / "bad", clock, n_sims=0)
+
+
+def _waiting_loop(tmp_path, evaluate):
+    cfg = LearnerNodeConfig.from_dict(dict(
+        env_id="FetchReach-v4", total_steps=1000, torch_threads=1, run_dir=str(tmp_path), finetune_threshold=0.0,
+        feedback_timeout_s=5.0, demo_wait_s=1000.0, ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
+        replay=dict(capacity=2000), augmentation=dict(condition="q_augmentation"), eval=dict(every_steps=500, n_episodes=1)))
+    loop = LiveLoop(cfg, clock=Clock())
+    loop.learner.evaluate = evaluate
+    loop.start()
+    return loop
+
+
+def test_the_step0_evaluation_does_not_hold_up_windows_and_feedback(tmp_path):
+    import threading
+    import time
+
+    release, real = threading.Event(), None
+
+    def slow_evaluate(env):
+        release.wait(10)
+        return real(env)
+
+    loop = _waiting_loop(tmp_path, slow_evaluate)
+    real = type(loop.learner).evaluate.__get__(loop.learner)
+    assert loop.tick() is False and loop.eval_thread is not None and loop.eval_thread.is_alive()
+    loop.on_window(10, None, 0, None)  # what the node's executor does meanwhile
+    loop.on_feedback(10, Decoded(2, 0.9, float("nan")))
+    assert loop.tick() is False and not loop.session.rows  # still evaluating: nothing recorded, nothing started twice
+    assert loop.counters["feedback_received"] == 1 and loop.matcher.feedback[10].predicted_class == 2
+    release.set()
+    for _ in range(200):
+        loop.tick()
+        if loop.session.rows:
+            break
+        time.sleep(0.05)
+    assert len(loop.session.rows) == 1 and loop.session.rows[0]["env_steps"] == 0 and loop.eval_thread is None
+    loop.close()
+
+
+def test_a_failed_step0_evaluation_is_raised_in_the_nodes_thread(tmp_path):
+    def broken(env):
+        raise RuntimeError("sim exploded")
+
+    loop = _waiting_loop(tmp_path, broken)
+    loop.tick()
+    loop.eval_thread.join(5)
+    with pytest.raises(RuntimeError, match="sim exploded"):
+        loop.tick()
+    loop.close()

@@ -11,8 +11,10 @@ belongs to which step. What is left here is what a live loop adds:
 - before online learning the learner evaluates in its own env (the sim has
   no policy yet); afterwards through ``request_evaluation`` (the sim's
   service) unless ``evaluation: in_process``;
-- injection before online learning runs in a worker thread, so feedback
-  keeps arriving meanwhile (nothing else touches the learner then);
+- evaluation and injection before online learning run in a worker thread,
+  so windows and feedback keep arriving meanwhile (nothing else touches
+  the learner then; a window waited 2.7 s at the median behind the step-0
+  evaluation before);
 - online episodes re-delivered after a restart (transient-local history) are
   dropped by id; counters of rejected messages, windows and feedback;
 - demonstrations received but not yet injected are saved with each
@@ -41,7 +43,7 @@ class LiveLoop(Callback):
     def __init__(self, config, publish_weights: Callable[[], None] = lambda: None,
                  request_evaluation: Callable[[], bool] | None = None,
                  log: Callable[[str, str], None] = lambda level, text: None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, background_evaluation: bool = True) -> None:
         from neuroloop_nodes.agent.learner import EnvSpec, Learner
         from neuroloop_nodes.sim.fetch import make_env
 
@@ -83,6 +85,9 @@ class LiveLoop(Callback):
         self.phase = "waiting" if not self.session.injected and c.finetune_threshold == 0.0 else "online"
         self.online_started = False
         self.inject_thread: threading.Thread | None = None
+        self.eval_thread: threading.Thread | None = None
+        self._eval_error: BaseException | None = None
+        self.background_evaluation = background_evaluation
         self.evaluating = False  # a request_evaluation is out
         self.t_start = clock()
         self.steps_at_start = self.learner.env_steps
@@ -136,6 +141,13 @@ class LiveLoop(Callback):
         """One round; returns True when the run is finished (checkpoint and summary written)."""
         S, now = self.session, self.clock()
         self.matcher.poll_demonstrations(now)
+        if self.eval_thread is not None:
+            if self.eval_thread.is_alive():
+                return False
+            self.eval_thread = None
+            if self._eval_error is not None:
+                err, self._eval_error = self._eval_error, None
+                raise err
         if self.inject_thread is not None:
             if self.inject_thread.is_alive():
                 return False
@@ -148,6 +160,9 @@ class LiveLoop(Callback):
                 t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
                 t[0], t[1] = mark[0], max(t[1], mark[1])
         if S.evaluation_due and not self.evaluating:
+            if not self.online_started and self.background_evaluation:
+                self._evaluate_in_background()
+                return False
             if self.config.evaluation == "in_process" or not self.online_started or self.request_evaluation is None:
                 S.evaluate(self.env, policy_version=int(self.learner.version))
             else:
@@ -163,6 +178,19 @@ class LiveLoop(Callback):
             self.finish()
             return True
         return False
+
+    def _evaluate_in_background(self) -> None:
+        """The evaluations before online learning run in the learner's own env for 10-20 s; in a thread,
+        so the node's executor keeps taking windows and feedback meanwhile (nothing else touches the
+        learner then: no online episodes yet, and tick() waits for the thread before injecting)."""
+        def run() -> None:
+            try:
+                self.session.evaluate(self.env, policy_version=int(self.learner.version))
+            except BaseException as exc:  # noqa: BLE001 - raised again by tick() in the node's thread
+                self._eval_error = exc
+
+        self.eval_thread = threading.Thread(target=run, name="evaluate", daemon=True)
+        self.eval_thread.start()
 
     def _no_demo_stream(self, text: str) -> None:
         """A warning when demonstrations were expected (demo_wait_s > 0); with demo_wait_s 0 (a live
@@ -246,4 +274,5 @@ class LiveLoop(Callback):
             self.session.write_results()
         if self.feedback_log:
             self.feedback_log.close()
-        self.env.close()
+        if self.eval_thread is None or not self.eval_thread.is_alive():  # else the process exit ends both
+            self.env.close()
