@@ -50,17 +50,26 @@ VARIANTS = {
     "ours-qaug-oracle-binary": ("q_augmentation_oracle", "neuroloop profile, oracle binary labels"),
     "ours-baseline": ("baseline", "neuroloop profile"),
     # generator v2 (the default data since 2026-12-17; DATASET=data/synthetic or its copy data/calib_mixA)
-    "v2A-baseline": ("baseline", "neuroloop profile, generator-v2 data, stopped at 0.8 or 650-700k"),
+    "v2A-baseline": ("baseline", "neuroloop profile, generator-v2 data, stopped at 0.8 or 650-700k (seeds 1-3), "
+                     "at 0.9 or 1M (seeds 4-5)"),
     "v2-baseline-every4": ("baseline", "neuroloop profile, generator-v2 data, 10 gradient steps every 4 episodes"),
     "v2A-qaug-decoded-cal": ("q_augmentation_calibrated_lda", "neuroloop profile, generator-v2 data, calibrated "
-                             "shrinkage-LDA binary decoder, stopped at 0.8 or 650k"),
+                             "shrinkage-LDA binary decoder, stopped at 0.8 or 650k (seeds 1-3), at 0.9 (4-5)"),
     "v2A-qaug-shuffled-cal": ("q_augmentation_shuffled", "neuroloop profile, generator-v2 data, calibrated LDA, "
                               "labels shuffled"),
     "v2A-qaug-oracle": ("q_augmentation_oracle", "neuroloop profile, generator-v2 data, oracle binary labels"),
+    # the zero-mean probe: binary y = 1 (not optimal) -> mu_q[-1] = -1.0 instead of mu_q[1] = -0.1
+    "v2A-qaug-decoded-cal-last": ("q_augmentation_calibrated_lda", "neuroloop profile, generator-v2 data, calibrated "
+                                  "LDA, binary_mapping=last (not optimal -> -1.0: a bonus of mean about 0)"),
+    "v2A-qaug-shuffled-cal-last": ("q_augmentation_shuffled", "neuroloop profile, generator-v2 data, calibrated LDA, "
+                                   "labels shuffled, binary_mapping=last"),
+    "v2A-all-decoded-cal": ("all", "neuroloop profile, generator-v2 data, calibrated LDA, reward + priority + Q"),
+    "v2A-none": ("none", "neuroloop profile, generator-v2 data, pure online (no demonstrations)"),
 }
 # The effect on the default data (generator v2, neuroloop profile): ../effect/{per_seed.csv, effect.png, paired.csv}
 EFFECT_V2 = {"v2A-baseline": ("baseline", "none"), "v2A-qaug-decoded-cal": ("q_augmentation", "decoded"),
-             "v2A-qaug-shuffled-cal": ("q_augmentation", "shuffled"), "v2A-qaug-oracle": ("q_augmentation", "oracle")}
+             "v2A-qaug-shuffled-cal": ("q_augmentation", "shuffled"), "v2A-qaug-oracle": ("q_augmentation", "oracle"),
+             "v2A-all-decoded-cal": ("all", "decoded"), "v2A-none": ("none", "none")}
 # generator-v2 runs: variant -> (condition, labels, schedule) of ../effect/generator_v2.csv
 GENERATOR_V2 = {"v2A-baseline": ("baseline", "none", "paper"), "v2-baseline-every4": ("baseline", "none", "every4")}
 IN_PARITY = {"ref-baseline", "ref-qaug-insample-binary", "ref-qaug-decoded-binary", "ref-qaug-oracle-binary",
