@@ -203,13 +203,24 @@ def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, in
     for variant, seed, df in effect:
         groups.setdefault(mapping[variant], []).append(df)
     for (cond, labels), dfs in sorted(groups.items()):
-        end = min(d["env_steps"].max() for d in dfs)
-        grid = np.arange(0, end + 1, 10_000)
-        ys = np.array([np.interp(grid, d.sort_values("env_steps")["env_steps"], d.sort_values("env_steps")["success_rate"])
-                       for d in dfs])
-        m = ys.mean(axis=0)
-        if len(dfs) > 1:  # 95 % t interval over seeds
-            h = st.t.ppf(0.975, len(dfs) - 1) * ys.std(axis=0, ddof=1) / np.sqrt(len(dfs))
+        # A run that stopped at its success target (eval.stop_at_success, 0.8 or 0.9 here) is held at its
+        # last evaluation; one that ended otherwise counts only up to its end. Cutting every curve at the
+        # shortest run would hide the slower seeds, which are the ones still running.
+        grid = np.arange(0, max(d["env_steps"].max() for d in dfs) + 1, 10_000)
+        ys = []
+        for d in dfs:
+            d = d.sort_values("env_steps")
+            y = np.interp(grid, d["env_steps"], d["success_rate"])
+            if d["success_rate"].iloc[-1] < 0.8:
+                y[grid > d["env_steps"].max()] = np.nan
+            ys.append(y)
+        ys = np.array(ys)
+        n_at = (~np.isnan(ys)).sum(axis=0)
+        keep = n_at >= min(2, len(dfs))
+        grid, ys, n_at = grid[keep], ys[:, keep], n_at[keep]
+        m = np.nanmean(ys, axis=0)
+        if len(dfs) > 1:  # 95 % t interval over the seeds at each point
+            h = st.t.ppf(0.975, n_at - 1) * np.nanstd(ys, axis=0, ddof=1) / np.sqrt(n_at)
             lo, hi = m - h, m + h
         else:  # one seed: the 95 % Wilson interval of its 25 evaluation episodes
             n, z = 25, 1.96
@@ -222,7 +233,8 @@ def write_effect(effect: list, mapping: dict, out: Path, decoded_pref: tuple, in
     ax.set_xlabel(f"env steps (thousands, {injected:,} injected included)")
     ax.set_ylabel("eval success (25 episodes)")
     ax.set_title(f"Q-Augmentation vs Baseline, passive synthetic data, binary, paper schedule; {what}\n"
-                 "mean and 95 % interval (t over seeds; Wilson over episodes for one seed)", fontsize=9)
+                 "mean and 95 % interval (t over seeds; Wilson over episodes for one seed); runs stopped at their "
+                 "target held at their last evaluation", fontsize=8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
