@@ -166,7 +166,8 @@ def _waiting_loop(tmp_path, evaluate):
         feedback_timeout_s=5.0, demo_wait_s=1000.0, ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
         replay=dict(capacity=2000), augmentation=dict(condition="q_augmentation"), eval=dict(every_steps=500, n_episodes=1)))
     loop = LiveLoop(cfg, clock=Clock())
-    loop.learner.evaluate = evaluate
+    if evaluate is not None:
+        loop.learner.evaluate = evaluate
     loop.start()
     return loop
 
@@ -177,9 +178,9 @@ def test_the_step0_evaluation_does_not_hold_up_windows_and_feedback(tmp_path):
 
     release, real = threading.Event(), None
 
-    def slow_evaluate(env):
+    def slow_evaluate(env, **kw):
         release.wait(10)
-        return real(env)
+        return real(env, **kw)
 
     loop = _waiting_loop(tmp_path, slow_evaluate)
     real = type(loop.learner).evaluate.__get__(loop.learner)
@@ -191,7 +192,7 @@ def test_the_step0_evaluation_does_not_hold_up_windows_and_feedback(tmp_path):
     release.set()
     for _ in range(200):
         loop.tick()
-        if loop.session.rows:
+        if loop.eval_thread is None:
             break
         time.sleep(0.05)
     assert len(loop.session.rows) == 1 and loop.session.rows[0]["env_steps"] == 0 and loop.eval_thread is None
@@ -199,7 +200,7 @@ def test_the_step0_evaluation_does_not_hold_up_windows_and_feedback(tmp_path):
 
 
 def test_a_failed_step0_evaluation_is_raised_in_the_nodes_thread(tmp_path):
-    def broken(env):
+    def broken(env, **kw):
         raise RuntimeError("sim exploded")
 
     loop = _waiting_loop(tmp_path, broken)
@@ -208,3 +209,16 @@ def test_a_failed_step0_evaluation_is_raised_in_the_nodes_thread(tmp_path):
     with pytest.raises(RuntimeError, match="sim exploded"):
         loop.tick()
     loop.close()
+
+
+def test_a_stop_during_the_step0_evaluation_ends_it_between_episodes(tmp_path):
+    import time
+
+    loop = _waiting_loop(tmp_path, None)
+    loop.cfg.eval.n_episodes = 25  # the real evaluation, 25 episodes: far longer than the stop may take
+    loop.tick()
+    assert loop.eval_thread.is_alive()
+    t0 = time.monotonic()
+    loop.close()  # Ctrl-C / SIGTERM in the node
+    assert not loop.eval_thread.is_alive() and time.monotonic() - t0 < 10
+    assert not loop.session.rows and loop.session.checkpoint_path.exists()

@@ -35,10 +35,16 @@ class EvalResult:
         return {"success_rate": self.success_rate, "mean_return": self.mean_return, "eval_episodes": self.n_episodes}
 
 
-def evaluate(policy, env, n_episodes: int = 25, seed: int = 1_000_000) -> EvalResult:
+class EvaluationCancelled(Exception):
+    """``should_stop()`` said so between two episodes (a node shutting down mid-evaluation)."""
+
+
+def evaluate(policy, env, n_episodes: int = 25, seed: int = 1_000_000, should_stop=None) -> EvalResult:
     """policy(obs, achieved_goal, goal) -> action; env a FetchEnv used only for evaluation."""
     succ, rets = [], []
     for s in eval_seeds(n_episodes, seed):
+        if should_stop is not None and should_stop():
+            raise EvaluationCancelled(f"cancelled after {len(succ)} of {n_episodes} episodes")
         ep = env.rollout(policy, seed=s, source="evaluation")
         succ.append(bool(ep.successes[-1]))
         rets.append(float(ep.rewards.sum()))

@@ -234,9 +234,10 @@ class Learner:
         return self.agent.frozen_policy(self.rng if explore else None)
 
     # -- evaluation / publishing ---------------------------------------------------------------------
-    def evaluate(self, env, n_episodes: int | None = None, seed: int | None = None) -> EvalResult:
+    def evaluate(self, env, n_episodes: int | None = None, seed: int | None = None, should_stop=None) -> EvalResult:
         e = self.cfg.eval
-        return evaluate(self.policy(explore=False), env, n_episodes or e.n_episodes, e.seed if seed is None else seed)
+        return evaluate(self.policy(explore=False), env, n_episodes or e.n_episodes, e.seed if seed is None else seed,
+                        should_stop)
 
     def actor_state(self) -> ActorState:
         a = self.agent

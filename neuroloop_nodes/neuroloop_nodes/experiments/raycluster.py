@@ -76,6 +76,13 @@ class LocalCluster:
             raise RuntimeError(f"`ray start {' '.join(args)}` failed ({p.returncode}):\n{p.stdout[-2000:]}{p.stderr[-2000:]}")
 
     def start(self) -> str:
+        # Ray 2.61 turns token authentication on by default and `ray start` refuses to make the token;
+        # a throwaway cluster on one machine makes it as a bare ray.init() does (~/.ray/auth_token,
+        # kept if there is one), and every node and driver here reads it from there.
+        p = subprocess.run([_ray_cli(), "get-auth-token", "--generate"], env=self.env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True, timeout=60)
+        if p.returncode != 0:
+            raise RuntimeError(f"`ray get-auth-token --generate` failed ({p.returncode}): {p.stderr[-2000:]}")
         self._ray("--head", f"--port={self.port}", "--include-dashboard=false", f"--temp-dir={self.temp_dir}")
         for wp in self.worker_ports:
             self._ray(f"--address={self.address}", f"--node-manager-port={wp}")

@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from neuroloop_nodes.agent.evaluation import EvaluationCancelled
 from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
 from neuroloop_nodes.loop.report import FeedbackLog
 from neuroloop_nodes.loop.session import Callback, Session
@@ -87,6 +88,7 @@ class LiveLoop(Callback):
         self.inject_thread: threading.Thread | None = None
         self.eval_thread: threading.Thread | None = None
         self._eval_error: BaseException | None = None
+        self._cancel_eval = threading.Event()
         self.background_evaluation = background_evaluation
         self.evaluating = False  # a request_evaluation is out
         self.t_start = clock()
@@ -185,7 +187,11 @@ class LiveLoop(Callback):
         learner then: no online episodes yet, and tick() waits for the thread before injecting)."""
         def run() -> None:
             try:
-                self.session.evaluate(self.env, policy_version=int(self.learner.version))
+                res = self.learner.evaluate(self.env, should_stop=self._cancel_eval.is_set)
+                self.session.record_evaluation(res.success_rate, res.mean_return, res.n_episodes,
+                                               policy_version=int(self.learner.version))
+            except EvaluationCancelled:
+                pass  # close(): the node is stopping; nothing recorded for this step
             except BaseException as exc:  # noqa: BLE001 - raised again by tick() in the node's thread
                 self._eval_error = exc
 
@@ -269,6 +275,9 @@ class LiveLoop(Callback):
         self.log("info", f"done: {self.learner.env_steps} env steps; summary {path}")
 
     def close(self) -> None:
+        if self.eval_thread is not None and self.eval_thread.is_alive():  # stop it between two episodes
+            self._cancel_eval.set()
+            self.eval_thread.join(timeout=30)
         if self.phase != "done" and self.inject_thread is None:  # Ctrl-C / SIGTERM: leave a usable checkpoint
             self.save_checkpoint()
             self.session.write_results()
