@@ -44,7 +44,7 @@ class LiveLoop(Callback):
     def __init__(self, config, publish_weights: Callable[[], None] = lambda: None,
                  request_evaluation: Callable[[], bool] | None = None,
                  log: Callable[[str, str], None] = lambda level, text: None,
-                 clock: Callable[[], float] = time.monotonic, background_evaluation: bool = True) -> None:
+                 clock: Callable[[], float] = time.monotonic) -> None:
         from neuroloop_nodes.agent.learner import EnvSpec, Learner
         from neuroloop_nodes.sim.fetch import make_env
 
@@ -89,7 +89,6 @@ class LiveLoop(Callback):
         self.eval_thread: threading.Thread | None = None
         self._eval_error: BaseException | None = None
         self._cancel_eval = threading.Event()
-        self.background_evaluation = background_evaluation
         self.evaluating = False  # a request_evaluation is out
         self.t_start = clock()
         self.steps_at_start = self.learner.env_steps
@@ -162,10 +161,10 @@ class LiveLoop(Callback):
                 t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
                 t[0], t[1] = mark[0], max(t[1], mark[1])
         if S.evaluation_due and not self.evaluating:
-            if not self.online_started and self.background_evaluation:
+            if not self.online_started:
                 self._evaluate_in_background()
                 return False
-            if self.config.evaluation == "in_process" or not self.online_started or self.request_evaluation is None:
+            if self.config.evaluation == "in_process" or self.request_evaluation is None:
                 S.evaluate(self.env, policy_version=int(self.learner.version))
             else:
                 self.evaluating = self.request_evaluation()
