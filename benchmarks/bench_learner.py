@@ -10,7 +10,9 @@ k = 4, one env, Gaussian action noise 0.2, and the same update-to-data ratio:
 Ours is timed in fp32 (the default), sequential (the default loop: collect,
 then update) and with ``schedule.overlap`` (the due update cycles train in a
 second thread while the next cycle's episodes are collected with the frozen
-policy; same number of updates per env step), and in bf16 (``ddpg.precision =
+policy; same number of updates per env step), with overlap and two envs collecting
+that cycle in parallel threads (``schedule.collectors: 2``; MuJoCo releases the GIL in
+mj_step), and in bf16 (``ddpg.precision =
 bf16``) only where the CPU multiplies bfloat16 natively (AMX / AVX512-BF16,
 agent/cpu.py; what ``precision: auto`` picks), unless --bf16-anyway. SB3 runs
 fp32, sequential.
@@ -45,7 +47,7 @@ SCHEDULES = {"her": dict(unit="steps", every=100, gradient_steps=40),
 
 
 def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision: str = "fp32",
-               overlap: bool = False) -> dict:
+               overlap: bool = False, collectors: int = 1) -> dict:
     from concurrent.futures import ThreadPoolExecutor
 
     from neuroloop_nodes.agent.config import LearnerConfig
@@ -55,12 +57,15 @@ def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision:
     cfg = LearnerConfig.from_dict(dict(
         env_id=ENV_ID, seed=seed,
         ddpg=dict(actor_hidden=HIDDEN, critic_hidden=HIDDEN, batch_size=256, precision=precision),
-        schedule=dict(SCHEDULES[schedule], overlap=overlap), replay=dict(capacity=1_000_000),
+        schedule=dict(SCHEDULES[schedule], overlap=overlap, collectors=collectors), replay=dict(capacity=1_000_000),
         augmentation=dict(condition="none")))
-    env = make_env(ENV_ID)
+    envs = [make_env(ENV_ID) for _ in range(collectors)]
+    env = envs[0]
     L = Learner(cfg, EnvSpec.from_env(env))
-    env.reset(seed=seed)
+    for k, e in enumerate(envs):
+        e.reset(seed=seed + k)
     pool = ThreadPoolExecutor(1)
+    collect = ThreadPoolExecutor(collectors)
     s = cfg.schedule
     per_cycle = s.every if s.unit == "episodes" else -(-s.every // 50)
 
@@ -72,8 +77,15 @@ def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision:
         # pipelined: what Trainer._pipelined_cycle does
         due = L.due_cycles()
         policy = L.snapshot_policy(True)
+        if collectors > 1:  # as Trainer._collect_parallel (which keeps episode order)
+            policies = [L.agent.frozen_policy(np.random.default_rng(s)) for s in L.rng.integers(0, 2**63, collectors)]
         fut = pool.submit(L.run_cycles, due) if due else None
-        eps = [env.rollout(policy) for _ in range(per_cycle)]
+        if collectors > 1:
+            parts = [collect.submit(lambda k: [envs[k].rollout(policies[k]) for _ in range(k, per_cycle, collectors)], k)
+                     for k in range(collectors)]
+            eps = [ep for f in parts for ep in f.result()]
+        else:
+            eps = [env.rollout(policy) for _ in range(per_cycle)]
         if fut is not None:
             fut.result()
         for ep in eps:
@@ -86,6 +98,7 @@ def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision:
         iteration()
     dt = time.perf_counter() - t0
     pool.shutdown()
+    collect.shutdown()
     return {"steps": L.env_steps - s0, "updates": L.updates - u0, "seconds": dt, "steps_per_s": (L.env_steps - s0) / dt}
 
 
@@ -306,24 +319,24 @@ def main(argv=None) -> int:
     from neuroloop_nodes.agent.cpu import bf16_problem
 
     why = bf16_problem()
-    variants = [("fp32", False), ("fp32", True)]
+    variants = [("fp32", False, 1), ("fp32", True, 1), ("fp32", True, 2)]
     if why and not a.bf16_anyway:
         print(f"bf16 variants skipped: {why} (--bf16-anyway times them)", flush=True)
         res["bf16_skipped"] = why
     else:
-        variants += [("bf16", False), ("bf16", True)]
+        variants += [("bf16", False, 1), ("bf16", True, 1)]
     res["precision_auto"] = "fp32" if why else "bf16"
     for sched, steps in (("her", a.steps_her), ("paper", a.steps_paper)):
         row = {}
         if not a.skip_sb3:
             sb3 = bench_sb3(sched, steps, a.warmup)
-            print(f"[{sched}] sb3 fp32          : {sb3['steps_per_s']:7.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
+            print(f"[{sched}] sb3 fp32                : {sb3['steps_per_s']:7.1f} env steps/s ({sb3['updates']} updates in {sb3['seconds']:.1f} s)", flush=True)
             row["sb3"] = sb3
-        for prec, overlap in variants:
-            name = f"{prec}{'+overlap' if overlap else ''}"
-            ours = bench_ours(sched, steps, a.warmup, precision=prec, overlap=overlap)
+        for prec, overlap, collectors in variants:
+            name = f"{prec}{'+overlap' if overlap else ''}{f'+{collectors}envs' if collectors > 1 else ''}"
+            ours = bench_ours(sched, steps, a.warmup, precision=prec, overlap=overlap, collectors=collectors)
             row[f"ours_{name}"] = ours
-            msg = (f"[{sched}] ours {name:13s}: {ours['steps_per_s']:7.1f} env steps/s "
+            msg = (f"[{sched}] ours {name:19s}: {ours['steps_per_s']:7.1f} env steps/s "
                    f"({ours['updates']} updates in {ours['seconds']:.1f} s)")
             if "sb3" in row:
                 row[f"speedup_{name}"] = ours["steps_per_s"] / row["sb3"]["steps_per_s"]

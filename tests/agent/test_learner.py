@@ -236,6 +236,38 @@ def test_pipelined_schedule_is_deterministic_and_resumes(tiny_cfg, tmp_path):
     assert _rows(a) == _rows(b)
 
 
+def test_parallel_collectors_are_deterministic_resume_and_keep_the_ratio(tiny_cfg, tmp_path):
+    cfg = tiny_cfg.with_overrides({"schedule.overlap": True, "schedule.collectors": 2, "schedule.unit": "episodes",
+                                   "schedule.every": 4})
+    a = Trainer(cfg, tmp_path / "a", progress=False, run_name="r")
+    seen = []
+    add = a.session.add_online
+    a.session.add_online = lambda ep, *x, **k: (seen.append(ep), add(ep, *x, **k))[1]
+    a.run()
+    b = Trainer(cfg.replace(total_steps=400), tmp_path / "b", progress=False, run_name="r")
+    b.run()
+    b = Trainer(cfg, tmp_path / "b", progress=False, run_name="r")
+    b.resume()
+    b.run()
+    # 20 episodes of 50 steps, 5 updates per 4 episodes; the cycle due with the last episodes stays pending
+    assert a.learner.online_steps == b.learner.online_steps == 1000
+    assert a.learner.updates == b.learner.updates == 20
+    for name, t in a.learner.state_dict()["agent"]["actor"].items():
+        assert torch.equal(t, b.learner.state_dict()["agent"]["actor"][name])
+    assert _rows(a) == _rows(b)
+    # the two envs play different episodes (own seeds and noise), ids in collection order
+    assert [ep.episode_id for ep in seen] == list(range(20))
+    assert not np.array_equal(seen[0].desired_goal, seen[1].desired_goal)
+    assert not np.array_equal(seen[0].actions, seen[1].actions)
+
+
+def test_parallel_collectors_need_the_pipelined_schedule(tiny_cfg):
+    with pytest.raises(ConfigError, match="schedule.collectors.*schedule.overlap"):
+        tiny_cfg.with_overrides({"schedule.collectors": 2})
+    with pytest.raises(ConfigError, match="schedule.collectors"):
+        tiny_cfg.with_overrides({"schedule.overlap": True, "schedule.collectors": 0})
+
+
 def test_injection_decided_by_last_evaluation_after_resume(tmp_path):
     """A run stopped between its step-0 evaluation and the injection injects on resume."""
     from neuroloop_nodes.agent.config import LearnerConfig

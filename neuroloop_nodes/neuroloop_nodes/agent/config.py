@@ -131,6 +131,12 @@ class ScheduleConfig(ConfigSection):
     # frozen at the previous sync; data joins the buffer at the sync. Same
     # update-to-data ratio, deterministic, one cycle of policy lag.
     overlap: bool = False
+    # With overlap: the cycle's episodes are collected by this many envs in
+    # parallel threads (MuJoCo's mj_step releases the GIL: two threads step
+    # 2.0x one on a 2-core EPYC); each env has its own seed (seed + k) and
+    # exploration noise stream, the episodes join in a fixed order, so a run
+    # is still deterministic. Same update-to-data ratio.
+    collectors: int = 1
     # Run the schedule's update cycles while demonstrations are injected too,
     # counting injected episodes/steps (the reference trains 10 steps per 20
     # injected episodes); False = injection adds data only.
@@ -141,6 +147,10 @@ class ScheduleConfig(ConfigSection):
         _range("schedule.every", self.every, 1)
         _range("schedule.gradient_steps", self.gradient_steps, 0)
         _range("schedule.warmup_transitions", self.warmup_transitions, 0)
+        _range("schedule.collectors", self.collectors, 1, 64)
+        if self.collectors > 1 and not self.overlap:
+            raise ConfigError(f"parameter 'schedule.collectors' is {self.collectors} but 'schedule.overlap' is false: "
+                              "parallel collectors fill a pipelined cycle; set schedule.overlap: true or collectors: 1")
 
     @classmethod
     def preset(cls, name: str) -> "ScheduleConfig":

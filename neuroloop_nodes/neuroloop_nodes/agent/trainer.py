@@ -9,7 +9,8 @@ the Session's (``neuroloop_nodes/loop/session.py``); this file collects:
         roll out one exploratory episode, hand it to the session (it trains
             what the update schedule makes due)
         (schedule.overlap: collect a whole cycle of episodes with the frozen
-            policy while the due cycles train in a worker thread, then hand them over)
+            policy while the due cycles train in a worker thread, then hand them over;
+            schedule.collectors > 1: several envs collect that cycle in parallel threads)
         checkpoint when due
 
 Outputs in ``out_dir``: ``config.yaml`` (the resolved config),
@@ -27,6 +28,8 @@ import signal
 import sys
 import threading
 from pathlib import Path
+
+import numpy as np
 
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.demos import load_demonstrations
@@ -61,6 +64,13 @@ class Trainer:
         self.env_seeded = False
         self._stop = False
         self._pool = None
+        # schedule.collectors: env k > 0 is seeded with seed + k; exploration noise per collector and cycle
+        # is drawn from the learner's rng (checkpointed), so parallel collection stays deterministic.
+        self.envs = [self.env] + [make_env(cfg.env_id, cfg.max_episode_steps)
+                                  for _ in range(cfg.schedule.collectors - 1)]
+        for k, env in enumerate(self.envs[1:], 1):
+            env.reset(seed=cfg.seed + k)  # seeds its np_random; later episodes continue that stream
+        self._collect_pool = None
 
     # The session's state, as the trainer's (experiments and tests read these).
     run_name = property(lambda self: self.session.run_name)
@@ -71,7 +81,8 @@ class Trainer:
     results_path = property(lambda self: self.session.results_path)
 
     def save_checkpoint(self) -> Path:
-        return self.session.save_checkpoint(env_seeded=self.env_seeded, env_rng=self.env.rng_state())
+        return self.session.save_checkpoint(env_seeded=self.env_seeded, env_rng=self.env.rng_state(),
+                                            collector_env_rngs=[e.rng_state() for e in self.envs[1:]])
 
     def resume(self, path: str | Path | None = None) -> None:
         """Load learner and session state from a checkpoint (default: out_dir/checkpoint.pt)."""
@@ -79,6 +90,12 @@ class Trainer:
         self.env_seeded = bool(x.get("env_seeded", False))
         if "env_rng" in x:
             self.env.set_rng_state(x["env_rng"])
+        states = x.get("collector_env_rngs", [])
+        if self.env_seeded and len(states) != len(self.envs) - 1:
+            raise ValueError(f"{self.checkpoint_path}: the checkpoint has {len(states)} extra collector envs, "
+                             f"parameter 'schedule.collectors' is {len(self.envs)}; resume with the same value")
+        for env, state in zip(self.envs[1:], states):
+            env.set_rng_state(state)
 
     def write_results(self) -> Path:
         return self.session.write_results()
@@ -99,6 +116,35 @@ class Trainer:
         self.env_seeded = True
         return self.env.rollout(policy, seed=seed, episode_id=self.learner.episodes)
 
+    def _collector_policies(self) -> list:
+        """One frozen exploring policy per collector env, each with its own noise stream drawn from the
+        learner's rng; taken before the cycle starts training."""
+        streams = self.learner.rng.integers(0, 2**63, size=len(self.envs))
+        return [self.learner.agent.frozen_policy(np.random.default_rng(s)) for s in streams]
+
+    def _collect_parallel(self, n: int, policies: list) -> list:
+        """n episodes from the collector envs in parallel threads: episode i comes from env i % K with
+        policy i % K; returned in index order."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        K, L = len(self.envs), self.learner
+        if self._collect_pool is None:
+            self._collect_pool = ThreadPoolExecutor(K, thread_name_prefix="collector")
+        first = not self.env_seeded
+        self.env_seeded = True
+        e0 = L.episodes
+
+        def work(k: int) -> list:
+            env, policy = self.envs[k], policies[k]
+            out = []
+            for j, i in enumerate(range(k, n, K)):
+                seed = self.cfg.seed if first and k == 0 and j == 0 else None
+                out.append((i, env.rollout(policy, seed=seed, episode_id=e0 + i)))
+            return out
+
+        done = [f.result() for f in [self._collect_pool.submit(work, k) for k in range(K)]]
+        return [ep for _, ep in sorted((x for part in done for x in part), key=lambda x: x[0])]
+
     def collect_rollouts(self) -> None:
         """One exploratory episode, handed to the session (which trains what is due)."""
         self.session.add_online(self._rollout(self.learner.policy(explore=True)))
@@ -113,12 +159,18 @@ class Trainer:
 
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="learner")
         due = L.due_cycles()
-        policy = L.snapshot_policy(explore=True)
+        if len(self.envs) > 1:
+            policies = self._collector_policies()
+        else:
+            policy = L.snapshot_policy(explore=True)
         future = self._pool.submit(L.run_cycles, due) if due else None
         T = c.max_episode_steps
         n = c.schedule.every if c.schedule.unit == "episodes" else -(-c.schedule.every // T)
         n = max(1, min(n, -(-(c.total_steps - L.env_steps) // T)))
-        episodes = [self._rollout(policy) for _ in range(n)]
+        if len(self.envs) > 1:
+            episodes = self._collect_parallel(n, policies)
+        else:
+            episodes = [self._rollout(policy) for _ in range(n)]
         if future is not None:
             future.result()
         for ep in episodes:
@@ -174,9 +226,10 @@ class Trainer:
             ok = True
         finally:
             bar.close()
-            if self._pool is not None:
-                self._pool.shutdown(wait=True)
-                self._pool = None
+            for pool in (self._pool, self._collect_pool):
+                if pool is not None:
+                    pool.shutdown(wait=True)
+            self._pool = self._collect_pool = None
             if main:
                 signal.signal(signal.SIGINT, old)
             if ok:  # an exception may leave a half-done step: keep the last good checkpoint

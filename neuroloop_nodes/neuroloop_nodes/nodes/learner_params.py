@@ -7,8 +7,9 @@ Loop-wide settings (``env_id``, ``max_episode_steps``, ``seed``,
 node runs exactly what the in-process trainer runs). What the node does not
 use is not a parameter: the ``demos`` section's data source (the
 demonstrations arrive on a topic), ``checkpoint_every_steps`` (the node
-checkpoints every ``checkpoint_period_s``) and ``schedule.overlap``
-(an in-process trainer option).
+checkpoints every ``checkpoint_period_s``), ``schedule.overlap`` and
+``schedule.collectors`` (in-process trainer options; the graph's parallel
+collectors are its ``sim`` instances).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ _CORE = {f.name: f for f in dataclasses.fields(LearnerConfig)}
 _DEMOS = {f.name: f for f in dataclasses.fields(DemoConfig)}
 
 # Core parameters the node leaves at their defaults (not declared).
-EXCLUDED = ("schedule.overlap",)
+EXCLUDED = ("schedule.overlap", "schedule.collectors")
 
 # Descriptions of the core fields that carry no comment in agent/config.py (yet).
 CORE_DOCS = {
