@@ -65,6 +65,9 @@ VARIANTS = {
                                    "labels shuffled, binary_mapping=last"),
     "v2A-all-decoded-cal": ("all", "neuroloop profile, generator-v2 data, calibrated LDA, reward + priority + Q"),
     "v2A-none": ("none", "neuroloop profile, generator-v2 data, pure online (no demonstrations)"),
+    # the wall-time configuration: the same run with schedule.overlap and two envs collecting in parallel threads
+    "v2A-qaug-decoded-cal-2envs": ("q_augmentation_calibrated_lda", "as v2A-qaug-decoded-cal, with schedule.overlap "
+                                   "and schedule.collectors=2, alone on the 2 cores"),
 }
 # The effect on the default data (generator v2, neuroloop profile): ../effect/{per_seed.csv, effect.png, paired.csv}
 EFFECT_V2 = {"v2A-baseline": ("baseline", "none"), "v2A-qaug-decoded-cal": ("q_augmentation", "decoded"),
@@ -96,6 +99,7 @@ def _finished_runs() -> list[tuple[str, Path]]:
         if res.is_file() and log.is_file() and '"status"' in log.read_text()[-2000:]:
             committed.mkdir(exist_ok=True)  # only finished or deliberately stopped runs count
             (committed / f"{d.name}.csv").write_text(res.read_text())
+            (committed / f"{d.name}.machine").write_text(_this_machine() + "\n")
     for res in sorted(committed.glob("*.csv")):
         out[res.stem] = res
     return sorted(out.items())
@@ -114,7 +118,11 @@ def main() -> None:
         bis.append({"variant": variant, "differs": what, **row, "last_step": int(df["env_steps"].max())})
         if variant in IN_PARITY:
             rows.append(row)
-        curves.append(df.assign(variant=variant))
+        machine = res.with_suffix(".machine")
+        df = df.assign(variant=variant)
+        if machine.is_file():
+            df.attrs["machine"] = machine.read_text().strip()
+        curves.append(df)
         if variant in EFFECT:
             effect.append((variant, seed, df))
         if variant in EFFECT_V2:
@@ -148,6 +156,7 @@ def main() -> None:
     write_generator_v2(curves)
     write_schedule_probe(curves)
     write_utd(curves)
+    write_walltime(curves)
     write_default_runs()
     print(f"wrote {HERE / 'parity.csv'} ({len(rows)} rows), bisection.csv ({len(bis)} runs), "
           f"../effect/per_seed.csv ({len(effect)} runs)")
@@ -315,6 +324,52 @@ def write_generator_v2(curves: list) -> None:
     ax.axhline(0.5, color="k", lw=0.6, ls=":")
     _save_curves(fig, ax, "Baseline on generator-v2 data (519 mixed episodes) vs v1 (324 bimodal)",
                  out / "generator_v2.png")
+
+
+# Wall time to 0.9 on the default data (generator v2, calibrated-LDA Q-Aug and Baseline, paper schedule).
+# variant -> (condition, how it ran).
+WALLTIME = {"v2A-baseline": ("baseline", "sequential, 1 core (a second run on the other core)"),
+            "v2A-qaug-decoded-cal": ("q_augmentation (decoded)", "sequential, 1 core (a second run on the other core)"),
+            "v2A-all-decoded-cal": ("all (decoded)", "sequential, 1 core (a second run on the other core)"),
+            "v2A-qaug-decoded-cal-2envs": ("q_augmentation (decoded)", "overlap + 2 collector envs, alone on 2 cores")}
+# Runs copied before machine files were written (up to 2026-12-17) all ran on this machine.
+EARLIER_MACHINE = "Intel Xeon 2.0 GHz, AVX-512"
+
+
+def _this_machine() -> str:
+    """The CPU a live run was made on (runs/parity is local): model and its widest vector unit."""
+    text = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").is_file() else ""
+    model = next((ln.split(":", 1)[1].strip() for ln in text.splitlines() if ln.startswith("model name")), "unknown")
+    flags = next((ln.split(":", 1)[1].split() for ln in text.splitlines() if ln.startswith("flags")), [])
+    unit = "AMX" if "amx_bf16" in flags else "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "SSE"
+    return f"{model}, {unit}"
+
+
+def write_walltime(curves: list) -> None:
+    """effect/walltime.csv: per run of the default data, env steps and wall minutes (the session's clock,
+    from its start; data loading before it is not counted) to 0.5 and 0.9, and the machine."""
+    rows = []
+    for df in curves:
+        v = df["variant"].iloc[0]
+        if v not in WALLTIME:
+            continue
+        machine = df.attrs.get("machine", EARLIER_MACHINE)
+        df = df.sort_values("env_steps")
+        row = {"condition": WALLTIME[v][0], "run": WALLTIME[v][1], "seed": int(df["seed"].iloc[0]),
+               "machine": machine}
+        for lvl in (0.5, 0.9):
+            hit = df[df["success_rate"] >= lvl]
+            row[f"steps_to_{lvl}"] = int(hit["env_steps"].iloc[0]) if len(hit) else None
+            row[f"wall_min_to_{lvl}"] = round(float(hit["wall_s"].iloc[0]) / 60, 1) if len(hit) else None
+        row["last_step"] = int(df["env_steps"].max())
+        row["env_steps_per_s"] = round(float(df["env_steps"].max() / max(df["wall_s"].max(), 1e-9)))
+        rows.append(row)
+    if rows:
+        t = pd.DataFrame(rows).sort_values(["condition", "run", "machine", "seed"])
+        for c in t.columns:
+            if c.startswith("steps_to"):
+                t[c] = t[c].astype("Int64")
+        t.to_csv(HERE.parent / "effect" / "walltime.csv", index=False)
 
 
 def write_utd(curves: list) -> None:
