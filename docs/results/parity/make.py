@@ -363,6 +363,11 @@ def write_walltime(curves: list) -> None:
             row[f"wall_min_to_{lvl}"] = round(float(hit["wall_s"].iloc[0]) / 60, 1) if len(hit) else None
         row["last_step"] = int(df["env_steps"].max())
         row["env_steps_per_s"] = round(float(df["env_steps"].max() / max(df["wall_s"].max(), 1e-9)))
+        # the median over evaluation intervals: robust to a run paused (kill -STOP) for a benchmark, whose
+        # wall clock above includes the pause
+        d = df[df["env_steps"] > 0][["env_steps", "wall_s"]].diff().dropna()
+        d = d[d["wall_s"] > 0]
+        row["median_env_steps_per_s"] = round(float((d["env_steps"] / d["wall_s"]).median())) if len(d) else None
         rows.append(row)
     if rows:
         t = pd.DataFrame(rows).sort_values(["condition", "run", "machine", "seed"])

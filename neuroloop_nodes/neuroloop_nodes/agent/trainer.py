@@ -24,9 +24,11 @@ bit-identically (same torch_threads, replay saved).
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +72,11 @@ class Trainer:
                                   for _ in range(cfg.schedule.collectors - 1)]
         for k, env in enumerate(self.envs[1:], 1):
             env.reset(seed=cfg.seed + k)  # seeds its np_random; later episodes continue that stream
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        if cfg.schedule.collectors > cores:
+            warnings.warn(f"parameter 'schedule.collectors' is {cfg.schedule.collectors} but this process may use "
+                          f"{cores} core(s): the collectors share them, so expect no speed-up beyond {cores}",
+                          RuntimeWarning, stacklevel=2)
         self._collect_pool = None
 
     # The session's state, as the trainer's (experiments and tests read these).
