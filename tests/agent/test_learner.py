@@ -219,42 +219,43 @@ def test_online_episode_with_live_feedback(reach_env):
     assert L.online_steps == 50 and L.injected_steps == 0
 
 
-def test_pipelined_schedule_is_deterministic_and_resumes(tiny_cfg, tmp_path):
-    cfg = tiny_cfg.with_overrides({"schedule.overlap": True})
+def _whole_and_split(cfg, tmp_path, split_at: int, before_run=None):
+    """One run whole, and one stopped at ``split_at`` steps and resumed; asserts equal actors and rows."""
     a = Trainer(cfg, tmp_path / "a", progress=False, run_name="r")
+    if before_run is not None:
+        before_run(a)
     a.run()
-    b = Trainer(cfg.replace(total_steps=500), tmp_path / "b", progress=False, run_name="r")
+    b = Trainer(cfg.replace(total_steps=split_at), tmp_path / "b", progress=False, run_name="r")
     b.run()
     b = Trainer(cfg, tmp_path / "b", progress=False, run_name="r")
     b.resume()
     b.run()
     sa, sb = a.learner.state_dict(), b.learner.state_dict()
-    # same update-to-data ratio (5 per 100 steps); the cycle due at the last step stays pending
-    assert a.learner.updates == b.learner.updates == 45 and a.learner._pending == 100
     for name, t in sa["agent"]["actor"].items():
         assert torch.equal(t, sb["agent"]["actor"][name])
     assert _rows(a) == _rows(b)
+    return a, b
+
+
+def test_pipelined_schedule_is_deterministic_and_resumes(tiny_cfg, tmp_path):
+    a, b = _whole_and_split(tiny_cfg.with_overrides({"schedule.overlap": True}), tmp_path, 500)
+    # same update-to-data ratio (5 per 100 steps); the cycle due at the last step stays pending
+    assert a.learner.updates == b.learner.updates == 45 and a.learner._pending == 100
 
 
 def test_parallel_collectors_are_deterministic_resume_and_keep_the_ratio(tiny_cfg, tmp_path):
     cfg = tiny_cfg.with_overrides({"schedule.overlap": True, "schedule.collectors": 2, "schedule.unit": "episodes",
                                    "schedule.every": 4})
-    a = Trainer(cfg, tmp_path / "a", progress=False, run_name="r")
     seen = []
-    add = a.session.add_online
-    a.session.add_online = lambda ep, *x, **k: (seen.append(ep), add(ep, *x, **k))[1]
-    a.run()
-    b = Trainer(cfg.replace(total_steps=400), tmp_path / "b", progress=False, run_name="r")
-    b.run()
-    b = Trainer(cfg, tmp_path / "b", progress=False, run_name="r")
-    b.resume()
-    b.run()
+
+    def record(tr):
+        add = tr.session.add_online
+        tr.session.add_online = lambda ep, *x, **k: (seen.append(ep), add(ep, *x, **k))[1]
+
+    a, b = _whole_and_split(cfg, tmp_path, 400, before_run=record)
     # 20 episodes of 50 steps, 5 updates per 4 episodes; the cycle due with the last episodes stays pending
     assert a.learner.online_steps == b.learner.online_steps == 1000
     assert a.learner.updates == b.learner.updates == 20
-    for name, t in a.learner.state_dict()["agent"]["actor"].items():
-        assert torch.equal(t, b.learner.state_dict()["agent"]["actor"][name])
-    assert _rows(a) == _rows(b)
     # the two envs play different episodes (own seeds and noise), ids in collection order
     assert [ep.episode_id for ep in seen] == list(range(20))
     assert not np.array_equal(seen[0].desired_goal, seen[1].desired_goal)
