@@ -99,3 +99,71 @@ def test_prepare_conditions_and_constant_control():
     with pytest.raises(ValueError, match="feedback has 3 steps"):
         bad = Feedback(Granularity.TERNARY, np.array([0, 1, 2]), np.ones(3, np.float32))
         A.prepare_demonstrations([(_ep(), bad)], AugmentationConfig(condition="all"), rng)
+
+
+def _binary_demo(classes, conf, true):
+    T = len(classes)
+    ep = _ep(T) if T == 4 else None
+    ep.labels = {"binary": np.asarray(true, np.int64)}
+    return ep, Feedback(Granularity.BINARY, np.asarray(classes), np.asarray(conf, np.float32))
+
+
+def test_centre_subtracts_the_mean_so_constant_adds_exactly_nothing():
+    demos = [_binary_demo([0, 1, 0, -1], [1.0, 0.5, 0.8, 1.0], [0, 1, 1, 0]),
+             _binary_demo([1, 1, 0, 0], [1.0, 1.0, 0.6, 0.5], [1, 1, 0, 0])]
+    rng = np.random.default_rng(0)
+    raw = A.prepare_demonstrations(demos, AugmentationConfig(condition="q_augmentation"), rng)
+    cen = A.prepare_demonstrations(demos, AugmentationConfig(condition="q_augmentation", centre=True), rng)
+    # paper mapping "index": mu_q[0] = 1 for optimal, mu_q[1] = -0.1 for not optimal, times confidence
+    b = np.array([1.0, -0.05, 0.8, 1.0 * -0.1, -0.1, 0.6, 0.5])  # the 7 signal-carrying steps
+    np.testing.assert_allclose(np.concatenate([p.bonus[p.mask[:, 2], 2] for p in raw]), b, rtol=1e-6)
+    np.testing.assert_allclose(np.concatenate([p.bonus[p.mask[:, 2], 2] for p in cen]), b - b.mean(), rtol=1e-5, atol=1e-6)
+    assert cen[0].bonus[3, 2] == 0 and not cen[0].mask[3, 2]  # no signal stays no signal
+    np.testing.assert_allclose(cen[0].centred_by[2], b.mean(), rtol=1e-6)
+    const = A.prepare_demonstrations(demos, AugmentationConfig(condition="q_augmentation", labels="constant",
+                                                               centre=True), rng)
+    assert all(np.all(p.bonus == 0) for p in const)  # the mean-matched control, centred, is Baseline's 0
+
+
+def test_confidence_gate_removes_the_signal_of_unsure_steps():
+    demos = [_binary_demo([0, 1, 0, 1], [0.9, 0.55, 0.6, 0.8], [0, 1, 1, 0])]
+    g = A.prepare_demonstrations(demos, AugmentationConfig(condition="q_augmentation", confidence_gate=0.7),
+                                 np.random.default_rng(0))[0]
+    assert g.mask[:, 2].tolist() == [True, False, False, True]
+    np.testing.assert_allclose(g.bonus[:, 2], [0.9, 0.0, 0.0, -0.08], rtol=1e-6)
+
+
+def test_bc_weights_sit_in_the_actor_critic_column_and_change_no_q_target():
+    demos = [_binary_demo([0, 1, 0, -1], [0.9, 0.7, 0.6, 1.0], [0, 1, 1, 0])]
+    cfg = AugmentationConfig(condition="bc")
+    assert cfg.uses_bc and not cfg.uses_q
+    p = A.prepare_demonstrations(demos, cfg, np.random.default_rng(0))[0]
+    # w = c * mu_bc[y], mu_bc = (1, 0, 0): clone the steps decoded optimal, by their confidence
+    np.testing.assert_allclose(p.bonus[:, 2], [0.9, 0.0, 0.6, 0.0], rtol=1e-6)
+    assert p.mask[:, 2].tolist() == [True, True, True, False] and not p.mask[:, :2].any()
+    from neuroloop_nodes.agent.config import ConfigError
+
+    with pytest.raises(ConfigError, match="augmentation.centre"):
+        AugmentationConfig(condition="bc", centre=True)
+    with pytest.raises(ConfigError, match="augmentation.mu_bc"):
+        AugmentationConfig(condition="bc", mu_bc=(1.0, -1.0))
+
+
+def test_injection_summary_balanced_accuracy_and_mean_bonus():
+    demos = [_binary_demo([0, 1, 0, -1], [1.0, 0.5, 0.8, 1.0], [0, 1, 1, 0]),
+             _binary_demo([1, 1, 0, 0], [1.0, 1.0, 0.6, 0.5], [1, 1, 0, 0])]
+    rng = np.random.default_rng(0)
+    cfg = AugmentationConfig(condition="q_augmentation")
+    s = A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
+    # signal-carrying steps: true [0,1,1,1,1,0,0], decoded [0,1,0,1,1,0,0]: recall 3/3 and 3/4
+    assert s["label_balanced_accuracy"] == pytest.approx((1.0 + 0.75) / 2)
+    assert s["mean_bonus_q"] == pytest.approx(np.mean([1.0, -0.05, 0.8, -0.1, -0.1, 0.6, 0.5]), rel=1e-6)
+    assert s["mean_bonus"] == s["mean_bonus_q"] and s["steps"] == 8
+    cfg = AugmentationConfig(condition="q_augmentation", labels="oracle")
+    assert A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)["label_balanced_accuracy"] == 1.0
+    cfg = AugmentationConfig(condition="q_augmentation", labels="constant")
+    s = A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
+    assert s["label_balanced_accuracy"] == 0.5  # one signal for every step tells nothing apart
+    cfg = AugmentationConfig(condition="baseline")
+    s = A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
+    assert s["mean_bonus"] == 0.0 and np.isnan(s["label_balanced_accuracy"])

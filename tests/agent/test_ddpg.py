@@ -244,3 +244,39 @@ def test_auto_precision_follows_the_cpu(monkeypatch):
         b = make(precision="auto")
         assert b.precision == "bf16" and "natively" in b.precision_reason
     assert make(precision="fp32").precision == "fp32"
+
+
+def test_bc_loss_clones_only_weighted_rows_the_q_filter_lets_through():
+    d = make(condition="bc")
+    n = 4
+    b = batch([-1.0] * n, q_bonus=[1.0, 0.5, 1.0, 0.0], q_mask=[True, True, False, True])
+    x = d._input(b.obs, b.goal)
+    u = torch.as_tensor(b.action)
+    pi = d.actor(x).detach()
+    err = ((pi - u) / d.max_action).square().sum(-1)
+    constant(d.critic, 0.0)  # Q(s, a) == Q(s, pi): the filter lets nothing through
+    assert d.bc_loss(x, u, pi, b).item() == 0.0
+    d.aug = AugmentationConfig(condition="bc", bc_q_filter=False)
+    # rows 0 and 1 only (row 2 has no signal, row 3 weight 0); mean over the whole batch
+    assert d.bc_loss(x, u, pi, b).item() == pytest.approx(((1.0 * err[0] + 0.5 * err[1]) / n).item(), rel=1e-5)
+    # the filter: Q(s, a) = sum(a) lets through the rows whose demonstrated action sums higher than pi's
+    d.aug = AugmentationConfig(condition="bc")
+    d.critic = lambda xx, aa: aa.sum(-1, keepdim=True)
+    passed = (u.sum(-1) > pi.sum(-1)).float()
+    expect = (1.0 * err[0] * passed[0] + 0.5 * err[1] * passed[1]) / n
+    assert d.bc_loss(x, u, pi, b).item() == pytest.approx(expect.item(), rel=1e-5, abs=1e-8)
+
+
+def test_bc_condition_adds_the_cloning_term_to_the_actor_loss_only():
+    cfg = DDPGConfig.from_dict(dict(actor_hidden=[4], critic_hidden=[4], gamma=0.9))
+    base = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="baseline"), seed=0)
+    bc = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="bc", bc_q_filter=False, beta_bc=2.0), seed=0)
+    b = batch([-1.0, -1.0], q_bonus=[1.0, 1.0], q_mask=[True, True])
+    x = base._input(b.obs, b.goal)
+    u = torch.as_tensor(b.action)
+    expect = 2.0 * (((base.actor(x).detach() - u) / 1.0).square().sum(-1).mean()).item()
+    td0, m0 = base.update(b)
+    td1, m1 = bc.update(b)
+    np.testing.assert_allclose(td0, td1)  # the critic step is the same: no Q-target change
+    assert m1["critic_loss"] == pytest.approx(m0["critic_loss"])
+    assert m1["actor_loss"] - m0["actor_loss"] == pytest.approx(expect, rel=1e-4)

@@ -88,6 +88,9 @@ __all__ = [
     "invert_feedback",
     "shuffle_feedback",
     "constant_bonus",
+    "centre_bonus",
+    "step_bonuses",
+    "injection_summary",
     "PreparedDemo",
     "prepare_demonstrations",
     "OnlineControls",
@@ -284,6 +287,8 @@ class PreparedDemo:
     episode: Episode
     bonus: np.ndarray
     mask: np.ndarray
+    feedback: Feedback | None = None  # the labels injected, after the label control (None: no signal)
+    centred_by: np.ndarray | None = None  # (3,) the mean subtracted by ``centre`` (bonus + centred_by = raw)
 
 
 def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rng: np.random.Generator) -> list[PreparedDemo]:
@@ -294,7 +299,7 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     """
     episodes = [ep for ep, _ in demos]
     feedbacks = [fb for _, fb in demos]
-    any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q
+    any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q or cfg.uses_bc
     if not any_signal:
         return [PreparedDemo(ep, np.zeros((ep.n_steps, 3), np.float32), np.zeros((ep.n_steps, 3), bool)) for ep in episodes]
     for i, (ep, fb) in enumerate(zip(episodes, feedbacks)):
@@ -315,20 +320,90 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
         if n != T or np.shape(fb.confidence) != (T,):
             raise ValueError(f"demonstration {i}: feedback has {n} steps (confidence {np.shape(fb.confidence)}) "
                              f"but the episode has {T}")
-    use = {"reward": cfg.uses_reward, "priority": cfg.uses_priority, "q": cfg.uses_q}
-    mus = {"reward": cfg.mu_reward, "priority": cfg.mu_priority, "q": cfg.mu_q}
+    bonuses, masks = step_bonuses(feedbacks, cfg)
+    if cfg.labels == "constant":
+        bonuses = constant_bonus(bonuses, masks)
+    offset = None
+    if cfg.centre:
+        bonuses, offset = centre_bonus(bonuses, masks)
+    return [PreparedDemo(ep, b, m, fb, offset) for ep, b, m, fb in zip(episodes, bonuses, masks, feedbacks)]
+
+
+def step_bonuses(feedbacks: list[Feedback], cfg) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per-episode (T, 3) bonus and mask arrays (columns QUANTITIES) of the quantities
+    the condition uses. Condition ``bc`` puts its cloning weight c * mu_bc[y] in the
+    "q" column, the actor-critic step's (it changes no Q-target: uses_q is False), so
+    the compiled replay sampler hands it to the update unchanged."""
+    use = {"reward": cfg.uses_reward, "priority": cfg.uses_priority, "q": cfg.uses_q or cfg.uses_bc}
+    mus = {"reward": cfg.mu_reward, "priority": cfg.mu_priority, "q": cfg.mu_bc if cfg.uses_bc else cfg.mu_q}
+    gate = float(getattr(cfg, "confidence_gate", 0.0))
     bonuses, masks = [], []
     for fb in feedbacks:
         cols, mcols = [], []
+        keep = np.asarray(fb.confidence, np.float64) >= gate if gate > 0 else True
         for q in QUANTITIES:
             b, m = neural_bonus(fb, mus[q], cfg.binary_mapping, cfg.continuous_mapping)
-            cols.append(b if use[q] else np.zeros_like(b))
-            mcols.append(m & use[q])
+            m = m & keep & use[q]
+            cols.append(np.where(m, b, 0.0).astype(np.float32))
+            mcols.append(m)
         bonuses.append(np.stack(cols, axis=1).astype(np.float32))
         masks.append(np.stack(mcols, axis=1))
+    return bonuses, masks
+
+
+def centre_bonus(bonuses: list[np.ndarray], masks: list[np.ndarray],
+                 mean: np.ndarray | None = None) -> tuple[list[np.ndarray], np.ndarray]:
+    """(centred bonuses, the mean subtracted): b' = b - mean(b) on every masked entry,
+    per column, the mean over all masked entries unless given. A signal without
+    information (shuffled, constant) then adds nothing on average, a constant one
+    exactly nothing."""
+    if mean is None:
+        b = np.concatenate(bonuses, axis=0).astype(np.float64)
+        m = np.concatenate(masks, axis=0)
+        n = m.sum(axis=0)
+        mean = np.where(n > 0, (b * m).sum(axis=0) / np.maximum(n, 1), 0.0)
+    mean = np.asarray(mean, np.float64)
+    return [np.where(mk, bk.astype(np.float64) - mean, 0.0).astype(np.float32) for bk, mk in zip(bonuses, masks)], mean
+
+
+def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
+    """What a run injected: per-step balanced accuracy of the labels it injected
+    (after the label control) against the demonstrations' true labels, and the mean
+    bonus it applied per quantity used (over the signal-carrying steps).
+
+    ``constant`` gives every step the same signal, which tells no class from another:
+    balanced accuracy 0.5 by definition. NaN where there is no signal or no truth.
+    """
+    out = {"condition": cfg.condition, "labels": cfg.labels, "steps": int(sum(p.episode.n_steps for p in prepared))}
+    cols = [q for q, u in zip(QUANTITIES, (cfg.uses_reward, cfg.uses_priority, cfg.uses_q or cfg.uses_bc)) if u]
+    for j, q in enumerate(QUANTITIES):
+        if q in cols:
+            num = sum(float((p.bonus[:, j].astype(np.float64) * p.mask[:, j]).sum()) for p in prepared)
+            den = sum(int(p.mask[:, j].sum()) for p in prepared)
+            out[f"mean_bonus_{'bc' if (q == 'q' and cfg.uses_bc) else q}"] = num / den if den else float("nan")
+    means = [v for k, v in out.items() if k.startswith("mean_bonus_")]
+    out["mean_bonus"] = float(np.mean(means)) if means else 0.0
+    out["label_balanced_accuracy"] = float("nan")
+    g = next((Granularity(p.feedback.granularity) for p in prepared if p.feedback is not None), None)
+    if g is None or g is Granularity.CONTINUOUS or not cols:
+        return out
+    y_true, y_pred = [], []
+    for p in prepared:
+        ep, fb = p.episode, p.feedback
+        if fb is None or g.value not in ep.labels:
+            continue
+        pc = np.asarray(fb.predicted_class)
+        sig = pc >= 0
+        y_true.append(np.asarray(ep.labels[g.value])[sig])
+        y_pred.append(pc[sig])
+    if not y_true:
+        return out
+    yt, yp = np.concatenate(y_true), np.concatenate(y_pred)
     if cfg.labels == "constant":
-        bonuses = constant_bonus(bonuses, masks)
-    return [PreparedDemo(ep, b, m) for ep, b, m in zip(episodes, bonuses, masks)]
+        yp = np.zeros_like(yt)  # one signal for every step: no class told apart
+    classes = np.unique(yt)
+    out["label_balanced_accuracy"] = float(np.mean([np.mean(yp[yt == k] == k) for k in classes])) if len(yt) else float("nan")
+    return out
 
 
 # --- label controls on online feedback ---------------------------------------------
@@ -369,14 +444,26 @@ class OnlineControls:
                 sig = np.isfinite(err) if g is Granularity.CONTINUOUS else np.asarray(fb.predicted_class) >= 0
                 self._append(np.asarray(fb.predicted_class, np.int64)[sig], np.asarray(fb.confidence, np.float32)[sig],
                              err[sig])
-            self.bonus_sum += (p.bonus.astype(np.float64) * p.mask).sum(axis=0)
+            raw = p.bonus.astype(np.float64) + (0.0 if p.centred_by is None else p.centred_by)
+            self.bonus_sum += (raw * p.mask).sum(axis=0)
             self.bonus_count += p.mask.sum(axis=0)
 
     def prepare(self, episode: Episode, feedback: Feedback, cfg, rng: np.random.Generator) -> PreparedDemo:
-        """The online episode's bonus and mask under the label control ``cfg.labels``."""
+        """The online episode's bonus and mask under the label control ``cfg.labels``
+        (and ``cfg.centre``)."""
+        out = self._prepare(episode, feedback, cfg, rng)
+        if not cfg.centre:
+            return out
+        # centred by the running mean of every decoded step seen so far (this episode's included):
+        # the mean of this episode alone would remove its own label, i.e. its information
+        mean = np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
+        (b,), _ = centre_bonus([out.bonus], [out.mask], mean)
+        return PreparedDemo(episode, b, out.mask, out.feedback, mean)
+
+    def _prepare(self, episode: Episode, feedback: Feedback, cfg, rng: np.random.Generator) -> PreparedDemo:
         import dataclasses
 
-        decoded_cfg = dataclasses.replace(cfg, labels="decoded")
+        decoded_cfg = dataclasses.replace(cfg, labels="decoded", centre=False)
         (decoded,) = prepare_demonstrations([(episode, feedback)], decoded_cfg, rng)
         self.observe([feedback], [decoded])
         if cfg.labels == "decoded":

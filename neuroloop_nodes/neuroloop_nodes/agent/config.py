@@ -38,8 +38,9 @@ __all__ = [
 ]
 
 # Augmentation conditions. "none" = pure online (no demonstrations injected);
-# "baseline" = demonstrations injected without neural signal.
-CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all")
+# "baseline" = demonstrations injected without neural signal; "bc" = the neural
+# signal weights a (Q-filtered) behaviour-cloning term on the demonstrations.
+CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all", "bc")
 # Where the labels come from (controls): the decoder's output, the ground truth,
 # the decoded labels shuffled across steps, inverted, or a constant bonus with
 # the same mean as the decoded one.
@@ -213,6 +214,20 @@ class AugmentationConfig(ConfigSection):
     index 0 (e = 0) to the last index (e = 1), weighted by c = |2e - 1|;
     "reference" is the reference code's (1 - 2e) * mu[0], no confidence.
 
+    Behaviour cloning (condition ``bc``, not in the paper): the actor loss
+    gains ``beta_bc * mean_batch(w * f * |pi(s) - a|^2 / max_action^2)`` on
+    demonstration samples, with per-step weight ``w = c * mu_bc[y]`` from the
+    neural signal and, with ``bc_q_filter``, ``f = 1[Q(s, a) > Q(s, pi(s))]``
+    (Nair et al. 2018: clone a demonstrated action only where the critic
+    rates it above the policy's own). The labels decide which demonstrated
+    actions are imitated; the Q-target, rewards and priorities are untouched.
+
+    ``centre``: subtract from every signal-carrying step the mean bonus of all
+    injected steps (per quantity, after the label control), so that labels
+    without information (shuffled, constant) add nothing on average; the
+    constant control then adds exactly 0. ``confidence_gate``: steps whose
+    decoded confidence is below it carry no signal.
+
     Q bonus reach: ``q_bonus_on_relabelled`` adds it to every sample of a
     signal-carrying step, hindsight goals included (the reference);
     otherwise only where the goal was kept. ``q_bonus_in_clip`` adds it
@@ -232,13 +247,18 @@ class AugmentationConfig(ConfigSection):
     continuous_mapping: str = "reference"  # "interp": abs(2e-1) * interp(e, mu); "reference": (1 - 2e) * mu[0]
     q_bonus_on_relabelled: bool = True  # Q bonus also on hindsight-relabelled samples of a signal-carrying step
     q_bonus_in_clip: bool = False  # add the Q bonus before the target clip to [-1/(1-gamma), 0] (else after)
+    mu_bc: tuple[float, ...] = (1.0, 0.0, 0.0)  # condition bc: weight of cloning a step of class y (0 = optimal)
+    beta_bc: float = 1.0  # condition bc: scale of the behaviour-cloning term in the actor loss
+    bc_q_filter: bool = True  # condition bc: clone only where Q(s, a_demo) > Q(s, pi(s))
+    centre: bool = False  # subtract the injected steps' mean bonus (labels without information add nothing)
+    confidence_gate: float = 0.0  # steps decoded with confidence below this carry no signal
 
     def validate(self) -> None:
         _choice("augmentation.condition", self.condition, CONDITIONS)
         _choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
         _choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
         _choice("augmentation.labels", self.labels, LABEL_SOURCES)
-        for name in ("mu_reward", "mu_priority", "mu_q"):
+        for name in ("mu_reward", "mu_priority", "mu_q", "mu_bc"):
             mu = getattr(self, name)
             if len(mu) < 2:
                 raise ConfigError(f"parameter 'augmentation.{name}' must have at least 2 entries (index 0 = optimal), got {list(mu)}")
@@ -246,8 +266,15 @@ class AugmentationConfig(ConfigSection):
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
                     raise ConfigError(f"parameter 'augmentation.{name}' must hold numbers, got {list(mu)}")
                 _range(f"augmentation.{name}", float(v), -100.0, 100.0)
-        for name in ("beta_reward", "beta_priority", "beta_q"):
+        for name in ("beta_reward", "beta_priority", "beta_q", "beta_bc"):
             _range(f"augmentation.{name}", getattr(self, name), 0.0, 100.0, lo_open=True)
+        if any(float(v) < 0 for v in self.mu_bc):
+            raise ConfigError(f"parameter 'augmentation.mu_bc' must hold weights >= 0 (a cloning weight), got {list(self.mu_bc)}")
+        _range("augmentation.confidence_gate", self.confidence_gate, 0.0, 1.0)
+        if self.centre and self.condition == "bc":
+            raise ConfigError("parameter 'augmentation.centre' is true but 'augmentation.condition' is bc: a centred "
+                              "cloning weight would be negative (cloning away from an action); centre the Q, reward "
+                              "or priority bonus instead")
 
     # Which quantities the condition modulates.
     @property
@@ -261,6 +288,10 @@ class AugmentationConfig(ConfigSection):
     @property
     def uses_q(self) -> bool:
         return self.condition in ("q_augmentation", "all")
+
+    @property
+    def uses_bc(self) -> bool:
+        return self.condition == "bc"
 
     @property
     def injects(self) -> bool:

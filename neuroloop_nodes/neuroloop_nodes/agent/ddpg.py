@@ -7,10 +7,13 @@ One gradient step (``DDPG.update``):
   y  = clip(y, -1/(1-gamma), 0)                      (ddpg.clip_target)
   y  = augment_q_target(y, q_bonus, q_mask, beta_q)  (Q-augmentation, after
        the clip so a bonus on an optimal step can lift the target above 0;
-       q_mask excludes relabelled goals. augmentation.q_bonus_in_clip: the
+       q_mask excludes relabelled goals unless augmentation.q_bonus_on_relabelled,
+       the default. augmentation.q_bonus_in_clip: the
        bonus is added before the clip instead, as the reference does)
   L_critic = mean(w * (Q(x, u) - y)^2)               (w: PER IS weights)
   L_actor  = -mean(Q(x, pi(x))) + action_l2 * mean((pi(x)/max_action)^2)
+             [+ beta_bc * bc_loss  (condition bc: Q-filtered cloning of the
+              demonstrated actions the neural signal weights; ``bc_loss``)]
 Then ``soft_update_targets`` (once per update cycle, see the schedule):
   theta_targ <- polyak * theta_targ + (1 - polyak) * theta.
 The critic's own weights get no gradient from the actor loss (they are
@@ -181,6 +184,8 @@ class DDPG:
         pi = self.actor(x)
         pi = pi.float()
         actor_loss = -self.critic(x, pi).float().mean() + cfg.action_l2 * (pi / self.max_action).square().mean()
+        if self.aug.uses_bc:
+            actor_loss = actor_loss + self.aug.beta_bc * self.bc_loss(x, u, pi, batch)
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()
@@ -190,6 +195,23 @@ class DDPG:
         self.n_updates += 1
         td_abs = td.detach().abs().numpy()
         return td_abs, {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q.detach().mean().item()}
+
+    def bc_loss(self, x: torch.Tensor, u: torch.Tensor, pi: torch.Tensor, batch: Batch) -> torch.Tensor:
+        """Behaviour cloning on the demonstration samples the neural signal weights
+        (condition bc): mean over the batch of w * f * |pi - a|^2 / max_action^2, where
+        w is the step's cloning weight (the batch's q_bonus column, where q_mask) and f
+        the Q-filter 1[Q(s, a) > Q(s, pi(s))] under the critic just updated (ddpg.bc_q_filter)."""
+        w = torch.where(torch.as_tensor(batch.q_mask), torch.as_tensor(batch.q_bonus), 0.0)
+        rows = torch.nonzero(w > 0).squeeze(1)
+        if rows.numel() == 0:
+            return pi.sum() * 0.0
+        xr, ur, pr, wr = x[rows], u[rows], pi[rows], w[rows]
+        if self.aug.bc_q_filter:
+            with torch.no_grad():  # only the filter: which demonstrated actions beat the policy's
+                better = (self.critic(xr, ur) > self.critic(xr, pr.detach())).float().squeeze(-1)
+            wr = wr * better
+        err = ((pr - ur) / self.max_action).square().sum(-1)
+        return (wr * err).sum() / x.shape[0]
 
     @torch.no_grad()
     def soft_update_targets(self) -> None:

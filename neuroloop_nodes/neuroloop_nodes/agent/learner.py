@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from neuroloop_nodes.agent.augmentation import OnlineControls, prepare_demonstrations
+from neuroloop_nodes.agent.augmentation import OnlineControls, injection_summary, prepare_demonstrations
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
@@ -120,6 +120,8 @@ class Learner:
         self._pending = 0  # online episodes/steps since the last update cycle
         self._pending_injected = 0  # injected episodes/steps since the last cycle (updates_during_injection)
         self.last_metrics: dict = {}
+        # what the injection applied: label balanced accuracy, mean bonus (augmentation.injection_summary)
+        self.injection: dict = {}
 
     # -- acting ------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, goal: np.ndarray, explore: bool = True) -> np.ndarray:
@@ -172,6 +174,7 @@ class Learner:
             self._check(item[0], f"demonstration {i} (episode {getattr(item[0], 'episode_id', '?')})")
         prepared = prepare_demonstrations(demos, self.cfg.augmentation, self.demo_rng)
         self.online_controls.observe([fb for _, fb in demos], prepared)
+        self.injection = injection_summary(prepared, self.cfg.augmentation)
         s = self.cfg.schedule
         n = 0
         for i, p in enumerate(prepared):

@@ -46,6 +46,7 @@ The rules (see also docs/design.md):
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -195,6 +196,11 @@ class Session:
         """Inject the demonstrations (one call into the learner core); returns transitions added."""
         n = self.learner.inject_demonstrations(demos)
         self.injected = True
+        if self.learner.injection:  # the labels' balanced accuracy and the mean bonus this run injected
+            tmp = self.out / "injection.json.tmp"
+            clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in self.learner.injection.items()}
+            tmp.write_text(json.dumps(clean, indent=1, sort_keys=True) + "\n")
+            tmp.replace(self.out / "injection.json")
         self.next_eval = next_multiple(self.learner.env_steps, self.cfg.eval.every_steps)
         for cb in self.callbacks:
             cb.on_injection(self, n)
