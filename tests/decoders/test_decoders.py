@@ -74,7 +74,7 @@ def test_artifact_roundtrip_and_spec_mismatch(windows, binary_decoder, tmp_path)
     meta = json.loads((tmp_path / "bin.json").read_text())
     assert meta["feature_spec_id"] == DEFAULT_SPEC.spec_id and "scikit-learn" in meta["versions"]
     assert meta["config"]["classifier_hidden"] == [75, 50, 5]
-    loaded = registry.load_artifact(tmp_path / "bin.joblib")
+    loaded = registry.load_artifact(tmp_path / "bin.skops")
     a, b = loaded.decode_batch(windows.features[:50]), binary_decoder.decode_batch(windows.features[:50])
     np.testing.assert_array_equal(a[0], b[0])
     other = FeatureSpec(window_samples=26)

@@ -129,7 +129,7 @@ def test_real_tiny_sweep_through_the_trainer_and_report(tmp_path):
     assert out.complete and len(out.done) == 6, out.failed
     root = tmp_path / "tiny"
     store = ResultsStore(root)
-    assert sorted(p.name for p in (root / "demos").iterdir()) == ["passive-ternary-decode0.pkl"]
+    assert sorted(p.name for p in (root / "demos").iterdir()) == ["passive-ternary-decode0.npz"]
     res = store.collect()
     assert set(res["trial"]) == {t.name for t in spec.trials()}
     q = res[res["trial"] == "q_augmentation-ternary-passive-tau0-ft0-beta1-s0"]

@@ -188,8 +188,8 @@ def test_a_sweep_decodes_its_demonstrations_as_its_base_demos_section_says(small
     store = ResultsStore(tmp_path)
     paths = trial_mod.prepare_demos(s, store, s.trials(), log=lambda *a: None)
     assert calls == [("passive", "binary", "calibrated", "lda", "none")]
-    assert [p.name for p in paths.values()] == ["passive-binary-decode0-calibrated-lda-none.pkl"]
+    assert [p.name for p in paths.values()] == ["passive-binary-decode0-calibrated-lda-none.npz"]
     plain = SweepSpec.from_dict({"name": "t", "seeds": [0], "dataset": {"dir": str(small_dataset[0])},
                                  "studies": {"main": {"condition": ["q_augmentation"], "granularity": ["binary"]}}})
     assert trial_mod.demos_file(store, ("passive", "binary"), 0, plain.base_config().demos).name == \
-        "passive-binary-decode0.pkl"  # the default decoding keeps its old cache name
+        "passive-binary-decode0.npz"  # the default decoding keeps its old cache name

@@ -80,7 +80,7 @@ def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path):
     assert isinstance(bundle, PerParticipantDecoder) and bundle.fitting == "crossfit"
     assert bundle.everyone.name == "lda" and sorted(bundle.members) == ["001", "002", "003"]
     # cached: a second run reuses the artifact (its name has no dot for the suffix rule to eat)
-    model = Path(p["decoder"]["ros__parameters"]["artifact"] + ".joblib")
+    model = Path(p["decoder"]["ros__parameters"]["artifact"] + ".skops")
     before = model.stat().st_mtime_ns
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
                     "--work", str(tmp_path / "work"), "--out", str(out)]) == 0

@@ -94,6 +94,7 @@ __all__ = [
     "PreparedDemo",
     "prepare_demonstrations",
     "OnlineControls",
+    "SignalTally",
 ]
 
 QUANTITIES = ("reward", "priority", "q")  # column order of the stored bonus arrays
@@ -506,3 +507,47 @@ class OnlineControls:
         self._append(np.asarray(d["cls"], np.int64), np.asarray(d["conf"], np.float32), np.asarray(d["err"], np.float32))
         self.bonus_sum = np.asarray(d["bonus_sum"], np.float64).copy()
         self.bonus_count = np.asarray(d["bonus_count"], np.int64).copy()
+
+
+class SignalTally:
+    """What the learner has applied so far (TensorBoard's neural scalars): the mean bonus over the
+    signal-carrying entries, and the balanced accuracy of the labels applied against the steps'
+    true labels, where an episode carries them (demonstrations; a simulated participant's online
+    episodes). The constant control applies no labels and adds no counts. Travels in checkpoints."""
+
+    def __init__(self) -> None:
+        self.bonus_sum, self.bonus_n = 0.0, 0
+        self.hits, self.totals = np.zeros(3, np.int64), np.zeros(3, np.int64)
+
+    def observe(self, p: PreparedDemo, labels: str = "decoded") -> None:
+        self.bonus_sum += float((p.bonus.astype(np.float64) * p.mask).sum())
+        self.bonus_n += int(p.mask.sum())
+        fb, ep = p.feedback, p.episode
+        if fb is None or labels == "constant":
+            return
+        g = Granularity(fb.granularity)
+        if g is Granularity.CONTINUOUS or g.value not in ep.labels:
+            return
+        pc = np.asarray(fb.predicted_class)
+        sig = pc >= 0
+        yt, yp = np.asarray(ep.labels[g.value])[sig], pc[sig]
+        for k in range(3):
+            sel = yt == k
+            self.totals[k] += int(sel.sum())
+            self.hits[k] += int((yp[sel] == k).sum())
+
+    @property
+    def mean_bonus(self) -> float:
+        return self.bonus_sum / self.bonus_n if self.bonus_n else 0.0
+
+    @property
+    def balanced_accuracy(self) -> float:
+        seen = self.totals > 0
+        return float(np.mean(self.hits[seen] / self.totals[seen])) if seen.any() else float("nan")
+
+    def state_dict(self) -> dict:
+        return {"bonus_sum": self.bonus_sum, "bonus_n": self.bonus_n, "hits": self.hits.copy(), "totals": self.totals.copy()}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.bonus_sum, self.bonus_n = float(d["bonus_sum"]), int(d["bonus_n"])
+        self.hits, self.totals = np.asarray(d["hits"], np.int64).copy(), np.asarray(d["totals"], np.int64).copy()

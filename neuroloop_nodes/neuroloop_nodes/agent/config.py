@@ -310,7 +310,7 @@ class DemoConfig(ConfigSection):
 
     source: str = "dataset"
     dataset_dir: str = ""
-    cache_file: str = ""  # source = dataset: decoded demonstrations are read from / written to this pickle
+    cache_file: str = ""  # source = dataset: decoded demonstrations are read from / written to this file (arrays, no pickle)
     task: str = "passive"
     granularity: str = "ternary"
     noise_tau: float = 0.0

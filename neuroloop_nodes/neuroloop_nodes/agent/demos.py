@@ -8,14 +8,14 @@
                       the sim, half of them perturbed, with ground-truth
                       labels and a *synthetic* noisy feedback (for tests and
                       smoke runs only; not a decoder's output).
-With ``demos.cache_file`` set, decoded demonstrations are cached in a pickle
-keyed by (dataset path and contents, task, granularity, noise_tau, fitting, normaliser, decoder, seed) and reused by later
+With ``demos.cache_file`` set, decoded demonstrations are cached in a file of
+plain arrays (``data.pairs_file``: no pickle, so a shared cache cannot run code) keyed by (dataset path and contents, task, granularity, noise_tau, fitting, normaliser, decoder, seed) and reused by later
 runs (decoding cross-fits one MLP per participant).
 """
 
 from __future__ import annotations
 
-import pickle
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -100,14 +100,18 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         key["normaliser"] = demo_cfg.normaliser
     if demo_cfg.decoder != "mlp":
         key["decoder"] = demo_cfg.decoder
+    from neuroloop_nodes.data.pairs_file import PairsFileError, load_pairs, save_pairs
+
     cache = Path(demo_cfg.cache_file) if demo_cfg.cache_file else None
     if cache is not None and cache.is_file():
-        with open(cache, "rb") as f:
-            data = pickle.load(f)
-        if not (isinstance(data, dict) and data.get("key") == key):
-            got = data.get("key") if isinstance(data, dict) else None
-            raise ValueError(f"{cache}: cached demonstrations were decoded with {got}, this run needs {key}")
-        return data["demos"]
+        try:
+            got, demos = load_pairs(cache)
+        except PairsFileError as exc:  # e.g. a pickle cache of an earlier version: decoded again, not unpickled
+            print(f"demos: {exc}; decoding again and replacing it", file=sys.stderr)
+        else:
+            if got != key:
+                raise ValueError(f"{cache}: cached demonstrations were decoded with {got}, this run needs {key}")
+            return demos
     from neuroloop_nodes.data.features import NormaliserSpec
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
@@ -115,9 +119,5 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
                                   noise_tau=demo_cfg.noise_tau, seed=seed, fitting=demo_cfg.fitting,
                                   normaliser=NormaliserSpec(demo_cfg.normaliser), decoder=demo_cfg.decoder)
     if cache is not None:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cache.with_name(cache.name + ".tmp")
-        with open(tmp, "wb") as f:
-            pickle.dump({"key": key, "demos": demos}, f)
-        tmp.replace(cache)
+        save_pairs(cache, demos, key)
     return demos

@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from neuroloop_nodes.agent.augmentation import OnlineControls, injection_summary, prepare_demonstrations
+from neuroloop_nodes.agent.augmentation import OnlineControls, SignalTally, injection_summary, prepare_demonstrations
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
@@ -91,6 +91,19 @@ def actor_from_state(state: ActorState, rng: np.random.Generator | None = None, 
     norms = (state.obs_mean, state.obs_std, state.goal_mean, state.goal_std, state.clip)
     return numpy_policy(layers, norms, state.max_action, rng, noise_eps, random_eps)
 
+def checkpoint_safe_globals() -> list:
+    """What a checkpoint may hold beyond tensors and builtins: numpy arrays, scalars and dtypes,
+    and the episodes and feedback waiting in a session's backlog (plain dataclasses)."""
+    from numpy import dtypes
+
+    from neuroloop_nodes.types import Granularity, InteractionTask
+
+    np_core = np._core if hasattr(np, "_core") else np.core
+    return [np_core.multiarray._reconstruct, np_core.multiarray.scalar, np.ndarray, np.dtype,
+            *[getattr(dtypes, n) for n in dir(dtypes) if n.endswith("DType")],
+            Episode, Feedback, Granularity, InteractionTask]
+
+
 class Learner:
     def __init__(self, cfg: LearnerConfig, spec: EnvSpec) -> None:
         self.cfg = cfg
@@ -122,6 +135,7 @@ class Learner:
         self.last_metrics: dict = {}
         # what the injection applied: label balanced accuracy, mean bonus (augmentation.injection_summary)
         self.injection: dict = {}
+        self.signal = SignalTally()  # running mean bonus and label accuracy applied (TensorBoard)
 
     # -- acting ------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, goal: np.ndarray, explore: bool = True) -> np.ndarray:
@@ -156,6 +170,7 @@ class Learner:
         if feedback is not None:
             prep = self.online_controls.prepare(episode, feedback, self.cfg.augmentation, self.demo_rng)
             bonus, mask = prep.bonus, prep.mask
+            self.signal.observe(prep, self.cfg.augmentation.labels)
         self.buffer.add_episode(episode, bonus, mask, source="online", base_priority=self._base_priority(episode))
         self._normalise_from(episode)
         T = episode.n_steps
@@ -175,6 +190,8 @@ class Learner:
         prepared = prepare_demonstrations(demos, self.cfg.augmentation, self.demo_rng)
         self.online_controls.observe([fb for _, fb in demos], prepared)
         self.injection = injection_summary(prepared, self.cfg.augmentation)
+        for p in prepared:
+            self.signal.observe(p, self.cfg.augmentation.labels)
         s = self.cfg.schedule
         n = 0
         for i, p in enumerate(prepared):
@@ -264,6 +281,7 @@ class Learner:
             "sample_rng": self.sample_rng.bit_generator.state,
             "demo_rng": self.demo_rng.bit_generator.state,
             "online_controls": self.online_controls.state_dict(),
+            "signal": self.signal.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "counters": {k: getattr(self, k) for k in
                          ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending",
@@ -291,6 +309,8 @@ class Learner:
         self.demo_rng.bit_generator.state = d["demo_rng"]
         if d.get("online_controls") is not None:  # checkpoints before issue 12 have none
             self.online_controls.load_state_dict(d["online_controls"])
+        if d.get("signal") is not None:  # checkpoints before the TensorBoard scalars have none
+            self.signal.load_state_dict(d["signal"])
         torch.set_rng_state(d["torch_rng"])
         for k, v in d["counters"].items():
             setattr(self, k, int(v))
@@ -316,8 +336,16 @@ class Learner:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"checkpoint not found: {path}")
+        import pickle
+
+        # weights_only: torch's restricted unpickler builds tensors, containers and the types below
+        # only, so a checkpoint someone shared cannot run code as it loads
         try:
-            return torch.load(path, map_location="cpu", weights_only=False)
+            with torch.serialization.safe_globals(checkpoint_safe_globals()):
+                return torch.load(path, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError as exc:
+            raise ValueError(f"{path}: not loaded: it holds something a checkpoint may not ({exc}); a checkpoint "
+                             "holds tensors, numpy arrays, numbers, strings and NeuroLoop's episodes only") from exc
         except Exception as exc:  # noqa: BLE001 - a broken file of any kind
             raise ValueError(f"{path}: not a readable checkpoint ({exc})") from exc
 

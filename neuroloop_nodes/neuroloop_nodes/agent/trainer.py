@@ -53,7 +53,7 @@ class _Report(Callback):
 
 class Trainer:
     def __init__(self, cfg: LearnerConfig, out_dir: str | Path, demos=None, progress: bool = True,
-                 run_name: str | None = None) -> None:
+                 run_name: str | None = None, tensorboard: bool = True) -> None:
         self.cfg = cfg
         self.env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.eval_env = make_env(cfg.env_id, cfg.max_episode_steps)
@@ -61,6 +61,12 @@ class Trainer:
         self.session = Session(cfg, self.learner, out_dir, run_name=run_name,
                                callbacks=[] if progress else [_Report()])
         self.out = self.session.out
+        self.tensorboard = None
+        if tensorboard:  # event files in the run directory: tensorboard --logdir runs
+            from neuroloop_nodes.loop.tensorboard import TensorBoardLog
+
+            self.tensorboard = TensorBoardLog(self.out)
+            self.session.callbacks.append(self.tensorboard)
         self._demos = demos
         self.progress = progress
         self.env_seeded = False
@@ -242,4 +248,6 @@ class Trainer:
             if ok:  # an exception may leave a half-done step: keep the last good checkpoint
                 self.save_checkpoint()
                 self.write_results()
+            if self.tensorboard is not None:
+                self.tensorboard.writer.flush()
         return status

@@ -185,7 +185,7 @@ def _is_artifact(path: str) -> bool:
     p = Path(path)
     if p.is_dir():
         return False
-    return p.suffix in (".json", ".joblib") or p.with_suffix(".json").is_file() or p.with_suffix(".joblib").is_file()
+    return p.suffix in (".json", ".skops") or p.with_suffix(".json").is_file() or p.with_suffix(".skops").is_file()
 
 
 def _cmd_info(a) -> int:
@@ -242,6 +242,22 @@ def _cmd_inspect(a) -> int:
     return _inspect(a.artifact)
 
 
+def _cmd_convert(a) -> int:
+    from neuroloop_nodes.decoders.artifact import ArtifactError, convert_legacy
+
+    if not a.trust_pickle:
+        print(f"error: converting {a.artifact} unpickles its .joblib, which runs any code the file names; "
+              "only for a file you trust, with --trust-pickle", file=sys.stderr)
+        return 2
+    try:
+        out = convert_legacy(a.artifact)
+    except (ArtifactError, OSError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}; the .joblib is no longer read (delete it when you like)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="neuroloop-decoders", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -257,8 +273,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="any SyntheticConfig field, e.g. --set suboptimal_share=0.4 (repeatable)")
     gp.set_defaults(func=_cmd_generate)
     ip = sub.add_parser("inspect", help="what a decoder artifact holds and whether it loads")
-    ip.add_argument("artifact", help="artifact path (with or without .joblib/.json)")
+    ip.add_argument("artifact", help="artifact path (with or without .skops/.json)")
     ip.set_defaults(func=_cmd_inspect)
+    cp = sub.add_parser("convert", help="turn an artifact's .joblib (earlier versions) into the .skops that loads safely")
+    cp.add_argument("artifact", help="artifact path without suffix")
+    cp.add_argument("--trust-pickle", action="store_true", help="you trust the file: it is unpickled once, to convert it")
+    cp.set_defaults(func=_cmd_convert)
     for name, func, helptext in (("evaluate", _cmd_evaluate, "grouped CV metrics table"),
                                  ("train", _cmd_train, "train on all data, save an artifact"),
                                  ("info", _cmd_info, "load and report a dataset (or inspect an artifact)")):

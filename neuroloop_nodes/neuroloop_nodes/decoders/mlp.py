@@ -29,7 +29,6 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-import joblib
 import numpy as np
 import sklearn
 from sklearn.calibration import CalibratedClassifierCV
@@ -42,14 +41,11 @@ from sklearn.preprocessing import StandardScaler
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC, NO_NORMALISER, FeatureSpec, NormaliserSpec, compute_features
+from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.registry import DecodeResult, register
 from neuroloop_nodes.types import Granularity
 
-ARTIFACT_VERSION = 1
-
-
-class ArtifactError(ValueError):
-    """A decoder artifact cannot be used (wrong feature spec, missing file, bad metadata)."""
+ARTIFACT_VERSION = 2  # 2: the model in <base>.skops (decoders/artifact.py), not a joblib pickle
 
 
 @dataclass
@@ -88,13 +84,12 @@ def _balance(X, y, groups, rng):
 
 
 def read_checked_meta(path: str | Path, feature_spec: FeatureSpec | None = None) -> tuple[Path, Path, dict]:
-    """(<base>.json, <base>.joblib, metadata) of an artifact whose files exist and whose features
+    """(<base>.json, <base>.skops, metadata) of an artifact whose metadata exists and whose features
     are ``feature_spec``'s (default: ours); ArtifactError names the file and field otherwise."""
     path = Path(path).with_suffix("")
-    meta_path, model_path = path.with_suffix(".json"), path.with_suffix(".joblib")
-    for p in (meta_path, model_path):
-        if not p.exists():
-            raise ArtifactError(f"decoder artifact file missing: {p}")
+    meta_path = path.with_suffix(".json")
+    if not meta_path.exists():
+        raise ArtifactError(f"decoder artifact file missing: {meta_path}")
     meta = json.loads(meta_path.read_text())
     expect = feature_spec or DEFAULT_SPEC
     got = meta.get("feature_spec_id")
@@ -102,7 +97,7 @@ def read_checked_meta(path: str | Path, feature_spec: FeatureSpec | None = None)
         raise ArtifactError(
             f"{meta_path}: field 'feature_spec_id' is {got!r} but this build computes features "
             f"{expect.spec_id!r} ({expect.to_dict()}); retrain the decoder for this feature spec")
-    return meta_path, model_path, meta
+    return meta_path, model_path(path), meta
 
 
 @register("mlp")
@@ -257,17 +252,11 @@ class MLPDecoder:
         return DecodeResult(int(c[0]), float(conf[0]), p[0], float(e[0]))
 
     # ------------------------------------------------------------------ artifacts
-    def save(self, path: str | Path, extra: dict | None = None) -> Path:
-        """Write <path>.joblib (the model) and <path>.json (config, feature spec, metrics, versions)."""
-        if self.model is None:
-            raise RuntimeError("cannot save an untrained decoder")
-        path = Path(path).with_suffix("")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        joblib.dump({"model": self.model, "regression_confidence": self.regression_confidence},
-                    path.with_suffix(".joblib"))
+    def describe(self) -> dict:
+        """What the model is, as JSON (the artifact's .json, and a bundle member's entry)."""
         import scipy
 
-        meta = {
+        return {
             "artifact_version": ARTIFACT_VERSION,
             "decoder": self.name,
             "granularity": self.granularity.value,
@@ -279,26 +268,44 @@ class MLPDecoder:
             "metrics": self.metrics,
             "trained_on": self.trained_on,
             "versions": {"python": platform.python_version(), "numpy": np.__version__,
-                         "scikit-learn": sklearn.__version__, "scipy": scipy.__version__, "joblib": joblib.__version__},
+                         "scikit-learn": sklearn.__version__, "scipy": scipy.__version__},
         }
+
+    def model_parts(self) -> dict:
+        """The fitted parts, for skops: the estimator and a float."""
+        return {"model": self.model, "regression_confidence": float(self.regression_confidence)}
+
+    @classmethod
+    def from_parts(cls, meta: dict, parts: dict, where: str = "") -> "MLPDecoder":
+        """The decoder that ``describe()`` and ``model_parts()`` describe."""
+        try:
+            norm = NormaliserSpec.from_dict(meta.get("normaliser"))
+        except ValueError as exc:
+            raise ArtifactError(f"{where}: field 'normaliser': {exc}") from None
+        dec = cls(meta["granularity"], cls.config_class.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]),
+                  norm)
+        dec.model, dec.regression_confidence = parts["model"], float(parts["regression_confidence"])
+        dec.metrics, dec.trained_on = meta.get("metrics", {}), meta.get("trained_on", [])
+        return dec
+
+    def save(self, path: str | Path, extra: dict | None = None) -> Path:
+        """Write <path>.skops (the model, decoders/artifact.py) and <path>.json (config, feature spec,
+        metrics, versions); returns the model file."""
+        if self.model is None:
+            raise RuntimeError("cannot save an untrained decoder")
+        path = Path(path).with_suffix("")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        dump_models(self.model_parts(), model_path(path))
+        meta = self.describe()
         meta.update(extra or {})
         path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
-        return path.with_suffix(".joblib")
+        return model_path(path)
 
     @classmethod
     def load(cls, path: str | Path, feature_spec: FeatureSpec | None = None) -> "MLPDecoder":
         """Load an artifact; refuse it if its feature spec differs from ``feature_spec`` (default: ours)."""
-        meta_path, model_path, meta = read_checked_meta(path, feature_spec)
+        meta_path, mpath, meta = read_checked_meta(path, feature_spec)
         if meta.get("versions", {}).get("scikit-learn") != sklearn.__version__:
             warnings.warn(f"{meta_path}: trained with scikit-learn {meta.get('versions', {}).get('scikit-learn')}, "
                           f"running {sklearn.__version__}", stacklevel=2)
-        try:
-            norm = NormaliserSpec.from_dict(meta.get("normaliser"))
-        except ValueError as exc:
-            raise ArtifactError(f"{meta_path}: field 'normaliser': {exc}") from None
-        dec = cls(meta["granularity"], cls.config_class.from_dict(meta["config"]), FeatureSpec.from_dict(meta["feature_spec"]),
-                  norm)
-        blob = joblib.load(model_path)
-        dec.model, dec.regression_confidence = blob["model"], blob["regression_confidence"]
-        dec.metrics, dec.trained_on = meta.get("metrics", {}), meta.get("trained_on", [])
-        return dec
+        return cls.from_parts(meta, load_models(mpath), str(meta_path))

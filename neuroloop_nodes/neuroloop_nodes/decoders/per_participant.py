@@ -19,9 +19,9 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import joblib
 import numpy as np
 
+from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.registry import register
 from neuroloop_nodes.types import Granularity
 
@@ -159,12 +159,37 @@ class PerParticipantDecoder:
             raise ConfigError(f"parameter 'train_dataset' / 'decoder_params': {exc}") from None
 
     # ------------------------------------------------------------------ artifacts
+    @staticmethod
+    def parts_of(members: dict[str, Member], everyone) -> dict:
+        """The bundle as plain parts: per member decoder its description (JSON) and its fitted parts."""
+        def one(d):
+            return None if d is None else {"describe": json.dumps(d.describe(), default=str), **d.model_parts()}
+
+        return {"members": {p: {"model": one(m.model), "early": one(m.early), "cal_end": dict(m.cal_end)}
+                            for p, m in members.items()},
+                "everyone": one(everyone)}
+
+    @staticmethod
+    def _decoder_from(part, where: str):
+        if part is None:
+            return None
+        from neuroloop_nodes.decoders.lda import LDADecoder
+        from neuroloop_nodes.decoders.mlp import MLPDecoder
+
+        meta = json.loads(part["describe"])
+        kinds = {"mlp": MLPDecoder, "lda": LDADecoder}
+        if meta.get("decoder") not in kinds:
+            raise ArtifactError(f"{where}: a member decoder is {meta.get('decoder')!r}; a bundle holds {sorted(kinds)}")
+        return kinds[meta["decoder"]].from_parts(meta, part, where)
+
+    # ------------------------------------------------------------------ artifacts
     def save(self, path: str | Path, extra: dict | None = None) -> Path:
-        """<path>.joblib (the models) and <path>.json (what they are, for people and the loader)."""
+        """<path>.skops (the models' fitted parts, decoders/artifact.py) and <path>.json (what they
+        are, for people and the loader); returns the model file."""
         spec = self.feature_spec
         path = Path(path).with_suffix("")
         path.parent.mkdir(parents=True, exist_ok=True)
-        joblib.dump({"members": self.members, "everyone": self.everyone}, path.with_suffix(".joblib"))
+        dump_models(self.parts_of(self.members, self.everyone), model_path(path))
         meta = {
             "decoder": self.name,
             "granularity": self.granularity.value,
@@ -181,15 +206,18 @@ class PerParticipantDecoder:
         }
         meta.update(extra or {})
         path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
-        return path.with_suffix(".joblib")
+        return model_path(path)
 
     @classmethod
     def load(cls, path: str | Path, feature_spec=None) -> "PerParticipantDecoder":
-        from neuroloop_nodes.decoders.mlp import ArtifactError, read_checked_meta
+        from neuroloop_nodes.decoders.mlp import read_checked_meta
 
-        meta_path, model_path, meta = read_checked_meta(path, feature_spec)
+        meta_path, mpath, meta = read_checked_meta(path, feature_spec)
         if meta.get("fitting") not in FITTINGS:
             raise ArtifactError(f"{meta_path}: field 'fitting' must be one of {list(FITTINGS)}, got {meta.get('fitting')!r}")
-        blob = joblib.load(model_path)
-        return cls(meta["granularity"], meta["fitting"], blob["members"], blob["everyone"],
+        blob = load_models(mpath)
+        where = str(mpath)
+        members = {p: Member(cls._decoder_from(m["model"], where), cls._decoder_from(m["early"], where),
+                             dict(m["cal_end"])) for p, m in blob["members"].items()}
+        return cls(meta["granularity"], meta["fitting"], members, cls._decoder_from(blob["everyone"], where),
                    float(meta.get("calibration_fraction", 0.3)))

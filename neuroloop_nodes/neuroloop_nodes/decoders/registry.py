@@ -106,9 +106,9 @@ def create(name: str, **kwargs):
 
 
 def artifact_paths(path: str | Path) -> tuple[Path, Path]:
-    """(<base>.json, <base>.joblib) of an artifact given as its base, its .json or its .joblib."""
+    """(<base>.json, <base>.skops) of an artifact given as its base, its .json or its .skops."""
     base = Path(path).with_suffix("")  # the convention MLPDecoder.save/load use
-    return base.with_suffix(".json"), base.with_suffix(".joblib")
+    return base.with_suffix(".json"), base.with_suffix(".skops")
 
 
 def read_artifact_meta(path: str | Path) -> tuple[Path, dict]:
@@ -151,7 +151,7 @@ def read_artifact_meta(path: str | Path) -> tuple[Path, dict]:
 def load_artifact(path: str | Path, feature_spec=None):
     """Load a saved decoder of any registered kind (the JSON metadata names it).
 
-    Errors name the file: a missing or truncated ``.json`` / ``.joblib``, an
+    Errors name the file: a missing or truncated ``.json`` / ``.skops`` (decoders/artifact.py), an
     unknown decoder name, a feature spec whose id does not match its content
     or this build's spec.
     """

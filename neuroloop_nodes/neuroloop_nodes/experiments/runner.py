@@ -283,9 +283,9 @@ def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, out
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise RuntimeError("the Ray runner needs `pip install ray` (see requirements.txt)") from exc
-    import pickle
-
     import sys
+
+    from neuroloop_nodes.data.pairs_file import load_pairs
 
     import neuroloop_nodes
 
@@ -303,8 +303,7 @@ def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, out
     try:
         refs_demo = {}
         for k, path in demo_paths.items():  # through the object store: nodes need no shared disk for data
-            with open(path, "rb") as fh:
-                refs_demo[k] = ray.put(pickle.load(fh))
+            refs_demo[k] = ray.put(load_pairs(path)[1])
         # Ray's own retries would hide a lost worker from the outcome: this driver retries instead
         # (a crashed worker or lost node comes back as an exception, counted as a failed attempt).
         task = ray.remote(num_cpus=1, max_retries=0)(_on_ray_node)

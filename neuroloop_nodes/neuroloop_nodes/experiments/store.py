@@ -6,7 +6,7 @@ Layout under ``<out>/<sweep name>/``::
     trials.csv            the manifest: one row per trial (factors, seed, studies)
     provenance.json       git revision (+ dirty flag), package versions, python, host, start time
     dataset/              the generated synthetic dataset (dataset.synthetic only)
-    demos/                decoded demonstrations, one pickle per task x granularity (decoded once)
+    demos/                decoded demonstrations, one .npz per task x granularity (decoded once; no pickle)
     trials/<name>/        config.yaml, results.csv (the Trainer's), results.parquet, status.json,
                           checkpoint.pt (while running; removed when done unless kept)
     results.parquet       every trial's rows, concatenated (``collect``)

@@ -2,7 +2,7 @@
 
 Demonstrations are decoded once per sweep for each (task, granularity) with
 the cross-fitted decoders (``decoders.crossfit.decode_demonstrations``, seed
-``decode_seed``, no noise) and cached as a pickle under ``demos/``. Each
+``decode_seed``, no noise) and cached as a file of plain arrays under ``demos/`` (data/pairs_file.py). Each
 trial then applies its own decoder noise with the data side's noise
 functions (``decoders.noise``), exactly as ``decode_demonstrations`` does
 (classifiers: label flips with probability tau; regressor: Gaussian noise of
@@ -21,7 +21,6 @@ exception (the runner decides about retries) and returns a small payload
 from __future__ import annotations
 
 import os
-import pickle
 import socket
 import time
 import traceback
@@ -30,6 +29,7 @@ from typing import Any
 
 import pandas as pd
 
+from neuroloop_nodes.data.pairs_file import load_pairs, save_pairs
 from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
 
@@ -49,7 +49,7 @@ def demos_file(store: ResultsStore, key: tuple[str, str], decode_seed: int, demo
     fitting mode, decoder and normaliser in the file unless they are the defaults (crossfit, mlp, none)."""
     how = "" if demos is None or (demos.fitting, demos.decoder, demos.normaliser) == ("crossfit", "mlp", "none") \
         else f"-{demos.fitting}-{demos.decoder}-{demos.normaliser}"
-    return store.demos_dir / f"{key[0]}-{key[1]}-decode{decode_seed}{how}.pkl"
+    return store.demos_dir / f"{key[0]}-{key[1]}-decode{decode_seed}{how}.npz"
 
 
 def prepare_dataset(spec: SweepSpec, store: ResultsStore, log=print) -> Path | None:
@@ -72,7 +72,7 @@ def prepare_dataset(spec: SweepSpec, store: ResultsStore, log=print) -> Path | N
 
 
 def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log=print) -> dict:
-    """Decode (or roll out) each needed (task, granularity) once; returns {key: pickle path}."""
+    """Decode (or roll out) each needed (task, granularity) once; returns {key: file path}."""
     keys = sorted({k for t in trials if (k := demos_key(t)) is not None})
     if not keys:
         return {}
@@ -102,10 +102,7 @@ def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log
             pairs = decode_demonstrations(data_dir, task, gran, noise_tau=0.0, seed=spec.decode_seed,
                                           fitting=how.fitting, decoder=how.decoder,
                                           normaliser=NormaliserSpec(how.normaliser))
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump(pairs, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
+        save_pairs(path, pairs)
         n = sum(ep.n_steps for ep, _ in pairs)
         log(f"demonstrations {task}/{gran}: {len(pairs)} episodes, {n} steps, {time.perf_counter() - t:.1f} s -> {path.name}")
     return out
@@ -119,14 +116,13 @@ def apply_noise(pairs: list, tau: float, rng) -> list:
 
 
 def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | None:
-    """demos: a pickle path, or the decoded pairs themselves (a Ray object). Noise applied per trial."""
+    """demos: a demonstrations file (data.pairs_file), or the decoded pairs themselves (a Ray object). Noise applied per trial."""
     import numpy as np
 
     if demos is None:
         return None
     if isinstance(demos, (str, Path)):
-        with open(demos, "rb") as fh:
-            pairs = pickle.load(fh)
+        _, pairs = load_pairs(demos)
     else:
         pairs = demos
     tau = float(trial.config["demos"]["noise_tau"])

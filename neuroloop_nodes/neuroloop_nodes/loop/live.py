@@ -56,6 +56,12 @@ class LiveLoop(Callback):
         self.learner = Learner(self.cfg, EnvSpec.from_env(self.env))
         self.session = Session(self.cfg, self.learner, c.run_dir, results_file="eval.csv", checkpoint_every_steps=0,
                                checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
+        self.tensorboard = None
+        if getattr(c, "tensorboard", True):
+            from neuroloop_nodes.loop.tensorboard import TensorBoardLog
+
+            self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
+            self.session.callbacks.append(self.tensorboard)
         self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
         # One stream per sim (episode id mod n_sims): [newest id taken, newest sim stamp (ns)]. Re-delivery
         # is judged within a stream; across sims ids and stamps interleave in any order.
@@ -282,5 +288,7 @@ class LiveLoop(Callback):
             self.session.write_results()
         if self.feedback_log:
             self.feedback_log.close()
+        if self.tensorboard is not None:
+            self.tensorboard.close()
         if self.eval_thread is None or not self.eval_thread.is_alive():  # else the process exit ends both
             self.env.close()

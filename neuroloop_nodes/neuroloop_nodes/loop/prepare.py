@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         # no dot in the name: artifact paths drop their suffix (decoders/registry.py artifact_paths)
         tag = f"{fitting}{round(fraction * 100)}pct" if fitting == "calibrated" else fitting
         artifact = str(work / "decoders" / f"{data_tag}_{task}_{granularity}_{tag}_{member}_per_participant")
-        if not Path(artifact + ".joblib").exists():
+        if not Path(artifact + ".skops").exists():  # a .joblib of an earlier version is retrained, not unpickled
             try:
                 train_per_participant(dataset, task, granularity, fitting, artifact, fraction, log=True,
                                       member_decoder=member)
@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         replayed = [p.strip().zfill(3) for p in str(replay.get("participants", "all")).split(",")]
         # cached per dataset, task, granularity and held-out participants
         artifact = str(work / "decoders" / f"{data_tag}_{task}_{granularity}_without_{'-'.join(replayed)}")
-        if not Path(artifact + ".joblib").exists():
+        if not Path(artifact + ".skops").exists():
             held = set(replayed) if replayed != ["all"] else set()
             try:
                 train_decoder_without(dataset, task, granularity, held, artifact, log=True)

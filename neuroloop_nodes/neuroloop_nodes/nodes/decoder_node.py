@@ -40,7 +40,7 @@ CONDITION_OF_TASK = {code: cond for cond, code in TASK_CODE.items()}  # FnirsWin
 @dataclass
 class DecoderNodeConfig(ConfigSection):
     decoder: str = "mlp"  # registry name: mlp | lda | a plugin's entry-point name (neuroloop.decoders group)
-    artifact: str = ""  # a saved decoder artifact (.joblib/.json pair); needed by decoders that must be trained, unless train_dataset
+    artifact: str = ""  # a saved decoder artifact (.skops/.json pair); needed by decoders that must be trained, unless train_dataset
     decoder_params: str = ""  # keyword arguments for the decoder: "threshold=0.3,name=x" or a YAML/JSON mapping string
     train_dataset: str = ""  # no artifact: train the decoder at start on this dataset (fNIRS2RL layout)
     train_task: str = "passive"  # train_dataset: which recordings (passive | active | pooled)

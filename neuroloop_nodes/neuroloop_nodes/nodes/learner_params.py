@@ -94,6 +94,7 @@ class LearnerNodeConfig(ConfigSection):
     online_feedback_wait_s: float = 1.0  # online_feedback: an online episode waits this long for its windows
     evaluation: str = "service"  # service (the sim evaluates) | in_process (own env); before online starts: own env
     log_feedback: bool = False  # write every applied feedback to run_dir/feedback_applied.csv (+ feedback_received.csv)
+    tensorboard: bool = True  # TensorBoard event files in run_dir (tensorboard --logdir runs)
 
     def validate(self) -> None:
         if self.granularity not in ("binary", "ternary", "continuous"):

@@ -1,0 +1,97 @@
+"""Files a user may be handed load without running code: demonstration caches are plain arrays
+(data/pairs_file.py) that round-trip exactly, and checkpoints load with torch's weights_only unpickler."""
+
+import os
+import pickle
+
+import numpy as np
+import pytest
+import torch
+
+from neuroloop_nodes.agent.demos import expert_demonstrations
+from neuroloop_nodes.agent.learner import Learner
+from neuroloop_nodes.data.pairs_file import PairsFileError, load_pairs, save_pairs
+from neuroloop_nodes.types import Feedback, Granularity
+
+MARKER = "/tmp/neuroloop_pwned_by_a_pickle"
+
+
+class _Boom:
+    def __reduce__(self):
+        return (os.system, (f"touch {MARKER}",))
+
+
+@pytest.fixture(autouse=True)
+def _no_marker():
+    if os.path.exists(MARKER):
+        os.unlink(MARKER)
+    yield
+    assert not os.path.exists(MARKER), "a file's code ran as it loaded"
+
+
+def _same(a, b):
+    assert type(a) is type(b)
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+    elif isinstance(a, dict):
+        assert sorted(a) == sorted(b)
+        for k in a:
+            _same(a[k], b[k])
+    else:
+        assert a == b
+
+
+def test_demonstrations_round_trip_exactly(tmp_path):
+    pairs = expert_demonstrations(3, "continuous", seed=1, max_episode_steps=7)
+    pairs += expert_demonstrations(2, "binary", seed=2, max_episode_steps=5)
+    pairs[1][0].step_times = np.arange(7, dtype=np.float64) * 0.1
+    pairs[1][0].participant, pairs[1][0].episode_id = "004", 42
+    pairs.append((pairs[0][0], None))  # no feedback
+    key = {"dataset": "abc", "noise_tau": 0.2, "seed": 1}
+    save_pairs(tmp_path / "d.pkl", pairs, key)
+    got_key, got = load_pairs(tmp_path / "d.pkl")
+    assert got_key == key and len(got) == len(pairs)
+    for (e0, f0), (e1, f1) in zip(pairs, got):
+        for name in ("obs", "achieved_goal", "desired_goal", "actions", "rewards", "successes", "episode_id", "source",
+                     "participant", "labels"):
+            _same(getattr(e0, name), getattr(e1, name))
+        assert (e0.step_times is None) == (e1.step_times is None)
+        if e0.step_times is not None:
+            _same(e0.step_times, e1.step_times)
+        assert (f0 is None) == (f1 is None)
+        if f0 is not None:
+            assert Granularity(f0.granularity) is f1.granularity
+            for name in ("predicted_class", "confidence"):
+                _same(np.asarray(getattr(f0, name)), getattr(f1, name))
+            assert (f0.error_estimate is None) == (f1.error_estimate is None)
+
+
+def test_a_pickle_cache_is_not_loaded(tmp_path):
+    p = tmp_path / "demos.pkl"
+    p.write_bytes(pickle.dumps({"key": {}, "demos": _Boom()}))
+    with pytest.raises(PairsFileError, match=r"demos\.pkl: not a NeuroLoop demonstrations file .*pickles"):
+        load_pairs(p)
+    p.write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(PairsFileError, match=r"demos\.pkl: not a NeuroLoop demonstrations file"):
+        load_pairs(p)
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_naming_the_file(tmp_path):
+    p = tmp_path / "checkpoint.pt"
+    torch.save({"agent": {}, "extra": _Boom()}, p)
+    with pytest.raises(ValueError, match=r"checkpoint\.pt: not loaded: it holds something a checkpoint may not"):
+        Learner.read_checkpoint(p)
+
+
+def test_a_checkpoint_with_arrays_rng_states_and_a_backlog_loads(tmp_path):
+    pairs = expert_demonstrations(1, "binary", seed=0, max_episode_steps=4)
+    ep, fb = pairs[0]
+    state = {"x": np.float64(2.5), "n": np.int64(3), "a": np.arange(4, dtype=np.float32),
+             "rng": np.random.default_rng(0).bit_generator.state, "backlog": [(ep, fb, True)],
+             "fb": Feedback(Granularity.TERNARY, np.zeros(4, np.int64), np.ones(4, np.float32))}
+    torch.save(state, tmp_path / "c.pt")
+    got = Learner.read_checkpoint(tmp_path / "c.pt")
+    assert got["x"] == 2.5 and got["n"] == 3 and got["a"].dtype == np.float32
+    assert got["rng"] == state["rng"]
+    np.testing.assert_array_equal(got["backlog"][0][0].obs, ep.obs)
+    assert got["fb"].granularity is Granularity.TERNARY
