@@ -87,6 +87,23 @@ def test_lsl_windows_equal_the_offline_windows(session, netns):
     assert np.max(np.abs(feat[:n] - off.features[:n]) / scale) < 1e-2
 
 
+def test_lsl_play_streams_an_xdf_recording(session, netns, tmp_path):
+    from neuroloop_nodes.data.features import DEFAULT_SPEC
+    from tests.sources.xdf_writer import write_xdf
+
+    _, s = session
+    write_xdf(tmp_path / "lab.xdf", [{"name": "Imagent", "type": "NIRS", "labels": list(DEFAULT_SPEC.channels),
+                                      "times": s.times, "values": s.values, "clock_offset": 7.0}])
+    off = make_windows(s.times, s.values, stride=5)
+    got = _consume(netns, tmp_path / "lab.xdf", s.condition, "nl-test-xdf")
+    end, feat = np.array(got["end"]), np.array(got["features"])
+    assert got["samples"] == len(s.times) and got["gaps"] == 0
+    assert abs(len(end) - len(off)) <= 1 and len(off) > 20
+    n = min(len(end), len(off))
+    scale = off.features.std(axis=0) + 1e-12
+    assert np.max(np.abs(feat[:n] - off.features[:n]) / scale) < 1e-2
+
+
 def test_player_restart_reconnects_and_no_window_spans_the_gap(session, netns):
     dataset, s = session
     got = _consume(netns, dataset, s.condition, "nl-test-restart", restart=True)

@@ -8,6 +8,10 @@ Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts 
   naming per step the window whose feedback belongs to it (data/alignment.py: the window
   whose last sample is nearest, within ``max_lag_s``; the offline cross-fitting's rule);
 - ``source: bag``: a recorded bag's windows and demonstrations, raw CDR, at its pace;
+- ``source: xdf`` / ``source: snirf``: a lab's own recording (sources/files.py): the NIRS stream
+  of a LabRecorder XDF file (channels matched by label) or a SNIRF file's haemoglobin (channels
+  mapped by ``snirf_channel_map``), at the recorded pace; XDF markers and SNIRF annotations are
+  published as task events on ``fnirs/markers`` (std_msgs/String) when their time comes;
 - ``source: lsl``: a live LSL stream (sources/lsl.py: a device, or ``lsl_player``), cut into
   windows as samples arrive; each window names the online episode and step it reacts to (the
   step nearest to its end minus ``haemodynamic_delay_s``, on the loop clock; sources/live.py),
@@ -33,12 +37,16 @@ from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_episode, window_to_msg
 from neuroloop_nodes.nodes.qos import TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
 
-SOURCES = ("dataset", "bag", "lsl")
+SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
+TOPIC_MARKERS = "fnirs/markers"
 
 
 @dataclass
 class FnirsReplayNodeConfig(ConfigSection):
-    source: str = "dataset"  # dataset | bag | lsl
+    source: str = "dataset"  # dataset | bag | lsl | xdf | snirf
+    recording: str = ""  # source = xdf | snirf: the recording file to replay
+    xdf_stream: str = ""  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
+    snirf_channel_map: str = ""  # source = snirf: YAML {channels: {feature channel: SNIRF channel, e.g. 'S1_D1 hbo'}}
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
     interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
@@ -65,7 +73,12 @@ class FnirsReplayNodeConfig(ConfigSection):
 
     def validate(self) -> None:
         if self.source not in SOURCES:
-            raise ConfigError(f"parameter 'source' must be dataset, bag or lsl, got {self.source!r}")
+            raise ConfigError(f"parameter 'source' must be one of {list(SOURCES)}, got {self.source!r}")
+        if self.source in ("xdf", "snirf") and not self.recording:
+            raise ConfigError(f"parameter 'recording' is empty: source {self.source} replays that file")
+        if self.source == "snirf" and not self.snirf_channel_map:
+            raise ConfigError("parameter 'snirf_channel_map' is empty: source snirf needs the YAML file that maps each "
+                              "feature channel to a SNIRF channel")
         if self.interaction_task not in ("passive", "active", "pooled"):
             raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, got {self.interaction_task!r}")
         if self.granularity not in ("binary", "ternary", "continuous"):
@@ -133,6 +146,14 @@ class FnirsReplayNode(Node):
         from neuroloop_nodes.sources.recorded import bag_schedule, dataset_schedule
 
         c, warn = self.config, self.get_logger().warning
+        if c.source in ("xdf", "snirf"):
+            from neuroloop_nodes.sources.files import file_schedule
+
+            from std_msgs.msg import String
+
+            self.markers_pub = self.create_publisher(String, TOPIC_MARKERS, TRAINING_DATA)
+            return file_schedule(c.source, c.recording, c.participant, c.window_stride, c.xdf_stream,
+                                 c.snirf_channel_map, log=warn)
         if c.source == "dataset":
             return dataset_schedule(c.dataset_dir, c.interaction_task, c.participants, c.window_stride, c.max_lag_s,
                                     c.publish_demonstrations, warn)
@@ -254,6 +275,10 @@ class FnirsReplayNode(Node):
             msg.sequence_index, msg.sequence_length = self._demo_seq, self.n_demos
             self._demo_seq += 1
             self.demos_pub.publish(msg)
+        elif kind == "marker":
+            from std_msgs.msg import String
+
+            self.markers_pub.publish(String(data=str(payload)))
         elif kind == "window_raw":
             self.windows_pub.publish(payload)
             self.published_windows += 1

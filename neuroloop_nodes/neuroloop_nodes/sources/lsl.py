@@ -9,6 +9,7 @@ loopback interface and peer, IPv6 off), or at the file a user names in ``NEUROLO
 for a real lab network. ``player``/``WindowSource`` call it themselves.
 
     python -m neuroloop_nodes.sources.lsl play DATASET --participant 001 --condition RW [--rate 1] [--burst 7]
+    python -m neuroloop_nodes.sources.lsl play RECORDING.xdf [--rate 1]   # a LabRecorder file's NIRS stream
     python -m neuroloop_nodes.sources.lsl list          # the LSL streams visible from here
     lsl_player --ros-args --params-file loop.yaml        # the player as a graph process (its `lsl_player` section)
 """
@@ -170,7 +171,7 @@ class WindowSource:
 
 
 PLAYER_PARAMETERS = {  # the `lsl_player` section of a parameters file: name -> (type, default, meaning)
-    "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session"),
+    "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session, or an .xdf file"),
     "participant": (str, "001", "whose FilteredData session to stream"),
     "interaction_task": (str, "passive", "passive (RW) or active (RP) session (loop-wide)"),
     "rate_factor": (float, 1.0, "times the recorded pace"),
@@ -244,8 +245,18 @@ def player_main(argv: list[str] | None = None) -> int:
         return 0
 
 
-def _play_session(dataset: str, participant: str, condition: str, name: str, rate: float, burst: int,
-                  wait_s: float, repeat: int, push_log: str | None = None) -> int:
+def _recorded_samples(dataset: str, participant: str, condition: str):
+    """(times, values, what) of the session to stream: a dataset's FilteredData session, or the
+    NIRS stream of an XDF file (sources/files.py); None after printing why not."""
+    if dataset.lower().endswith(".xdf"):
+        from neuroloop_nodes.sources.files import RecordingError, read_xdf
+
+        try:
+            rec = read_xdf(dataset)
+        except RecordingError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return None
+        return rec.times, rec.values, rec.summary
     from neuroloop_nodes.data.loader import load_dataset
 
     ds = load_dataset(dataset)
@@ -254,13 +265,22 @@ def _play_session(dataset: str, participant: str, condition: str, name: str, rat
     if not ses:
         print(f"error: {dataset}: no FilteredData session {pid}_{condition}; have "
               f"{sorted(s.key for s in ds.sessions)}", file=sys.stderr)
+        return None
+    return ses[0].times, ses[0].values, f"{pid}_{condition} of {dataset}"
+
+
+def _play_session(dataset: str, participant: str, condition: str, name: str, rate: float, burst: int,
+                  wait_s: float, repeat: int, push_log: str | None = None) -> int:
+    got = _recorded_samples(dataset, participant, condition)
+    if got is None:
         return 2
-    print(f"lsl player: streaming {pid}_{condition} of {dataset} as {name!r} at {rate:g}x "
+    times, values, what = got
+    print(f"lsl player: streaming {what} as {name!r} at {rate:g}x "
           f"({'until stopped' if repeat == 0 else f'{repeat} time(s)'})", flush=True)
     log_file = open(push_log, "w", buffering=1) if push_log else None  # noqa: SIM115 - closed below; line-buffered
     on_push = (lambda ts, wall: log_file.write(f"{float(ts)!r},{float(wall)!r}\n")) if log_file else None
     try:
-        play(ses[0].times, ses[0].values, name, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
+        play(times, values, name, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
              log=lambda text: print(text, flush=True), on_push=on_push)
     finally:
         if log_file:
@@ -271,8 +291,9 @@ def _play_session(dataset: str, participant: str, condition: str, name: str, rat
 def _main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="neuroloop_nodes.sources.lsl", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    pl = sub.add_parser("play", help="stream one recorded FilteredData session as an LSL outlet")
-    pl.add_argument("dataset")
+    pl = sub.add_parser("play", help="stream one recorded FilteredData session, or an XDF file's NIRS stream, "
+                                     "as an LSL outlet")
+    pl.add_argument("dataset", help="a dataset directory (fNIRS2RL layout) or an .xdf file")
     pl.add_argument("--participant", default="001")
     pl.add_argument("--condition", default="RW")
     pl.add_argument("--name", default=DEFAULT_NAME)
