@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -285,3 +286,35 @@ def test_injection_decided_by_last_evaluation_after_resume(tmp_path):
     tr.resume()
     tr.run()
     assert tr.injected and tr.learner.injected_steps == 100 and tr.learner.online_steps == 0
+
+
+def test_kill_9_while_a_checkpoint_is_written_resumes_from_the_last_complete_one(tmp_path):
+    """A learner killed mid-write: checkpoint.pt is still the last complete one (written to a temporary
+    file, fsynced, renamed), and resuming from it ends exactly where an uninterrupted run does."""
+    sets = [*TINY_SETS, "--set", "total_steps=3000", "--set", "checkpoint_every_steps=500",
+            "--set", "replay.capacity=2000000", "--set", "schedule.unit=steps", "--set", "schedule.every=100",
+            "--set", "schedule.gradient_steps=2"]
+    ref = _cli(["train", "--out", str(tmp_path / "ref"), "--no-progress", *sets])
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    out = tmp_path / "run"
+    p = _cli(["train", "--out", str(out), "--no-progress", *sets])
+    deadline, killed = time.time() + 240, False
+    while time.time() < deadline and p.poll() is None:
+        mid_write = [f for f in out.glob(".checkpoint.pt.*.tmp")] if out.is_dir() else []
+        if mid_write and (out / "checkpoint.pt").exists():
+            os.kill(p.pid, signal.SIGKILL)
+            killed = True
+            break
+        time.sleep(0.0005)
+    p.wait(timeout=60)
+    assert killed, "the run ended before a checkpoint write could be cut"
+    d = Learner.read_checkpoint(out / "checkpoint.pt")
+    steps = d["counters"]["env_steps"]
+    assert steps > 0 and steps % 500 == 0
+    p = _cli(["train", "--out", str(out), "--no-progress", "--resume"])
+    _, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr
+    assert not list(out.glob(".checkpoint.pt.*.tmp"))  # the killed writer's part is cleared by the next save
+    a = pd.read_csv(tmp_path / "ref" / "results.csv").drop(columns=["wall_s", "run"])
+    b = pd.read_csv(out / "results.csv").drop(columns=["wall_s", "run"])
+    pd.testing.assert_frame_equal(a, b)

@@ -79,7 +79,8 @@ def test_a_pickle_cache_is_not_loaded(tmp_path):
 def test_a_checkpoint_that_would_run_code_is_refused_naming_the_file(tmp_path):
     p = tmp_path / "checkpoint.pt"
     torch.save({"agent": {}, "extra": _Boom()}, p)
-    with pytest.raises(ValueError, match=r"checkpoint\.pt: not loaded: it holds something a checkpoint may not"):
+    with pytest.raises(ValueError, match=r"checkpoint\.pt: not loaded: it holds posix\.system, which a checkpoint "
+                                         r"may not"):
         Learner.read_checkpoint(p)
 
 

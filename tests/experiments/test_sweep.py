@@ -193,3 +193,19 @@ def test_a_sweep_decodes_its_demonstrations_as_its_base_demos_section_says(small
                                  "studies": {"main": {"condition": ["q_augmentation"], "granularity": ["binary"]}}})
     assert trial_mod.demos_file(store, ("passive", "binary"), 0, plain.base_config().demos).name == \
         "passive-binary-decode0.npz"  # the default decoding keeps its old cache name
+
+
+def test_signal_preset_sweeps_the_update_rate_and_holds_the_controls():
+    ts = load_sweep(preset_dir() / "signal.yaml").trials()
+    rates: dict = {}
+    for t in ts:
+        cfg = t.learner_config()
+        f = dict(t.factors)
+        assert cfg.eval.stop_at_success == 0.9
+        u = round(cfg.schedule.updates_per_step(), 6)
+        rates.setdefault((f["condition"], f["labels"], u), []).append(t.seed)
+    for u in (0.01, 0.05, 0.1, 0.2):
+        assert len(rates[("baseline", None, u)]) >= 3, u
+    assert sorted(rates[("bc", "decoded", 0.1)]) == [1, 2, 3, 4, 5]
+    for labels in ("shuffled", "constant", "oracle"):
+        assert len(rates[("bc", labels, 0.1)]) == 3

@@ -6,8 +6,10 @@
   evaluate   evaluate a checkpoint on the fixed seed set
   config     print the default (or resolved) configuration as YAML
 
-Exit codes: 0 done, 2 bad input (config/checkpoint/data), 130 interrupted
-(a checkpoint was written; rerun with --resume to continue).
+Exit codes: 0 done, 2 bad input (config/checkpoint/data), 4 a file could not be
+written (e.g. the disk is full: the last complete checkpoint and results.csv are
+intact; free space and rerun with --resume), 130 interrupted (a checkpoint was
+written; rerun with --resume to continue).
 """
 
 from __future__ import annotations
@@ -116,8 +118,14 @@ def main(argv: list[str] | None = None) -> int:
     _add_config_args(p)
     p.set_defaults(func=_config)
     args = parser.parse_args(argv)
+    from neuroloop_nodes.fileio import WriteError
+
     try:
         return args.func(args)
+    except WriteError as exc:
+        print(f"error: {exc}; the last complete checkpoint and results are intact: free space, then rerun with "
+              "--resume", file=sys.stderr)
+        return 4
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

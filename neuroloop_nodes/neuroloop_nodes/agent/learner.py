@@ -16,7 +16,6 @@ paper's x-axis); the update schedule counts online data only.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -101,7 +100,7 @@ def checkpoint_safe_globals() -> list:
     np_core = np._core if hasattr(np, "_core") else np.core
     return [np_core.multiarray._reconstruct, np_core.multiarray.scalar, np.ndarray, np.dtype,
             *[getattr(dtypes, n) for n in dir(dtypes) if n.endswith("DType")],
-            Episode, Feedback, Granularity, InteractionTask]
+            Episode, Feedback, Granularity, InteractionTask, bytes, bytearray, set, frozenset, complex]
 
 
 class Learner:
@@ -326,10 +325,9 @@ class Learner:
         path.parent.mkdir(parents=True, exist_ok=True)
         d = self.state_dict(self.cfg.save_replay if include_replay is None else include_replay)
         d["extra"] = extra or {}
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(d, tmp)
-        os.replace(tmp, path)
-        return path
+        from neuroloop_nodes.fileio import atomic_write
+
+        return atomic_write(path, lambda fh: torch.save(d, fh))  # fsynced; a failed write leaves the last one
 
     @staticmethod
     def read_checkpoint(path: str | Path) -> dict:
@@ -344,8 +342,14 @@ class Learner:
             with torch.serialization.safe_globals(checkpoint_safe_globals()):
                 return torch.load(path, map_location="cpu", weights_only=True)
         except pickle.UnpicklingError as exc:
-            raise ValueError(f"{path}: not loaded: it holds something a checkpoint may not ({exc}); a checkpoint "
-                             "holds tensors, numpy arrays, numbers, strings and NeuroLoop's episodes only") from exc
+            import re
+
+            found = re.search(r"(?:Unsupported global: GLOBAL|unsupported GLOBAL) (\S+)", str(exc))
+            if found is None:
+                raise ValueError(f"{path}: not a readable checkpoint (truncated or not a checkpoint)") from exc
+            raise ValueError(f"{path}: not loaded: it holds {found.group(1)}, which a checkpoint may not (a "
+                             "checkpoint holds tensors, numpy arrays, numbers, strings and NeuroLoop's episodes; "
+                             "anything else could run code as it loads)") from exc
         except Exception as exc:  # noqa: BLE001 - a broken file of any kind
             raise ValueError(f"{path}: not a readable checkpoint ({exc})") from exc
 

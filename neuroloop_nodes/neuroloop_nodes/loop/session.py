@@ -197,10 +197,10 @@ class Session:
         n = self.learner.inject_demonstrations(demos)
         self.injected = True
         if self.learner.injection:  # the labels' balanced accuracy and the mean bonus this run injected
-            tmp = self.out / "injection.json.tmp"
+            from neuroloop_nodes.fileio import atomic_write_text
+
             clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in self.learner.injection.items()}
-            tmp.write_text(json.dumps(clean, indent=1, sort_keys=True) + "\n")
-            tmp.replace(self.out / "injection.json")
+            atomic_write_text(self.out / "injection.json", json.dumps(clean, indent=1, sort_keys=True) + "\n")
         self.next_eval = next_multiple(self.learner.env_steps, self.cfg.eval.every_steps)
         for cb in self.callbacks:
             cb.on_injection(self, n)
@@ -238,12 +238,12 @@ class Session:
     def write_results(self) -> Path:
         import pandas as pd
 
+        from neuroloop_nodes.fileio import atomic_write_text
+
         extra = [k for r in self.rows for k in r if k not in RESULT_COLUMNS]
         cols = RESULT_COLUMNS + list(dict.fromkeys(extra))
-        tmp = self.results_path.with_name(self.results_path.name + ".tmp")
-        pd.DataFrame(self.rows, columns=cols).to_csv(tmp, index=False)
-        tmp.replace(self.results_path)
-        return self.results_path
+        # whole file or nothing: a full disk never leaves a half-written row
+        return atomic_write_text(self.results_path, pd.DataFrame(self.rows, columns=cols).to_csv(index=False))
 
     def write_summary(self, info: dict | None = None, decoded: list | None = None) -> Path:
         """summary.md + learning_curve.png (loop/report.py)."""
