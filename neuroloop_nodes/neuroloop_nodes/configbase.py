@@ -51,6 +51,9 @@ class ConfigSection:
 
     @classmethod
     def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "") -> T:
+        if data is not None and not isinstance(data, dict):  # e.g. `ddpg: 5` (found by a property test)
+            raise ConfigError(f"parameter '{where or cls.__name__}' must be a mapping of its keys "
+                              f"({', '.join(f.name for f in dataclasses.fields(cls))}), got {data!r}")
         data = dict(data or {})
         hints = typing.get_type_hints(cls)
         names = {f.name: f for f in dataclasses.fields(cls)}

@@ -48,6 +48,8 @@ class OnlineWindower:
     def push(self, times, values) -> list[LiveWindow]:
         """Add samples (times (M,) seconds, values (M, C)); return the windows they complete."""
         times = np.asarray(times, dtype=np.float64).reshape(-1)
+        if len(times) == 0:  # an empty pull (found by tests/sources/test_windower_properties.py)
+            return []
         values = np.asarray(values, dtype=np.float64).reshape(len(times), -1)
         if values.shape[1] != len(self.spec.channels):
             raise ValueError(f"samples have {values.shape[1]} channels, the feature spec has "

@@ -90,7 +90,17 @@ def load_graph(path: Path, overrides: dict[str, str], share_of) -> tuple[dict[st
         doc = yaml.safe_load(Path(path).read_text()) or {}
     except FileNotFoundError:
         raise GraphError(f"graph description not found: {path}") from None
-    declared = {k: str((v or {}).get("default", "")) for k, v in (doc.get("arguments") or {}).items()}
+    except yaml.YAMLError as exc:
+        raise GraphError(f"{path}: not valid YAML ({exc})") from None
+    # shapes checked before use (a property test fed lists and scalars where mappings belong)
+    if not isinstance(doc, dict):
+        raise GraphError(f"{path}: expected a mapping with 'nodes' (and 'arguments'), got {type(doc).__name__}")
+    args = doc.get("arguments") or {}
+    if not isinstance(args, dict) or not all(isinstance(v, dict) or v is None for v in args.values()):
+        raise GraphError(f"{path}: 'arguments' must map each name to {{default: value}}, got {args!r}")
+    if not isinstance(doc.get("nodes") or [], list):
+        raise GraphError(f"{path}: 'nodes' must be a list of node descriptions, got {doc.get('nodes')!r}")
+    declared = {str(k): str((v or {}).get("default", "")) for k, v in args.items()}
     unknown = sorted(set(overrides) - set(declared))
     if unknown:
         raise GraphError(f"{path}: unknown launch argument(s) {', '.join(unknown)}; declared: {', '.join(sorted(declared))}")
@@ -98,10 +108,17 @@ def load_graph(path: Path, overrides: dict[str, str], share_of) -> tuple[dict[st
     arguments = {k: substitute(v, arguments, share_of) for k, v in arguments.items()}
     nodes = []
     for i, raw in enumerate(doc.get("nodes") or []):
+        if not isinstance(raw, dict):
+            raise GraphError(f"{path}: nodes[{i}]: expected a mapping (package, executable, name, ...), got {raw!r}")
         try:
             spec = NodeSpec(**raw)
         except TypeError as exc:
             raise GraphError(f"{path}: nodes[{i}]: {exc}") from None
+        for name, kind in (("parameters", dict), ("remappings", dict), ("params_file", (str, type(None))),
+                           ("namespace", str), ("params_section", str), ("package", str), ("executable", str),
+                           ("name", str), ("required", bool), ("delay_s", (int, float))):
+            if not isinstance(getattr(spec, name), kind) or (name == "delay_s" and isinstance(spec.delay_s, bool)):
+                raise GraphError(f"{path}: nodes[{i}]: field '{name}' has the wrong type: {getattr(spec, name)!r}")
         if spec.params_file:
             spec.params_file = substitute(spec.params_file, arguments, share_of)
         spec.parameters = {k: substitute(v, arguments, share_of) if isinstance(v, str) else v
