@@ -291,7 +291,7 @@ def test_injection_decided_by_last_evaluation_after_resume(tmp_path):
 def test_kill_9_while_a_checkpoint_is_written_resumes_from_the_last_complete_one(tmp_path):
     """A learner killed mid-write: checkpoint.pt is still the last complete one (written to a temporary
     file, fsynced, renamed), and resuming from it ends exactly where an uninterrupted run does."""
-    sets = [*TINY_SETS, "--set", "total_steps=3000", "--set", "checkpoint_every_steps=500",
+    sets = [*TINY_SETS, "--set", "total_steps=1500", "--set", "checkpoint_every_steps=250", "--set", "eval.every_steps=750",
             "--set", "replay.capacity=2000000", "--set", "schedule.unit=steps", "--set", "schedule.every=100",
             "--set", "schedule.gradient_steps=2"]
     ref = _cli(["train", "--out", str(tmp_path / "ref"), "--no-progress", *sets])
@@ -310,7 +310,7 @@ def test_kill_9_while_a_checkpoint_is_written_resumes_from_the_last_complete_one
     assert killed, "the run ended before a checkpoint write could be cut"
     d = Learner.read_checkpoint(out / "checkpoint.pt")
     steps = d["counters"]["env_steps"]
-    assert steps > 0 and steps % 500 == 0
+    assert steps > 0 and steps % 250 == 0
     p = _cli(["train", "--out", str(out), "--no-progress", "--resume"])
     _, stderr = p.communicate(timeout=300)
     assert p.returncode == 0, stderr

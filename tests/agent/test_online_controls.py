@@ -117,3 +117,17 @@ def test_the_learner_runs_each_control_on_online_feedback(tiny_cfg, labels, tmp_
     again = Learner(cfg, EnvSpec.from_env(env))
     again.load_state_dict(Learner.read_checkpoint(tmp_path / "c.pt"))
     assert again.online_controls.n == e.n_steps
+
+
+def test_centred_online_feedback_subtracts_the_running_mean_of_everything_seen():
+    oc = seeded("decoded")
+    c = AugmentationConfig(condition="q_augmentation", labels="decoded", centre=True)
+    p = oc.prepare(ep(1), fb([0, 0, 0, -1]), c, np.random.default_rng(0))
+    # raw bonus +1 on the three signal-carrying steps; the running mean over 23 steps is 3/23
+    np.testing.assert_allclose(p.bonus[:, 2], [1 - 3 / 23] * 3 + [0.0], rtol=1e-6)
+    np.testing.assert_allclose(p.centred_by[2], 3 / 23, rtol=1e-6)
+    # constant, centred, adds exactly nothing; the tally goes on with the raw bonus
+    q = oc.prepare(ep(2), fb([2, 2, 2, 2]), AugmentationConfig(condition="q_augmentation", labels="constant",
+                                                              centre=True), np.random.default_rng(0))
+    assert np.all(q.bonus == 0)
+    np.testing.assert_allclose(oc.bonus_sum[2] / oc.bonus_count[2], (3 - 4) / 27, rtol=1e-6)

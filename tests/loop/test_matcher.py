@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+import pytest
+
+from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher, window_of_step
 from neuroloop_nodes.types import Episode
 
 
@@ -113,3 +115,33 @@ def test_decoded_with_truth_pairs_windows_with_their_feedback():
     m.add_feedback(1, fb(2, 0.5))
     ((src, y, (c, p, e)),) = m.decoded_with_truth()
     assert (src, y, c, p) == (0, 2.0, 2, 0.5) and np.isnan(e)
+
+
+def test_response_credit_covers_the_steps_around_the_named_one_and_no_others():
+    # windows name steps 0, 10, 20 and 49 of a 50-step episode; each response covers +-3 steps
+    per = window_of_step(50, [(10, 101), (0, 100), (20, 102), (49, 103)], "response", spread_steps=3)
+    want = np.full(50, -1)
+    want[0:4], want[7:14], want[17:24], want[46:50] = 100, 101, 102, 103
+    np.testing.assert_array_equal(per, want)
+    # overlapping responses: a step takes the nearest window, the later one on a tie
+    per = window_of_step(10, [(2, 1), (6, 2)], "response", spread_steps=4)
+    np.testing.assert_array_equal(per, [1, 1, 1, 1, 2, 2, 2, 2, 2, 2])
+    # forward fill is the rule it was
+    np.testing.assert_array_equal(window_of_step(6, [(2, 7), (4, 8)]), [-1, -1, 7, 7, 8, 8])
+    # steps outside the episode are ignored, spread 0 credits the named step only
+    np.testing.assert_array_equal(window_of_step(4, [(9, 5), (1, 6)], "response", 0), [-1, 6, -1, -1])
+    with pytest.raises(ValueError, match="online_credit"):
+        window_of_step(4, [], "nearest")
+
+
+def test_an_online_episode_under_response_credit():
+    m = FeedbackMatcher("binary", online_wait_s=1.0, online_credit="response", response_spread_steps=1)
+    m.add_online(ep(3, T=8, source="online"), now=0.0)
+    m.add_window(10, now=0.1, online_episode=3, step=1)
+    m.add_window(11, now=0.1, online_episode=3, step=6)
+    m.add_feedback(10, fb(0, 0.9))
+    m.add_feedback(11, fb(1, 0.6))
+    ((e, f),) = m.ready_online(1.0)
+    np.testing.assert_array_equal(f.predicted_class, [0, 0, 0, -1, -1, 1, 1, 1])
+    np.testing.assert_allclose(f.confidence, [0.9, 0.9, 0.9, 0, 0, 0.6, 0.6, 0.6])
+    assert m.feedback_applied == 6

@@ -458,6 +458,8 @@ class OnlineControls:
         # centred by the running mean of every decoded step seen so far (this episode's included):
         # the mean of this episode alone would remove its own label, i.e. its information
         mean = np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
+        if cfg.labels == "constant":  # the running mean minus itself: exactly 0, not a float32 residue
+            return PreparedDemo(episode, np.zeros_like(out.bonus), out.mask, out.feedback, mean)
         (b,), _ = centre_bonus([out.bonus], [out.mask], mean)
         return PreparedDemo(episode, b, out.mask, out.feedback, mean)
 

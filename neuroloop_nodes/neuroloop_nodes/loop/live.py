@@ -84,7 +84,9 @@ class LiveLoop(Callback):
                         f"policy v{self.learner.version}")
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
         self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
-                                       c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied)
+                                       c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied,
+                                       online_credit=getattr(c, "online_credit", "forward_fill"),
+                                       response_spread_steps=getattr(c, "response_spread_steps", 10))
         self.matcher.restore_counts(extra.get("counters", {}))
         if extra.get("demonstrations") and not self.session.injected:
             n = self.matcher.restore_demo_state(extra["demonstrations"], clock())

@@ -15,8 +15,13 @@ The rule (docs/design.md, "Feedback matching"):
   that was later); steps whose window got no feedback carry none (class -1,
   no error estimate) and each such window counts in ``feedback_missing``;
 - an online episode waits ``online_wait_s`` for the simulated participant's
-  windows (each names an episode and a step); a step takes the feedback of
-  the latest window at or before it, none before the first; that episode's
+  windows (each names an episode and a step, the action the response reacts
+  to); with ``online_credit`` "forward_fill" (the default) a step takes the
+  feedback of the latest window at or before it, none before the first; with
+  "response" each window credits the steps its haemodynamic response covers,
+  within ``response_spread_steps`` of the step it names on either side, a
+  step covered by several taking the nearest (the later on a tie) and a step
+  no response covers taking none; that episode's
   windows without feedback at the end of the wait count in
   ``feedback_missing``. With ``online_feedback`` off, online episodes pass
   at once without feedback.
@@ -31,7 +36,30 @@ import numpy as np
 
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
-__all__ = ["FeedbackMatcher", "Decoded"]
+__all__ = ["FeedbackMatcher", "Decoded", "ONLINE_CREDIT", "window_of_step"]
+
+ONLINE_CREDIT = ("forward_fill", "response")
+
+
+def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = "forward_fill",
+                   spread_steps: int = 10) -> np.ndarray:
+    """(T,) the window whose feedback each step of an online episode takes (-1 = none), from the
+    episode's (named step, window index) pairs, under the credit rule (module docstring)."""
+    per_step = np.full(n_steps, -1, np.int64)
+    ws = sorted((int(s), int(w)) for s, w in windows if 0 <= s < n_steps)
+    if credit == "forward_fill":
+        for step, w in ws:
+            per_step[step:] = w
+        return per_step
+    if credit != "response":
+        raise ValueError(f"online_credit must be one of {list(ONLINE_CREDIT)}, got {credit!r}")
+    best = np.full(n_steps, np.inf)
+    steps = np.arange(n_steps)
+    for step, w in ws:  # in step order, so on a tie (<=) the later window wins
+        d = np.abs(steps - step).astype(float)
+        take = (d <= spread_steps) & (d <= best)
+        per_step[take], best[take] = w, d[take]
+    return per_step
 
 
 @dataclass(frozen=True)
@@ -48,7 +76,11 @@ class FeedbackMatcher:
 
     def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = 5.0, online_wait_s: float = 1.0,
                  online_feedback: bool = True,
-                 on_applied: Callable[[str, int, int, int, Decoded], None] | None = None) -> None:
+                 on_applied: Callable[[str, int, int, int, Decoded], None] | None = None,
+                 online_credit: str = "forward_fill", response_spread_steps: int = 10) -> None:
+        if online_credit not in ONLINE_CREDIT:
+            raise ValueError(f"online_credit must be one of {list(ONLINE_CREDIT)}, got {online_credit!r}")
+        self.online_credit, self.response_spread_steps = online_credit, int(response_spread_steps)
         self.granularity = Granularity(granularity)
         self.feedback_timeout_s = feedback_timeout_s
         self.online_wait_s = online_wait_s
@@ -190,10 +222,7 @@ class FeedbackMatcher:
             if not self.online_feedback:
                 out.append((ep, None))
                 continue
-            per_step = np.full(ep.n_steps, -1, np.int64)
-            for step, w in windows:  # forward fill: a step takes the latest window at or before it
-                if 0 <= step < ep.n_steps:
-                    per_step[step:] = w
+            per_step = window_of_step(ep.n_steps, windows, self.online_credit, self.response_spread_steps)
             self.feedback_missing += sum(1 for _, w in windows if w not in self.feedback)
             self._true_labels(ep, per_step)
             out.append((ep, self._per_step("online", ep, per_step)))

@@ -92,6 +92,10 @@ class LearnerNodeConfig(ConfigSection):
     feedback_timeout_s: float = 5.0  # a demonstration waits this long after its last window for missing feedback
     online_feedback: bool = False  # match the simulated participant's feedback to online episodes
     online_feedback_wait_s: float = 1.0  # online_feedback: an online episode waits this long for its windows
+    # online_feedback: which steps a window's feedback credits: forward_fill (each step takes the latest window at
+    # or before it) | response (the steps within response_spread_steps of the step the window names; loop/matcher.py)
+    online_credit: str = "forward_fill"
+    response_spread_steps: int = 10  # online_credit response: half-width, in steps, of what one response covers
     evaluation: str = "service"  # service (the sim evaluates) | in_process (own env); before online starts: own env
     log_feedback: bool = False  # write every applied feedback to run_dir/feedback_applied.csv (+ feedback_received.csv)
     tensorboard: bool = True  # TensorBoard event files in run_dir (tensorboard --logdir runs)
@@ -112,6 +116,10 @@ class LearnerNodeConfig(ConfigSection):
         for name in ("demo_wait_s", "feedback_timeout_s", "online_feedback_wait_s"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+        if self.online_credit not in ("forward_fill", "response"):
+            raise ConfigError(f"parameter 'online_credit' must be forward_fill or response, got {self.online_credit!r}")
+        if self.response_spread_steps < 0:
+            raise ConfigError(f"parameter 'response_spread_steps' must be >= 0, got {self.response_spread_steps}")
         if self.evaluation not in ("service", "in_process"):
             raise ConfigError(f"parameter 'evaluation' must be service or in_process, got {self.evaluation!r}")
         if not self.run_dir:
