@@ -13,6 +13,19 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 REPO = Path(__file__).resolve().parents[1]
+
+try:  # property-based tests: the same examples on every run (a clean-clone CI run is reproducible), no
+    # time-based health checks (two cores shared with other tests); NEUROLOOP_HYPOTHESIS=explore draws anew.
+    # Float strategies say allow_subnormal=False: the learner turns on flush-to-zero for the whole process.
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile("neuroloop", derandomize=True, deadline=None,
+                              suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+    settings.register_profile("explore", deadline=None,
+                              suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+    settings.load_profile("explore" if os.environ.get("NEUROLOOP_HYPOTHESIS") == "explore" else "neuroloop")
+except ImportError:  # pragma: no cover - hypothesis is in requirements.txt
+    pass
 SHARED_FIXTURES = REPO.parent / "shared" / "fixtures" / "fnirs2rl"
 
 

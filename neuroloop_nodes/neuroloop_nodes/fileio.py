@@ -13,7 +13,19 @@ import os
 from pathlib import Path
 from typing import BinaryIO, Callable
 
-__all__ = ["WriteError", "atomic_write", "atomic_write_text", "fsync_dir"]
+__all__ = ["WriteError", "atomic_write", "atomic_write_text", "fsync_dir", "allow_in_checkpoints",
+           "CHECKPOINT_TYPES"]
+
+# Plain data types a module keeps in checkpoints (agent.learner.checkpoint_safe_globals adds numpy's
+# and the core's): the one list torch's weights_only unpickler may build beyond tensors and builtins.
+CHECKPOINT_TYPES: list[type] = []
+
+
+def allow_in_checkpoints(*types: type) -> None:
+    """Let checkpoints hold these plain dataclasses (called by the module that defines them)."""
+    for t in types:
+        if t not in CHECKPOINT_TYPES:
+            CHECKPOINT_TYPES.append(t)
 
 
 class WriteError(OSError):

@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from neuroloop_nodes.agent.config import LearnerConfig
+from neuroloop_nodes.fileio import allow_in_checkpoints
 from neuroloop_nodes.loop.session import Callback, Session, next_multiple
 
 
@@ -15,6 +16,9 @@ from neuroloop_nodes.loop.session import Callback, Session, next_multiple
 class Ep:
     n_steps: int = 50
     episode_id: int = 0
+
+
+allow_in_checkpoints(Ep)  # this test double rides in checkpoints (weights_only loading allows listed types only)
 
 
 class FakeLearner:

@@ -17,16 +17,16 @@ from neuroloop_nodes.nodes.convert import (MessageError, actor_state_to_msg, epi
 from neuroloop_nodes.types import ACTION_DIM, GOAL_DIM, OBS_DIM, Episode, Granularity
 
 SETTINGS = settings(max_examples=60, deadline=None)
-finite = st.floats(-1e6, 1e6, width=32)
+finite = st.floats(-1e6, 1e6, width=32, allow_subnormal=False)
 
 
 @st.composite
 def episodes(draw):
     t = draw(st.integers(1, 60))
     arr = lambda shape, el=finite: draw(hnp.arrays(np.float32, shape, elements=el))  # noqa: E731
-    times = np.cumsum(draw(hnp.arrays(np.float64, t, elements=st.floats(1e-3, 10.0)))) + draw(st.floats(0, 1e9))
+    times = np.cumsum(draw(hnp.arrays(np.float64, t, elements=st.floats(1e-3, 10.0, allow_subnormal=False)))) + draw(st.floats(0, 1e9, allow_subnormal=False))
     return Episode(obs=arr((t + 1, OBS_DIM)), achieved_goal=arr((t + 1, GOAL_DIM)), desired_goal=arr((GOAL_DIM,)),
-                   actions=arr((t, ACTION_DIM), st.floats(-1, 1, width=32)), rewards=arr((t,)),
+                   actions=arr((t, ACTION_DIM), st.floats(-1, 1, width=32, allow_subnormal=False)), rewards=arr((t,)),
                    successes=draw(hnp.arrays(bool, t)), episode_id=draw(st.integers(-2**62, 2**62)),
                    source=draw(st.sampled_from(["online", "demonstration", "evaluation"])),
                    participant=draw(st.text(max_size=8)), step_times=times)
@@ -102,7 +102,7 @@ def test_a_policy_round_trip_is_the_identity(hidden, seed, version, steps):
 
 @SETTINGS
 @given(g=st.sampled_from(list(Granularity)), code=st.integers(0, 255), cls=st.integers(-128, 127),
-       conf=st.floats(width=32), err=st.floats(width=32))
+       conf=st.floats(width=32, allow_subnormal=False), err=st.floats(width=32, allow_subnormal=False))
 def test_feedback_fields_are_checked_or_taken(g, code, cls, conf, err):
     msg = NeuralFeedback()
     msg.granularity, msg.predicted_class, msg.confidence, msg.error_estimate = code, cls, conf, err

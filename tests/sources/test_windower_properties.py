@@ -14,11 +14,11 @@ from neuroloop_nodes.sources.windower import OnlineWindower
 MAX_GAP = 2.0
 S, RATE = DEFAULT_SPEC.window_samples, DEFAULT_SPEC.sample_rate_hz
 
-burst = st.tuples(st.integers(1, 60), st.floats(0.01, 0.6))  # samples, spacing (s)
+burst = st.tuples(st.integers(1, 60), st.floats(0.01, 0.6, allow_subnormal=False))  # samples, spacing (s)
 event = st.one_of(
     st.tuples(st.just("burst"), burst),
-    st.tuples(st.just("gap"), st.floats(0.0, 8.0)),
-    st.tuples(st.just("jump_back"), st.floats(0.0, 8.0)))
+    st.tuples(st.just("gap"), st.floats(0.0, 8.0, allow_subnormal=False)),
+    st.tuples(st.just("jump_back"), st.floats(0.0, 8.0, allow_subnormal=False)))
 
 
 def stream(events, t0=1000.0):
@@ -82,7 +82,7 @@ def test_no_window_spans_a_gap_and_nothing_crashes(events, cut, seed):
 
 
 @settings(max_examples=40, deadline=None)
-@given(events=st.lists(st.one_of(st.tuples(st.just("burst"), burst), st.tuples(st.just("gap"), st.floats(0.0, 8.0))),
+@given(events=st.lists(st.one_of(st.tuples(st.just("burst"), burst), st.tuples(st.just("gap"), st.floats(0.0, 8.0, allow_subnormal=False))),
                        min_size=1, max_size=10),
        cut=st.lists(st.integers(0, 400), max_size=8), seed=st.integers(0, 2**16))
 def test_a_forward_stream_gives_the_offline_windows(events, cut, seed):

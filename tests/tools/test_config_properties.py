@@ -27,7 +27,7 @@ from neuroloop_nodes.tools.graph import GraphError, load_graph
 CONFIGS = [LearnerConfig, LearnerNodeConfig, FnirsReplayNodeConfig, DecoderNodeConfig, SimNodeConfig,
            RecorderNodeConfig, BagPlayerConfig, VizNodeConfig]
 
-scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12), st.floats(allow_nan=True),
+scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12), st.floats(allow_nan=True, allow_subnormal=False),
                     st.text(max_size=12))
 values = st.recursive(scalars, lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=6), c,
                                                                                               max_size=3)),

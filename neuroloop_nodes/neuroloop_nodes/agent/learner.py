@@ -97,8 +97,10 @@ def checkpoint_safe_globals() -> list:
 
     from neuroloop_nodes.types import Granularity, InteractionTask
 
+    from neuroloop_nodes.fileio import CHECKPOINT_TYPES
+
     np_core = np._core if hasattr(np, "_core") else np.core
-    return [np_core.multiarray._reconstruct, np_core.multiarray.scalar, np.ndarray, np.dtype,
+    return [*CHECKPOINT_TYPES, np_core.multiarray._reconstruct, np_core.multiarray.scalar, np.ndarray, np.dtype,
             *[getattr(dtypes, n) for n in dir(dtypes) if n.endswith("DType")],
             Episode, Feedback, Granularity, InteractionTask, bytes, bytearray, set, frozenset, complex]
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from neuroloop_nodes.fileio import allow_in_checkpoints
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 __all__ = ["FeedbackMatcher", "Decoded", "ONLINE_CREDIT", "window_of_step"]
@@ -70,6 +71,8 @@ class Decoded:
     confidence: float
     error_estimate: float
 
+
+allow_in_checkpoints(Decoded)  # the learner node's checkpoint keeps waiting demonstrations' feedback
 
 class FeedbackMatcher:
     """``on_applied(source, episode_id, step, window, decoded)`` is called for every step that got feedback."""

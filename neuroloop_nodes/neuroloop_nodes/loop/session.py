@@ -196,10 +196,11 @@ class Session:
         """Inject the demonstrations (one call into the learner core); returns transitions added."""
         n = self.learner.inject_demonstrations(demos)
         self.injected = True
-        if self.learner.injection:  # the labels' balanced accuracy and the mean bonus this run injected
+        injection = getattr(self.learner, "injection", None)  # a learner core's; test doubles may have none
+        if injection:  # the labels' balanced accuracy and the mean bonus this run injected
             from neuroloop_nodes.fileio import atomic_write_text
 
-            clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in self.learner.injection.items()}
+            clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in injection.items()}
             atomic_write_text(self.out / "injection.json", json.dumps(clean, indent=1, sort_keys=True) + "\n")
         self.next_eval = next_multiple(self.learner.env_steps, self.cfg.eval.every_steps)
         for cb in self.callbacks:
