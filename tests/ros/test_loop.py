@@ -417,3 +417,16 @@ def test_fnirs_replay_streams_a_recorded_bag(start_node, tmp_path):
     for m in BagReader(tmp_path / "again").messages():
         got.setdefault(m.topic, []).append(m.data)
     assert {k: sorted(v) for k, v in got.items()} == {k: sorted(v) for k, v in want.items()}
+
+
+def test_the_learner_node_writes_tensorboard_scalars_in_its_run_directory(loop_run):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(loop_run["run"]))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"eval/success_rate", "train/critic_loss", "neural/mean_bonus", "neural/label_balanced_accuracy"} <= tags
+    import pandas as pd
+
+    steps = pd.read_csv(loop_run["run"] / "eval.csv")["env_steps"].astype(int).tolist()
+    assert [e.step for e in acc.Scalars("eval/success_rate")] == steps
