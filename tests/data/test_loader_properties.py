@@ -63,31 +63,33 @@ def corrupt(src, dst, kind: str, data) -> None:
         df.to_csv(dst, index=False)
 
 
+def _loads_or_names_the_file(src, tmp_path, kind, data, read):
+    """The corrupted copy's read result, or None after checking the error names the file."""
+    dst = tmp_path / src.name
+    corrupt(src, dst, kind, data)
+    try:
+        return read(dst)
+    except DataFormatError as exc:
+        assert str(dst) in str(exc) and exc.file == str(dst)
+        return None
+
+
 @SETTINGS
 @given(kind=st.sampled_from(CORRUPTIONS), data=st.data())
 def test_a_corrupted_filtered_csv_loads_or_names_the_file(originals, tmp_path, kind, data):
-    dst = tmp_path / originals[0].name
-    corrupt(originals[0], dst, kind, data)
-    try:
-        times, vals, _ = read_filtered(dst, expect_pid="001")
-    except DataFormatError as exc:
-        assert str(dst) in str(exc) and exc.file == str(dst)
-        return
-    assert len(times) == len(vals) >= 2 and (times[1:] > times[:-1]).all()
-    assert pd.notna(vals).all()
+    got = _loads_or_names_the_file(originals[0], tmp_path, kind, data, lambda p: read_filtered(p, expect_pid="001"))
+    if got is not None:
+        times, vals, _ = got
+        assert len(times) == len(vals) >= 2 and (times[1:] > times[:-1]).all()
+        assert pd.notna(vals).all()
 
 
 @SETTINGS
 @given(kind=st.sampled_from(CORRUPTIONS), data=st.data())
 def test_a_corrupted_labeled_csv_loads_or_names_the_file(originals, tmp_path, kind, data):
-    dst = tmp_path / originals[1].name
-    corrupt(originals[1], dst, kind, data)
-    try:
-        df = read_labeled(dst, expect_pid="001")
-    except DataFormatError as exc:
-        assert str(dst) in str(exc)
-        return
-    assert set(df["binary_optimal"].unique()) <= {0, 1}
+    df = _loads_or_names_the_file(originals[1], tmp_path, kind, data, lambda p: read_labeled(p, expect_pid="001"))
+    if df is not None:
+        assert set(df["binary_optimal"].unique()) <= {0, 1}
 
 
 def test_the_untouched_files_load(originals, tmp_path):

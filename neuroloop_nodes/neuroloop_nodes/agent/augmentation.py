@@ -385,25 +385,14 @@ def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
     means = [v for k, v in out.items() if k.startswith("mean_bonus_")]
     out["mean_bonus"] = float(np.mean(means)) if means else 0.0
     out["label_balanced_accuracy"] = float("nan")
-    g = next((Granularity(p.feedback.granularity) for p in prepared if p.feedback is not None), None)
-    if g is None or g is Granularity.CONTINUOUS or not cols:
+    if not cols:
         return out
-    y_true, y_pred = [], []
+    tally = SignalTally()  # the same counting as the learner's running tally
     for p in prepared:
-        ep, fb = p.episode, p.feedback
-        if fb is None or g.value not in ep.labels:
-            continue
-        pc = np.asarray(fb.predicted_class)
-        sig = pc >= 0
-        y_true.append(np.asarray(ep.labels[g.value])[sig])
-        y_pred.append(pc[sig])
-    if not y_true:
-        return out
-    yt, yp = np.concatenate(y_true), np.concatenate(y_pred)
-    if cfg.labels == "constant":
-        yp = np.zeros_like(yt)  # one signal for every step: no class told apart
-    classes = np.unique(yt)
-    out["label_balanced_accuracy"] = float(np.mean([np.mean(yp[yt == k] == k) for k in classes])) if len(yt) else float("nan")
+        tally.observe(p)
+    if tally.totals.sum():
+        # constant: one signal for every step tells no class from another
+        out["label_balanced_accuracy"] = 0.5 if cfg.labels == "constant" else tally.balanced_accuracy
     return out
 
 
