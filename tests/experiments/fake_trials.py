@@ -13,7 +13,7 @@ import time
 
 import pandas as pd
 
-from neuroloop_nodes.experiments.store import ResultsStore
+from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text
 
 SLEEP = float(os.environ.get("FAKE_TRIAL_SLEEP", "0.05"))
 
@@ -39,7 +39,8 @@ def slow_trial(trial, root, demos=None, attempt=1, **kw):
         time.sleep(SLEEP)
         rows.append({"run": trial.name, "env_steps": i * every, "success_rate": _curve(trial, i), "seed": trial.seed})
         store.write_trial_results(trial.name, pd.DataFrame(rows), {"trial": trial.row()})
-        ck.write_text(json.dumps({"i": i + 1}))
+        # atomic like a real trial's checkpoint: the lost-node test kills workers mid-write
+        atomic_write_text(ck, json.dumps({"i": i + 1}))
     store.write_status(trial.name, status="done", attempt=attempt, wall_s=SLEEP * n, env_steps=total, train_wall_s=SLEEP * n)
     return {"trial": trial.name, "status": "done", "rows": rows, "attempt": attempt, "wall_s": SLEEP * n,
             "final_success": rows[-1]["success_rate"], "resumed_from": start * every if start else None}
