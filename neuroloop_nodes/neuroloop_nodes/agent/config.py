@@ -252,12 +252,16 @@ class AugmentationConfig(ConfigSection):
     bc_q_filter: bool = True  # condition bc: clone only where Q(s, a_demo) > Q(s, pi(s))
     centre: bool = False  # subtract the injected steps' mean bonus (labels without information add nothing)
     confidence_gate: float = 0.0  # steps decoded with confidence below this carry no signal
+    online_labels: str = ""  # the label control on online feedback ("" = augmentation.labels)
+    online_centre: bool = False  # centre the online feedback's bonus (also when 'centre' is off)
 
     def validate(self) -> None:
         _choice("augmentation.condition", self.condition, CONDITIONS)
         _choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
         _choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
         _choice("augmentation.labels", self.labels, LABEL_SOURCES)
+        if self.online_labels:
+            _choice("augmentation.online_labels", self.online_labels, LABEL_SOURCES)
         for name in ("mu_reward", "mu_priority", "mu_q", "mu_bc"):
             mu = getattr(self, name)
             if len(mu) < 2:

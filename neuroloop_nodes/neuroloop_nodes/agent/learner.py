@@ -169,9 +169,15 @@ class Learner:
         self._check(episode, f"episode {episode.episode_id}")
         bonus = mask = None
         if feedback is not None:
-            prep = self.online_controls.prepare(episode, feedback, self.cfg.augmentation, self.demo_rng)
+            aug = self.cfg.augmentation
+            if aug.online_labels or aug.online_centre:  # online feedback under its own control
+                import dataclasses
+
+                aug = dataclasses.replace(aug, labels=aug.online_labels or aug.labels,
+                                          centre=aug.centre or aug.online_centre)
+            prep = self.online_controls.prepare(episode, feedback, aug, self.demo_rng)
             bonus, mask = prep.bonus, prep.mask
-            self.signal.observe(prep, self.cfg.augmentation.labels)
+            self.signal.observe(prep, aug.labels)
         self.buffer.add_episode(episode, bonus, mask, source="online", base_priority=self._base_priority(episode))
         self._normalise_from(episode)
         T = episode.n_steps

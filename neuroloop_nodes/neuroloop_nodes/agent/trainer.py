@@ -84,6 +84,8 @@ class Trainer:
                           f"{cores} core(s): the collectors share them, so expect no speed-up beyond {cores}",
                           RuntimeWarning, stacklevel=2)
         self._collect_pool = None
+        # an online feedback source (loop/inprocess.py): take(episode) -> [(episode, feedback)] now ready
+        self.online = None
 
     # The session's state, as the trainer's (experiments and tests read these).
     run_name = property(lambda self: self.session.run_name)
@@ -160,7 +162,12 @@ class Trainer:
 
     def collect_rollouts(self) -> None:
         """One exploratory episode, handed to the session (which trains what is due)."""
-        self.session.add_online(self._rollout(self.learner.policy(explore=True)))
+        ep = self._rollout(self.learner.policy(explore=True))
+        if self.online is None:
+            self.session.add_online(ep)
+            return
+        for ready, feedback in self.online.take(ep):
+            self.session.add_online(ready, feedback)
 
     def _pipelined_cycle(self) -> None:
         """schedule.overlap: train the due cycles in a worker thread while the

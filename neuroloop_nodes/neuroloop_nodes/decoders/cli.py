@@ -43,7 +43,9 @@ def _cmd_generate(a) -> int:
         import yaml
 
         kw[key] = yaml.safe_load(value)  # numbers and words as YAML reads them
-    base = SyntheticConfig.small() if a.small else (SyntheticConfig.v1() if a.preset == "v1" else SyntheticConfig())
+    presets = {"default": SyntheticConfig, "v1": SyntheticConfig.v1, "v3": SyntheticConfig.v3}
+    base = SyntheticConfig.small(**({"response": "causal"} if a.preset == "v3" else {})) if a.small \
+        else presets[a.preset]()
     from neuroloop_nodes.configbase import ConfigError
 
     try:
@@ -267,8 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     gp.add_argument("--label-strength", type=float, default=None)
     gp.add_argument("--stamping", choices=["episode", "from_peak"], default=None)
     gp.add_argument("--seed", type=int, default=0)
-    gp.add_argument("--preset", choices=["default", "v1"], default="default",
-                    help="v1: the generator before the mixed passive policy (early committed results)")
+    gp.add_argument("--preset", choices=["default", "v1", "v3"], default="default",
+                    help="v1: the generator before the mixed passive policy (early committed results); "
+                         "v3: the causal response (data/causal.py), v2's robot episodes")
     gp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="any SyntheticConfig field, e.g. --set suboptimal_share=0.4 (repeatable)")
     gp.set_defaults(func=_cmd_generate)

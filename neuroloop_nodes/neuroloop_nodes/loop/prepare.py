@@ -104,8 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
     if not a.dataset and (dataset / SYNTHETIC_MARKER).exists():
-        made_with = json.loads((dataset / SYNTHETIC_MARKER).read_text()).get("config")
-        if made_with != SyntheticConfig().to_dict():  # an older generator's default: keep it, make the new one
+        made_with = json.loads((dataset / SYNTHETIC_MARKER).read_text()).get("config") or {}
+        today = SyntheticConfig().to_dict()
+        # a key added since (e.g. "response") counts as its default, so an unchanged generator is not redone
+        if {**today, **made_with} != today:  # an older generator's default: keep it, make the new one
             old = dataset.with_name(f"{dataset.name}.old-{dataset_fingerprint(dataset)}")
             print(f"[prepare] {dataset} was generated with another configuration than today's default; "
                   f"moved it to {old}", file=sys.stderr, flush=True)

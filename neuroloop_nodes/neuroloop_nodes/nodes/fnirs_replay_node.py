@@ -18,7 +18,9 @@ Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts 
   so the learner gives its feedback to that action as it does for a simulated participant's;
 - ``simulated_participant: true`` (with ``source: dataset``; sources/participant.py): labels
   the robot's online actions and, after ``haemodynamic_delay_s`` (recording time, divided by
-  rate_factor), publishes a recorded window of that label naming the episode and step.
+  rate_factor), publishes a recorded window of that label naming the episode and step;
+  ``participant_model: causal`` (a generator-v3 dataset): the participant's own modelled fNIRS,
+  driven only by what it has seen of the robot so far, cut into windows (sources/participant.py).
 """
 
 from __future__ import annotations
@@ -62,6 +64,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
     granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
+    participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
     seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
     lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
@@ -96,6 +99,8 @@ class FnirsReplayNodeConfig(ConfigSection):
         if self.source == "lsl" and self.rate_factor <= 0:
             raise ConfigError(f"parameter 'rate_factor' must be > 0 with source: lsl (the stream's pace; "
                               f"1 for a device), got {self.rate_factor}")
+        if self.participant_model not in ("recorded", "causal"):
+            raise ConfigError(f"parameter 'participant_model' must be recorded or causal, got {self.participant_model!r}")
         if self.simulated_participant and self.source != "dataset":
             raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
 
@@ -127,7 +132,9 @@ class FnirsReplayNode(Node):
             self.schedule = self._schedule()
             self.next_window_index, self.n_demos = self.schedule.n_windows, self.schedule.n_demos
             summary = f"{len(self.schedule.events)} events to replay ({self.schedule.summary})"
-        if c.simulated_participant:
+        if c.simulated_participant and c.participant_model == "causal":
+            self.participant = self._causal_participant()
+        elif c.simulated_participant:
             from neuroloop_nodes.sources.participant import SimulatedParticipant
 
             self.participant = SimulatedParticipant(self.schedule.window_sets, self.schedule.demos, c.granularity,
@@ -141,6 +148,29 @@ class FnirsReplayNode(Node):
         # recorded sources pace events to 5 ms; polling a live stream that often costs a fifth of a core
         self.timer = self.create_timer(c.lsl_poll_period_s if self.live is not None else 0.005, self.stream_callback)
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
+
+    def _causal_participant(self):
+        import json
+        from pathlib import Path
+
+        from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+        from neuroloop_nodes.sources.participant import CausalParticipant
+
+        c = self.config
+        marker_path = Path(c.dataset_dir) / SYNTHETIC_MARKER
+        if not marker_path.is_file():
+            raise ConfigError(f"parameter 'participant_model' is causal but {marker_path} does not exist: the causal "
+                              "participant needs a generator-v3 dataset (`./nl decoders generate DIR --preset v3`)")
+        from neuroloop_nodes.data.features import WindowSet
+
+        ws = WindowSet.concat(self.schedule.window_sets) if self.schedule.window_sets else None
+        pid = (c.participant or "001").zfill(3)
+        mine = ws.end_time[ws.participant == pid] if ws is not None else np.zeros(0)
+        # the participant's clock starts after its recorded session (the calibrated model decodes it)
+        return CausalParticipant(json.loads(marker_path.read_text()), self.schedule.demos, pid,
+                                 c.participant_stride_steps, c.seed, ws.spec if ws is not None else None,
+                                 c.haemodynamic_delay_s, "RP" if c.interaction_task == "active" else "RW",
+                                 where=str(marker_path), t0=float(mine.max()) + 60.0 if mine.size else 0.0)
 
     def _schedule(self):
         from neuroloop_nodes.sources.recorded import bag_schedule, dataset_schedule

@@ -8,6 +8,15 @@ participant that carries that step's label (continuous: one of the 20 nearest; a
 participant never produced: the nearest label). The window names the episode and step it
 reacts to, and carries the action's label as its ground truth. The node sends it after the
 haemodynamic delay.
+
+``CausalParticipant`` (``model: causal``) is the participant of generator v3 instead: it watches
+each online episode at the recorded pace (the dataset's step period, a 1-2.5 s pause after
+each episode), and its modelled fNIRS (data/causal.py, with the participant's own physiology
+from the dataset's marker file) is driven only by what it has seen so far: each step's action
+error and the grasp, lift, drop, success and failure events. The stream is cut into windows by
+the live windower; a window ending at time e reacts to the last step seen at or before
+e - delay and carries that step's labels as ground truth. Windows about an episode's last
+seconds come with the next episode, when the participant's clock has passed them.
 """
 
 from __future__ import annotations
@@ -19,12 +28,36 @@ from neuroloop_nodes.sources.base import WindowOut, from_window_set
 from neuroloop_nodes.types import Episode
 
 
+class ActionLabeller:
+    """The data/labels.py labels of an online episode's actions, calibrated on the demonstrations."""
+
+    def __init__(self, demos: list[Episode]):
+        from neuroloop_nodes.data.labels import calibrate_threshold
+        from neuroloop_nodes.sim.expert import action_deviations
+
+        devs = [action_deviations(e.actions, e.obs[:-1], e.desired_goal) for e in demos] or [np.zeros(1)]
+        alld = np.concatenate(devs)
+        self.dev_range = (float(alld.min()), float(max(alld.max(), alld.min() + 1e-9)))
+        failed = [d.sum() for d, e in zip(devs, demos) if not e.successes[-1]]
+        self.threshold = calibrate_threshold(np.asarray(failed))
+
+    def labels(self, ep: Episode) -> dict[str, np.ndarray]:
+        """Per-step labels (binary, ternary, continuous), and "deviation": the raw action error."""
+        from neuroloop_nodes.data.labels import episode_labels
+        from neuroloop_nodes.sim.expert import action_deviations
+
+        dev = action_deviations(ep.actions, ep.obs[:-1], ep.desired_goal)
+        labels = episode_labels(dev, bool(ep.successes[-1]), self.threshold)
+        lo, hi = self.dev_range
+        labels["continuous"] = np.clip((dev - lo) / (hi - lo), 0.0, 1.0)
+        labels["deviation"] = dev
+        return labels
+
+
 class SimulatedParticipant:
     def __init__(self, window_sets: list, demos: list[Episode], granularity: str, participant: str = "",
                  stride_steps: int = 10, seed: int = 0, synthetic: bool = False):
         from neuroloop_nodes.data.features import WindowSet
-        from neuroloop_nodes.data.labels import calibrate_threshold
-        from neuroloop_nodes.sim.expert import action_deviations
 
         ws = WindowSet.concat(window_sets)
         pid = participant.zfill(3) if participant else (str(ws.participant[0]) if len(ws) else "")
@@ -34,22 +67,12 @@ class SimulatedParticipant:
         self.pool, self.pid, self.granularity = ws.subset(keep), pid, granularity
         self.stride_steps, self.synthetic = stride_steps, synthetic
         self.rng = np.random.default_rng(seed)
-        devs = [action_deviations(e.actions, e.obs[:-1], e.desired_goal) for e in demos] or [np.zeros(1)]
-        alld = np.concatenate(devs)
-        self.dev_range = (float(alld.min()), float(max(alld.max(), alld.min() + 1e-9)))
-        failed = [d.sum() for d, e in zip(devs, demos) if not e.successes[-1]]
-        self.threshold = calibrate_threshold(np.asarray(failed))
+        self.labeller = ActionLabeller(demos)
+        self.dev_range, self.threshold = self.labeller.dev_range, self.labeller.threshold
 
     def labels(self, ep: Episode) -> dict[str, np.ndarray]:
         """Per-step labels of an online episode's actions (binary, ternary, continuous)."""
-        from neuroloop_nodes.data.labels import episode_labels
-        from neuroloop_nodes.sim.expert import action_deviations
-
-        dev = action_deviations(ep.actions, ep.obs[:-1], ep.desired_goal)
-        labels = episode_labels(dev, bool(ep.successes[-1]), self.threshold)
-        lo, hi = self.dev_range
-        labels["continuous"] = np.clip((dev - lo) / (hi - lo), 0.0, 1.0)
-        return labels
+        return self.labeller.labels(ep)
 
     def react(self, ep: Episode, first_index: int) -> list[WindowOut]:
         """The windows this participant sends about ``ep``, indexed from ``first_index``."""
@@ -71,4 +94,78 @@ class SimulatedParticipant:
             # ground truth = the label of the action it reacts to, not of the recorded window's own context
             w.labels = {k: float(labels[k][t]) for k in ("binary", "ternary", "continuous")}
             out.append(w)
+        return out
+
+
+class CausalParticipant:
+    """Generator v3's participant watching the robot online (module docstring)."""
+
+    def __init__(self, marker: dict, demos: list[Episode], participant: str, stride_steps: int = 10, seed: int = 0,
+                 spec=None, delay_s: float = 5.0, condition: str = "RW", where: str = "the dataset's marker file",
+                 t0: float = 0.0):
+        from neuroloop_nodes.data.causal import BurstClock, CausalSignal, DriveModel, Physiology
+        from neuroloop_nodes.data.features import DEFAULT_SPEC
+        from neuroloop_nodes.sources.windower import OnlineWindower
+
+        if marker.get("generator") != 3 or "physiology" not in marker:
+            raise ConfigError(f"parameter 'participant_model' is causal but {where} is not of generator v3 (no "
+                              "'physiology'): generate one with `./nl decoders generate DIR --preset v3`")
+        pid = participant.zfill(3) if participant else ""
+        key = f"{pid}_{condition}"
+        if key not in marker["physiology"]:
+            raise ConfigError(f"parameter 'participant': {where} has no participant {key!r}; it has "
+                              f"{sorted(marker['physiology'])}")
+        cfg = marker.get("config", {})
+        self.pid, self.condition, self.delay_s = pid, condition, float(delay_s)
+        self.step_period = float(cfg.get("step_period_s", 0.106))
+        rate = float(cfg.get("sample_rate_hz", 5.2))
+        dm = marker["drive_model"]
+        self.model = DriveModel(error_weight=float(dm["error_weight"]), error_scale=float(dm["error_scale"][condition]),
+                                event_weights={k: float(v) for k, v in dm["event_weights"].items()})
+        self.model.validate()
+        self.rng = np.random.default_rng([seed, 24])
+        self.signal = CausalSignal(Physiology.from_dict(marker["physiology"][key]), self.rng,
+                                   float(cfg.get("label_strength", 1.8)), float(marker["response_scale"][condition]))
+        self.spec = spec or DEFAULT_SPEC
+        # t0: where the participant's clock starts; after the recorded session, so a per-participant
+        # decoder routes its windows to the calibrated model, not the early one (decoders/per_participant.py)
+        self.bursts = BurstClock(t0, self.rng, rate)
+        self.windower = OnlineWindower(self.spec, hop=max(1, round(stride_steps * self.step_period * rate)))
+        self.clock = t0 + 6.0  # the first step a few seconds into the recording, as in the generator
+        self.labeller = ActionLabeller(demos)
+        self.seen: list[tuple[float, int, int, dict]] = []  # (time, episode, step, labels) of recent steps
+        self.synthetic = True
+
+    def labels(self, ep: Episode) -> dict[str, np.ndarray]:
+        return self.labeller.labels(ep)
+
+    def react(self, ep: Episode, first_index: int) -> list[WindowOut]:
+        """Watch ``ep``; the windows whose end the participant's clock has now passed."""
+        from neuroloop_nodes.data.causal import step_drive, step_events
+
+        labels = self.labels(ep)
+        dts = self.step_period * (1 + 0.05 * self.rng.standard_normal(ep.n_steps)).clip(0.5, 2.0)
+        times = self.clock + np.cumsum(dts)
+        drive = step_drive(labels["deviation"], step_events(ep.obs, ep.successes), self.model)
+        horizon = float(times[-1] + self.rng.uniform(1.0, 2.5))  # the pause before the next episode
+        self.signal.see(times, drive, horizon=horizon)
+        self.seen = [s for s in self.seen if s[0] > times[0] - 60.0]
+        self.seen += [(float(t), int(ep.episode_id), k, {g: float(labels[g][k]) for g in ("binary", "ternary", "continuous")})
+                      for k, t in enumerate(times)]
+        self.clock = horizon
+        st = self.bursts.until(horizon)
+        return self._windows(self.windower.push(st, self.signal.render(st)), first_index)
+
+    def _windows(self, live, first_index: int) -> list[WindowOut]:
+        out = []
+        t_seen = np.array([s[0] for s in self.seen])
+        for w in live:
+            i = int(np.searchsorted(t_seen, w.end_time - self.delay_s, side="right")) - 1
+            if i < 0 or w.end_time - self.delay_s - t_seen[i] > 3.0:  # before the first step, or a long rest
+                continue
+            _, episode, step, lab = self.seen[i]
+            out.append(WindowOut(index=first_index + len(out), recording_time=float(w.end_time), samples=w.samples,
+                                 features=w.features, spec=self.spec, kind="participant", participant=self.pid,
+                                 condition=self.condition, episode_id=episode, step_index=step, labels=dict(lab),
+                                 synthetic=True))
         return out

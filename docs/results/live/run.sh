@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# One run of the live-loop study (docs/results/live/README.md): the closed loop in one process
+# (neuroloop_nodes/loop/inprocess.py) with ./nl up's learner settings (Q-Augmentation, 10 gradient
+# steps every 4 online episodes = 0.05 per env step, the demonstrations of generator v3 decoded by the
+# calibrated per-participant LDA), participant 001 simulated causally, to 0.9 eval success, one thread.
+# Usage: [DATASET=dir] [DECODER=artifact] docs/results/live/run.sh NAME SEED ARM [--set KEY=VALUE ...]
+#   ARM: off | decoded | shuffled | oracle (the label control on online feedback only)
+# Results: runs/live/NAME-sSEED/ (results.csv, closed_loop.json, injection.json, time.txt, machine.txt)
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+name=$1; seed=$2; arm=$3; shift 3
+out=runs/live/$name-s$seed
+mkdir -p "$out" runs/live/cache
+data=${DATASET:-data/synthetic_v3}
+decoder=${DECODER:-data/decoders/synthetic_v3_passive_binary_calibrated30pct_lda_per_participant}
+.venv/bin/python - > "$out/machine.txt" <<'PY'
+import platform
+model = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
+flags = set(next((l.split(":", 1)[1].split() for l in open("/proc/cpuinfo") if l.startswith("flags")), []))
+isa = "AVX-512" if "avx512f" in flags else ("AVX2" if "avx2" in flags else "SSE")
+extra = [n for n, f in (("BF16", "avx512_bf16"), ("AMX", "amx_tile")) if f in flags]
+print(f"{model}, {isa}{(' + ' + ' + '.join(extra)) if extra else ''}")
+PY
+PYTHONPATH=neuroloop_nodes exec /usr/bin/time -f "wall_s %e user_s %U sys_s %S" -o "$out/time.txt" \
+  .venv/bin/python -m neuroloop_nodes.loop.inprocess --dataset "$data" --decoder "$decoder" \
+  --online-feedback "$arm" --participant 001 --out "$out" --no-progress \
+  --set total_steps="${TOTAL_STEPS:-300000}" --set seed="$seed" --set torch_threads=1 \
+  --set schedule.unit=episodes --set schedule.every=4 --set schedule.gradient_steps=10 \
+  --set eval.every_steps=5000 --set eval.stop_at_success=0.9 \
+  --set demos.dataset_dir="$data" --set demos.task=passive --set demos.granularity=binary \
+  --set demos.decoder=lda --set demos.fitting=calibrated \
+  --set demos.cache_file="runs/live/cache/demos-$(basename "$data")-binary-calibrated-lda-s$seed.pkl" \
+  --set augmentation.condition=q_augmentation --set augmentation.online_centre=true \
+  "$@" >"$out/log.txt" 2>&1

@@ -1,0 +1,149 @@
+"""The closed loop in one process: the trainer's robot, a simulated participant, a decoder and the
+learner's feedback matcher, without DDS.
+
+Why: measuring online feedback takes several seeds per arm, each to 0.9 eval success, and the graph
+(`./nl up`) spends both cores of this machine on one run; here a run is one single-threaded process,
+so two run side by side. The parts are the graph's own: the causal (or recorded) simulated
+participant (sources/participant.py), a per-participant decoder bundle (decoders/per_participant.py,
+as the decoder node routes windows), the FeedbackMatcher (loop/matcher.py, the learner node's rule)
+and the learner's online label controls (agent/augmentation.py ``OnlineControls``). What differs is
+time: an online episode goes to the learner once the participant has watched the next one (the
+windows about its last seconds come then; ``online_wait_s`` is one episode), where the graph waits
+``online_feedback_wait_s`` of wall time. Runs here do not resume from a checkpoint (the participant's
+state is not saved).
+
+    python -m neuroloop_nodes.loop.inprocess --dataset data/synthetic_v3 --decoder ARTIFACT \\
+        --online-feedback decoded --out runs/live/decoded-s1 --set seed=1
+
+``--online-feedback``: off (episodes without feedback), decoded, shuffled or oracle (the label control
+on online feedback only: the demonstrations keep ``augmentation.labels``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+
+__all__ = ["InProcessFeedback", "main", "ARMS"]
+
+ARMS = ("off", "decoded", "shuffled", "oracle")
+TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
+
+
+class InProcessFeedback:
+    """``take(episode)`` -> the online episodes now ready, with their feedback (see the module docstring)."""
+
+    def __init__(self, participant, decoder, granularity: str, credit: str = "response", spread_steps: int = 10):
+        self.participant, self.decoder, self.granularity = participant, decoder, granularity
+        self.matcher = FeedbackMatcher(granularity, online_wait_s=1.0, online_feedback=True, online_credit=credit,
+                                       response_spread_steps=spread_steps)
+        self.clock, self.next_index, self.windows = 0.0, 0, 0
+
+    def _decode(self, ws):
+        x = np.stack([w.features for w in ws])
+        if hasattr(self.decoder, "decode_windows"):
+            return self.decoder.decode_windows(x, [w.participant for w in ws],
+                                               [f"{w.participant}_{w.condition}" for w in ws],
+                                               [w.recording_time - w.spec.window_seconds for w in ws])
+        return self.decoder.decode_batch(x)
+
+    def take(self, episode):
+        ws = self.participant.react(episode, self.next_index)
+        self.next_index += len(ws)
+        self.windows += len(ws)
+        if ws:
+            classes, conf, _, err = self._decode(ws)
+            for w, c, p, e in zip(ws, classes, conf, err):
+                self.matcher.add_window(w.index, self.clock, w.episode_id, w.step_index,
+                                        (TRUTH_SOURCE, w.labels[self.granularity]))
+                self.matcher.add_feedback(w.index, Decoded(int(c), float(p), float(e)))
+        self.matcher.add_online(episode, self.clock)
+        self.clock += 1.0
+        return self.matcher.ready_online(self.clock - 0.5)
+
+    def summary(self) -> dict:
+        from sklearn.metrics import balanced_accuracy_score
+
+        pairs = self.matcher.decoded_with_truth()
+        out = {"windows": self.windows, **self.matcher.counts}
+        if pairs and self.granularity != "continuous":
+            y = [int(t) for _, t, _ in pairs]
+            yhat = [int(d[0]) for _, _, d in pairs]
+            out["window_balanced_accuracy"] = float(balanced_accuracy_score(y, yhat))
+        return out
+
+
+def build_participant(dataset: str, demos, model: str, participant: str, stride_steps: int, seed: int,
+                      granularity: str, delay_s: float, spec, recorded_windows=None):
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    from neuroloop_nodes.sources.participant import CausalParticipant, SimulatedParticipant
+
+    if model == "causal":
+        marker = Path(dataset) / SYNTHETIC_MARKER
+        if not marker.is_file():
+            raise SystemExit(f"error: --participant-model causal needs a generator-v3 dataset; {marker} does not exist")
+        t0 = float(np.max(recorded_windows.end_time)) + 60.0 if recorded_windows is not None else 0.0
+        return CausalParticipant(json.loads(marker.read_text()), demos, participant, stride_steps, seed, spec,
+                                 delay_s, where=str(marker), t0=t0)
+    return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from neuroloop_nodes.agent.cli import build_config
+    from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.configbase import ConfigError
+    from neuroloop_nodes.data.demonstrations import load_demonstrations as load_recorded
+    from neuroloop_nodes.data.loader import load_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.registry import load_artifact
+
+    ap = argparse.ArgumentParser(prog="neuroloop-closed-loop", description=__doc__.splitlines()[0])
+    ap.add_argument("--dataset", required=True, help="the dataset the demonstrations and the participant come from")
+    ap.add_argument("--decoder", required=True, help="decoder artifact for the participant's windows")
+    ap.add_argument("--online-feedback", choices=ARMS, default="decoded")
+    ap.add_argument("--participant", default="001")
+    ap.add_argument("--participant-model", choices=("causal", "recorded"), default="causal")
+    ap.add_argument("--stride-steps", type=int, default=10)
+    ap.add_argument("--delay-s", type=float, default=5.0, help="haemodynamic delay: a window reacts to the step this long before its end")
+    ap.add_argument("--credit", choices=("response", "forward_fill"), default="response")
+    ap.add_argument("--spread-steps", type=int, default=10)
+    ap.add_argument("--config", help="YAML of LearnerConfig keys")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--no-progress", action="store_true")
+    a = ap.parse_args(argv)
+    sets = list(a.set) + ([f"augmentation.online_labels={a.online_feedback}"] if a.online_feedback != "off" else [])
+    try:
+        cfg = build_config(a.config, sets, None)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if cfg.schedule.overlap and a.online_feedback != "off":
+        print("error: parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
+              "(set schedule.overlap=false)", file=sys.stderr)
+        return 2
+    g = cfg.demos.granularity
+    trainer = Trainer(cfg, a.out, progress=not a.no_progress, tensorboard=False)
+    if a.online_feedback != "off":
+        ws = dataset_windows(load_dataset(a.dataset, cfg.demos.task), stride=5)
+        mine = ws.subset(ws.participant == a.participant.zfill(3))
+        demos = load_recorded(a.dataset, cfg.demos.task)
+        participant = build_participant(a.dataset, demos, a.participant_model, a.participant, a.stride_steps,
+                                        cfg.seed, g, a.delay_s, ws.spec, mine)
+        trainer.online = InProcessFeedback(participant, load_artifact(a.decoder), g, a.credit, a.spread_steps)
+    status = trainer.run()
+    summary = {"status": status, "online_feedback": a.online_feedback, "env_steps": trainer.learner.env_steps,
+               **(trainer.online.summary() if trainer.online is not None else {})}
+    (Path(a.out) / "closed_loop.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
