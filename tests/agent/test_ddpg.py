@@ -280,3 +280,31 @@ def test_bc_condition_adds_the_cloning_term_to_the_actor_loss_only():
     np.testing.assert_allclose(td0, td1)  # the critic step is the same: no Q-target change
     assert m1["critic_loss"] == pytest.approx(m0["critic_loss"])
     assert m1["actor_loss"] - m0["actor_loss"] == pytest.approx(expect, rel=1e-4)
+
+
+def test_bc_decay_scales_the_cloning_term_down_to_nothing():
+    from types import SimpleNamespace
+
+    from neuroloop_nodes.agent.learner import Learner
+
+    cfg = DDPGConfig.from_dict(dict(actor_hidden=[4], critic_hidden=[4], gamma=0.9))
+    base = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="baseline"), seed=0)
+    bc = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="bc", bc_q_filter=False, beta_bc=2.0), seed=0)
+    b = batch([-1.0, -1.0], q_bonus=[1.0, 1.0], q_mask=[True, True])
+    x = base._input(b.obs, b.goal)
+    expect = 2.0 * 0.25 * (((base.actor(x).detach() - torch.as_tensor(b.action))).square().sum(-1).mean()).item()
+    bc.bc_scale = 0.25
+    _, m0 = base.update(b)
+    _, m1 = bc.update(b)
+    assert m1["actor_loss"] - m0["actor_loss"] == pytest.approx(expect, rel=1e-4)
+    off = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="bc"), seed=0)
+    off.bc_scale = 0.0
+    off.bc_loss = lambda *a: (_ for _ in ()).throw(AssertionError("bc_loss computed at scale 0"))
+    off.update(b)
+    # the learner's schedule: 1 falling linearly to 0 over bc_decay_steps online steps
+    fake = lambda n, steps: SimpleNamespace(online_steps=steps,  # noqa: E731
+                                            cfg=SimpleNamespace(augmentation=SimpleNamespace(bc_decay_steps=n)))
+    assert [Learner.bc_scale.fget(fake(1000, s)) for s in (0, 250, 1000, 5000)] == [1.0, 0.75, 0.0, 0.0]
+    assert Learner.bc_scale.fget(fake(0, 10**6)) == 1.0
+    with pytest.raises(Exception, match="bc_decay_steps"):
+        AugmentationConfig(condition="bc", bc_decay_steps=-1).validate()

@@ -221,6 +221,9 @@ class AugmentationConfig(ConfigSection):
     (Nair et al. 2018: clone a demonstrated action only where the critic
     rates it above the policy's own). The labels decide which demonstrated
     actions are imitated; the Q-target, rewards and priorities are untouched.
+    ``bc_decay_steps`` scales the term by ``max(0, 1 - online_steps / bc_decay_steps)``
+    (0: never decays): cloning gives an early lead and then holds the policy
+    near the demonstrations (docs/results/signal), so it is let go.
 
     ``centre``: subtract from every signal-carrying step the mean bonus of all
     injected steps (per quantity, after the label control), so that labels
@@ -250,6 +253,7 @@ class AugmentationConfig(ConfigSection):
     mu_bc: tuple[float, ...] = (1.0, 0.0, 0.0)  # condition bc: weight of cloning a step of class y (0 = optimal)
     beta_bc: float = 1.0  # condition bc: scale of the behaviour-cloning term in the actor loss
     bc_q_filter: bool = True  # condition bc: clone only where Q(s, a_demo) > Q(s, pi(s))
+    bc_decay_steps: int = 0  # condition bc: the cloning term falls linearly to 0 over this many online env steps (0 = never)
     centre: bool = False  # subtract the injected steps' mean bonus (labels without information add nothing)
     confidence_gate: float = 0.0  # steps decoded with confidence below this carry no signal
     online_labels: str = ""  # the label control on online feedback ("" = augmentation.labels)
@@ -275,6 +279,9 @@ class AugmentationConfig(ConfigSection):
         if any(float(v) < 0 for v in self.mu_bc):
             raise ConfigError(f"parameter 'augmentation.mu_bc' must hold weights >= 0 (a cloning weight), got {list(self.mu_bc)}")
         _range("augmentation.confidence_gate", self.confidence_gate, 0.0, 1.0)
+        if isinstance(self.bc_decay_steps, bool) or not isinstance(self.bc_decay_steps, int) or self.bc_decay_steps < 0:
+            raise ConfigError(f"parameter 'augmentation.bc_decay_steps' must be an integer >= 0 (online env steps; "
+                              f"0 = no decay), got {self.bc_decay_steps!r}")
         if self.centre and self.condition == "bc":
             raise ConfigError("parameter 'augmentation.centre' is true but 'augmentation.condition' is bc: a centred "
                               "cloning weight would be negative (cloning away from an action); centre the Q, reward "

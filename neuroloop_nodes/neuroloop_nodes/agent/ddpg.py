@@ -102,6 +102,7 @@ class DDPG:
         self.g_norm = Normaliser(goal_dim, cfg.norm_eps, cfg.clip_obs)
         self.clip_lo = -1.0 / (1.0 - cfg.gamma)
         self.n_updates = 0
+        self.bc_scale = 1.0  # condition bc: the cloning term's share now (augmentation.bc_decay_steps; the learner sets it)
         self._np_layers: list | None = None
 
     # -- acting ---------------------------------------------------------------------
@@ -184,8 +185,8 @@ class DDPG:
         pi = self.actor(x)
         pi = pi.float()
         actor_loss = -self.critic(x, pi).float().mean() + cfg.action_l2 * (pi / self.max_action).square().mean()
-        if self.aug.uses_bc:
-            actor_loss = actor_loss + self.aug.beta_bc * self.bc_loss(x, u, pi, batch)
+        if self.aug.uses_bc and self.bc_scale > 0.0:
+            actor_loss = actor_loss + self.aug.beta_bc * self.bc_scale * self.bc_loss(x, u, pi, batch)
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()

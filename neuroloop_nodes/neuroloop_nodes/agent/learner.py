@@ -224,9 +224,18 @@ class Learner:
         r = self.cfg.replay
         return r.beta0 + (1.0 - r.beta0) * min(1.0, self.updates / r.beta_anneal_updates)
 
+    @property
+    def bc_scale(self) -> float:
+        """Condition bc: the cloning term's share, 1 falling linearly to 0 over the first
+        ``augmentation.bc_decay_steps`` online env steps (0 = no decay): clone while the policy is
+        worse than the demonstrations, then let the critic alone refine it."""
+        n = self.cfg.augmentation.bc_decay_steps
+        return 1.0 if n <= 0 else max(0.0, 1.0 - self.online_steps / n)
+
     def update(self, n_steps: int) -> int:
         """n gradient steps, then one soft target update (one cycle)."""
         B = self.cfg.ddpg.batch_size
+        self.agent.bc_scale = self.bc_scale
         for _ in range(n_steps):
             batch = self.buffer.sample(B, self.sample_rng, self.is_beta)
             td_abs, self.last_metrics = self.agent.update(batch)
