@@ -51,6 +51,16 @@ def small_dataset(tmp_path_factory):
     return out, meta
 
 
+@pytest.fixture(scope="session")
+def small_v3_dataset(tmp_path_factory):
+    """small_dataset's robot episodes with generator v3's causal response (data/causal.py)."""
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    out = tmp_path_factory.mktemp("synthetic_small_v3")
+    meta = generate_dataset(out, SyntheticConfig.small(seed=3, response="causal"))
+    return out, meta
+
+
 def netns_prefix() -> list[str] | None:
     """``unshare --net`` when this process may make a private network namespace (root), else None.
 

@@ -131,3 +131,38 @@ def test_centred_online_feedback_subtracts_the_running_mean_of_everything_seen()
                                                               centre=True), np.random.default_rng(0))
     assert np.all(q.bonus == 0)
     np.testing.assert_allclose(oc.bonus_sum[2] / oc.bonus_count[2], (3 - 4) / 27, rtol=1e-6)
+
+
+def test_online_labels_and_online_centre_control_the_online_feedback_alone(tiny_cfg):
+    """Demonstrations keep augmentation.labels; online episodes take augmentation.online_labels."""
+    import dataclasses
+
+    from neuroloop_nodes.agent.learner import EnvSpec, Learner
+    from neuroloop_nodes.sim.fetch import make_env
+
+    env = make_env(tiny_cfg.env_id)
+    env.reset(seed=0)
+    probe = Learner(tiny_cfg, EnvSpec.from_env(env))
+    e = env.rollout(probe.policy(explore=True))
+    e.episode_id = 3
+
+    def online_bonus(**aug):
+        cfg = dataclasses.replace(tiny_cfg, augmentation=AugmentationConfig(condition="q_augmentation", **aug))
+        learner = Learner(cfg, EnvSpec.from_env(env))
+        m = FeedbackMatcher("ternary", online_wait_s=0.0)
+        m.add_online(dataclasses.replace(e, labels={}), 0.0)
+        m.add_window(1, 0.0, online_episode=3, step=0, truth=(1, 2))  # truly class 2, decoded as 0
+        m.add_feedback(1, Decoded(0, 0.8, float("nan")))
+        ((got, f),) = m.ready_online(1.0)
+        learner.add_episode(got, f)
+        return learner.buffer.bonus[0, : got.n_steps, 2].copy()  # the stored episode's Q bonus
+
+    decoded = online_bonus(labels="decoded")
+    oracle_online = online_bonus(labels="decoded", online_labels="oracle")
+    oracle_both = online_bonus(labels="oracle")
+    np.testing.assert_array_equal(oracle_online, oracle_both)
+    assert not np.array_equal(decoded, oracle_online)
+    centred = online_bonus(labels="decoded", online_centre=True)
+    assert not np.array_equal(decoded, centred)
+    with pytest.raises(Exception, match="online_labels"):
+        AugmentationConfig(condition="q_augmentation", online_labels="psychic").validate()

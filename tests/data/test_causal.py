@@ -100,13 +100,9 @@ def test_the_drive_adds_the_capped_error_and_the_event_weights():
         DriveModel(event_weights={"sneeze": 1.0}).validate()
 
 
-@pytest.fixture(scope="module")
-def v3_dataset(tmp_path_factory):
-    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-
-    out = tmp_path_factory.mktemp("synthetic_v3")
-    meta = generate_dataset(out, SyntheticConfig.small(seed=3, response="causal"))
-    return out, meta
+@pytest.fixture()
+def v3_dataset(small_v3_dataset):
+    return small_v3_dataset
 
 
 def test_generator_v3_keeps_v2s_robot_episodes_and_writes_the_participants_physiology(v3_dataset, small_dataset):
