@@ -90,7 +90,7 @@ case "$cmd" in
   decoders|learn|sweep)
     activate
     cd "$ROOT"
-    mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo agent.cli ;; sweep) echo experiments.cli ;; esac)
+    mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo loop.train_cli ;; sweep) echo experiments.cli ;; esac)
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
   help|-h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0" ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;

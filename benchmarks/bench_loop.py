@@ -40,7 +40,7 @@ def ros_env(log_dir: Path) -> dict[str, str]:
 
 def make_assets(work: Path) -> tuple[Path, Path]:
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-    from neuroloop_nodes.loop.prepare import train_decoder_without
+    from neuroloop_nodes.decoders.training import train_decoder_without
 
     ds = work / "dataset"
     generate_dataset(ds, SyntheticConfig.small(seed=5))
@@ -60,7 +60,7 @@ def learner_overrides(steps: int, node: bool = False, schedule: str = "every4") 
 
 def run_in_process(ds: Path, work: Path, steps: int, schedule: str) -> dict:
     from neuroloop_nodes.agent.config import LearnerConfig
-    from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.loop.trainer import Trainer
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
     demos = [p for p in decode_demonstrations(ds, "passive", "ternary") if p[0].participant == "001"]

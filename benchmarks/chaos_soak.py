@@ -101,7 +101,7 @@ def make_assets(out: Path, dataset: str | None, artifact: str | None) -> tuple[P
         return Path(dataset), Path(artifact)
     sys.path.insert(0, str(REPO / "neuroloop_nodes"))
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-    from neuroloop_nodes.loop.prepare import train_decoder_without
+    from neuroloop_nodes.decoders.training import train_decoder_without
 
     ds = Path(dataset) if dataset else out / "data"
     if not dataset:

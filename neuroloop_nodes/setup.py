@@ -21,7 +21,7 @@ NODES = {
 TOOLS = {
     "neuroloop": "neuroloop_nodes.tools.cli:main",
     "neuroloop-decoders": "neuroloop_nodes.decoders.cli:main",
-    "neuroloop-learn": "neuroloop_nodes.agent.cli:main",
+    "neuroloop-learn": "neuroloop_nodes.loop.train_cli:main",
     "neuroloop-sweep": "neuroloop_nodes.experiments.cli:main",
     "neuroloop-prepare": "neuroloop_nodes.loop.prepare:main",
 }

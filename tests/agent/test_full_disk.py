@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from neuroloop_nodes.agent.learner import Learner
-from neuroloop_nodes.agent.trainer import Trainer
+from neuroloop_nodes.loop.trainer import Trainer
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.loop.session import Callback
 

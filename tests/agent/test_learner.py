@@ -12,7 +12,7 @@ import torch
 
 from neuroloop_nodes.agent.config import ConfigError
 from neuroloop_nodes.agent.learner import EnvSpec, Learner, actor_from_state
-from neuroloop_nodes.agent.trainer import Trainer
+from neuroloop_nodes.loop.trainer import Trainer
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
@@ -159,7 +159,7 @@ def test_finetune_threshold_injects_once_success_reached(tmp_path):
 
 def _cli(args, **kw):
     env = dict(os.environ, PYTHONPATH=str(REPO / "neuroloop_nodes"))
-    return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.agent.cli", *args], env=env, cwd=REPO,
+    return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.loop.train_cli", *args], env=env, cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 

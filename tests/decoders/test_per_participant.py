@@ -7,7 +7,8 @@ from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders.evaluation import dataset_windows
 from neuroloop_nodes.decoders.mlp import ArtifactError
 from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
-from neuroloop_nodes.decoders.registry import build, load_artifact
+from neuroloop_nodes.decoders.factory import build
+from neuroloop_nodes.decoders.registry import load_artifact
 
 
 @pytest.fixture(scope="module")

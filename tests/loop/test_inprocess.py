@@ -62,7 +62,7 @@ def test_an_episode_waits_for_the_windows_that_come_with_the_next_one():
 
 @pytest.fixture(scope="module")
 def v3_decoder(small_v3_dataset, tmp_path_factory):
-    from neuroloop_nodes.loop.prepare import train_per_participant
+    from neuroloop_nodes.decoders.training import train_per_participant
 
     root, _ = small_v3_dataset
     out = tmp_path_factory.mktemp("v3_decoder") / "per_participant"

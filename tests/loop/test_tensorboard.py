@@ -5,7 +5,7 @@ import numpy as np
 
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.demos import expert_demonstrations
-from neuroloop_nodes.agent.trainer import Trainer
+from neuroloop_nodes.loop.trainer import Trainer
 
 
 def _scalars(run_dir):

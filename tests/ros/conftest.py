@@ -111,7 +111,7 @@ def start_node(ros_env, tmp_path):
 def loop_assets(small_dataset, tmp_path_factory) -> dict[str, Path]:
     """The small SYNTHETIC dataset, a ternary decoder trained without participant 001 and a
     ternary per-participant bundle (calibrated), as ./nl up makes by default."""
-    from neuroloop_nodes.loop.prepare import train_decoder_without, train_per_participant
+    from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 
     root = tmp_path_factory.mktemp("loop_assets")
     ds_dir = small_dataset[0]

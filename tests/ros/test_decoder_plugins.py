@@ -131,7 +131,7 @@ def test_lda_runs_in_the_node_from_an_artifact_and_trained_at_start(start_node, 
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
     from neuroloop_nodes.decoders.registry import load_artifact
-    from neuroloop_nodes.loop.prepare import train_decoder_without
+    from neuroloop_nodes.decoders.training import train_decoder_without
 
     art = train_decoder_without(small_dataset[0], "passive", "binary", {"001"}, tmp_path / "lda", decoder="lda")
     ws = dataset_windows(load_dataset(small_dataset[0], "passive"))

@@ -144,7 +144,7 @@ def test_wrong_stream_is_refused_with_what_it_offered(session, netns):
 def test_doctor_lsl_lists_the_streams_and_says_which_match_the_decoder(session, netns, tmp_path):
     """`./nl doctor --lsl`: every visible stream with its type, channels and rate, checked against
     the decoder artifact's feature spec: the player's stream matches, a 2-channel EEG one does not."""
-    from neuroloop_nodes.loop.prepare import train_decoder_without
+    from neuroloop_nodes.decoders.training import train_decoder_without
 
     dataset, s = session
     art = train_decoder_without(dataset, "passive", "binary", {"001"}, tmp_path / "lda", decoder="lda")

@@ -8,7 +8,7 @@ PY=${PY:-.venv/bin/python}
 CFG=docs/results/learner/passive_paper_schedule.yaml
 for seed in ${SEEDS:-0}; do
   for cond in baseline q_augmentation; do
-    $PY -m neuroloop_nodes.agent.cli train --config $CFG --out runs/learner/long_${cond}_s${seed} --resume \
+    $PY -m neuroloop_nodes.loop.train_cli train --config $CFG --out runs/learner/long_${cond}_s${seed} --resume \
         --set augmentation.condition=$cond --set seed=$seed --no-progress \
         --set demos.cache_file=runs/learner/demos_passive_continuous_s${seed}.pkl
   done

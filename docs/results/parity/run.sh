@@ -16,7 +16,7 @@ for a in "$@"; do [[ "$a" == demos.decoder=* && "$a" != demos.decoder=mlp ]] && 
 tag="$tag${dec:-}"
 data=${DATASET:-data/synthetic_v1}
 dname=$(basename "$data"); [ "$dname" = synthetic_v1 ] && dname=""  # v1 caches keep their names
-PYTHONPATH=neuroloop_nodes exec .venv/bin/python -m neuroloop_nodes.agent.cli train --out "$out" --no-progress \
+PYTHONPATH=neuroloop_nodes exec .venv/bin/python -m neuroloop_nodes.loop.train_cli train --out "$out" --no-progress \
   --schedule paper --set total_steps="${TOTAL_STEPS:-500000}" --set seed="$seed" --set torch_threads=1 \
   --set demos.dataset_dir="$data" --set demos.task=passive --set demos.granularity="$gran" \
   --set demos.cache_file="runs/parity/cache/demos${dname:+-$dname}-$gran-$tag-s$seed.pkl" "$@" >"$out/log.txt" 2>&1

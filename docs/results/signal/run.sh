@@ -19,7 +19,7 @@ extra = [n for n, f in (("BF16", "avx512_bf16"), ("AMX", "amx_tile")) if f in fl
 print(f"{model}, {isa}{(' + ' + ' + '.join(extra)) if extra else ''}")
 PY
 PYTHONPATH=neuroloop_nodes exec /usr/bin/time -f "wall_s %e user_s %U sys_s %S" -o "$out/time.txt" \
-  .venv/bin/python -m neuroloop_nodes.agent.cli train --out "$out" --no-progress \
+  .venv/bin/python -m neuroloop_nodes.loop.train_cli train --out "$out" --no-progress \
   --set total_steps="${TOTAL_STEPS:-1200000}" --set seed="$seed" --set torch_threads=1 \
   --set schedule.unit=episodes --set schedule.every="$every" --set schedule.gradient_steps=10 \
   --set eval.every_steps=5000 --set eval.stop_at_success=0.9 \

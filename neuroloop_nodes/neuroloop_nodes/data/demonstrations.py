@@ -19,7 +19,8 @@ import numpy as np
 
 from neuroloop_nodes.data.alignment import episode_id
 from neuroloop_nodes.data.labels import Stamping, calibrate_threshold, episode_labels, normalise_continuous
-from neuroloop_nodes.data.loader import CONDITIONS, DataFormatError, _index_files, _pick, resolve_root
+from neuroloop_nodes.data.errors import DataFormatError
+from neuroloop_nodes.data.loader import CONDITIONS, index_files, pick_file, resolve_root
 from neuroloop_nodes.data.taskdata import TaskData, read_taskdata
 from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.types import Episode, InteractionTask
@@ -32,12 +33,12 @@ def read_task_sessions(dataset_dir, task=InteractionTask.POOLED, participants=No
     conds = [c for c, t in CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
     want = None if participants is None else {str(p).zfill(3) for p in participants}
     out, skipped = [], []
-    for key, files in sorted(_index_files(root).items()):
+    for key, files in sorted(index_files(root).items()):
         pid, cond = key.split("_")
         if cond not in conds or (want is not None and pid not in want) or "TaskData" not in files:
             continue
         notes: list[str] = []
-        path = _pick(files["TaskData"], "TaskData", notes)
+        path = pick_file(files["TaskData"], "TaskData", notes)
         try:
             out.append((pid, cond, read_taskdata(path)))
         except DataFormatError as exc:

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from neuroloop_nodes.data.errors import FeatureError
+
 CHANNELS: tuple[str, ...] = (
     "L_O_DSI",
     "L_D_DSI",
@@ -35,10 +37,6 @@ CHANNELS: tuple[str, ...] = (
     "R_D_DSphi",
 )
 STATS: tuple[str, ...] = ("mean", "std", "slope", "intercept", "skewness", "kurtosis")
-
-
-class FeatureError(ValueError):
-    """A window or sample array does not fit the feature spec."""
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.data.features import CHANNELS, DEFAULT_SPEC
 from neuroloop_nodes.types import InteractionTask
 
@@ -89,19 +90,6 @@ def taskdata_date(name: str):
         return datetime.datetime.strptime(m.group(3), "%m%d%y").date()
     except ValueError:
         raise ValueError(f"{name}: '{m.group(3)}' is not a valid MMDDYY date (month, day, year)") from None
-
-
-class DataFormatError(ValueError):
-    """A dataset file violates the expected format; the message names file, row, column."""
-
-    def __init__(self, file: str | Path, message: str, row: int | None = None, column: str | None = None):
-        self.file, self.row, self.column = str(file), row, column
-        where = str(file)
-        if row is not None:
-            where += f": row {row}"
-        if column is not None:
-            where += f", column '{column}'" if row is not None else f": column '{column}'"
-        super().__init__(f"{where}: {message}")
 
 
 @dataclass
@@ -166,7 +154,7 @@ def resolve_root(path: str | Path) -> Path:
     raise DataFormatError(p, "not an fNIRS2RL dataset: no fNIRS/ or TaskData/ directory found")
 
 
-def _pick(paths: list[Path], kind: str, notes: list[str], prefer_date: str | None = None) -> Path:
+def pick_file(paths: list[Path], kind: str, notes: list[str], prefer_date: str | None = None) -> Path:
     """Deterministic choice among duplicate files for one session.
 
     Rule: a file without a suffix after the standard name wins (``x.csv``
@@ -197,7 +185,7 @@ _PATTERNS = {
 }
 
 
-def _index_files(root: Path, unmatched: list[tuple[str, str]] | None = None) -> dict[str, dict[str, list[Path]]]:
+def index_files(root: Path, unmatched: list[tuple[str, str]] | None = None) -> dict[str, dict[str, list[Path]]]:
     """Session key -> kind -> files; every other file in the three directories goes to ``unmatched``."""
     found: dict[str, dict[str, list[Path]]] = {}
     dirs = {
@@ -421,7 +409,7 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
     conds = [c for c, t in CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
     want = None if participants is None else {str(p).zfill(3) for p in participants}
     sessions, skipped, notes = [], [], []
-    index = _index_files(root, unmatched=skipped)
+    index = index_files(root, unmatched=skipped)
     for key in sorted(index):
         pid, cond = key.split("_")
         if want is not None and pid not in want:
@@ -438,8 +426,8 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
             skipped.append((key, "no FilteredData file"))
             continue
         snotes: list[str] = []
-        f = _pick(files["FilteredData"], "FilteredData", snotes)
-        lab = _pick(files["LabeledData"], "LabeledData", snotes) if "LabeledData" in files else None
+        f = pick_file(files["FilteredData"], "FilteredData", snotes)
+        lab = pick_file(files["LabeledData"], "LabeledData", snotes) if "LabeledData" in files else None
         tsk = None
         if "TaskData" in files:
             date = None
@@ -448,7 +436,7 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
                 date = pd.Timestamp(first).strftime("%m%d%y")
             except Exception:  # noqa: BLE001 - the full read below reports the real error
                 pass
-            tsk = _pick(files["TaskData"], "TaskData", snotes, prefer_date=date)
+            tsk = pick_file(files["TaskData"], "TaskData", snotes, prefer_date=date)
         if lab is None and require_labels:
             skipped.append((key, "no LabeledData file"))
             continue

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.data.errors import PairsFileError
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 __all__ = ["FORMAT", "PairsFileError", "save_pairs", "load_pairs"]
@@ -23,10 +24,6 @@ __all__ = ["FORMAT", "PairsFileError", "save_pairs", "load_pairs"]
 FORMAT = "neuroloop-demonstrations-v1"
 _EP_STEPS = ("actions", "rewards", "successes")  # (T, ...)
 _EP_OBS = ("obs", "achieved_goal")  # (T + 1, ...)
-
-
-class PairsFileError(ValueError):
-    """A demonstrations file is not one of ours, or is damaged."""
 
 
 def _cat(parts: list[np.ndarray], like: np.ndarray | None = None) -> np.ndarray:

@@ -55,7 +55,7 @@ class TaskData:
 
 
 def _stack(seq, dim: int, path: Path, ep: int, key: str) -> np.ndarray:
-    from neuroloop_nodes.data.loader import DataFormatError
+    from neuroloop_nodes.data.errors import DataFormatError
 
     try:
         arr = np.asarray([np.asarray(x, dtype=np.float64).reshape(-1) for x in seq], dtype=np.float64)
@@ -70,7 +70,7 @@ def _stack(seq, dim: int, path: Path, ep: int, key: str) -> np.ndarray:
 
 def read_taskdata(path: str | Path) -> TaskData:
     """Read and validate a TaskData pickle; errors name the file, episode and key."""
-    from neuroloop_nodes.data.loader import DataFormatError
+    from neuroloop_nodes.data.errors import DataFormatError
 
     path = Path(path)
     try:

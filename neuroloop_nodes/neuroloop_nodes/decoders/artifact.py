@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 
 __all__ = ["MODEL_SUFFIX", "LEGACY_SUFFIX", "TRUSTED_TYPES", "ArtifactError", "model_path", "dump_models",
-           "load_models", "convert_legacy"]
+           "load_models"]
 
 MODEL_SUFFIX = ".skops"
 LEGACY_SUFFIX = ".joblib"
@@ -74,24 +74,3 @@ def load_models(path: str | Path):
         raise ArtifactError(f"{path}: holds types this build does not trust: {untrusted}; not loaded "
                             f"(trusted: scikit-learn, numpy and scipy types, and {list(TRUSTED_TYPES)})")
     return sio.load(path, trusted=list(TRUSTED_TYPES))
-
-
-def convert_legacy(base: str | Path) -> Path:
-    """``<base>.joblib`` -> ``<base>.skops``, for a file the user trusts (it is unpickled once, here).
-
-    The bundle of per-participant decoders stored whole decoder objects; they become the plain
-    parts the new format keeps (``PerParticipantDecoder.model_parts``)."""
-    import joblib
-
-    base = Path(base).with_suffix("")
-    legacy = base.with_suffix(LEGACY_SUFFIX)
-    if not legacy.is_file():
-        raise ArtifactError(f"no legacy model file {legacy}")
-    blob = joblib.load(legacy)
-    if isinstance(blob, dict) and "members" in blob:
-        from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
-
-        parts = PerParticipantDecoder.parts_of(blob["members"], blob["everyone"])
-    else:
-        parts = {"model": blob["model"], "regression_confidence": float(blob["regression_confidence"])}
-    return dump_models(parts, model_path(base))

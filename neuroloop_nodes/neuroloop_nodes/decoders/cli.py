@@ -245,7 +245,8 @@ def _cmd_inspect(a) -> int:
 
 
 def _cmd_convert(a) -> int:
-    from neuroloop_nodes.decoders.artifact import ArtifactError, convert_legacy
+    from neuroloop_nodes.decoders.artifact import ArtifactError
+    from neuroloop_nodes.decoders.legacy import convert_legacy
 
     if not a.trust_pickle:
         print(f"error: converting {a.artifact} unpickles its .joblib, which runs any code the file names; "

@@ -68,12 +68,18 @@ def register(name: str, factory: Callable[..., Any] | None = None):
 
 
 ENTRY_POINT_GROUP = "neuroloop.decoders"
+BUILTIN_MODULES = ("lda", "mlp", "per_participant")  # register "lda", "mlp", "per_participant"
 _plugins_loaded = False
 
 
 def _ensure_builtin() -> None:
     global _plugins_loaded
-    from neuroloop_nodes.decoders import lda, mlp, per_participant  # noqa: F401  (register "lda", "mlp", "per_participant")
+    import importlib
+
+    # The built-ins register themselves on import, as a plugin does on load. They are imported by
+    # name so that this registry stays below the decoders it lists (they import register from it).
+    for module in BUILTIN_MODULES:
+        importlib.import_module(f"neuroloop_nodes.decoders.{module}")
 
     if _plugins_loaded:
         return
@@ -95,6 +101,12 @@ def _ensure_builtin() -> None:
 def available() -> list[str]:
     _ensure_builtin()
     return sorted(_REGISTRY)
+
+
+def factory_of(name: str):
+    """The factory registered as ``name`` (built-ins and plugins loaded first), or None."""
+    _ensure_builtin()
+    return _REGISTRY.get(name)
 
 
 def create(name: str, **kwargs):
@@ -119,7 +131,7 @@ def read_artifact_meta(path: str | Path) -> tuple[Path, dict]:
     ``feature_spec_id`` (the spec was edited but the id was not: the id the
     loader checks would not describe the features the model was trained on).
     """
-    from neuroloop_nodes.decoders.mlp import ArtifactError
+    from neuroloop_nodes.decoders.artifact import ArtifactError
 
     meta_path, _ = artifact_paths(path)
     try:
@@ -156,7 +168,7 @@ def load_artifact(path: str | Path, feature_spec=None):
     or this build's spec.
     """
     _ensure_builtin()
-    from neuroloop_nodes.decoders.mlp import ArtifactError
+    from neuroloop_nodes.decoders.artifact import ArtifactError
 
     meta_path, model_path = artifact_paths(path)
     _, meta = read_artifact_meta(path)
@@ -171,72 +183,6 @@ def load_artifact(path: str | Path, feature_spec=None):
         raise ArtifactError(f"{model_path}: cannot load the decoder model ({type(exc).__name__}: {exc}); "
                             f"the file ({model_path.stat().st_size if model_path.exists() else 0} bytes) is "
                             "truncated or corrupt: copy the artifact again or retrain") from exc
-
-
-def build(name: str, granularity: str, artifact: str = "", params: dict | None = None, train_dataset: str = "",
-          train_task: str = "passive", train_exclude: str = "", log=lambda text: None):
-    """A decoder from the decoder node's parameters; ConfigError names the parameter at fault.
-
-    - ``artifact`` given: loaded (its recorded decoder name must be ``name``);
-    - else the factory registered as ``name`` is called as ``factory(granularity=..., **params)``;
-      if the decoder ``requires_artifact`` (it must be trained), it is trained on
-      ``train_dataset``'s windows of ``train_task`` except the participants in ``train_exclude``,
-      or refused naming 'artifact' and 'train_dataset'.
-    """
-    from neuroloop_nodes.configbase import ConfigError
-
-    _ensure_builtin()
-    if name not in _REGISTRY:
-        raise ConfigError(f"parameter 'decoder': unknown decoder {name!r}; registered: {', '.join(sorted(_REGISTRY))} "
-                          f"(a plugin registers through the {ENTRY_POINT_GROUP!r} entry-point group)")
-    if artifact:
-        try:
-            _, meta = read_artifact_meta(artifact)
-            if meta.get("decoder") not in (None, name):
-                raise ConfigError(f"parameter 'artifact': {artifact} holds a {meta.get('decoder')!r} decoder, "
-                                  f"but parameter 'decoder' is {name!r}")
-            return load_artifact(artifact)
-        except (FileNotFoundError, KeyError, ValueError) as exc:
-            if isinstance(exc, ConfigError):
-                raise
-            raise ConfigError(f"parameter 'artifact': {exc}") from None
-    factory = _REGISTRY[name]
-    kwargs = dict(params or {})
-    if hasattr(factory, "train_from_dataset"):  # fitted from a dataset's sessions, not from (X, y)
-        if not train_dataset:
-            raise ConfigError(f"parameter 'artifact' is empty, and decoder {name!r} must be trained: give "
-                              f"its artifact (for per_participant the bundle ./nl up's prepare step made, "
-                              f"data/decoders/*_per_participant) or parameter 'train_dataset'")
-        log(f"training decoder {name!r} ({granularity}, {kwargs}) on {train_dataset} ({train_task})")
-        return factory.train_from_dataset(train_dataset, train_task, granularity, kwargs)
-    if kwargs and hasattr(factory, "config_class"):  # built-ins take their settings as one typed config
-        try:
-            kwargs = {"config": factory.config_class.from_dict(kwargs, where="decoder_params")}
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"parameter 'decoder_params': {exc}") from None
-    if getattr(factory, "requires_artifact", False) and not train_dataset:
-        raise ConfigError(f"parameter 'artifact' is empty, and decoder {name!r} must be trained: give a trained "
-                          f"artifact (./nl decoders train ...) or parameter 'train_dataset' (a dataset to train "
-                          f"it on at start)")
-    try:
-        dec = factory(granularity=granularity, **kwargs)
-    except TypeError as exc:
-        raise ConfigError(f"parameter 'decoder_params': decoder {name!r} cannot be made with "
-                          f"{sorted((params or {}))}: {exc}") from None
-    if not isinstance(dec, Decoder):
-        raise ConfigError(f"parameter 'decoder': {name!r} made a {type(dec).__name__}, which lacks the Decoder "
-                          f"protocol (name, granularity, decode, decode_batch; decoders/registry.py)")
-    if getattr(factory, "requires_artifact", False):
-        from neuroloop_nodes.loop.prepare import train_decoder_without
-
-        held = {p.strip().zfill(3) for p in train_exclude.split(",") if p.strip()}
-        log(f"training decoder {name!r} ({granularity}) on {train_dataset} ({train_task}), without {sorted(held)}")
-        try:
-            dec = train_decoder_without(train_dataset, train_task, granularity, held, decoder=name,
-                                        decoder_params=kwargs)
-        except (FileNotFoundError, ValueError) as exc:
-            raise ConfigError(f"parameter 'train_dataset': {exc}") from None
-    return dec
 
 
 def parse_decoder_params(text: str) -> dict:

@@ -132,7 +132,7 @@ def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | N
 
 def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
     """The in-process Trainer, also writing the trial's rows as Parquet (with provenance) at every evaluation."""
-    from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.loop.trainer import Trainer
     from neuroloop_nodes.loop.session import Callback
 
     class ParquetResults(Callback):

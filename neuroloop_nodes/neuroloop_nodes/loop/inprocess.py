@@ -95,8 +95,8 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
 
 
 def main(argv: list[str] | None = None) -> int:
-    from neuroloop_nodes.agent.cli import build_config
-    from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.loop.train_cli import build_config
+    from neuroloop_nodes.loop.trainer import Trainer
     from neuroloop_nodes.configbase import ConfigError
     from neuroloop_nodes.data.demonstrations import load_demonstrations as load_recorded
     from neuroloop_nodes.data.loader import load_dataset

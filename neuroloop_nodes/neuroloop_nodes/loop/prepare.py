@@ -20,53 +20,9 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import yaml
 
-
-def train_decoder_without(dataset: str | Path, task: str, granularity: str, held_out: set[str],
-                          out: str | Path | None = None, log: bool = False, decoder: str = "mlp",
-                          decoder_params: dict | None = None):
-    """Train a registered decoder on every participant of ``task`` except ``held_out``.
-
-    The live decoder then meets the replayed participants as new people, as
-    the offline cross-fitting does (decoders/crossfit.py). With ``out``, saves it and returns the
-    artifact's path; without, returns the decoder.
-    """
-    from neuroloop_nodes.data.loader import load_dataset
-    from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.registry import create
-
-    ws = dataset_windows(load_dataset(dataset, task), stride=5)
-    mask = ~np.isin(ws.participant.astype(str), sorted(held_out))
-    if not mask.any():
-        raise ValueError(f"no participants left to train the decoder on (holding out {sorted(held_out)})")
-    if log:
-        print(f"[prepare] training the {granularity} decoder on {sorted(set(ws.participant[mask]))} "
-              f"(held out: {sorted(held_out) or 'none'})", file=sys.stderr, flush=True)
-    d = create(decoder, granularity=granularity, **(decoder_params or {}))
-    d.fit(ws.features[mask], ws.labels[granularity][mask], groups=ws.participant[mask])
-    d.trained_on = sorted(set(ws.participant[mask].tolist()))
-    if out is None:
-        return d
-    return d.save(out, extra={"dataset": str(dataset), "task": task, "held_out": sorted(held_out)}).with_suffix("")
-
-
-def train_per_participant(dataset: str | Path, task: str, granularity: str, fitting: str, out: str | Path,
-                          calibration_fraction: float = 0.3, seed: int = 0, log: bool = False,
-                          member_decoder: str = "mlp") -> Path:
-    """Fit and save a per-participant decoder bundle (decoders/per_participant.py); returns its base path."""
-    from neuroloop_nodes.data.loader import load_dataset
-    from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
-
-    ws = dataset_windows(load_dataset(dataset, task), stride=5)
-    if log:
-        print(f"[prepare] training one {granularity} {member_decoder} decoder per participant ({fitting}) on "
-              f"{len(set(ws.participant))} participants; 2-3 minutes on a quiet 2-core machine, once", file=sys.stderr, flush=True)
-    d = PerParticipantDecoder.fit_bundle(ws, granularity, fitting, member_decoder,
-                                         calibration_fraction=calibration_fraction, seed=seed, progress=log)
-    return d.save(out, extra={"dataset": str(dataset), "task": task}).with_suffix("")
+from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 
 
 def merge_params(base: dict, overlay: dict) -> dict:

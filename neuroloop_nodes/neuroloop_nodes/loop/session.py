@@ -1,6 +1,6 @@
 """One training run of the learner core: the rules both loops follow, written once.
 
-The in-process trainer (``agent/trainer.py``) and the learner node
+The in-process trainer (``loop/trainer.py``) and the learner node
 (``nodes/learner_node.py``) are drivers: they collect episodes (rollouts in
 an env, or messages from the sim) and evaluations (in an own env, or the
 sim's service) and hand them to a :class:`Session`, which decides what

@@ -1,7 +1,7 @@
 """Decoder node: FnirsWindow -> NeuralFeedback (class + confidence per window).
 
 The decoder is made from its registry name plus parameters
-(``decoders.registry.build``): ``decoder`` (a built-in, ``mlp`` / ``lda``, or a plugin
+(``decoders.factory.build``): ``decoder`` (a built-in, ``mlp`` / ``lda``, or a plugin
 from the ``neuroloop.decoders`` entry-point group), ``decoder_params`` (keyword arguments, "k=v,..." or
 YAML/JSON), and ``artifact`` when its trained state comes from a file. Decoders that must be
 trained (the built-ins) need an artifact or ``train_dataset`` (trained at start on it, without
@@ -63,12 +63,12 @@ class DecoderNode(Node):
     def __init__(self) -> None:
         super().__init__("decoder")
         self.config = c = declare_config(self, DecoderNodeConfig)
-        from neuroloop_nodes.decoders import registry
+        from neuroloop_nodes.decoders import factory
         from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 
         self._flip, self._perturb = flip_labels, perturb_errors
         params = parse_decoder_params(c.decoder_params)
-        self.decoder = registry.build(c.decoder, c.granularity, c.artifact, params, c.train_dataset, c.train_task,
+        self.decoder = factory.build(c.decoder, c.granularity, c.artifact, params, c.train_dataset, c.train_task,
                                       c.train_exclude, log=self.get_logger().info)
         from neuroloop_nodes.types import Granularity
 

@@ -1,4 +1,4 @@
-"""Command line for the learner: ``python -m neuroloop_nodes.agent.cli`` (console script ``neuroloop-learn``).
+"""Command line for the learner: ``python -m neuroloop_nodes.loop.train_cli`` (console script ``neuroloop-learn``).
 
   train      train in-process (progress bar, results.csv, checkpoint.pt)
              --config FILE (YAML, LearnerConfig keys) --set key=value ...
@@ -54,7 +54,7 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 
 def _train(args) -> int:
-    from neuroloop_nodes.agent.trainer import Trainer
+    from neuroloop_nodes.loop.trainer import Trainer
 
     out = Path(args.out)
     if args.resume and not args.config and (out / "config.yaml").is_file():
