@@ -139,7 +139,8 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
         return -(np.linalg.norm(ag - g, axis=-1) > 0.05).astype(np.float32)
 
     rng = np.random.default_rng(0)
-    buf = HerReplayBuffer(capacity, 50, 25, 3, 4, reward, prioritized=True)
+    buf = HerReplayBuffer(capacity, 50, 25, 3, 4, reward, prioritized=True, keep_demonstrations=False,
+                          q_bonus_on_relabelled=False)
     t0 = time.perf_counter()
     ep = Episode(obs=rng.normal(size=(51, 25)).astype(np.float32), achieved_goal=rng.normal(size=(51, 3)).astype(np.float32),
                  desired_goal=np.zeros(3, np.float32), actions=rng.uniform(-1, 1, (50, 4)).astype(np.float32),

@@ -9,22 +9,22 @@ MU_Q = (1.0, -0.1, -1.0)
 
 
 def test_ternary_bonus_hand_computed():
-    b, m = A.classifier_bonus(np.array([0, 1, 2, -1]), np.array([0.5, 1.0, 0.8, 0.9]), MU_Q, "ternary")
+    b, m = A.classifier_bonus(np.array([0, 1, 2, -1]), np.array([0.5, 1.0, 0.8, 0.9]), MU_Q, "ternary", "last")
     np.testing.assert_allclose(b, [0.5, -0.1, -0.8, 0.0], rtol=1e-6)
     assert m.tolist() == [True, True, True, False]
 
 
 def test_binary_uses_first_and_last_entry():
-    b, m = A.classifier_bonus(np.array([0, 1]), np.array([1.0, 0.5]), MU_Q, "binary")
+    b, m = A.classifier_bonus(np.array([0, 1]), np.array([1.0, 0.5]), MU_Q, "binary", "last")
     np.testing.assert_allclose(b, [1.0, -0.5])
     with pytest.raises(ValueError, match="binary labels"):
-        A.classifier_bonus(np.array([2]), np.array([1.0]), MU_Q, "binary")
+        A.classifier_bonus(np.array([2]), np.array([1.0]), MU_Q, "binary", "last")
 
 
 def test_regressor_confidence_and_bonus():
     e = np.array([0.0, 0.25, 0.5, 1.0, np.nan])
     np.testing.assert_allclose(A.regressor_confidence(e[:4]), [1.0, 0.5, 0.0, 1.0])
-    b, m = A.regressor_bonus(e, MU_Q)
+    b, m = A.regressor_bonus(e, MU_Q, "interp")
     # e=0.25 interpolates mu halfway between 1.0 and -0.1 -> 0.45, times c=0.5
     np.testing.assert_allclose(b, [1.0, 0.225, 0.0, -1.0, 0.0], rtol=1e-6)
     assert m.tolist() == [True, True, True, True, False]

@@ -280,7 +280,7 @@ def test_injection_decided_by_last_evaluation_after_resume(tmp_path):
         augmentation=dict(condition="baseline"), eval=dict(every_steps=1000, n_episodes=1)))
     demos = [_demo(), _demo()]
     tr = Trainer(cfg, tmp_path / "r", demos=demos, progress=False)
-    tr.evaluate(time.perf_counter())
+    tr.evaluate()
     tr.save_checkpoint()
     tr = Trainer(cfg, tmp_path / "r", demos=demos, progress=False)
     tr.resume()

@@ -105,8 +105,9 @@ BINARY_MAPPINGS = ("last", "index")
 CONTINUOUS_MAPPINGS = ("interp", "reference")
 
 
-def mu_index(labels: np.ndarray, granularity: Granularity | str, n_mu: int, binary_mapping: str = "last") -> np.ndarray:
-    """Map class labels to indices of a mu array of length n_mu; -1 stays -1."""
+def mu_index(labels: np.ndarray, granularity: Granularity | str, n_mu: int, binary_mapping: str) -> np.ndarray:
+    """Map class labels to indices of a mu array of length n_mu; -1 stays -1. ``binary_mapping``:
+    ``AugmentationConfig.binary_mapping`` (no default here, so none can differ from the config's)."""
     g = Granularity(granularity)
     labels = np.asarray(labels, dtype=np.int64)
     if g is Granularity.BINARY:
@@ -133,7 +134,7 @@ def regressor_confidence(error_estimate: np.ndarray) -> np.ndarray:
 
 
 def classifier_bonus(predicted_class: np.ndarray, confidence: np.ndarray, mu, granularity,
-                     binary_mapping: str = "last") -> tuple[np.ndarray, np.ndarray]:
+                     binary_mapping: str) -> tuple[np.ndarray, np.ndarray]:
     """(bonus, mask): bonus = confidence * mu[y]; mask = y != -1."""
     mu = np.asarray(mu, dtype=np.float64)
     idx = mu_index(predicted_class, granularity, len(mu), binary_mapping)
@@ -143,7 +144,7 @@ def classifier_bonus(predicted_class: np.ndarray, confidence: np.ndarray, mu, gr
     return bonus.astype(np.float32), mask
 
 
-def regressor_bonus(error_estimate: np.ndarray, mu, mapping: str = "interp") -> tuple[np.ndarray, np.ndarray]:
+def regressor_bonus(error_estimate: np.ndarray, mu, mapping: str) -> tuple[np.ndarray, np.ndarray]:
     """(bonus, mask) for a continuous error estimate; NaN marks no signal.
 
     "interp": |2e - 1| * interp(e, mu); "reference": (1 - 2e) * mu[0].
@@ -162,8 +163,7 @@ def regressor_bonus(error_estimate: np.ndarray, mu, mapping: str = "interp") -> 
     return bonus.astype(np.float32), mask
 
 
-def neural_bonus(feedback: Feedback, mu, binary_mapping: str = "last",
-                 continuous_mapping: str = "interp") -> tuple[np.ndarray, np.ndarray]:
+def neural_bonus(feedback: Feedback, mu, binary_mapping: str, continuous_mapping: str) -> tuple[np.ndarray, np.ndarray]:
     """Per-step (bonus, mask) of one episode's feedback for one mu array."""
     g = Granularity(feedback.granularity)
     if g is Granularity.CONTINUOUS:

@@ -7,8 +7,9 @@ One gradient step (``DDPG.update``):
   y  = clip(y, -1/(1-gamma), 0)                      (ddpg.clip_target)
   y  = augment_q_target(y, q_bonus, q_mask, beta_q)  (Q-augmentation, after
        the clip so a bonus on an optimal step can lift the target above 0;
-       q_mask excludes relabelled goals unless augmentation.q_bonus_on_relabelled,
-       the default. augmentation.q_bonus_in_clip: the
+       q_mask covers every sample of a signal-carrying step, hindsight-relabelled
+       goals included, with augmentation.q_bonus_on_relabelled (the default), and
+       only the kept goals without it. augmentation.q_bonus_in_clip: the
        bonus is added before the clip instead, as the reference does)
   L_critic = mean(w * (Q(x, u) - y)^2)               (w: PER IS weights)
   L_actor  = -mean(Q(x, pi(x))) + action_l2 * mean((pi(x)/max_action)^2)

@@ -286,8 +286,9 @@ class HerReplayBuffer:
         beta_priority: float = 1.0,
         beta_reward: float = 1.0,
         priority_mode: str = "td",
-        keep_demonstrations: bool = False,
-        q_bonus_on_relabelled: bool = False,
+        *,
+        keep_demonstrations: bool,  # replay.keep_demonstrations and augmentation.q_bonus_on_relabelled:
+        q_bonus_on_relabelled: bool,  # no defaults here, so none can differ from the config's
     ) -> None:
         if priority_mode not in ("td", "episode_static"):
             raise ValueError(f"priority_mode must be 'td' or 'episode_static', got {priority_mode!r}")

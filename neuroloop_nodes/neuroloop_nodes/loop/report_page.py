@@ -296,6 +296,9 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
     import pandas as pd
 
     from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
+    from neuroloop_nodes.agent.config import AugmentationConfig
+
+    AUG_DEFAULTS = AugmentationConfig()  # what the run used where its config.yaml omits a key
 
     path = data.run_dir / "feedback_applied.csv"
     aug = data.config.get("augmentation", {})
@@ -312,13 +315,15 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
     fig, axes = plt.subplots(1, len(quantities), figsize=(3.6 * len(quantities), 3.0), squeeze=False)
     lines = []
     for ax, q in zip(axes[0], quantities):
-        mu, beta = aug.get(f"mu_{q}", [1.0, -0.1, -1.0]), float(aug.get(f"beta_{q}", 1.0))
+        mu = aug.get(f"mu_{q}", getattr(AUG_DEFAULTS, f"mu_{q}"))
+        beta = float(aug.get(f"beta_{q}", getattr(AUG_DEFAULTS, f"beta_{q}")))
         for src, part in df.groupby("source"):
             if data.granularity == "continuous":
-                b, mask = regressor_bonus(part["error_estimate"].to_numpy(float), mu, aug.get("continuous_mapping", "reference"))
+                b, mask = regressor_bonus(part["error_estimate"].to_numpy(float), mu,
+                                          aug.get("continuous_mapping", AUG_DEFAULTS.continuous_mapping))
             else:
                 b, mask = classifier_bonus(part["predicted_class"].to_numpy(int), part["confidence"].to_numpy(float), mu,
-                                           data.granularity, aug.get("binary_mapping", "index"))
+                                           data.granularity, aug.get("binary_mapping", AUG_DEFAULTS.binary_mapping))
             b = b[mask] * beta
             # each source as a share of its own transitions: the few demonstrations stay visible
             ax.hist(b, bins=40, alpha=0.6, weights=np.full(len(b), 1.0 / max(len(b), 1)), label=f"{src} ({len(b)})")

@@ -122,8 +122,8 @@ class Trainer:
                                               self.cfg.seed)
         return self._demos
 
-    def evaluate(self, t_start: float | None = None) -> dict:
-        """Evaluate now in the evaluation env and record the row (``t_start`` is not used any more)."""
+    def evaluate(self) -> dict:
+        """Evaluate now in the evaluation env and record the row."""
         return self.session.evaluate(self.eval_env)
 
     def _rollout(self, policy):
