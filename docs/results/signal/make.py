@@ -77,6 +77,11 @@ def method_of(cfg: dict) -> str:
         m = c
     if a.get("confidence_gate", 0.0) > 0:
         m += f" gate={a['confidence_gate']:g}"
+    if a.get("bc_decay_steps", 0):
+        m += f" decay={a['bc_decay_steps']}"
+    g = cfg.get("demos", {}).get("granularity", "binary")
+    if g != "binary":  # the labels' granularity: continuous = the per-step action error
+        m += f" {g}"
     return m
 
 

@@ -31,7 +31,7 @@ __all__ = [
     "DemoConfig",
     "EvalConfig",
     "LearnerConfig",
-    "CONDITIONS",
+    "AUGMENTATION_CONDITIONS",
     "LABEL_SOURCES",
     "SCHEDULE_PRESETS",
     "PROFILES",
@@ -40,7 +40,7 @@ __all__ = [
 # Augmentation conditions. "none" = pure online (no demonstrations injected);
 # "baseline" = demonstrations injected without neural signal; "bc" = the neural
 # signal weights a (Q-filtered) behaviour-cloning term on the demonstrations.
-CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all", "bc")
+AUGMENTATION_CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all", "bc")
 # Where the labels come from (controls): the decoder's output, the ground truth,
 # the decoded labels shuffled across steps, inverted, or a constant bonus with
 # the same mean as the decoded one.
@@ -260,7 +260,7 @@ class AugmentationConfig(ConfigSection):
     online_centre: bool = False  # centre the online feedback's bonus (also when 'centre' is off)
 
     def validate(self) -> None:
-        _choice("augmentation.condition", self.condition, CONDITIONS)
+        _choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
         _choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
         _choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
         _choice("augmentation.labels", self.labels, LABEL_SOURCES)

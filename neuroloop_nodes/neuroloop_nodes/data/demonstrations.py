@@ -20,7 +20,7 @@ import numpy as np
 from neuroloop_nodes.data.alignment import episode_id
 from neuroloop_nodes.data.labels import Stamping, calibrate_threshold, episode_labels, normalise_continuous
 from neuroloop_nodes.data.errors import DataFormatError
-from neuroloop_nodes.data.loader import CONDITIONS, index_files, pick_file, resolve_root
+from neuroloop_nodes.data.loader import SESSION_CONDITIONS, index_files, pick_file, resolve_root
 from neuroloop_nodes.data.taskdata import TaskData, read_taskdata
 from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.types import Episode, InteractionTask
@@ -30,7 +30,7 @@ def read_task_sessions(dataset_dir, task=InteractionTask.POOLED, participants=No
     """[(pid, cond, TaskData)] for the valid TaskData files; plus [(what, why)] skipped."""
     root = resolve_root(dataset_dir)
     task = InteractionTask(task)
-    conds = [c for c, t in CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
+    conds = [c for c, t in SESSION_CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
     want = None if participants is None else {str(p).zfill(3) for p in participants}
     out, skipped = [], []
     for key, files in sorted(index_files(root).items()):

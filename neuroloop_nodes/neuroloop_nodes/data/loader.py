@@ -37,7 +37,7 @@ from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.data.features import CHANNELS, DEFAULT_SPEC
 from neuroloop_nodes.types import InteractionTask
 
-CONDITIONS = {"RW": InteractionTask.PASSIVE, "RP": InteractionTask.ACTIVE}
+SESSION_CONDITIONS = {"RW": InteractionTask.PASSIVE, "RP": InteractionTask.ACTIVE}  # a recording's condition, not the augmentation's
 LABEL_COLUMNS = {"continuous": "continuous_optimal", "binary": "binary_optimal", "ternary": "discrete_optimal"}
 SYNTHETIC_MARKER = "SYNTHETIC_DATASET.json"
 
@@ -118,7 +118,7 @@ class Session:
 
     @property
     def task(self) -> InteractionTask:
-        return CONDITIONS[self.condition]
+        return SESSION_CONDITIONS[self.condition]
 
     @property
     def key(self) -> str:
@@ -406,7 +406,7 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
     """
     root = resolve_root(dataset_dir)
     task = InteractionTask(task)
-    conds = [c for c, t in CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
+    conds = [c for c, t in SESSION_CONDITIONS.items() if task is InteractionTask.POOLED or t is task]
     want = None if participants is None else {str(p).zfill(3) for p in participants}
     sessions, skipped, notes = [], [], []
     index = index_files(root, unmatched=skipped)
@@ -414,10 +414,10 @@ def load_dataset(dataset_dir: str | Path, task: InteractionTask | str = Interact
         pid, cond = key.split("_")
         if want is not None and pid not in want:
             continue
-        if cond not in CONDITIONS:
+        if cond not in SESSION_CONDITIONS:
             names = ", ".join(p.name for ps in index[key].values() for p in ps)
             skipped.append((key, f"condition {cond} is not a robot-domain condition "
-                                 f"({', '.join(CONDITIONS)}); files: {names}"))
+                                 f"({', '.join(SESSION_CONDITIONS)}); files: {names}"))
             continue
         if cond not in conds:
             continue
