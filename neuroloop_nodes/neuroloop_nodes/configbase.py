@@ -27,6 +27,29 @@ class ConfigError(ValueError):
     """A configuration value or key is invalid; the message names it."""
 
 
+# The validators every config (the learner's sections, the nodes') uses, so errors read the same.
+def check_range(name: str, value: float, lo: float | None = None, hi: float | None = None,
+                lo_open: bool = False, hi_open: bool = False) -> None:
+    """ConfigError naming parameter ``name`` unless lo <= value <= hi (open ends with lo_open / hi_open)."""
+    ok = True
+    if lo is not None:
+        ok &= value > lo if lo_open else value >= lo
+    if hi is not None:
+        ok &= value < hi if hi_open else value <= hi
+    if not ok:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        lo_s = "-inf" if lo is None else f"{lo:g}"
+        hi_s = "inf" if hi is None else f"{hi:g}"
+        raise ConfigError(f"parameter '{name}' must be in {left}{lo_s}, {hi_s}{right}, got {value!r}")
+
+
+def check_choice(name: str, value: str, options: tuple[str, ...]) -> None:
+    """ConfigError naming parameter ``name`` unless value is one of ``options``."""
+    if value not in options:
+        raise ConfigError(f"parameter '{name}' must be one of {list(options)}, got {value!r}")
+
+
 @dataclasses.dataclass
 class ConfigSection:
     """Base for config dataclasses. Subclasses override ``validate``."""

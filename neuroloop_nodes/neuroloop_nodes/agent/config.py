@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 
 __all__ = [
     "ConfigError",
@@ -45,26 +45,6 @@ AUGMENTATION_CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_au
 # the decoded labels shuffled across steps, inverted, or a constant bonus with
 # the same mean as the decoded one.
 LABEL_SOURCES = ("decoded", "oracle", "shuffled", "inverted", "constant")
-
-
-def _range(name: str, value: float, lo: float | None = None, hi: float | None = None,
-           lo_open: bool = False, hi_open: bool = False) -> None:
-    ok = True
-    if lo is not None:
-        ok &= value > lo if lo_open else value >= lo
-    if hi is not None:
-        ok &= value < hi if hi_open else value <= hi
-    if not ok:
-        left = "(" if lo_open else "["
-        right = ")" if hi_open else "]"
-        lo_s = "-inf" if lo is None else f"{lo:g}"
-        hi_s = "inf" if hi is None else f"{hi:g}"
-        raise ConfigError(f"parameter '{name}' must be in {left}{lo_s}, {hi_s}{right}, got {value!r}")
-
-
-def _choice(name: str, value: str, options: tuple[str, ...]) -> None:
-    if value not in options:
-        raise ConfigError(f"parameter '{name}' must be one of {list(options)}, got {value!r}")
 
 
 @dataclass
@@ -92,17 +72,17 @@ class DDPGConfig(ConfigSection):
             sizes = getattr(self, name)
             if len(sizes) < 1 or any((not isinstance(s, int)) or s < 1 or s > 65536 for s in sizes):
                 raise ConfigError(f"parameter 'ddpg.{name}' must be a non-empty list of layer sizes in [1, 65536], got {list(sizes)}")
-        _range("ddpg.actor_lr", self.actor_lr, 0.0, 1.0, lo_open=True)
-        _range("ddpg.critic_lr", self.critic_lr, 0.0, 1.0, lo_open=True)
-        _range("ddpg.gamma", self.gamma, 0.0, 1.0, hi_open=True)
-        _range("ddpg.polyak", self.polyak, 0.0, 1.0)
-        _range("ddpg.batch_size", self.batch_size, 1, 65536)
-        _range("ddpg.action_l2", self.action_l2, 0.0)
-        _range("ddpg.noise_eps", self.noise_eps, 0.0, 10.0)
-        _range("ddpg.random_eps", self.random_eps, 0.0, 1.0)
-        _range("ddpg.clip_obs", self.clip_obs, 0.0, lo_open=True)
-        _range("ddpg.norm_eps", self.norm_eps, 0.0, lo_open=True)
-        _choice("ddpg.precision", self.precision, ("fp32", "bf16", "auto"))
+        check_range("ddpg.actor_lr", self.actor_lr, 0.0, 1.0, lo_open=True)
+        check_range("ddpg.critic_lr", self.critic_lr, 0.0, 1.0, lo_open=True)
+        check_range("ddpg.gamma", self.gamma, 0.0, 1.0, hi_open=True)
+        check_range("ddpg.polyak", self.polyak, 0.0, 1.0)
+        check_range("ddpg.batch_size", self.batch_size, 1, 65536)
+        check_range("ddpg.action_l2", self.action_l2, 0.0)
+        check_range("ddpg.noise_eps", self.noise_eps, 0.0, 10.0)
+        check_range("ddpg.random_eps", self.random_eps, 0.0, 1.0)
+        check_range("ddpg.clip_obs", self.clip_obs, 0.0, lo_open=True)
+        check_range("ddpg.norm_eps", self.norm_eps, 0.0, lo_open=True)
+        check_choice("ddpg.precision", self.precision, ("fp32", "bf16", "auto"))
 
 
 SCHEDULE_PRESETS = {
@@ -144,11 +124,11 @@ class ScheduleConfig(ConfigSection):
     updates_during_injection: bool = True
 
     def validate(self) -> None:
-        _choice("schedule.unit", self.unit, ("episodes", "steps"))
-        _range("schedule.every", self.every, 1)
-        _range("schedule.gradient_steps", self.gradient_steps, 0)
-        _range("schedule.warmup_transitions", self.warmup_transitions, 0)
-        _range("schedule.collectors", self.collectors, 1, 64)
+        check_choice("schedule.unit", self.unit, ("episodes", "steps"))
+        check_range("schedule.every", self.every, 1)
+        check_range("schedule.gradient_steps", self.gradient_steps, 0)
+        check_range("schedule.warmup_transitions", self.warmup_transitions, 0)
+        check_range("schedule.collectors", self.collectors, 1, 64)
         if self.collectors > 1 and not self.overlap:
             raise ConfigError(f"parameter 'schedule.collectors' is {self.collectors} but 'schedule.overlap' is false: "
                               "parallel collectors fill a pipelined cycle; set schedule.overlap: true or collectors: 1")
@@ -188,14 +168,14 @@ class ReplayConfig(ConfigSection):
     keep_demonstrations: bool = True
 
     def validate(self) -> None:
-        _choice("replay.priority_mode", self.priority_mode, ("td", "episode_static"))
-        _range("replay.capacity", self.capacity, 1, 100_000_000)
-        _range("replay.her_k", self.her_k, 0, 64)
-        _range("replay.alpha", self.alpha, 0.0, 1.0)
-        _range("replay.beta0", self.beta0, 0.0, 1.0)
-        _range("replay.beta_anneal_updates", self.beta_anneal_updates, 1)
-        _range("replay.priority_eps", self.priority_eps, 0.0, lo_open=True)
-        _range("replay.priority_floor", self.priority_floor, 0.0, lo_open=True)
+        check_choice("replay.priority_mode", self.priority_mode, ("td", "episode_static"))
+        check_range("replay.capacity", self.capacity, 1, 100_000_000)
+        check_range("replay.her_k", self.her_k, 0, 64)
+        check_range("replay.alpha", self.alpha, 0.0, 1.0)
+        check_range("replay.beta0", self.beta0, 0.0, 1.0)
+        check_range("replay.beta_anneal_updates", self.beta_anneal_updates, 1)
+        check_range("replay.priority_eps", self.priority_eps, 0.0, lo_open=True)
+        check_range("replay.priority_floor", self.priority_floor, 0.0, lo_open=True)
 
     @property
     def future_p(self) -> float:
@@ -260,12 +240,12 @@ class AugmentationConfig(ConfigSection):
     online_centre: bool = False  # centre the online feedback's bonus (also when 'centre' is off)
 
     def validate(self) -> None:
-        _choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
-        _choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
-        _choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
-        _choice("augmentation.labels", self.labels, LABEL_SOURCES)
+        check_choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
+        check_choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
+        check_choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
+        check_choice("augmentation.labels", self.labels, LABEL_SOURCES)
         if self.online_labels:
-            _choice("augmentation.online_labels", self.online_labels, LABEL_SOURCES)
+            check_choice("augmentation.online_labels", self.online_labels, LABEL_SOURCES)
         for name in ("mu_reward", "mu_priority", "mu_q", "mu_bc"):
             mu = getattr(self, name)
             if len(mu) < 2:
@@ -273,12 +253,12 @@ class AugmentationConfig(ConfigSection):
             for v in mu:
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
                     raise ConfigError(f"parameter 'augmentation.{name}' must hold numbers, got {list(mu)}")
-                _range(f"augmentation.{name}", float(v), -100.0, 100.0)
+                check_range(f"augmentation.{name}", float(v), -100.0, 100.0)
         for name in ("beta_reward", "beta_priority", "beta_q", "beta_bc"):
-            _range(f"augmentation.{name}", getattr(self, name), 0.0, 100.0, lo_open=True)
+            check_range(f"augmentation.{name}", getattr(self, name), 0.0, 100.0, lo_open=True)
         if any(float(v) < 0 for v in self.mu_bc):
             raise ConfigError(f"parameter 'augmentation.mu_bc' must hold weights >= 0 (a cloning weight), got {list(self.mu_bc)}")
-        _range("augmentation.confidence_gate", self.confidence_gate, 0.0, 1.0)
+        check_range("augmentation.confidence_gate", self.confidence_gate, 0.0, 1.0)
         if isinstance(self.bc_decay_steps, bool) or not isinstance(self.bc_decay_steps, int) or self.bc_decay_steps < 0:
             raise ConfigError(f"parameter 'augmentation.bc_decay_steps' must be an integer >= 0 (online env steps; "
                               f"0 = no decay), got {self.bc_decay_steps!r}")
@@ -337,15 +317,15 @@ class DemoConfig(ConfigSection):
     decoder: str = "mlp"
 
     def validate(self) -> None:
-        _choice("demos.source", self.source, ("dataset", "expert", "none"))
-        _choice("demos.task", self.task, ("passive", "active", "pooled"))
-        _choice("demos.granularity", self.granularity, ("binary", "ternary", "continuous"))
-        _range("demos.noise_tau", self.noise_tau, 0.0, 1.0)
-        _choice("demos.fitting", self.fitting, ("in_sample", "crossfit", "calibrated"))
-        _choice("demos.normaliser", self.normaliser, ("none", "session_causal"))
-        _choice("demos.decoder", self.decoder, ("mlp", "lda"))
-        _range("demos.n_expert_episodes", self.n_expert_episodes, 1, 1_000_000)
-        _range("demos.finetune_threshold", self.finetune_threshold, 0.0, 1.0)
+        check_choice("demos.source", self.source, ("dataset", "expert", "none"))
+        check_choice("demos.task", self.task, ("passive", "active", "pooled"))
+        check_choice("demos.granularity", self.granularity, ("binary", "ternary", "continuous"))
+        check_range("demos.noise_tau", self.noise_tau, 0.0, 1.0)
+        check_choice("demos.fitting", self.fitting, ("in_sample", "crossfit", "calibrated"))
+        check_choice("demos.normaliser", self.normaliser, ("none", "session_causal"))
+        check_choice("demos.decoder", self.decoder, ("mlp", "lda"))
+        check_range("demos.n_expert_episodes", self.n_expert_episodes, 1, 1_000_000)
+        check_range("demos.finetune_threshold", self.finetune_threshold, 0.0, 1.0)
 
 
 @dataclass
@@ -361,10 +341,10 @@ class EvalConfig(ConfigSection):
     stop_at_success: float = 0.0
 
     def validate(self) -> None:
-        _range("eval.every_steps", self.every_steps, 1)
-        _range("eval.n_episodes", self.n_episodes, 1, 100_000)
-        _range("eval.seed", self.seed, 0, 2**31 - 1)
-        _range("eval.stop_at_success", self.stop_at_success, 0.0, 1.0)
+        check_range("eval.every_steps", self.every_steps, 1)
+        check_range("eval.n_episodes", self.n_episodes, 1, 100_000)
+        check_range("eval.seed", self.seed, 0, 2**31 - 1)
+        check_range("eval.stop_at_success", self.stop_at_success, 0.0, 1.0)
 
 
 # Where NeuroLoop deliberately differs from the reference implementation, one
@@ -466,13 +446,13 @@ class LearnerConfig(ConfigSection):
     def validate(self) -> None:
         from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 
-        _choice("profile", self.profile, tuple(PROFILES))
-        _choice("env_id", self.env_id, SUPPORTED_ENVS)
-        _range("max_episode_steps", self.max_episode_steps, 1, 100_000)
-        _range("total_steps", self.total_steps, 0)
-        _range("seed", self.seed, 0, 2**31 - 1)
-        _range("torch_threads", self.torch_threads, 0, 1024)
-        _range("checkpoint_every_steps", self.checkpoint_every_steps, 1)
+        check_choice("profile", self.profile, tuple(PROFILES))
+        check_choice("env_id", self.env_id, SUPPORTED_ENVS)
+        check_range("max_episode_steps", self.max_episode_steps, 1, 100_000)
+        check_range("total_steps", self.total_steps, 0)
+        check_range("seed", self.seed, 0, 2**31 - 1)
+        check_range("torch_threads", self.torch_threads, 0, 1024)
+        check_range("checkpoint_every_steps", self.checkpoint_every_steps, 1)
         if self.replay.capacity < self.max_episode_steps:
             raise ConfigError(
                 f"parameter 'replay.capacity' must be >= max_episode_steps ({self.max_episode_steps}), got {self.replay.capacity}")

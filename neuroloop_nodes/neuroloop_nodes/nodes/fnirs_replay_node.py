@@ -34,7 +34,7 @@ import numpy as np
 from rclpy.node import Node
 
 from neuroloop_msgs.msg import Episode, FnirsWindow, NeuralFeedback
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_episode, window_to_msg
 from neuroloop_nodes.nodes.qos import TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -75,8 +75,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     lsl_poll_period_s: float = 0.02  # source = lsl: how often to take the samples that arrived (adds at most this latency)
 
     def validate(self) -> None:
-        if self.source not in SOURCES:
-            raise ConfigError(f"parameter 'source' must be one of {list(SOURCES)}, got {self.source!r}")
+        check_choice("source", self.source, tuple(SOURCES))
         if self.source in ("xdf", "snirf") and not self.recording:
             raise ConfigError(f"parameter 'recording' is empty: source {self.source} replays that file")
         if self.source == "snirf" and not self.snirf_channel_map:
@@ -99,8 +98,7 @@ class FnirsReplayNodeConfig(ConfigSection):
         if self.source == "lsl" and self.rate_factor <= 0:
             raise ConfigError(f"parameter 'rate_factor' must be > 0 with source: lsl (the stream's pace; "
                               f"1 for a device), got {self.rate_factor}")
-        if self.participant_model not in ("recorded", "causal"):
-            raise ConfigError(f"parameter 'participant_model' must be recorded or causal, got {self.participant_model!r}")
+        check_choice("participant_model", self.participant_model, ("recorded", "causal"))
         if self.simulated_participant and self.source != "dataset":
             raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
 
