@@ -233,6 +233,9 @@ def test_the_report_page_shows_the_run(report_page):
     text = re.sub(r"<[^>]+>", " ", page)
     assert re.search(r"simulated participant: balanced accuracy \d\.\d\d", text)
     assert re.search(r"window published -&gt; feedback at the learner\s+p50 [\d.]+ ms", text)
+    # the injection phase and the online phase apart (recorded windows; the simulated participant's)
+    assert re.search(r"of which recorded windows \(injection phase\)\s+p50 [\d.]+ ms", text)
+    assert re.search(r"of which the simulated participant\S* \(online phase\)\s+p50 [\d.]+ ms", text)  # ' escaped
     assert "could not render" not in text and "no bag found" not in text
 
 

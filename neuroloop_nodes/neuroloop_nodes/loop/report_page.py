@@ -352,7 +352,7 @@ def throughput(data: RunData) -> tuple[str | None, list[tuple[str, str]]]:
                          f"{d_steps / d_wall:.0f}"))
         rows.append(("wall time at the last evaluation", f"{df['wall_s'].iloc[-1]:.0f} s"))
     lat_dec = np.array([v[4] for v in data.feedback.values()])
-    w2f, w2l = [], []
+    w2f, w2l, w2l_src = [], [], []
     for w, (log_ns, *_rest) in data.feedback.items():
         win = data.windows.get(w)
         if win is not None and win[2] > 0:
@@ -364,7 +364,8 @@ def throughput(data: RunData) -> tuple[str | None, list[tuple[str, str]]]:
             win = data.windows.get(int(w))
             if win is not None and win[2] > 0:
                 w2l.append((t_ns - win[2]) / 1e6)
-    w2f, w2l = np.array(w2f), np.array(w2l)
+                w2l_src.append(win[0])
+    w2f, w2l, w2l_src = np.array(w2f), np.array(w2l), np.array(w2l_src)
     if data.feedback:
         t = np.array([v[0] for v in data.feedback.values()])
         span = (t.max() - t.min()) / 1e9
@@ -375,7 +376,11 @@ def throughput(data: RunData) -> tuple[str | None, list[tuple[str, str]]]:
         rows.append(("online episodes recorded", f"{len(e)}" + (f" ({len(e) / span:.2f} per second)" if span > 0 else "")))
     for name, a in (("decode latency per batch (decoder)", lat_dec),
                     ("window published -> feedback recorded", w2f),
-                    ("window published -> feedback at the learner", w2l)):
+                    ("window published -> feedback at the learner", w2l),
+                    # the phases apart: recorded windows feed the injection, the participant's the online phase
+                    ("  of which recorded windows (injection phase)", w2l[w2l_src == 0] if len(w2l) else w2l),
+                    ("  of which the simulated participant's (online phase)", w2l[w2l_src == 1] if len(w2l) else w2l),
+                    ("  of which live windows (online phase)", w2l[w2l_src == 2] if len(w2l) else w2l)):
         if len(a):
             rows.append((name, f"p50 {_pct(a, 50):.1f} ms, p99 {_pct(a, 99):.1f} ms (n = {len(a)})"))
     if not data.status and not len(lat_dec):
