@@ -267,12 +267,17 @@ def test_bc_loss_clones_only_weighted_rows_the_q_filter_lets_through():
     assert d.bc_loss(x, u, pi, b).item() == pytest.approx(expect.item(), rel=1e-5, abs=1e-8)
 
 
-def test_bc_condition_adds_the_cloning_term_to_the_actor_loss_only():
+def _baseline_and_bc(beta_bc=2.0):
+    """Twin agents (same seed), one with the unfiltered cloning term, and a batch whose rows all carry weight 1."""
     cfg = DDPGConfig.from_dict(dict(actor_hidden=[4], critic_hidden=[4], gamma=0.9))
     base = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="baseline"), seed=0)
-    bc = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="bc", bc_q_filter=False, beta_bc=2.0), seed=0)
+    bc = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="bc", bc_q_filter=False, beta_bc=beta_bc), seed=0)
     b = batch([-1.0, -1.0], q_bonus=[1.0, 1.0], q_mask=[True, True])
-    x = base._input(b.obs, b.goal)
+    return cfg, base, bc, b, base._input(b.obs, b.goal)
+
+
+def test_bc_condition_adds_the_cloning_term_to_the_actor_loss_only():
+    cfg, base, bc, b, x = _baseline_and_bc()
     u = torch.as_tensor(b.action)
     expect = 2.0 * (((base.actor(x).detach() - u) / 1.0).square().sum(-1).mean()).item()
     td0, m0 = base.update(b)
@@ -287,11 +292,7 @@ def test_bc_decay_scales_the_cloning_term_down_to_nothing():
 
     from neuroloop_nodes.agent.learner import Learner
 
-    cfg = DDPGConfig.from_dict(dict(actor_hidden=[4], critic_hidden=[4], gamma=0.9))
-    base = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="baseline"), seed=0)
-    bc = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="bc", bc_q_filter=False, beta_bc=2.0), seed=0)
-    b = batch([-1.0, -1.0], q_bonus=[1.0, 1.0], q_mask=[True, True])
-    x = base._input(b.obs, b.goal)
+    cfg, base, bc, b, x = _baseline_and_bc()
     expect = 2.0 * 0.25 * (((base.actor(x).detach() - torch.as_tensor(b.action))).square().sum(-1).mean()).item()
     bc.bc_scale = 0.25
     _, m0 = base.update(b)
@@ -308,3 +309,10 @@ def test_bc_decay_scales_the_cloning_term_down_to_nothing():
     assert Learner.bc_scale.fget(fake(0, 10**6)) == 1.0
     with pytest.raises(Exception, match="bc_decay_steps"):
         AugmentationConfig(condition="bc", bc_decay_steps=-1).validate()
+
+
+def test_cpu_name_says_the_model_and_the_vector_extensions_results_depend_on():
+    info = "processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse avx2 avx512f avx512_bf16\n"
+    assert cpu.cpu_name(info) == "AMD EPYC, AVX-512 + BF16"
+    assert cpu.cpu_name("model name : Xeon\nflags : avx2 amx_tile\n") == "Xeon, AVX2 + AMX"
+    assert cpu.cpu_name("model name : Old\nflags : sse2\n") == "Old, SSE"

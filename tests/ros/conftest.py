@@ -107,6 +107,15 @@ def start_node(ros_env, tmp_path):
             p.proc.wait()
 
 
+def start_recorder(start_node, out, *params: str):
+    """A recorder writing to ``out`` that notices new topics fast (params: more -p NAME:=VALUE pairs), once ready."""
+    extra = [x for p in params for x in ("-p", p)]
+    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={out}", *extra,
+                     "-p", "discovery_period_s:=0.1", "-p", "flush_interval_s:=0.2")
+    rec.wait_for(r"ready", 30)
+    return rec
+
+
 @pytest.fixture(scope="session")
 def loop_assets(small_dataset, tmp_path_factory) -> dict[str, Path]:
     """The small SYNTHETIC dataset, a ternary decoder trained without participant 001 and a

@@ -10,6 +10,8 @@ import time
 
 from rosbags.highlevel import AnyReader
 
+from tests.ros.conftest import start_recorder
+
 PUBLISHER = r'''
 import sys, time, dataclasses
 import rclpy
@@ -37,9 +39,7 @@ rclpy.shutdown()
 def test_online_episodes_come_back_as_the_causal_participants_windows(start_node, small_v3_dataset, ros_env, tmp_path):
     root, _ = small_v3_dataset
     bag = tmp_path / "bag"
-    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={bag}", "-p", "topics:=/fnirs/windows",
-                     "-p", "discovery_period_s:=0.1", "-p", "flush_interval_s:=0.2")
-    rec.wait_for(r"ready", 30)
+    rec = start_recorder(start_node, bag, "topics:=/fnirs/windows")
     rep = start_node("fnirs_replay", "--ros-args", "-p", "source:=dataset", "-p", f"dataset_dir:={root}",
                      "-p", "participants:=001", "-p", "publish_demonstrations:=false", "-p", "rate_factor:=0.0",
                      "-p", "simulated_participant:=true", "-p", "participant_model:=causal", "-p", "participant:='001'",

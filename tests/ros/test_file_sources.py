@@ -11,6 +11,7 @@ from rosbags.highlevel import AnyReader
 
 from neuroloop_nodes.data.features import DEFAULT_SPEC, make_windows
 from neuroloop_nodes.data.loader import load_dataset
+from tests.ros.conftest import start_recorder
 from tests.sources.xdf_writer import write_xdf
 
 
@@ -24,9 +25,7 @@ def test_xdf_recording_replays_its_windows_and_markers(start_node, small_dataset
         {"name": "Task", "type": "Markers", "times": [t[0] + 10.0, t[0] + 20.0], "values": ["start", "grasp"]}])
     expected = len(make_windows(t, v, stride=1))
     bag = tmp_path / "bag"
-    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={bag}", "-p", "regex:=^/fnirs/",
-                     "-p", "discovery_period_s:=0.1", "-p", "flush_interval_s:=0.2")
-    rec.wait_for(r"ready", 30)
+    rec = start_recorder(start_node, bag, "regex:=^/fnirs/")
     rep = start_node("fnirs_replay", "--ros-args", "-p", "source:=xdf", "-p", f"recording:={tmp_path / 'lab.xdf'}",
                      "-p", "participant:=lab007", "-p", "rate_factor:=20.0", "-p", "wait_for_nodes:=recorder",
                      "-p", "wait_for_subscribers_s:=20.0")

@@ -10,14 +10,7 @@ name=$1; seed=$2; every=$3; shift 3
 out=runs/signal/$name-s$seed
 mkdir -p "$out" runs/signal/cache
 data=${DATASET:-data/synthetic}
-.venv/bin/python - > "$out/machine.txt" <<'PY'
-import platform, re
-model = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
-flags = set(next((l.split(":", 1)[1].split() for l in open("/proc/cpuinfo") if l.startswith("flags")), []))
-isa = "AVX-512" if "avx512f" in flags else ("AVX2" if "avx2" in flags else "SSE")
-extra = [n for n, f in (("BF16", "avx512_bf16"), ("AMX", "amx_tile")) if f in flags]
-print(f"{model}, {isa}{(' + ' + ' + '.join(extra)) if extra else ''}")
-PY
+PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_name; print(cpu_name())" > "$out/machine.txt"
 PYTHONPATH=neuroloop_nodes exec /usr/bin/time -f "wall_s %e user_s %U sys_s %S" -o "$out/time.txt" \
   .venv/bin/python -m neuroloop_nodes.loop.train_cli train --out "$out" --no-progress \
   --set total_steps="${TOTAL_STEPS:-1200000}" --set seed="$seed" --set torch_threads=1 \

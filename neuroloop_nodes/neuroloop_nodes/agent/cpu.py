@@ -30,6 +30,23 @@ def cpu_flags(cpuinfo: str | None = None) -> set[str] | None:
     return None
 
 
+def cpu_name(cpuinfo: str | None = None) -> str:
+    """The CPU as results name it, e.g. "AMD EPYC, AVX-512 + BF16": runs compare only within one."""
+    import platform
+
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            cpuinfo = ""
+    model = next((line.split(":", 1)[1].strip() for line in cpuinfo.splitlines() if line.startswith("model name")),
+                 platform.processor())
+    flags = cpu_flags(cpuinfo) or set()
+    isa = "AVX-512" if "avx512f" in flags else ("AVX2" if "avx2" in flags else "SSE")
+    extra = [n for n, f in (("BF16", "avx512_bf16"), ("AMX", "amx_tile")) if f in flags]
+    return f"{model}, {isa}{(' + ' + ' + '.join(extra)) if extra else ''}"
+
+
 def torch_capability() -> str:
     try:
         import torch
