@@ -22,6 +22,9 @@ fnirs_replay:
     simulated_participant: true
     participant: "001"
     participant_stride_steps: 10
+    participant_model: recorded # causal: generator v3's participant, whose modelled response depends only on
+                               # what it has seen (needs a v3 dataset: NEUROLOOP_DATASET=data/synthetic_v3 after
+                               # ./nl decoders generate data/synthetic_v3 --preset v3; docs/results/live)
     haemodynamic_delay_s: 5.0  # recording time (0.05 s of wall time at 100x)
 decoder:
   ros__parameters:
