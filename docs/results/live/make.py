@@ -7,7 +7,7 @@ evaluation), closed_loop.json (what the loop applied), time.txt (/usr/bin/time: 
 and machine.txt. Writes here:
 - runs.csv: online_feedback, seed, machine, steps_to_0.5, steps_to_0.9, wall_s_to_0.9, success_at_130k;
 - details.csv: the same runs with CPU seconds, the last evaluation, windows and their balanced accuracy;
-- paired.csv: each arm minus off, per seed and as a mean with a paired 95 % t interval;
+- paired.csv: each arm minus off, and decoded minus shuffled, per seed and as a mean with a paired 95 % t interval;
 - live.png: the learning curves.
 Steps to a level are interpolated between the two evaluations around its first crossing.
 """
@@ -72,14 +72,14 @@ def load(runs: Path) -> pd.DataFrame:
 
 def paired(df: pd.DataFrame) -> pd.DataFrame:
     out = []
-    base = df[df["online_feedback"] == "off"].set_index("seed")
-    for arm in ARMS[1:]:
+    for arm, ref in [(a, "off") for a in ARMS[1:]] + [("decoded", "shuffled")]:  # the last: the labels' information
+        base = df[df["online_feedback"] == ref].set_index("seed")
         a = df[df["online_feedback"] == arm].set_index("seed")
         seeds = sorted(set(a.index) & set(base.index))
         for col in ("steps_to_0.5", "steps_to_0.9", "cpu_s_to_0.9"):
             d = np.array([a.loc[s, col] - base.loc[s, col] for s in seeds], float)
             ok = np.isfinite(d)
-            row = {"arm": arm, "minus": "off", "quantity": col, "seeds": " ".join(str(s) for s, k in zip(seeds, ok) if k),
+            row = {"arm": arm, "minus": ref, "quantity": col, "seeds": " ".join(str(s) for s, k in zip(seeds, ok) if k),
                    "per_seed": " ".join(f"{v:+.0f}" for v in d[ok]), "mean": float(d[ok].mean()) if ok.any() else np.nan}
             if ok.sum() >= 2:
                 half = stats.t.ppf(0.975, ok.sum() - 1) * d[ok].std(ddof=1) / np.sqrt(ok.sum())
