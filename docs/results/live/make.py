@@ -103,7 +103,7 @@ def figure(runs: Path, df: pd.DataFrame, out: Path) -> None:
     ax.axhline(0.9, color="0.6", ls=":", lw=1)
     ax.set_xlabel("env steps (thousands; 25,950 injected first)")
     ax.set_ylabel("eval success (25 episodes)")
-    ax.set_title("Closed loop, causal participant 001: online feedback off / decoded / shuffled / oracle")
+    ax.set_title("Closed loop, causal participant 001: online feedback", fontsize=10)
     ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
