@@ -16,6 +16,7 @@ paper's x-axis); the update schedule counts online data only.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -116,6 +117,9 @@ class Learner:
         self.sample_rng = np.random.default_rng([cfg.seed, 2])  # replay sampling and HER relabelling
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
         self.online_controls = OnlineControls()  # label controls across online episodes (augmentation.py)
+        a = cfg.augmentation  # online feedback under its own control (online_labels, online_centre), made once
+        self.online_augmentation = a if not (a.online_labels or a.online_centre) else dataclasses.replace(
+            a, labels=a.online_labels or a.labels, centre=a.centre or a.online_centre)
         self.agent = DDPG(spec.obs_dim, spec.goal_dim, spec.action_dim, spec.max_action, cfg.ddpg,
                           cfg.augmentation, seed=cfg.seed)
         r, a = cfg.replay, cfg.augmentation
@@ -169,12 +173,7 @@ class Learner:
         self._check(episode, f"episode {episode.episode_id}")
         bonus = mask = None
         if feedback is not None:
-            aug = self.cfg.augmentation
-            if aug.online_labels or aug.online_centre:  # online feedback under its own control
-                import dataclasses
-
-                aug = dataclasses.replace(aug, labels=aug.online_labels or aug.labels,
-                                          centre=aug.centre or aug.online_centre)
+            aug = self.online_augmentation
             prep = self.online_controls.prepare(episode, feedback, aug, self.demo_rng)
             bonus, mask = prep.bonus, prep.mask
             self.signal.observe(prep, aug.labels)

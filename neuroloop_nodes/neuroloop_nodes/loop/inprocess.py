@@ -82,13 +82,13 @@ class InProcessFeedback:
 def build_participant(dataset: str, demos, model: str, participant: str, stride_steps: int, seed: int,
                       granularity: str, delay_s: float, spec, recorded_windows=None):
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
-    from neuroloop_nodes.sources.participant import CausalParticipant, SimulatedParticipant
+    from neuroloop_nodes.sources.participant import CausalParticipant, SimulatedParticipant, clock_after_recording
 
     if model == "causal":
         marker = Path(dataset) / SYNTHETIC_MARKER
         if not marker.is_file():
             raise SystemExit(f"error: --participant-model causal needs a generator-v3 dataset; {marker} does not exist")
-        t0 = float(np.max(recorded_windows.end_time)) + 60.0 if recorded_windows is not None else 0.0
+        t0 = clock_after_recording(recorded_windows.end_time if recorded_windows is not None else [])
         return CausalParticipant(json.loads(marker.read_text()), demos, participant, stride_steps, seed, spec,
                                  delay_s, where=str(marker), t0=t0)
     return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)

@@ -152,7 +152,7 @@ class FnirsReplayNode(Node):
         from pathlib import Path
 
         from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
-        from neuroloop_nodes.sources.participant import CausalParticipant
+        from neuroloop_nodes.sources.participant import CausalParticipant, clock_after_recording
 
         c = self.config
         marker_path = Path(c.dataset_dir) / SYNTHETIC_MARKER
@@ -164,11 +164,10 @@ class FnirsReplayNode(Node):
         ws = WindowSet.concat(self.schedule.window_sets) if self.schedule.window_sets else None
         pid = (c.participant or "001").zfill(3)
         mine = ws.end_time[ws.participant == pid] if ws is not None else np.zeros(0)
-        # the participant's clock starts after its recorded session (the calibrated model decodes it)
         return CausalParticipant(json.loads(marker_path.read_text()), self.schedule.demos, pid,
                                  c.participant_stride_steps, c.seed, ws.spec if ws is not None else None,
                                  c.haemodynamic_delay_s, "RP" if c.interaction_task == "active" else "RW",
-                                 where=str(marker_path), t0=float(mine.max()) + 60.0 if mine.size else 0.0)
+                                 where=str(marker_path), t0=clock_after_recording(mine))
 
     def _schedule(self):
         from neuroloop_nodes.sources.recorded import bag_schedule, dataset_schedule

@@ -97,6 +97,14 @@ class SimulatedParticipant:
         return out
 
 
+def clock_after_recording(end_times) -> float:
+    """Where a causal participant's clock starts: a minute after its recorded session's last window
+    (0 without one), so a per-participant decoder routes its windows to the calibrated model, not
+    the early one (decoders/per_participant.py)."""
+    e = np.asarray(end_times, dtype=np.float64)
+    return float(e.max()) + 60.0 if e.size else 0.0
+
+
 class CausalParticipant:
     """Generator v3's participant watching the robot online (module docstring)."""
 
@@ -127,8 +135,7 @@ class CausalParticipant:
         self.signal = CausalSignal(Physiology.from_dict(marker["physiology"][key]), self.rng,
                                    float(cfg.get("label_strength", 1.8)), float(marker["response_scale"][condition]))
         self.spec = spec or DEFAULT_SPEC
-        # t0: where the participant's clock starts; after the recorded session, so a per-participant
-        # decoder routes its windows to the calibrated model, not the early one (decoders/per_participant.py)
+        # t0: where the participant's clock starts (clock_after_recording)
         self.bursts = BurstClock(t0, self.rng, rate)
         self.windower = OnlineWindower(self.spec, hop=max(1, round(stride_steps * self.step_period * rate)))
         self.clock = t0 + 6.0  # the first step a few seconds into the recording, as in the generator
