@@ -76,6 +76,12 @@ class InProcessFeedback:
             y = [int(t) for _, t, _ in pairs]
             yhat = [int(d[0]) for _, _, d in pairs]
             out["window_balanced_accuracy"] = float(balanced_accuracy_score(y, yhat))
+        elif len(pairs) > 2:  # continuous: how well the decoded error follows the named step's true error
+            y = np.array([float(t) for _, t, _ in pairs])
+            yhat = np.array([float(d[2]) for _, _, d in pairs])
+            ok = np.isfinite(y) & np.isfinite(yhat)
+            if ok.sum() > 2 and y[ok].std() > 0 and yhat[ok].std() > 0:
+                out["window_error_r"] = float(np.corrcoef(y[ok], yhat[ok])[0, 1])
         return out
 
 
