@@ -9,10 +9,11 @@ import pytest
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_PYTHON_CHECK_FIELDS"] = "1"
+REPO = Path(__file__).resolve().parents[1]
+# ... and bind every DDS socket to loopback (config/fastdds_loopback.xml), in this process and the nodes it starts
+os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(REPO / "neuroloop_nodes" / "config" / "fastdds_loopback.xml")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-REPO = Path(__file__).resolve().parents[1]
 
 try:  # property-based tests: the same examples on every run (a clean-clone CI run is reproducible), no
     # time-based health checks (two cores shared with other tests); NEUROLOOP_HYPOTHESIS=explore draws anew.
@@ -84,3 +85,25 @@ def netns() -> list[str]:
             pytest.fail("LSL and Ray tests need root and unshare (a private network namespace); CI has both")
         pytest.skip("LSL and Ray tests run in a private network namespace: needs root, unshare and ip")
     return prefix
+
+
+@pytest.fixture()
+def tmpfs(tmp_path):
+    """``mount(size)`` -> a fresh tmpfs of that size ("2m", "24m") under tmp_path: a disk that fills
+    up for real. Skips where this process may not mount (not root, no mount namespace)."""
+    import subprocess
+
+    mounted = []
+
+    def mount(size: str):
+        mnt = tmp_path / f"disk{len(mounted)}"
+        mnt.mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True, text=True)
+        if r.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+        mounted.append(mnt)
+        return mnt
+
+    yield mount
+    for mnt in mounted:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)

@@ -3,7 +3,6 @@ complete checkpoint and results.csv stay whole (no half-written row, no temporar
 resume once space is back continues exactly as an uninterrupted run. On a small tmpfs of its own."""
 
 import errno
-import subprocess
 
 import pandas as pd
 import pytest
@@ -15,14 +14,8 @@ from neuroloop_nodes.loop.session import Callback
 
 
 @pytest.fixture()
-def small_disk(tmp_path):
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24m", "tmpfs", str(mnt)], capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
-    yield mnt
-    subprocess.run(["umount", "-l", str(mnt)], check=False)
+def small_disk(tmpfs):
+    return tmpfs("24m")
 
 
 class FillAfterFirstCheckpoint(Callback):

@@ -259,3 +259,31 @@ def test_bag_player_as_fast_as_possible_replays_a_recording(start_node, tmp_path
     for m in BagReader(second).messages():
         b.setdefault(m.topic, []).append(m.data)
     assert a == b
+
+
+def test_recorder_on_a_full_disk_closes_the_bag_says_why_and_exits_4(start_node, tmpfs):
+    disk = tmpfs("3m")
+    bag = disk / "full"
+    rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={bag}", "-p", "regex:=^/full/",
+                     "-p", "disk_reserve_bytes:=524288", "-p", "chunk_size:=16384", "-p", "compression:=none",
+                     "-p", "flush_interval_s:=0.2", "-p", "discovery_period_s:=0.1")
+    rec.wait_for(r"ready", 30)
+    pub = start_node("publisher", cmd=[PY, HELPER, "publish", "--prefix", "/full", "--count", "0", "--rate", "200"])
+    pub.wait_for(r"matched", 30)
+    assert rec.proc.wait(90) == 4, rec.output()
+    out = rec.output()
+    pub.stop(signal.SIGINT)
+    assert re.search(rf"the disk holding {re.escape(str(bag))} is full: the bag was closed with the \d+ messages", out), out
+    assert "exit code 4" in out and "Traceback" not in out
+
+    info = read_metadata(bag)
+    assert info.message_count > 100
+    with AnyReader([bag]) as ar:
+        got = {}
+        for con, _, raw in ar.messages():
+            got.setdefault(con.topic, []).append(index_of(con.topic.rsplit("/", 1)[-1], ar.deserialize(raw, con.msgtype)))
+    assert sum(map(len, got.values())) == info.message_count
+    for topic, idx in got.items():
+        assert idx == sorted(idx) and len(set(idx)) == len(idx), topic  # in order, none twice
+        assert len(idx) == info.topic(topic).message_count
+    assert sum(1 for _ in read_ros2_messages(str(bag / "full_0.mcap"))) == info.message_count

@@ -24,6 +24,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from neuroloop_nodes.loopback import use_loopback_dds
+
 __all__ = ["find_browser", "check_page"]
 
 BROWSERS = ("chromium-headless-shell", "chromium", "chromium-browser")
@@ -144,5 +146,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    use_loopback_dds()
     sys.exit(main())

@@ -32,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, field_docs
+from neuroloop_nodes.loopback import use_loopback_dds
 from neuroloop_nodes.recording.qos import QosSpec
 
 EXIT_BAD_CONFIG = 2
@@ -196,7 +197,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     handlers lost a signal that arrived between node construction and
     spin() (seen as a hang or exit 1 in about 1 of 20 starts).
     """
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    use_loopback_dds()  # before rclpy.init: the DDS sockets bind loopback only
     StopRequested.event.clear()
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)

@@ -25,7 +25,7 @@ from rclpy.node import Node
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node, to_rclpy
-from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
+from neuroloop_nodes.recording.bag import COMPRESSIONS, BagDiskFull, BagError, BagWriter
 from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
 from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription, with_declared_history
 
@@ -46,6 +46,7 @@ class RecorderNodeConfig(ConfigSection):
     fsync: bool = False  # fsync after each chunk (power-loss safety; kill -9 does not need it)
     progress_period_s: float = 5.0  # 0 = no progress log
     keep_empty: bool = False  # keep a bag that recorded no message (else it is removed on exit)
+    disk_reserve_bytes: int = 16 * 1024 * 1024  # held back to close the bag cleanly if the disk fills (0 = none)
 
     def validate(self) -> None:
         if not self.output_dir:
@@ -64,11 +65,14 @@ class RecorderNodeConfig(ConfigSection):
         for name in ("discovery_period_s", "flush_interval_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")
+        if self.disk_reserve_bytes < 0:
+            raise ConfigError(f"parameter 'disk_reserve_bytes' must be >= 0, got {self.disk_reserve_bytes}")
         for name in ("metadata_interval_s", "progress_period_s"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
 
 
+EXIT_DISK_FULL = 4  # the disk filled: the bag is closed and complete up to then (as the CLI's write failures)
 DRAIN_MAX = 256  # messages taken per callback beyond the one the executor hands over
 
 
@@ -102,7 +106,7 @@ class RecorderNode(Node):
             self.writer = BagWriter(out, chunk_size=c.chunk_size,
                                     compression=c.compression, flush_interval_s=c.flush_interval_s,
                                     metadata_interval_s=c.metadata_interval_s, fsync=c.fsync,
-                                    overwrite=c.overwrite,
+                                    overwrite=c.overwrite, disk_reserve_bytes=c.disk_reserve_bytes,
                                     custom_data={"neuroloop_recorder": json.dumps(settings, sort_keys=True),
                                                  "qos_history_depth": "of the graph's own topics: as their publishers declare "
                                                  "them (nodes/qos.py); DDS discovery does not carry them"})
@@ -187,8 +191,12 @@ class RecorderNode(Node):
         now = time.time_ns()
         log_time = info.get("received_timestamp") or now
         publish_time = info.get("source_timestamp") or log_time
+        if self.writer.closed:  # stopped on a full disk; what still arrives is not recorded
+            return
         try:
             self.writer.write(topic, data, log_time, publish_time, info.get("publication_sequence_number") or 0)
+        except BagDiskFull as exc:
+            self.disk_full(exc)
         except (OSError, BagError) as exc:
             if not self.write_error:
                 self.write_error = str(exc)
@@ -215,7 +223,17 @@ class RecorderNode(Node):
         return DRAIN_MAX
 
     def flush_callback(self) -> None:
-        self.writer.tick()
+        if self.writer.closed:
+            return
+        try:
+            self.writer.tick()
+        except BagDiskFull as exc:
+            self.disk_full(exc)
+
+    def disk_full(self, exc: BagDiskFull) -> None:
+        """Say why and stop: the bag is already closed, complete up to the last message that fitted."""
+        self.get_logger().error(f"{exc}; stopping (exit code {EXIT_DISK_FULL})")
+        raise SystemExit(EXIT_DISK_FULL)
 
     def progress_callback(self) -> None:
         now, n = time.monotonic(), self.writer.message_count
@@ -232,8 +250,10 @@ class RecorderNode(Node):
     def close(self) -> None:
         # What DDS delivered before the signal is still queued: record it too.
         for topic in self.subs:
-            while self.drain(topic) == DRAIN_MAX:
+            while not self.writer.closed and self.drain(topic) == DRAIN_MAX:
                 pass
+        if self.writer.closed:  # stopped on a full disk: closed already, kept whatever it holds
+            return
         info = self.writer.close()
         if info.message_count == 0 and not self.config.keep_empty:
             shutil.rmtree(self.writer.path, ignore_errors=True)

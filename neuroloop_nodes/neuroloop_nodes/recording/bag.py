@@ -7,6 +7,11 @@ metadata ``offered_qos_profiles`` and ``topic_type_hash``; messages are the
 raw CDR bytes). ``ros2 bag play``, Foxglove, the ``mcap`` tools,
 ``mcap-ros2-support`` and ``rosbags`` read these bags.
 
+A full disk: the writer holds back ``disk_reserve_bytes`` (a preallocated file beside the MCAP).
+When a write fails for lack of space it frees that reserve, finishes the write, closes the bag
+(summary, footer, metadata.yaml: readable by every reader) and raises :class:`BagDiskFull`, so a
+recorder stops with a complete bag of everything up to that message instead of a cut-off file.
+
 Crash safety: :class:`BagWriter` writes each MCAP chunk straight to the
 operating system as soon as it is complete (no user-space buffering), closes
 a chunk when it reaches ``chunk_size`` bytes or when ``flush_interval_s`` has
@@ -20,6 +25,7 @@ ROS-free: only ``mcap`` and ``yaml``.
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 import shutil
@@ -51,6 +57,17 @@ class BagError(RuntimeError):
     """A bag cannot be written or read; the message says why and where."""
 
 
+class BagDiskFull(BagError):
+    """The disk filled up; the bag was closed (complete and readable) with what was written before."""
+
+    def __init__(self, message: str, info=None) -> None:
+        super().__init__(message)
+        self.info = info
+
+
+RESERVE_FILE = ".neuroloop_disk_reserve"
+
+
 def mcap_name(bag_dir: Path) -> str:
     return f"{bag_dir.name}_0.mcap"
 
@@ -63,14 +80,41 @@ class _DirectFile:
     moment the chunk is finished, so a killed process loses only the open chunk.
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, reserve_bytes: int = 0) -> None:
+        self.path = path
+        self.reserve = path.parent / RESERVE_FILE if reserve_bytes > 0 else None
+        self.reserve_used = False  # the disk filled once: the reserve is gone
+        if self.reserve is not None:
+            # claim the space before the bag grows into it; a disk that cannot hold it fails here, at start
+            with open(self.reserve, "wb") as fh:
+                try:
+                    os.posix_fallocate(fh.fileno(), 0, reserve_bytes)
+                except OSError as exc:
+                    self.reserve.unlink(missing_ok=True)
+                    raise BagError(f"cannot reserve {reserve_bytes} bytes for closing the bag in {path.parent}: "
+                                   f"{exc.strerror}") from exc
         self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._pos = 0
+
+    def free_reserve(self) -> bool:
+        """Give the reserved space back (once); True if there was any."""
+        if self.reserve is None or self.reserve_used:
+            return False
+        self.reserve_used = True
+        self.reserve.unlink(missing_ok=True)
+        return True
 
     def write(self, data) -> int:
         view = memoryview(data)
         while view:
-            n = os.write(self._fd, view)
+            try:
+                n = os.write(self._fd, view)
+            except OSError as exc:
+                # out of space: spend the reserve on this write and on closing the bag (BagWriter checks
+                # reserve_used after every call); without one left the error goes up
+                if exc.errno in (errno.ENOSPC, errno.EDQUOT) and self.free_reserve():
+                    continue
+                raise
             view = view[n:]
             self._pos += n
         return len(data)
@@ -88,6 +132,8 @@ class _DirectFile:
         if self._fd >= 0:
             os.close(self._fd)
             self._fd = -1
+        if self.reserve is not None and not self.reserve_used:
+            self.reserve.unlink(missing_ok=True)
 
 
 @dataclass
@@ -107,12 +153,14 @@ class BagWriter:
     the next ``write`` or ``tick`` (bounds what a crash loses in time; 0 = only
     by size). ``metadata_interval_s``: minimum seconds between metadata.yaml
     rewrites (it is always rewritten on ``flush`` and ``close``).
+    ``disk_reserve_bytes``: space held back for closing the bag when the disk fills (module
+    docstring); 0 = none (a full disk then leaves a cut-off bag for :func:`recover`).
     """
 
     def __init__(self, path: Path | str, *, chunk_size: int = 64 * 1024, compression: str = "zstd",
                  flush_interval_s: float = 0.5, metadata_interval_s: float = 1.0, fsync: bool = False,
                  overwrite: bool = False, custom_data: dict[str, str] | None = None,
-                 definitions: MessageDefinitions | None = None) -> None:
+                 definitions: MessageDefinitions | None = None, disk_reserve_bytes: int = 0) -> None:
         if compression not in COMPRESSIONS:
             raise BagError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         if chunk_size < 1024:
@@ -132,7 +180,9 @@ class BagWriter:
         self.fsync = fsync
         self.custom_data = dict(custom_data or {})
         self.definitions = definitions or MessageDefinitions()
-        self._file = _DirectFile(self.mcap_path)
+        if disk_reserve_bytes < 0:
+            raise BagError(f"disk_reserve_bytes must be >= 0, got {disk_reserve_bytes}")
+        self._file = _DirectFile(self.mcap_path, disk_reserve_bytes)
         self._mcap = Writer(self._file, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
@@ -181,6 +231,8 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
               sequence: int = 0) -> None:
         """Adds one message (raw CDR bytes) to a registered topic."""
+        if self.closed:
+            raise BagError(f"the bag {self.path} is closed; nothing more can be written to it")
         t = self._topics.get(topic)
         if t is None:
             raise BagError(f"topic {topic!r} is not registered; call add_topic first")
@@ -199,12 +251,22 @@ class BagWriter:
             self._committed()
         else:
             self.tick()
+        self._stop_if_full()
+
+    def _stop_if_full(self) -> None:
+        """After a write that needed the reserve: close the bag now, while the reserve's space lasts."""
+        if self._file.reserve_used and not self.closed:
+            info = self.close()
+            raise BagDiskFull(f"the disk holding {self.path} is full: the bag was closed with the "
+                              f"{self.committed_count} messages written before ({self.mcap_path.name} complete, "
+                              "readable by every MCAP/rosbag2 reader); free space and record again", info)
 
     def tick(self) -> None:
         """Closes the open chunk if it is older than flush_interval_s; call periodically."""
         if self._pending and self.flush_interval_s > 0 and time.monotonic() - self._pending_since >= self.flush_interval_s:
             self.flush(metadata=False)
         self.write_metadata()
+        self._stop_if_full()
 
     def flush(self, metadata: bool = True) -> None:
         """Closes the open chunk now and, by default, rewrites metadata.yaml."""
@@ -213,6 +275,7 @@ class BagWriter:
             self._committed()
         if metadata:
             self.write_metadata(force=True)
+        self._stop_if_full()
 
     def _committed(self) -> None:
         self.chunks_written += 1
@@ -239,7 +302,12 @@ class BagWriter:
         """Rewrites metadata.yaml (atomically) if chunks were finished since, at most every metadata_interval_s."""
         now = time.monotonic()
         if force or (self._metadata_dirty and now - self._last_metadata >= self.metadata_interval_s):
-            write_metadata(self.path, self.info(committed=True), fsync=self.fsync)
+            try:
+                write_metadata(self.path, self.info(committed=True), fsync=self.fsync)
+            except OSError as exc:  # the disk filled under metadata.yaml: its last version stays; spend the reserve
+                if exc.errno not in (errno.ENOSPC, errno.EDQUOT) or not self._file.free_reserve():
+                    raise
+                write_metadata(self.path, self.info(committed=True), fsync=self.fsync)
             self._last_metadata = now
             self._metadata_dirty = False
 

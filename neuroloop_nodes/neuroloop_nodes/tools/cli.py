@@ -17,6 +17,8 @@ import threading
 import time
 from pathlib import Path
 
+from neuroloop_nodes.loopback import use_loopback_dds
+
 FIX = "run scripts/setup.sh, then source ros2_ws/install/setup.bash (./nl does both)"
 
 
@@ -55,7 +57,7 @@ def share_of(package: str) -> Path:
 
 def cmd_run(ns: argparse.Namespace) -> int:
     exe = resolve_executable(ns.package, ns.executable)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    use_loopback_dds()
     os.execv(str(exe), [str(exe), *ns.args])
     return 0  # not reached
 
@@ -136,7 +138,8 @@ def cmd_launch(ns: argparse.Namespace) -> int:
         _, nodes = load_graph(graph, overrides, share_of)
     except GraphError as exc:
         raise SystemExit(f"error: {exc}") from None
-    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")}
+    use_loopback_dds()
+    env = dict(os.environ)
     procs: list[tuple[str, subprocess.Popen, bool]] = []
     stopping = False
 
@@ -229,6 +232,7 @@ def cmd_doctor(ns: argparse.Namespace) -> int:
         return list_streams(ns.decoder, ns.wait)
 
     exe = resolve_executable("neuroloop_nodes", "interface_probe")
+    use_loopback_dds()
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     with tempfile.TemporaryDirectory() as tmp:
         report = Path(tmp) / "report.json"
@@ -285,7 +289,7 @@ def cmd_bag_play(ns: argparse.Namespace) -> int:
         args += ["-p", f"topics:={','.join(ns.topics)}"]
     if ns.remap:
         args += ["-p", f"remap:={','.join(ns.remap)}"]
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    use_loopback_dds()
     os.execv(str(exe), args)
     return 0  # not reached
 

@@ -17,6 +17,7 @@ import os
 import sys
 import time
 from array import array
+from neuroloop_nodes.loopback import use_loopback_dds
 
 import numpy as np
 
@@ -29,7 +30,7 @@ def _node(name: str = "nl_introspect"):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    use_loopback_dds()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     return rclpy.create_node(name, start_parameter_services=False)
 

@@ -64,6 +64,9 @@ class Progress:
         from neuroloop_msgs.msg import LearnerStatus, NeuralFeedback
         from neuroloop_nodes.nodes.qos import LATCHED, TOPIC_FEEDBACK, TOPIC_STATUS, TRAINING_DATA
 
+        from neuroloop_nodes.loopback import use_loopback_dds
+
+        use_loopback_dds()
         self._ctx = rclpy.Context()
         rclpy.init(context=self._ctx, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("nl_progress", context=self._ctx)
