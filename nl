@@ -53,8 +53,17 @@ case "$cmd" in
       --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" ${overlay[@]+"${overlay[@]}"} --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
+    # The LSL source: liblsl binds its outlet to every interface, so the graph runs in a network
+    # namespace of its own (loopback only) unless the user exposes it on purpose.
+    private=("$VENV/bin/python" -m neuroloop_nodes.loopback private --)
+    if [[ "$graph" == loop_lsl* && "${NEUROLOOP_LSL_EXPOSE:-0}" == 1 ]]; then
+      echo "nl: WARNING NEUROLOOP_LSL_EXPOSE=1: the LSL player's outlet listens on every interface (TCP and UDP, port 16572 and up): the fNIRS stream can be read from the network" >&2
+      private=()
+    elif [[ "$graph" != loop_lsl* ]]; then
+      private=()
+    fi
     set +e
-    "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes "$graph" \
+    ${private[@]+"${private[@]}"} "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes "$graph" \
       params_file:="$ROOT/$params" "$@"
     rc=$?
     set -e

@@ -11,12 +11,18 @@
   process is in one, so a player outside one warns which ports it exposes.
 
 ROS-free and import-light: the nodes, the CLI and the tests call it first.
+
+    python -m neuroloop_nodes.loopback private -- CMD [ARGS...]   # CMD in a namespace of its own
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno
+import fcntl
 import os
 import socket
+import struct
 import sys
 from pathlib import Path
 
@@ -71,3 +77,69 @@ def private_network() -> bool:
         return {name for _, name in socket.if_nameindex()} <= {"lo"}
     except OSError:
         return False
+
+
+# --- a private network namespace (liblsl's outlet cannot be bound to loopback) -----------------
+CLONE_NEWNET, CLONE_NEWUSER = 0x40000000, 0x10000000
+SIOCGIFFLAGS, SIOCSIFFLAGS, IFF_UP = 0x8913, 0x8914, 0x1
+
+
+class NamespaceError(OSError):
+    """No private network namespace could be made here (not root, user namespaces off)."""
+
+
+def _unshare(flags: int) -> None:
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.unshare(flags) != 0:
+        e = ctypes.get_errno()
+        raise OSError(e, os.strerror(e))
+
+
+def enter_private_network() -> str:
+    """Move this process into a new network namespace whose only interface is loopback (up);
+    returns how: "root" or "user namespace". Raises NamespaceError where neither works.
+
+    Written with ctypes (unshare(2) is in Python's os module only from 3.12) so that no unshare or
+    ip binary is needed."""
+    uid, gid = os.getuid(), os.getgid()
+    try:
+        _unshare(CLONE_NEWNET)
+        how = "root"
+    except OSError as first:
+        try:  # unprivileged: a user namespace of our own, in which we may make the network one
+            _unshare(CLONE_NEWUSER | CLONE_NEWNET)
+            for name, text in (("setgroups", "deny"), ("uid_map", f"0 {uid} 1"), ("gid_map", f"0 {gid} 1")):
+                with open(f"/proc/self/{name}", "w") as fh:
+                    fh.write(text)
+            how = "user namespace"
+        except OSError as second:
+            raise NamespaceError(errno.EPERM, f"cannot make a private network namespace here ({first.strerror}; "
+                                              f"as a user namespace: {second.strerror})") from None
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # bring lo up
+        req = struct.pack("16sH14x", b"lo", 0)
+        flags = struct.unpack("16sH14x", fcntl.ioctl(s.fileno(), SIOCGIFFLAGS, req))[1]
+        fcntl.ioctl(s.fileno(), SIOCSIFFLAGS, struct.pack("16sH14x", b"lo", flags | IFF_UP))
+    return how
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) < 3 or argv[0] != "private" or argv[1] != "--":
+        print("usage: python -m neuroloop_nodes.loopback private -- CMD [ARGS...]", file=sys.stderr)
+        return 2
+    try:
+        how = enter_private_network()
+    except NamespaceError as exc:
+        print(f"error: {exc.strerror}. The LSL graph runs in one so that liblsl's outlet (TCP and UDP on every "
+              "interface, port 16572 and up) cannot be reached from the network. Run as root or enable user "
+              "namespaces (sysctl kernel.unprivileged_userns_clone=1); or, to expose the stream on purpose, "
+              "NEUROLOOP_LSL_EXPOSE=1", file=sys.stderr)
+        return 2
+    print(f"[INFO] network: private namespace ({how}), loopback only: nothing in it can be reached from another "
+          "host", file=sys.stderr, flush=True)
+    os.execvp(argv[2], argv[2:])
+    return 0  # not reached
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -20,6 +20,7 @@ import yaml
 
 from ..loop.test_report_browser import browser  # noqa: F401 - the fixture (skips, or fails in CI, without Chromium)
 from .conftest import REPO, NodeProcess
+from .graph import Graph, write_params
 
 pytestmark = pytest.mark.ros
 
@@ -35,38 +36,6 @@ def read_bag(path: Path) -> dict[str, list]:
         for conn, _, raw in reader.messages():
             out[conn.topic].append(reader.deserialize(raw, conn.msgtype))
     return out
-
-
-def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **learner) -> Path:
-    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
-    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
-    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participants="001")
-    params["decoder"]["ros__parameters"].update(artifact=str(assets["bundle"]))  # loop.yaml's per_participant
-    lp = params["learner"]["ros__parameters"]
-    lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
-               "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True,
-               "online_feedback": True})  # under test here; off in ./nl up's default (docs/results/effect)
-    lp.update(learner)
-    params["recorder"]["ros__parameters"].update(output_dir=str(bag_dir), flush_interval_s=0.2)
-    path = tmp_path / "params.yaml"
-    path.write_text(yaml.safe_dump(params))
-    return path
-
-
-class Graph:
-    """The five nodes as processes, started in the order a launch would."""
-
-    def __init__(self, start_node, params: Path, names=("recorder", "learner", "decoder", "sim", "fnirs_replay")):
-        self.nodes: dict[str, NodeProcess] = {}
-        self.start_node, self.params = start_node, params
-        for n in names:
-            self.start(n)
-        for n in names:
-            self.nodes[n].wait_for("ready", timeout=90)
-
-    def start(self, name: str) -> NodeProcess:
-        self.nodes[name] = self.start_node(name, "--ros-args", "--params-file", str(self.params))
-        return self.nodes[name]
 
 
 @pytest.fixture(scope="module")

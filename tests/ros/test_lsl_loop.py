@@ -18,30 +18,10 @@ import pytest
 import yaml
 
 from .conftest import REPO
+from .graph import lsl_params
 
 pytestmark = pytest.mark.ros
 pytest.importorskip("pylsl")
-
-
-def lsl_params(tmp_path: Path, assets: dict) -> Path:
-    from neuroloop_nodes.loop.prepare import merge_params
-
-    base = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
-    params = merge_params(base, yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
-    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
-    params["decoder"]["ros__parameters"]["artifact"] = str(assets["artifact"])  # lsl.yaml's decoder: mlp
-    # 4x: the stream's clock runs 4x real time, so the delay and the windows' spacing shrink with it
-    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), rate_factor=4.0,
-                                                     lsl_stream="nl-test-loop")
-    params["lsl_player"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participant="001",
-                                                   rate_factor=4.0, stream_name="nl-test-loop")
-    params["learner"]["ros__parameters"].update({
-        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
-        "online_feedback_wait_s": 3.0, "log_feedback": True})
-    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
-    path = tmp_path / "params.yaml"
-    path.write_text(yaml.safe_dump(params))
-    return path
 
 
 def test_live_lsl_windows_reach_the_learner_as_feedback(loop_assets, ros_env, netns, tmp_path):

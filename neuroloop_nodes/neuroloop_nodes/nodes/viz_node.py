@@ -174,6 +174,10 @@ class VizNode(Node):
             topics["/" + TOPIC_WEIGHTS] = "neuroloop_msgs/msg/PolicyWeights"
         defs = MessageDefinitions()
         self.server = foxglove.start_server(name="neuroloop", host=c.host, port=c.port)
+        if not is_loopback(c.host):  # allow_remote (validate refuses it otherwise): say what is exposed
+            self.get_logger().warning(f"allow_remote: the Foxglove WebSocket server listens on {c.host}:{self.server.port}, "
+                                      "beyond loopback: anyone who can reach that address sees the loop live "
+                                      "(robot, fNIRS, decoding, learner)")
         self.raw_channels = {t: foxglove.Channel(t, message_encoding="cdr", schema=foxglove.Schema(
             name=typ, encoding="ros2msg", data=defs.definition(typ).text.encode())) for t, typ in topics.items()}
         self.fnirs_channel = foxglove.Channel("/viz/fnirs", schema={"type": "object", "title": "fNIRS window, last sample"})

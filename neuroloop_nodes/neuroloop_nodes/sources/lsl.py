@@ -63,8 +63,27 @@ def use_loopback_config() -> Path:
 
         warnings.warn("pylsl was imported before use_loopback_config(); LSLAPICFG set now applies only if "
                       "no LSL object was created yet", stacklevel=2)
+    if user:
+        from neuroloop_nodes.loopback import warn_once
+
+        warn_once("lsl-config", f"LSL: NEUROLOOP_LSL_CONFIG={user} is a configuration of your own: liblsl's discovery "
+                                "follows it, not NeuroLoop's loopback-only config/lsl_api.cfg, so streams may be "
+                                "resolved from and announced to the network")
     os.environ["LSLAPICFG"] = str(path)
     return path
+
+
+def warn_if_exposed(name: str) -> None:
+    """liblsl binds an outlet's data servers to every interface, whatever lsl_api.cfg says: outside a
+    private network namespace, say what that exposes."""
+    from neuroloop_nodes.loopback import private_network, warn_once
+
+    if not private_network():
+        warn_once("lsl-outlet", f"LSL: the outlet {name!r} listens on every interface (liblsl's TCP and UDP data "
+                                "servers, port 16572 and up): any host that can reach this machine can read the "
+                                "fNIRS stream. Keep it on this machine in a private network namespace (`./nl up` "
+                                "with NEUROLOOP_SOURCE=lsl runs the graph in one; or `python -m "
+                                "neuroloop_nodes.loopback private -- CMD`)")
 
 
 def _pylsl():
@@ -98,6 +117,7 @@ def play(times: np.ndarray, values: np.ndarray, name: str = DEFAULT_NAME, channe
         ch.append_child_value("label", c)
         ch.append_child_value("type", "NIRS")
     outlet = pylsl.StreamOutlet(info)
+    warn_if_exposed(name)
     deadline = time.monotonic() + wait_s
     while not outlet.have_consumers() and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -1,0 +1,63 @@
+"""The loop graph's parameters and processes, as the ROS tests start them (./nl up's loop.yaml and lsl.yaml
+with the small test assets)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from .conftest import REPO, NodeProcess
+
+
+def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **learner) -> Path:
+    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participants="001")
+    params["decoder"]["ros__parameters"].update(artifact=str(assets["bundle"]))  # loop.yaml's per_participant
+    lp = params["learner"]["ros__parameters"]
+    lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
+               "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True,
+               "online_feedback": True})  # under test here; off in ./nl up's default (docs/results/effect)
+    lp.update(learner)
+    params["recorder"]["ros__parameters"].update(output_dir=str(bag_dir), flush_interval_s=0.2)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+class Graph:
+    """The five nodes as processes, started in the order a launch would."""
+
+    def __init__(self, start_node, params: Path, names=("recorder", "learner", "decoder", "sim", "fnirs_replay")):
+        self.nodes: dict[str, NodeProcess] = {}
+        self.start_node, self.params = start_node, params
+        for n in names:
+            self.start(n)
+        for n in names:
+            self.nodes[n].wait_for("ready", timeout=90)
+
+    def start(self, name: str) -> NodeProcess:
+        self.nodes[name] = self.start_node(name, "--ros-args", "--params-file", str(self.params))
+        return self.nodes[name]
+
+
+def lsl_params(tmp_path: Path, assets: dict) -> Path:
+    from neuroloop_nodes.loop.prepare import merge_params
+
+    base = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    params = merge_params(base, yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
+    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    params["decoder"]["ros__parameters"]["artifact"] = str(assets["artifact"])  # lsl.yaml's decoder: mlp
+    # 4x: the stream's clock runs 4x real time, so the delay and the windows' spacing shrink with it
+    params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), rate_factor=4.0,
+                                                     lsl_stream="nl-test-loop")
+    params["lsl_player"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participant="001",
+                                                   rate_factor=4.0, stream_name="nl-test-loop")
+    params["learner"]["ros__parameters"].update({
+        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
+        "online_feedback_wait_s": 3.0, "log_feedback": True})
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
