@@ -131,7 +131,7 @@ def bench_sb3(schedule: str, steps: int, warmup: int, seed: int = 0) -> dict:
 def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> dict:
     """One PER sample + priority update from a full buffer: the compiled sum tree (the default) and the
     numpy one, interleaved on the same buffer; cpprb's C++ PrioritizedReplayBuffer too if installed."""
-    from neuroloop_nodes.agent import replay
+    from neuroloop_nodes.agent import sumtree
     from neuroloop_nodes.agent.replay import HerReplayBuffer
     from neuroloop_nodes.types import Episode
 
@@ -148,7 +148,7 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
     for _ in range(buf.n_slots):
         buf.add_episode(ep)
     fill_s = time.perf_counter() - t0
-    compiled = replay._kernels()
+    compiled = sumtree.compiled_kernels()
     variants = {"compiled": compiled, "numpy": None} if compiled is not None else {"numpy": None}
     times = {k: ([], []) for k in variants}
     for _ in range(20):
@@ -159,7 +159,7 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
     try:
         for i in range(0, iters, block):
             for name, kern in variants.items():
-                replay._KERNELS[:] = [kern]
+                sumtree._KERNELS[:] = [kern]
                 for _ in range(block):
                     t0 = time.perf_counter()
                     b = buf.sample(batch, rng, 0.5)
@@ -169,7 +169,7 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
                     times[name][0].append(t1 - t0)
                     times[name][1].append(t2 - t1)
     finally:
-        replay._KERNELS[:] = [compiled]
+        sumtree._KERNELS[:] = [compiled]
     res = {"transitions": buf.n_transitions, "buffer_MiB": buf.nbytes / 2**20, "fill_s": fill_s}
     for name, (ts, tu) in times.items():
         res[f"{name}_sample_ms"] = 1e3 * float(np.median(ts))

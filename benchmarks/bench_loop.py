@@ -138,7 +138,7 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     # latency: window publish (bag, source timestamp) -> feedback received by the learner
     from rosbags.highlevel import AnyReader
 
-    from neuroloop_nodes.recording.bag import BagReader
+    from neuroloop_nodes.recording.reader import BagReader
 
     published = {}
     reader = BagReader(work / "graph_bag")

@@ -22,7 +22,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "neuroloop_nodes"))
 
-from neuroloop_nodes.recording.bag import BagReader, BagWriter  # noqa: E402
+from neuroloop_nodes.recording.bag import BagWriter  # noqa: E402
+from neuroloop_nodes.recording.reader import BagReader  # noqa: E402
 from neuroloop_nodes.recording.metadata import read_metadata  # noqa: E402
 from neuroloop_nodes.recording.msgdefs import MessageDefinitions  # noqa: E402
 

@@ -253,7 +253,8 @@ def check(out: Path, params: Path, faults: list[dict], codes: dict, every: list[
     from rosbags.highlevel import AnyReader
 
     from neuroloop_nodes.agent.learner import Learner
-    from neuroloop_nodes.recording.bag import BagReader, recover
+    from neuroloop_nodes.recording.reader import BagReader
+    from neuroloop_nodes.recording.recover import recover
 
     problems: list[str] = []
     # -- bags --------------------------------------------------------------------------------------

@@ -20,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import errno
 import fcntl
+import ipaddress
 import os
 import socket
 import struct
@@ -67,6 +68,16 @@ def _same_file(a: Path, b: Path) -> bool:
     try:  # the source tree's copy and the installed one are the same profile
         return a.resolve() == b.resolve() or a.read_bytes() == b.read_bytes()
     except OSError:
+        return False
+
+
+def is_loopback(host: str) -> bool:
+    """A loopback address or "localhost" (what a server may bind without exposing anything)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
         return False
 
 

@@ -6,6 +6,7 @@ import pytest
 
 from neuroloop_nodes.agent import augmentation as A
 from neuroloop_nodes.agent.config import AugmentationConfig
+from neuroloop_nodes.agent.online_controls import OnlineControls
 from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
@@ -30,7 +31,7 @@ def cfg(labels):
 
 def seeded(labels):
     """Controls that have seen 20 demonstration steps: 10 optimal (q bonus +1), 10 class 2 (-1)."""
-    oc = A.OnlineControls()
+    oc = OnlineControls()
     demos = [(ep(100, 10), fb([0] * 10)), (ep(101, 10), fb([2] * 10))]
     oc.observe([f for _, f in demos], A.prepare_demonstrations(demos, cfg("decoded"), np.random.default_rng(0)))
     return oc
@@ -47,7 +48,7 @@ def test_constant_is_the_running_mean_over_everything_seen_not_this_episodes():
 
 
 def test_shuffled_draws_from_every_decoded_step_seen_not_within_the_episode():
-    oc = A.OnlineControls()
+    oc = OnlineControls()
     many = [(ep(100 + i, 10), fb([2] * 10)) for i in range(10)]  # 100 steps decoded as class 2
     oc.observe([f for _, f in many], A.prepare_demonstrations(many, cfg("decoded"), np.random.default_rng(0)))
     p = oc.prepare(ep(1, 8), fb([0] * 7 + [-1]), cfg("shuffled"), np.random.default_rng(1))
@@ -69,7 +70,7 @@ def test_oracle_uses_the_true_labels_the_matcher_attaches():
     ((got, f),) = m.ready_online(1.0)
     np.testing.assert_array_equal(got.labels["ternary"], [-1, 2, 2, 2, 0, 0])
     np.testing.assert_array_equal(f.predicted_class, [-1, 0, 0, 0, 0, 0])
-    oc = A.OnlineControls()
+    oc = OnlineControls()
     p = oc.prepare(got, f, cfg("oracle"), np.random.default_rng(0))
     np.testing.assert_allclose(p.bonus[:, 2], [0.0, -1.0, -1.0, -1.0, 1.0, 1.0])  # confidence 1
     assert p.mask[:, 2].tolist() == [False] + [True] * 5  # the same steps as the decoded feedback
@@ -78,14 +79,14 @@ def test_oracle_uses_the_true_labels_the_matcher_attaches():
 
 
 def test_inverted_online_is_per_step():
-    p = A.OnlineControls().prepare(ep(1), fb([0, 2, -1, 1]), cfg("inverted"), np.random.default_rng(0))
+    p = OnlineControls().prepare(ep(1), fb([0, 2, -1, 1]), cfg("inverted"), np.random.default_rng(0))
     np.testing.assert_allclose(p.bonus[:, 2], [-1.0, 1.0, 0.0, -0.1], rtol=1e-6)
 
 
 def test_state_round_trip():
     oc = seeded("constant")
     oc.prepare(ep(1), fb([1, 1, 1, 1]), cfg("constant"), np.random.default_rng(0))
-    again = A.OnlineControls()
+    again = OnlineControls()
     again.load_state_dict(oc.state_dict())
     assert again.n == oc.n == 24 and np.array_equal(again.bonus_count, oc.bonus_count)
     a = oc.prepare(ep(2), fb([0, 1, 2, 0]), cfg("shuffled"), np.random.default_rng(5))

@@ -40,9 +40,9 @@ def test_sum_tree_totals_and_updates():
 def test_compiled_sum_tree_equals_the_numpy_one(monkeypatch, capacity):
     """The numba walk (the default) and the numpy code it replaces give bit-identical trees and draws,
     repeated indices included (the last value wins)."""
-    from neuroloop_nodes.agent import replay
+    from neuroloop_nodes.agent import sumtree
 
-    if replay._kernels() is None:
+    if sumtree.compiled_kernels() is None:
         pytest.skip("numba is not installed: only the numpy code runs")
     rng = np.random.default_rng(3)
     steps = [(rng.integers(0, capacity, 64), rng.random(64) * (rng.random(64) > 0.3)) for _ in range(20)]
@@ -56,7 +56,7 @@ def test_compiled_sum_tree_equals_the_numpy_one(monkeypatch, capacity):
         return t.tree.copy(), draws
 
     compiled = run()
-    monkeypatch.setattr(replay, "_KERNELS", [None])
+    monkeypatch.setattr(sumtree, "_KERNELS", [None])
     plain = run()
     np.testing.assert_array_equal(compiled[0], plain[0])
     assert len(compiled[1]) == len(plain[1]) > 0
@@ -222,9 +222,9 @@ def test_one_million_transitions_fit_well_under_1_gib():
 def test_compiled_sampling_and_priorities_equal_the_numpy_code(monkeypatch, q_bonus_on_relabelled):
     """The fused numba gather and priority kernels (the default) give the numpy code's batches and trees
     bit for bit: relabelled goals, bonuses and masks, IS weights, and priorities after TD updates."""
-    from neuroloop_nodes.agent import replay
+    from neuroloop_nodes.agent import sumtree
 
-    if replay._kernels() is None:
+    if sumtree.compiled_kernels() is None:
         pytest.skip("numba is not installed: only the numpy code runs")
 
     def run():
@@ -242,7 +242,7 @@ def test_compiled_sampling_and_priorities_equal_the_numpy_code(monkeypatch, q_bo
         return out, b.tree.tree.copy(), b.max_priority
 
     compiled = run()
-    monkeypatch.setattr(replay, "_KERNELS", [None])
+    monkeypatch.setattr(sumtree, "_KERNELS", [None])
     plain = run()
     np.testing.assert_array_equal(compiled[1], plain[1])
     assert compiled[2] == plain[2]

@@ -42,7 +42,7 @@ def test_lsl_yaml_has_no_dead_keys():
 
     pytest.importorskip("rclpy")
     from neuroloop_nodes.nodes.decoder_node import DecoderNodeConfig
-    from neuroloop_nodes.nodes.fnirs_replay_node import FnirsReplayNodeConfig
+    from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
     overlay = yaml.safe_load((CONFIG / "lsl.yaml").read_text())
     fields = {"fnirs_replay": {f.name for f in dataclasses.fields(FnirsReplayNodeConfig)},

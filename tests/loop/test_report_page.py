@@ -66,7 +66,7 @@ def test_page_from_the_sample_bag_is_self_contained(tmp_path):
     assert "q bonus, online transitions: mean -0.200" in text
     assert "reward bonus, demonstration transitions: mean -0.250" in text  # 0.5 * 0.0 and 1.0 * -0.5
     assert "priority bonus, online transitions: mean -0.100" in text
-    from neuroloop_nodes.recording.bag import BagReader
+    from neuroloop_nodes.recording.reader import BagReader
 
     n_feedback = BagReader(REPO / "bags" / "sample_loop").topics["/neural_feedback"].message_count
     assert re.search(rf"windows decoded\s+{n_feedback} \(", text)

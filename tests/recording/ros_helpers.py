@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from neuroloop_msgs.msg import Episode, FnirsWindow, LearnerStatus, NeuralFeedback, PolicyWeights
-from neuroloop_nodes.nodes.interface_probe import samples
+from neuroloop_nodes.nodes.probe_samples import samples
 
 # Fixed here (not the project's qos.py, which may change): one profile of each kind.
 TRAINING_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,

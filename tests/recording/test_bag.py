@@ -12,7 +12,9 @@ from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from neuroloop_nodes.recording.bag import BagError, BagReader, BagWriter, recover
+from neuroloop_nodes.recording.bag import BagError, BagWriter
+from neuroloop_nodes.recording.reader import BagReader
+from neuroloop_nodes.recording.recover import recover
 from neuroloop_nodes.recording.metadata import read_metadata
 from neuroloop_nodes.recording.msgdefs import SEPARATOR, dependencies
 from neuroloop_nodes.recording.player import Playback, parse_remaps

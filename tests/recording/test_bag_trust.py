@@ -10,7 +10,9 @@ import subprocess
 import pytest
 import yaml
 
-from neuroloop_nodes.recording.bag import BagError, BagReader, recover
+from neuroloop_nodes.recording.bag import BagError
+from neuroloop_nodes.recording.reader import BagReader
+from neuroloop_nodes.recording.recover import recover
 from neuroloop_nodes.recording.metadata import read_metadata, write_metadata
 from neuroloop_nodes.recording.qos import QosSpec, with_declared_history
 

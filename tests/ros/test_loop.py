@@ -285,7 +285,8 @@ def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(st
     import time
 
     from neuroloop_nodes.agent.learner import Learner
-    from neuroloop_nodes.recording.bag import BagReader, recover
+    from neuroloop_nodes.recording.reader import BagReader
+    from neuroloop_nodes.recording.recover import recover
 
     run_dir, bag_dir = tmp_path / "run", tmp_path / "bag"
     # A budget the run never reaches: the test ends it, so it does not depend on how fast the machine is.
@@ -370,7 +371,7 @@ def test_fnirs_replay_refuses_a_bag_recorded_with_another_definition(start_node,
 
 def test_fnirs_replay_streams_a_recorded_bag(start_node, tmp_path):
     """The committed sample bag replays through fnirs_replay (source: bag) byte for byte."""
-    from neuroloop_nodes.recording.bag import BagReader
+    from neuroloop_nodes.recording.reader import BagReader
 
     sample = REPO / "bags" / "sample_loop"
     want: dict[str, list] = {}

@@ -14,7 +14,9 @@ import yaml
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from neuroloop_nodes.recording.bag import BagReader, BagWriter, recover
+from neuroloop_nodes.recording.bag import BagWriter
+from neuroloop_nodes.recording.reader import BagReader
+from neuroloop_nodes.recording.recover import recover
 from neuroloop_nodes.recording.metadata import read_metadata
 from neuroloop_nodes.recording.msgdefs import MessageDefinitions
 from neuroloop_nodes.recording.qos import QosSpec

@@ -48,7 +48,7 @@ confidence) pairs across all injected steps; ``inverted`` maps y -> K-1-y
 bonus, per quantity (same mean, no information).
 
 The same controls on online feedback (the simulated participant's windows,
-``OnlineControls``), where episodes arrive one at a time:
+``agent/online_controls.OnlineControls``), where episodes arrive one at a time:
   oracle    the true label of the window matched to each step (the
             simulated participant's own label, which the matcher puts in
             ``episode.labels``), confidence 1; the steps that carry a signal
@@ -93,7 +93,6 @@ __all__ = [
     "injection_summary",
     "PreparedDemo",
     "prepare_demonstrations",
-    "OnlineControls",
     "SignalTally",
 ]
 
@@ -394,110 +393,6 @@ def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
         # constant: one signal for every step tells no class from another
         out["label_balanced_accuracy"] = 0.5 if cfg.labels == "constant" else tally.balanced_accuracy
     return out
-
-
-# --- label controls on online feedback ---------------------------------------------
-class OnlineControls:
-    """State of the label controls across online episodes (see the module docstring).
-
-    ``observe(feedbacks, prepared)`` records decoded feedback (the injected
-    demonstrations' and each online episode's, before any control);
-    ``prepare(episode, feedback, cfg, rng)`` returns the online episode's
-    PreparedDemo under ``cfg.labels``. Its state travels in checkpoints.
-    """
-
-    def __init__(self) -> None:
-        self.cls = np.zeros(0, np.int64)
-        self.conf = np.zeros(0, np.float32)
-        self.err = np.zeros(0, np.float32)
-        self.n = 0
-        self.bonus_sum = np.zeros(len(QUANTITIES), np.float64)
-        self.bonus_count = np.zeros(len(QUANTITIES), np.int64)
-
-    def _append(self, cls: np.ndarray, conf: np.ndarray, err: np.ndarray) -> None:
-        k = len(cls)
-        if self.n + k > len(self.cls):
-            cap = max(1024, 2 * (self.n + k))
-            for name, dt in (("cls", np.int64), ("conf", np.float32), ("err", np.float32)):
-                new = np.zeros(cap, dt)
-                new[: self.n] = getattr(self, name)[: self.n]
-                setattr(self, name, new)
-        self.cls[self.n:self.n + k], self.conf[self.n:self.n + k], self.err[self.n:self.n + k] = cls, conf, err
-        self.n += k
-
-    def observe(self, feedbacks: list[Feedback | None], prepared: list[PreparedDemo]) -> None:
-        for fb, p in zip(feedbacks, prepared):
-            if fb is not None:
-                g = Granularity(fb.granularity)
-                err = (np.asarray(fb.error_estimate, np.float32) if fb.error_estimate is not None
-                       else np.full(len(fb.confidence), np.nan, np.float32))
-                sig = np.isfinite(err) if g is Granularity.CONTINUOUS else np.asarray(fb.predicted_class) >= 0
-                self._append(np.asarray(fb.predicted_class, np.int64)[sig], np.asarray(fb.confidence, np.float32)[sig],
-                             err[sig])
-            raw = p.bonus.astype(np.float64) + (0.0 if p.centred_by is None else p.centred_by)
-            self.bonus_sum += (raw * p.mask).sum(axis=0)
-            self.bonus_count += p.mask.sum(axis=0)
-
-    def prepare(self, episode: Episode, feedback: Feedback, cfg, rng: np.random.Generator) -> PreparedDemo:
-        """The online episode's bonus and mask under the label control ``cfg.labels``
-        (and ``cfg.centre``)."""
-        out = self._prepare(episode, feedback, cfg, rng)
-        if not cfg.centre:
-            return out
-        # centred by the running mean of every decoded step seen so far (this episode's included):
-        # the mean of this episode alone would remove its own label, i.e. its information
-        mean = np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
-        if cfg.labels == "constant":  # the running mean minus itself: exactly 0, not a float32 residue
-            return PreparedDemo(episode, np.zeros_like(out.bonus), out.mask, out.feedback, mean)
-        (b,), _ = centre_bonus([out.bonus], [out.mask], mean)
-        return PreparedDemo(episode, b, out.mask, out.feedback, mean)
-
-    def _prepare(self, episode: Episode, feedback: Feedback, cfg, rng: np.random.Generator) -> PreparedDemo:
-        import dataclasses
-
-        decoded_cfg = dataclasses.replace(cfg, labels="decoded", centre=False)
-        (decoded,) = prepare_demonstrations([(episode, feedback)], decoded_cfg, rng)
-        self.observe([feedback], [decoded])
-        if cfg.labels == "decoded":
-            return decoded
-        if cfg.labels == "inverted":
-            (out,) = prepare_demonstrations([(episode, invert_feedback(feedback))], decoded_cfg, rng)
-            return out
-        if cfg.labels == "oracle":
-            g = Granularity(feedback.granularity)
-            if g.value not in episode.labels:
-                raise ValueError(f"online episode {episode.episode_id}: labels 'oracle' with online feedback needs "
-                                 f"the simulated participant's true labels (episode.labels['{g.value}'], set by the "
-                                 "feedback matcher from the windows' labels); none arrived")
-            (out,) = prepare_demonstrations([(episode, oracle_feedback(episode, g))], decoded_cfg, rng)
-            return out
-        if cfg.labels == "constant":
-            mean = np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
-            return PreparedDemo(episode, np.where(decoded.mask, mean, 0.0).astype(np.float32), decoded.mask)
-        if cfg.labels == "shuffled":
-            g = Granularity(feedback.granularity)
-            cont = g is Granularity.CONTINUOUS
-            sig = np.isfinite(feedback.error_estimate) if cont else np.asarray(feedback.predicted_class) >= 0
-            pick = rng.integers(0, self.n, int(sig.sum())) if self.n else np.zeros(0, np.int64)
-            pc = np.asarray(feedback.predicted_class).copy()
-            cf = np.asarray(feedback.confidence).copy()
-            ee = None if feedback.error_estimate is None else np.asarray(feedback.error_estimate).copy()
-            pc[sig], cf[sig] = self.cls[pick], self.conf[pick]
-            if cont:
-                ee[sig] = self.err[pick]
-            (out,) = prepare_demonstrations([(episode, Feedback(g, pc, cf, ee))], decoded_cfg, rng)
-            return out
-        raise ValueError(f"augmentation.labels {cfg.labels!r} has no online definition")
-
-    def state_dict(self) -> dict:
-        return {"cls": self.cls[: self.n].copy(), "conf": self.conf[: self.n].copy(), "err": self.err[: self.n].copy(),
-                "bonus_sum": self.bonus_sum.copy(), "bonus_count": self.bonus_count.copy()}
-
-    def load_state_dict(self, d: dict) -> None:
-        self.__init__()
-        self._append(np.asarray(d["cls"], np.int64), np.asarray(d["conf"], np.float32), np.asarray(d["err"], np.float32))
-        self.bonus_sum = np.asarray(d["bonus_sum"], np.float64).copy()
-        self.bonus_count = np.asarray(d["bonus_count"], np.int64).copy()
 
 
 class SignalTally:

@@ -24,7 +24,8 @@ from typing import Callable
 import numpy as np
 import torch
 
-from neuroloop_nodes.agent.augmentation import OnlineControls, SignalTally, injection_summary, prepare_demonstrations
+from neuroloop_nodes.agent.augmentation import SignalTally, injection_summary, prepare_demonstrations
+from neuroloop_nodes.agent.online_controls import OnlineControls
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate

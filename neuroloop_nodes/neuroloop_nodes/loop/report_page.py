@@ -128,7 +128,7 @@ def _read_bag(data: RunData, bag: Path) -> None:
     from the definitions embedded in the bag."""
     from rosbags.highlevel import AnyReader
 
-    from neuroloop_nodes.recording.bag import BagReader
+    from neuroloop_nodes.recording.reader import BagReader
 
     label = {"binary": "binary_label", "ternary": "ternary_label", "continuous": "continuous_label"}[data.granularity]
     topics = ("/fnirs/windows", "/neural_feedback", "/learner_status", "/episodes")

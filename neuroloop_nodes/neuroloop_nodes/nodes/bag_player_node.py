@@ -20,7 +20,8 @@ from rclpy.node import Node
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import StopRequested, declare_config, message_class, run_node, to_rclpy
-from neuroloop_nodes.recording.bag import BagError, BagReader
+from neuroloop_nodes.recording.bag import BagError
+from neuroloop_nodes.recording.reader import BagReader
 from neuroloop_nodes.recording.player import Playback, parse_remaps
 from neuroloop_nodes.recording.qos import adapt_offer
 

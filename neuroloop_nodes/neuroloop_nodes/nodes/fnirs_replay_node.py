@@ -28,81 +28,17 @@ from __future__ import annotations
 import heapq
 import sys
 import time
-from dataclasses import dataclass
 
-import numpy as np
 from rclpy.node import Node
 
 from neuroloop_msgs.msg import Episode, FnirsWindow, NeuralFeedback
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_episode, window_to_msg
 from neuroloop_nodes.nodes.qos import TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
+from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
-SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
 TOPIC_MARKERS = "fnirs/markers"
-
-
-@dataclass
-class FnirsReplayNodeConfig(ConfigSection):
-    source: str = "dataset"  # dataset | bag | lsl | xdf | snirf
-    recording: str = ""  # source = xdf | snirf: the recording file to replay
-    xdf_stream: str = ""  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
-    snirf_channel_map: str = ""  # source = snirf: YAML {channels: {feature channel: SNIRF channel, e.g. 'S1_D1 hbo'}}
-    dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
-    bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
-    interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
-    participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
-    rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up; lsl: the stream's pace (1 = a device)
-    max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded
-    window_stride: int = 1  # grid samples between window ends (1 = every 1/5.2 s)
-    max_lag_s: float = 0.5  # a step takes the nearest window within this lag (recording time), else none
-    publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
-    wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
-    wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
-    simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
-    participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
-    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
-    participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
-    participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
-    haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
-    seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
-    lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
-    lsl_resolve_timeout_s: float = 60.0  # source = lsl: wait this long for the stream
-    lsl_hop: int = 5  # source = lsl: grid samples between window ends
-    lsl_max_gap_s: float = 2.0  # source = lsl: a longer gap in the samples ends a segment (counted)
-    live_match_wait_s: float = 2.0  # source = lsl: a window waits this long (loop time) for the online step it reacts to
-    lsl_poll_period_s: float = 0.02  # source = lsl: how often to take the samples that arrived (adds at most this latency)
-
-    def validate(self) -> None:
-        check_choice("source", self.source, tuple(SOURCES))
-        if self.source in ("xdf", "snirf") and not self.recording:
-            raise ConfigError(f"parameter 'recording' is empty: source {self.source} replays that file")
-        if self.source == "snirf" and not self.snirf_channel_map:
-            raise ConfigError("parameter 'snirf_channel_map' is empty: source snirf needs the YAML file that maps each "
-                              "feature channel to a SNIRF channel")
-        if self.interaction_task not in ("passive", "active", "pooled"):
-            raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, got {self.interaction_task!r}")
-        if self.granularity not in ("binary", "ternary", "continuous"):
-            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, "
-                              f"got {self.granularity!r}")
-        for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s",
-                     "lsl_resolve_timeout_s", "lsl_max_gap_s", "live_match_wait_s", "lsl_poll_period_s"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
-        for name in ("max_inflight_windows", "window_stride", "participant_stride_steps", "lsl_hop"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
-        if self.lsl_poll_period_s <= 0:
-            raise ConfigError(f"parameter 'lsl_poll_period_s' must be > 0, got {self.lsl_poll_period_s}")
-        if self.source == "lsl" and self.rate_factor <= 0:
-            raise ConfigError(f"parameter 'rate_factor' must be > 0 with source: lsl (the stream's pace; "
-                              f"1 for a device), got {self.rate_factor}")
-        check_choice("participant_model", self.participant_model, ("recorded", "causal"))
-        if self.simulated_participant and self.source != "dataset":
-            raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
-
-
 FINISHED_PERIOD_S = 0.05  # timer period once the recorded stream is done
 
 
@@ -117,13 +53,13 @@ class FnirsReplayNode(Node):
         self.last_decoded = -1
         self.published_windows = 0
         self.participant = None
-        self.lsl = self.live = self.lsl_deadline = None
+        self.live = None
         if c.source == "lsl":
-            from neuroloop_nodes.sources.live import LiveMatcher
+            from neuroloop_nodes.sources.lsl import LiveFeed
 
             self.schedule = None
-            self.live = LiveMatcher(c.haemodynamic_delay_s / c.rate_factor, c.max_lag_s / c.rate_factor,
-                                    c.live_match_wait_s)
+            self.live = LiveFeed(c.lsl_stream, c.lsl_hop, c.lsl_max_gap_s, c.rate_factor, c.lsl_resolve_timeout_s,
+                                 c.haemodynamic_delay_s, c.max_lag_s, c.live_match_wait_s, c.participant)
             self.next_window_index, self.n_demos = 0, 0
             summary = f"LSL stream {c.lsl_stream!r} (opened once the graph is up)"
         else:
@@ -148,26 +84,12 @@ class FnirsReplayNode(Node):
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
 
     def _causal_participant(self):
-        import json
-        from pathlib import Path
-
-        from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
-        from neuroloop_nodes.sources.participant import CausalParticipant, clock_after_recording
+        from neuroloop_nodes.sources.participant import causal_participant_from_dataset
 
         c = self.config
-        marker_path = Path(c.dataset_dir) / SYNTHETIC_MARKER
-        if not marker_path.is_file():
-            raise ConfigError(f"parameter 'participant_model' is causal but {marker_path} does not exist: the causal "
-                              "participant needs a generator-v3 dataset (`./nl decoders generate DIR --preset v3`)")
-        from neuroloop_nodes.data.features import WindowSet
-
-        ws = WindowSet.concat(self.schedule.window_sets) if self.schedule.window_sets else None
-        pid = (c.participant or "001").zfill(3)
-        mine = ws.end_time[ws.participant == pid] if ws is not None else np.zeros(0)
-        return CausalParticipant(json.loads(marker_path.read_text()), self.schedule.demos, pid,
-                                 c.participant_stride_steps, c.seed, ws.spec if ws is not None else None,
-                                 c.haemodynamic_delay_s, "RP" if c.interaction_task == "active" else "RW",
-                                 where=str(marker_path), t0=clock_after_recording(mine))
+        return causal_participant_from_dataset(c.dataset_dir, self.schedule.demos, self.schedule.window_sets,
+                                               c.participant, c.participant_stride_steps, c.seed,
+                                               c.haemodynamic_delay_s, c.interaction_task)
 
     def _schedule(self):
         from neuroloop_nodes.sources.recorded import bag_schedule, dataset_schedule
@@ -256,41 +178,16 @@ class FnirsReplayNode(Node):
 
     def _stream_live(self) -> None:
         """Open the LSL stream once the graph is up (a player waits for its inlet), then publish its windows."""
-        c = self.config
-        if self.lsl is None:
-            from neuroloop_nodes.data.features import DEFAULT_SPEC
-            from neuroloop_nodes.sources.lsl import LslError, StreamNotFound, WindowSource
-
-            if self.lsl_deadline is None:
-                self.lsl_deadline = time.monotonic() + c.lsl_resolve_timeout_s
-            try:  # in slices of at most 1 s, so a stop request is seen while the stream is not there yet
-                self.lsl = WindowSource(c.lsl_stream, DEFAULT_SPEC, c.lsl_hop,
-                                        max(0.1, min(1.0, self.lsl_deadline - time.monotonic())),
-                                        c.lsl_max_gap_s, c.rate_factor)
-            except StreamNotFound as exc:
-                if time.monotonic() < self.lsl_deadline:
-                    return
-                raise ConfigError(f"parameter 'lsl_stream': {exc} (waited lsl_resolve_timeout_s = "
-                                  f"{c.lsl_resolve_timeout_s:g} s)") from None
-            except LslError as exc:
-                raise ConfigError(f"parameter 'lsl_stream': {exc}") from None
-            self.get_logger().info(f"LSL stream {c.lsl_stream!r} open: {len(DEFAULT_SPEC.channels)} channels, "
-                                   f"windows every {c.lsl_hop} grid samples")
-            self.gaps_logged = 0
-        from neuroloop_nodes.sources.base import WindowOut
-
-        now = time.time()
-        for lw in self.lsl.poll(0.0):
-            w = WindowOut(self.next_window_index, lw.end_time, lw.samples, lw.features, self.lsl.spec, "live",
-                          participant=c.participant or "live")
-            self.next_window_index += 1
-            self.live.add_window(w, self.lsl.clock.to_loop(lw.end_time), now)
-        for w in self.live.ready(now):
+        if self.live.source is None:
+            opened = self.live.open(time.monotonic())
+            if opened is None:
+                return
+            self.get_logger().info(opened)
+        windows, gap = self.live.poll(time.time())
+        for w in windows:
             self._publish_window(w)
-        if self.lsl.gaps != self.gaps_logged:
-            self.gaps_logged = self.lsl.gaps
-            self.get_logger().warning(f"LSL stream {c.lsl_stream!r}: a gap in the samples ended a segment "
-                                      f"({self.lsl.gaps} so far; no window spans one)")
+        if gap:
+            self.get_logger().warning(gap)
 
     def _publish(self, kind: str, payload) -> None:
         if kind == "window":
@@ -331,7 +228,7 @@ class FnirsReplayNode(Node):
             return
         if self.live is not None:
             if ep.step_times is not None:
-                self.live.add_episode(ep.episode_id, ep.step_times)
+                self.live.matcher.add_episode(ep.episode_id, ep.step_times)
             return
         c = self.config
         delay = c.haemodynamic_delay_s / c.rate_factor if c.rate_factor > 0 else 0.0
@@ -348,10 +245,9 @@ class FnirsReplayNode(Node):
             self._publish_window(w)
 
     def close(self) -> None:
-        if self.lsl is not None:
-            self.get_logger().info(f"LSL: {self.lsl.samples} samples, {self.live.matched} windows matched to "
-                                   f"online steps, {self.live.unmatched} not, {self.lsl.gaps} gaps")
-            self.lsl.close()
+        if self.live is not None and self.live.source is not None:
+            self.get_logger().info(self.live.summary())
+            self.live.close()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from rclpy.node import Node
@@ -23,49 +22,11 @@ from sensor_msgs.msg import JointState
 
 from neuroloop_msgs.msg import Episode, LearnerStatus, PolicyWeights
 from neuroloop_msgs.srv import Evaluate
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
 from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_SCENE_POSES,
                                        TOPIC_STATUS, TOPIC_WEIGHTS, TRAINING_DATA, VISUALISATION)
-
-
-@dataclass
-class SimNodeConfig(ConfigSection):
-    env_id: str = "FetchPickAndPlace-v4"  # Fetch task id (loop-wide)
-    max_episode_steps: int = 50  # env steps per episode (loop-wide)
-    seed: int = 0  # seed of the env resets and the exploration noise (loop-wide)
-    noise_eps: float = 0.2  # Gaussian exploration std (units of max_action), as the learner's DDPG default
-    random_eps: float = 0.3  # probability of a uniformly random action
-    wait_for_weights: bool = True  # act only once a policy has arrived (the learner decides when online starts)
-    max_episodes: int = 0  # stop producing after this many episodes (0 = no limit)
-    publish_clock: bool = False  # publish /clock = simulated time (0.04 s per env step)
-    clock_every_steps: int = 10  # publish_clock: one /clock message per this many env steps
-    joint_state_every_steps: int = 10  # 0 = do not publish joint states (nor the object's and goal's poses)
-    eval_episodes: int = 25  # episodes per evaluation when a request names none
-    eval_seed: int = 1_000_000  # first evaluation seed when a request names none
-    max_inflight_episodes: int = 0  # pause when the learner lags this many episodes behind (0 = never)
-    n_sims: int = 1  # sims feeding the learner (loop-wide: sim, learner); each runs as its own process
-    sim_index: int = 0  # this sim among them: its episode ids are sim_index + n_sims * k, its seed (seed, index);
-    # only sim 0 serves evaluations (one answer per request)
-
-    def validate(self) -> None:
-        from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
-
-        if self.env_id not in SUPPORTED_ENVS:
-            raise ConfigError(f"parameter 'env_id' must be one of {', '.join(SUPPORTED_ENVS)}, got {self.env_id!r}")
-        for name in ("max_episode_steps", "clock_every_steps", "eval_episodes", "n_sims"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
-        for name in ("max_episodes", "joint_state_every_steps", "seed", "max_inflight_episodes"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
-        if not 0 <= self.sim_index < self.n_sims:
-            raise ConfigError(f"parameter 'sim_index' must be in [0, n_sims = {self.n_sims}), got {self.sim_index}")
-        if not 0.0 <= self.random_eps <= 1.0:
-            raise ConfigError(f"parameter 'random_eps' must be in [0, 1], got {self.random_eps}")
-        if self.noise_eps < 0:
-            raise ConfigError(f"parameter 'noise_eps' must be >= 0, got {self.noise_eps}")
+from neuroloop_nodes.sim.sim_config import SimNodeConfig
 
 
 class SimNode(Node):

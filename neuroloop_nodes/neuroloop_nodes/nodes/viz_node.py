@@ -27,7 +27,6 @@ binds ``host`` (127.0.0.1); any other address is refused (exit code 2) unless
 
 from __future__ import annotations
 
-import ipaddress
 import json
 import sys
 import time
@@ -39,9 +38,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.loopback import is_loopback
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node
 from neuroloop_nodes.nodes.qos import (LATCHED, TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_JOINTS,
                                        TOPIC_SCENE_POSES, TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, VISUALISATION)
+from neuroloop_nodes.sim.scene import Scene
 
 TOPICS = {  # topic -> type; the loop's topics the viz node serves
     "/" + TOPIC_WINDOWS: "neuroloop_msgs/msg/FnirsWindow",
@@ -56,15 +57,6 @@ RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=R
                       durability=DurabilityPolicy.VOLATILE)
 QOS = {"/" + TOPIC_STATUS: LATCHED, "/" + TOPIC_JOINTS: VISUALISATION, "/" + TOPIC_SCENE_POSES: VISUALISATION,
        "/" + TOPIC_WEIGHTS: LATCHED}
-
-
-def is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 @dataclass
@@ -88,75 +80,6 @@ class VizNodeConfig(ConfigSection):
 
 def _stamp_ns(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-class Scene:
-    """The Fetch model posed from joint states; its geoms as boxes in frame 'world'."""
-
-    def __init__(self, env_id: str) -> None:
-        import mujoco
-
-        from neuroloop_nodes.sim.fetch import make_env
-
-        self._mj = mujoco
-        self.env = make_env(env_id)
-        self.env.reset(seed=0)
-        m = self.model = self.env.raw.model
-        self.data = self.env.raw.data
-        self.joint_adr = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j): int(m.jnt_qposadr[j])
-                          for j in range(m.njnt)}
-        self.object_joint = self.joint_adr.get("object0:joint")
-        body = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or "world"  # noqa: E731
-        # not the floor plane, not the mocap target's axis markers (drawn at the origin)
-        self.geoms = [(g, body(g)) for g in range(m.ngeom)
-                      if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE and "mocap" not in body(g)]
-        self.goal = None
-
-    def set_joints(self, names, positions) -> None:
-        for n, p in zip(names, positions):
-            adr = self.joint_adr.get(n)
-            if adr is not None:
-                self.data.qpos[adr] = float(p)
-
-    def set_object(self, position, euler=None, quat=None) -> None:
-        """quat (w, x, y, z), or euler angles as in the Fetch observation."""
-        if self.object_joint is None:
-            return
-        if quat is None:
-            from gymnasium_robotics.utils.rotations import euler2quat
-
-            quat = euler2quat(np.asarray(euler, float))
-        self.data.qpos[self.object_joint:self.object_joint + 3] = position
-        self.data.qpos[self.object_joint + 3:self.object_joint + 7] = quat
-
-    def update(self, stamp_ns: int):
-        """A foxglove.SceneUpdate of every geom (and the goal)."""
-        from foxglove.messages import (Color, CubePrimitive, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
-                                       Timestamp, Vector3)
-
-        mj, m, d = self._mj, self.model, self.data
-        mj.mj_kinematics(m, d)
-        ts = Timestamp(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
-        quat = np.zeros(4)
-        by_body: dict[str, list] = {}
-        for g, body in self.geoms:
-            aabb = m.geom_aabb[g]  # centre and half sizes in the geom's frame
-            mj.mju_mat2Quat(quat, d.geom_xmat[g])
-            centre = d.geom_xpos[g] + d.geom_xmat[g].reshape(3, 3) @ aabb[:3]
-            rgba = m.geom_rgba[g] if m.geom_matid[g] < 0 else m.mat_rgba[m.geom_matid[g]]
-            by_body.setdefault(body, []).append(CubePrimitive(
-                pose=Pose(position=Vector3(x=float(centre[0]), y=float(centre[1]), z=float(centre[2])),
-                          orientation=Quaternion(w=float(quat[0]), x=float(quat[1]), y=float(quat[2]), z=float(quat[3]))),
-                size=Vector3(x=float(2 * aabb[3]), y=float(2 * aabb[4]), z=float(2 * aabb[5])),
-                color=Color(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(max(rgba[3], 0.3)))))
-        entities = [SceneEntity(timestamp=ts, frame_id="world", id=body, cubes=cubes) for body, cubes in by_body.items()]
-        if self.goal is not None:
-            g = self.goal
-            entities.append(SceneEntity(timestamp=ts, frame_id="world", id="goal", spheres=[SpherePrimitive(
-                pose=Pose(position=Vector3(x=float(g[0]), y=float(g[1]), z=float(g[2])),
-                          orientation=Quaternion(w=1.0)),
-                size=Vector3(x=0.05, y=0.05, z=0.05), color=Color(r=1.0, g=0.1, b=0.1, a=0.8))]))
-        return SceneUpdate(entities=entities)
 
 
 class VizNode(Node):

@@ -4,9 +4,9 @@
   ``add_topic(name, type, offered_qos_profiles, type_hash)``,
   ``write(topic, cdr_bytes, log_time_ns, publish_time_ns)``, ``tick()``,
   ``flush()``, ``close()``; crash-safe (see ``bag``).
-- ``bag.BagReader(path)``: ``scan()``, ``topics``, ``complete``,
+- ``reader.BagReader(path)``: ``scan()``, ``topics``, ``complete``,
   ``messages(topics)``; streams, so a bag whose writer died opens too.
-- ``bag.recover(path)``: completes such a bag (summary, footer, metadata.yaml).
+- ``recover.recover(path)``: completes such a bag (summary, footer, metadata.yaml).
 - ``metadata``: metadata.yaml v9 (``BagInfo``, ``TopicInfo``); ``qos``:
   ``QosSpec`` in rosbag2's spelling; ``msgdefs``: full ros2msg definitions
   and RIHS01 hashes from the ament index; ``player.Playback``: the replay

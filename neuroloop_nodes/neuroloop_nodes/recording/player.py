@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
-from neuroloop_nodes.recording.bag import BagMessage, BagReader
+from neuroloop_nodes.recording.reader import BagMessage, BagReader
 from neuroloop_nodes.recording.metadata import TopicInfo
 
 

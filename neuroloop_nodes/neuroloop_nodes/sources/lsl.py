@@ -73,6 +73,65 @@ def use_loopback_config() -> Path:
     return path
 
 
+class LiveFeed:
+    """The replay node's ``source: lsl``: an LSL stream cut into windows, each tagged with the online step
+    it reacts to (sources/live.py LiveMatcher). ROS-free; the node only publishes what ``poll`` returns."""
+
+    def __init__(self, stream: str, hop: int, max_gap_s: float, rate_factor: float, resolve_timeout_s: float,
+                 delay_s: float, max_lag_s: float, match_wait_s: float, participant: str) -> None:
+        from neuroloop_nodes.sources.live import LiveMatcher
+
+        self.stream, self.hop, self.max_gap_s, self.rate_factor = stream, hop, max_gap_s, rate_factor
+        self.resolve_timeout_s, self.participant = resolve_timeout_s, participant
+        self.matcher = LiveMatcher(delay_s / rate_factor, max_lag_s / rate_factor, match_wait_s)
+        self.source: WindowSource | None = None
+        self.deadline: float | None = None
+        self.next_index = self.gaps_logged = 0
+
+    def open(self, now: float) -> str | None:
+        """Try to open the stream (in slices of at most 1 s, so a stop request is seen meanwhile); the line
+        to log once open, None while it is not there yet. ConfigError past ``resolve_timeout_s``."""
+        from neuroloop_nodes.configbase import ConfigError
+
+        if self.deadline is None:
+            self.deadline = now + self.resolve_timeout_s
+        try:
+            self.source = WindowSource(self.stream, DEFAULT_SPEC, self.hop, max(0.1, min(1.0, self.deadline - now)),
+                                       self.max_gap_s, self.rate_factor)
+        except StreamNotFound as exc:
+            if time.monotonic() < self.deadline:
+                return None
+            raise ConfigError(f"parameter 'lsl_stream': {exc} (waited lsl_resolve_timeout_s = "
+                              f"{self.resolve_timeout_s:g} s)") from None
+        except LslError as exc:
+            raise ConfigError(f"parameter 'lsl_stream': {exc}") from None
+        return (f"LSL stream {self.stream!r} open: {len(DEFAULT_SPEC.channels)} channels, "
+                f"windows every {self.hop} grid samples")
+
+    def poll(self, now: float) -> tuple[list, str | None]:
+        """(the windows now matched or given up on, to publish; a warning if the stream had a new gap)."""
+        from neuroloop_nodes.sources.base import WindowOut
+
+        for lw in self.source.poll(0.0):
+            w = WindowOut(self.next_index, lw.end_time, lw.samples, lw.features, self.source.spec, "live",
+                          participant=self.participant or "live")
+            self.next_index += 1
+            self.matcher.add_window(w, self.source.clock.to_loop(lw.end_time), now)
+        gap = None
+        if self.source.gaps != self.gaps_logged:
+            self.gaps_logged = self.source.gaps
+            gap = (f"LSL stream {self.stream!r}: a gap in the samples ended a segment "
+                   f"({self.source.gaps} so far; no window spans one)")
+        return self.matcher.ready(now), gap
+
+    def summary(self) -> str:
+        return (f"LSL: {self.source.samples} samples, {self.matcher.matched} windows matched to online steps, "
+                f"{self.matcher.unmatched} not, {self.source.gaps} gaps")
+
+    def close(self) -> None:
+        self.source.close()
+
+
 def warn_if_exposed(name: str) -> None:
     """liblsl binds an outlet's data servers to every interface, whatever lsl_api.cfg says: outside a
     private network namespace, say what that exposes."""

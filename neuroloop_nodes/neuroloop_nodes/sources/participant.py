@@ -176,3 +176,26 @@ class CausalParticipant:
                                  condition=self.condition, episode_id=episode, step_index=step, labels=dict(lab),
                                  synthetic=True))
         return out
+
+
+def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], window_sets: list, participant: str,
+                                    stride_steps: int, seed: int, delay_s: float, interaction_task: str):
+    """The replay node's CausalParticipant: generator v3's marker file of ``dataset_dir``, the clock after
+    this participant's recorded windows (``window_sets``)."""
+    import json
+    from pathlib import Path
+
+    from neuroloop_nodes.data.features import WindowSet
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+
+    marker_path = Path(dataset_dir) / SYNTHETIC_MARKER
+    if not marker_path.is_file():
+        raise ConfigError(f"parameter 'participant_model' is causal but {marker_path} does not exist: the causal "
+                          "participant needs a generator-v3 dataset (`./nl decoders generate DIR --preset v3`)")
+    ws = WindowSet.concat(window_sets) if window_sets else None
+    pid = (participant or "001").zfill(3)
+    mine = ws.end_time[ws.participant == pid] if ws is not None else np.zeros(0)
+    return CausalParticipant(json.loads(marker_path.read_text()), demos, pid, stride_steps, seed,
+                             ws.spec if ws is not None else None, delay_s,
+                             "RP" if interaction_task == "active" else "RW", where=str(marker_path),
+                             t0=clock_after_recording(mine))

@@ -103,7 +103,8 @@ def dataset_schedule(dataset_dir: str, task: str, participants: str = "all", win
 
 def bag_schedule(bag: str, installed_type_hash, log=lambda text: None) -> Schedule:
     """``installed_type_hash(type) -> hash or None``: raw CDR replays only into the definition it was recorded with."""
-    from neuroloop_nodes.recording.bag import BagError, BagReader
+    from neuroloop_nodes.recording.bag import BagError
+    from neuroloop_nodes.recording.reader import BagReader
 
     try:
         reader = BagReader(bag)

@@ -246,7 +246,8 @@ def cmd_doctor(ns: argparse.Namespace) -> int:
 
 def cmd_bag_info(ns: argparse.Namespace) -> int:
     """Like `ros2 bag info`: what a bag holds, read from the MCAP itself (cut-off bags too)."""
-    from neuroloop_nodes.recording.bag import BagError, BagReader
+    from neuroloop_nodes.recording.bag import BagError
+    from neuroloop_nodes.recording.reader import BagReader
 
     try:
         reader = BagReader(ns.bag)
@@ -296,7 +297,8 @@ def cmd_bag_play(ns: argparse.Namespace) -> int:
 
 def cmd_bag_recover(ns: argparse.Namespace) -> int:
     """Completes a bag whose writer died (kill -9, power loss): summary, indexes, footer, metadata.yaml."""
-    from neuroloop_nodes.recording.bag import BagError, recover
+    from neuroloop_nodes.recording.bag import BagError
+    from neuroloop_nodes.recording.recover import recover
 
     try:
         report = recover(ns.bag, force=ns.force, keep_original=not ns.no_backup, accept_loss=ns.accept_loss)

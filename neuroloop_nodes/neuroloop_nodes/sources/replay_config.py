@@ -1,0 +1,70 @@
+"""The fNIRS replay node's parameters (nodes/fnirs_replay_node.py: what each source does), ROS-free so
+that the configuration tests and `neuroloop-prepare` read them without ROS."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice
+
+SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
+
+
+@dataclass
+class FnirsReplayNodeConfig(ConfigSection):
+    source: str = "dataset"  # dataset | bag | lsl | xdf | snirf
+    recording: str = ""  # source = xdf | snirf: the recording file to replay
+    xdf_stream: str = ""  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
+    snirf_channel_map: str = ""  # source = snirf: YAML {channels: {feature channel: SNIRF channel, e.g. 'S1_D1 hbo'}}
+    dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
+    bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
+    interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
+    participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
+    rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up; lsl: the stream's pace (1 = a device)
+    max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded
+    window_stride: int = 1  # grid samples between window ends (1 = every 1/5.2 s)
+    max_lag_s: float = 0.5  # a step takes the nearest window within this lag (recording time), else none
+    publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
+    wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
+    wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
+    simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
+    participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
+    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
+    participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
+    participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
+    haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
+    seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
+    lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
+    lsl_resolve_timeout_s: float = 60.0  # source = lsl: wait this long for the stream
+    lsl_hop: int = 5  # source = lsl: grid samples between window ends
+    lsl_max_gap_s: float = 2.0  # source = lsl: a longer gap in the samples ends a segment (counted)
+    live_match_wait_s: float = 2.0  # source = lsl: a window waits this long (loop time) for the online step it reacts to
+    lsl_poll_period_s: float = 0.02  # source = lsl: how often to take the samples that arrived (adds at most this latency)
+
+    def validate(self) -> None:
+        check_choice("source", self.source, tuple(SOURCES))
+        if self.source in ("xdf", "snirf") and not self.recording:
+            raise ConfigError(f"parameter 'recording' is empty: source {self.source} replays that file")
+        if self.source == "snirf" and not self.snirf_channel_map:
+            raise ConfigError("parameter 'snirf_channel_map' is empty: source snirf needs the YAML file that maps each "
+                              "feature channel to a SNIRF channel")
+        if self.interaction_task not in ("passive", "active", "pooled"):
+            raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, got {self.interaction_task!r}")
+        if self.granularity not in ("binary", "ternary", "continuous"):
+            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, "
+                              f"got {self.granularity!r}")
+        for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s",
+                     "lsl_resolve_timeout_s", "lsl_max_gap_s", "live_match_wait_s", "lsl_poll_period_s"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+        for name in ("max_inflight_windows", "window_stride", "participant_stride_steps", "lsl_hop"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
+        if self.lsl_poll_period_s <= 0:
+            raise ConfigError(f"parameter 'lsl_poll_period_s' must be > 0, got {self.lsl_poll_period_s}")
+        if self.source == "lsl" and self.rate_factor <= 0:
+            raise ConfigError(f"parameter 'rate_factor' must be > 0 with source: lsl (the stream's pace; "
+                              f"1 for a device), got {self.rate_factor}")
+        check_choice("participant_model", self.participant_model, ("recorded", "causal"))
+        if self.simulated_participant and self.source != "dataset":
+            raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
