@@ -11,8 +11,8 @@
   its own after these; its receive sockets cannot bind (ours hold the ports on 127.0.0.1) and only
   its send sockets remain (docs/design.md, "Network exposure").
 
-  Discovery: 30 announcements every 100 ms at start and a 5 s lease, so that processes started
-  together match within a fraction of a second instead of 1-3 s.
+  Discovery is left at Fast DDS's defaults: a 5 s lease with faster announcements lost messages
+  under load (a participant dropped while both cores were busy; tests/ros/test_recording.py).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -36,22 +36,6 @@
         <transport_id>neuroloop_udp_loopback</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
-      <builtin>
-        <discovery_config>
-          <initialAnnouncements>
-            <count>30</count>
-            <period><nanosec>100000000</nanosec></period>
-          </initialAnnouncements>
-          <leaseDuration><sec>5</sec></leaseDuration>
-          <leaseAnnouncement><nanosec>500000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-        <metatrafficUnicastLocatorList>
-          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-        </metatrafficUnicastLocatorList>
-      </builtin>
-      <defaultUnicastLocatorList>
-        <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-      </defaultUnicastLocatorList>
     </rtps>
   </participant>
 </profiles>

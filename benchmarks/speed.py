@@ -1,0 +1,82 @@
+"""docs/results/bench/speed.json: the speed figures of issue "Fast in the graph", each with the command
+that produced it and the CPU it ran on, from the benchmarks' own outputs.
+
+    .venv/bin/python benchmarks/speed.py --learner LEARNER.json --loop LOOP.txt \
+        [--suite-cold-s S --suite-source TEXT] [--nl-up-cold-s S --nl-up-source TEXT] [--out docs/results/bench/speed.json]
+
+LEARNER.json: `benchmarks/bench_learner.py --threads 1 --json LEARNER.json` (update vs matmul rate, HER and
+paper schedules vs SB3); LOOP.txt: the output of `benchmarks/bench_loop.py --schedule every4 --sims 1 2
+--no-participant` (the tuned schedule, 0.05 gradient steps per env step: graph vs in-process, 2 sims vs 1).
+Figures a run did not measure stay null, with the reason, rather than being carried over silently.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+LEARNER_CMD = "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_learner.py --threads 1 --json {path}"
+LOOP_CMD = ".venv/bin/python benchmarks/bench_loop.py --schedule every4 --steps 20000 --sims 1 2 --no-participant"
+
+
+def loop_ratios(text: str) -> dict[str, float]:
+    """graph (1 sim) / in-process and 2 sims / 1 sim, from bench_loop's table: online env steps over wall
+    seconds (the table's env steps/s column is rounded)."""
+    rate = {}
+    for m in re.finditer(r"^\| (in-process Trainer|ROS graph, (\d) sims?, same settings) \| (\d+) \| ([\d.]+) \|",
+                         text, re.M):
+        rate["inprocess" if m.group(1).startswith("in-process") else f"graph{m.group(2)}"] = \
+            float(m.group(3)) / float(m.group(4))
+    out = {}
+    if "inprocess" in rate and "graph1" in rate:
+        out["graph_vs_inprocess_tuned"] = rate["graph1"] / rate["inprocess"]
+    if "graph1" in rate and "graph2" in rate:
+        out["graph_two_sims_vs_one"] = rate["graph2"] / rate["graph1"]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--learner", required=True, help="bench_learner.py --json output")
+    ap.add_argument("--loop", required=True, help="bench_loop.py output (text) at the tuned schedule")
+    ap.add_argument("--suite-cold-s", type=float)
+    ap.add_argument("--suite-source", default="", help="how the suite time was measured")
+    ap.add_argument("--nl-up-cold-s", type=float)
+    ap.add_argument("--nl-up-source", default="", help="how and on which CPU the cold ./nl up was measured")
+    ap.add_argument("--out", default=str(REPO / "docs" / "results" / "bench" / "speed.json"))
+    a = ap.parse_args(argv)
+    learner = json.loads(Path(a.learner).read_text())
+    loop = Path(a.loop).read_text()
+    ratios = loop_ratios(loop)
+    cpu = learner.get("machine", {})
+    her, paper = learner.get("her", {}), learner.get("paper", {})
+    best = lambda d: max((v for k, v in d.items() if k.startswith("speedup_")), default=None)  # noqa: E731
+    figures = {
+        "graph_vs_inprocess_tuned": (ratios.get("graph_vs_inprocess_tuned"), LOOP_CMD, "target >= 1.2"),
+        "graph_two_sims_vs_one": (ratios.get("graph_two_sims_vs_one"), LOOP_CMD, "target > 1"),
+        "update_matmul_fraction": (learner.get("update", {}).get("fraction_of_matmul_rate"),
+                                   LEARNER_CMD.format(path=a.learner), "target >= 0.85"),
+        "her_vs_sb3": (best(her), LEARNER_CMD.format(path=a.learner), "best variant; target 2"),
+        "paper_vs_sb3": (best(paper), LEARNER_CMD.format(path=a.learner), "best variant"),
+        "nl_up_cold_s": (a.nl_up_cold_s, a.nl_up_source or "not measured in this run", "target <= 720"),
+        "suite_cold_s": (a.suite_cold_s, a.suite_source or "not measured in this run", "target <= 720"),
+    }
+    out = {k: v for k, (v, _, _) in figures.items()}
+    out["cpu"] = f"{cpu.get('cpu_model', '?')} ({cpu.get('torch_cpu_capability', '?')}; flags {', '.join(cpu.get('cpu_flags', []))}; " \
+                 f"{cpu.get('cores', '?')} cores)"
+    out["commands"] = {k: c for k, (_, c, _) in figures.items()}
+    out["targets"] = {k: t for k, (_, _, t) in figures.items()}
+    out["variants"] = {"her": {k: v for k, v in her.items() if k.startswith("speedup_")},
+                       "paper": {k: v for k, v in paper.items() if k.startswith("speedup_")}}
+    Path(a.out).write_text(json.dumps(out, indent=1) + "\n")
+    json.dump(out, sys.stdout, indent=1)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
