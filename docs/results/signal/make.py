@@ -73,6 +73,8 @@ def method_of(cfg: dict) -> str:
         m = f"q_augmentation mapping={a['binary_mapping']} mu_q={list(a['mu_q'])}"
         if a.get("centre"):
             m += " centred"
+        if not a.get("q_bonus_on_relabelled", True):  # the bonus only where the goal was kept
+            m += " kept-goals"
     else:
         m = c
     if a.get("confidence_gate", 0.0) > 0:
