@@ -79,6 +79,8 @@ def publish(ns: argparse.Namespace) -> int:
             delay = t0 + i * period - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            elif delay < -period:  # stalled (a loaded machine): keep the pace from here, do not burst to catch up
+                t0 = time.monotonic() - i * period
     for k, p in pubs.items():
         if QOS[k].reliability == ReliabilityPolicy.RELIABLE:
             p.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
