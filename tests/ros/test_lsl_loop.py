@@ -12,10 +12,8 @@ import csv
 import os
 import signal
 import subprocess
-from pathlib import Path
 
 import pytest
-import yaml
 
 from .conftest import REPO
 from .graph import lsl_params

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import INSTALL, REPO, NodeProcess, executable
+from .conftest import REPO, executable
 from .graph import Graph, lsl_params, write_params
 
 pytestmark = pytest.mark.ros
