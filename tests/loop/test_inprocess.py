@@ -69,11 +69,11 @@ def v3_decoder(small_v3_dataset, tmp_path_factory):
     return str(train_per_participant(root, "passive", "binary", "calibrated", out, member_decoder="lda"))
 
 
+@pytest.mark.parametrize("arm", ["decoded", "constant"])
 def test_a_short_closed_loop_run_applies_the_causal_participants_decoded_feedback(small_v3_dataset, v3_decoder,
-                                                                                  tmp_path):
+                                                                                  tmp_path, arm):
     from neuroloop_nodes.loop.inprocess import main
 
-    arm = "decoded"
     root, _ = small_v3_dataset
     out = tmp_path / arm
     rc = main(["--dataset", str(root), "--decoder", v3_decoder, "--online-feedback", arm, "--participant", "001",

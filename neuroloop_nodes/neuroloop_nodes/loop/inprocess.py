@@ -15,8 +15,10 @@ state is not saved).
     python -m neuroloop_nodes.loop.inprocess --dataset data/synthetic_v3 --decoder ARTIFACT \\
         --online-feedback decoded --out runs/live/decoded-s1 --set seed=1
 
-``--online-feedback``: off (episodes without feedback), decoded, shuffled or oracle (the label control
-on online feedback only: the demonstrations keep ``augmentation.labels``).
+``--online-feedback``: off (episodes without feedback), decoded, shuffled, constant or oracle (the label
+control on online feedback only: the demonstrations keep ``augmentation.labels``). Centred
+(``augmentation.online_centre``), constant feedback adds exactly 0: the online episodes then reach the
+learner as late as with feedback, with no bonus, which isolates that delay.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
 
 __all__ = ["InProcessFeedback", "main", "ARMS"]
 
-ARMS = ("off", "decoded", "shuffled", "oracle")
+ARMS = ("off", "decoded", "shuffled", "constant", "oracle")
 TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
 
 
