@@ -10,8 +10,10 @@
     env_id: FetchPickAndPlace-v4   # sim, learner
     max_episode_steps: 50          # sim, learner
     seed: 0                        # sim, learner, decoder (noise), fnirs_replay (simulated participant)
-    granularity: binary            # decoder (must match the artifact), learner, fnirs_replay (simulated participant);
-                                   # binary: where Q-Augmentation's effect was measured (docs/results/effect)
+    granularity: continuous        # decoder (must match the artifact), learner, fnirs_replay (simulated participant);
+                                   # continuous: the decoded per-step action error, the online feedback that helps
+                                   # (docs/results/live; binary: where Q-Augmentation's effect was measured,
+                                   # docs/results/effect)
     interaction_task: passive      # fnirs_replay (which recordings), learner (reported)
 fnirs_replay:
   ros__parameters:
@@ -20,16 +22,16 @@ fnirs_replay:
     participants: all          # replayed: every participant's demonstrations (519 episodes in the default set)
     rate_factor: 100.0         # 100x the recorded pace
     simulated_participant: true
-    participant: "001"
+    participant: "005"         # the simulated participant who watches the robot (the live study's)
     participant_stride_steps: 10
-    participant_model: recorded # causal: generator v3's participant, whose modelled response depends only on
-                               # what it has seen (needs a v3 dataset: NEUROLOOP_DATASET=data/synthetic_v3 after
-                               # ./nl decoders generate data/synthetic_v3 --preset v3; docs/results/live)
+    participant_model: causal  # generator v3's participant: its modelled response depends only on what it has
+                               # seen (./nl up then generates and replays generator v3's data, data/synthetic_v3);
+                               # recorded: the label-locked windows of a v2 dataset
     haemodynamic_delay_s: 5.0  # recording time (0.05 s of wall time at 100x)
 decoder:
   ros__parameters:
     decoder: per_participant   # one model per participant, so none decodes a window it was trained on
-    decoder_params: "fitting=calibrated"  # the other participants + the first 30 % of this one's session
+    decoder_params: "fitting=calibrated,member_decoder=lda"  # the other participants + the first 30 % of this one's session
                                # (./nl up's prepare step reads: fitting crossfit|calibrated, calibration_fraction,
                                # member_decoder mlp|lda)
     artifact: ""               # filled in by ./nl up
@@ -42,17 +44,23 @@ learner:
   ros__parameters:
     run_dir: runs/loop
     resume: false
-    total_steps: 130000            # env steps, the 25,950 injected ones included
+    total_steps: 200000            # env steps, the 25,950 injected ones included (a cap: the run ends at 0.9)
     schedule.every: 4
     torch_threads: 1
     augmentation.condition: q_augmentation
     finetune_threshold: 0.0
-    eval.every_steps: 10000
+    eval.every_steps: 5000
+    eval.stop_at_success: 0.9
     replay.capacity: 200000
-    # The simulated participant's windows are decoded and scored (summary: balanced accuracy) but not
-    # applied to the robot's own episodes: applied, at the decoder's balanced accuracy of 0.66 they
-    # slowed learning (0.44 at 130k on 2 seeds, against 0.68-0.84 on 3 seeds without; docs/results/effect).
-    online_feedback: false
+    # The closed loop: the simulated participant's windows about the robot's own episodes are decoded
+    # and applied as each step's action error, credited to the steps the response covers, centred (the
+    # running mean of every decoded step seen is subtracted) and on kept goals only. In the live study
+    # (docs/results/live, 6 seeds) this reached 0.9 18.5k env steps sooner than without it on average,
+    # shuffled feedback did not; online_feedback: false turns it off.
+    online_feedback: true
+    online_credit: response
+    augmentation.online_centre: true
+    augmentation.q_bonus_on_relabelled: false
     online_feedback_wait_s: 0.5
     log_feedback: true
 recorder:

@@ -6,9 +6,16 @@
 # window's end, on the loop clock); decoder and learner are unchanged. A live stream brings no
 # demonstrations, so the learner goes online at once. All LSL traffic stays on loopback
 # (config/lsl_api.cfg). For a real device: drop lsl_player and set lsl_stream to its name.
+# The live path keeps the settings it was measured with (docs/results/lsl): a recorded session does
+# not react to the robot, so loop.yaml's closed-loop rule (the causal participant's continuous
+# action error) does not apply to it.
+/**:
+  ros__parameters:
+    granularity: binary
 fnirs_replay:
   ros__parameters:
     source: lsl
+    participant_model: recorded    # the generator v2 data: no simulated participant on this path
     participants: "001"            # the streamed participant; the decoder is trained on the others
     lsl_stream: NeuroLoop-fNIRS
     rate_factor: 1.0               # the stream runs at real time (a device)
@@ -32,3 +39,6 @@ learner:
     demo_wait_s: 0.0               # no demonstrations from a live stream: online at once
     online_feedback: true          # the live windows react to the robot's own steps: the point of this path
     online_feedback_wait_s: 8.0    # > haemodynamic delay + window completion (~1.4 s in bursts) + decode
+    online_credit: forward_fill
+    augmentation.online_centre: false
+    augmentation.q_bonus_on_relabelled: true

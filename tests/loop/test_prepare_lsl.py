@@ -36,6 +36,15 @@ def test_lsl_overlay_fills_the_player_and_keeps_the_rest(small_dataset, tmp_path
     assert got["dataset_dir"] == str(small_dataset[0]) and got["repeat"] == 0 and got["interaction_task"] == "passive"
 
 
+def _dotted(d: dict, prefix: str = ""):
+    """A node's parameter names: its nested sections flattened as ROS sees them (augmentation.beta_q)."""
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _dotted(v, f"{prefix}{k}.")
+        else:
+            yield prefix + k
+
+
 def test_lsl_yaml_has_no_dead_keys():
     """Every key config/lsl.yaml sets is a parameter of the node it names."""
     from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
@@ -45,8 +54,9 @@ def test_lsl_yaml_has_no_dead_keys():
     from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
     overlay = yaml.safe_load((CONFIG / "lsl.yaml").read_text())
-    fields = {"fnirs_replay": {f.name for f in dataclasses.fields(FnirsReplayNodeConfig)},
-              "learner": {f.name for f in dataclasses.fields(LearnerNodeConfig)}, "lsl_player": set(PLAYER_PARAMETERS),
+    loop_wide = set(yaml.safe_load((CONFIG / "loop.yaml").read_text())["/**"]["ros__parameters"])
+    fields = {"/**": loop_wide, "fnirs_replay": {f.name for f in dataclasses.fields(FnirsReplayNodeConfig)},
+              "learner": set(_dotted(LearnerNodeConfig().to_dict())), "lsl_player": set(PLAYER_PARAMETERS),
               "decoder": {f.name for f in dataclasses.fields(DecoderNodeConfig)}}
     for node, section in overlay.items():
         keys = set(section["ros__parameters"])
@@ -90,10 +100,13 @@ def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path):
                     "--work", str(tmp_path / "work"), "--out", str(out)]) == 2
 
 
-def test_an_old_default_dataset_is_kept_aside_and_caches_follow_the_contents(small_dataset, tmp_path, monkeypatch):
+@pytest.mark.parametrize("participant_model,name,preset", [("recorded", "synthetic", "__init__"),
+                                                            ("causal", "synthetic_v3", "v3")])
+def test_an_old_default_dataset_is_kept_aside_and_caches_follow_the_contents(small_dataset, tmp_path, monkeypatch,
+                                                                             participant_model, name, preset):
     """A default dataset made by an older generator configuration is moved aside (not deleted) and the
-    current default is generated; decoders are cached under the dataset's contents, so the new data
-    never reuses the old data's decoder."""
+    current default is generated (generator v2, or v3 for the causal participant); decoders are cached
+    under the dataset's contents, so the new data never reuses the old data's decoder."""
     import json
     import shutil
 
@@ -101,7 +114,7 @@ def test_an_old_default_dataset_is_kept_aside_and_caches_follow_the_contents(sma
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, dataset_fingerprint
 
     work = tmp_path / "work"
-    old = work / "synthetic"
+    old = work / name
     shutil.copytree(small_dataset[0], old)
     marker = json.loads((old / SYNTHETIC_MARKER).read_text())
     marker["config"] = synthetic.SyntheticConfig.v1().to_dict()
@@ -118,17 +131,56 @@ def test_an_old_default_dataset_is_kept_aside_and_caches_follow_the_contents(sma
 
     monkeypatch.setattr(synthetic, "generate_dataset", fake_generate)
     overlay = tmp_path / "lda.yaml"
-    overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=crossfit,member_decoder=lda"}}}))
+    overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=crossfit,member_decoder=lda"}},
+                                       "fnirs_replay": {"ros__parameters": {"participant_model": participant_model}}}))
     out = tmp_path / "params.yaml"
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
                     "--out", str(out)]) == 0
-    assert made == [synthetic.SyntheticConfig()]
-    assert (work / f"synthetic.old-{old_fp}" / SYNTHETIC_MARKER).is_file()  # kept, not deleted
+    want = synthetic.SyntheticConfig() if preset == "__init__" else getattr(synthetic.SyntheticConfig, preset)()
+    assert made == [want]
+    assert (work / f"{name}.old-{old_fp}" / SYNTHETIC_MARKER).is_file()  # kept, not deleted
+    assert [p.name for p in work.iterdir() if p.name.startswith("synthetic") and ".old-" not in p.name] == [name]
     new_fp = dataset_fingerprint(old)
     assert new_fp != old_fp
     artifact = yaml.safe_load(out.read_text())["decoder"]["ros__parameters"]["artifact"]
-    assert f"synthetic-{new_fp[:8]}_" in Path(artifact).name
+    assert f"{name}-{new_fp[:8]}_" in Path(artifact).name
     # the current default is left alone on the next run
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
                     "--out", str(out)]) == 0
-    assert len(made) == 1 and len(list(work.glob("synthetic.old-*"))) == 1
+    assert len(made) == 1 and len(list(work.glob(f"{name}.old-*"))) == 1
+
+
+def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tmp_path):
+    """loop.yaml's default: the causal participant 005, continuous feedback applied online; without
+    --dataset, prepare makes (or reuses) generator v3's data, never v2's, for it."""
+    import json
+
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    from neuroloop_nodes.loop.prepare import main as prepare
+
+    base = yaml.safe_load((CONFIG / "loop.yaml").read_text())
+    replay, learner = base["fnirs_replay"]["ros__parameters"], base["learner"]["ros__parameters"]
+    assert replay["participant_model"] == "causal" and replay["participant"] == "005"
+    assert base["/**"]["ros__parameters"]["granularity"] == "continuous"
+    assert learner["online_feedback"] is True and learner["online_credit"] == "response"
+    assert learner["augmentation.online_centre"] is True and learner["augmentation.q_bonus_on_relabelled"] is False
+    # a v3 dataset where prepare looks for one (a small one here: generating the full set takes minutes)
+    import shutil
+
+    work = tmp_path / "work"
+    shutil.copytree(small_v3_dataset[0], work / "synthetic_v3")
+    made = json.loads((work / "synthetic_v3" / SYNTHETIC_MARKER).read_text())
+    from neuroloop_nodes.data.synthetic import SyntheticConfig
+
+    made["config"] = SyntheticConfig.v3().to_dict()  # as the default generator v3 would have written it
+    (work / "synthetic_v3" / SYNTHETIC_MARKER).write_text(json.dumps(made))
+    out = tmp_path / "params.yaml"
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--work", str(work), "--out", str(out)]) == 0
+    p = yaml.safe_load(out.read_text())
+    assert p["fnirs_replay"]["ros__parameters"]["dataset_dir"] == str(work / "synthetic_v3")
+    assert not (work / "synthetic").exists()
+    artifact = p["decoder"]["ros__parameters"]["artifact"]
+    assert "_passive_continuous_calibrated30pct_lda_per_participant" in artifact
+    from neuroloop_nodes.decoders.registry import load_artifact
+
+    assert load_artifact(artifact).fitting == "calibrated"

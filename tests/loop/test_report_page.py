@@ -79,3 +79,29 @@ def test_page_says_what_is_missing(tmp_path):
     page = write_report(run, video=True).read_text()
     assert "no bag found" in page and "no feedback_applied.csv" in page
     assert "no checkpoint.pt in the run directory" in page
+
+
+def test_the_learning_curve_stands_against_the_committed_references(tmp_path):
+    """The page draws the committed feedback-off and tuned-Baseline curves and says where the run
+    stands: against each reference's median first evaluation at 0.9 once the run reached it,
+    otherwise against the reference's median success at the run's last evaluation."""
+    from neuroloop_nodes.loop.report_curve import load_references, standing
+
+    refs = load_references("FetchPickAndPlace-v4")
+    assert set(refs) == {"feedback_off", "tuned_baseline"}
+    for ref in refs.values():
+        assert len(ref["env_steps"]) == len(ref["median_success"]) == len(ref["min_success"]) == len(ref["max_success"])
+        assert ref["seeds"] >= 5 and ref["machine"]
+        assert np.all(np.diff(ref["median_success"][-5:]) >= 0) and ref["median_success"][-1] >= 0.9
+    assert load_references("FetchReach-v4") == {}  # another task: no reference applies
+    off = refs["feedback_off"]["median_first_eval_at_0.9"]
+    lines = standing(np.array([0.0, off - 10000.0]), np.array([0.0, 0.92]), refs)
+    assert f"this run reached 0.9 at {off - 10000:,} env steps, feedback off (live study) at a median {off:,} " \
+           f"(sooner by 10,000)" in lines[0]
+    lines = standing(np.array([0.0, 50000.0]), np.array([0.0, 0.1]), refs)
+    assert lines[1].startswith("at 50,000 env steps this run has 0.10, tuned Baseline (no neural signal) a median 0.00")
+    run = _run_dir(tmp_path)
+    text = re.sub(r"<[^>]+>", " ", write_report(run, video=False).read_text())
+    assert "at 2,000 env steps this run has 0.40, feedback off (live study) a median 0.00" in text
+    plain = re.sub(r"<[^>]+>", " ", write_report(run, video=False, references=False).read_text())
+    assert "feedback off" not in plain

@@ -10,15 +10,23 @@ import yaml
 from .conftest import REPO, NodeProcess
 
 
-def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **learner) -> Path:
+def loop_yaml() -> dict:
+    """./nl up's loop.yaml, its simulated participant the one the small test assets (generator v2, a
+    ternary decoder) can replay: the recorded participant 001, not the default's causal 005."""
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    params["fnirs_replay"]["ros__parameters"].update(participant_model="recorded", participant="001")
+    return params
+
+
+def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **learner) -> Path:
+    params = loop_yaml()
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participants="001")
     params["decoder"]["ros__parameters"].update(artifact=str(assets["bundle"]))  # loop.yaml's per_participant
     lp = params["learner"]["ros__parameters"]
     lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
                "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True,
-               "online_feedback": True})  # under test here; off in ./nl up's default (docs/results/effect)
+               "online_feedback": True, "eval.stop_at_success": 0.0})
     lp.update(learner)
     params["recorder"]["ros__parameters"].update(output_dir=str(bag_dir), flush_interval_s=0.2)
     path = tmp_path / "params.yaml"
@@ -45,8 +53,7 @@ class Graph:
 def lsl_params(tmp_path: Path, assets: dict) -> Path:
     from neuroloop_nodes.loop.prepare import merge_params
 
-    base = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
-    params = merge_params(base, yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
+    params = merge_params(loop_yaml(), yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
     params["decoder"]["ros__parameters"]["artifact"] = str(assets["artifact"])  # lsl.yaml's decoder: mlp
     # 4x: the stream's clock runs 4x real time, so the delay and the windows' spacing shrink with it

@@ -123,8 +123,9 @@ def test_unknown_executable_is_named(ros_env):
 def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp_path):
     import yaml
 
-    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
-    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    from .graph import loop_yaml
+
+    params = loop_yaml()
     params["fnirs_replay"]["ros__parameters"]["dataset_dir"] = str(loop_assets["dataset"])
     params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
     params["learner"]["ros__parameters"]["run_dir"] = str(tmp_path / "run")
@@ -148,8 +149,9 @@ def test_two_sims_feed_one_learner_through_the_launcher(start_node, loop_assets,
 
     from ..ros.test_loop import read_bag
 
-    params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
-    params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary
+    from .graph import loop_yaml
+
+    params = loop_yaml()
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(loop_assets["dataset"]), participants="001")
     params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
     params["learner"]["ros__parameters"].update(run_dir=str(tmp_path / "run"), total_steps=3000,

@@ -1,7 +1,9 @@
 """What `./nl up` does before it launches the graph: data and a decoder, if none given.
 
 - a SYNTHETIC dataset in the fNIRS2RL layout (data/synthetic.py), unless
-  ``--dataset`` names one;
+  ``--dataset`` names one: generator v3 (``synthetic_v3``) when the replay's simulated
+  participant is ``participant_model: causal`` (the causal participant needs v3's physiology),
+  otherwise generator v2 (``synthetic``);
 - a decoder artifact, unless ``--decoder`` names one. With ``decoder: per_participant`` (the
   default run) a bundle with one model per participant, fitted as the offline fitting mode
   ``fitting`` in ``decoder_params`` says (``calibrated`` by default: the other participants plus
@@ -54,14 +56,16 @@ def main(argv: list[str] | None = None) -> int:
     task = replay.get("interaction_task", loop_wide.get("interaction_task", "passive"))
     granularity = dec.get("granularity", loop_wide.get("granularity", "ternary"))
     work = Path(a.work)
-    dataset = Path(a.dataset) if a.dataset else work / "synthetic"
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, dataset_fingerprint
 
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
+    causal = str(replay.get("participant_model", "recorded")) == "causal"
+    preset, generator = (SyntheticConfig.v3, "v3") if causal else (SyntheticConfig, "v2")
+    dataset = Path(a.dataset) if a.dataset else work / ("synthetic_v3" if causal else "synthetic")
     if not a.dataset and (dataset / SYNTHETIC_MARKER).exists():
         made_with = json.loads((dataset / SYNTHETIC_MARKER).read_text()).get("config") or {}
-        today = SyntheticConfig().to_dict()
+        today = preset().to_dict()
         # a key added since (e.g. "response") counts as its default, so an unchanged generator is not redone
         if {**today, **made_with} != today:  # an older generator's default: keep it, make the new one
             old = dataset.with_name(f"{dataset.name}.old-{dataset_fingerprint(dataset)}")
@@ -69,9 +73,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"moved it to {old}", file=sys.stderr, flush=True)
             dataset.rename(old)
     if not a.dataset and not (dataset / SYNTHETIC_MARKER).exists():
-        print(f"[prepare] generating the default SYNTHETIC dataset in {dataset} (15 passive + 13 active "
-              f"participants, 3-5 min each; a few minutes, once)", file=sys.stderr, flush=True)
-        generate_dataset(dataset, SyntheticConfig(), progress=True)
+        print(f"[prepare] generating the default SYNTHETIC dataset (generator {generator}) in {dataset} (15 passive "
+              f"+ 13 active participants, 3-5 min each; a few minutes, once)", file=sys.stderr, flush=True)
+        generate_dataset(dataset, preset(), progress=True)
     # decoders are cached per dataset contents, not only its name
     data_tag = f"{dataset.name}-{dataset_fingerprint(dataset)[:8]}"
     artifact = a.decoder

@@ -10,7 +10,8 @@ from the definitions embedded in the bag (no ROS needed).
 What it shows, every image inlined as base64 (the page needs no network):
 
 - the learning curve with each evaluation's 95 % Wilson interval (binomial:
-  ``eval_episodes`` episodes per evaluation);
+  ``eval_episodes`` episodes per evaluation), against the committed feedback-off and
+  tuned-Baseline curves (loop/references.py), and where the run stands between them;
 - the feedback timeline: when each window's feedback arrived, decoded class
   against the true label, and the running agreement;
 - the confusion matrix with balanced accuracy, per window source (recorded
@@ -31,7 +32,6 @@ from __future__ import annotations
 import argparse
 import base64
 import html
-import io
 import math
 import sys
 from dataclasses import dataclass, field
@@ -39,23 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.loop.report_curve import _plt, _png, learning_curve, wilson_interval
+
 __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "write_report", "main"]
 
 SOURCE_NAMES = {0: "recorded windows", 1: "simulated participant"}
 CONDITION_QUANTITIES = {"none": (), "baseline": (), "prioritization": ("priority",), "reward": ("reward",),
                         "q_augmentation": ("q",), "all": ("reward", "priority", "q")}
-
-
-def wilson_interval(successes, n, z: float = 1.959964) -> tuple[np.ndarray, np.ndarray]:
-    """95 % Wilson score interval of a binomial proportion (vectorised); n = 0 gives (0, 1)."""
-    k, n = np.asarray(successes, float), np.asarray(n, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        p = np.where(n > 0, k / n, 0.0)
-        denom = 1 + z * z / n
-        centre = (p + z * z / (2 * n)) / denom
-        half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    lo, hi = np.where(n > 0, centre - half, 0.0), np.where(n > 0, centre + half, 1.0)
-    return np.clip(lo, 0, 1), np.clip(hi, 0, 1)
 
 
 def balanced_accuracy(y_true, y_pred) -> float:
@@ -150,51 +140,6 @@ def _read_bag(data: RunData, bag: Path) -> None:
 
 
 # -- figures ----------------------------------------------------------------------------------------
-def _png(fig) -> str:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode()
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def learning_curve(data: RunData) -> tuple[str | None, list[str]]:
-    df = data.evals
-    if not len(df):
-        return None, ["no evaluation yet"]
-    plt = _plt()
-    n = df["eval_episodes"].to_numpy(float) if "eval_episodes" in df else np.full(len(df), 25.0)
-    p = df["success_rate"].to_numpy(float)
-    lo, hi = wilson_interval(np.round(p * n), n)
-    x = df["env_steps"].to_numpy(float)
-    fig, ax = plt.subplots(figsize=(7, 3.4))
-    ax.fill_between(x, lo, hi, alpha=0.25, label="95 % Wilson interval")
-    ax.plot(x, p, marker="o", lw=1.5, label="evaluation success")
-    if "injected_steps" in df and df["injected_steps"].max() > 0:
-        ax.axvline(df.loc[df["injected_steps"] > 0, "env_steps"].min(), color="grey", ls=":", lw=1,
-                   label="demonstrations injected")
-    ax.set_xlabel("env steps (injected included)")
-    ax.set_ylabel("success rate")
-    ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    last = len(df) - 1
-    lines = [f"{len(df)} evaluations of {int(n[last])} deterministic episodes each; last at {int(x[last])} env steps: "
-             f"success {p[last]:.2f} (95 % interval {lo[last]:.2f}-{hi[last]:.2f})"]
-    return _png(fig), lines
-
-
 def _joined(data: RunData):
     """(window index, source, arrival s, truth, class, confidence, error) of every decoded window with a truth."""
     if not data.windows:
@@ -423,7 +368,7 @@ def _section(title: str, img: str | None, lines: list[str], alt: str, mime: str 
 
 
 def write_report(run_dir: str | Path, bag: str | Path | None = None, out: str | Path | None = None,
-                 video: bool = True, video_episodes: int = 2, video_stride: int = 2) -> Path:
+                 video: bool = True, video_episodes: int = 2, video_stride: int = 2, references: bool = True) -> Path:
     """Write ``RUN_DIR/report.html`` (or ``out``); returns its path."""
     data = load_run(run_dir, bag)
     out = Path(out) if out else data.run_dir / "report.html"
@@ -436,7 +381,7 @@ def write_report(run_dir: str | Path, bag: str | Path | None = None, out: str | 
                                  f"{cfg.get('demos', {}).get('finetune_threshold', '?')}, seed {cfg.get('seed', '?')}, "
                                  f"{cfg.get('env_id', '?')}; bag {data.bag or 'none'}") + "</p>"]
     parts += [f'<p class="note">{html.escape(n)}</p>' for n in data.notes]
-    img, lines = learning_curve(data)
+    img, lines = learning_curve(data, references)
     parts.append(_section("Learning curve", img, lines, "learning curve"))
     img, lines = feedback_timeline(data)
     parts.append(_section("Feedback timeline", img, lines, "feedback timeline"))
@@ -485,9 +430,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", help="output file (default RUN_DIR/report.html)")
     ap.add_argument("--no-video", action="store_true", help="skip rendering the final policy")
     ap.add_argument("--video-episodes", type=int, default=2)
+    ap.add_argument("--no-references", action="store_true", help="leave out the committed reference curves")
     ns = ap.parse_args(argv)
     try:
-        path = write_report(ns.run_dir, ns.bag, ns.out, video=not ns.no_video, video_episodes=ns.video_episodes)
+        path = write_report(ns.run_dir, ns.bag, ns.out, video=not ns.no_video, video_episodes=ns.video_episodes,
+                            references=not ns.no_references)
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
