@@ -5,9 +5,12 @@ Prints, from ONE launch (so both run on the same, equally noisy machine):
   evaluations) of the in-process Trainer and of the five-node graph at the
   same learner settings, and their ratio (goal: graph >= 85 %);
 - latency from a window's publication by fnirs_replay to its feedback
-  arriving in the learner, p50 / p99 over all windows, with the replay at
-  100x real time (goal: p99 < 20 ms). Window publish times come from the
-  recorded bag (DDS source timestamps); receive times from the learner.
+  arriving in the learner, p50 / p99, with the replay at 100x real time, for
+  the two phases apart: the recorded windows of the injection phase (goal:
+  p99 < 20 ms) and, in the run with the simulated participant, the
+  participant's windows about the online episodes (goal: p99 < 1 s). Window
+  publish times come from the recorded bag (DDS source timestamps); receive
+  times from the learner.
 
     scripts/setup.sh && .venv/bin/python benchmarks/bench_loop.py [--steps 20000]
 """
@@ -81,8 +84,10 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     work = work / (("graph_participant" if participant else "graph") + (f"_{sims}sims" if sims > 1 else ""))
     work.mkdir()
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
+    # the small v2 set and its ternary decoder: the recorded participant 001, not loop.yaml's causal 005
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
-                                                     simulated_participant=participant)
+                                                     simulated_participant=participant, participant="001",
+                                                     participant_model="recorded")
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the benchmark's decoder is ternary
     params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
@@ -140,25 +145,29 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
 
     from neuroloop_nodes.recording.reader import BagReader
 
-    published = {}
+    published = {0: {}, 1: {}}  # by source: recorded windows (injection phase), the participant's (online)
     reader = BagReader(work / "graph_bag")
     with AnyReader([work / "graph_bag"]) as r:
         typ = next(c.msgtype for c in r.connections if c.topic == "/fnirs/windows")
         for m in reader.messages(topics=["/fnirs/windows"]):
             w = r.deserialize(m.data, typ)
-            if w.source == 0:  # recorded windows, replayed at 100x
-                published[w.window_index] = m.publish_time_ns
+            if w.source in published:
+                published[w.source][w.window_index] = m.publish_time_ns
     received = {}
     with (work / "graph_run" / "feedback_received.csv").open() as fh:
         for wi, t in csv.reader(fh):
             received.setdefault(int(wi), int(t))
-    order = sorted(w for w in published if w in received)
-    lat = np.array([(received[w] - published[w]) / 1e6 for w in order])
-    worst = np.argsort(lat)[-5:][::-1]
-    print("[bench]   slowest windows (index: ms): " + ", ".join(f"{order[i]}: {lat[i]:.1f}" for i in worst)
-          + f"; p90 {np.percentile(lat, 90):.1f} ms, p95 {np.percentile(lat, 95):.1f} ms", flush=True)
-    out.update(latency_ms_p50=float(np.percentile(lat, 50)), latency_ms_p99=float(np.percentile(lat, 99)),
-               latency_n=int(lat.size), windows=len(published))
+    for source, phase in ((0, "injection"), (1, "online")):
+        order = sorted(w for w in published[source] if w in received)
+        lat = np.array([(received[w] - published[source][w]) / 1e6 for w in order])
+        out[phase] = {"windows": len(published[source]), "n": int(lat.size)}
+        if not lat.size:
+            continue
+        worst = np.argsort(lat)[-5:][::-1]
+        print(f"[bench]   {phase} phase, slowest windows (index: ms): "
+              + ", ".join(f"{order[i]}: {lat[i]:.1f}" for i in worst)
+              + f"; p90 {np.percentile(lat, 90):.1f} ms, p95 {np.percentile(lat, 95):.1f} ms", flush=True)
+        out[phase].update(p50=float(np.percentile(lat, 50)), p99=float(np.percentile(lat, 99)))
     return out
 
 
@@ -204,8 +213,15 @@ def main() -> int:
     print(f"\ngraph ({a.sims[0]} sim) / in-process throughput at the same settings: {ratio:.2f} (goal >= 0.85; "
           f">= 1.2 at the HER schedule)" + (f"; with the simulated participant: "
                                              f"{live['steps_per_s'] / inproc['steps_per_s']:.2f}" if live else ""))
-    print(f"window publish -> feedback in learner, 100x replay, {graph['latency_n']} of {graph['windows']} windows: "
-          f"p50 {graph['latency_ms_p50']:.2f} ms, p99 {graph['latency_ms_p99']:.2f} ms (goal p99 < 20 ms)")
+    for label, g, phase, goal in [("graph", graph, "injection", 20.0)] + (
+            [("with the participant", live, "injection", 20.0), ("with the participant", live, "online", 1000.0)]
+            if live else []):
+        lat = g[phase]
+        if "p99" not in lat:
+            print(f"window publish -> feedback in learner ({label}, {phase} phase): no windows received")
+            continue
+        print(f"window publish -> feedback in learner ({label}, {phase} phase), 100x replay, {lat['n']} of "
+              f"{lat['windows']} windows: p50 {lat['p50']:.2f} ms, p99 {lat['p99']:.2f} ms (goal p99 < {goal:g} ms)")
     return 0
 
 

@@ -38,7 +38,8 @@ decoder:
     noise_tau: 0.0
 sim:
   ros__parameters:
-    max_inflight_episodes: 200
+    max_inflight_episodes: 12      # the sim pauses this many episodes ahead of the learner: feedback about an
+                                   # episode reaches the learner about as it is learned (200 held ~8 s of lead)
     joint_state_every_steps: 10
 learner:
   ros__parameters:
@@ -62,6 +63,8 @@ learner:
     augmentation.online_centre: true
     augmentation.q_bonus_on_relabelled: false
     online_feedback_wait_s: 0.5
+    tick_budget_s: 0.05            # learn at most this long per tick, then read the topics again
+    status_period_s: 0.2           # the sim's flow control counts on it
     log_feedback: true
 recorder:
   ros__parameters:

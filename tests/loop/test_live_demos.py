@@ -222,3 +222,32 @@ def test_a_stop_during_the_step0_evaluation_ends_it_between_episodes(tmp_path):
     loop.close()  # Ctrl-C / SIGTERM in the node
     assert not loop.eval_thread.is_alive() and time.monotonic() - t0 < 10
     assert not loop.session.rows and loop.session.checkpoint_path.exists()
+
+
+def test_a_tick_budget_leaves_the_rest_of_a_backlog_for_the_next_ticks(tmp_path):
+    """tick_budget_s: a tick learns ready episodes until its budget is spent (one at least) and
+    returns, so the node reads its topics (feedback, windows) in between; 0 learns them all at once.
+    Nothing is lost: later ticks take the rest, in arrival order."""
+    t = 3_000_000_000_000
+    clock = Clock()
+    loop = make_loop(tmp_path, clock, tick_budget_s=1e-9)
+    loop.start()
+    loop.tick()  # the step-0 evaluation
+    for i in range(4):
+        loop.on_online_episode(online(i), stamp_ns=t + i)
+    loop.tick()
+    assert [e.episode_id for _, e in loop.matcher.held_online] == [1, 2, 3]
+    learned = []
+    for _ in range(3):
+        loop.tick()
+        learned.append(loop.learner.episodes + len(loop.session.backlog))
+    assert not loop.matcher.held_online and learned == [2, 3, 4]
+    unbounded = make_loop(tmp_path / "all", Clock())
+    unbounded.start()
+    unbounded.tick()
+    for i in range(4):
+        unbounded.on_online_episode(online(i), stamp_ns=t + i)
+    unbounded.tick()
+    assert not unbounded.matcher.held_online and unbounded.learner.episodes + len(unbounded.session.backlog) == 4
+    with pytest.raises(Exception, match="tick_budget_s"):
+        make_loop(tmp_path / "bad", Clock(), tick_budget_s=-1.0)

@@ -37,3 +37,14 @@ def test_the_default_set_of_each_generator_gets_its_own_baseline():
     line = baseline_comparison([v2], schedule_every=4)
     assert "generator v2" in line and "Baseline 0.60" in line
     assert "generator-v1" in baseline_comparison([_row(100000, 0.5)], schedule_every=4)
+
+
+def test_a_run_at_nl_ups_schedule_stands_against_the_committed_references(tmp_path):
+    """At ./nl up's schedule on the default data the summary compares with the live study's
+    feedback-off and the tuned-Baseline curves (config/reference_curves.yaml), not an older curve."""
+    rows = [{**_row(0, 0.0), "injected_steps": 25950}, {**_row(120000, 0.92), "injected_steps": 25950}]
+    cfg = {"env_id": "FetchPickAndPlace-v4", "schedule": {"every": 4}}
+    md = write_summary(tmp_path, rows, {"config": cfg}, None, "continuous").read_text()
+    assert "- this run reached 0.9 at 120,000 env steps, feedback off (live study) at a median" in md
+    assert "tuned Baseline (no neural signal) at a median 145,000 (sooner by 25,000)" in md
+    assert "committed Baseline curve" not in md and "0.44 / 0.44" not in md

@@ -45,7 +45,7 @@ from neuroloop_nodes.experiments.stats import steps_to, t_ci  # noqa: E402
 COMMITTED = HERE / "runs"
 PER_SEED_COLUMNS = ["condition", "labels", "method", "updates_per_env_step", "seed", "machine", "steps_to_0.5",
                     "steps_to_0.9", "wall_s_to_0.9", "label_balanced_accuracy", "mean_bonus"]
-FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "time.txt")
+FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "time.txt", "closed_loop.json")
 
 
 def copy_runs(src: Path) -> None:
@@ -62,11 +62,23 @@ def copy_runs(src: Path) -> None:
                 shutil.copy2(run / f, dst / f)
 
 
+def labels_of(cfg: dict) -> str:
+    """The arm's labels: the online feedback's where the run applied online feedback (the live loop's
+    runs, docs/results/live/run.sh), else the demonstrations'."""
+    a = cfg["augmentation"]
+    return "none" if a["condition"] == "baseline" else (a.get("online_labels") or a["labels"])
+
+
 def method_of(cfg: dict) -> str:
     a = cfg["augmentation"]
     c = a["condition"]
     if c == "baseline":
         return "baseline"
+    if a.get("online_labels"):  # online feedback from the causal participant; the demonstrations' bonus 0
+        assert a["labels"] == "constant" and a.get("centre"), "online-feedback runs inject with a zero bonus"
+        m = f"online q_augmentation mu_q={list(a['mu_q'])}" + (" centred" if a.get("online_centre") else "")
+        m += "" if a.get("q_bonus_on_relabelled", True) else " kept-goals"
+        return m + f" {cfg.get('demos', {}).get('granularity', 'binary')}"
     if c == "bc":
         m = f"bc q_filter={str(a['bc_q_filter']).lower()} beta_bc={a['beta_bc']:g} mu_bc={list(a['mu_bc'])}"
     elif c == "q_augmentation":
@@ -102,7 +114,7 @@ def load_runs() -> pd.DataFrame:
         cond = cfg["augmentation"]["condition"]
         bacc = inj.get("label_balanced_accuracy")
         rows.append({
-            "condition": cond, "labels": "none" if cond == "baseline" else cfg["augmentation"]["labels"],
+            "condition": cond, "labels": labels_of(cfg),
             "method": method_of(cfg), "updates_per_env_step": round(upd, 4), "seed": int(cfg["seed"]),
             "machine": (run / "machine.txt").read_text().strip() if (run / "machine.txt").is_file() else "",
             "steps_to_0.5": steps_to(s, y, 0.5), "steps_to_0.9": s9, "wall_s_to_0.9": wall9,

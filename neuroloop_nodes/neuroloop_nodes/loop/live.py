@@ -162,12 +162,18 @@ class LiveLoop(Callback):
                 return False
             self.inject_thread = None
             self.start_online()
-        for ep, fb in self.matcher.ready_online(now):
-            S.add_online(ep, fb)
-            mark = self._held.pop(id(ep), None)
-            if mark is not None:  # the newest episode the session holds (learned or in its backlog)
-                t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
-                t[0], t[1] = mark[0], max(t[1], mark[1])
+        budget = self.config.tick_budget_s
+        deadline = time.monotonic() + budget if budget > 0 else None
+        while True:  # with a budget, one episode at a time until it is spent (the rest wait for the next tick)
+            ready = self.matcher.ready_online(now, limit=None if deadline is None else 1)
+            for ep, fb in ready:
+                S.add_online(ep, fb)
+                mark = self._held.pop(id(ep), None)
+                if mark is not None:  # the newest episode the session holds (learned or in its backlog)
+                    t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
+                    t[0], t[1] = mark[0], max(t[1], mark[1])
+            if deadline is None or not ready or time.monotonic() > deadline:
+                break
         if S.evaluation_due and not self.evaluating:
             if not self.online_started:
                 self._evaluate_in_background()
@@ -180,7 +186,7 @@ class LiveLoop(Callback):
         if S.injection_due and self.inject_thread is None and \
                 self.matcher.demonstrations_ready(waited_out, self._no_demo_stream):
             self.inject()
-        S.drain_backlog()
+        S.drain_backlog(deadline)
         if S.checkpoint_due():
             self.save_checkpoint()
         if S.finished and not self.evaluating and self.inject_thread is None:

@@ -216,10 +216,11 @@ class FeedbackMatcher:
         self.ready_demos = []
         return out
 
-    def ready_online(self, now: float) -> list[tuple[Episode, Feedback | None]]:
-        """Online episodes whose wait is over, in arrival order, with their feedback."""
+    def ready_online(self, now: float, limit: int | None = None) -> list[tuple[Episode, Feedback | None]]:
+        """Online episodes whose wait is over (at most ``limit``), in arrival order, with their feedback."""
         out = []
-        while self.held_online and (not self.online_feedback or now - self.held_online[0][0] >= self.online_wait_s):
+        while self.held_online and (not self.online_feedback or now - self.held_online[0][0] >= self.online_wait_s) \
+                and (limit is None or len(out) < limit):
             _, ep = self.held_online.pop(0)
             windows = sorted(self.online_windows.pop(ep.episode_id, []))
             if not self.online_feedback:

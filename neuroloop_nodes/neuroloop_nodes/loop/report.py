@@ -66,6 +66,24 @@ def baseline_comparison(rows: list[dict], schedule_every: int = 20) -> str:
             f"here at {int(at)} env steps, Baseline {base:.2f} there (it first reaches 0.5 {ref['first_0_5']})")
 
 
+def comparison_lines(rows: list[dict], cfg: dict) -> list[str]:
+    """Where the run stands: against the committed reference curves at ./nl up's schedule (10 gradient
+    steps every 4 episodes on the default data: loop/report_curve.py), else the committed Baseline of
+    its schedule and data."""
+    import numpy as np
+
+    from neuroloop_nodes.loop.report_curve import load_references, standing
+
+    every = int(cfg.get("schedule", {}).get("every", 20))
+    injected = int(max((r.get("injected_steps", 0) for r in rows), default=0))
+    refs = load_references(cfg.get("env_id")) if (every, injected) == (4, V2_STEPS) else {}
+    if not refs or not rows:
+        return [baseline_comparison(rows, every)]
+    x = np.array([float(r["env_steps"]) for r in rows])
+    p = np.array([float(r["success_rate"]) for r in rows])
+    return [f"- {line}" for line in standing(x, p, refs)]
+
+
 def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: list | None = None,
                   granularity: str = "ternary") -> Path:
     """decoded: (window source, true label, (class, confidence, error)) per window with feedback."""
@@ -150,13 +168,7 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
              f"granularity: {cfg.get('demos', {}).get('granularity')}, "
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
              *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
-             baseline_comparison(rows, int(cfg.get("schedule", {}).get("every", 20))), "",
-             "On the default data (generator v2), Baseline at the paper's schedule (10 gradient steps every 20 episodes) "
-             "first reaches 0.5 at 515k-548k env steps (median of 3 seeds 528k), and at 10 every 4 episodes at 97.5k (one seed, in-process); "
-             "on generator v1 at every 4, Baseline at 110k-130k and decoded Q-Augmentation at 90k-110k. "
-             "./nl up's defaults reached 0.68 / 0.76 / 0.84 at 130k on seeds 0-2 with the simulated participant's "
-             "online feedback off, 0.44 / 0.44 on seeds 0-1 with it applied "
-             "(docs/results/effect, docs/results/effect/default_run).", "",
+             *comparison_lines(rows, cfg), "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:

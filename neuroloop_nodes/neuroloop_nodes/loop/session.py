@@ -216,11 +216,14 @@ class Session:
             return 0
         return self._learn(episode, feedback, train)
 
-    def drain_backlog(self) -> int:
-        """Learn from the waiting episodes until an evaluation falls due again; returns gradient steps."""
+    def drain_backlog(self, deadline: float | None = None) -> int:
+        """Learn from the waiting episodes until an evaluation falls due again (or, given a
+        ``deadline`` on time.monotonic, until it passes; one episode at least); returns gradient steps."""
         n = 0
         while self.backlog and not self.evaluation_due and not self._full:
             n += self._learn(*self.backlog.pop(0))
+            if deadline is not None and time.monotonic() > deadline:
+                break
         return n
 
     @property

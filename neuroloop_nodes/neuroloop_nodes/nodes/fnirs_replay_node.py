@@ -16,11 +16,11 @@ Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts 
   windows as samples arrive; each window names the online episode and step it reacts to (the
   step nearest to its end minus ``haemodynamic_delay_s``, on the loop clock; sources/live.py),
   so the learner gives its feedback to that action as it does for a simulated participant's;
-- ``simulated_participant: true`` (with ``source: dataset``; sources/participant.py): labels
-  the robot's online actions and, after ``haemodynamic_delay_s`` (recording time, divided by
-  rate_factor), publishes a recorded window of that label naming the episode and step;
-  ``participant_model: causal`` (a generator-v3 dataset): the participant's own modelled fNIRS,
-  driven only by what it has seen of the robot so far, cut into windows (sources/participant.py).
+- ``simulated_participant: true`` (with ``source: dataset``; sources/participant.py) reacts to the
+  robot's online episodes with windows naming the episode and step, after ``haemodynamic_delay_s``
+  (recording time, divided by rate_factor): ``participant_model: causal`` (a generator-v3 dataset)
+  renders the participant's modelled fNIRS, driven only by what it has seen; ``recorded`` publishes
+  a recorded window of the action's label.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from neuroloop_msgs.msg import Episode, FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_episode, window_to_msg
+from neuroloop_nodes.nodes.readiness import consumers_matched
 from neuroloop_nodes.nodes.qos import TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
 from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
@@ -112,35 +113,8 @@ class FnirsReplayNode(Node):
 
     # -- when to start ---------------------------------------------------------------------------------
     def _matched(self) -> bool:
-        """Every node named in wait_for_nodes is up, and the consumers subscribe.
-
-        A node counts as up once it has created its subscriptions (our nodes
-        do that last in their constructors, after the slow imports and model
-        loading), so the stream does not compete with their start-up. A bare
-        subscription count is not enough: the recorder subscribes to
-        everything and would start the stream before the decoder is up.
-        """
-        names = [n.strip() for n in self.config.wait_for_nodes.split(",") if n.strip()]
-        present = dict(self.get_node_names_and_namespaces())
-        for n in names:
-            if n not in present or not self.get_subscriber_names_and_types_by_node(n, present[n]):
-                return False
-        def subscribed(topic: str, node: str) -> bool:
-            return any(i.node_name == node for i in self.get_subscriptions_info_by_topic(topic))
-        if "decoder" in names and not subscribed(self.windows_pub.topic_name, "decoder"):
-            return False
-        if "learner" in names and self.n_demos and not subscribed(self.demos_pub.topic_name, "learner"):
-            return False
-        # The learner must also see the windows and the decoder's feedback from the first one: a feedback
-        # published before the two matched waits in the decoder's history until they do (bench_loop
-        # measured every window of a 3-s replay arriving 3.7-4.6 s late without this check).
-        if "learner" in names and not (subscribed(self.windows_pub.topic_name, "learner")
-                                       and subscribed(self._feedback_topic, "learner")):
-            return False
-        if "decoder" in names and "learner" in names and not any(
-                i.node_name == "decoder" for i in self.get_publishers_info_by_topic(self._feedback_topic)):
-            return False
-        return True
+        return consumers_matched(self, self.config.wait_for_nodes, self.windows_pub.topic_name,
+                                 self.demos_pub.topic_name, self._feedback_topic, self.n_demos)
 
     def _ready_to_stream(self) -> bool:
         if self.t_wait is None:

@@ -87,6 +87,9 @@ class LearnerNodeConfig(ConfigSection):
     run_dir: str = "runs/loop"  # checkpoint.pt, eval.csv, summary.md, learning_curve.png, feedback logs
     resume: bool = True  # continue from run_dir/checkpoint.pt if it exists
     status_period_s: float = 1.0  # seconds between LearnerStatus messages
+    # learning time one timer tick may take before the node reads its topics again (0 = learn every ready
+    # episode at once): a backlog learned in one tick held the feedback of later episodes in the DDS queue
+    tick_budget_s: float = 0.0
     checkpoint_period_s: float = 60.0  # seconds between checkpoints (and one at the end)
     demo_wait_s: float = 120.0  # wait this long for a complete demonstration stream, then inject what arrived
     feedback_timeout_s: float = 5.0  # a demonstration waits this long after its last window for missing feedback
@@ -110,6 +113,8 @@ class LearnerNodeConfig(ConfigSection):
             raise ConfigError(f"parameter 'finetune_threshold' must be in [0, 1], got {self.finetune_threshold}")
         if self.n_sims < 1:
             raise ConfigError(f"parameter 'n_sims' must be >= 1, got {self.n_sims}")
+        if self.tick_budget_s < 0:
+            raise ConfigError(f"parameter 'tick_budget_s' must be >= 0 (seconds; 0 = no budget), got {self.tick_budget_s}")
         for name in ("status_period_s", "checkpoint_period_s"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")
