@@ -57,3 +57,24 @@ def test_making_an_env_does_not_print_the_adroit_notice():
     # the notice exists for this version: without our import the same process would print it
     p = subprocess.run([sys.executable, "-c", "import gymnasium_robotics"], capture_output=True, text=True, timeout=120)
     assert "AdroitHand" in p.stderr
+
+
+def test_the_sims_visualisation_state_names_the_arm_joints_and_poses_object_and_goal():
+    """sim/scene.py: what the sim node publishes as joint states and scene poses (ROS-free)."""
+    import numpy as np
+
+    from neuroloop_nodes.sim.fetch import make_env
+    from neuroloop_nodes.sim.scene import joint_layout, object_and_goal
+
+    env = make_env("FetchPickAndPlace-v4")
+    env.reset(seed=3)
+    names, adr = joint_layout(env.raw.model)
+    assert "robot0:shoulder_pan_joint" in names and len(names) == len(adr)
+    assert "object0:joint" not in names  # the object's free joint is a pose, not a joint state
+    (obj_p, obj_q), (goal_p, goal_q) = object_and_goal(env.raw)
+    np.testing.assert_allclose(obj_p, env.raw.data.xpos[env.raw.model.body("object0").id])
+    np.testing.assert_allclose(goal_p, np.asarray(env.raw.goal)[:3])
+    assert goal_q == (1.0, 0.0, 0.0, 0.0) and abs(np.linalg.norm(obj_q) - 1) < 1e-6
+    reach = make_env("FetchReach-v4")
+    reach.reset(seed=0)
+    assert len(object_and_goal(reach.raw)) == 1  # no object: the goal alone

@@ -2,11 +2,9 @@
 
 Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts and publishes):
 
-- ``source: dataset``: a dataset directory in the fNIRS2RL layout (sources/recorded.py),
-  windows at the recorded pace x ``rate_factor`` (0 = as fast as the decoder keeps up, at
-  most ``max_inflight_windows`` undecoded), each demonstration Episode before its windows,
-  naming per step the window whose feedback belongs to it (data/alignment.py: the window
-  whose last sample is nearest, within ``max_lag_s``; the offline cross-fitting's rule);
+- ``source: dataset``: a dataset in the fNIRS2RL layout (sources/recorded.py) at the recorded pace
+  x ``rate_factor`` (0 = as fast as the decoder keeps up), each demonstration before its windows,
+  naming per step the window whose feedback belongs to it (data/alignment.py, within ``max_lag_s``);
 - ``source: bag``: a recorded bag's windows and demonstrations, raw CDR, at its pace;
 - ``source: xdf`` / ``source: snirf``: a lab's own recording (sources/files.py): the NIRS stream
   of a LabRecorder XDF file (channels matched by label) or a SNIRF file's haemoglobin (channels
@@ -25,7 +23,6 @@ Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts 
 
 from __future__ import annotations
 
-import heapq
 import sys
 import time
 
@@ -51,7 +48,7 @@ class FnirsReplayNode(Node):
         self.demos_pub = self.create_publisher(Episode, TOPIC_DEMONSTRATIONS, TRAINING_DATA)
         fb_sub = self.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self.feedback_callback, TRAINING_DATA)
         self._feedback_topic = fb_sub.topic_name  # fully qualified, as the graph queries name it
-        self.last_decoded = -1
+        self.last_decoded, self._demo_seq = -1, 0
         self.published_windows = 0
         self.participant = None
         self.live = None
@@ -67,15 +64,10 @@ class FnirsReplayNode(Node):
             self.schedule = self._schedule()
             self.next_window_index, self.n_demos = self.schedule.n_windows, self.schedule.n_demos
             summary = f"{len(self.schedule.events)} events to replay ({self.schedule.summary})"
-        if c.simulated_participant and c.participant_model == "causal":
-            self.participant = self._causal_participant()
-        elif c.simulated_participant:
-            from neuroloop_nodes.sources.participant import SimulatedParticipant
+        if c.simulated_participant:
+            from neuroloop_nodes.sources.participant import DelayedWindows, participant_for
 
-            self.participant = SimulatedParticipant(self.schedule.window_sets, self.schedule.demos, c.granularity,
-                                                    c.participant, c.participant_stride_steps, c.seed,
-                                                    self.schedule.synthetic)
-        self.pending: list = []  # simulated participant: (due wall time, order, window)
+            self.participant = DelayedWindows(participant_for(c, self.schedule))
         if c.simulated_participant or self.live is not None:
             self.create_subscription(Episode, TOPIC_EPISODES, self.online_episode_callback, TRAINING_DATA)
         self.pacer = None
@@ -84,32 +76,14 @@ class FnirsReplayNode(Node):
         self.timer = self.create_timer(c.lsl_poll_period_s if self.live is not None else 0.005, self.stream_callback)
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
 
-    def _causal_participant(self):
-        from neuroloop_nodes.sources.participant import causal_participant_from_dataset
-
-        c = self.config
-        return causal_participant_from_dataset(c.dataset_dir, self.schedule.demos, self.schedule.window_sets,
-                                               c.participant, c.participant_stride_steps, c.seed,
-                                               c.haemodynamic_delay_s, c.interaction_task)
-
     def _schedule(self):
-        from neuroloop_nodes.sources.recorded import bag_schedule, dataset_schedule
+        from neuroloop_nodes.sources.schedule import schedule_for
 
-        c, warn = self.config, self.get_logger().warning
-        if c.source in ("xdf", "snirf"):
-            from neuroloop_nodes.sources.files import file_schedule
-
+        if self.config.source in ("xdf", "snirf"):  # their markers go out as task events
             from std_msgs.msg import String
 
             self.markers_pub = self.create_publisher(String, TOPIC_MARKERS, TRAINING_DATA)
-            return file_schedule(c.source, c.recording, c.participant, c.window_stride, c.xdf_stream,
-                                 c.snirf_channel_map, log=warn)
-        if c.source == "dataset":
-            return dataset_schedule(c.dataset_dir, c.interaction_task, c.participants, c.window_stride, c.max_lag_s,
-                                    c.publish_demonstrations, warn)
-        from neuroloop_nodes.recording.msgdefs import MessageDefinitions
-
-        return bag_schedule(c.bag, MessageDefinitions().type_hash, warn)
+        return schedule_for(self.config, self.get_logger().warning)
 
     # -- when to start ---------------------------------------------------------------------------------
     def _matched(self) -> bool:
@@ -183,8 +157,6 @@ class FnirsReplayNode(Node):
         elif kind == "demo_raw":
             self.demos_pub.publish(payload)
 
-    _demo_seq = 0
-
     def _publish_window(self, w) -> None:
         """Stamp on the loop clock as it goes out (the recording's time is in recording_stamp)."""
         self.windows_pub.publish(window_to_msg(w, FnirsWindow, self.get_clock().now().to_msg()))
@@ -206,16 +178,10 @@ class FnirsReplayNode(Node):
             return
         c = self.config
         delay = c.haemodynamic_delay_s / c.rate_factor if c.rate_factor > 0 else 0.0
-        due = time.monotonic() + delay
-        windows = self.participant.react(ep, self.next_window_index)
-        self.next_window_index += len(windows)
-        for w in windows:
-            heapq.heappush(self.pending, (due, w.index, w))
+        self.next_window_index += self.participant.react(ep, self.next_window_index, time.monotonic() + delay)
 
     def _flush_participant(self) -> None:
-        now = time.monotonic()
-        while self.pending and self.pending[0][0] <= now:
-            _, _, w = heapq.heappop(self.pending)
+        for w in self.participant.due(time.monotonic()) if self.participant is not None else ():
             self._publish_window(w)
 
     def close(self) -> None:

@@ -13,20 +13,17 @@ file complete. SIGINT/SIGTERM finish the file (summary, footer) and exit 0.
 
 from __future__ import annotations
 
-import json
-import re
 import shutil
 import sys
 import time
 
 from rclpy.node import Node
 
-from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node, to_rclpy
-from neuroloop_nodes.recording.bag import BagDiskFull, BagError, BagWriter
+from neuroloop_nodes.recording.bag import BagDiskFull, BagError
 from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
 from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription, with_declared_history
-from neuroloop_nodes.recording.recorder_config import RecorderNodeConfig, output_path
+from neuroloop_nodes.recording.recorder_config import RecorderNodeConfig, TopicSelection, open_writer
 
 
 EXIT_DISK_FULL = 4  # the disk filled: the bag is closed and complete up to then (as the CLI's write failures)
@@ -38,26 +35,8 @@ class RecorderNode(Node):
         super().__init__("recorder")
         self.config = declare_config(self, RecorderNodeConfig)
         c = self.config
-        self.names = set() if c.topics.strip() == "all" else {
-            t if t.startswith("/") else "/" + t for t in (s.strip() for s in c.topics.split(",")) if t}
-        self.record_all = c.topics.strip() == "all" and not c.regex
-        self.regex = re.compile(c.regex) if c.regex else None
-        self.exclude = re.compile(c.exclude) if c.exclude else None
-        try:
-            out = output_path(c.output_dir, c.overwrite)
-            # output_dir in custom_data: where the bag really is (a suffix may have been added)
-            settings = {**c.to_dict(), "output_dir": str(out)}
-            if str(out) != c.output_dir:
-                settings["output_dir_requested"] = c.output_dir
-            self.writer = BagWriter(out, chunk_size=c.chunk_size,
-                                    compression=c.compression, flush_interval_s=c.flush_interval_s,
-                                    metadata_interval_s=c.metadata_interval_s, fsync=c.fsync,
-                                    overwrite=c.overwrite, disk_reserve_bytes=c.disk_reserve_bytes,
-                                    custom_data={"neuroloop_recorder": json.dumps(settings, sort_keys=True),
-                                                 "qos_history_depth": "of the graph's own topics: as their publishers declare "
-                                                 "them (nodes/qos.py); DDS discovery does not carry them"})
-        except (BagError, OSError) as exc:
-            raise ConfigError(f"cannot create the bag at '{c.output_dir}': {exc}") from None
+        self.selected = TopicSelection(c)
+        self.writer = open_writer(c)
         self.subs = {}
         self.skipped: set[str] = set()
         self.offered: dict[str, list[QosSpec]] = {}
@@ -74,11 +53,6 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording to {self.writer.path}")
         self.discover_callback()
         self.get_logger().info(f"ready: {c.to_dict()}")
-
-    def selected(self, name: str) -> bool:
-        if self.exclude is not None and self.exclude.search(name):
-            return False
-        return self.record_all or name in self.names or bool(self.regex and self.regex.search(name))
 
     def discover_callback(self) -> None:
         for name, types in self.get_topic_names_and_types():

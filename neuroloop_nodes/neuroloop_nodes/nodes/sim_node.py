@@ -26,6 +26,7 @@ from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
 from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_SCENE_POSES,
                                        TOPIC_STATUS, TOPIC_WEIGHTS, TRAINING_DATA, VISUALISATION)
+from neuroloop_nodes.sim.scene import joint_layout, object_and_goal
 from neuroloop_nodes.sim.sim_config import SimNodeConfig
 
 
@@ -63,25 +64,11 @@ class SimNode(Node):
         self.learner_base: int | None = None
         if c.max_inflight_episodes:
             self.create_subscription(LearnerStatus, TOPIC_STATUS, self.status_callback, LATCHED)
-        self._joint_names, self._joint_qpos = self._joints()
-        import mujoco
-
-        self._object_body = mujoco.mj_name2id(self.env.raw.model, mujoco.mjtObj.mjOBJ_BODY, "object0")  # -1: Reach
+        self._joint_names, self._joint_qpos = joint_layout(self.env.raw.model)
         self.timer = self.create_timer(0.0, self.episode_callback)
         self.t_start = time.monotonic()
         self.get_logger().info(f"ready: {c.env_id}, seed {c.seed}, sim {c.sim_index + 1} of {c.n_sims}, "
                                f"{'waiting for policy weights' if c.wait_for_weights else 'acting at once'}")
-
-    def _joints(self):
-        import mujoco
-
-        m = self.env.raw.model
-        names, adr = [], []
-        for j in range(m.njnt):
-            if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
-                names.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j))
-                adr.append(m.jnt_qposadr[j])
-        return names, np.asarray(adr)
 
     # -- inputs ------------------------------------------------------------------------------
     def weights_callback(self, msg: PolicyWeights) -> None:
@@ -157,20 +144,13 @@ class SimNode(Node):
             self._publish_scene_poses(js.header.stamp)
 
     def _publish_scene_poses(self, stamp) -> None:
-        raw = self.env.raw
         msg = PoseArray()
         msg.header.stamp, msg.header.frame_id = stamp, "world"
-        poses = []
-        if self._object_body >= 0:
-            p, q = raw.data.xpos[self._object_body], raw.data.xquat[self._object_body]  # quat: w, x, y, z
+        for (x, y, z), (qw, qx, qy, qz) in object_and_goal(self.env.raw):
             pose = Pose()
-            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
-            pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (float(v) for v in q)
-            poses.append(pose)
-        goal = Pose()
-        goal.position.x, goal.position.y, goal.position.z = (float(v) for v in np.asarray(raw.goal, float)[:3])
-        goal.orientation.w = 1.0
-        msg.poses = poses + [goal]
+            pose.position.x, pose.position.y, pose.position.z = x, y, z
+            pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = qw, qx, qy, qz
+            msg.poses.append(pose)
         self.poses_pub.publish(msg)
 
     def episode_callback(self) -> None:

@@ -1,14 +1,16 @@
-"""The recorder node's parameters and where its bag goes, ROS-free (nodes/recorder_node.py records)."""
+"""The recorder node's parameters, which topics it takes and the bag it writes, ROS-free
+(nodes/recorder_node.py records)."""
 
 from __future__ import annotations
 
+import json
 import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.recording.bag import COMPRESSIONS
+from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
 
 
 @dataclass
@@ -62,3 +64,37 @@ def output_path(output_dir: str, overwrite: bool) -> Path:
         while path.exists():
             path, n = base.with_name(f"{base.name}_{n}"), n + 1
     return path
+
+
+class TopicSelection:
+    """Which topics the recorder takes: ``topics`` ("all" or names), ``regex``, never ``exclude``."""
+
+    def __init__(self, c: RecorderNodeConfig) -> None:
+        self.names = set() if c.topics.strip() == "all" else {
+            t if t.startswith("/") else "/" + t for t in (s.strip() for s in c.topics.split(",")) if t}
+        self.record_all = c.topics.strip() == "all" and not c.regex
+        self.regex = re.compile(c.regex) if c.regex else None
+        self.exclude = re.compile(c.exclude) if c.exclude else None
+
+    def __call__(self, name: str) -> bool:
+        if self.exclude is not None and self.exclude.search(name):
+            return False
+        return self.record_all or name in self.names or bool(self.regex and self.regex.search(name))
+
+
+def open_writer(c: RecorderNodeConfig) -> BagWriter:
+    """The bag the recorder writes, its settings in the metadata; a ConfigError names what failed."""
+    try:
+        out = output_path(c.output_dir, c.overwrite)
+        # output_dir in custom_data: where the bag really is (a suffix may have been added)
+        settings = {**c.to_dict(), "output_dir": str(out)}
+        if str(out) != c.output_dir:
+            settings["output_dir_requested"] = c.output_dir
+        return BagWriter(out, chunk_size=c.chunk_size, compression=c.compression, flush_interval_s=c.flush_interval_s,
+                         metadata_interval_s=c.metadata_interval_s, fsync=c.fsync, overwrite=c.overwrite,
+                         disk_reserve_bytes=c.disk_reserve_bytes,
+                         custom_data={"neuroloop_recorder": json.dumps(settings, sort_keys=True),
+                                      "qos_history_depth": "of the graph's own topics: as their publishers declare "
+                                      "them (nodes/qos.py); DDS discovery does not carry them"})
+    except (BagError, OSError) as exc:
+        raise ConfigError(f"cannot create the bag at '{c.output_dir}': {exc}") from None

@@ -1,8 +1,34 @@
-"""The Fetch model posed from joint states, as Foxglove scene entities (the viz node draws the robot)."""
+"""The Fetch scene for visualisation: the sim node's joint states and object/goal poses
+(``joint_layout``, ``object_and_goal``) and, from them, the model posed as Foxglove scene entities
+(``Scene``: the viz node draws the robot)."""
 
 from __future__ import annotations
 
 import numpy as np
+
+
+def joint_layout(model) -> tuple[list[str], np.ndarray]:
+    """(names, qpos addresses) of the model's hinge and slide joints: what the sim publishes as joint states."""
+    import mujoco
+
+    names, adr = [], []
+    for j in range(model.njnt):
+        if model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+            names.append(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j))
+            adr.append(model.jnt_qposadr[j])
+    return names, np.asarray(adr)
+
+
+def object_and_goal(raw) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+    """[(position, quaternion w x y z)] of the object (a task without one, Reach: none) and the goal."""
+    import mujoco
+
+    out = []
+    body = mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_BODY, "object0")  # -1: Reach
+    if body >= 0:
+        out.append((tuple(float(v) for v in raw.data.xpos[body]), tuple(float(v) for v in raw.data.xquat[body])))
+    out.append((tuple(float(v) for v in np.asarray(raw.goal, float)[:3]), (1.0, 0.0, 0.0, 0.0)))
+    return out
 
 
 class Scene:

@@ -199,3 +199,39 @@ def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], wind
                              ws.spec if ws is not None else None, delay_s,
                              "RP" if interaction_task == "active" else "RW", where=str(marker_path),
                              t0=clock_after_recording(mine))
+
+
+def participant_for(c, schedule):
+    """The replay node's simulated participant (``c``: FnirsReplayNodeConfig with
+    ``simulated_participant: true``; ``schedule``: its recorded source's), causal or recorded."""
+    if c.participant_model == "causal":
+        return causal_participant_from_dataset(c.dataset_dir, schedule.demos, schedule.window_sets, c.participant,
+                                               c.participant_stride_steps, c.seed, c.haemodynamic_delay_s,
+                                               c.interaction_task)
+    return SimulatedParticipant(schedule.window_sets, schedule.demos, c.granularity, c.participant,
+                                c.participant_stride_steps, c.seed, schedule.synthetic)
+
+
+class DelayedWindows:
+    """The participant's windows about each online episode, held until they are due (the haemodynamic
+    delay on the loop's clock), then handed out in due order."""
+
+    def __init__(self, participant) -> None:
+        self.participant, self.pending = participant, []  # heap of (due time, window index, window)
+
+    def react(self, episode: Episode, first_index: int, due: float) -> int:
+        """Queue the windows about ``episode`` (numbered from ``first_index``); returns how many."""
+        import heapq
+
+        windows = self.participant.react(episode, first_index)
+        for w in windows:
+            heapq.heappush(self.pending, (due, w.index, w))
+        return len(windows)
+
+    def due(self, now: float) -> list:
+        import heapq
+
+        out = []
+        while self.pending and self.pending[0][0] <= now:
+            out.append(heapq.heappop(self.pending)[2])
+        return out

@@ -156,3 +156,4 @@ class Pacer:
             inflight += kind.startswith("window")
             self.cursor += 1
         return out
+
