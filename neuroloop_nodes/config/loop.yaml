@@ -56,7 +56,7 @@ learner:
     # The closed loop: the simulated participant's windows about the robot's own episodes are decoded
     # and applied as each step's action error, credited to the steps the response covers, centred (the
     # running mean of every decoded step seen is subtracted) and on kept goals only. In the live study
-    # (docs/results/live, 6 seeds) this reached 0.9 18.5k env steps sooner than without it on average,
+    # (docs/results/live, 8 seeds) this reached 0.9 15.4k env steps sooner than without it on average,
     # shuffled feedback did not; online_feedback: false turns it off.
     online_feedback: true
     online_credit: response
