@@ -26,7 +26,7 @@ from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
 from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_SCENE_POSES,
                                        TOPIC_STATUS, TOPIC_WEIGHTS, TRAINING_DATA, VISUALISATION)
-from neuroloop_nodes.sim.scene import joint_layout, object_and_goal
+from neuroloop_nodes.sim.scene import joint_layout, object_and_goal, object_body
 from neuroloop_nodes.sim.sim_config import SimNodeConfig
 
 
@@ -65,6 +65,7 @@ class SimNode(Node):
         if c.max_inflight_episodes:
             self.create_subscription(LearnerStatus, TOPIC_STATUS, self.status_callback, LATCHED)
         self._joint_names, self._joint_qpos = joint_layout(self.env.raw.model)
+        self._object_body = object_body(self.env.raw.model)  # once: the poses go out every few steps
         self.timer = self.create_timer(0.0, self.episode_callback)
         self.t_start = time.monotonic()
         self.get_logger().info(f"ready: {c.env_id}, seed {c.seed}, sim {c.sim_index + 1} of {c.n_sims}, "
@@ -146,7 +147,7 @@ class SimNode(Node):
     def _publish_scene_poses(self, stamp) -> None:
         msg = PoseArray()
         msg.header.stamp, msg.header.frame_id = stamp, "world"
-        for (x, y, z), (qw, qx, qy, qz) in object_and_goal(self.env.raw):
+        for (x, y, z), (qw, qx, qy, qz) in object_and_goal(self.env.raw, self._object_body):
             pose = Pose()
             pose.position.x, pose.position.y, pose.position.z = x, y, z
             pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = qw, qx, qy, qz

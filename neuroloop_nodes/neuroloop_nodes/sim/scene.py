@@ -19,12 +19,18 @@ def joint_layout(model) -> tuple[list[str], np.ndarray]:
     return names, np.asarray(adr)
 
 
-def object_and_goal(raw) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
-    """[(position, quaternion w x y z)] of the object (a task without one, Reach: none) and the goal."""
+def object_body(model) -> int:
+    """The object's body id; -1 for a task without one (Reach)."""
     import mujoco
 
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object0")
+
+
+def object_and_goal(raw, body: int | None = None) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
+    """[(position, quaternion w x y z)] of the object (a task without one, Reach: none) and the goal;
+    ``body``: the object's id from ``object_body`` (looked up when not given)."""
     out = []
-    body = mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_BODY, "object0")  # -1: Reach
+    body = object_body(raw.model) if body is None else body
     if body >= 0:
         out.append((tuple(float(v) for v in raw.data.xpos[body]), tuple(float(v) for v in raw.data.xquat[body])))
     out.append((tuple(float(v) for v in np.asarray(raw.goal, float)[:3]), (1.0, 0.0, 0.0, 0.0)))

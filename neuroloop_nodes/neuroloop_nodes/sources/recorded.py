@@ -156,4 +156,3 @@ class Pacer:
             inflight += kind.startswith("window")
             self.cursor += 1
         return out
-
