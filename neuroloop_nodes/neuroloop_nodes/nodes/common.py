@@ -14,6 +14,7 @@ those it uses, under the same name, and ignores the others.
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
 import importlib
 import os
 import signal
@@ -198,6 +199,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     spin() (seen as a hang or exit 1 in about 1 of 20 starts).
     """
     use_loopback_dds()  # before rclpy.init: the DDS sockets bind loopback only
+    faulthandler.enable()  # a crash in native code (rcl, DDS, MuJoCo) prints the Python stack to stderr
     StopRequested.event.clear()
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
@@ -224,7 +226,11 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
             if callable(close):
                 close()
             _wait_for_acks(node)
-            node.destroy_node()
+            # Out of the executor before it is destroyed: destroying a node the
+            # executor still holds segfaulted in rcl about 1 in 40 stops under load.
+            executor.remove_node(node)
         executor.shutdown()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return code
