@@ -22,6 +22,12 @@ def test_profile_fills_every_switch_and_explicit_keys_win():
         assert getattr(getattr(ref, section), name) == value, key
         assert getattr(getattr(ours, section), name) == PROFILES["neuroloop"][key], key
     assert LearnerConfig() == ours  # the dataclass defaults are the neuroloop profile
+    # the profiles list only what differs: where we agree, the reference profile gets the shared default
+    assert set(PROFILES["reference"]) == set(PROFILES["neuroloop"])
+    assert all(PROFILES["reference"][k] != PROFILES["neuroloop"][k] for k in PROFILES["reference"])
+    assert (ref.augmentation.binary_mapping, ref.augmentation.continuous_mapping) == ("index", "reference")
+    assert ref.augmentation.q_bonus_on_relabelled and ref.replay.keep_demonstrations
+    assert ref.schedule.updates_during_injection
     mixed = LearnerConfig.from_dict({"profile": "reference", "replay": {"alpha": 0.7}})
     assert mixed.replay.alpha == 0.7 and mixed.replay.priority_mode == "episode_static"
     # a round trip keeps the resolved values; switching profile by override resets them

@@ -120,7 +120,8 @@ class ScheduleConfig(ConfigSection):
     collectors: int = 1
     # Run the schedule's update cycles while demonstrations are injected too,
     # counting injected episodes/steps (the reference trains 10 steps per 20
-    # injected episodes); False = injection adds data only.
+    # injected episodes); False = injection adds data only. Not measured separately
+    # (160 gradient steps for the 324 passive episodes); the reference's.
     updates_during_injection: bool = True
 
     def validate(self) -> None:
@@ -164,7 +165,7 @@ class ReplayConfig(ConfigSection):
     priority_mode: str = "td"
     # Never overwrite demonstration episodes when the ring is full (the
     # reference's buffer of 7e5 episodes never evicts anything); online
-    # episodes are overwritten oldest first.
+    # episodes are overwritten oldest first. Runs here stay below 1M transitions.
     keep_demonstrations: bool = True
 
     def validate(self) -> None:
@@ -226,9 +227,15 @@ class AugmentationConfig(ConfigSection):
     beta_reward: float = 1.0
     beta_priority: float = 1.0
     beta_q: float = 1.0
-    binary_mapping: str = "index"  # binary y = 1 -> mu[-1] ("last") or mu[1] ("index", the paper's mu[y])
-    continuous_mapping: str = "reference"  # "interp": abs(2e-1) * interp(e, mu); "reference": (1 - 2e) * mu[0]
-    q_bonus_on_relabelled: bool = True  # Q bonus also on hindsight-relabelled samples of a signal-carrying step
+    # binary y = 1 -> mu[-1] ("last") or mu[1] ("index", the paper's mu[y]); with "last" (mu[-1] = -1 on
+    # every failed-episode step) the effect came 80k steps later
+    binary_mapping: str = "index"
+    # "interp": abs(2e-1) * interp(e, mu); "reference": (1 - 2e) * mu[0] (not measured; the reference's,
+    # since a weaker good/bad contrast measured slower with binary labels)
+    continuous_mapping: str = "reference"
+    # Q bonus also on hindsight-relabelled samples of a signal-carrying step; decisive at the paper's
+    # schedule: on kept goals only (20 % of samples) never reached 0.1 by 200k, on all 0.5 at 140k
+    q_bonus_on_relabelled: bool = True
     q_bonus_in_clip: bool = False  # add the Q bonus before the target clip to [-1/(1-gamma), 0] (else after)
     mu_bc: tuple[float, ...] = (1.0, 0.0, 0.0)  # condition bc: weight of cloning a step of class y (0 = optimal)
     beta_bc: float = 1.0  # condition bc: scale of the behaviour-cloning term in the actor loss
@@ -350,40 +357,33 @@ class EvalConfig(ConfigSection):
 # Where NeuroLoop deliberately differs from the reference implementation, one
 # switch each; a profile sets them all. "reference" reproduces the reference
 # code (its clear bugs stay fixed: the discarded reward bonus, |priority|,
-# the reseeded training RNG); "neuroloop" holds our defaults (the dataclass
-# defaults equal it). Keys given explicitly next to ``profile`` win over it.
+# the reseeded training RNG); "neuroloop" is our defaults, the dataclass
+# defaults, chosen from side-by-side runs (docs/results/parity, oracle binary
+# Q-Augmentation, paper schedule, seed 1; steps to 0.5 success). Keys given
+# explicitly next to ``profile`` win over it. Only the switches that differ are
+# listed; where we agree with the reference (binary_mapping "index",
+# continuous_mapping "reference", q_bonus_on_relabelled, updates_during_injection,
+# keep_demonstrations) the default is the reference's, with the measurement
+# beside the field.
+_REFERENCE_SWITCHES: dict[str, object] = {
+    # ours: after the clip reached 0.5 at 130k, inside it at 140k: no worse, and it lets the bonus
+    # mark a good step even where the target is already at its bound 0
+    "augmentation.q_bonus_in_clip": True,
+    # ours: Schaul-style transition PER reached 0.4 at 120k, the reference's static episode
+    # priorities at 110k: no measurable difference, and ours is the prioritised replay the design asks for
+    "replay.priority_mode": "episode_static",
+    "replay.alpha": 1.0,
+}
+
+
+def _defaults_of(keys) -> dict[str, object]:
+    sections = {"augmentation": AugmentationConfig(), "replay": ReplayConfig(), "schedule": ScheduleConfig()}
+    return {k: getattr(sections[k.split(".")[0]], k.split(".")[1]) for k in keys}
+
+
 PROFILES: dict[str, dict[str, object]] = {
-    "reference": {
-        "augmentation.binary_mapping": "index",
-        "augmentation.continuous_mapping": "reference",
-        "augmentation.q_bonus_on_relabelled": True,
-        "augmentation.q_bonus_in_clip": True,
-        "schedule.updates_during_injection": True,
-        "replay.priority_mode": "episode_static",
-        "replay.alpha": 1.0,
-        "replay.keep_demonstrations": True,
-    },
-    # Our defaults, chosen from side-by-side runs (docs/results/parity, oracle binary Q-Augmentation,
-    # paper schedule, seed 1; steps to 0.5 success):
-    "neuroloop": {
-        # mu[1]: with mu[-1] = -1 on every failed-episode step the effect came 80k steps later
-        "augmentation.binary_mapping": "index",
-        # not measured; the reference's, since a weaker good/bad contrast measured slower with binary labels
-        "augmentation.continuous_mapping": "reference",
-        # decisive: bonus only on kept goals (20 % of samples) never reached 0.1 by 200k; on all: 0.5 at 140k
-        "augmentation.q_bonus_on_relabelled": True,
-        # after the clip reached 0.5 at 130k, inside it at 140k: no worse, and it lets the bonus mark a
-        # good step even where the target is already at its bound 0
-        "augmentation.q_bonus_in_clip": False,
-        # not measured separately (160 gradient steps for the 324 passive episodes); the reference's
-        "schedule.updates_during_injection": True,
-        # Schaul-style transition PER reached 0.4 at 120k, the reference's static episode priorities at 110k:
-        # no measurable difference, and ours is the prioritised replay the design asks for
-        "replay.priority_mode": "td",
-        "replay.alpha": 0.6,
-        # runs here stay below 1M transitions; never evicting the demonstrations is the paper's set-up
-        "replay.keep_demonstrations": True,
-    },
+    "reference": _REFERENCE_SWITCHES,
+    "neuroloop": _defaults_of(_REFERENCE_SWITCHES),
 }
 
 
