@@ -35,6 +35,7 @@ from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, Wi
 from neuroloop_nodes.data.loader import Dataset, load_dataset
 from neuroloop_nodes.decoders.evaluation import dataset_windows
 from neuroloop_nodes.decoders.noise import apply_noise
+from neuroloop_nodes.decoders.protocol import FeatureDecoder
 from neuroloop_nodes.decoders.registry import create
 from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTask
 
@@ -93,7 +94,7 @@ def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: 
         idx = np.flatnonzero(split.train)
     y = ws.labels[granularity.value][idx]
     dec = create(decoder, granularity=granularity, **decoder_kwargs)
-    if hasattr(dec, "normaliser"):
+    if isinstance(dec, FeatureDecoder):
         dec.normaliser = normaliser  # recorded in the artifact: what the inputs were
     dec.fit(ws.features[idx], y, groups=ws.participant[idx])
     dec.trained_on = sorted(set(ws.participant[idx].tolist()))

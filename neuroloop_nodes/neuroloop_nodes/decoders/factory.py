@@ -5,7 +5,8 @@ which it joins."""
 from __future__ import annotations
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.decoders.registry import ENTRY_POINT_GROUP, Decoder, available, factory_of, load_artifact, \
+from neuroloop_nodes.decoders.protocol import ConfiguredFactory, DatasetTrainedFactory, Decoder, TrainedFactory
+from neuroloop_nodes.decoders.registry import ENTRY_POINT_GROUP, available, factory_of, load_artifact, \
     read_artifact_meta
 from neuroloop_nodes.decoders.training import train_decoder_without
 
@@ -38,19 +39,20 @@ def build(name: str, granularity: str, artifact: str = "", params: dict | None =
                 raise
             raise ConfigError(f"parameter 'artifact': {exc}") from None
     kwargs = dict(params or {})
-    if hasattr(factory, "train_from_dataset"):  # fitted from a dataset's sessions, not from (X, y)
+    must_train = isinstance(factory, TrainedFactory) and bool(factory.requires_artifact)
+    if isinstance(factory, DatasetTrainedFactory):  # fitted from a dataset's sessions, not from (X, y)
         if not train_dataset:
             raise ConfigError(f"parameter 'artifact' is empty, and decoder {name!r} must be trained: give "
                               f"its artifact (for per_participant the bundle ./nl up's prepare step made, "
                               f"data/decoders/*_per_participant) or parameter 'train_dataset'")
         log(f"training decoder {name!r} ({granularity}, {kwargs}) on {train_dataset} ({train_task})")
         return factory.train_from_dataset(train_dataset, train_task, granularity, kwargs)
-    if kwargs and hasattr(factory, "config_class"):  # built-ins take their settings as one typed config
+    if kwargs and isinstance(factory, ConfiguredFactory):  # built-ins take their settings as one typed config
         try:
             kwargs = {"config": factory.config_class.from_dict(kwargs, where="decoder_params")}
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"parameter 'decoder_params': {exc}") from None
-    if getattr(factory, "requires_artifact", False) and not train_dataset:
+    if must_train and not train_dataset:
         raise ConfigError(f"parameter 'artifact' is empty, and decoder {name!r} must be trained: give a trained "
                           f"artifact (./nl decoders train ...) or parameter 'train_dataset' (a dataset to train "
                           f"it on at start)")
@@ -61,8 +63,8 @@ def build(name: str, granularity: str, artifact: str = "", params: dict | None =
                           f"{sorted((params or {}))}: {exc}") from None
     if not isinstance(dec, Decoder):
         raise ConfigError(f"parameter 'decoder': {name!r} made a {type(dec).__name__}, which lacks the Decoder "
-                          f"protocol (name, granularity, decode, decode_batch; decoders/registry.py)")
-    if getattr(factory, "requires_artifact", False):
+                          f"protocol (name, granularity, decode, decode_batch; decoders/protocol.py)")
+    if must_train:
         held = {p.strip().zfill(3) for p in train_exclude.split(",") if p.strip()}
         log(f"training decoder {name!r} ({granularity}) on {train_dataset} ({train_task}), without {sorted(held)}")
         try:

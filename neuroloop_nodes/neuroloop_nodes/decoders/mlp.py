@@ -42,7 +42,8 @@ from sklearn.preprocessing import StandardScaler
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC, NO_NORMALISER, FeatureSpec, NormaliserSpec, compute_features
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
-from neuroloop_nodes.decoders.registry import DecodeResult, register
+from neuroloop_nodes.decoders.protocol import DecodeResult
+from neuroloop_nodes.decoders.registry import register
 from neuroloop_nodes.types import Granularity
 
 ARTIFACT_VERSION = 2  # 2: the model in <base>.skops (decoders/artifact.py), not a joblib pickle

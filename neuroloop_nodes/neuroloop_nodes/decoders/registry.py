@@ -1,9 +1,9 @@
-"""Pluggable decoders: a name -> factory registry and the decode result type.
+"""Pluggable decoders: a name -> factory registry, and decoder artifacts found again by name.
 
 Why a registry: the decoder ROS node and the cross-fitting helper create
 decoders by name, so a real-time decoder (e.g. over Lab Streaming Layer) can
 be added with ``register("lsl", LslDecoder)`` without touching them. Any
-registered class must offer the ``Decoder`` protocol below; artifacts store
+registered class must offer the ``Decoder`` protocol (decoders/protocol.py); artifacts store
 their registry name, so ``load_artifact`` finds the class again.
 
 Third-party decoders plug in without editing NeuroLoop: a package installed
@@ -21,35 +21,10 @@ LDA, which may instead be trained at start on ``train_dataset``).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Any, Callable
 
-import numpy as np
-
-from neuroloop_nodes.types import Granularity
-
-
-@dataclass
-class DecodeResult:
-    """One decoded window. predicted_class is -1 for the continuous granularity."""
-
-    predicted_class: int
-    confidence: float
-    probabilities: np.ndarray  # (n_classes,), empty for continuous
-    error_estimate: float  # regressor output in [0, 1]; NaN for classifiers
-
-
-@runtime_checkable
-class Decoder(Protocol):
-    name: str
-    granularity: Granularity
-
-    def decode(self, x: np.ndarray) -> DecodeResult:
-        """Decode one window (samples x channels) or one feature vector."""
-
-    def decode_batch(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(classes (N,), confidence (N,), probabilities (N, K), error_estimate (N,))."""
+from neuroloop_nodes.decoders.protocol import DecodeResult, Decoder  # noqa: F401 - re-exported: their home before protocol.py
 
 
 _REGISTRY: dict[str, Callable[..., Any]] = {}

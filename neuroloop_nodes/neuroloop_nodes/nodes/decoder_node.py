@@ -28,6 +28,7 @@ from rclpy.node import Node
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC
+from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
@@ -77,9 +78,10 @@ class DecoderNode(Node):
         if got != c.granularity:
             raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but decoder {c.decoder!r} "
                               f"({c.artifact or 'no artifact'}) decodes {got!r}")
-        self.spec = getattr(self.decoder, "feature_spec", DEFAULT_SPEC)
-        self.normaliser_spec = getattr(self.decoder, "normaliser", None)
-        self.input_spec_id = getattr(self.decoder, "input_spec_id", self.spec.spec_id)
+        own = isinstance(self.decoder, FeatureDecoder)  # else: the default features, not normalised
+        self.spec = self.decoder.feature_spec if own else DEFAULT_SPEC
+        self.normaliser_spec = self.decoder.normaliser if own else None
+        self.input_spec_id = self.decoder.input_spec_id if own else self.spec.spec_id
         self.normalisers: dict = {}  # (participant, interaction_task) -> SessionNormaliser
         self.decoder_id = f"{c.decoder}:{c.artifact.rsplit('/', 1)[-1]}" if c.artifact else c.decoder
         self.n_decoded = self.n_rejected = 0
@@ -138,7 +140,7 @@ class DecoderNode(Node):
                                           f"[{self.n_rejected} rejected so far]")
         if not batch:
             return
-        if hasattr(self.decoder, "decode_windows"):  # a per-participant bundle: route each window to its model
+        if isinstance(self.decoder, RoutingDecoder):  # a per-participant bundle: route each window to its model
             stamps = [w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - self.spec.window_seconds for w in batch]
             sessions = [f"{w.participant}_{CONDITION_OF_TASK.get(int(w.interaction_task), '?')}" for w in batch]
             classes, conf, proba, err = self.decoder.decode_windows(np.stack(inputs), [w.participant for w in batch],
