@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import enum
 import functools
 import inspect
 import io
+import re
 import textwrap
 import tokenize
 import typing
@@ -29,8 +31,9 @@ class ConfigError(ValueError):
 
 # The validators every config (the learner's sections, the nodes') uses, so errors read the same.
 def check_range(name: str, value: float, lo: float | None = None, hi: float | None = None,
-                lo_open: bool = False, hi_open: bool = False) -> None:
-    """ConfigError naming parameter ``name`` unless lo <= value <= hi (open ends with lo_open / hi_open)."""
+                lo_open: bool = False, hi_open: bool = False, hint: str = "") -> None:
+    """ConfigError naming parameter ``name`` unless lo <= value <= hi (open ends with lo_open / hi_open);
+    ``hint`` (e.g. "0 = no limit") is said after the value."""
     ok = True
     if lo is not None:
         ok &= value > lo if lo_open else value >= lo
@@ -41,13 +44,40 @@ def check_range(name: str, value: float, lo: float | None = None, hi: float | No
         right = ")" if hi_open else "]"
         lo_s = "-inf" if lo is None else f"{lo:g}"
         hi_s = "inf" if hi is None else f"{hi:g}"
-        raise ConfigError(f"parameter '{name}' must be in {left}{lo_s}, {hi_s}{right}, got {value!r}")
+        raise ConfigError(f"parameter '{name}' must be in {left}{lo_s}, {hi_s}{right}, got {value!r}"
+                          + (f" ({hint})" if hint else ""))
 
 
 def check_choice(name: str, value: str, options: tuple[str, ...]) -> None:
     """ConfigError naming parameter ``name`` unless value is one of ``options``."""
     if value not in options:
         raise ConfigError(f"parameter '{name}' must be one of {list(options)}, got {value!r}")
+
+
+def check_enum(name: str, value: str, kind: type[enum.Enum]) -> None:
+    """ConfigError naming parameter ``name`` unless value is one of the (string) enum's values,
+    which the message lists in words ("binary, ternary or continuous")."""
+    values = [str(m.value) for m in kind]
+    if value not in values:
+        words = ", ".join(values[:-1]) + f" or {values[-1]}" if len(values) > 1 else values[0]
+        raise ConfigError(f"parameter '{name}' must be {words}, got {value!r}")
+
+
+def check_path(name: str, value: str, what: str = "a path", exists: bool = False) -> None:
+    """ConfigError naming parameter ``name`` if it is empty (it must name ``what``), or with
+    ``exists`` if nothing is there."""
+    if not value:
+        raise ConfigError(f"parameter '{name}' must name {what}, got ''")
+    if exists and not Path(value).expanduser().exists():
+        raise ConfigError(f"parameter '{name}': {what} {value!r} does not exist")
+
+
+def check_regex(name: str, value: str) -> None:
+    """ConfigError naming parameter ``name`` unless it compiles as a regular expression."""
+    try:
+        re.compile(value)
+    except re.error as exc:
+        raise ConfigError(f"parameter '{name}' is not a valid regular expression: {exc}") from None
 
 
 @dataclasses.dataclass

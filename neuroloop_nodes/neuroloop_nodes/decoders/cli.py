@@ -233,7 +233,7 @@ def _inspect(path: str) -> int:
     try:
         dec = registry.load_artifact(path)
     except (OSError, KeyError, ValueError) as exc:
-        print(f"loads:         NO", flush=True)
+        print("loads:         NO", flush=True)
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"loads:         yes ({type(dec).__name__}, {dec.granularity.value})")

@@ -17,8 +17,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from neuroloop_nodes.experiments.stats import steps_to
-
 __all__ = ["EFFECT_COLUMNS", "PARITY_COLUMNS", "per_seed_table", "parity_row", "first_reach", "success_at"]
 
 EFFECT_COLUMNS = ["condition", "labels", "seed", "steps_to_0.5", "steps_to_0.9", "final_success"]

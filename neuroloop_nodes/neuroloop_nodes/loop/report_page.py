@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import base64
 import html
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_path, check_range
 from neuroloop_nodes.nodes.common import StopRequested, declare_config, message_class, run_node, to_rclpy
 from neuroloop_nodes.recording.bag import BagError
 from neuroloop_nodes.recording.reader import BagReader
@@ -38,14 +38,11 @@ class BagPlayerConfig(ConfigSection):
     exit_when_done: bool = True  # exit once every message was played
 
     def validate(self) -> None:
-        if not self.bag:
-            raise ConfigError("parameter 'bag' must name a bag directory")
-        if self.rate < 0:
-            raise ConfigError(f"parameter 'rate' must be >= 0 (0 = as fast as possible), got {self.rate}")
-        if self.depth < 1:
-            raise ConfigError(f"parameter 'depth' must be >= 1, got {self.depth}")
-        if self.wait_for_subscribers < 0 or self.wait_timeout_s < 0:
-            raise ConfigError("parameters 'wait_for_subscribers' and 'wait_timeout_s' must be >= 0")
+        check_path("bag", self.bag, "a bag directory")
+        check_range("rate", self.rate, 0, hint="0 = as fast as possible")
+        check_range("depth", self.depth, 1)
+        check_range("wait_for_subscribers", self.wait_for_subscribers, 0)
+        check_range("wait_timeout_s", self.wait_timeout_s, 0)
         try:
             parse_remaps(self.remap)
         except ValueError as exc:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import faulthandler
 import importlib
-import os
 import signal
 import sys
 import threading

@@ -26,13 +26,14 @@ import numpy as np
 from rclpy.node import Node
 
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_enum, check_range
 from neuroloop_nodes.data.features import DEFAULT_SPEC
 from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
+from neuroloop_nodes.types import Granularity
 
 
 CONDITION_OF_TASK = {code: cond for cond, code in TASK_CODE.items()}  # FnirsWindow.interaction_task -> RW / RP
@@ -52,12 +53,9 @@ class DecoderNodeConfig(ConfigSection):
     use_window_features: bool = True  # trust FnirsWindow.features when its feature_spec_id matches
 
     def validate(self) -> None:
-        if not 0.0 <= self.noise_tau <= 1.0:
-            raise ConfigError(f"parameter 'noise_tau' must be in [0, 1], got {self.noise_tau}")
-        if self.granularity not in GRANULARITY_CODE:
-            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, got {self.granularity!r}")
-        if self.seed < 0:
-            raise ConfigError(f"parameter 'seed' must be >= 0, got {self.seed}")
+        check_range("noise_tau", self.noise_tau, 0.0, 1.0)
+        check_enum("granularity", self.granularity, Granularity)
+        check_range("seed", self.seed, 0)
 
 
 class DecoderNode(Node):
@@ -71,8 +69,6 @@ class DecoderNode(Node):
         params = parse_decoder_params(c.decoder_params)
         self.decoder = factory.build(c.decoder, c.granularity, c.artifact, params, c.train_dataset, c.train_task,
                                       c.train_exclude, log=self.get_logger().info)
-        from neuroloop_nodes.types import Granularity
-
         self.granularity = Granularity(self.decoder.granularity)  # a plugin may give the name
         got = self.granularity.value
         if got != c.granularity:

@@ -29,7 +29,6 @@ import time
 from rclpy.node import Node
 
 from neuroloop_msgs.msg import Episode, FnirsWindow, NeuralFeedback
-from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_episode, window_to_msg
 from neuroloop_nodes.nodes.readiness import consumers_matched

@@ -20,7 +20,7 @@ from std_msgs.msg import String
 
 from neuroloop_msgs.msg import Episode, FnirsWindow, LearnerStatus, NeuralFeedback, PolicyWeights
 from neuroloop_msgs.srv import Evaluate
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigSection, check_choice, check_range
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import msg_to_dict
 from neuroloop_nodes.nodes.probe_samples import equal, samples
@@ -43,10 +43,8 @@ class ProbeConfig(ConfigSection):
     namespace_prefix: str = "/neuroloop_probe"  # topics of the probe live under this prefix
 
     def validate(self) -> None:
-        if self.role not in ("talker", "listener"):
-            raise ConfigError(f"parameter 'role' must be 'talker' or 'listener', got {self.role!r}")
-        if self.timeout_s <= 0:
-            raise ConfigError(f"parameter 'timeout_s' must be > 0, got {self.timeout_s}")
+        check_choice("role", self.role, ("talker", "listener"))
+        check_range("timeout_s", self.timeout_s, 0, lo_open=True)
 
 
 class InterfaceProbe(Node):

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 
 from neuroloop_nodes.agent.config import (AugmentationConfig, DDPGConfig, DemoConfig, EvalConfig, LearnerConfig,
                                           ReplayConfig, ScheduleConfig)
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigSection, check_choice, check_enum, check_path, check_range
+from neuroloop_nodes.types import Granularity, InteractionTask
 
 __all__ = ["LearnerNodeConfig", "EXCLUDED", "CORE_DOCS"]
 
@@ -104,31 +105,19 @@ class LearnerNodeConfig(ConfigSection):
     tensorboard: bool = True  # TensorBoard event files in run_dir (tensorboard --logdir runs)
 
     def validate(self) -> None:
-        if self.granularity not in ("binary", "ternary", "continuous"):
-            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, got {self.granularity!r}")
-        if self.interaction_task not in ("passive", "active", "pooled"):
-            raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, "
-                              f"got {self.interaction_task!r}")
-        if not 0.0 <= self.finetune_threshold <= 1.0:
-            raise ConfigError(f"parameter 'finetune_threshold' must be in [0, 1], got {self.finetune_threshold}")
-        if self.n_sims < 1:
-            raise ConfigError(f"parameter 'n_sims' must be >= 1, got {self.n_sims}")
-        if self.tick_budget_s < 0:
-            raise ConfigError(f"parameter 'tick_budget_s' must be >= 0 (seconds; 0 = no budget), got {self.tick_budget_s}")
+        check_enum("granularity", self.granularity, Granularity)
+        check_enum("interaction_task", self.interaction_task, InteractionTask)
+        check_range("finetune_threshold", self.finetune_threshold, 0.0, 1.0)
+        check_range("n_sims", self.n_sims, 1)
+        check_range("tick_budget_s", self.tick_budget_s, 0, hint="seconds; 0 = no budget")
         for name in ("status_period_s", "checkpoint_period_s"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")
+            check_range(name, getattr(self, name), 0, lo_open=True)
         for name in ("demo_wait_s", "feedback_timeout_s", "online_feedback_wait_s"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
-        if self.online_credit not in ("forward_fill", "response"):
-            raise ConfigError(f"parameter 'online_credit' must be forward_fill or response, got {self.online_credit!r}")
-        if self.response_spread_steps < 0:
-            raise ConfigError(f"parameter 'response_spread_steps' must be >= 0, got {self.response_spread_steps}")
-        if self.evaluation not in ("service", "in_process"):
-            raise ConfigError(f"parameter 'evaluation' must be service or in_process, got {self.evaluation!r}")
-        if not self.run_dir:
-            raise ConfigError("parameter 'run_dir' must not be empty")
+            check_range(name, getattr(self, name), 0)
+        check_choice("online_credit", self.online_credit, ("forward_fill", "response"))
+        check_range("response_spread_steps", self.response_spread_steps, 0)
+        check_choice("evaluation", self.evaluation, ("service", "in_process"))
+        check_path("run_dir", self.run_dir, "the run's directory")
         self.learner_config()  # the core checks the rest, with the same names
 
     def learner_config(self) -> LearnerConfig:

@@ -27,7 +27,6 @@ binds ``host`` (127.0.0.1); any other address is refused (exit code 2) unless
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from dataclasses import dataclass
@@ -37,7 +36,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_range
 from neuroloop_nodes.loopback import is_loopback
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node
 from neuroloop_nodes.nodes.qos import (LATCHED, TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_JOINTS,
@@ -72,10 +71,8 @@ class VizNodeConfig(ConfigSection):
         if not is_loopback(self.host) and not self.allow_remote:
             raise ConfigError(f"parameter 'host' is {self.host!r}, not a loopback address: the viz server binds "
                               f"127.0.0.1 unless allow_remote is true")
-        if not 0 <= self.port <= 65535:
-            raise ConfigError(f"parameter 'port' must be in 0..65535, got {self.port}")
-        if self.scene_period_s < 0:
-            raise ConfigError(f"parameter 'scene_period_s' must be >= 0, got {self.scene_period_s}")
+        check_range("port", self.port, 0, 65535)
+        check_range("scene_period_s", self.scene_period_s, 0)
 
 
 def _stamp_ns(msg) -> int:

@@ -9,7 +9,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_path, check_range, check_regex
 from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
 
 
@@ -32,27 +32,17 @@ class RecorderNodeConfig(ConfigSection):
     disk_reserve_bytes: int = 16 * 1024 * 1024  # held back to close the bag cleanly if the disk fills (0 = none)
 
     def validate(self) -> None:
-        if not self.output_dir:
-            raise ConfigError("parameter 'output_dir' must not be empty")
+        check_path("output_dir", self.output_dir, "the bag directory to write")
         for name in ("regex", "exclude"):
-            try:
-                re.compile(getattr(self, name))
-            except re.error as exc:
-                raise ConfigError(f"parameter '{name}' is not a valid regular expression: {exc}") from None
-        if self.compression not in COMPRESSIONS:
-            raise ConfigError(f"parameter 'compression' must be one of {', '.join(COMPRESSIONS)}, got {self.compression!r}")
-        if self.chunk_size < 1024:
-            raise ConfigError(f"parameter 'chunk_size' must be >= 1024, got {self.chunk_size}")
-        if self.depth < 1:
-            raise ConfigError(f"parameter 'depth' must be >= 1, got {self.depth}")
+            check_regex(name, getattr(self, name))
+        check_choice("compression", self.compression, tuple(COMPRESSIONS))
+        check_range("chunk_size", self.chunk_size, 1024)
+        check_range("depth", self.depth, 1)
         for name in ("discovery_period_s", "flush_interval_s"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"parameter '{name}' must be > 0, got {getattr(self, name)}")
-        if self.disk_reserve_bytes < 0:
-            raise ConfigError(f"parameter 'disk_reserve_bytes' must be >= 0, got {self.disk_reserve_bytes}")
+            check_range(name, getattr(self, name), 0, lo_open=True)
+        check_range("disk_reserve_bytes", self.disk_reserve_bytes, 0, hint="0 = none")
         for name in ("metadata_interval_s", "progress_period_s"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+            check_range(name, getattr(self, name), 0)
 
 
 def output_path(output_dir: str, overwrite: bool) -> Path:

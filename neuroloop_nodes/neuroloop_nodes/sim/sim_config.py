@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigSection, check_choice, check_range
 
 
 @dataclass
@@ -29,17 +29,11 @@ class SimNodeConfig(ConfigSection):
     def validate(self) -> None:
         from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 
-        if self.env_id not in SUPPORTED_ENVS:
-            raise ConfigError(f"parameter 'env_id' must be one of {', '.join(SUPPORTED_ENVS)}, got {self.env_id!r}")
+        check_choice("env_id", self.env_id, SUPPORTED_ENVS)
         for name in ("max_episode_steps", "clock_every_steps", "eval_episodes", "n_sims"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
+            check_range(name, getattr(self, name), 1)
         for name in ("max_episodes", "joint_state_every_steps", "seed", "max_inflight_episodes"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
-        if not 0 <= self.sim_index < self.n_sims:
-            raise ConfigError(f"parameter 'sim_index' must be in [0, n_sims = {self.n_sims}), got {self.sim_index}")
-        if not 0.0 <= self.random_eps <= 1.0:
-            raise ConfigError(f"parameter 'random_eps' must be in [0, 1], got {self.random_eps}")
-        if self.noise_eps < 0:
-            raise ConfigError(f"parameter 'noise_eps' must be >= 0, got {self.noise_eps}")
+            check_range(name, getattr(self, name), 0)
+        check_range("sim_index", self.sim_index, 0, self.n_sims, hi_open=True, hint=f"n_sims is {self.n_sims}")
+        check_range("random_eps", self.random_eps, 0.0, 1.0)
+        check_range("noise_eps", self.noise_eps, 0.0)

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
+from neuroloop_nodes.types import Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
 
@@ -43,28 +44,22 @@ class FnirsReplayNodeConfig(ConfigSection):
 
     def validate(self) -> None:
         check_choice("source", self.source, tuple(SOURCES))
-        if self.source in ("xdf", "snirf") and not self.recording:
-            raise ConfigError(f"parameter 'recording' is empty: source {self.source} replays that file")
-        if self.source == "snirf" and not self.snirf_channel_map:
-            raise ConfigError("parameter 'snirf_channel_map' is empty: source snirf needs the YAML file that maps each "
-                              "feature channel to a SNIRF channel")
-        if self.interaction_task not in ("passive", "active", "pooled"):
-            raise ConfigError(f"parameter 'interaction_task' must be passive, active or pooled, got {self.interaction_task!r}")
-        if self.granularity not in ("binary", "ternary", "continuous"):
-            raise ConfigError(f"parameter 'granularity' must be binary, ternary or continuous, "
-                              f"got {self.granularity!r}")
+        if self.source in ("xdf", "snirf"):
+            check_path("recording", self.recording, f"the {self.source} file that source {self.source} replays")
+        if self.source == "snirf":
+            check_path("snirf_channel_map", self.snirf_channel_map,
+                       "the YAML file that maps each feature channel to a SNIRF channel (source snirf)")
+        check_enum("interaction_task", self.interaction_task, InteractionTask)
+        check_enum("granularity", self.granularity, Granularity)
         for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s",
-                     "lsl_resolve_timeout_s", "lsl_max_gap_s", "live_match_wait_s", "lsl_poll_period_s"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"parameter '{name}' must be >= 0, got {getattr(self, name)}")
+                     "lsl_resolve_timeout_s", "lsl_max_gap_s", "live_match_wait_s"):
+            check_range(name, getattr(self, name), 0)
         for name in ("max_inflight_windows", "window_stride", "participant_stride_steps", "lsl_hop"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"parameter '{name}' must be >= 1, got {getattr(self, name)}")
-        if self.lsl_poll_period_s <= 0:
-            raise ConfigError(f"parameter 'lsl_poll_period_s' must be > 0, got {self.lsl_poll_period_s}")
-        if self.source == "lsl" and self.rate_factor <= 0:
-            raise ConfigError(f"parameter 'rate_factor' must be > 0 with source: lsl (the stream's pace; "
-                              f"1 for a device), got {self.rate_factor}")
+            check_range(name, getattr(self, name), 1)
+        check_range("lsl_poll_period_s", self.lsl_poll_period_s, 0, lo_open=True)
+        if self.source == "lsl":
+            check_range("rate_factor", self.rate_factor, 0, lo_open=True, hint="with source: lsl, the stream's pace; "
+                        "1 for a device")
         check_choice("participant_model", self.participant_model, ("recorded", "causal"))
         if self.simulated_participant and self.source != "dataset":
             raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
