@@ -92,6 +92,7 @@ __all__ = [
     "step_bonuses",
     "injection_summary",
     "PreparedDemo",
+    "BatchPool",
     "prepare_demonstrations",
     "SignalTally",
 ]
@@ -291,17 +292,49 @@ class PreparedDemo:
     centred_by: np.ndarray | None = None  # (3,) the mean subtracted by ``centre`` (bonus + centred_by = raw)
 
 
-def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rng: np.random.Generator) -> list[PreparedDemo]:
+class BatchPool:
+    """What the label controls draw on for a batch of demonstrations: the batch itself.
+    ``shuffled`` permutes its steps, ``constant`` and ``centre`` use its own mean.
+    (The online pool, ``online_controls.OnlineControls``, draws on every decoded step seen.)"""
+
+    observes = False  # the batch needs no record of its decoded labels before the control
+
+    def observe(self, feedbacks: list[Feedback | None], prepared: list[PreparedDemo]) -> None:
+        pass
+
+    def shuffled(self, feedbacks: list[Feedback], rng: np.random.Generator) -> list[Feedback]:
+        return shuffle_feedback(feedbacks, rng)
+
+    def constant(self, bonuses: list[np.ndarray], masks: list[np.ndarray]) -> list[np.ndarray]:
+        return constant_bonus(bonuses, masks)
+
+    def centre(self, bonuses: list[np.ndarray], masks: list[np.ndarray], labels: str):
+        return centre_bonus(bonuses, masks)
+
+
+def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rng: np.random.Generator,
+                           pool=None) -> list[PreparedDemo]:
     """Apply the label control and compute per-step bonuses for every quantity
     the condition augments (other columns stay 0, masks stay where a signal is).
 
-    ``cfg`` is an :class:`~neuroloop_nodes.agent.config.AugmentationConfig`.
+    The one implementation of the label controls, for demonstrations and online
+    feedback alike: ``pool`` is what shuffled, constant and centred labels draw on,
+    the batch itself (``BatchPool``, the default) or every decoded step seen so far
+    (``online_controls.OnlineControls``, which first records this batch's decoded
+    labels). ``cfg`` is an :class:`~neuroloop_nodes.agent.config.AugmentationConfig`.
     """
+    pool = BatchPool() if pool is None else pool
     episodes = [ep for ep, _ in demos]
     feedbacks = [fb for _, fb in demos]
     any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q or cfg.uses_bc
+    if pool.observes:  # the decoded labels, before any control, join the pool (this batch included)
+        _check_steps(episodes, feedbacks)
+        bonuses, masks = step_bonuses(feedbacks, cfg) if any_signal else _no_signal(episodes)
+        pool.observe(feedbacks, [PreparedDemo(ep, b, m, fb) for ep, b, m, fb in zip(episodes, bonuses, masks, feedbacks)])
     if not any_signal:
-        return [PreparedDemo(ep, np.zeros((ep.n_steps, 3), np.float32), np.zeros((ep.n_steps, 3), bool)) for ep in episodes]
+        if pool.observes and cfg.labels == "shuffled":
+            pool.shuffled(feedbacks, rng)  # draws nothing used, as online shuffling always did: runs stay identical
+        return [PreparedDemo(ep, b, m) for ep, b, m in zip(episodes, *_no_signal(episodes))]
     for i, (ep, fb) in enumerate(zip(episodes, feedbacks)):
         if fb is None and cfg.labels != "oracle":
             raise ValueError(f"demonstration {i}: condition {cfg.condition!r} needs Feedback, got None")
@@ -313,20 +346,29 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     elif cfg.labels == "inverted":
         feedbacks = [invert_feedback(fb) for fb in feedbacks]
     elif cfg.labels == "shuffled":
-        feedbacks = shuffle_feedback(feedbacks, rng)
+        feedbacks = pool.shuffled(feedbacks, rng)
+    _check_steps(episodes, feedbacks)
+    bonuses, masks = step_bonuses(feedbacks, cfg)
+    if cfg.labels == "constant":
+        bonuses = pool.constant(bonuses, masks)
+    offset = None
+    if cfg.centre:
+        bonuses, offset = pool.centre(bonuses, masks, cfg.labels)
+    return [PreparedDemo(ep, b, m, fb, offset) for ep, b, m, fb in zip(episodes, bonuses, masks, feedbacks)]
+
+
+def _no_signal(episodes: list[Episode]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    return ([np.zeros((ep.n_steps, 3), np.float32) for ep in episodes],
+            [np.zeros((ep.n_steps, 3), bool) for ep in episodes])
+
+
+def _check_steps(episodes: list[Episode], feedbacks: list[Feedback]) -> None:
     for i, (ep, fb) in enumerate(zip(episodes, feedbacks)):
         T = ep.n_steps
         n = np.shape(fb.predicted_class)[0]
         if n != T or np.shape(fb.confidence) != (T,):
             raise ValueError(f"demonstration {i}: feedback has {n} steps (confidence {np.shape(fb.confidence)}) "
                              f"but the episode has {T}")
-    bonuses, masks = step_bonuses(feedbacks, cfg)
-    if cfg.labels == "constant":
-        bonuses = constant_bonus(bonuses, masks)
-    offset = None
-    if cfg.centre:
-        bonuses, offset = centre_bonus(bonuses, masks)
-    return [PreparedDemo(ep, b, m, fb, offset) for ep, b, m, fb in zip(episodes, bonuses, masks, feedbacks)]
 
 
 def step_bonuses(feedbacks: list[Feedback], cfg) -> tuple[list[np.ndarray], list[np.ndarray]]:

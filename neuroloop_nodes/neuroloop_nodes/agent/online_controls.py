@@ -1,20 +1,13 @@
-"""The label controls on online feedback, where episodes arrive one at a time (the definitions:
-agent/augmentation.py's module docstring). Their state travels in the learner's checkpoints."""
+"""The label controls' pool for online feedback, where episodes arrive one at a time: every decoded
+step seen so far (the definitions: agent/augmentation.py's module docstring; the controls themselves
+are augmentation.prepare_demonstrations, for demonstrations and online episodes alike). Its state
+travels in the learner's checkpoints."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from neuroloop_nodes.agent.augmentation import (
-    QUANTITIES,
-    PreparedDemo,
-    centre_bonus,
-    invert_feedback,
-    oracle_feedback,
-    prepare_demonstrations,
-)
+from neuroloop_nodes.agent.augmentation import QUANTITIES, PreparedDemo, centre_bonus, prepare_demonstrations
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 __all__ = ["OnlineControls"]
@@ -63,39 +56,25 @@ class OnlineControls:
 
     def prepare(self, episode: Episode, feedback: Feedback, cfg, rng: np.random.Generator) -> PreparedDemo:
         """The online episode's bonus and mask under the label control ``cfg.labels``
-        (and ``cfg.centre``)."""
-        out = self._prepare(episode, feedback, cfg, rng)
-        if not cfg.centre:
-            return out
-        # centred by the running mean of every decoded step seen so far (this episode's included):
-        # the mean of this episode alone would remove its own label, i.e. its information
-        mean = np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
-        if cfg.labels == "constant":  # the running mean minus itself: exactly 0, not a float32 residue
-            return PreparedDemo(episode, np.zeros_like(out.bonus), out.mask, out.feedback, mean)
-        (b,), _ = centre_bonus([out.bonus], [out.mask], mean)
-        return PreparedDemo(episode, b, out.mask, out.feedback, mean)
-
-    def _prepare(self, episode: Episode, feedback: Feedback, cfg, rng: np.random.Generator) -> PreparedDemo:
-        decoded_cfg = dataclasses.replace(cfg, labels="decoded", centre=False)
-        (decoded,) = prepare_demonstrations([(episode, feedback)], decoded_cfg, rng)
-        self.observe([feedback], [decoded])
-        if cfg.labels == "decoded":
-            return decoded
-        if cfg.labels == "inverted":
-            (out,) = prepare_demonstrations([(episode, invert_feedback(feedback))], decoded_cfg, rng)
-            return out
+        (and ``cfg.centre``): augmentation.prepare_demonstrations with this pool."""
         if cfg.labels == "oracle":
             g = Granularity(feedback.granularity)
             if g.value not in episode.labels:
                 raise ValueError(f"online episode {episode.episode_id}: labels 'oracle' with online feedback needs "
                                  f"the simulated participant's true labels (episode.labels['{g.value}'], set by the "
                                  "feedback matcher from the windows' labels); none arrived")
-            (out,) = prepare_demonstrations([(episode, oracle_feedback(episode, g))], decoded_cfg, rng)
-            return out
-        if cfg.labels == "constant":
-            mean = np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
-            return PreparedDemo(episode, np.where(decoded.mask, mean, 0.0).astype(np.float32), decoded.mask)
-        if cfg.labels == "shuffled":
+        (out,) = prepare_demonstrations([(episode, feedback)], cfg, rng, pool=self)
+        return out
+
+    # -- the pool prepare_demonstrations draws on -------------------------------------------
+    observes = True  # this episode's decoded labels join the pool before its control is applied
+
+    def _running_mean(self) -> np.ndarray:
+        return np.where(self.bonus_count > 0, self.bonus_sum / np.maximum(self.bonus_count, 1), 0.0)
+
+    def shuffled(self, feedbacks: list[Feedback], rng: np.random.Generator) -> list[Feedback]:
+        out = []
+        for feedback in feedbacks:
             g = Granularity(feedback.granularity)
             cont = g is Granularity.CONTINUOUS
             sig = np.isfinite(feedback.error_estimate) if cont else np.asarray(feedback.predicted_class) >= 0
@@ -106,9 +85,20 @@ class OnlineControls:
             pc[sig], cf[sig] = self.cls[pick], self.conf[pick]
             if cont:
                 ee[sig] = self.err[pick]
-            (out,) = prepare_demonstrations([(episode, Feedback(g, pc, cf, ee))], decoded_cfg, rng)
-            return out
-        raise ValueError(f"augmentation.labels {cfg.labels!r} has no online definition")
+            out.append(Feedback(g, pc, cf, ee))
+        return out
+
+    def constant(self, bonuses: list[np.ndarray], masks: list[np.ndarray]) -> list[np.ndarray]:
+        mean = self._running_mean()
+        return [np.where(m, mean, 0.0).astype(np.float32) for m in masks]
+
+    def centre(self, bonuses: list[np.ndarray], masks: list[np.ndarray], labels: str):
+        # centred by the running mean of every decoded step seen so far (this episode's included):
+        # the mean of this episode alone would remove its own label, i.e. its information
+        mean = self._running_mean()
+        if labels == "constant":  # the running mean minus itself: exactly 0, not a float32 residue
+            return [np.zeros_like(b) for b in bonuses], mean
+        return centre_bonus(bonuses, masks, mean)
 
     def state_dict(self) -> dict:
         return {"cls": self.cls[: self.n].copy(), "conf": self.conf[: self.n].copy(), "err": self.err[: self.n].copy(),
