@@ -39,6 +39,11 @@ class InteractionTask(str, Enum):
         return {"passive": "RW", "active": "RP", "pooled": "R*"}[self.value]
 
 
+# The values, in order, where a parameter or CLI option offers them as choices.
+GRANULARITIES: tuple[str, ...] = tuple(g.value for g in Granularity)
+INTERACTION_TASKS: tuple[str, ...] = tuple(t.value for t in InteractionTask)
+
+
 @dataclass
 class Episode:
     """One episode of Fetch transitions, T steps.

@@ -20,7 +20,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
+from neuroloop_nodes.types import Granularity, InteractionTask
 
 __all__ = [
     "ConfigError",
@@ -325,8 +326,8 @@ class DemoConfig(ConfigSection):
 
     def validate(self) -> None:
         check_choice("demos.source", self.source, ("dataset", "expert", "none"))
-        check_choice("demos.task", self.task, ("passive", "active", "pooled"))
-        check_choice("demos.granularity", self.granularity, ("binary", "ternary", "continuous"))
+        check_enum("demos.task", self.task, InteractionTask)
+        check_enum("demos.granularity", self.granularity, Granularity)
         check_range("demos.noise_tau", self.noise_tau, 0.0, 1.0)
         check_choice("demos.fitting", self.fitting, ("in_sample", "crossfit", "calibrated"))
         check_choice("demos.normaliser", self.normaliser, ("none", "session_causal"))

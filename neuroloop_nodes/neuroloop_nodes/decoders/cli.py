@@ -133,6 +133,7 @@ def _cmd_evaluate(a) -> int:
 def _evaluate_fitting(a, ds, ws) -> int:
     """One table per fitting mode: per participant macro-F1 / R2 on the windows that mode scores."""
     from neuroloop_nodes.decoders.crossfit import evaluate_fitting
+    from neuroloop_nodes.types import Granularity
 
     out = {}
     for mode in a.fitting:
@@ -144,7 +145,7 @@ def _evaluate_fitting(a, ds, ws) -> int:
         head = "".join(f"{g[:4] + (' R2' if g == 'continuous' else ' macroF1'):>15}" for g in a.granularity)
         print(f"{'participant':<12}{head}")
         pids = sorted({p for r in res.values() for p in r["participants"]})
-        key = lambda g: "r2" if g == "continuous" else "f1_macro"  # noqa: E731
+        key = lambda g: "r2" if g == Granularity.CONTINUOUS else "f1_macro"  # noqa: E731
         for pid in pids + ["pooled", "min"]:
             cells = []
             for g in a.granularity:
@@ -157,7 +158,7 @@ def _evaluate_fitting(a, ds, ws) -> int:
                     v = r["participants"].get(pid, {}).get(key(g), float("nan"))
                 cells.append(f"{v:>15.3f}")
             print(f"{pid:<12}{''.join(cells)}")
-        bal = "  ".join(f"{g} {res[g]['pooled']['balanced_accuracy']:.3f}" for g in a.granularity if g != "continuous")
+        bal = "  ".join(f"{g} {res[g]['pooled']['balanced_accuracy']:.3f}" for g in a.granularity if g != Granularity.CONTINUOUS)
         if bal:
             print(f"{'balAcc':<12}{bal}")
     if a.json:
@@ -262,6 +263,9 @@ def _cmd_convert(a) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # imported here, as everything numpy-backed is in this CLI: main sets the BLAS thread count first
+    from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS, Granularity, InteractionTask
+
     p = argparse.ArgumentParser(prog="neuroloop-decoders", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     gp = sub.add_parser("generate", help="write a SYNTHETIC dataset in the fNIRS2RL layout")
@@ -288,10 +292,10 @@ def build_parser() -> argparse.ArgumentParser:
                                  ("info", _cmd_info, "load and report a dataset (or inspect an artifact)")):
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("dataset")
-        sp.add_argument("--task", choices=["passive", "active", "pooled"], default="passive")
+        sp.add_argument("--task", choices=INTERACTION_TASKS, default=InteractionTask.PASSIVE.value)
         sp.add_argument("--scheme", choices=["lopo", "episode"], default="lopo")
-        sp.add_argument("--granularity", nargs="+", choices=["binary", "ternary", "continuous"],
-                        default=["binary", "ternary", "continuous"] if name != "train" else ["binary"])
+        sp.add_argument("--granularity", nargs="+", choices=GRANULARITIES,
+                        default=list(GRANULARITIES) if name != "train" else [Granularity.BINARY.value])
         sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
         sp.add_argument("--decoder", choices=["mlp", "lda"], default="mlp", help="registered decoder to evaluate/train")

@@ -40,7 +40,7 @@ def dataset_windows(dataset: Dataset, stride: int = 5, labelled_only: bool = Tru
             ws = ws.subset(np.isfinite(ws.labels["binary"]))
         parts.append(ws)
     ws = WindowSet.concat(parts)
-    if len(ws) and "continuous" in ws.labels:
+    if len(ws) and Granularity.CONTINUOUS.value in ws.labels:
         # min-max normalise the continuous labels over the dataset (docs/design.md)
         c = ws.labels["continuous"]
         lo, hi = np.nanmin(c), np.nanmax(c)

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from neuroloop_nodes.experiments.stats import aggregate_curves, t_ci
+from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
 __all__ = ["make_figures", "COLORS"]
 
@@ -29,7 +30,7 @@ COLORS = {"none": "#7f7f7f", "baseline": "#000000", "prioritization": "#1f77b4",
           "q_augmentation": "#d62728", "all": "#9467bd"}
 LABEL = {"none": "Pure online", "baseline": "Baseline", "prioritization": "Prioritization", "reward": "Reward",
          "q_augmentation": "Q-Augmentation", "all": "All"}
-TASKS = ("passive", "active", "pooled")
+TASKS = INTERACTION_TASKS
 SUPTITLE_NOTE = "synthetic data"
 
 
@@ -74,7 +75,7 @@ def curves_by_granularity(results, summ, defaults, out: Path, n_seeds_note: str)
     plt = _plt()
     paths = []
     d = summ[_is_default(summ, defaults, ())]
-    grans = [g for g in ("binary", "ternary", "continuous") if (d["granularity"] == g).any()]
+    grans = [g for g in GRANULARITIES if (d["granularity"] == g).any()]
     if not grans and (d["condition"].isin(["baseline", "none"])).any():
         grans = [None]
     tasks = [t for t in TASKS if (d["task"] == t).any()] or ["passive"]

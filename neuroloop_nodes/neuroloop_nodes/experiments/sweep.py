@@ -57,6 +57,7 @@ import yaml
 
 from neuroloop_nodes.agent.config import AUGMENTATION_CONDITIONS, LABEL_SOURCES, LearnerConfig
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
 __all__ = ["FACTORS", "Trial", "SweepSpec", "applicable_factors", "load_sweep", "fmt_num"]
 
@@ -64,7 +65,7 @@ FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_
 DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels="decoded", granularity="ternary",
                                        task="passive", noise_tau=0.0, finetune_threshold=0.0, beta=1.0)
 CHOICES = {"condition": AUGMENTATION_CONDITIONS, "labels": LABEL_SOURCES,
-           "granularity": ("binary", "ternary", "continuous"), "task": ("passive", "active", "pooled")}
+           "granularity": GRANULARITIES, "task": INTERACTION_TASKS}
 NUMERIC = {"noise_tau": (0.0, 1.0), "finetune_threshold": (0.0, 1.0), "beta": (1e-9, 100.0)}
 TOP_KEYS = {"name", "description", "seeds", "base", "dataset", "decode_seed", "defaults", "studies", "noise_floor"}
 DATASET_KINDS = ("synthetic", "dir", "expert")

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+from neuroloop_nodes.types import Granularity
 
 __all__ = ["InProcessFeedback", "main", "ARMS"]
 
@@ -74,7 +75,7 @@ class InProcessFeedback:
 
         pairs = self.matcher.decoded_with_truth()
         out = {"windows": self.windows, **self.matcher.counts}
-        if pairs and self.granularity != "continuous":
+        if pairs and self.granularity != Granularity.CONTINUOUS:
             y = [int(t) for _, t, _ in pairs]
             yhat = [int(d[0]) for _, _, d in pairs]
             out["window_balanced_accuracy"] = float(balanced_accuracy_score(y, yhat))

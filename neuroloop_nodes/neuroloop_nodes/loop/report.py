@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from neuroloop_nodes.types import Granularity
+
 # The committed Baseline curves a run is compared with: Baseline (demonstrations, no neural signal),
 # the synthetic passive set, reference profile, (env steps, eval success). Keyed by the update
 # schedule (10 gradient steps every N online episodes), since that moves the curve 3-4x:
@@ -125,7 +127,7 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
     signal_lines = []
     if decoded:
         ax2 = axes[1]
-        if granularity == "continuous":
+        if granularity == Granularity.CONTINUOUS:
             y = np.array([d[1] for d in decoded])
             e = np.array([d[2][2] for d in decoded])
             ax2.scatter(y, e, s=4, alpha=0.4)
@@ -134,7 +136,7 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
             r = float(np.corrcoef(y, e)[0, 1]) if len(y) > 2 and np.std(y) > 0 and np.std(e) > 0 else float("nan")
             signal_lines.append(f"- decoded vs true error: Pearson r {r:.2f} over {len(y)} windows")
         else:
-            k = 2 if granularity == "binary" else 3
+            k = Granularity(granularity).n_classes
             cm = np.zeros((k, k), int)
             for _, yt, (c, _, _) in decoded:
                 if 0 <= int(yt) < k and 0 <= c < k:

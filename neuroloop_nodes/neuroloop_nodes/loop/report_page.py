@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.loop.report_curve import _plt, _png, learning_curve, wilson_interval
+from neuroloop_nodes.types import Granularity
 
 __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "write_report", "main"]
 
@@ -162,7 +163,7 @@ def feedback_timeline(data: RunData) -> tuple[str | None, list[str]]:
     t, truth, cls, src = j[:, 2], j[:, 3], j[:, 4], j[:, 1]
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.2), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     rng = np.random.default_rng(0)
-    if data.granularity == "continuous":
+    if data.granularity == Granularity.CONTINUOUS:
         ax.scatter(t, j[:, 6], s=2, alpha=0.3, label="decoded error estimate")
         ax.scatter(t, truth, s=2, alpha=0.3, label="true action error")
         ax.set_ylabel("error")
@@ -173,7 +174,7 @@ def feedback_timeline(data: RunData) -> tuple[str | None, list[str]]:
         jit = rng.uniform(-0.3, 0.3, len(t))
         ax.scatter(t[ok], cls[ok] + jit[ok], s=2, alpha=0.3, color="tab:green", label="decoded = true")
         ax.scatter(t[~ok], cls[~ok] + jit[~ok], s=2, alpha=0.3, color="tab:red", label="decoded != true")
-        k = 2 if data.granularity == "binary" else 3
+        k = Granularity(data.granularity).n_classes
         ax.set_yticks(range(k))
         ax.set_ylabel("decoded class")
         agree = ok.astype(float)
@@ -204,7 +205,7 @@ def confusion(data: RunData) -> tuple[str | None, list[str]]:
     lines = []
     for ax, s in zip(axes[0], sources):
         sel = j[j[:, 1] == s]
-        if data.granularity == "continuous":
+        if data.granularity == Granularity.CONTINUOUS:
             ax.scatter(sel[:, 3], sel[:, 6], s=3, alpha=0.3)
             ok = np.std(sel[:, 3]) > 0 and np.std(sel[:, 6]) > 0 and len(sel) > 2
             r = float(np.corrcoef(sel[:, 3], sel[:, 6])[0, 1]) if ok else float("nan")
@@ -213,7 +214,7 @@ def confusion(data: RunData) -> tuple[str | None, list[str]]:
             ax.set_title(f"{SOURCE_NAMES[s]}: r = {r:.2f}", fontsize=9)
             lines.append(f"{SOURCE_NAMES[s]}: Pearson r {r:.2f} over {len(sel)} windows")
             continue
-        k = 2 if data.granularity == "binary" else 3
+        k = Granularity(data.granularity).n_classes
         yt, yp = sel[:, 3].astype(int), sel[:, 4].astype(int)
         cm = np.zeros((k, k), int)
         for a, b in zip(yt, yp):
@@ -262,7 +263,7 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
         mu = aug.get(f"mu_{q}", getattr(AUG_DEFAULTS, f"mu_{q}"))
         beta = float(aug.get(f"beta_{q}", getattr(AUG_DEFAULTS, f"beta_{q}")))
         for src, part in df.groupby("source"):
-            if data.granularity == "continuous":
+            if data.granularity == Granularity.CONTINUOUS:
                 b, mask = regressor_bonus(part["error_estimate"].to_numpy(float), mu,
                                           aug.get("continuous_mapping", AUG_DEFAULTS.continuous_mapping))
             else:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from neuroloop_nodes.data.features import FeatureSpec, WindowSet
+from neuroloop_nodes.types import GRANULARITIES
 
 KINDS = ("recording", "participant", "live")  # FnirsWindow.SOURCE_RECORDING / _PARTICIPANT / _LIVE
 
@@ -33,7 +34,7 @@ class WindowOut:
 
     @property
     def labels_known(self) -> bool:
-        return all(np.isfinite(self.labels.get(k, np.nan)) for k in ("binary", "ternary", "continuous"))
+        return all(np.isfinite(self.labels.get(k, np.nan)) for k in GRANULARITIES)
 
 
 def from_window_set(ws: WindowSet, i: int, index: int, kind: str, episode_id: int | None = None,

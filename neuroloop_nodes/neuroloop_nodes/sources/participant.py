@@ -25,7 +25,7 @@ import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.sources.base import WindowOut, from_window_set
-from neuroloop_nodes.types import Episode
+from neuroloop_nodes.types import GRANULARITIES, Episode, Granularity
 
 
 class ActionLabeller:
@@ -82,7 +82,7 @@ class SimulatedParticipant:
         out = []
         for t in steps:
             y = labels[self.granularity][t]
-            if self.granularity == "continuous":
+            if self.granularity == Granularity.CONTINUOUS:
                 cand = np.argsort(np.abs(pool_y - y))[:20]
             else:
                 cand = np.flatnonzero(pool_y == y)
@@ -92,7 +92,7 @@ class SimulatedParticipant:
             w = from_window_set(self.pool, i, first_index + len(out), "participant", episode_id=ep.episode_id,
                                 step_index=t, participant=self.pid, synthetic=self.synthetic)
             # ground truth = the label of the action it reacts to, not of the recorded window's own context
-            w.labels = {k: float(labels[k][t]) for k in ("binary", "ternary", "continuous")}
+            w.labels = {k: float(labels[k][t]) for k in GRANULARITIES}
             out.append(w)
         return out
 
@@ -157,7 +157,7 @@ class CausalParticipant:
         horizon = float(times[-1] + self.rng.uniform(1.0, 2.5))  # the pause before the next episode
         self.signal.see(times, drive, horizon=horizon)
         self.seen = [s for s in self.seen if s[0] > times[0] - 60.0]
-        self.seen += [(float(t), int(ep.episode_id), k, {g: float(labels[g][k]) for g in ("binary", "ternary", "continuous")})
+        self.seen += [(float(t), int(ep.episode_id), k, {g: float(labels[g][k]) for g in GRANULARITIES})
                       for k, t in enumerate(times)]
         self.clock = horizon
         st = self.bursts.until(horizon)
