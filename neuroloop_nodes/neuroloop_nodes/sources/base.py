@@ -1,8 +1,9 @@
-"""What every window source yields: one window to publish, without ROS.
+"""The core's one window type: what every window source and the live windower yield, without ROS.
 
-The replay node turns a ``WindowOut`` into an ``FnirsWindow`` message (nodes/convert.py);
-the sources (recorded.py, participant.py, live.py) build them, so they are testable without
-a graph.
+The replay node turns a ``WindowOut`` into an ``FnirsWindow`` message (nodes/convert.py) only at
+the node boundary; the sources (recorded.py, participant.py, live.py) and the windower build
+them, so they are testable without a graph. (``data.features.WindowSet`` is many windows as
+columns, for training and evaluation.)
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ class WindowOut:
     step_index: int = -1
     labels: dict[str, float] = field(default_factory=dict)  # ground truth, when known (evaluation only)
     synthetic: bool = False
+    segment: int = 0  # a live stream's contiguous segment (increments after every gap; sources/windower.py)
+
+    @property
+    def end_time(self) -> float:
+        """The window's last grid point on its stream's clock (the live windower's name for recording_time)."""
+        return self.recording_time
 
     @property
     def labels_known(self) -> bool:

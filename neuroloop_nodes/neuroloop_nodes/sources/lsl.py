@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
+from neuroloop_nodes.sources.base import WindowOut
 from neuroloop_nodes.sources.live import StreamClock
-from neuroloop_nodes.sources.windower import LiveWindow, OnlineWindower
+from neuroloop_nodes.sources.windower import OnlineWindower
 
 STREAM_TYPE = "NIRS"
 DEFAULT_NAME = "NeuroLoop-fNIRS"
@@ -110,11 +111,9 @@ class LiveFeed:
 
     def poll(self, now: float) -> tuple[list, str | None]:
         """(the windows now matched or given up on, to publish; a warning if the stream had a new gap)."""
-        from neuroloop_nodes.sources.base import WindowOut
-
         for lw in self.source.poll(0.0):
             w = WindowOut(self.next_index, lw.end_time, lw.samples, lw.features, self.source.spec, "live",
-                          participant=self.participant or "live")
+                          participant=self.participant or "live", segment=lw.segment)
             self.next_index += 1
             self.matcher.add_window(w, self.source.clock.to_loop(lw.end_time), now)
         gap = None
@@ -231,7 +230,7 @@ class WindowSource:
     def gaps(self) -> int:
         return self.windower.gaps
 
-    def poll(self, timeout_s: float = 0.2) -> list[LiveWindow]:
+    def poll(self, timeout_s: float = 0.2) -> list[WindowOut]:
         """Windows completed by the samples that arrived within ``timeout_s`` (on the local LSL clock)."""
         chunk, ts = self.inlet.pull_chunk(timeout=timeout_s, max_samples=1024)
         if not ts:

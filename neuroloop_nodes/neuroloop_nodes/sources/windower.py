@@ -13,19 +13,10 @@ Written by hand: no library cuts bursty irregular samples onto the training grid
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec, compute_features
-
-
-@dataclass
-class LiveWindow:
-    end_time: float  # the window's last grid point, on the stream's clock (seconds)
-    samples: np.ndarray  # (window_samples, channels) on the uniform grid
-    features: np.ndarray  # (n_features,)
-    segment: int  # which contiguous segment (increments after every gap)
+from neuroloop_nodes.sources.base import WindowOut
 
 
 class OnlineWindower:
@@ -45,7 +36,7 @@ class OnlineWindower:
         self.values = np.zeros((0, len(self.spec.channels)))
         self.next_end = self.spec.window_samples - 1  # grid index of the next window's last sample
 
-    def push(self, times, values) -> list[LiveWindow]:
+    def push(self, times, values) -> list[WindowOut]:
         """Add samples (times (M,) seconds, values (M, C)); return the windows they complete."""
         times = np.asarray(times, dtype=np.float64).reshape(-1)
         if len(times) == 0:  # an empty pull (found by tests/sources/test_windower_properties.py)
@@ -54,7 +45,7 @@ class OnlineWindower:
         if values.shape[1] != len(self.spec.channels):
             raise ValueError(f"samples have {values.shape[1]} channels, the feature spec has "
                              f"{len(self.spec.channels)} ({', '.join(self.spec.channels)})")
-        out: list[LiveWindow] = []
+        out: list[WindowOut] = []
         for t, v in zip(times, values):
             last = self.times[-1] if len(self.times) else (None if self.t0 is None else self.t0)
             if last is not None and last - self.max_gap_s <= t <= last:
@@ -71,7 +62,7 @@ class OnlineWindower:
             out += self._emit()
         return out
 
-    def _emit(self) -> list[LiveWindow]:
+    def _emit(self) -> list[WindowOut]:
         out = []
         S = self.spec.window_samples
         while True:
@@ -80,7 +71,9 @@ class OnlineWindower:
                 break
             grid = self.t0 + (np.arange(self.next_end - S + 1, self.next_end + 1)) / self.rate
             win = np.column_stack([np.interp(grid, self.times, self.values[:, c]) for c in range(self.values.shape[1])])
-            out.append(LiveWindow(float(grid[-1]), win, compute_features(win[None], self.spec)[0], self.segment))
+            # index -1: the source that publishes it numbers it (lsl.LiveFeed, participant.CausalParticipant)
+            out.append(WindowOut(-1, float(grid[-1]), win, compute_features(win[None], self.spec)[0], self.spec,
+                                 "live", segment=self.segment))
             self.next_end += self.hop
             # keep the samples the next window needs: from the last one at or before its first grid point
             first = self.t0 + (self.next_end - S + 1) / self.rate
