@@ -60,26 +60,17 @@ def test_the_builtins_offer_what_the_node_and_registry_use(trained):
     assert len(cls) == 3 and proba.shape == (3, 2) and np.isnan(err).all()
 
 
-PLUGIN = textwrap.dedent('''
-    import numpy as np
-    from neuroloop_nodes.types import Granularity
+def _plugin_source() -> str:
+    """The plugin the ROS plugin test installs (tests/ros/test_decoder_plugins.py PLUGIN): the same
+    decoder, checked here against the protocols without ROS."""
+    tree = ast.parse((Path(__file__).parents[1] / "ros" / "test_decoder_plugins.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "PLUGIN" for t in node.targets):
+            return textwrap.dedent(node.value.args[0].value)
+    raise AssertionError("tests/ros/test_decoder_plugins.py has no PLUGIN")
 
-    class ThresholdDecoder:
-        """The ROS plugin test's decoder: only the required members."""
-        name = "nl_threshold"
 
-        def __init__(self, granularity="binary", threshold=0.0):
-            self.granularity = Granularity(granularity)
-            self.threshold = float(threshold)
-
-        def decode(self, x):
-            raise NotImplementedError
-
-        def decode_batch(self, x):
-            x = np.atleast_2d(x)
-            cls = (x[:, 0] > self.threshold).astype(np.int64)
-            return cls, np.full(len(x), 0.9), np.stack([1.0 - cls, cls.astype(float)], axis=1), np.full(len(x), np.nan)
-''')
+PLUGIN = _plugin_source()
 
 
 def test_a_plugin_with_only_the_required_members_is_built_and_has_no_optional_capability():
