@@ -327,10 +327,11 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     episodes = [ep for ep, _ in demos]
     feedbacks = [fb for _, fb in demos]
     any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q or cfg.uses_bc
+    decoded = None  # the decoded labels' (bonuses, masks), where the pool records them first
     if pool.observes:  # the decoded labels, before any control, join the pool (this batch included)
         _check_steps(episodes, feedbacks)
-        bonuses, masks = step_bonuses(feedbacks, cfg) if any_signal else _no_signal(episodes)
-        pool.observe(feedbacks, [PreparedDemo(ep, b, m, fb) for ep, b, m, fb in zip(episodes, bonuses, masks, feedbacks)])
+        decoded = step_bonuses(feedbacks, cfg) if any_signal else _no_signal(episodes)
+        pool.observe(feedbacks, [PreparedDemo(ep, b, m, fb) for ep, b, m, fb in zip(episodes, *decoded, feedbacks)])
     if not any_signal:
         if pool.observes and cfg.labels == "shuffled":
             pool.shuffled(feedbacks, rng)  # draws nothing used, as online shuffling always did: runs stay identical
@@ -347,8 +348,11 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
         feedbacks = [invert_feedback(fb) for fb in feedbacks]
     elif cfg.labels == "shuffled":
         feedbacks = pool.shuffled(feedbacks, rng)
-    _check_steps(episodes, feedbacks)
-    bonuses, masks = step_bonuses(feedbacks, cfg)
+    if decoded is not None and cfg.labels in ("decoded", "constant"):  # the labels are the decoded ones
+        bonuses, masks = decoded
+    else:
+        _check_steps(episodes, feedbacks)
+        bonuses, masks = step_bonuses(feedbacks, cfg)
     if cfg.labels == "constant":
         bonuses = pool.constant(bonuses, masks)
     offset = None

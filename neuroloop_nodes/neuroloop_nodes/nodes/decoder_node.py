@@ -75,6 +75,7 @@ class DecoderNode(Node):
             raise ConfigError(f"parameter 'granularity' is {c.granularity!r} but decoder {c.decoder!r} "
                               f"({c.artifact or 'no artifact'}) decodes {got!r}")
         own = isinstance(self.decoder, FeatureDecoder)  # else: the default features, not normalised
+        self.routes = isinstance(self.decoder, RoutingDecoder)  # asked once: a protocol check is slow per batch
         self.spec = self.decoder.feature_spec if own else DEFAULT_SPEC
         self.normaliser_spec = self.decoder.normaliser if own else None
         self.input_spec_id = self.decoder.input_spec_id if own else self.spec.spec_id
@@ -136,7 +137,7 @@ class DecoderNode(Node):
                                           f"[{self.n_rejected} rejected so far]")
         if not batch:
             return
-        if isinstance(self.decoder, RoutingDecoder):  # a per-participant bundle: route each window to its model
+        if self.routes:  # a per-participant bundle: route each window to its model
             stamps = [w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - self.spec.window_seconds for w in batch]
             sessions = [f"{w.participant}_{CONDITION_OF_TASK.get(int(w.interaction_task), '?')}" for w in batch]
             classes, conf, proba, err = self.decoder.decode_windows(np.stack(inputs), [w.participant for w in batch],
