@@ -49,7 +49,7 @@ case "$cmd" in
       *) echo "nl: NEUROLOOP_SOURCE must be dataset or lsl, got '$NEUROLOOP_SOURCE'" >&2; exit 2 ;;
     esac
     graph="${NEUROLOOP_GRAPH:-$graph}"  # e.g. loop_2sims (neuroloop_nodes/launch/*.graph.yaml)
-    params="$("$VENV/bin/python" -m neuroloop_nodes.loop.prepare \
+    params="$("$VENV/bin/python" -m neuroloop_nodes.tools.prepare \
       --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" ${overlay[@]+"${overlay[@]}"} --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
@@ -69,7 +69,7 @@ case "$cmd" in
     set -e
     echo "nl: run $run (summary: $run/summary.md, curve: $run/learning_curve.png, node logs: $run/logs), bag bags/run_$stamp"
     if [[ -d "$run" ]]; then
-      if page="$("$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$run" --bag "bags/run_$stamp" | tail -n 1)"; then
+      if page="$("$VENV/bin/python" -m neuroloop_nodes.report.page "$run" --bag "bags/run_$stamp" | tail -n 1)"; then
         echo "nl: report $page"
       else
         echo "nl: could not write the report page (rerun: ./nl report $run)" >&2
@@ -95,7 +95,7 @@ case "$cmd" in
     exec "$VENV/bin/python" -m neuroloop_nodes.sources.lsl "$@" ;;
   report)
     activate
-    exec "$VENV/bin/python" -m neuroloop_nodes.loop.report_page "$@" ;;
+    exec "$VENV/bin/python" -m neuroloop_nodes.report.page "$@" ;;
   decoders|learn|sweep)
     activate
     cd "$ROOT"

@@ -117,7 +117,7 @@ class WindowListener:
 
 
 def params_file(work: Path, dataset: Path, rate: float, stream: str) -> Path:
-    from neuroloop_nodes.loop.prepare import merge_params
+    from neuroloop_nodes.tools.prepare import merge_params
 
     base = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     p = merge_params(base, yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))

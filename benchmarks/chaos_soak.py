@@ -226,7 +226,6 @@ def main(argv: list[str] | None = None) -> int:
         for n in ("fnirs_replay", "sim"):
             codes[n] = procs[n].stop()
         last, stable = -1, 0
-        status_re = re.compile(r"eval at (\d+) env steps")
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and stable < 5:  # learner output quiet for ~5 s
             size = procs["learner"].log.stat().st_size

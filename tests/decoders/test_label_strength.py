@@ -5,8 +5,6 @@ too few episodes for the lagged response to follow the labels: 0.57 at strength 
 CV is not used here: within a participant the slow drift is shared by
 neighbouring episodes of one run, so it reads above chance even at strength 0.)"""
 
-import numpy as np
-import pytest
 
 from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset

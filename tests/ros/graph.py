@@ -51,7 +51,7 @@ class Graph:
 
 
 def lsl_params(tmp_path: Path, assets: dict) -> Path:
-    from neuroloop_nodes.loop.prepare import merge_params
+    from neuroloop_nodes.tools.prepare import merge_params
 
     params = merge_params(loop_yaml(), yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the loop_assets decoder is ternary

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ..loop.test_report_browser import browser  # noqa: F401 - the fixture (skips, or fails in CI, without Chromium)
+from ..report.test_browser_check import browser  # noqa: F401 - the fixture (skips, or fails in CI, without Chromium)
 from .conftest import REPO, NodeProcess
 from .graph import Graph, write_params
 
@@ -180,7 +180,7 @@ def test_every_recorded_message_is_stamped_on_the_loop_clock(loop_run):
 
 @pytest.fixture(scope="module")
 def report_page(loop_run, module_tmp) -> Path:
-    from neuroloop_nodes.loop.report_page import write_report
+    from neuroloop_nodes.report.page import write_report
 
     return write_report(loop_run["run"], bag=loop_run["bag"], out=module_tmp / "report.html", video_episodes=1,
                         video_stride=5)
@@ -211,7 +211,7 @@ def test_the_report_page_shows_the_run(report_page):
 
 
 def test_the_report_page_with_its_video_opens_in_a_headless_browser(report_page, browser):
-    from neuroloop_nodes.loop.browser_check import check_page
+    from neuroloop_nodes.report.browser_check import check_page
 
     res = check_page(report_page, browser=browser)
     assert res["errors"] == [], res["errors"]

@@ -1,6 +1,6 @@
 """Training the decoders the loop uses: one on every participant but the held-out ones (the live
 decoder meets the replayed participants as new people), and the per-participant bundle of
-`./nl up` (decoders/per_participant.py). Used by `./nl up`'s prepare step (loop/prepare.py) and by
+`./nl up` (decoders/per_participant.py). Used by `./nl up`'s prepare step (tools/prepare.py) and by
 the decoder node when it trains at start (factory.build with ``train_dataset``)."""
 
 from __future__ import annotations

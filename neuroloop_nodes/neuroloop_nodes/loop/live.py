@@ -30,7 +30,7 @@ from pathlib import Path
 
 from neuroloop_nodes.agent.evaluation import EvaluationCancelled
 from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
-from neuroloop_nodes.loop.report import FeedbackLog
+from neuroloop_nodes.loop.summary import FeedbackLog
 from neuroloop_nodes.loop.session import Callback, Session
 from neuroloop_nodes.types import Episode, Granularity
 

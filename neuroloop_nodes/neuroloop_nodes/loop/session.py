@@ -250,8 +250,8 @@ class Session:
         return atomic_write_text(self.results_path, pd.DataFrame(self.rows, columns=cols).to_csv(index=False))
 
     def write_summary(self, info: dict | None = None, decoded: list | None = None) -> Path:
-        """summary.md + learning_curve.png (loop/report.py)."""
-        from neuroloop_nodes.loop.report import write_summary
+        """summary.md + learning_curve.png (loop/summary.py)."""
+        from neuroloop_nodes.loop.summary import write_summary
 
         return write_summary(self.out, self.rows, {**(info or {}), "config": self.cfg.to_dict()},
                              decoded=decoded, granularity=self.cfg.demos.granularity)

@@ -1,6 +1,6 @@
 """The run summary: balanced accuracy per window source and the line comparing with the committed Baseline."""
 
-from neuroloop_nodes.loop.report import baseline_comparison, write_summary
+from neuroloop_nodes.loop.summary import baseline_comparison, write_summary
 
 
 def _row(steps, success):

@@ -6,7 +6,7 @@ file, waits for the load event, reads every ``<img>``'s ``complete`` and
 natural size from the rendered DOM, collects console errors and uncaught
 exceptions, and can save a screenshot of the whole page.
 
-    python -m neuroloop_nodes.loop.browser_check runs/loop_x/report.html --screenshot docs/report.png
+    python -m neuroloop_nodes.report.browser_check runs/loop_x/report.html --screenshot docs/report.png
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The run report page (loop/report_page.py): its statistics, and a page built from the committed sample bag."""
+"""The run report page (report/page.py): its statistics, and a page built from the committed sample bag."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from neuroloop_nodes.loop.report_page import balanced_accuracy, wilson_interval, write_report
+from neuroloop_nodes.report.page import balanced_accuracy, wilson_interval, write_report
 
 from ..conftest import REPO
 
@@ -85,7 +85,7 @@ def test_the_learning_curve_stands_against_the_committed_references(tmp_path):
     """The page draws the committed feedback-off and tuned-Baseline curves and says where the run
     stands: against each reference's median first evaluation at 0.9 once the run reached it,
     otherwise against the reference's median success at the run's last evaluation."""
-    from neuroloop_nodes.loop.report_curve import load_references, standing
+    from neuroloop_nodes.loop.curves import load_references, standing
 
     refs = load_references("FetchPickAndPlace-v4")
     assert set(refs) == {"feedback_off", "tuned_baseline"}

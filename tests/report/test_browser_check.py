@@ -10,11 +10,11 @@ import os
 
 import pytest
 
-from neuroloop_nodes.loop.browser_check import check_page, find_browser
-from neuroloop_nodes.loop.report_page import write_report
+from neuroloop_nodes.report.browser_check import check_page, find_browser
+from neuroloop_nodes.report.page import write_report
 
 from ..conftest import REPO
-from .test_report_page import _run_dir
+from .test_page import _run_dir
 
 
 @pytest.fixture(scope="module")

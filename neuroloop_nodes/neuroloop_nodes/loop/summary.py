@@ -70,11 +70,11 @@ def baseline_comparison(rows: list[dict], schedule_every: int = 20) -> str:
 
 def comparison_lines(rows: list[dict], cfg: dict) -> list[str]:
     """Where the run stands: against the committed reference curves at ./nl up's schedule (10 gradient
-    steps every 4 episodes on the default data: loop/report_curve.py), else the committed Baseline of
+    steps every 4 episodes on the default data: loop/curves.py), else the committed Baseline of
     its schedule and data."""
     import numpy as np
 
-    from neuroloop_nodes.loop.report_curve import load_references, standing
+    from neuroloop_nodes.loop.curves import load_references, standing
 
     every = int(cfg.get("schedule", {}).get("every", 20))
     injected = int(max((r.get("injected_steps", 0) for r in rows), default=0))

@@ -22,7 +22,7 @@ What it shows, every image inlined as base64 (the page needs no network):
 - throughput and latency: env steps per second over the run, decode latency,
   window -> feedback and window -> learner latency (p50 / p99);
 - an animated GIF of the final policy's first evaluation episodes, rendered
-  offscreen with MuJoCo (``loop/video.py``).
+  offscreen with MuJoCo (``report/video.py``).
 
 Each section says plainly when its input is missing (no bag, no checkpoint).
 """
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.loop.report_curve import _plt, _png, learning_curve, wilson_interval
+from neuroloop_nodes.loop.curves import _plt, _png, learning_curve, wilson_interval
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "write_report", "main"]
@@ -407,7 +407,7 @@ def _video_section(data: RunData, out: Path, video: bool, n_episodes: int, strid
         return _section(title, None, ["video not rendered (--no-video)"], "")
     if not (data.run_dir / "checkpoint.pt").is_file():
         return _section(title, None, ["no checkpoint.pt in the run directory: nothing to render"], "")
-    from neuroloop_nodes.loop.video import VideoError, render_run_video
+    from neuroloop_nodes.report.video import VideoError, render_run_video
 
     gif = out.with_name(out.stem + "_policy.gif")
     try:

@@ -4,7 +4,7 @@
 ``n_episodes`` deterministic episodes on the evaluation seeds (``eval.seed``,
 ``eval.seed + 1``, ... as the run's own evaluations) and writes an animated
 GIF (imageio). MuJoCo picks its OpenGL backend when it is imported, so the
-rendering runs in a child process (``python -m neuroloop_nodes.loop.video``)
+rendering runs in a child process (``python -m neuroloop_nodes.report.video``)
 with ``MUJOCO_GL`` set: EGL first, then OSMesa; the first that works wins.
 """
 
@@ -35,7 +35,7 @@ def render_run_video(run_dir: str | Path, out: str | Path, n_episodes: int = 2, 
     gl = os.environ.get("MUJOCO_GL")
     for backend in ([gl] if gl else []) + [b for b in BACKENDS if b != gl]:
         env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        cmd = [sys.executable, "-m", "neuroloop_nodes.loop.video", str(run_dir), str(out), "--episodes", str(n_episodes),
+        cmd = [sys.executable, "-m", "neuroloop_nodes.report.video", str(run_dir), str(out), "--episodes", str(n_episodes),
                "--width", str(width), "--height", str(height), "--stride", str(frame_stride)]
         try:
             p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout_s)

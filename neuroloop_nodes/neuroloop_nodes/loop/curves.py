@@ -1,4 +1,4 @@
-"""The learning-curve section of the report page (loop/report_page.py), drawn against the committed
+"""The learning-curve section of the report page (report/page.py), drawn against the committed
 reference curves (config/reference_curves.yaml, written by docs/results/live/reference_curves.py
 from the committed study runs): the live study's feedback-off arm and the signal study's tuned
 Baseline, both at ./nl up's learner settings on FetchPickAndPlace-v4. ``standing`` says in words
@@ -95,7 +95,7 @@ def _plt():
 
 
 def learning_curve(data, references: bool = True) -> tuple[str | None, list[str]]:
-    """The run's curve (``data``: report_page.RunData), drawn against the committed reference curves (loop/references.py) unless
+    """The run's curve (``data``: report.page.RunData), drawn against the committed reference curves (config/reference_curves.yaml) unless
     ``references`` is False."""
     df = data.evals
     if not len(df):

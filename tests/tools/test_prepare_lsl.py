@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from neuroloop_nodes.loop.prepare import main as prepare, merge_params
+from neuroloop_nodes.tools.prepare import main as prepare, merge_params
 from neuroloop_nodes.sources.lsl import PLAYER_PARAMETERS, player_parameters
 
 REPO = Path(__file__).resolve().parents[2]
@@ -156,7 +156,7 @@ def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tm
     import json
 
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
-    from neuroloop_nodes.loop.prepare import main as prepare
+    from neuroloop_nodes.tools.prepare import main as prepare
 
     base = yaml.safe_load((CONFIG / "loop.yaml").read_text())
     replay, learner = base["fnirs_replay"]["ros__parameters"], base["learner"]["ros__parameters"]
