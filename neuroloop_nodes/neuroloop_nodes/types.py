@@ -1,8 +1,10 @@
 """Plain data types shared by the core subsystems (no ROS, no torch).
 
 These are the contract between the data/decoder side and the learner side:
-the dataset yields ``Episode`` objects, the decoders yield ``Feedback`` per
-step, and the learner consumes both. Keep them small and numpy-only.
+the dataset yields ``Episode`` objects, a decoder yields a ``DecodeResult`` per
+window (the same type the feedback matcher holds until its step comes), the
+per-step ``Feedback`` of an episode is built from those, and the learner
+consumes episodes and feedback. Keep them small and numpy-only.
 """
 
 from __future__ import annotations
@@ -91,6 +93,30 @@ class Episode:
                 raise ValueError(f"{where}: field '{name}' must have shape {shape}, got {got}")
             if not np.all(np.isfinite(np.asarray(getattr(self, name), dtype=np.float64))):
                 raise ValueError(f"{where}: field '{name}' contains NaN or inf")
+
+
+def _no_probabilities() -> np.ndarray:
+    return np.empty(0, np.float32)
+
+
+@dataclass(frozen=True)
+class DecodeResult:
+    """One decoded window: what a decoder returns and what the feedback matcher waits with.
+
+    predicted_class is -1 for the continuous granularity, where error_estimate (a regressor's
+    output in [0, 1]) carries the signal; error_estimate is NaN for classifiers. probabilities
+    (the classifier's, empty for continuous or where a message carried none) is left out of
+    equality: two results that decode alike are equal.
+    """
+
+    predicted_class: int
+    confidence: float
+    error_estimate: float
+    probabilities: np.ndarray = field(default_factory=_no_probabilities, compare=False)
+
+    def __setstate__(self, state: dict) -> None:
+        # a checkpoint written before this type replaced loop.matcher.Decoded holds its three fields
+        self.__dict__.update({"probabilities": _no_probabilities(), **state})
 
 
 @dataclass

@@ -7,7 +7,8 @@ import pytest
 from neuroloop_nodes.agent import augmentation as A
 from neuroloop_nodes.agent.config import AugmentationConfig
 from neuroloop_nodes.agent.online_controls import OnlineControls
-from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+from neuroloop_nodes.loop.matcher import FeedbackMatcher
+from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 T = Granularity.TERNARY
@@ -65,8 +66,8 @@ def test_oracle_uses_the_true_labels_the_matcher_attaches():
     m.add_online(e, now=0.0)
     m.add_window(50, 0.0, online_episode=7, step=1, truth=(1, 2))  # true label 2 from step 1
     m.add_window(51, 0.0, online_episode=7, step=4, truth=(1, 0))  # true label 0 from step 4
-    m.add_feedback(50, Decoded(0, 0.7, float("nan")))  # the decoder got window 50 wrong
-    m.add_feedback(51, Decoded(0, 0.6, float("nan")))
+    m.add_feedback(50, DecodeResult(0, 0.7, float("nan")))  # the decoder got window 50 wrong
+    m.add_feedback(51, DecodeResult(0, 0.6, float("nan")))
     ((got, f),) = m.ready_online(1.0)
     np.testing.assert_array_equal(got.labels["ternary"], [-1, 2, 2, 2, 0, 0])
     np.testing.assert_array_equal(f.predicted_class, [-1, 0, 0, 0, 0, 0])
@@ -110,7 +111,7 @@ def test_the_learner_runs_each_control_on_online_feedback(tiny_cfg, labels, tmp_
     m = FeedbackMatcher("ternary", online_wait_s=0.0)
     m.add_online(e, 0.0)
     m.add_window(1, 0.0, online_episode=3, step=0, truth=(1, 2))
-    m.add_feedback(1, Decoded(0, 0.9, float("nan")))
+    m.add_feedback(1, DecodeResult(0, 0.9, float("nan")))
     ((e, f),) = m.ready_online(1.0)
     learner.add_episode(e, f)  # before issue 12, oracle raised here: no episode.labels online
     assert learner.episodes == 1 and learner.online_controls.n == e.n_steps
@@ -153,7 +154,7 @@ def test_online_labels_and_online_centre_control_the_online_feedback_alone(tiny_
         m = FeedbackMatcher("ternary", online_wait_s=0.0)
         m.add_online(dataclasses.replace(e, labels={}), 0.0)
         m.add_window(1, 0.0, online_episode=3, step=0, truth=(1, 2))  # truly class 2, decoded as 0
-        m.add_feedback(1, Decoded(0, 0.8, float("nan")))
+        m.add_feedback(1, DecodeResult(0, 0.8, float("nan")))
         ((got, f),) = m.ready_online(1.0)
         learner.add_episode(got, f)
         return learner.buffer.bonus[0, : got.n_steps, 2].copy()  # the stored episode's Q bonus

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from neuroloop_nodes.loop.live import LiveLoop
-from neuroloop_nodes.loop.matcher import Decoded
+from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
 from neuroloop_nodes.types import Episode
 
@@ -49,7 +49,7 @@ def test_waiting_and_finished_demonstrations_survive_a_learner_death(tmp_path):
         loop.on_window(w, None, 0, None)
     loop.on_demonstration(demo(1), [10, 10, 11, 11, -1], sequence_length=3)
     loop.on_demonstration(demo(2), [-1] * 5, sequence_length=3)
-    loop.on_feedback(10, Decoded(2, 0.9, float("nan")))
+    loop.on_feedback(10, DecodeResult(2, 0.9, float("nan")))
     loop.tick()
     assert set(loop.matcher.pending_demos) == {1} and [e.episode_id for e, _ in loop.matcher.ready_demos] == [2]
     loop.save_checkpoint()
@@ -59,13 +59,13 @@ def test_waiting_and_finished_demonstrations_survive_a_learner_death(tmp_path):
     m = again.matcher
     assert set(m.pending_demos) == {1} and [e.episode_id for e, _ in m.ready_demos] == [2]
     np.testing.assert_array_equal(m.pending_demos[1][0].obs, demo(1).obs)
-    assert m.feedback[10] == Decoded(2, 0.9, float("nan")) or m.feedback[10].predicted_class == 2
+    assert m.feedback[10] == DecodeResult(2, 0.9, float("nan")) or m.feedback[10].predicted_class == 2
     assert m.expected_demos == 3
     # the replay's transient-local history re-delivers what it sent: nothing doubles
     again.on_demonstration(demo(1), [10, 10, 11, 11, -1], sequence_length=3)
     again.on_demonstration(demo(2), [-1] * 5, sequence_length=3)
     again.on_demonstration(demo(3), [-1] * 5, sequence_length=3)
-    again.on_feedback(11, Decoded(1, 0.6, float("nan")))
+    again.on_feedback(11, DecodeResult(1, 0.6, float("nan")))
     again.tick()
     assert m.demonstrations_complete
     got = m.take_demonstrations()
@@ -186,7 +186,7 @@ def test_the_step0_evaluation_does_not_hold_up_windows_and_feedback(tmp_path):
     real = type(loop.learner).evaluate.__get__(loop.learner)
     assert loop.tick() is False and loop.eval_thread is not None and loop.eval_thread.is_alive()
     loop.on_window(10, None, 0, None)  # what the node's executor does meanwhile
-    loop.on_feedback(10, Decoded(2, 0.9, float("nan")))
+    loop.on_feedback(10, DecodeResult(2, 0.9, float("nan")))
     assert loop.tick() is False and not loop.session.rows  # still evaluating: nothing recorded, nothing started twice
     assert loop.counters["feedback_received"] == 1 and loop.matcher.feedback[10].predicted_class == 2
     release.set()

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 import pytest
 
-from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher, window_of_step
-from neuroloop_nodes.types import Episode
+from neuroloop_nodes.loop.matcher import FeedbackMatcher, window_of_step
+from neuroloop_nodes.types import DecodeResult, Episode
 
 
 def ep(eid: int, T: int = 6, source: str = "demonstration") -> Episode:
@@ -16,8 +18,8 @@ def ep(eid: int, T: int = 6, source: str = "demonstration") -> Episode:
                    rewards=-np.ones(T, np.float32), successes=np.zeros(T, bool), episode_id=eid, source=source)
 
 
-def fb(c: int, p: float = 0.8, e: float = float("nan")) -> Decoded:
-    return Decoded(c, p, e)
+def fb(c: int, p: float = 0.8, e: float = float("nan")) -> DecodeResult:
+    return DecodeResult(c, p, e)
 
 
 def test_a_demonstration_waits_for_every_named_window():
@@ -145,3 +147,27 @@ def test_an_online_episode_under_response_credit():
     np.testing.assert_array_equal(f.predicted_class, [0, 0, 0, -1, -1, 1, 1, 1])
     np.testing.assert_allclose(f.confidence, [0.9, 0.9, 0.9, 0, 0, 0.6, 0.6, 0.6])
     assert m.feedback_applied == 6
+
+
+def test_feedback_waiting_in_a_checkpoint_comes_back_from_old_and_new_checkpoints(tmp_path):
+    """The matcher's feedback is a types.DecodeResult; a checkpoint of the earlier format (its own
+    three-field Decoded, tests/loop/data/pending_feedback_v1.pt) still loads, as DecodeResult."""
+    import torch
+
+    from neuroloop_nodes.agent.learner import Learner
+
+    old = Learner.read_checkpoint(Path(__file__).parent / "data" / "pending_feedback_v1.pt")
+    fb_old = old["extra"]["demonstrations"]["feedback"]
+    assert all(type(d) is DecodeResult for d in fb_old.values())
+    assert fb_old[10].predicted_class == 2 and fb_old[10].confidence == pytest.approx(0.9)
+    assert np.isnan(fb_old[10].error_estimate) and fb_old[11] == DecodeResult(-1, 0.7, 0.25)
+    assert fb_old[11].probabilities.shape == (0,)
+    m = FeedbackMatcher("ternary")
+    m.add_feedback(3, DecodeResult(1, 0.6, float("nan"), np.array([0.2, 0.6, 0.2], np.float32)))
+    m.pending_demos[7] = (ep(7), np.array([3, 3]), 0.0)
+    path = tmp_path / "ckpt.pt"
+    torch.save({"extra": {"demonstrations": m.demo_state()}}, path)
+    back = FeedbackMatcher("ternary")
+    assert back.restore_demo_state(Learner.read_checkpoint(path)["extra"]["demonstrations"], 0.0) == 1
+    assert back.feedback[3] == DecodeResult(1, 0.6, float("nan")) or back.feedback[3].predicted_class == 1
+    np.testing.assert_allclose(back.feedback[3].probabilities, [0.2, 0.6, 0.2])

@@ -97,14 +97,16 @@ def checkpoint_safe_globals() -> list:
     and the episodes and feedback waiting in a session's backlog (plain dataclasses)."""
     from numpy import dtypes
 
-    from neuroloop_nodes.types import Granularity, InteractionTask
+    from neuroloop_nodes.types import DecodeResult, Granularity, InteractionTask
 
     from neuroloop_nodes.fileio import CHECKPOINT_TYPES
 
     np_core = np._core if hasattr(np, "_core") else np.core
     return [*CHECKPOINT_TYPES, np_core.multiarray._reconstruct, np_core.multiarray.scalar, np.ndarray, np.dtype,
             *[getattr(dtypes, n) for n in dir(dtypes) if n.endswith("DType")],
-            Episode, Feedback, Granularity, InteractionTask, bytes, bytearray, set, frozenset, complex]
+            Episode, Feedback, DecodeResult, Granularity, InteractionTask,
+            # checkpoints written before DecodeResult replaced it hold the matcher's old Decoded
+            (DecodeResult, "neuroloop_nodes.loop.matcher.Decoded"), bytes, bytearray, set, frozenset, complex]
 
 
 class Learner:

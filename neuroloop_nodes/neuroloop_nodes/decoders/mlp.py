@@ -250,7 +250,7 @@ class MLPDecoder:
         if x.ndim not in (1, 2):
             raise ValueError(f"decode takes one window (samples, channels) or one feature vector, got shape {x.shape}")
         c, conf, p, e = self.decode_batch(x[None])
-        return DecodeResult(int(c[0]), float(conf[0]), p[0], float(e[0]))
+        return DecodeResult(int(c[0]), float(conf[0]), float(e[0]), p[0])
 
     # ------------------------------------------------------------------ artifacts
     def describe(self) -> dict:

@@ -20,13 +20,12 @@ module is the whole contract a plugin reads:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from neuroloop_nodes.types import Granularity
+from neuroloop_nodes.types import DecodeResult, Granularity  # DecodeResult: re-exported, the decoders' return type
 
 if TYPE_CHECKING:  # annotations only: the data layer is below, but the protocol needs no import of it
     from neuroloop_nodes.data.features import FeatureSpec, NormaliserSpec
@@ -34,15 +33,6 @@ if TYPE_CHECKING:  # annotations only: the data layer is below, but the protocol
 __all__ = ["DecodeResult", "Decoder", "FeatureDecoder", "RoutingDecoder", "SavedDecoder", "TrainedFactory",
            "ConfiguredFactory", "DatasetTrainedFactory", "PROTOCOLS"]
 
-
-@dataclass
-class DecodeResult:
-    """One decoded window. predicted_class is -1 for the continuous granularity."""
-
-    predicted_class: int
-    confidence: float
-    probabilities: np.ndarray  # (n_classes,), empty for continuous
-    error_estimate: float  # regressor output in [0, 1]; NaN for classifiers
 
 
 @runtime_checkable

@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+from neuroloop_nodes.loop.matcher import FeedbackMatcher
+from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["InProcessFeedback", "main", "ARMS"]
@@ -65,7 +66,7 @@ class InProcessFeedback:
             for w, c, p, e in zip(ws, classes, conf, err):
                 self.matcher.add_window(w.index, self.clock, w.episode_id, w.step_index,
                                         (TRUTH_SOURCE, w.labels[self.granularity]))
-                self.matcher.add_feedback(w.index, Decoded(int(c), float(p), float(e)))
+                self.matcher.add_feedback(w.index, DecodeResult(int(c), float(p), float(e)))
         self.matcher.add_online(episode, self.clock)
         self.clock += 1.0
         return self.matcher.ready_online(self.clock - 0.5)

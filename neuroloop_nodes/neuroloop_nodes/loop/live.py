@@ -29,7 +29,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from neuroloop_nodes.agent.evaluation import EvaluationCancelled
-from neuroloop_nodes.loop.matcher import Decoded, FeedbackMatcher
+from neuroloop_nodes.loop.matcher import FeedbackMatcher
+from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.loop.summary import FeedbackLog
 from neuroloop_nodes.loop.session import Callback, Session
 from neuroloop_nodes.types import Episode, Granularity
@@ -139,7 +140,7 @@ class LiveLoop(Callback):
         self.counters["windows_seen"] += 1
         self.matcher.add_window(window_index, self.clock(), online_episode, step, truth)
 
-    def on_feedback(self, window_index: int, decoded: Decoded) -> None:
+    def on_feedback(self, window_index: int, decoded: DecodeResult) -> None:
         self.counters["feedback_received"] += 1
         if self.feedback_log:
             self.feedback_log.received(window_index, time.time_ns())

@@ -30,14 +30,12 @@ The rule (docs/design.md, "Feedback matching"):
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from neuroloop_nodes.fileio import allow_in_checkpoints
-from neuroloop_nodes.types import Episode, Feedback, Granularity
+from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity
 
-__all__ = ["FeedbackMatcher", "Decoded", "ONLINE_CREDIT", "window_of_step"]
+__all__ = ["FeedbackMatcher", "ONLINE_CREDIT", "window_of_step"]
 
 ONLINE_CREDIT = ("forward_fill", "response")
 
@@ -63,23 +61,12 @@ def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = "
     return per_step
 
 
-@dataclass(frozen=True)
-class Decoded:
-    """One window's decoded feedback."""
-
-    predicted_class: int
-    confidence: float
-    error_estimate: float
-
-
-allow_in_checkpoints(Decoded)  # the learner node's checkpoint keeps waiting demonstrations' feedback
-
 class FeedbackMatcher:
     """``on_applied(source, episode_id, step, window, decoded)`` is called for every step that got feedback."""
 
     def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = 5.0, online_wait_s: float = 1.0,
                  online_feedback: bool = True,
-                 on_applied: Callable[[str, int, int, int, Decoded], None] | None = None,
+                 on_applied: Callable[[str, int, int, int, DecodeResult], None] | None = None,
                  online_credit: str = "forward_fill", response_spread_steps: int = 10) -> None:
         if online_credit not in ONLINE_CREDIT:
             raise ValueError(f"online_credit must be one of {list(ONLINE_CREDIT)}, got {online_credit!r}")
@@ -89,7 +76,7 @@ class FeedbackMatcher:
         self.online_wait_s = online_wait_s
         self.online_feedback = online_feedback
         self.on_applied = on_applied
-        self.feedback: dict[int, Decoded] = {}  # window index -> its decoded feedback
+        self.feedback: dict[int, DecodeResult] = {}  # window index -> its decoded feedback
         self.window_seen: dict[int, float] = {}  # recorded windows: index -> when seen
         self.online_windows: dict[int, list[tuple[int, int]]] = {}  # online episode id -> [(step, window)]
         self.truth: dict[int, tuple[int, float]] = {}  # window index -> (source, true label), for the report
@@ -101,7 +88,7 @@ class FeedbackMatcher:
         self.feedback_missing = 0
 
     # -- inputs -------------------------------------------------------------------------------------
-    def add_feedback(self, window_index: int, decoded: Decoded) -> None:
+    def add_feedback(self, window_index: int, decoded: DecodeResult) -> None:
         self.feedback[int(window_index)] = decoded
 
     def add_window(self, window_index: int, now: float, online_episode: int | None = None, step: int = 0,

@@ -143,9 +143,9 @@ GRANULARITY_CODE = {"binary": 0, "ternary": 1, "continuous": 2}
 
 
 def msg_to_decoded(msg, granularity: Granularity):
-    """NeuralFeedback -> loop.matcher.Decoded for a learner expecting ``granularity``;
+    """NeuralFeedback -> types.DecodeResult for a learner expecting ``granularity``;
     raises MessageError naming the bad field."""
-    from neuroloop_nodes.loop.matcher import Decoded
+    from neuroloop_nodes.types import DecodeResult
 
     g, k = GRANULARITY_CODE[granularity.value], granularity.n_classes
     if msg.granularity != g:
@@ -156,7 +156,7 @@ def msg_to_decoded(msg, granularity: Granularity):
         raise MessageError(f"field 'confidence' is {msg.confidence}, expected [0, 1]")
     if not k and not (math.isfinite(msg.error_estimate) and 0.0 <= msg.error_estimate <= 1.0):
         raise MessageError(f"field 'error_estimate' is {msg.error_estimate}, expected [0, 1]")
-    return Decoded(int(msg.predicted_class), float(msg.confidence), float(msg.error_estimate))
+    return DecodeResult(int(msg.predicted_class), float(msg.confidence), float(msg.error_estimate))
 
 
 def actor_state_to_msg(state, msg_cls, stamp=None):
