@@ -30,3 +30,43 @@ def test_a_layer_violation_is_caught(tmp_path):
     p = subprocess.run([str(lint), "--config", str(REPO / ".importlinter"), "--no-cache"], cwd=tmp_path,
                        env=dict(os.environ, PYTHONPATH=str(tmp_path)), capture_output=True, text=True, timeout=300)
     assert p.returncode != 0 and "neuroloop_nodes.data.upward -> neuroloop_nodes.agent" in p.stdout
+
+
+def unexplained_function_imports(src: str) -> list[int]:
+    """Lines of imports inside a function with no reason given: a comment on the import (or on
+    another import of its consecutive block), or on the line above the block."""
+    import ast
+    import re
+
+    lines = src.splitlines()
+    out = []
+    for fn in ast.walk(ast.parse(src)):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for n in ast.walk(fn):
+            if not isinstance(n, (ast.Import, ast.ImportFrom)):
+                continue
+            first, last = n.lineno - 1, n.end_lineno - 1
+            while first > 0 and re.match(r"\s*(from|import) ", lines[first - 1]):
+                first -= 1
+            while last + 1 < len(lines) and re.match(r"\s*(from \S+ )?import |\s+\S.*\)$", lines[last + 1]):
+                last += 1
+            block = lines[first:last + 1]
+            if not any("#" in line for line in block) and not (first > 0 and lines[first - 1].strip().startswith("#")):
+                out.append(n.lineno)
+    return sorted(set(out))
+
+
+def test_every_import_inside_a_function_says_why():
+    """An import inside a function is there only for an optional or heavy dependency, and says so
+    in a line; anything else belongs at the top of its module."""
+    missing = []
+    for path in sorted((REPO / "neuroloop_nodes" / "neuroloop_nodes").rglob("*.py")):
+        missing += [f"{path.relative_to(REPO)}:{n}" for n in unexplained_function_imports(path.read_text())]
+    assert not missing, "imports inside functions without a reason (move them to the top or say why):\n" + "\n".join(missing)
+
+
+def test_an_unexplained_function_import_is_caught():
+    src = ("import os\n\n\ndef f():\n    # numpy only here\n    import numpy as np\n    return np\n\n\n"
+           "def g():\n    import json\n    return json\n")
+    assert unexplained_function_imports(src) == [11]

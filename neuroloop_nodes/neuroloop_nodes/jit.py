@@ -14,6 +14,7 @@ def njit():
     if os.environ.get("NEUROLOOP_NO_JIT") == "1":
         return None
     try:
+        # numba is optional: without it the NumPy path runs
         import numba
     except ImportError:
         return None

@@ -1,6 +1,9 @@
 """Tables and figure of the signal study (docs/results/signal/README.md) from the runs of run.sh.
 
-    .venv/bin/python docs/results/signal/make.py [--runs runs/signal]
+    .venv/bin/python docs/results/signal/make.py [--runs runs/signal] [--out docs/results/signal]
+
+A rerun of the sweep preset (`./nl sweep run --preset signal_online`, section 5) gets tables of its own
+with `--runs runs/sweeps/signal_online/trials --out runs/signal_online_tables`.
 
 Copies each finished run's results.csv, injection.json, config.yaml, machine.txt and time.txt from
 RUNS/<name>-s<seed>/ into docs/results/signal/runs/ (committed; a run already copied is refreshed),
@@ -42,7 +45,8 @@ sys.path.insert(0, str(ROOT / "neuroloop_nodes"))
 
 from neuroloop_nodes.experiments.stats import steps_to, t_ci  # noqa: E402
 
-COMMITTED = HERE / "runs"
+COMMITTED = HERE / "runs"  # --out OUT: OUT/runs
+OUT = HERE  # where the tables and the figure go
 PER_SEED_COLUMNS = ["condition", "labels", "method", "updates_per_env_step", "seed", "machine", "steps_to_0.5",
                     "steps_to_0.9", "wall_s_to_0.9", "label_balanced_accuracy", "mean_bonus"]
 FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "time.txt", "closed_loop.json")
@@ -235,8 +239,13 @@ def figure(df: pd.DataFrame, curves: dict, utd: pd.DataFrame, tuned_u: float | N
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--runs", default=str(ROOT / "runs" / "signal"), help="where run.sh wrote the runs")
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "signal"), help="where run.sh (or a sweep) wrote the runs")
+    ap.add_argument("--out", default=str(HERE), help="copy the runs to OUT/runs and write the tables in OUT")
     args = ap.parse_args()
+    global COMMITTED, OUT
+    OUT = Path(args.out)
+    COMMITTED = OUT / "runs"
+    OUT.mkdir(parents=True, exist_ok=True)
     if Path(args.runs).is_dir():
         copy_runs(Path(args.runs))
     df, curves = load_runs()
@@ -249,13 +258,13 @@ def main() -> None:
     out["wall_s_to_0.9"] = out["wall_s_to_0.9"].round(1)
     out["label_balanced_accuracy"] = out["label_balanced_accuracy"].round(4)
     out["mean_bonus"] = out["mean_bonus"].round(4)
-    out.to_csv(HERE / "per_seed.csv", index=False)
+    out.to_csv(OUT / "per_seed.csv", index=False)
     df[["_run", "condition", "labels", "updates_per_env_step", "seed", "machine", "_wall_s", "_cpu_s", "_last_step",
         "_final"]].rename(columns=lambda c: c.lstrip("_")).rename(
         columns={"wall_s": "process_wall_s", "cpu_s": "process_cpu_s", "final": "final_success"}).round(
-        {"process_wall_s": 1, "process_cpu_s": 1, "final_success": 2}).to_csv(HERE / "time.csv", index=False)
+        {"process_wall_s": 1, "process_cpu_s": 1, "final_success": 2}).to_csv(OUT / "time.csv", index=False)
     utd = tuned_baseline(df)
-    utd.round({"median_steps_to_0.9": 0, "median_wall_s_to_0.9": 1, "median_cpu_s": 1}).to_csv(HERE / "utd.csv",
+    utd.round({"median_steps_to_0.9": 0, "median_wall_s_to_0.9": 1, "median_cpu_s": 1}).to_csv(OUT / "utd.csv",
                                                                                           index=False)
     tuned = utd.loc[utd["tuned"], "updates_per_env_step"] if len(utd) else []
     tuned_u = float(tuned.iloc[0]) if len(tuned) else None
@@ -268,12 +277,12 @@ def main() -> None:
             p["minus"] = p["minus"].where(p["minus"] != "tuned baseline",
                                           "tuned baseline" if u == tuned_u else f"baseline at {u:g}")
             parts.append(p)
-        pd.concat(parts).to_csv(HERE / "paired.csv", index=False)
-    figure(df, curves, utd, tuned_u, HERE / "signal.png")
+        pd.concat(parts).to_csv(OUT / "paired.csv", index=False)
+    figure(df, curves, utd, tuned_u, OUT / "signal.png")
     print(out.to_string(index=False))
     print(utd.to_string(index=False))
     if tuned_u is not None:
-        t = pd.read_csv(HERE / "paired.csv")
+        t = pd.read_csv(OUT / "paired.csv")
         print(t[t["seed"].astype(str).str.startswith("mean")].to_string(index=False))
 
 

@@ -200,6 +200,7 @@ def augment_q_target(target, bonus, mask, beta: float = 1.0):
     target clip.
     """
     try:
+        # torch (about a second to import) only where a network runs
         import torch
 
         if isinstance(target, torch.Tensor):

@@ -21,6 +21,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
+from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
 
 __all__ = [
@@ -445,8 +446,6 @@ class LearnerConfig(ConfigSection):
         return cls.from_dict(data)
 
     def validate(self) -> None:
-        from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
-
         check_choice("profile", self.profile, tuple(PROFILES))
         check_choice("env_id", self.env_id, SUPPORTED_ENVS)
         check_range("max_episode_steps", self.max_episode_steps, 1, 100_000)

@@ -11,6 +11,7 @@ flags, so they are read from ``/proc/cpuinfo``.
 
 from __future__ import annotations
 
+import platform
 from pathlib import Path
 
 NATIVE_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
@@ -32,7 +33,6 @@ def cpu_flags(cpuinfo: str | None = None) -> set[str] | None:
 
 def cpu_name(cpuinfo: str | None = None) -> str:
     """The CPU as results name it, e.g. "AMD EPYC, AVX-512 + BF16": runs compare only within one."""
-    import platform
 
     if cpuinfo is None:
         try:
@@ -49,6 +49,7 @@ def cpu_name(cpuinfo: str | None = None) -> str:
 
 def torch_capability() -> str:
     try:
+        # torch (about a second to import) only where a network runs
         import torch
 
         return str(torch.backends.cpu.get_cpu_capability())

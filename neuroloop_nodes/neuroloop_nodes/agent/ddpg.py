@@ -30,6 +30,7 @@ import torch
 
 from neuroloop_nodes.agent.augmentation import augment_q_target
 from neuroloop_nodes.agent.config import AugmentationConfig, DDPGConfig
+from neuroloop_nodes.agent.cpu import bf16_problem
 from neuroloop_nodes.agent.networks import Actor, Critic
 from neuroloop_nodes.agent.normaliser import Normaliser
 from neuroloop_nodes.agent.replay import Batch
@@ -74,8 +75,6 @@ class DDPG:
         self.cfg = cfg
         self.precision, self.precision_reason = cfg.precision, "as configured"
         if cfg.precision in ("bf16", "auto"):
-            from neuroloop_nodes.agent.cpu import bf16_problem
-
             why = bf16_problem()
             if cfg.precision == "auto":
                 self.precision = "fp32" if why else "bf16"

@@ -20,6 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.data.pairs_file import PairsFileError, load_pairs, save_pairs
+from neuroloop_nodes.sim.expert import action_deviations, expert_action
+from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 __all__ = ["expert_demonstrations", "load_demonstrations"]
@@ -37,8 +40,6 @@ def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ter
     Feedback: the true label, flipped to a random other class with
     probability ``label_noise``, confidence ~ U(0.5, 1).
     """
-    from neuroloop_nodes.sim.expert import action_deviations, expert_action
-    from neuroloop_nodes.sim.fetch import make_env
 
     g = Granularity(granularity)
     if env_id != "FetchPickAndPlace-v4":
@@ -89,6 +90,7 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         return expert_demonstrations(demo_cfg.n_expert_episodes, demo_cfg.granularity, seed, env_id, max_episode_steps)
     if not demo_cfg.dataset_dir:
         raise ValueError("demos.source = dataset needs demos.dataset_dir")
+    # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import dataset_fingerprint
 
     key = {"dataset_dir": str(Path(demo_cfg.dataset_dir).resolve()), "task": demo_cfg.task,
@@ -100,7 +102,6 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
         key["normaliser"] = demo_cfg.normaliser
     if demo_cfg.decoder != "mlp":
         key["decoder"] = demo_cfg.decoder
-    from neuroloop_nodes.data.pairs_file import PairsFileError, load_pairs, save_pairs
 
     cache = Path(demo_cfg.cache_file) if demo_cfg.cache_file else None
     if cache is not None and cache.is_file():
@@ -112,7 +113,9 @@ def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int
             if got != key:
                 raise ValueError(f"{cache}: cached demonstrations were decoded with {got}, this run needs {key}")
             return demos
+    # lazy: data.features loads pandas; importing this module does not
     from neuroloop_nodes.data.features import NormaliserSpec
+    # lazy: decoders.crossfit loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
     demos = decode_demonstrations(demo_cfg.dataset_dir, demo_cfg.task, demo_cfg.granularity,

@@ -17,12 +17,15 @@ paper's x-axis); the update schedule counts online data only.
 from __future__ import annotations
 
 import dataclasses
+import pickle
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import torch
+from numpy import dtypes
 
 from neuroloop_nodes.agent.augmentation import SignalTally, injection_summary, prepare_demonstrations
 from neuroloop_nodes.agent.online_controls import OnlineControls
@@ -31,7 +34,9 @@ from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
 from neuroloop_nodes.agent.networks import Actor
 from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
-from neuroloop_nodes.types import Episode, Feedback
+from neuroloop_nodes.fileio import CHECKPOINT_TYPES, atomic_write
+from neuroloop_nodes.sim.fetch import make_env
+from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity, InteractionTask
 
 __all__ = ["EnvSpec", "ActorState", "Learner", "actor_from_state", "CHECKPOINT_FORMAT"]
 
@@ -57,7 +62,6 @@ class EnvSpec:
     def for_env_id(cls, env_id: str, max_episode_steps: int = 50) -> "EnvSpec":
         """Spec of a Fetch env by id (builds the env once to read its spaces; the
         reward function keeps a reference to it)."""
-        from neuroloop_nodes.sim.fetch import make_env
 
         return cls.from_env(make_env(env_id, max_episode_steps))
 
@@ -95,11 +99,8 @@ def actor_from_state(state: ActorState, rng: np.random.Generator | None = None, 
 def checkpoint_safe_globals() -> list:
     """What a checkpoint may hold beyond tensors and builtins: numpy arrays, scalars and dtypes,
     and the episodes and feedback waiting in a session's backlog (plain dataclasses)."""
-    from numpy import dtypes
 
-    from neuroloop_nodes.types import DecodeResult, Granularity, InteractionTask
 
-    from neuroloop_nodes.fileio import CHECKPOINT_TYPES
 
     np_core = np._core if hasattr(np, "_core") else np.core
     return [*CHECKPOINT_TYPES, np_core.multiarray._reconstruct, np_core.multiarray.scalar, np.ndarray, np.dtype,
@@ -344,7 +345,6 @@ class Learner:
         path.parent.mkdir(parents=True, exist_ok=True)
         d = self.state_dict(self.cfg.save_replay if include_replay is None else include_replay)
         d["extra"] = extra or {}
-        from neuroloop_nodes.fileio import atomic_write
 
         return atomic_write(path, lambda fh: torch.save(d, fh))  # fsynced; a failed write leaves the last one
 
@@ -353,7 +353,6 @@ class Learner:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"checkpoint not found: {path}")
-        import pickle
 
         # weights_only: torch's restricted unpickler builds tensors, containers and the types below
         # only, so a checkpoint someone shared cannot run code as it loads
@@ -361,8 +360,6 @@ class Learner:
             with torch.serialization.safe_globals(checkpoint_safe_globals()):
                 return torch.load(path, map_location="cpu", weights_only=True)
         except pickle.UnpicklingError as exc:
-            import re
-
             found = re.search(r"(?:Unsupported global: GLOBAL|unsupported GLOBAL) (\S+)", str(exc))
             if found is None:
                 raise ValueError(f"{path}: not a readable checkpoint (truncated or not a checkpoint)") from exc

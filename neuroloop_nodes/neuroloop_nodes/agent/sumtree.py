@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroloop_nodes.jit import njit
+
 __all__ = ["SumTree", "compiled_kernels"]
 
 
@@ -22,8 +24,6 @@ def compiled_kernels():
     relabelling needs to own.
     """
     if not _KERNELS:
-        from neuroloop_nodes.jit import njit
-
         jit = njit()
         if jit is None:
             _KERNELS.append(None)

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from neuroloop_nodes.data.errors import FeatureError
+from neuroloop_nodes.jit import njit
 
 CHANNELS: tuple[str, ...] = (
     "L_O_DSI",
@@ -109,8 +110,6 @@ _KERNEL: list = []
 def _moments_kernel():
     """The compiled per-channel statistics (mean, std, slope, intercept, skewness, kurtosis), or None."""
     if not _KERNEL:
-        from neuroloop_nodes.jit import njit
-
         jit = njit()
         if jit is None:
             _KERNEL.append(None)

@@ -25,6 +25,8 @@ column; ``load_dataset`` keeps the valid sessions and lists what it skipped.
 
 from __future__ import annotations
 
+import datetime
+import hashlib
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -35,6 +37,7 @@ import pandas as pd
 
 from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.data.features import CHANNELS, DEFAULT_SPEC
+from neuroloop_nodes.data.taskdata import read_taskdata
 from neuroloop_nodes.types import InteractionTask
 
 SESSION_CONDITIONS = {"RW": InteractionTask.PASSIVE, "RP": InteractionTask.ACTIVE}  # a recording's condition, not the augmentation's
@@ -52,7 +55,6 @@ def dataset_fingerprint(dataset_dir: str | Path) -> str:
     path must not reuse what was decoded or trained from the old one. Hashes the synthetic marker (its
     generator configuration and seed) and every data file's relative path and size; reading every byte
     of a real dataset on each run would cost more than the caches save."""
-    import hashlib
 
     root = Path(dataset_dir)
     h = hashlib.sha256()
@@ -81,7 +83,6 @@ def taskdata_date(name: str):
     MMDDYY is month, day, two-digit year: ``002_FW_091424.pickle`` is 14 Sep 2024.
     Raises ValueError naming the file when the six digits are not a valid MMDDYY date.
     """
-    import datetime
 
     m = _TASK_RE.match(name)
     if not m:
@@ -377,8 +378,6 @@ def load_session(filtered: Path, labeled: Path | None = None, task: Path | None 
     task_first = None
     synthetic = False
     if task is not None:
-        from neuroloop_nodes.data.taskdata import read_taskdata
-
         td = read_taskdata(task)
         task_first = td.first_time
         synthetic = td.synthetic

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.types import ACTION_DIM, GOAL_DIM, OBS_DIM
 
 LABEL_KEYS = {"continuous": "continuous_optimal", "binary": "binary_optimal", "ternary": "discrete_optimal"}
@@ -55,7 +56,6 @@ class TaskData:
 
 
 def _stack(seq, dim: int, path: Path, ep: int, key: str) -> np.ndarray:
-    from neuroloop_nodes.data.errors import DataFormatError
 
     try:
         arr = np.asarray([np.asarray(x, dtype=np.float64).reshape(-1) for x in seq], dtype=np.float64)
@@ -70,7 +70,6 @@ def _stack(seq, dim: int, path: Path, ep: int, key: str) -> np.ndarray:
 
 def read_taskdata(path: str | Path) -> TaskData:
     """Read and validate a TaskData pickle; errors name the file, episode and key."""
-    from neuroloop_nodes.data.errors import DataFormatError
 
     path = Path(path)
     try:

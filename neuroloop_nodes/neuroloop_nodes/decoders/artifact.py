@@ -41,6 +41,7 @@ def model_path(path: str | Path) -> Path:
 
 def dump_models(obj, path: str | Path) -> Path:
     """Write ``obj`` (estimators, arrays, floats, dicts) to ``path`` atomically."""
+    # skops only when an artifact is written or read
     import skops.io as sio
 
     path = Path(path)
@@ -53,6 +54,7 @@ def dump_models(obj, path: str | Path) -> Path:
 def load_models(path: str | Path):
     """Load a model file written by ``dump_models``; ArtifactError names the file and any type it
     holds that this build does not trust (nothing of the file runs to find out)."""
+    # skops only when an artifact is written or read
     import skops.io as sio
 
     path = Path(path)

@@ -20,6 +20,11 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
+from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.decoders.artifact import ArtifactError
+
 
 def _single_thread() -> None:
     # 2 shared cores: BLAS threads only add contention for these small MLPs
@@ -28,6 +33,7 @@ def _single_thread() -> None:
 
 
 def _cmd_generate(a) -> int:
+    # lazy: data.synthetic loads scipy and pandas; importing this module does not
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
     kw = {} if a.label_strength is None else {"label_strength": a.label_strength}
@@ -40,13 +46,11 @@ def _cmd_generate(a) -> int:
             print(f"error: --set {item!r}: expected KEY=VALUE with KEY one of "
                   f"{sorted(SyntheticConfig.__dataclass_fields__)}", file=sys.stderr)
             return 2
-        import yaml
 
         kw[key] = yaml.safe_load(value)  # numbers and words as YAML reads them
     presets = {"default": SyntheticConfig, "v1": SyntheticConfig.v1, "v3": SyntheticConfig.v3}
     base = SyntheticConfig.small(**({"response": "causal"} if a.preset == "v3" else {})) if a.small \
         else presets[a.preset]()
-    from neuroloop_nodes.configbase import ConfigError
 
     try:
         cfg = SyntheticConfig.from_dict({**base.to_dict(), **kw}, where="generate --set")
@@ -62,6 +66,7 @@ def _cmd_generate(a) -> int:
 
 
 def _load(a):
+    # lazy: data.loader loads pandas and numpy; importing this module does not
     from neuroloop_nodes.data.loader import load_dataset
 
     ds = load_dataset(a.dataset, a.task)
@@ -74,6 +79,7 @@ def _load(a):
 
 
 def _normaliser(a):
+    # lazy: data.features loads pandas and numpy; importing this module does not
     from neuroloop_nodes.data.features import NormaliserSpec
 
     return NormaliserSpec(a.normaliser)
@@ -81,6 +87,7 @@ def _normaliser(a):
 
 def _check_groups(ds, ws, scheme: str, dataset: str) -> None:
     """Exit 2 with what is missing when the windows cannot be cross-validated (fewer than 2 groups)."""
+    # numpy only here: importing this module stays numpy-free
     import numpy as np
 
     if scheme == "lopo":
@@ -101,6 +108,7 @@ def _check_groups(ds, ws, scheme: str, dataset: str) -> None:
 
 
 def _cmd_evaluate(a) -> int:
+    # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
 
     ds = _load(a)
@@ -132,7 +140,9 @@ def _cmd_evaluate(a) -> int:
 
 def _evaluate_fitting(a, ds, ws) -> int:
     """One table per fitting mode: per participant macro-F1 / R2 on the windows that mode scores."""
+    # lazy: decoders.crossfit loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.crossfit import evaluate_fitting
+    # lazy: types loads numpy; importing this module does not
     from neuroloop_nodes.types import Granularity
 
     out = {}
@@ -167,7 +177,9 @@ def _evaluate_fitting(a, ds, ws) -> int:
 
 
 def _cmd_train(a) -> int:
+    # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
+    # lazy: decoders.registry loads numpy; importing this module does not
     from neuroloop_nodes.decoders.registry import create
 
     ds = _load(a)
@@ -200,7 +212,9 @@ def _cmd_info(a) -> int:
 
 def _inspect(path: str) -> int:
     """What a decoder artifact holds, and whether this build can load it (exit 2 if not, with the reason)."""
+    # lazy: data.features loads pandas and numpy; importing this module does not
     from neuroloop_nodes.data.features import DEFAULT_SPEC
+    # lazy: decoders.registry loads numpy; importing this module does not
     from neuroloop_nodes.decoders import registry
 
     meta_path, model_path = registry.artifact_paths(path)
@@ -246,7 +260,7 @@ def _cmd_inspect(a) -> int:
 
 
 def _cmd_convert(a) -> int:
-    from neuroloop_nodes.decoders.artifact import ArtifactError
+    # lazy: decoders.legacy loads numpy; importing this module does not
     from neuroloop_nodes.decoders.legacy import convert_legacy
 
     if not a.trust_pickle:
@@ -316,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     _single_thread()
     a = build_parser().parse_args(argv)
+    # lazy: data.loader loads pandas and numpy; importing this module does not
     from neuroloop_nodes.data.loader import DataFormatError
 
     try:

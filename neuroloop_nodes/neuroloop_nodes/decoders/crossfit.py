@@ -28,12 +28,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from neuroloop_nodes.data.alignment import episode_condition, nearest_windows
 from neuroloop_nodes.data.demonstrations import load_demonstrations
 from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset, load_dataset
-from neuroloop_nodes.decoders.evaluation import dataset_windows
+from neuroloop_nodes.decoders.evaluation import dataset_windows, metrics
+from neuroloop_nodes.decoders.lda import LDAConfig
+from neuroloop_nodes.decoders.mlp import MLPConfig
 from neuroloop_nodes.decoders.noise import apply_noise
 from neuroloop_nodes.decoders.protocol import FeatureDecoder
 from neuroloop_nodes.decoders.registry import create
@@ -105,9 +108,6 @@ def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str, c
                      calibration_weight: int = 3, decoder: str = "mlp", progress: bool = False,
                      **decoder_kwargs) -> dict:
     """Metrics of one fitting mode on labelled windows: pooled and per participant (evaluate masks only)."""
-    from tqdm.auto import tqdm
-
-    from neuroloop_nodes.decoders.evaluation import metrics
 
     g = Granularity(granularity)
     ok = np.isfinite(ws.labels[g.value])
@@ -147,10 +147,6 @@ def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | st
     training uses ``seed`` too). ``fold_log``, if a list, receives one (participant, participants
     the decoding model was trained on) per fold (calibrated: the calibrated model's).
     """
-    from tqdm.auto import tqdm
-
-    from neuroloop_nodes.decoders.lda import LDAConfig
-    from neuroloop_nodes.decoders.mlp import MLPConfig
 
     g = Granularity(granularity)
     task = InteractionTask(task)

@@ -16,9 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from sklearn.metrics import balanced_accuracy_score, f1_score, mean_absolute_error, r2_score
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
+from tqdm.auto import tqdm
 
 from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset
+from neuroloop_nodes.decoders.registry import create
 from neuroloop_nodes.types import Granularity
 
 
@@ -89,9 +91,6 @@ class CVResult:
 def cross_validate(ws: WindowSet, granularity: Granularity | str, scheme: str = "lopo", decoder: str = "mlp",
                    n_splits: int = 5, progress: bool = False, **decoder_kwargs) -> CVResult:
     """Grouped CV of a registered decoder on labelled windows."""
-    from tqdm.auto import tqdm
-
-    from neuroloop_nodes.decoders.registry import create
 
     g = Granularity(granularity)
     y = ws.labels[g.value]

@@ -52,6 +52,7 @@ def _layers(model):
     The scaler is folded into the first layer (one operation fewer per call). Heads:
     'logistic' / 'softmax' (MLP classifier outputs), 'identity' (regressors), 'decision' (LDA).
     """
+    # scikit-learn only when a model is fitted or evaluated
     from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
     from sklearn.linear_model import Ridge, RidgeCV
     from sklearn.neural_network import MLPClassifier, MLPRegressor
@@ -95,6 +96,7 @@ def _affine(layers):
 
 def _classifier(model):
     """X -> probabilities (N, K) for a supported classifier pipeline, bare or temperature-calibrated."""
+    # scikit-learn only when a model is fitted or evaluated
     from sklearn.calibration import CalibratedClassifierCV
 
     beta = None
@@ -166,6 +168,7 @@ def compile_model(model, n_features: int, is_classifier: bool, probe: np.ndarray
 
 
 def _default_probe(model, n_features: int) -> np.ndarray:
+    # scikit-learn only when a model is fitted or evaluated
     from sklearn.calibration import CalibratedClassifierCV
     from sklearn.preprocessing import StandardScaler
 

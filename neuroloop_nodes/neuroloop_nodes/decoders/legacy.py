@@ -16,6 +16,7 @@ def convert_legacy(base: str | Path) -> Path:
 
     The bundle of per-participant decoders stored whole decoder objects; they become the plain
     parts the new format keeps (``PerParticipantDecoder.model_parts``)."""
+    # joblib only to read a legacy artifact
     import joblib
 
     base = Path(base).with_suffix("")

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import scipy
 import sklearn
 from sklearn.calibration import CalibratedClassifierCV
 from sklearn.exceptions import ConvergenceWarning
@@ -42,6 +43,7 @@ from sklearn.preprocessing import StandardScaler
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC, NO_NORMALISER, FeatureSpec, NormaliserSpec, compute_features
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
+from neuroloop_nodes.decoders.fastpath import compile_model
 from neuroloop_nodes.decoders.protocol import DecodeResult
 from neuroloop_nodes.decoders.registry import register
 from neuroloop_nodes.types import Granularity
@@ -221,8 +223,6 @@ class MLPDecoder:
         """The model as numpy operations (decoders/fastpath.py), checked against it once; None: use
         scikit-learn. Compiled lazily so that a model assigned after fit or load is the one used."""
         if getattr(self, "_fast", (None, None))[0] is not self.model:
-            from neuroloop_nodes.decoders.fastpath import compile_model
-
             f = compile_model(self.model, self.feature_spec.n_features, self.granularity is not Granularity.CONTINUOUS)
             self._fast = (self.model, f)
         return self._fast[1]
@@ -255,7 +255,6 @@ class MLPDecoder:
     # ------------------------------------------------------------------ artifacts
     def describe(self) -> dict:
         """What the model is, as JSON (the artifact's .json, and a bundle member's entry)."""
-        import scipy
 
         return {
             "artifact_version": ARTIFACT_VERSION,

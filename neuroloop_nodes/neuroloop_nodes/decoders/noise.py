@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroloop_nodes.types import Feedback, Granularity
+
 
 def flip_labels(classes: np.ndarray, n_classes: int, tau: float, rng: np.random.Generator) -> np.ndarray:
     """Copy of classes (int, -1 = none) with each valid entry flipped w.p. tau to another class."""
@@ -40,7 +42,6 @@ def apply_noise(pairs: list, tau: float, rng: np.random.Generator, sigma: float 
     (``sigma`` defaults to ``tau``). The one place this loop lives: the cross-fitting, the sweep
     trials and the decoder node (one window at a time, same primitives) all add noise this way.
     """
-    from neuroloop_nodes.types import Feedback, Granularity
 
     sigma = tau if sigma is None else sigma
     out = []

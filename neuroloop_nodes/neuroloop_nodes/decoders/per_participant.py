@@ -20,7 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.registry import register
 from neuroloop_nodes.types import Granularity
@@ -111,10 +113,12 @@ class PerParticipantDecoder:
                    calibration_fraction: float = 0.3, calibration_weight: int = 3, seed: int = 0,
                    progress: bool = False) -> "PerParticipantDecoder":
         """Fit every participant's model on windows ``ws`` (a WindowSet) by the offline fitting splits."""
-        from tqdm.auto import tqdm
 
+        # lazy: decoders.crossfit loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.crossfit import fit_decoder, fitting_split
+        # lazy: decoders.lda loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.lda import LDAConfig
+        # lazy: decoders.mlp loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.mlp import MLPConfig
 
         if fitting not in FITTINGS:
@@ -142,8 +146,9 @@ class PerParticipantDecoder:
     def train_from_dataset(cls, dataset: str, task: str, granularity: str, params: dict) -> "PerParticipantDecoder":
         """What the decoder node's ``train_dataset`` does (decoders/registry.py build); ConfigError
         names the parameter."""
-        from neuroloop_nodes.configbase import ConfigError
+        # lazy: data.loader loads pandas; importing this module does not
         from neuroloop_nodes.data.loader import load_dataset
+        # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.evaluation import dataset_windows
 
         unknown = set(params) - {"fitting", "member_decoder", "calibration_fraction"}
@@ -173,7 +178,9 @@ class PerParticipantDecoder:
     def _decoder_from(part, where: str):
         if part is None:
             return None
+        # lazy: decoders.lda loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.lda import LDADecoder
+        # lazy: decoders.mlp loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.mlp import MLPDecoder
 
         meta = json.loads(part["describe"])
@@ -210,6 +217,7 @@ class PerParticipantDecoder:
 
     @classmethod
     def load(cls, path: str | Path, feature_spec=None) -> "PerParticipantDecoder":
+        # lazy: decoders.mlp loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.mlp import read_checked_meta
 
         meta_path, mpath, meta = read_checked_meta(path, feature_spec)

@@ -20,10 +20,17 @@ LDA, which may instead be trained at start on ``train_dataset``).
 
 from __future__ import annotations
 
+import importlib
 import json
+import warnings
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, Callable
 
+import yaml
+
+from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.decoders.artifact import ArtifactError
 from neuroloop_nodes.decoders.protocol import DecodeResult, Decoder  # noqa: F401 - re-exported: their home before protocol.py
 
 
@@ -49,7 +56,6 @@ _plugins_loaded = False
 
 def _ensure_builtin() -> None:
     global _plugins_loaded
-    import importlib
 
     # The built-ins register themselves on import, as a plugin does on load. They are imported by
     # name so that this registry stays below the decoders it lists (they import register from it).
@@ -59,7 +65,6 @@ def _ensure_builtin() -> None:
     if _plugins_loaded:
         return
     _plugins_loaded = True
-    from importlib.metadata import entry_points
 
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         if ep.name in _REGISTRY:
@@ -67,7 +72,6 @@ def _ensure_builtin() -> None:
         try:
             _REGISTRY[ep.name] = ep.load()
         except Exception as exc:  # a broken plugin must not take the built-in decoders down
-            import warnings
 
             warnings.warn(f"decoder plugin {ep.name!r} ({ep.value}, entry point group {ENTRY_POINT_GROUP!r}) "
                           f"failed to load: {exc!r}", stacklevel=2)
@@ -106,7 +110,6 @@ def read_artifact_meta(path: str | Path) -> tuple[Path, dict]:
     ``feature_spec_id`` (the spec was edited but the id was not: the id the
     loader checks would not describe the features the model was trained on).
     """
-    from neuroloop_nodes.decoders.artifact import ArtifactError
 
     meta_path, _ = artifact_paths(path)
     try:
@@ -121,6 +124,7 @@ def read_artifact_meta(path: str | Path) -> tuple[Path, dict]:
     if not isinstance(meta, dict):
         raise ArtifactError(f"{meta_path}: expected a JSON object, got {type(meta).__name__}")
     if "feature_spec" in meta or "feature_spec_id" in meta:
+        # lazy: data.features loads pandas; importing this module does not
         from neuroloop_nodes.data.features import FeatureSpec
 
         try:
@@ -143,7 +147,6 @@ def load_artifact(path: str | Path, feature_spec=None):
     or this build's spec.
     """
     _ensure_builtin()
-    from neuroloop_nodes.decoders.artifact import ArtifactError
 
     meta_path, model_path = artifact_paths(path)
     _, meta = read_artifact_meta(path)
@@ -162,9 +165,6 @@ def load_artifact(path: str | Path, feature_spec=None):
 
 def parse_decoder_params(text: str) -> dict:
     """``decoder_params``: "k=v,k=v" (values read as YAML scalars) or a YAML/JSON mapping "{k: v}"."""
-    import yaml
-
-    from neuroloop_nodes.configbase import ConfigError
 
     text = text.strip()
     if not text:

@@ -10,6 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
+from neuroloop_nodes.decoders.registry import create
+
 __all__ = ["train_decoder_without", "train_per_participant"]
 
 
@@ -22,9 +25,10 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
     the offline cross-fitting does (decoders/crossfit.py). With ``out``, saves it and returns the
     artifact's path; without, returns the decoder.
     """
+    # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import load_dataset
+    # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.registry import create
 
     ws = dataset_windows(load_dataset(dataset, task), stride=5)
     mask = ~np.isin(ws.participant.astype(str), sorted(held_out))
@@ -45,9 +49,10 @@ def train_per_participant(dataset: str | Path, task: str, granularity: str, fitt
                           calibration_fraction: float = 0.3, seed: int = 0, log: bool = False,
                           member_decoder: str = "mlp") -> Path:
     """Fit and save a per-participant decoder bundle (decoders/per_participant.py); returns its base path."""
+    # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import load_dataset
+    # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
 
     ws = dataset_windows(load_dataset(dataset, task), stride=5)
     if log:

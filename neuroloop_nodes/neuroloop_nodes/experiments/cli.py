@@ -32,6 +32,7 @@ import yaml
 
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.experiments.sweep import SweepSpec, load_sweep
+from neuroloop_nodes.sim.fetch import make_env
 
 __all__ = ["main", "preset_dir", "resolve_sweep", "measure_costs", "project_cost"]
 
@@ -42,6 +43,7 @@ def preset_dir() -> Path:
     if src.is_dir():
         return src
     try:  # installed by colcon
+        # the ament index only inside a built ROS workspace
         from ament_index_python.packages import get_package_share_directory
 
         return Path(get_package_share_directory("neuroloop_nodes")) / "config" / "sweeps"
@@ -75,10 +77,11 @@ def resolve_sweep(preset: str | None, sweep: str | None, sets: list[str] | None 
 # ----------------------------------------------------------------------------- cost
 def measure_costs(cfg, episodes: int = 6, updates: int = 20) -> dict:
     """Time this machine: seconds per exploratory env step and per gradient step for ``cfg``'s networks."""
+    # torch (about a second to import) only where a network runs
     import torch
 
+    # lazy: agent.learner loads torch; importing this module does not
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
-    from neuroloop_nodes.sim.fetch import make_env
 
     torch.set_num_threads(1)
     env = make_env(cfg.env_id, cfg.max_episode_steps)
@@ -129,8 +132,11 @@ def _load_fn(spec: str):
 
 
 def _run(args) -> int:
+    # lazy: experiments.report loads pandas; importing this module does not
     from neuroloop_nodes.experiments.report import build_report, headline
+    # lazy: experiments.runner loads pandas; importing this module does not
     from neuroloop_nodes.experiments.runner import RunnerBusy, run_sweep
+    # lazy: experiments.trial loads pandas; importing this module does not
     from neuroloop_nodes.experiments.trial import run_trial
 
     spec = resolve_sweep(args.preset, args.sweep, args.set)
@@ -174,6 +180,7 @@ def _expand(args) -> int:
 
 
 def _report(args) -> int:
+    # lazy: experiments.report loads pandas; importing this module does not
     from neuroloop_nodes.experiments.report import build_report
 
     md = build_report(args.root, args.out, cost_note=_note(args.cost_note))
@@ -182,6 +189,7 @@ def _report(args) -> int:
 
 
 def _cost(args) -> int:
+    # lazy: experiments.runner loads pandas; importing this module does not
     from neuroloop_nodes.experiments.runner import default_workers
 
     spec = resolve_sweep(args.preset, args.sweep, args.set)
@@ -204,6 +212,7 @@ def _cost(args) -> int:
 
 
 def _status(args) -> int:
+    # lazy: experiments.store loads pandas; importing this module does not
     from neuroloop_nodes.experiments.store import ResultsStore
 
     store = ResultsStore(args.root)

@@ -35,9 +35,11 @@ SUPTITLE_NOTE = "synthetic data"
 
 
 def _plt():
+    # matplotlib only when a figure is drawn (a slow import)
     import matplotlib
 
     matplotlib.use("Agg")
+    # pyplot once the backend is chosen
     import matplotlib.pyplot as plt
 
     return plt

@@ -90,6 +90,7 @@ class LocalCluster:
 
     def wait_for_nodes(self, timeout: float = 60.0) -> int:
         """Block until head + workers are alive in the cluster; returns how many are."""
+        # Ray is optional: only the Ray runner needs it
         import ray
 
         deadline = time.time() + timeout

@@ -34,7 +34,9 @@ from __future__ import annotations
 
 import fcntl
 import json
+import multiprocessing as mp
 import os
+import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -45,9 +47,11 @@ from typing import Callable
 import pandas as pd
 import yaml
 
+import neuroloop_nodes
+from neuroloop_nodes.data.pairs_file import load_pairs
 from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
-from neuroloop_nodes.experiments.trial import demos_key, prepare_demos, run_trial
+from neuroloop_nodes.experiments.trial import demos_key, prepare_closed_loop, prepare_demos, run_trial
 
 __all__ = ["run_sweep", "SweepOutcome", "RunnerBusy", "default_workers"]
 
@@ -149,10 +153,15 @@ def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None,
         say(f"runner start: {len(trials)} trials, {len(outcome.skipped)} finished (skipped), {len(pending)} to run; "
             f"{'ray ' + ray_address if ray_address else f'{default_workers() if workers is None else workers} local workers'}")
         if pending:
-            demo_paths = prepare_demos(spec, store, pending, log=say) if trial_fn is run_trial else {}
+            # closed-loop trials decode their own (experiments/trial.py run_trial)
+            shared = [t for t in pending if not t.config.get("_online_feedback")]
+            demo_paths = prepare_demos(spec, store, shared, log=say) if trial_fn is run_trial else {}
             dataset_dir = str(store.dataset_dir) if "synthetic" in spec.dataset else str(spec.dataset.get("dir", ""))
             kwargs = dict(decode_seed=spec.decode_seed, keep_checkpoint=keep_checkpoints, sweep=spec.name,
                           dataset_dir=dataset_dir)
+            closed_loop = prepare_closed_loop(spec, store, pending, log=say) if trial_fn is run_trial else None
+            if closed_loop is not None:  # trials with online feedback: the participant and its decoder
+                kwargs["closed_loop"] = closed_loop
             if ray_address:
                 _run_ray(pending, store, demo_paths, kwargs, ray_address, retries, trial_fn, outcome, say)
             else:
@@ -223,7 +232,6 @@ def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, o
                 queue.append(t)
         return
     os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the spawned workers
-    import multiprocessing as mp
 
     queue = list(pending)
     while queue:
@@ -272,6 +280,7 @@ def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, o
 
 def _on_ray_node(trial_fn, *args, **kwargs):
     """A trial in a Ray worker; its payload says which node ran it."""
+    # Ray is optional: only the Ray runner needs it
     import ray
 
     p = trial_fn(*args, **kwargs)
@@ -280,14 +289,12 @@ def _on_ray_node(trial_fn, *args, **kwargs):
 
 def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, outcome, say) -> None:
     try:
+        # Ray is optional: only the Ray runner needs it
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise RuntimeError("the Ray runner needs `pip install ray` (see requirements.txt)") from exc
-    import sys
 
-    from neuroloop_nodes.data.pairs_file import load_pairs
 
-    import neuroloop_nodes
 
     started_here = not ray.is_initialized()
     env_vars = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}

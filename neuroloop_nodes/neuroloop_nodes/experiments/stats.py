@@ -168,6 +168,7 @@ def holm(pvals) -> np.ndarray:
 
 def t_ci(values: np.ndarray, axis: int = 0, level: float = 0.95):
     """Mean and half-width of the t confidence interval across ``axis`` (NaN half-width for n < 2)."""
+    # scipy only for this computation
     from scipy import stats
 
     v = np.asarray(values, float)

@@ -32,6 +32,8 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 __all__ = ["ResultsStore", "provenance", "write_parquet", "read_parquet_meta", "atomic_write_text"]
 
@@ -75,8 +77,6 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def write_parquet(df: pd.DataFrame, path: Path, meta: dict[str, Any]) -> Path:
     """Atomic Parquet write with ``meta`` (JSON) in the schema metadata under b'neuroloop'."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
 
     table = pa.Table.from_pandas(df, preserve_index=False)
     md = dict(table.schema.metadata or {})
@@ -89,7 +89,6 @@ def write_parquet(df: pd.DataFrame, path: Path, meta: dict[str, Any]) -> Path:
 
 
 def read_parquet_meta(path: Path) -> dict[str, Any]:
-    import pyarrow.parquet as pq
 
     md = pq.read_schema(path).metadata or {}
     return json.loads(md.get(b"neuroloop", b"{}"))

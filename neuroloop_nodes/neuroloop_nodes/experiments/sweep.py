@@ -26,10 +26,15 @@ A sweep file::
       task: [passive]
       replicates: 1                   # replicate r runs seed + r * seed_offset
       seed_offset: 1000
+    closed_loop:                      # who watches the trials with online_feedback (loop.inprocess.ClosedLoopConfig)
+      participant: "005"              #   and decoder: an artifact (default: a per-participant calibrated-LDA
+      participant_model: causal       #   bundle fitted once per sweep on its dataset)
 
 Factors: condition, labels, granularity, task, noise_tau, finetune_threshold,
 beta (sets beta_reward, beta_priority and beta_q alike; each condition uses
-only its own). A factor a condition ignores is dropped before expansion, so
+only its own), online_feedback (none: the trainer alone; decoded, shuffled,
+constant, oracle: the closed loop of loop/inprocess.py, the simulated
+participant's decoded windows as online feedback under that label control). A factor a condition ignores is dropped before expansion, so
 Baseline (no neural signal) is not multiplied by granularity, noise or beta,
 pure online (``none``) by nothing but the seed, and oracle labels not by
 noise. The union of the studies is deduplicated on the resolved
@@ -40,6 +45,7 @@ study never renames (or reruns) a finished trial::
 
     q_augmentation-ternary-passive-tau0.2-ft0-beta1-s0
     q_augmentation+shuffled-ternary-passive-tau0-ft0-beta1-s1
+    q_augmentation+constant+online-decoded-continuous-passive-tau0-ft0-beta1-s3
     baseline-active-ft0.5-s2        none-s0        baseline-passive-ft0-rep1-s1000
 """
 
@@ -57,17 +63,23 @@ import yaml
 
 from neuroloop_nodes.agent.config import AUGMENTATION_CONDITIONS, LABEL_SOURCES, LearnerConfig
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig
 from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
 __all__ = ["FACTORS", "Trial", "SweepSpec", "applicable_factors", "load_sweep", "fmt_num"]
 
-FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_threshold", "beta")
+FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_threshold", "beta", "online_feedback")
 DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels="decoded", granularity="ternary",
-                                       task="passive", noise_tau=0.0, finetune_threshold=0.0, beta=1.0)
+                                       task="passive", noise_tau=0.0, finetune_threshold=0.0, beta=1.0,
+                                       online_feedback="none")
+# the closed loop (loop/inprocess.py) with this label control on the simulated participant's decoded
+# windows; "none": the trainer alone, no participant watching
+ONLINE_FEEDBACK = ("none", *(a for a in ARMS if a != "off"))
 CHOICES = {"condition": AUGMENTATION_CONDITIONS, "labels": LABEL_SOURCES,
-           "granularity": GRANULARITIES, "task": INTERACTION_TASKS}
+           "granularity": GRANULARITIES, "task": INTERACTION_TASKS, "online_feedback": ONLINE_FEEDBACK}
 NUMERIC = {"noise_tau": (0.0, 1.0), "finetune_threshold": (0.0, 1.0), "beta": (1e-9, 100.0)}
-TOP_KEYS = {"name", "description", "seeds", "base", "dataset", "decode_seed", "defaults", "studies", "noise_floor"}
+TOP_KEYS = {"name", "description", "seeds", "base", "dataset", "decode_seed", "defaults", "studies", "noise_floor",
+            "closed_loop"}
 DATASET_KINDS = ("synthetic", "dir", "expert")
 
 
@@ -77,7 +89,7 @@ def applicable_factors(condition: str, labels: str = "decoded") -> tuple[str, ..
         return ("condition",)
     if condition == "baseline":  # demonstrations without neural signal
         return ("condition", "task", "finetune_threshold")
-    out = ["condition", "labels", "granularity", "task", "finetune_threshold", "beta"]
+    out = ["condition", "labels", "granularity", "task", "finetune_threshold", "beta", "online_feedback"]
     if labels != "oracle":  # oracle = ground truth; decoder noise does not reach it
         out.insert(4, "noise_tau")
     return tuple(out)
@@ -156,6 +168,7 @@ class SweepSpec:
     defaults: dict = field(default_factory=lambda: dict(DEFAULT_FACTORS))
     studies: dict = field(default_factory=dict)
     noise_floor: dict | None = None
+    closed_loop: dict | None = None  # loop.inprocess.ClosedLoopConfig keys, plus `decoder` (an artifact)
     source: str = ""  # the file it came from
 
     # -- loading ---------------------------------------------------------------------------
@@ -185,8 +198,10 @@ class SweepSpec:
             raise ConfigError(f"{source}: 'studies' must name at least one study")
         spec = cls(name=str(d["name"]), description=str(d.get("description", "")), seeds=seeds,
                    base=dict(d.get("base") or {}), dataset=dataset, decode_seed=int(d.get("decode_seed", 0)),
-                   defaults=defaults, studies=dict(studies), noise_floor=d.get("noise_floor"), source=source)
+                   defaults=defaults, studies=dict(studies), noise_floor=d.get("noise_floor"),
+                   closed_loop=d.get("closed_loop"), source=source)
         spec.base_config()  # validate the base early, with the file name
+        spec.closed_loop_config()
         spec.trials()  # validate every study
         return spec
 
@@ -195,6 +210,16 @@ class SweepSpec:
             return LearnerConfig.from_dict(self.base)
         except ConfigError as exc:
             raise ConfigError(f"{self.source or self.name}: base: {exc}") from exc
+
+    def closed_loop_config(self) -> ClosedLoopConfig:
+        """The participant of the trials with online feedback (the ``closed_loop`` section, less ``decoder``)."""
+        if self.closed_loop is not None and not isinstance(self.closed_loop, dict):
+            raise ConfigError(f"{self.source or self.name}: closed_loop must be a mapping, got {self.closed_loop!r}")
+        section = {k: v for k, v in (self.closed_loop or {}).items() if k != "decoder"}
+        try:
+            return ClosedLoopConfig.from_dict(section, where="closed_loop")
+        except ConfigError as exc:
+            raise ConfigError(f"{self.source or self.name}: {exc}") from exc
 
     # -- expansion -------------------------------------------------------------------------
     def _study_seeds(self, study: str, grid: dict) -> tuple[int, ...]:
@@ -290,6 +315,8 @@ class SweepSpec:
              "studies": self.studies}
         if self.noise_floor:
             d["noise_floor"] = self.noise_floor
+        if self.closed_loop:
+            d["closed_loop"] = self.closed_loop
         return d
 
     @property
@@ -302,6 +329,8 @@ class SweepSpec:
 
 def trial_name(f: dict, seed: int, replicate: int = 0, overrides: dict | None = None) -> str:
     head = f["condition"] + (f"+{f['labels']}" if f.get("labels") not in (None, "decoded") else "")
+    if f.get("online_feedback") not in (None, "none"):
+        head += f"+online-{f['online_feedback']}"
     parts = [head]
     for k in ("granularity", "task"):
         if f.get(k) is not None:
@@ -333,11 +362,16 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> dict:
          "demos.noise_tau": val["noise_tau"], "demos.finetune_threshold": val["finetune_threshold"],
          "demos.source": "none" if val["condition"] == "none" else "dataset", "demos.dataset_dir": ""}
     for k in overrides:
-        if k in o or k.split(".")[0] in ("seed",):
+        if k in o or k.split(".")[0] in ("seed",) or k == "augmentation.online_labels":
             raise ConfigError(f"`set` may not change {k!r}: it is a sweep factor; use the factor instead")
+    online = val["online_feedback"] if f["condition"] not in ("baseline", "none") else "none"
+    if online != "none":
+        o["augmentation.online_labels"] = online
     o.update(overrides)
-    cfg = LearnerConfig.from_dict(base).with_overrides(o)
-    return cfg.to_dict()
+    cfg = LearnerConfig.from_dict(base).with_overrides(o).to_dict()
+    if online != "none":  # the trial runs the closed loop (experiments/trial.py); absent, its hash is as before
+        cfg["_online_feedback"] = online
+    return cfg
 
 
 def load_sweep(path: str | Path) -> SweepSpec:

@@ -20,20 +20,32 @@ exception (the runner decides about retries) and returns a small payload
 
 from __future__ import annotations
 
+import json
 import os
+import resource
 import socket
+import threading
 import time
 import traceback
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
+from neuroloop_nodes.agent.cpu import cpu_name
+from neuroloop_nodes.agent.demos import expert_demonstrations
+from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.data.features import NormaliserSpec
+from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 from neuroloop_nodes.data.pairs_file import load_pairs, save_pairs
+from neuroloop_nodes.decoders.noise import apply_noise as _apply
 from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
+from neuroloop_nodes.decoders.training import train_per_participant
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
+from neuroloop_nodes.loop.inprocess import ClosedLoopConfig, closed_loop_feedback
 
-__all__ = ["demos_key", "prepare_dataset", "prepare_demos", "load_trial_demos", "run_trial"]
+__all__ = ["demos_key", "prepare_dataset", "prepare_demos", "prepare_closed_loop", "load_trial_demos", "run_trial"]
 
 
 def demos_key(trial: Trial) -> tuple[str, str] | None:
@@ -59,7 +71,7 @@ def prepare_dataset(spec: SweepSpec, store: ResultsStore, log=print) -> Path | N
         return Path(arg)
     if kind == "expert":
         return None
-    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    # lazy: data.synthetic loads scipy; importing this module does not
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
     out = store.dataset_dir
@@ -89,14 +101,12 @@ def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log
         t = time.perf_counter()
         task, gran = key
         if kind == "expert":
-            from neuroloop_nodes.agent.demos import expert_demonstrations
-
             base = spec.base_config()
             pairs = expert_demonstrations(int((arg or {}).get("n_episodes", 40)), gran, spec.decode_seed,
                                           base.env_id, base.max_episode_steps,
                                           label_noise=float((arg or {}).get("label_noise", 0.25)))
         else:
-            from neuroloop_nodes.data.features import NormaliserSpec
+            # lazy: decoders.crossfit loads sklearn and scipy; importing this module does not
             from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 
             pairs = decode_demonstrations(data_dir, task, gran, noise_tau=0.0, seed=spec.decode_seed,
@@ -108,16 +118,49 @@ def prepare_demos(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log
     return out
 
 
+def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial], log=print) -> dict | None:
+    """The ``closed_loop`` settings of the trials with online feedback, with the decoder artifact
+    their participant's windows are decoded by: the section's ``decoder``, else a per-participant
+    bundle fitted once per sweep (decoders/per_participant.py: calibrated, shrinkage LDA members, as
+    ``./nl up`` fits it) in ``decoders/``. None when no trial has online feedback."""
+    keys = sorted({(t.config["demos"]["task"], t.config["demos"]["granularity"]) for t in trials
+                   if t.config.get("_online_feedback")})
+    if not keys:
+        return None
+    if len(keys) > 1:
+        raise ConfigError(f"{spec.source or spec.name}: the trials with online feedback use {keys} (task, "
+                          "granularity); one closed_loop decoder serves one: split them into two sweeps")
+    section = dict(spec.closed_loop or {})
+    loop = spec.closed_loop_config().to_dict()
+    dataset = prepare_dataset(spec, store, log)
+    if dataset is None:
+        raise ConfigError(f"{spec.source or spec.name}: online feedback needs a dataset (dataset: synthetic or "
+                          "dir), the simulated participant's physiology and windows come from it")
+    decoder = section.get("decoder")
+    if decoder:
+        if not any(Path(str(decoder) + ext).is_file() for ext in (".skops", ".joblib")):
+            raise ConfigError(f"{spec.source or spec.name}: closed_loop.decoder {decoder!r}: no artifact "
+                              f"({decoder}.skops) there")
+    else:
+        task, gran = keys[0]
+        decoder = str(store.root / "decoders" / f"{task}_{gran}_calibrated30pct_lda_per_participant")
+        if not Path(decoder + ".skops").is_file():
+            t = time.perf_counter()
+            (store.root / "decoders").mkdir(parents=True, exist_ok=True)
+            train_per_participant(dataset, task, gran, "calibrated", decoder, 0.3, member_decoder="lda")
+            log(f"closed-loop decoder {task}/{gran} (per participant, calibrated LDA): "
+                f"{time.perf_counter() - t:.1f} s -> {decoder}")
+    return {**loop, "decoder": str(decoder), "dataset": str(dataset)}
+
+
 def apply_noise(pairs: list, tau: float, rng) -> list:
     """The trial's decoder noise on (copies of) decoded pairs, as decode_demonstrations applies it."""
-    from neuroloop_nodes.decoders.noise import apply_noise as _apply
 
     return _apply(pairs, tau, rng)
 
 
 def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | None:
     """demos: a demonstrations file (data.pairs_file), or the decoded pairs themselves (a Ray object). Noise applied per trial."""
-    import numpy as np
 
     if demos is None:
         return None
@@ -132,7 +175,9 @@ def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | N
 
 def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
     """The in-process Trainer, also writing the trial's rows as Parquet (with provenance) at every evaluation."""
+    # lazy: loop.trainer loads torch; importing this module does not
     from neuroloop_nodes.loop.trainer import Trainer
+    # lazy: loop.session loads torch; importing this module does not
     from neuroloop_nodes.loop.session import Callback
 
     class ParquetResults(Callback):
@@ -154,7 +199,6 @@ def _watch_parent(trainer, period_s: float = 2.0) -> None:
     A runner killed with SIGKILL leaves its pool workers orphaned; without this
     they would keep training while a rerun starts the same trials again.
     """
-    import threading
 
     ppid = os.getppid()
     if ppid <= 1:
@@ -170,13 +214,35 @@ def _watch_parent(trainer, period_s: float = 2.0) -> None:
     threading.Thread(target=watch, daemon=True, name="watch-parent").start()
 
 
+def _closed_loop(tr, trial: Trial, cfg, closed_loop: dict | None, store: ResultsStore) -> None:
+    """Make the trainer's online episodes wait for the simulated participant's decoded feedback."""
+    if not closed_loop:
+        raise ConfigError(f"trial {trial.name} has online feedback but the runner gave it no closed_loop "
+                          "settings (experiments/trial.py prepare_closed_loop)")
+    loop = ClosedLoopConfig.from_dict({k: v for k, v in closed_loop.items() if k not in ("decoder", "dataset")})
+    tr.online = closed_loop_feedback(cfg, closed_loop["dataset"], closed_loop["decoder"], loop)
+
+
+def _process_times(out: Path, wall_s: float) -> None:
+    """machine.txt and time.txt as docs/results/*/run.sh write them (a trial is its worker's only work)."""
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    atomic_write_text(out / "machine.txt", cpu_name() + "\n")
+    atomic_write_text(out / "time.txt", f"wall_s {wall_s:.2f} user_s {ru.ru_utime:.2f} sys_s {ru.ru_stime:.2f}\n")
+
+
 def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: int = 0, attempt: int = 1,
-              keep_checkpoint: bool = False, sweep: str = "", dataset_dir: str = "") -> dict:
-    """Run (or resume) one trial in this process; never raises. Returns the payload for the runner."""
+              keep_checkpoint: bool = False, sweep: str = "", dataset_dir: str = "",
+              closed_loop: dict | None = None) -> dict:
+    """Run (or resume) one trial in this process; never raises. Returns the payload for the runner.
+
+    A trial with online feedback (``closed_loop``: prepare_closed_loop's settings) runs the closed loop
+    of loop/inprocess.py, decodes its own demonstrations (``demos`` is not used) and starts over
+    rather than resuming (the participant's state is not saved)."""
     store = ResultsStore(root)
     t0 = time.perf_counter()
     base = {"trial": trial.name, "attempt": attempt, "host": socket.gethostname(), "pid": os.getpid()}
     try:
+        # torch (about a second to import) only where a network runs
         import torch
 
         torch.set_num_threads(1)
@@ -185,11 +251,21 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         out = store.trial_dir(trial.name)
         out.mkdir(parents=True, exist_ok=True)
         store.write_status(trial.name, status="running", **base, started=time.strftime("%Y-%m-%dT%H:%M:%S"))
-        pairs = load_trial_demos(trial, demos, decode_seed) if demos is not None else None
+        online = bool(trial.config.get("_online_feedback"))
+        # a closed-loop trial decodes its own demonstrations, seeded by the trial (as the committed
+        # study's runs did): their decoded labels join the online controls' pool (the running mean that
+        # centres the online bonus, the draws of shuffled), so one decoding for every seed would not do
+        pairs = load_trial_demos(trial, demos, decode_seed) if demos is not None and not online else None
         meta = {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(), "provenance": provenance()}
-        tr = _trainer(cfg, out, pairs if pairs is not None else ([] if not cfg.augmentation.injects else None),
-                      trial, store, meta)
+        pairs = pairs if pairs is not None else ([] if not cfg.augmentation.injects else None)  # None: it decodes
+        tr = _trainer(cfg, out, pairs, trial, store, meta)
         resumed_from = None
+        if online and tr.checkpoint_path.is_file():
+            store.log(f"{trial.name}: a closed-loop trial does not resume (its participant is not saved); starting over")
+            tr.checkpoint_path.unlink()
+            tr = _trainer(cfg, out, pairs, trial, store, meta)
+        if online:
+            _closed_loop(tr, trial, cfg, closed_loop, store)
         if tr.checkpoint_path.is_file():
             try:
                 tr.resume()
@@ -207,6 +283,11 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
             tr.checkpoint_path.unlink()
         final = rows[-1]["success_rate"] if rows else None
         wall = time.perf_counter() - t0
+        if tr.online is not None:
+            summary = {"status": status, "online_feedback": trial.config["_online_feedback"],
+                       "env_steps": tr.learner.env_steps, **tr.online.summary()}
+            atomic_write_text(out / "closed_loop.json", json.dumps(summary, indent=1, sort_keys=True))
+        _process_times(out, wall)
         store.write_status(trial.name, status="done", **base, config_hash=trial.config_hash,
                            env_steps=tr.learner.env_steps, final_success=final,
                            wall_s=round(wall, 2), train_wall_s=round(tr.wall_s, 2), resumed_from=resumed_from,

@@ -10,8 +10,11 @@ import base64
 import io
 
 import numpy as np
+import yaml
 
-__all__ = ["wilson_interval", "learning_curve", "load_references", "standing", "draw"]
+from neuroloop_nodes.loopback import config_file
+
+__all__ = ["wilson_interval", "learning_curve", "load_references", "standing", "draw", "agg_pyplot", "png_base64"]
 
 ENV_ID = "FetchPickAndPlace-v4"
 STYLES = {"feedback_off": ("tab:grey", "--"), "tuned_baseline": ("tab:purple", ":")}
@@ -21,9 +24,6 @@ def load_references(env_id: str | None) -> dict:
     """The reference curves by name, or {} where they do not apply (another task) or are not installed."""
     if env_id not in (None, ENV_ID):
         return {}
-    import yaml
-
-    from neuroloop_nodes.loopback import config_file
 
     try:
         doc = yaml.safe_load(config_file("reference_curves.yaml").read_text())
@@ -76,7 +76,8 @@ def wilson_interval(successes, n, z: float = 1.959964) -> tuple[np.ndarray, np.n
     return np.clip(lo, 0, 1), np.clip(hi, 0, 1)
 
 
-def _png(fig) -> str:
+def png_base64(fig) -> str:
+    # matplotlib only when a figure is drawn (a slow import)
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
@@ -85,10 +86,12 @@ def _png(fig) -> str:
     return base64.b64encode(buf.getvalue()).decode()
 
 
-def _plt():
+def agg_pyplot():
+    # matplotlib only when a figure is drawn (a slow import)
     import matplotlib
 
     matplotlib.use("Agg")
+    # pyplot once the backend is chosen
     import matplotlib.pyplot as plt
 
     return plt
@@ -101,7 +104,7 @@ def learning_curve(data, references: bool = True) -> tuple[str | None, list[str]
     if not len(df):
         return None, ["no evaluation yet"]
     refs = load_references(data.config.get("env_id")) if references else {}
-    plt = _plt()
+    plt = agg_pyplot()
     n = df["eval_episodes"].to_numpy(float) if "eval_episodes" in df else np.full(len(df), 25.0)
     p = df["success_rate"].to_numpy(float)
     lo, hi = wilson_interval(np.round(p * n), n)
@@ -122,4 +125,4 @@ def learning_curve(data, references: bool = True) -> tuple[str | None, list[str]
     last = len(df) - 1
     lines = [f"{len(df)} evaluations of {int(n[last])} deterministic episodes each; last at {int(x[last])} env steps: "
              f"success {p[last]:.2f} (95 % interval {lo[last]:.2f}-{hi[last]:.2f})"] + standing(x, p, refs)
-    return _png(fig), lines
+    return png_base64(fig), lines

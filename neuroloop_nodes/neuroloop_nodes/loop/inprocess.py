@@ -26,18 +26,44 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.loop.matcher import FeedbackMatcher
-from neuroloop_nodes.types import DecodeResult
-from neuroloop_nodes.types import Granularity
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
+from neuroloop_nodes.decoders.protocol import RoutingDecoder
+from neuroloop_nodes.decoders.registry import load_artifact
+from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
+from neuroloop_nodes.loop.train_cli import build_config
+from neuroloop_nodes.types import DecodeResult, Granularity
 
-__all__ = ["InProcessFeedback", "main", "ARMS"]
+__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "main", "ARMS"]
 
 ARMS = ("off", "decoded", "shuffled", "constant", "oracle")
 TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
+
+
+@dataclass
+class ClosedLoopConfig(ConfigSection):
+    """Who watches the robot and how their windows credit its steps (the command line's options; a
+    sweep's ``closed_loop`` section)."""
+
+    participant: str = "001"
+    participant_model: str = "causal"  # causal (generator v3) or recorded (windows drawn by label)
+    stride_steps: int = 10  # one window per this many steps of an online episode
+    delay_s: float = 5.0  # haemodynamic delay: a window reacts to the step this long before its end
+    credit: str = "response"  # loop/matcher.py ONLINE_CREDIT
+    spread_steps: int = 10
+
+    def validate(self) -> None:
+        check_choice("closed_loop.participant_model", self.participant_model, ("causal", "recorded"))
+        check_choice("closed_loop.credit", self.credit, ONLINE_CREDIT)
+        check_range("closed_loop.stride_steps", self.stride_steps, 1, 1000)
+        check_range("closed_loop.spread_steps", self.spread_steps, 0, 1000)
+        check_range("closed_loop.delay_s", self.delay_s, 0.0, 60.0)
+        if not str(self.participant).strip().isdigit():
+            raise ConfigError(f"closed_loop.participant: a participant number such as '005', got {self.participant!r}")
 
 
 class InProcessFeedback:
@@ -51,7 +77,7 @@ class InProcessFeedback:
 
     def _decode(self, ws):
         x = np.stack([w.features for w in ws])
-        if hasattr(self.decoder, "decode_windows"):
+        if isinstance(self.decoder, RoutingDecoder):
             return self.decoder.decode_windows(x, [w.participant for w in ws],
                                                [f"{w.participant}_{w.condition}" for w in ws],
                                                [w.recording_time - w.spec.window_seconds for w in ws])
@@ -72,6 +98,7 @@ class InProcessFeedback:
         return self.matcher.ready_online(self.clock - 0.5)
 
     def summary(self) -> dict:
+        # scikit-learn only when a model is fitted or evaluated
         from sklearn.metrics import balanced_accuracy_score
 
         pairs = self.matcher.decoded_with_truth()
@@ -91,7 +118,9 @@ class InProcessFeedback:
 
 def build_participant(dataset: str, demos, model: str, participant: str, stride_steps: int, seed: int,
                       granularity: str, delay_s: float, spec, recorded_windows=None):
+    # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    # lazy: sources.participant loads pandas; importing this module does not
     from neuroloop_nodes.sources.participant import CausalParticipant, SimulatedParticipant, clock_after_recording
 
     if model == "causal":
@@ -104,14 +133,29 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
     return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)
 
 
-def main(argv: list[str] | None = None) -> int:
-    from neuroloop_nodes.loop.train_cli import build_config
-    from neuroloop_nodes.loop.trainer import Trainer
-    from neuroloop_nodes.configbase import ConfigError
+def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig) -> InProcessFeedback:
+    """The trainer's ``online`` source for a run of ``cfg`` (LearnerConfig): ``loop.participant`` of
+    ``dataset`` watching the robot, their windows decoded by the artifact ``decoder``."""
+    # lazy: these load pandas and scikit-learn; importing this module does not
     from neuroloop_nodes.data.demonstrations import load_demonstrations as load_recorded
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
-    from neuroloop_nodes.decoders.registry import load_artifact
+
+    if cfg.schedule.overlap:
+        raise ConfigError("parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
+                          "(set schedule.overlap=false)")
+    ws = dataset_windows(load_dataset(dataset, cfg.demos.task), stride=5)
+    mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
+    demos = load_recorded(dataset, cfg.demos.task)
+    participant = build_participant(dataset, demos, loop.participant_model, loop.participant, loop.stride_steps,
+                                    cfg.seed, cfg.demos.granularity, loop.delay_s, ws.spec, mine)
+    return InProcessFeedback(participant, load_artifact(decoder), cfg.demos.granularity, loop.credit,
+                             loop.spread_steps)
+
+
+def main(argv: list[str] | None = None) -> int:
+    # lazy: loop.trainer loads torch; importing this module does not
+    from neuroloop_nodes.loop.trainer import Trainer
 
     ap = argparse.ArgumentParser(prog="neuroloop-closed-loop", description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", required=True, help="the dataset the demonstrations and the participant come from")
@@ -138,15 +182,15 @@ def main(argv: list[str] | None = None) -> int:
         print("error: parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
               "(set schedule.overlap=false)", file=sys.stderr)
         return 2
-    g = cfg.demos.granularity
+    try:
+        loop = ClosedLoopConfig(a.participant, a.participant_model, a.stride_steps, a.delay_s, a.credit,
+                                a.spread_steps)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     trainer = Trainer(cfg, a.out, progress=not a.no_progress, tensorboard=False)
     if a.online_feedback != "off":
-        ws = dataset_windows(load_dataset(a.dataset, cfg.demos.task), stride=5)
-        mine = ws.subset(ws.participant == a.participant.zfill(3))
-        demos = load_recorded(a.dataset, cfg.demos.task)
-        participant = build_participant(a.dataset, demos, a.participant_model, a.participant, a.stride_steps,
-                                        cfg.seed, g, a.delay_s, ws.spec, mine)
-        trainer.online = InProcessFeedback(participant, load_artifact(a.decoder), g, a.credit, a.spread_steps)
+        trainer.online = closed_loop_feedback(cfg, a.dataset, a.decoder, loop)
     status = trainer.run()
     summary = {"status": status, "online_feedback": a.online_feedback, "env_steps": trainer.learner.env_steps,
                **(trainer.online.summary() if trainer.online is not None else {})}

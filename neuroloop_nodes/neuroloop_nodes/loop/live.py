@@ -29,10 +29,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 from neuroloop_nodes.agent.evaluation import EvaluationCancelled
+from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.matcher import FeedbackMatcher
 from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.loop.summary import FeedbackLog
 from neuroloop_nodes.loop.session import Callback, Session
+from neuroloop_nodes.loop.tensorboard import TensorBoardLog
+from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Granularity
 
 __all__ = ["LiveLoop"]
@@ -46,9 +49,6 @@ class LiveLoop(Callback):
                  request_evaluation: Callable[[], bool] | None = None,
                  log: Callable[[str, str], None] = lambda level, text: None,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        from neuroloop_nodes.agent.learner import EnvSpec, Learner
-        from neuroloop_nodes.sim.fetch import make_env
-
         c = self.config = config
         self.cfg = c.learner_config()
         self.publish_weights, self.request_evaluation, self.log, self.clock = \
@@ -59,8 +59,6 @@ class LiveLoop(Callback):
                                checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
         self.tensorboard = None
         if getattr(c, "tensorboard", True):
-            from neuroloop_nodes.loop.tensorboard import TensorBoardLog
-
             self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
             self.session.callbacks.append(self.tensorboard)
         self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)

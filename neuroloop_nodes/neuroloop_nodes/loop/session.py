@@ -56,6 +56,8 @@ import yaml
 
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.learner import Learner
+from neuroloop_nodes.fileio import atomic_write_text
+from neuroloop_nodes.loop.summary import write_summary
 
 __all__ = ["Session", "Callback", "RESULT_COLUMNS", "next_multiple"]
 
@@ -198,7 +200,6 @@ class Session:
         self.injected = True
         injection = getattr(self.learner, "injection", None)  # a learner core's; test doubles may have none
         if injection:  # the labels' balanced accuracy and the mean bonus this run injected
-            from neuroloop_nodes.fileio import atomic_write_text
 
             clean = {k: (None if isinstance(v, float) and v != v else v) for k, v in injection.items()}
             atomic_write_text(self.out / "injection.json", json.dumps(clean, indent=1, sort_keys=True) + "\n")
@@ -240,9 +241,8 @@ class Session:
 
     # -- outputs ------------------------------------------------------------------------------------
     def write_results(self) -> Path:
+        # pandas only where a table is read or written
         import pandas as pd
-
-        from neuroloop_nodes.fileio import atomic_write_text
 
         extra = [k for r in self.rows for k in r if k not in RESULT_COLUMNS]
         cols = RESULT_COLUMNS + list(dict.fromkeys(extra))
@@ -251,7 +251,6 @@ class Session:
 
     def write_summary(self, info: dict | None = None, decoded: list | None = None) -> Path:
         """summary.md + learning_curve.png (loop/summary.py)."""
-        from neuroloop_nodes.loop.summary import write_summary
 
         return write_summary(self.out, self.rows, {**(info or {}), "config": self.cfg.to_dict()},
                              decoded=decoded, granularity=self.cfg.demos.granularity)

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
+import numpy as np
+
+from neuroloop_nodes.loop.curves import load_references, standing
 from neuroloop_nodes.types import Granularity
 
 # The committed Baseline curves a run is compared with: Baseline (demonstrations, no neural signal),
@@ -46,7 +50,6 @@ def committed_baseline(schedule_every: int, injected_steps: int) -> dict | None:
 def baseline_comparison(rows: list[dict], schedule_every: int = 20) -> str:
     """One line: this run's last evaluation against the committed Baseline of its schedule and data at the
     same env steps."""
-    import numpy as np
 
     if not rows:
         return "- no evaluation yet, nothing to compare with the committed Baseline"
@@ -72,9 +75,6 @@ def comparison_lines(rows: list[dict], cfg: dict) -> list[str]:
     """Where the run stands: against the committed reference curves at ./nl up's schedule (10 gradient
     steps every 4 episodes on the default data: loop/curves.py), else the committed Baseline of
     its schedule and data."""
-    import numpy as np
-
-    from neuroloop_nodes.loop.curves import load_references, standing
 
     every = int(cfg.get("schedule", {}).get("every", 20))
     injected = int(max((r.get("injected_steps", 0) for r in rows), default=0))
@@ -89,15 +89,17 @@ def comparison_lines(rows: list[dict], cfg: dict) -> list[str]:
 def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: list | None = None,
                   granularity: str = "ternary") -> Path:
     """decoded: (window source, true label, (class, confidence, error)) per window with feedback."""
+    # matplotlib only when a figure is drawn (a slow import)
     import matplotlib
 
     matplotlib.use("Agg")
+    # pyplot once the backend is chosen
     import matplotlib.pyplot as plt
+    # pandas only where a table is read or written
     import pandas as pd
 
     run_dir = Path(run_dir)
     df = pd.DataFrame(rows)
-    import numpy as np
 
     decoded = decoded or []
     panels = 2 if decoded else 1
@@ -188,8 +190,6 @@ class FeedbackLog:
     APPLIED = ["source", "episode_id", "step", "window_index", "predicted_class", "confidence", "error_estimate"]
 
     def __init__(self, run_dir: str | Path) -> None:
-        import csv
-
         run_dir = Path(run_dir)
         self._files = [(run_dir / "feedback_applied.csv").open("a", newline=""),
                        (run_dir / "feedback_received.csv").open("a", newline="")]

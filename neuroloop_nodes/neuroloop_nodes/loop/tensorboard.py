@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from torch.utils.tensorboard import SummaryWriter
+
 from neuroloop_nodes.loop.session import Callback, Session
 
 __all__ = ["TensorBoardLog"]
@@ -27,8 +29,6 @@ __all__ = ["TensorBoardLog"]
 
 class TensorBoardLog(Callback):
     def __init__(self, log_dir: str | Path, every_steps: int = 2000) -> None:
-        from torch.utils.tensorboard import SummaryWriter
-
         self.writer = SummaryWriter(log_dir=str(log_dir), flush_secs=30)
         self.every_steps = int(every_steps)
         self._next = 0

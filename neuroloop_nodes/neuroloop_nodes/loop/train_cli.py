@@ -22,6 +22,8 @@ from pathlib import Path
 import yaml
 
 from neuroloop_nodes.agent.config import SCHEDULE_PRESETS, ConfigError, LearnerConfig, ScheduleConfig
+from neuroloop_nodes.fileio import WriteError
+from neuroloop_nodes.sim.fetch import make_env
 
 __all__ = ["main", "build_config"]
 
@@ -54,6 +56,7 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 
 def _train(args) -> int:
+    # lazy: loop.trainer loads torch; importing this module does not
     from neuroloop_nodes.loop.trainer import Trainer
 
     out = Path(args.out)
@@ -78,8 +81,8 @@ def _train(args) -> int:
 
 
 def _evaluate(args) -> int:
+    # lazy: agent.learner loads torch; importing this module does not
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
-    from neuroloop_nodes.sim.fetch import make_env
 
     d = Learner.read_checkpoint(args.checkpoint)
     cfg = LearnerConfig.from_dict(d["config"])
@@ -118,7 +121,6 @@ def main(argv: list[str] | None = None) -> int:
     _add_config_args(p)
     p.set_defaults(func=_config)
     args = parser.parse_args(argv)
-    from neuroloop_nodes.fileio import WriteError
 
     try:
         return args.func(args)

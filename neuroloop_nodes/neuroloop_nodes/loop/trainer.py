@@ -29,14 +29,17 @@ import signal
 import sys
 import threading
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.demos import load_demonstrations
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.session import RESULT_COLUMNS, Callback, Session
+from neuroloop_nodes.loop.tensorboard import TensorBoardLog
 from neuroloop_nodes.sim.fetch import make_env
 
 __all__ = ["Trainer", "RESULT_COLUMNS"]
@@ -63,7 +66,6 @@ class Trainer:
         self.out = self.session.out
         self.tensorboard = None
         if tensorboard:  # event files in the run directory: tensorboard --logdir runs
-            from neuroloop_nodes.loop.tensorboard import TensorBoardLog
 
             self.tensorboard = TensorBoardLog(self.out)
             self.session.callbacks.append(self.tensorboard)
@@ -140,7 +142,6 @@ class Trainer:
     def _collect_parallel(self, n: int, policies: list) -> list:
         """n episodes from the collector envs in parallel threads: episode i comes from env i % K with
         policy i % K; returned in index order."""
-        from concurrent.futures import ThreadPoolExecutor
 
         K, L = len(self.envs), self.learner
         if self._collect_pool is None:
@@ -175,8 +176,6 @@ class Trainer:
         episodes join the buffer after both finish (a deterministic sync)."""
         c, L = self.cfg, self.learner
         if self._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
-
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="learner")
         due = L.due_cycles()
         if len(self.envs) > 1:
@@ -209,7 +208,6 @@ class Trainer:
     # -- the loop ---------------------------------------------------------------------------------------
     def run(self) -> str:
         """Train until cfg.total_steps env steps; returns "done" or "interrupted"."""
-        from tqdm import tqdm
 
         c, L, S = self.cfg, self.learner, self.session
         S.start()

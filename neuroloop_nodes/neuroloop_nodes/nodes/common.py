@@ -26,6 +26,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -151,6 +152,7 @@ def limit_threads() -> None:
     """One BLAS/OpenMP thread per node: several nodes share two cores, and
     spinning worker threads of tiny matmuls steal them from each other."""
     try:
+        # threadpoolctl only to cap the BLAS threads here
         from threadpoolctl import threadpool_limits
 
         threadpool_limits(1)
@@ -177,7 +179,6 @@ def _request_stop(signum, frame) -> None:
 def _wait_for_acks(node: Node, timeout_s: float = 1.0) -> None:
     """Before a node goes, let its reliable publishers deliver what they sent: a destroyed
     writer drops samples a slower reader (e.g. the recorder) has not acknowledged yet."""
-    from rclpy.duration import Duration
 
     deadline = time.monotonic() + timeout_s
     for pub in list(node.publishers):

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from neuroloop_nodes.types import ACTION_DIM, GOAL_DIM, OBS_DIM, Episode, Granularity
+from neuroloop_nodes.types import ACTION_DIM, DecodeResult, Episode, GOAL_DIM, Granularity, OBS_DIM
 
 SOURCES = {"online": 0, "demonstration": 1, "evaluation": 2}
 SOURCE_NAMES = {v: k for k, v in SOURCES.items()}
@@ -145,7 +145,6 @@ GRANULARITY_CODE = {"binary": 0, "ternary": 1, "continuous": 2}
 def msg_to_decoded(msg, granularity: Granularity):
     """NeuralFeedback -> types.DecodeResult for a learner expecting ``granularity``;
     raises MessageError naming the bad field."""
-    from neuroloop_nodes.types import DecodeResult
 
     g, k = GRANULARITY_CODE[granularity.value], granularity.n_classes
     if msg.granularity != g:
@@ -183,6 +182,7 @@ def actor_state_to_msg(state, msg_cls, stamp=None):
 
 def msg_to_actor_state(msg):
     """PolicyWeights -> agent.learner.ActorState; raises MessageError naming the bad field."""
+    # lazy: agent.learner loads torch; importing this module does not
     from neuroloop_nodes.agent.learner import ActorState
 
     try:

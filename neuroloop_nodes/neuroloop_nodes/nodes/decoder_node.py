@@ -27,7 +27,9 @@ from rclpy.node import Node
 
 from neuroloop_msgs.msg import FnirsWindow, NeuralFeedback
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_enum, check_range
-from neuroloop_nodes.data.features import DEFAULT_SPEC
+from neuroloop_nodes.data.features import DEFAULT_SPEC, SessionNormaliser, compute_features
+from neuroloop_nodes.decoders import factory
+from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
@@ -62,8 +64,6 @@ class DecoderNode(Node):
     def __init__(self) -> None:
         super().__init__("decoder")
         self.config = c = declare_config(self, DecoderNodeConfig)
-        from neuroloop_nodes.decoders import factory
-        from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 
         self._flip, self._perturb = flip_labels, perturb_errors
         params = parse_decoder_params(c.decoder_params)
@@ -88,7 +88,6 @@ class DecoderNode(Node):
 
     def _input(self, w: FnirsWindow) -> np.ndarray:
         """The (normalised, if the decoder wants it) features to decode; ValueError names the wrong field."""
-        from neuroloop_nodes.data.features import SessionNormaliser, compute_features
 
         normalise = self.normaliser_spec is not None and self.normaliser_spec.method != "none"
         if normalise and len(w.features) and w.feature_spec_id == self.input_spec_id:

@@ -6,19 +6,14 @@ Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts 
   x ``rate_factor`` (0 = as fast as the decoder keeps up), each demonstration before its windows,
   naming per step the window whose feedback belongs to it (data/alignment.py, within ``max_lag_s``);
 - ``source: bag``: a recorded bag's windows and demonstrations, raw CDR, at its pace;
-- ``source: xdf`` / ``source: snirf``: a lab's own recording (sources/files.py): the NIRS stream
-  of a LabRecorder XDF file (channels matched by label) or a SNIRF file's haemoglobin (channels
-  mapped by ``snirf_channel_map``), at the recorded pace; XDF markers and SNIRF annotations are
-  published as task events on ``fnirs/markers`` (std_msgs/String) when their time comes;
-- ``source: lsl``: a live LSL stream (sources/lsl.py: a device, or ``lsl_player``), cut into
-  windows as samples arrive; each window names the online episode and step it reacts to (the
-  step nearest to its end minus ``haemodynamic_delay_s``, on the loop clock; sources/live.py),
-  so the learner gives its feedback to that action as it does for a simulated participant's;
+- ``source: xdf`` / ``source: snirf``: a lab's own recording (sources/files.py), at the recorded
+  pace; its XDF markers or SNIRF annotations go out as task events on ``fnirs/markers``;
+- ``source: lsl``: a live LSL stream (sources/lsl.py), cut into windows as samples arrive, each
+  naming the online step it reacts to (``haemodynamic_delay_s`` before its end; sources/live.py);
 - ``simulated_participant: true`` (with ``source: dataset``; sources/participant.py) reacts to the
-  robot's online episodes with windows naming the episode and step, after ``haemodynamic_delay_s``
-  (recording time, divided by rate_factor): ``participant_model: causal`` (a generator-v3 dataset)
-  renders the participant's modelled fNIRS, driven only by what it has seen; ``recorded`` publishes
-  a recorded window of the action's label.
+  robot's online episodes with windows naming the episode and step, after ``haemodynamic_delay_s``:
+  ``participant_model: causal`` (generator v3) renders the modelled fNIRS of what it has seen;
+  ``recorded`` publishes a recorded window of the action's label.
 """
 
 from __future__ import annotations
@@ -52,6 +47,7 @@ class FnirsReplayNode(Node):
         self.participant = None
         self.live = None
         if c.source == "lsl":
+            # lazy: sources.lsl loads pandas; importing this module does not
             from neuroloop_nodes.sources.lsl import LiveFeed
 
             self.schedule = None
@@ -64,6 +60,7 @@ class FnirsReplayNode(Node):
             self.next_window_index, self.n_demos = self.schedule.n_windows, self.schedule.n_demos
             summary = f"{len(self.schedule.events)} events to replay ({self.schedule.summary})"
         if c.simulated_participant:
+            # lazy: sources.participant loads pandas; importing this module does not
             from neuroloop_nodes.sources.participant import DelayedWindows, participant_for
 
             self.participant = DelayedWindows(participant_for(c, self.schedule))
@@ -76,9 +73,11 @@ class FnirsReplayNode(Node):
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
 
     def _schedule(self):
+        # lazy: sources.schedule loads pandas; importing this module does not
         from neuroloop_nodes.sources.schedule import schedule_for
 
         if self.config.source in ("xdf", "snirf"):  # their markers go out as task events
+            # std_msgs only for a recording with task markers
             from std_msgs.msg import String
 
             self.markers_pub = self.create_publisher(String, TOPIC_MARKERS, TRAINING_DATA)
@@ -108,6 +107,7 @@ class FnirsReplayNode(Node):
             return self._stream_live()
         c = self.config
         if self.pacer is None:
+            # lazy: sources.recorded loads pandas; importing this module does not
             from neuroloop_nodes.sources.recorded import Pacer
 
             self.pacer = Pacer(self.schedule.events, c.rate_factor, c.max_inflight_windows)
@@ -147,6 +147,7 @@ class FnirsReplayNode(Node):
             self._demo_seq += 1
             self.demos_pub.publish(msg)
         elif kind == "marker":
+            # std_msgs only for a recording with task markers
             from std_msgs.msg import String
 
             self.markers_pub.publish(String(data=str(payload)))

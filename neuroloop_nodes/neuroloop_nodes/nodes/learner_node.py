@@ -34,6 +34,7 @@ class LearnerNode(Node):
     def __init__(self) -> None:
         super().__init__("learner")
         self.config = c = declare_config(self, LearnerNodeConfig, exclude=EXCLUDED, docs=CORE_DOCS)
+        # lazy: loop.live loads torch; importing this module does not
         from neuroloop_nodes.loop.live import LiveLoop
 
         self.weights_pub = self.create_publisher(PolicyWeights, TOPIC_WEIGHTS, LATCHED)

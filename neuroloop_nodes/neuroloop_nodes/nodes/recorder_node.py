@@ -20,6 +20,7 @@ import time
 from rclpy.node import Node
 
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node, to_rclpy
+from neuroloop_nodes.nodes.qos import DECLARED
 from neuroloop_nodes.recording.bag import BagDiskFull, BagError
 from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
 from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription, with_declared_history
@@ -40,7 +41,6 @@ class RecorderNode(Node):
         self.subs = {}
         self.skipped: set[str] = set()
         self.offered: dict[str, list[QosSpec]] = {}
-        from neuroloop_nodes.nodes.qos import DECLARED
 
         self.declared = {k: QosSpec.from_rclpy(v) for k, v in DECLARED.items()}
         self.write_error = ""

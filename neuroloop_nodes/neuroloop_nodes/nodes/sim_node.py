@@ -22,10 +22,12 @@ from sensor_msgs.msg import JointState
 
 from neuroloop_msgs.msg import Episode, LearnerStatus, PolicyWeights
 from neuroloop_msgs.srv import Evaluate
+from neuroloop_nodes.agent.evaluation import evaluate
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
 from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_SCENE_POSES,
                                        TOPIC_STATUS, TOPIC_WEIGHTS, TRAINING_DATA, VISUALISATION)
+from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.sim.scene import joint_layout, object_and_goal, object_body
 from neuroloop_nodes.sim.sim_config import SimNodeConfig
 
@@ -34,10 +36,10 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim")
         self.config = c = declare_config(self, SimNodeConfig)
+        # torch (about a second to import) only where a network runs
         import torch
 
-        from neuroloop_nodes.sim.fetch import make_env
-
+        # lazy: agent.learner loads torch; importing this module does not
         from neuroloop_nodes.agent.learner import actor_from_state
 
         torch.set_grad_enabled(False)  # an actor only
@@ -103,8 +105,6 @@ class SimNode(Node):
         return self.n_published - max(0, self.learner_episodes - self.learner_base) // self.config.n_sims
 
     def evaluate_callback(self, request, response):
-        from neuroloop_nodes.agent.evaluation import evaluate
-
         response.policy_version = max(self.policy_version, 0)
         if self.policy is None:
             response.accepted, response.message = False, "no policy received yet"

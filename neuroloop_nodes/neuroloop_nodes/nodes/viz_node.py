@@ -41,6 +41,7 @@ from neuroloop_nodes.loopback import is_loopback
 from neuroloop_nodes.nodes.common import declare_config, message_class, run_node
 from neuroloop_nodes.nodes.qos import (LATCHED, TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_JOINTS,
                                        TOPIC_SCENE_POSES, TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, VISUALISATION)
+from neuroloop_nodes.recording.msgdefs import MessageDefinitions
 from neuroloop_nodes.sim.scene import Scene
 
 TOPICS = {  # topic -> type; the loop's topics the viz node serves
@@ -83,10 +84,9 @@ class VizNode(Node):
     def __init__(self) -> None:
         super().__init__("viz")
         self.config = c = declare_config(self, VizNodeConfig)
+        # the Foxglove SDK only for the live view
         import foxglove
         from foxglove.channels import SceneUpdateChannel
-
-        from neuroloop_nodes.recording.msgdefs import MessageDefinitions
 
         self.scene = Scene(c.env_id)
         topics = dict(TOPICS)

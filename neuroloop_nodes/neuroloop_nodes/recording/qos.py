@@ -9,7 +9,7 @@ so this module never imports rclpy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import yaml
@@ -128,7 +128,6 @@ def with_declared_history(offered: QosSpec, declared: QosSpec | None) -> QosSpec
         return offered
     if (offered.reliability, offered.durability) != (declared.reliability, declared.durability):
         return offered
-    from dataclasses import replace
 
     return replace(offered, history=declared.history, depth=int(declared.depth))
 

@@ -44,6 +44,7 @@ def find_browser() -> str | None:
 def check_page(page: str | Path, screenshot: str | Path | None = None, width: int = 1000, timeout_s: float = 60.0,
                browser: str | None = None) -> dict:
     """{"images": [{alt, complete, width, height, type}], "errors": [text], "title": str}."""
+    # the DevTools client only for the browser check
     from websockets.sync.client import connect
 
     browser = browser or find_browser()

@@ -37,8 +37,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from neuroloop_nodes.loop.curves import _plt, _png, learning_curve, wilson_interval
+from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
+from neuroloop_nodes.agent.config import AugmentationConfig
+from neuroloop_nodes.loop.curves import agg_pyplot, png_base64, learning_curve, wilson_interval
+from neuroloop_nodes.report.video import VideoError, render_run_video
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "write_report", "main"]
@@ -73,7 +77,6 @@ class RunData:
 
 def find_bag(run_dir: Path) -> Path | None:
     """The bag the run's recorder wrote, from params.yaml (paths relative to where ./nl up ran)."""
-    import yaml
 
     params = run_dir / "params.yaml"
     if not params.is_file():
@@ -90,8 +93,8 @@ def find_bag(run_dir: Path) -> Path | None:
 
 
 def load_run(run_dir: str | Path, bag: str | Path | None = None) -> RunData:
+    # pandas only where a table is read or written
     import pandas as pd
-    import yaml
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -116,8 +119,10 @@ def load_run(run_dir: str | Path, bag: str | Path | None = None) -> RunData:
 def _read_bag(data: RunData, bag: Path) -> None:
     """Raw messages and their times from our streaming reader (cut-off bags too), decoded by rosbags
     from the definitions embedded in the bag."""
+    # rosbags only to read a bag's embedded message definitions
     from rosbags.highlevel import AnyReader
 
+    # lazy: recording.reader loads mcap; importing this module does not
     from neuroloop_nodes.recording.reader import BagReader
 
     label = {"binary": "binary_label", "ternary": "ternary_label", "continuous": "continuous_label"}[data.granularity]
@@ -158,7 +163,7 @@ def feedback_timeline(data: RunData) -> tuple[str | None, list[str]]:
     j = _joined(data)
     if j is None:
         return None, ["no decoded window with a known label in the bag"]
-    plt = _plt()
+    plt = agg_pyplot()
     j = j[np.argsort(j[:, 2])]
     t, truth, cls, src = j[:, 2], j[:, 3], j[:, 4], j[:, 1]
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7, 4.2), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
@@ -192,14 +197,14 @@ def feedback_timeline(data: RunData) -> tuple[str | None, list[str]]:
     ax2.set_xlabel("feedback arrival (s since the first window)")
     fig.tight_layout()
     per = ", ".join(f"{int((src == s).sum())} {n}" for s, n in SOURCE_NAMES.items())
-    return _png(fig), [f"{len(j)} decoded windows with a known label ({per}) over {t.max() - t.min():.0f} s"]
+    return png_base64(fig), [f"{len(j)} decoded windows with a known label ({per}) over {t.max() - t.min():.0f} s"]
 
 
 def confusion(data: RunData) -> tuple[str | None, list[str]]:
     j = _joined(data)
     if j is None:
         return None, ["no decoded window with a known label in the bag"]
-    plt = _plt()
+    plt = agg_pyplot()
     sources = [s for s in SOURCE_NAMES if (j[:, 1] == s).any()]
     fig, axes = plt.subplots(1, len(sources), figsize=(3.4 * len(sources), 3.2), squeeze=False)
     lines = []
@@ -234,14 +239,12 @@ def confusion(data: RunData) -> tuple[str | None, list[str]]:
         lines.append(f"{SOURCE_NAMES[s]}: balanced accuracy {bal:.2f}, accuracy {acc:.2f} over {len(sel)} windows "
                      f"(chance {1 / k:.2f}; {len(np.unique(yt))} true classes present)")
     fig.tight_layout()
-    return _png(fig), lines
+    return png_base64(fig), lines
 
 
 def augmentation(data: RunData) -> tuple[str | None, list[str]]:
+    # pandas only where a table is read or written
     import pandas as pd
-
-    from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
-    from neuroloop_nodes.agent.config import AugmentationConfig
 
     AUG_DEFAULTS = AugmentationConfig()  # what the run used where its config.yaml omits a key
 
@@ -256,7 +259,7 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
         return None, ["no feedback was applied"]
     if not quantities:
         return None, [f"condition {cond}: no quantity is augmented ({len(df)} transitions got feedback)"]
-    plt = _plt()
+    plt = agg_pyplot()
     fig, axes = plt.subplots(1, len(quantities), figsize=(3.6 * len(quantities), 3.0), squeeze=False)
     lines = []
     for ax, q in zip(axes[0], quantities):
@@ -279,7 +282,7 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
         ax.set_title(f"{q} augmentation ({cond})", fontsize=9)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    return _png(fig), lines
+    return png_base64(fig), lines
 
 
 def _pct(a, q) -> float:
@@ -330,7 +333,7 @@ def throughput(data: RunData) -> tuple[str | None, list[tuple[str, str]]]:
             rows.append((name, f"p50 {_pct(a, 50):.1f} ms, p99 {_pct(a, 99):.1f} ms (n = {len(a)})"))
     if not data.status and not len(lat_dec):
         return None, rows
-    plt = _plt()
+    plt = agg_pyplot()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(8, 3.0))
     if data.status:
         st = np.array(data.status, float)
@@ -349,7 +352,7 @@ def throughput(data: RunData) -> tuple[str | None, list[tuple[str, str]]]:
     ax2.legend(fontsize=7)
     ax2.set_title("latency", fontsize=9)
     fig.tight_layout()
-    return _png(fig), rows
+    return png_base64(fig), rows
 
 
 # -- the page ---------------------------------------------------------------------------------------
@@ -407,7 +410,6 @@ def _video_section(data: RunData, out: Path, video: bool, n_episodes: int, strid
         return _section(title, None, ["video not rendered (--no-video)"], "")
     if not (data.run_dir / "checkpoint.pt").is_file():
         return _section(title, None, ["no checkpoint.pt in the run directory: nothing to render"], "")
-    from neuroloop_nodes.report.video import VideoError, render_run_video
 
     gif = out.with_name(out.stem + "_policy.gif")
     try:

@@ -50,7 +50,9 @@ def render_run_video(run_dir: str | Path, out: str | Path, n_episodes: int = 2, 
 
 
 def _policy_from_checkpoint(run_dir: Path):
+    # lazy: agent.config loads numpy; importing this module does not
     from neuroloop_nodes.agent.config import LearnerConfig
+    # lazy: agent.learner loads torch and numpy; importing this module does not
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
 
     ckpt = Learner.read_checkpoint(run_dir / "checkpoint.pt")
@@ -63,11 +65,16 @@ def _policy_from_checkpoint(run_dir: Path):
 
 
 def _render(ns: argparse.Namespace) -> dict:
+    # imageio only when a video is rendered
     import imageio.v3 as iio
+    # MuJoCo only where the simulator runs (it fixes its GL backend when imported)
     import mujoco
+    # numpy only here: importing this module stays numpy-free
     import numpy as np
+    # Pillow only when a video is rendered
     from PIL import Image, ImageDraw
 
+    # lazy: sim.fetch loads numpy; importing this module does not
     from neuroloop_nodes.sim.fetch import make_env
 
     run_dir = Path(ns.run_dir)

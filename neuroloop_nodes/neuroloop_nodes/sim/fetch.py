@@ -29,6 +29,7 @@ resume bit-identically.
 
 from __future__ import annotations
 
+import sys
 from typing import Callable
 
 import numpy as np
@@ -51,10 +52,10 @@ def import_gymnasium_robotics():
     printed it. Only that notice is dropped (matched by its text); any other
     notice for the installed version still prints.
     """
-    import sys
 
     if "gymnasium_robotics" not in sys.modules:
         try:
+            # only where an env is built
             import farama_notifications
 
             notes = farama_notifications.notifications.get("gymnasium_robotics", {})
@@ -63,6 +64,7 @@ def import_gymnasium_robotics():
                 del notes[version]
         except ImportError:  # pragma: no cover - a dependency of gymnasium-robotics
             pass
+    # gymnasium-robotics only where an env is built
     import gymnasium_robotics
 
     return gymnasium_robotics
@@ -76,6 +78,7 @@ class FetchEnv:
             raise ValueError(f"env_id must be one of {SUPPORTED_ENVS}, got {env_id!r}")
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
+        # gymnasium only where an env is built
         import gymnasium
 
         gymnasium.register_envs(import_gymnasium_robotics())
@@ -95,6 +98,7 @@ class FetchEnv:
             self._prepare_fast_path()
 
     def _prepare_fast_path(self) -> None:
+        # MuJoCo only where the simulator runs (it fixes its GL backend when imported)
         import mujoco
 
         raw, m = self.raw, self.raw.model
@@ -182,6 +186,7 @@ class FetchEnv:
         gripper_state = d.qpos[self._grip_qpos]
         gripper_vel = d.qvel[self._grip_qvel] * dt
         if self._obj >= 0:
+            # gymnasium-robotics only where an env is built
             from gymnasium_robotics.utils.rotations import mat2euler
 
             object_pos = d.site_xpos[self._obj]

@@ -6,9 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroloop_nodes.sim.fetch import make_env
+
 
 def joint_layout(model) -> tuple[list[str], np.ndarray]:
     """(names, qpos addresses) of the model's hinge and slide joints: what the sim publishes as joint states."""
+    # MuJoCo only where the simulator runs (it fixes its GL backend when imported)
     import mujoco
 
     names, adr = [], []
@@ -21,6 +24,7 @@ def joint_layout(model) -> tuple[list[str], np.ndarray]:
 
 def object_body(model) -> int:
     """The object's body id; -1 for a task without one (Reach)."""
+    # MuJoCo only where the simulator runs (it fixes its GL backend when imported)
     import mujoco
 
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object0")
@@ -41,9 +45,8 @@ class Scene:
     """The Fetch model posed from joint states; its geoms as boxes in frame 'world'."""
 
     def __init__(self, env_id: str) -> None:
+        # MuJoCo only where the simulator runs (it fixes its GL backend when imported)
         import mujoco
-
-        from neuroloop_nodes.sim.fetch import make_env
 
         self._mj = mujoco
         self.env = make_env(env_id)
@@ -70,6 +73,7 @@ class Scene:
         if self.object_joint is None:
             return
         if quat is None:
+            # gymnasium-robotics only where an env is built
             from gymnasium_robotics.utils.rotations import euler2quat
 
             quat = euler2quat(np.asarray(euler, float))
@@ -78,6 +82,7 @@ class Scene:
 
     def update(self, stamp_ns: int):
         """A foxglove.SceneUpdate of every geom (and the goal)."""
+        # the Foxglove SDK only for the live view
         from foxglove.messages import (Color, CubePrimitive, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
                                        Timestamp, Vector3)
 

@@ -27,6 +27,7 @@ class SimNodeConfig(ConfigSection):
     # only sim 0 serves evaluations (one answer per request)
 
     def validate(self) -> None:
+        # lazy: sim.fetch loads numpy; importing this module does not
         from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 
         check_choice("env_id", self.env_id, SUPPORTED_ENVS)

@@ -20,19 +20,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
+from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec, make_windows
+from neuroloop_nodes.sources.base import from_window_set
+from neuroloop_nodes.sources.errors import RecordingError  # re-exported: its home before sources/errors.py
+from neuroloop_nodes.sources.recorded import Schedule
 
 __all__ = ["Recording", "RecordingError", "read_xdf", "read_snirf", "read_channel_map", "read_recording",
            "file_schedule", "XDF_STREAM_TYPE"]
 
 XDF_STREAM_TYPE = "NIRS"
 MARKER_TYPES = ("markers", "marker", "events")
-
-
-class RecordingError(ConfigError):
-    """A recording file cannot be replayed as the decoder's input."""
 
 
 @dataclass
@@ -82,6 +81,7 @@ def _xdf_labels(stream: dict) -> list[str]:
 
 def read_xdf(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC, stream_name: str = "") -> Recording:
     """The NIRS stream (type NIRS, or named ``stream_name``) of an XDF file, and its markers."""
+    # pyxdf only for XDF files
     import pyxdf
 
     path = Path(path)
@@ -124,7 +124,6 @@ def read_xdf(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC, stream_name: st
 def read_channel_map(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC) -> dict[str, str]:
     """A YAML mapping ``channels: {feature channel: SNIRF channel name as MNE names it}``,
     e.g. ``L_O_DSI: S1_D1 hbo``; every feature channel exactly once."""
-    import yaml
 
     path = Path(path)
     if not path.is_file():
@@ -150,6 +149,7 @@ def read_channel_map(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC) -> dict
 
 def read_snirf(path: str | Path, channel_map: str | Path, spec: FeatureSpec = DEFAULT_SPEC) -> Recording:
     """HbO/HbR of a SNIRF file at the decoder's rate, in the feature spec's channel order."""
+    # MNE only for SNIRF files
     import mne
 
     path = Path(path)
@@ -207,9 +207,6 @@ def read_recording(source: str, path: str, spec: FeatureSpec = DEFAULT_SPEC, str
 def file_schedule(source: str, path: str, participant: str = "", window_stride: int = 1, stream_name: str = "",
                   channel_map: str = "", spec: FeatureSpec = DEFAULT_SPEC, log=lambda text: None):
     """A replay Schedule of a recording's windows (and its markers, kind "marker") at their recorded times."""
-    from neuroloop_nodes.data.features import make_windows
-    from neuroloop_nodes.sources.base import from_window_set
-    from neuroloop_nodes.sources.recorded import Schedule
 
     if not path:
         raise RecordingError(f"parameter 'recording' is empty (source: {source}): the {source.upper()} file to replay")

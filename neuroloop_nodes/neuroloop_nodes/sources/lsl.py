@@ -18,27 +18,28 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
+import yaml
 
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
+from neuroloop_nodes.data.loader import load_dataset
+from neuroloop_nodes.decoders.registry import read_artifact_meta
+from neuroloop_nodes.loopback import private_network, warn_once
 from neuroloop_nodes.sources.base import WindowOut
-from neuroloop_nodes.sources.live import StreamClock
+from neuroloop_nodes.sources.errors import LslError, RecordingError, StreamNotFound
+from neuroloop_nodes.sources.files import read_xdf
+from neuroloop_nodes.sources.live import LiveMatcher, StreamClock
 from neuroloop_nodes.sources.windower import OnlineWindower
 
 STREAM_TYPE = "NIRS"
 DEFAULT_NAME = "NeuroLoop-fNIRS"
-
-
-class LslError(RuntimeError):
-    """An LSL stream is missing or is not what the decoder expects."""
-
-
-class StreamNotFound(LslError):
-    """No stream of that name and type is visible (yet)."""
 
 
 def config_path() -> Path:
@@ -60,13 +61,10 @@ def use_loopback_config() -> Path:
         raise LslError(f"NEUROLOOP_LSL_CONFIG names {path}, which is not a readable file")
     if "pylsl" in sys.modules and os.environ.get("LSLAPICFG") != str(path):
         # liblsl reads its configuration once, at the first LSL call of the process
-        import warnings
 
         warnings.warn("pylsl was imported before use_loopback_config(); LSLAPICFG set now applies only if "
                       "no LSL object was created yet", stacklevel=2)
     if user:
-        from neuroloop_nodes.loopback import warn_once
-
         warn_once("lsl-config", f"LSL: NEUROLOOP_LSL_CONFIG={user} is a configuration of your own: liblsl's discovery "
                                 "follows it, not NeuroLoop's loopback-only config/lsl_api.cfg, so streams may be "
                                 "resolved from and announced to the network")
@@ -80,8 +78,6 @@ class LiveFeed:
 
     def __init__(self, stream: str, hop: int, max_gap_s: float, rate_factor: float, resolve_timeout_s: float,
                  delay_s: float, max_lag_s: float, match_wait_s: float, participant: str) -> None:
-        from neuroloop_nodes.sources.live import LiveMatcher
-
         self.stream, self.hop, self.max_gap_s, self.rate_factor = stream, hop, max_gap_s, rate_factor
         self.resolve_timeout_s, self.participant = resolve_timeout_s, participant
         self.matcher = LiveMatcher(delay_s / rate_factor, max_lag_s / rate_factor, match_wait_s)
@@ -92,7 +88,6 @@ class LiveFeed:
     def open(self, now: float) -> str | None:
         """Try to open the stream (in slices of at most 1 s, so a stop request is seen meanwhile); the line
         to log once open, None while it is not there yet. ConfigError past ``resolve_timeout_s``."""
-        from neuroloop_nodes.configbase import ConfigError
 
         if self.deadline is None:
             self.deadline = now + self.resolve_timeout_s
@@ -134,7 +129,6 @@ class LiveFeed:
 def warn_if_exposed(name: str) -> None:
     """liblsl binds an outlet's data servers to every interface, whatever lsl_api.cfg says: outside a
     private network namespace, say what that exposes."""
-    from neuroloop_nodes.loopback import private_network, warn_once
 
     if not private_network():
         warn_once("lsl-outlet", f"LSL: the outlet {name!r} listens on every interface (liblsl's TCP and UDP data "
@@ -146,6 +140,7 @@ def warn_if_exposed(name: str) -> None:
 
 def _pylsl():
     use_loopback_config()
+    # pylsl (liblsl) only on the LSL path
     import pylsl
 
     return pylsl
@@ -263,7 +258,6 @@ PLAYER_PARAMETERS = {  # the `lsl_player` section of a parameters file: name -> 
 def player_parameters(argv: list[str]) -> dict:
     """The player's settings from ROS-style arguments (``--ros-args --params-file F -p name:=value``),
     so the graph launchers start it like a node; errors name the file or parameter."""
-    import yaml
 
     values = {k: d for k, (_, d, _) in PLAYER_PARAMETERS.items()}
     node, given = "lsl_player", {}
@@ -307,7 +301,6 @@ def player_parameters(argv: list[str]) -> dict:
 
 def player_main(argv: list[str] | None = None) -> int:
     """The `lsl_player` executable: stream one session as set in a parameters file (see PLAYER_PARAMETERS)."""
-    import signal
 
     argv = sys.argv[1:] if argv is None else argv
     p = player_parameters(argv)
@@ -327,15 +320,12 @@ def _recorded_samples(dataset: str, participant: str, condition: str):
     """(times, values, what) of the session to stream: a dataset's FilteredData session, or the
     NIRS stream of an XDF file (sources/files.py); None after printing why not."""
     if dataset.lower().endswith(".xdf"):
-        from neuroloop_nodes.sources.files import RecordingError, read_xdf
-
         try:
             rec = read_xdf(dataset)
         except RecordingError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return None
         return rec.times, rec.values, rec.summary
-    from neuroloop_nodes.data.loader import load_dataset
 
     ds = load_dataset(dataset)
     pid = participant.zfill(3)
@@ -405,8 +395,6 @@ def list_streams(decoder: str | None = None, wait_s: float = 2.0, out=print) -> 
     pylsl = _pylsl()
     spec, whose = DEFAULT_SPEC, "the default feature spec"
     if decoder:
-        from neuroloop_nodes.decoders.registry import read_artifact_meta
-
         try:
             _, meta = read_artifact_meta(decoder)
             spec = FeatureSpec.from_dict(meta["feature_spec"])

@@ -21,10 +21,19 @@ seconds come with the next episode, when the participant's clock has passed them
 
 from __future__ import annotations
 
+import heapq
+import json
+from pathlib import Path
+
 import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.data.features import DEFAULT_SPEC, WindowSet
+from neuroloop_nodes.data.labels import calibrate_threshold, episode_labels
+from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.sources.base import WindowOut, from_window_set
+from neuroloop_nodes.sources.windower import OnlineWindower
 from neuroloop_nodes.types import GRANULARITIES, Episode, Granularity
 
 
@@ -32,9 +41,6 @@ class ActionLabeller:
     """The data/labels.py labels of an online episode's actions, calibrated on the demonstrations."""
 
     def __init__(self, demos: list[Episode]):
-        from neuroloop_nodes.data.labels import calibrate_threshold
-        from neuroloop_nodes.sim.expert import action_deviations
-
         devs = [action_deviations(e.actions, e.obs[:-1], e.desired_goal) for e in demos] or [np.zeros(1)]
         alld = np.concatenate(devs)
         self.dev_range = (float(alld.min()), float(max(alld.max(), alld.min() + 1e-9)))
@@ -43,8 +49,6 @@ class ActionLabeller:
 
     def labels(self, ep: Episode) -> dict[str, np.ndarray]:
         """Per-step labels (binary, ternary, continuous), and "deviation": the raw action error."""
-        from neuroloop_nodes.data.labels import episode_labels
-        from neuroloop_nodes.sim.expert import action_deviations
 
         dev = action_deviations(ep.actions, ep.obs[:-1], ep.desired_goal)
         labels = episode_labels(dev, bool(ep.successes[-1]), self.threshold)
@@ -57,8 +61,6 @@ class ActionLabeller:
 class SimulatedParticipant:
     def __init__(self, window_sets: list, demos: list[Episode], granularity: str, participant: str = "",
                  stride_steps: int = 10, seed: int = 0, synthetic: bool = False):
-        from neuroloop_nodes.data.features import WindowSet
-
         ws = WindowSet.concat(window_sets)
         pid = participant.zfill(3) if participant else (str(ws.participant[0]) if len(ws) else "")
         keep = (ws.participant == pid) & np.isfinite(ws.labels.get(granularity, np.full(len(ws), np.nan)))
@@ -111,9 +113,8 @@ class CausalParticipant:
     def __init__(self, marker: dict, demos: list[Episode], participant: str, stride_steps: int = 10, seed: int = 0,
                  spec=None, delay_s: float = 5.0, condition: str = "RW", where: str = "the dataset's marker file",
                  t0: float = 0.0):
+        # lazy: data.causal loads scipy; importing this module does not
         from neuroloop_nodes.data.causal import BurstClock, CausalSignal, DriveModel, Physiology
-        from neuroloop_nodes.data.features import DEFAULT_SPEC
-        from neuroloop_nodes.sources.windower import OnlineWindower
 
         if marker.get("generator") != 3 or "physiology" not in marker:
             raise ConfigError(f"parameter 'participant_model' is causal but {where} is not of generator v3 (no "
@@ -148,6 +149,7 @@ class CausalParticipant:
 
     def react(self, ep: Episode, first_index: int) -> list[WindowOut]:
         """Watch ``ep``; the windows whose end the participant's clock has now passed."""
+        # lazy: data.causal loads scipy; importing this module does not
         from neuroloop_nodes.data.causal import step_drive, step_events
 
         labels = self.labels(ep)
@@ -182,11 +184,6 @@ def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], wind
                                     stride_steps: int, seed: int, delay_s: float, interaction_task: str):
     """The replay node's CausalParticipant: generator v3's marker file of ``dataset_dir``, the clock after
     this participant's recorded windows (``window_sets``)."""
-    import json
-    from pathlib import Path
-
-    from neuroloop_nodes.data.features import WindowSet
-    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 
     marker_path = Path(dataset_dir) / SYNTHETIC_MARKER
     if not marker_path.is_file():
@@ -221,7 +218,6 @@ class DelayedWindows:
 
     def react(self, episode: Episode, first_index: int, due: float) -> int:
         """Queue the windows about ``episode`` (numbered from ``first_index``); returns how many."""
-        import heapq
 
         windows = self.participant.react(episode, first_index)
         for w in windows:
@@ -229,8 +225,6 @@ class DelayedWindows:
         return len(windows)
 
     def due(self, now: float) -> list:
-        import heapq
-
         out = []
         while self.pending and self.pending[0][0] <= now:
             out.append(heapq.heappop(self.pending)[2])

@@ -18,6 +18,9 @@ import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.data.alignment import episode_condition, nearest_windows
+from neuroloop_nodes.data.demonstrations import load_demonstrations
+from neuroloop_nodes.data.features import make_windows
+from neuroloop_nodes.data.loader import DataFormatError, load_dataset
 from neuroloop_nodes.sources.base import from_window_set
 
 TOPIC_KINDS = {"/fnirs/windows": "window_raw", "/demonstrations": "demo_raw"}
@@ -53,10 +56,6 @@ def select_participants(wanted: str, available: list[str]) -> list[str]:
 
 def dataset_schedule(dataset_dir: str, task: str, participants: str = "all", window_stride: int = 1,
                      max_lag_s: float = 0.5, publish_demonstrations: bool = True, log=lambda text: None) -> Schedule:
-    from neuroloop_nodes.data.demonstrations import load_demonstrations
-    from neuroloop_nodes.data.features import make_windows
-    from neuroloop_nodes.data.loader import DataFormatError, load_dataset
-
     if not dataset_dir:
         raise ConfigError("parameter 'dataset_dir' is empty (source: dataset); ./nl up generates a synthetic one")
     if not Path(dataset_dir).exists():
@@ -103,7 +102,9 @@ def dataset_schedule(dataset_dir: str, task: str, participants: str = "all", win
 
 def bag_schedule(bag: str, installed_type_hash, log=lambda text: None) -> Schedule:
     """``installed_type_hash(type) -> hash or None``: raw CDR replays only into the definition it was recorded with."""
+    # lazy: recording.bag loads mcap; importing this module does not
     from neuroloop_nodes.recording.bag import BagError
+    # lazy: recording.reader loads mcap; importing this module does not
     from neuroloop_nodes.recording.reader import BagReader
 
     try:

@@ -13,17 +13,23 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
+import yaml
+
 from neuroloop_nodes.loopback import use_loopback_dds
+from neuroloop_nodes.tools.graph import GraphError, load_graph
+from neuroloop_nodes.tools.progress import Progress
 
 FIX = "run scripts/setup.sh, then source ros2_ws/install/setup.bash (./nl does both)"
 
 
 def _ament():
     try:
+        # the ament index only inside a built ROS workspace
         from ament_index_python.packages import PackageNotFoundError, get_package_prefix, get_package_share_directory
     except ImportError:
         sys.exit(f"error: ament_index_python is not importable: the ROS environment is not set up; {FIX}")
@@ -112,7 +118,6 @@ def _pump_to_log(name: str, stream, log, console: _Console) -> None:
 
 def _total_steps(params_file: str | None) -> int:
     """The learner's total_steps in a parameters file (0 when it gives none)."""
-    import yaml
 
     try:
         doc = yaml.safe_load(Path(params_file).read_text()) if params_file else {}
@@ -122,7 +127,6 @@ def _total_steps(params_file: str | None) -> int:
 
 
 def cmd_launch(ns: argparse.Namespace) -> int:
-    from neuroloop_nodes.tools.graph import GraphError, load_graph
 
     overrides = {}
     for a in ns.arguments:
@@ -171,8 +175,6 @@ def cmd_launch(ns: argparse.Namespace) -> int:
         say(f"[launch] started {spec.label} ({spec.package}/{spec.executable}) pid {p.pid}")
     progress = None
     if log_dir:
-        from neuroloop_nodes.tools.progress import Progress
-
         try:
             progress = Progress(_total_steps(overrides.get("params_file"))).start()
         except Exception as exc:  # noqa: BLE001 - no status line is no reason to stop a run
@@ -224,9 +226,9 @@ def cmd_doctor(ns: argparse.Namespace) -> int:
     """Start two probe processes and exchange every neuroloop_msgs type over DDS; with --lsl, list
     the LSL streams visible with NeuroLoop's loopback configuration and check them against the
     decoder's feature spec instead."""
-    import tempfile
 
     if ns.lsl:
+        # lazy: sources.lsl loads pandas and numpy; importing this module does not
         from neuroloop_nodes.sources.lsl import list_streams
 
         return list_streams(ns.decoder, ns.wait)
@@ -246,7 +248,9 @@ def cmd_doctor(ns: argparse.Namespace) -> int:
 
 def cmd_bag_info(ns: argparse.Namespace) -> int:
     """Like `ros2 bag info`: what a bag holds, read from the MCAP itself (cut-off bags too)."""
+    # lazy: recording.bag loads mcap; importing this module does not
     from neuroloop_nodes.recording.bag import BagError
+    # lazy: recording.reader loads mcap; importing this module does not
     from neuroloop_nodes.recording.reader import BagReader
 
     try:
@@ -297,7 +301,9 @@ def cmd_bag_play(ns: argparse.Namespace) -> int:
 
 def cmd_bag_recover(ns: argparse.Namespace) -> int:
     """Completes a bag whose writer died (kill -9, power loss): summary, indexes, footer, metadata.yaml."""
+    # lazy: recording.bag loads mcap; importing this module does not
     from neuroloop_nodes.recording.bag import BagError
+    # lazy: recording.recover loads mcap; importing this module does not
     from neuroloop_nodes.recording.recover import recover
 
     try:
@@ -357,6 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--wait", type=float, default=2.0, help="--lsl: seconds to listen for streams")
     d.set_defaults(func=cmd_doctor)
     add_bag_commands(sub)
+    # lazy: tools.introspect loads numpy; importing this module does not
     from neuroloop_nodes.tools.introspect import add_commands as add_introspection_commands
 
     add_introspection_commands(sub)

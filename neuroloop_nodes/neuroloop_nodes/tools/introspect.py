@@ -26,6 +26,7 @@ HIDDEN_TOPICS = ("/rosout", "/parameter_events")
 
 
 def _node(name: str = "nl_introspect"):
+    # ROS only when this runs: the module imports without a ROS environment
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -36,6 +37,7 @@ def _node(name: str = "nl_introspect"):
 
 def _settle(node, snapshot, spin_time: float, settle: float):
     """Spin until snapshot() has not changed for `settle` s (at most spin_time s); returns the last value."""
+    # ROS only when this runs: the module imports without a ROS environment
     import rclpy
 
     t0 = time.monotonic()
@@ -51,6 +53,7 @@ def _settle(node, snapshot, spin_time: float, settle: float):
 
 
 def _close(node) -> None:
+    # ROS only when this runs: the module imports without a ROS environment
     import rclpy
 
     node.destroy_node()
@@ -84,6 +87,7 @@ def cmd_node_list(ns: argparse.Namespace) -> int:
 
 
 def _topic_type(node, topic: str, spin_time: float) -> str:
+    # ROS only when this runs: the module imports without a ROS environment
     import rclpy
 
     t0 = time.monotonic()
@@ -97,6 +101,7 @@ def _topic_type(node, topic: str, spin_time: float) -> str:
 
 def _qos_for(node, topic: str):
     """Reliable if every publisher offers it (else best effort); volatile: a live view, not the history."""
+    # ROS only when this runs: the module imports without a ROS environment
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     pubs = node.get_publishers_info_by_topic(topic)
@@ -138,8 +143,10 @@ def readable(msg, full_arrays: bool = False, indent: int = 0) -> str:
 
 
 def cmd_topic_echo(ns: argparse.Namespace) -> int:
+    # ROS only when this runs: the module imports without a ROS environment
     import rclpy
 
+    # lazy: nodes.common loads rclpy; importing this module does not
     from neuroloop_nodes.nodes.common import message_class
 
     node = _node()
@@ -177,8 +184,10 @@ def rate_stats(times: list[float]) -> dict | None:
 
 
 def cmd_topic_hz(ns: argparse.Namespace) -> int:
+    # ROS only when this runs: the module imports without a ROS environment
     import rclpy
 
+    # lazy: nodes.common loads rclpy; importing this module does not
     from neuroloop_nodes.nodes.common import message_class
 
     node = _node()

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 
 
@@ -56,8 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     task = replay.get("interaction_task", loop_wide.get("interaction_task", "passive"))
     granularity = dec.get("granularity", loop_wide.get("granularity", "ternary"))
     work = Path(a.work)
+    # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, dataset_fingerprint
 
+    # lazy: data.synthetic loads scipy and pandas; importing this module does not
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
     causal = str(replay.get("participant_model", "recorded")) == "causal"
@@ -80,8 +83,6 @@ def main(argv: list[str] | None = None) -> int:
     data_tag = f"{dataset.name}-{dataset_fingerprint(dataset)[:8]}"
     artifact = a.decoder
     if not artifact and dec.get("decoder") == "per_participant":
-        from neuroloop_nodes.decoders.registry import parse_decoder_params
-
         opts = parse_decoder_params(str(dec.get("decoder_params", "")))
         fitting = str(opts.get("fitting", "calibrated"))
         fraction = float(opts.get("calibration_fraction", 0.3))

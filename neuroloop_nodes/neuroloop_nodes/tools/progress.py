@@ -15,6 +15,8 @@ import math
 import threading
 import time
 
+from neuroloop_nodes.loopback import use_loopback_dds
+
 __all__ = ["Progress", "format_line"]
 
 PHASE_NAMES = {0: "waiting", 1: "online", 2: "injecting", 3: "evaluating", 4: "done"}
@@ -57,14 +59,15 @@ class Progress:
         self._ctx = None
 
     def start(self) -> "Progress":
+        # ROS only when this runs: the module imports without a ROS environment
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
+        # ROS messages only when this runs: the module imports without a ROS environment
         from neuroloop_msgs.msg import LearnerStatus, NeuralFeedback
+        # lazy: nodes.qos loads rclpy; importing this module does not
         from neuroloop_nodes.nodes.qos import LATCHED, TOPIC_FEEDBACK, TOPIC_STATUS, TRAINING_DATA
-
-        from neuroloop_nodes.loopback import use_loopback_dds
 
         use_loopback_dds()
         self._ctx = rclpy.Context()

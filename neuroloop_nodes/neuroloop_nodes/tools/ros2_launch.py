@@ -6,6 +6,7 @@ so `ros2 launch` starts the same nodes as `./nl launch`.
 
 from pathlib import Path
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
@@ -18,7 +19,6 @@ from neuroloop_nodes.tools.graph import load_graph
 
 
 def launch_description(graph: Path) -> LaunchDescription:
-    import yaml
 
     GRAPH = Path(graph)
     doc = yaml.safe_load(GRAPH.read_text())

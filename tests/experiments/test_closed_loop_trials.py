@@ -1,0 +1,94 @@
+"""A sweep's trials with online feedback run the closed loop of loop/inprocess.py: the factor
+``online_feedback``, the ``closed_loop`` section, and a real short trial through the runner."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.experiments.sweep import SweepSpec
+
+
+def _spec(studies, **extra):
+    return SweepSpec.from_dict({"name": "online", "seeds": [1, 2],
+                                "base": {"total_steps": 2600, "eval": {"every_steps": 100000, "n_episodes": 2}},
+                                "defaults": {"granularity": "binary"}, "studies": studies, **extra})
+
+
+def test_online_feedback_is_a_factor_of_the_neural_conditions_only():
+    spec = _spec({"off": {"condition": "baseline", "online_feedback": ["decoded", "shuffled"]},
+                  "on": {"condition": "q_augmentation", "labels": "constant",
+                         "online_feedback": ["none", "decoded", "shuffled"]}},
+                 closed_loop={"participant": "005"})
+    names = sorted(t.name for t in spec.trials())
+    # Baseline ignores it (one trial per seed); the neural arms get one per arm, named by it
+    assert names == sorted(["baseline-passive-ft0-s1", "baseline-passive-ft0-s2",
+                            *[f"q_augmentation+constant{arm}-binary-passive-tau0-ft0-beta1-s{s}"
+                              for arm in ("", "+online-decoded", "+online-shuffled") for s in (1, 2)]])
+    by = {t.name: t for t in spec.trials()}
+    on = by["q_augmentation+constant+online-shuffled-binary-passive-tau0-ft0-beta1-s1"]
+    assert on.config["_online_feedback"] == "shuffled" and on.config["augmentation"]["online_labels"] == "shuffled"
+    assert on.learner_config().augmentation.online_labels == "shuffled"
+    plain = by["q_augmentation+constant-binary-passive-tau0-ft0-beta1-s1"]
+    assert "_online_feedback" not in plain.config and plain.config["augmentation"]["online_labels"] == ""
+    assert spec.closed_loop_config().participant == "005" and spec.closed_loop_config().credit == "response"
+
+
+def test_a_sweep_without_online_feedback_keeps_its_trials_and_hashes(repo_root):
+    """Adding the factor renamed nothing: the small preset's trials keep the names and config hashes
+    they had before it (taken from the code before the change), so finished trials are not rerun."""
+    from neuroloop_nodes.experiments.sweep import load_sweep
+
+    spec = load_sweep(repo_root / "neuroloop_nodes" / "config" / "sweeps" / "small.yaml")
+    by = {t.name: t for t in spec.trials()}
+    assert len(by) == 33
+    assert by["none-s0"].config_hash == "15e8695074c73c81"
+    assert by["q_augmentation-ternary-passive-tau0-ft0-beta1-s0"].config_hash == "ed619c7dc327c0ca"
+    assert not any("_online_feedback" in t.config for t in by.values())
+
+
+@pytest.mark.parametrize("section, msg", [
+    ({"participant_model": "telepathic"}, "closed_loop.participant_model"),
+    ({"credit": "sometimes"}, "closed_loop.credit"),
+    ({"partcipant": "005"}, "closed_loop.partcipant"),
+    ({"participant": "P5"}, "closed_loop.participant"),
+    ({"stride_steps": 0}, "closed_loop.stride_steps"),
+])
+def test_a_bad_closed_loop_section_is_refused_with_its_key(section, msg):
+    with pytest.raises(ConfigError, match=msg.replace(".", r"\.")):
+        _spec({"on": {"condition": "q_augmentation", "online_feedback": "decoded"}}, closed_loop=section)
+
+
+def test_online_feedback_is_not_a_set_key():
+    with pytest.raises(ConfigError, match="augmentation.online_labels"):
+        _spec({"on": {"condition": "q_augmentation", "set": {"augmentation.online_labels": "decoded"}}})
+    with pytest.raises(ConfigError, match="online_feedback"):
+        _spec({"on": {"condition": "q_augmentation", "online_feedback": "telepathy"}})
+
+
+def test_a_closed_loop_trial_runs_through_the_runner(small_v3_dataset, tmp_path):
+    """One real trial: the runner fits the participant's per-participant decoder once, the trial's
+    online episodes wait for the causal participant's decoded windows, and the trial leaves what the
+    study scripts read (closed_loop.json, machine.txt, time.txt, results.csv, injection.json)."""
+    from neuroloop_nodes.experiments.runner import run_sweep
+
+    root, _ = small_v3_dataset
+    spec = SweepSpec.from_dict({
+        "name": "online", "seeds": [0], "dataset": {"dir": str(root)},
+        "closed_loop": {"participant": "001"},
+        "base": {"total_steps": 2600, "torch_threads": 1, "eval": {"every_steps": 100000, "n_episodes": 2},
+                 "schedule": {"unit": "episodes", "every": 4, "gradient_steps": 2},
+                 "demos": {"decoder": "lda", "fitting": "crossfit"}, "augmentation": {"online_centre": True}},
+        "defaults": {"granularity": "binary", "task": "passive"},
+        "studies": {"on": {"condition": "q_augmentation", "online_feedback": "decoded"}}})
+    outcome = run_sweep(spec, tmp_path, workers=0, log=lambda s: None)
+    assert outcome.done == ["q_augmentation+online-decoded-binary-passive-tau0-ft0-beta1-s0"], outcome.as_dict()
+    trial = tmp_path / "online" / "trials" / outcome.done[0]
+    s = json.loads((trial / "closed_loop.json").read_text())
+    assert s["status"] == "done" and s["online_feedback"] == "decoded" and s["env_steps"] >= 2600
+    assert s["windows"] > 10 and s["feedback_applied"] > 0 and s["feedback_missing"] == 0
+    assert (trial / "machine.txt").read_text().strip() and "user_s" in (trial / "time.txt").read_text()
+    assert (trial / "results.csv").is_file() and (trial / "injection.json").is_file()
+    assert list((tmp_path / "online" / "decoders").glob("passive_binary_*_per_participant.skops"))
