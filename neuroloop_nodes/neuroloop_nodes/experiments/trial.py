@@ -188,7 +188,10 @@ def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
             if session.rows:
                 self.on_evaluation(session, session.rows[-1])
 
-    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name)
+    # a closed-loop trial as docs/results/live/run.sh runs it: without TensorBoard, whose writer was
+    # measured to change the training's floats (a 36k-step trial: 76 of 101 checkpoint tensors differ)
+    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name,
+                 tensorboard=not trial.config.get("_online_feedback"))
     tr.session.callbacks.append(ParquetResults())
     return tr
 
