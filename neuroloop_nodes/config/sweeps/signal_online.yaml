@@ -14,7 +14,7 @@
 # centred: exactly 0) and whose online episodes get the decoded, shuffled or constant error, centred
 # by its running mean.
 # Cost: 4 arms x 14 seeds, each to 0.9 (about 130k-145k env steps): 5-10 min per trial per core on the
-# 2-core AMD EPYC, about 5 h with 2 workers.
+# 2-core AMD EPYC with AVX-512 + BF16 of the committed runs, about 5 h with 2 workers.
 name: signal_online
 description: >
   Online feedback from the causal participant 005 (decoded, shuffled and constant continuous error,

@@ -40,8 +40,8 @@ from neuroloop_nodes.data.features import NormaliserSpec
 from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 from neuroloop_nodes.data.pairs_file import load_pairs, save_pairs
 from neuroloop_nodes.decoders.noise import apply_noise as _apply
-from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.decoders.training import train_per_participant
+from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
 from neuroloop_nodes.loop.inprocess import ClosedLoopConfig, closed_loop_feedback
 
@@ -217,7 +217,7 @@ def _watch_parent(trainer, period_s: float = 2.0) -> None:
     threading.Thread(target=watch, daemon=True, name="watch-parent").start()
 
 
-def _closed_loop(tr, trial: Trial, cfg, closed_loop: dict | None, store: ResultsStore) -> None:
+def _closed_loop(tr, trial: Trial, cfg, closed_loop: dict | None) -> None:
     """Make the trainer's online episodes wait for the simulated participant's decoded feedback."""
     if not closed_loop:
         raise ConfigError(f"trial {trial.name} has online feedback but the runner gave it no closed_loop "
@@ -263,12 +263,12 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         pairs = pairs if pairs is not None else ([] if not cfg.augmentation.injects else None)  # None: it decodes
         tr = _trainer(cfg, out, pairs, trial, store, meta)
         resumed_from = None
-        if online and tr.checkpoint_path.is_file():
-            store.log(f"{trial.name}: a closed-loop trial does not resume (its participant is not saved); starting over")
-            tr.checkpoint_path.unlink()
-            tr = _trainer(cfg, out, pairs, trial, store, meta)
         if online:
-            _closed_loop(tr, trial, cfg, closed_loop, store)
+            if tr.checkpoint_path.is_file():  # the trainer reads it only in resume()
+                store.log(f"{trial.name}: a closed-loop trial does not resume (its participant is not saved); "
+                          "starting over")
+                tr.checkpoint_path.unlink()
+            _closed_loop(tr, trial, cfg, closed_loop)
         if tr.checkpoint_path.is_file():
             try:
                 tr.resume()

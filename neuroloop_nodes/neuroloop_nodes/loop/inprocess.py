@@ -133,6 +133,12 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
     return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)
 
 
+def check_schedule(cfg) -> None:
+    if cfg.schedule.overlap:
+        raise ConfigError("parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
+                          "(set schedule.overlap=false)")
+
+
 def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig) -> InProcessFeedback:
     """The trainer's ``online`` source for a run of ``cfg`` (LearnerConfig): ``loop.participant`` of
     ``dataset`` watching the robot, their windows decoded by the artifact ``decoder``."""
@@ -141,9 +147,7 @@ def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
 
-    if cfg.schedule.overlap:
-        raise ConfigError("parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
-                          "(set schedule.overlap=false)")
+    check_schedule(cfg)
     ws = dataset_windows(load_dataset(dataset, cfg.demos.task), stride=5)
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
     demos = load_recorded(dataset, cfg.demos.task)
@@ -161,12 +165,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dataset", required=True, help="the dataset the demonstrations and the participant come from")
     ap.add_argument("--decoder", required=True, help="decoder artifact for the participant's windows")
     ap.add_argument("--online-feedback", choices=ARMS, default="decoded")
-    ap.add_argument("--participant", default="001")
-    ap.add_argument("--participant-model", choices=("causal", "recorded"), default="causal")
-    ap.add_argument("--stride-steps", type=int, default=10)
-    ap.add_argument("--delay-s", type=float, default=5.0, help="haemodynamic delay: a window reacts to the step this long before its end")
-    ap.add_argument("--credit", choices=("response", "forward_fill"), default="response")
-    ap.add_argument("--spread-steps", type=int, default=10)
+    d = ClosedLoopConfig()  # the defaults live in the config
+    ap.add_argument("--participant", default=d.participant)
+    ap.add_argument("--participant-model", choices=("causal", "recorded"), default=d.participant_model)
+    ap.add_argument("--stride-steps", type=int, default=d.stride_steps)
+    ap.add_argument("--delay-s", type=float, default=d.delay_s,
+                    help="haemodynamic delay: a window reacts to the step this long before its end")
+    ap.add_argument("--credit", choices=ONLINE_CREDIT, default=d.credit)
+    ap.add_argument("--spread-steps", type=int, default=d.spread_steps)
     ap.add_argument("--config", help="YAML of LearnerConfig keys")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", required=True)
@@ -178,13 +184,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if cfg.schedule.overlap and a.online_feedback != "off":
-        print("error: parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
-              "(set schedule.overlap=false)", file=sys.stderr)
-        return 2
     try:
         loop = ClosedLoopConfig(a.participant, a.participant_model, a.stride_steps, a.delay_s, a.credit,
                                 a.spread_steps)
+        if a.online_feedback != "off":
+            check_schedule(cfg)  # before the trainer starts anything
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
