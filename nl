@@ -80,8 +80,13 @@ case "$cmd" in
     "$ROOT/scripts/setup.sh"; activate
     export ROS_PYTHON_CHECK_FIELDS=1
     cd "$ROOT"
+    # Both cores (pytest-xdist), a test file per worker so a module's fixtures (a whole graph run)
+    # are made once; NEUROLOOP_TEST_WORKERS=0 (or -n / -p no:xdist among the arguments) runs it serially.
+    par=(-n "${NEUROLOOP_TEST_WORKERS:-auto}" --dist loadfile)
+    for a in "$@"; do case "$a" in -n|-n*|--numprocesses*|no:xdist) par=() ;; esac; done
+    [[ "${NEUROLOOP_TEST_WORKERS:-}" == 0 ]] && par=()
     set +e
-    "$VENV/bin/python" -m pytest "$@"
+    "$VENV/bin/python" -m pytest ${par[@]+"${par[@]}"} "$@"
     rc=$?
     set -e
     if [[ $rc == 5 ]]; then echo "nl: pytest collected no tests: that is a failure" >&2; exit 1; fi

@@ -20,7 +20,26 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 INSTALL = REPO / "ros2_ws" / "install"
-_domains = itertools.count(10 + os.getpid() % 20 * 4)
+
+
+def _domain_block() -> tuple[int, int]:
+    """(first, width): the ROS_DOMAIN_IDs this test process may use. Under pytest-xdist each worker
+    gets its own block of 1..100, so two workers' graphs never discover each other; inside it the
+    start depends on the pid, so two pytest runs at once are unlikely to meet either."""
+    n = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    i = int(worker[2:]) if worker[2:].isdigit() else 0
+    width = 100 // n
+    return 1 + (i % n) * width, width
+
+
+_first, _width = _domain_block()
+_domains = itertools.count(os.getpid() % _width)
+
+
+def next_domain() -> str:
+    """A ROS_DOMAIN_ID of this process's block not handed out before (wrapping after ``_width``)."""
+    return str(_first + next(_domains) % _width)
 
 
 @pytest.fixture(scope="session")
@@ -40,7 +59,7 @@ def ros_env_base() -> dict[str, str]:
 @pytest.fixture
 def ros_env(ros_env_base, tmp_path) -> dict[str, str]:
     env = dict(ros_env_base)
-    env["ROS_DOMAIN_ID"] = str(next(_domains) % 100 + 1)
+    env["ROS_DOMAIN_ID"] = next_domain()
     env["ROS_LOG_DIR"] = str(tmp_path / "roslog")
     return env
 

@@ -19,7 +19,7 @@ import pytest
 import yaml
 
 from ..report.test_browser_check import browser  # noqa: F401 - the fixture (skips, or fails in CI, without Chromium)
-from .conftest import REPO, NodeProcess
+from .conftest import REPO, NodeProcess, next_domain
 from .graph import Graph, write_params
 
 pytestmark = pytest.mark.ros
@@ -46,9 +46,7 @@ def module_tmp(tmp_path_factory):
 @pytest.fixture(scope="module")
 def loop_run(module_tmp, loop_assets, ros_env_base):
     """Run the whole graph once until the learner finishes its 2500 steps."""
-    import os
-
-    env = dict(ros_env_base, ROS_DOMAIN_ID=str(90 + os.getpid() % 9), ROS_LOG_DIR=str(module_tmp / "log"))
+    env = dict(ros_env_base, ROS_DOMAIN_ID=next_domain(), ROS_LOG_DIR=str(module_tmp / "log"))
     started: list[NodeProcess] = []
 
     def start_node(name, *args):
