@@ -79,8 +79,37 @@ def run_in_process(ds: Path, work: Path, steps: int, schedule: str) -> dict:
     return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
 
 
+def profile_nodes(procs: dict, out: Path, names=("learner", "sim", "sim_1")) -> list[subprocess.Popen]:
+    """py-spy on the named nodes for their whole run (collapsed stacks, ``out/<node>.txt``): where each
+    node's CPU goes. It samples without stopping the process (--nonblocking), so it costs a little CPU."""
+    import shutil
+
+    spy = shutil.which("py-spy")
+    if spy is None:
+        sys.exit("--profile needs py-spy on PATH (pip install py-spy)")
+    out.mkdir(parents=True, exist_ok=True)
+    return [subprocess.Popen([spy, "record", "--nonblocking", "--rate", "40", "--format", "raw", "--pid", str(p.pid),
+                              "--output", str(out / f"{n}.txt")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            for n, p in procs.items() if n in names]
+
+
+def top_frames(collapsed: Path, n: int = 12) -> list[tuple[str, float]]:
+    """The functions holding the most samples at the top of the stack (self time), as shares."""
+    from collections import Counter
+
+    self_time, total = Counter(), 0
+    for line in collapsed.read_text().splitlines():
+        stack, _, count = line.rpartition(" ")
+        if not stack or not count.isdigit():
+            continue
+        leaf = stack.split(";")[-1]
+        self_time[leaf] += int(count)
+        total += int(count)
+    return [(f, c / total) for f, c in self_time.most_common(n)] if total else []
+
+
 def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool, schedule: str,
-              sims: int = 1) -> dict:
+              sims: int = 1, profile: Path | None = None) -> dict:
     work = work / (("graph_participant" if participant else "graph") + (f"_{sims}sims" if sims > 1 else ""))
     work.mkdir()
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
@@ -115,6 +144,7 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
         args += [a for key, v in sim_params.items() for a in ("-p", f"{key}:={v}")]
         procs[f"sim_{k}"] = subprocess.Popen([str(lib / "sim"), "--ros-args", *args], env=env, stdout=log,
                                              stderr=subprocess.STDOUT)
+    spies = profile_nodes(procs, profile / work.name) if profile else []
     cpu = {}
     tick = os.sysconf("SC_CLK_TCK")
     while procs["learner"].poll() is None:
@@ -130,8 +160,13 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
             p.wait(timeout=60)
+    for spy in spies:
+        spy.wait(timeout=60)
     if rc != 0:
         sys.exit(f"learner failed ({rc}); see {work / 'learner.log'}")
+    for f in sorted((profile / work.name).glob("*.txt")) if profile else []:
+        print(f"[bench]   profile {f} (self time): " + ", ".join(f"{fn} {100 * x:.0f} %" for fn, x in top_frames(f)),
+              flush=True)
     # online throughput: from the first online episode's arrival to the end, as the learner measured it
     import pandas as pd
 
@@ -179,6 +214,9 @@ def main() -> int:
     ap.add_argument("--sims", type=int, nargs="+", default=[1],
                     help="sims feeding the learner, one graph run (without the participant) per count, e.g. 1 2")
     ap.add_argument("--no-participant", action="store_true", help="skip the run with the simulated participant")
+    ap.add_argument("--no-inprocess", action="store_true", help="skip the in-process run (only with --profile)")
+    ap.add_argument("--profile", type=Path, metavar="DIR",
+                    help="record the learner's and the sims' stacks with py-spy into DIR (perturbs the timings)")
     a = ap.parse_args()
     import torch
 
@@ -187,11 +225,16 @@ def main() -> int:
         work = Path(tmp)
         ds, artifact = make_assets(work)
         print(f"[bench] schedule {a.schedule}; in-process trainer, {a.steps} steps ...", flush=True)
-        inproc = run_in_process(ds, work, a.steps, a.schedule)
+        if a.no_inprocess and not a.profile:
+            sys.exit("--no-inprocess only with --profile: the ratios need the in-process run")
+        inproc = None if a.no_inprocess else run_in_process(ds, work, a.steps, a.schedule)
         graphs = {}
         for n in a.sims:
             print(f"[bench] ROS graph ({4 + n} processes, {n} sim{'s' * (n > 1)}), {a.steps} steps ...", flush=True)
-            graphs[n] = run_graph(ds, artifact, work, a.steps, participant=False, schedule=a.schedule, sims=n)
+            graphs[n] = run_graph(ds, artifact, work, a.steps, participant=False, schedule=a.schedule, sims=n,
+                                  profile=a.profile)
+        if inproc is None:
+            return 0
         live = None
         if not a.no_participant:
             print(f"[bench] ROS graph with the simulated participant, {a.steps} steps ...", flush=True)

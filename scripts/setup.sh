@@ -39,9 +39,12 @@ if [[ "$(cat "$VENV/.neuroloop-req" 2>/dev/null)" != "$REQ_HASH" ]]; then
   if [[ "$SYSTEM_ROS" == 1 ]]; then
     req="$(mktemp)"; grep -vE '^(ros-jazzy-|colcon-)' "$ROOT/requirements.txt" > "$req"
   fi
-  # pip's warnings about absent local find-links folders are noise here.
-  "$VENV/bin/pip" install --disable-pip-version-check -q -r "$req" -c "$ROOT/constraints.txt" \
+  # pip's warnings about absent local find-links folders are noise here. pip byte-compiles on one
+  # core, package by package (about 2 CPU-minutes of a cold set-up); compileall does it on every core.
+  # The bytecode must be written now: where PYTHONDONTWRITEBYTECODE is set no import would cache it.
+  "$VENV/bin/pip" install --disable-pip-version-check -q --no-compile -r "$req" -c "$ROOT/constraints.txt" \
     2> >(grep -v "WARNING: Location 'file://" >&2)
+  "$VENV/bin/python" -m compileall -qq -j 0 "$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')" || true
   echo "$REQ_HASH" > "$VENV/.neuroloop-req"
 fi
 
@@ -98,6 +101,9 @@ if [[ "$(cat "$WS/install/.neuroloop-src" 2>/dev/null)" != "$SRC_HASH" ]]; then
       --event-handlers console_cohesion- summary- status- \
       > "$WS/log/last_build.txt" 2>&1 || { cat "$WS/log/last_build.txt" >&2; say "colcon build failed (log above)"; exit 1; }
   ) || exit 1
+  # colcon's install step skips byte-compiling under PYTHONDONTWRITEBYTECODE, so every node process
+  # would compile the package again; compiled once here, each node start reads the bytecode.
+  "$VENV/bin/python" -m compileall -qq -j 0 "$WS/install" || true
   echo "$SRC_HASH" > "$WS/install/.neuroloop-src"
 fi
 

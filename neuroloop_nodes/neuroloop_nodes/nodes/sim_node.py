@@ -1,11 +1,10 @@
 """Sim / robot node: MuJoCo Fetch Pick-and-Place acting with the latest policy.
 
-The actor side of an actor-learner split: it runs exploratory episodes with
-the newest PolicyWeights, publishes each as one Episode message, serves
-deterministic evaluations on request (Evaluate service), publishes joint
-states and the object's and goal's poses (``scene_poses``, a PoseArray:
-[object, goal] in frame ``world``) for visualisation and, optionally, /clock
-so the graph can run on sim time. A real robot node would offer the same topics and service.
+The actor side of an actor-learner split: it runs exploratory episodes with the newest
+PolicyWeights, publishes each as one Episode message, serves deterministic evaluations on request
+(Evaluate service), publishes joint states and the object's and goal's poses (``scene_poses``, a
+PoseArray: [object, goal] in frame ``world``) for visualisation and, optionally, /clock so the
+graph can run on sim time. A real robot node would offer the same topics and service.
 """
 
 from __future__ import annotations
@@ -88,11 +87,17 @@ class SimNode(Node):
         self.policy = self._actor_from_state(state)  # deterministic, for evaluations
         self.explore_policy = self._actor_from_state(state, self.rng, c.noise_eps, c.random_eps)
         self.policy_version = state.version
+        self._wake()
+
+    def _wake(self) -> None:  # only these two callbacks can end an idle spell (episode_callback)
+        if self.timer.is_canceled():
+            self.timer.reset()
 
     def status_callback(self, msg: LearnerStatus) -> None:
         self.learner_episodes = int(msg.episodes)
         if self.learner_base is None:  # what the learner had learned before this sim started (a restart)
             self.learner_base = self.learner_episodes
+        self._wake()
 
     def inflight(self) -> int:
         """Episodes this sim published that the learner has not learned from yet (flow control).
@@ -161,7 +166,7 @@ class SimNode(Node):
                 # flow control: the learner is behind; DDS would otherwise drop old episodes
                 or (c.max_inflight_episodes and self.inflight() >= c.max_inflight_episodes))
         if idle:
-            time.sleep(0.005)  # the timer fires at once again; do not spin a core while idle
+            self.timer.cancel()  # until weights or a status arrive (_wake); polling spun idle sims at 200 Hz
             return
         policy = self._explore
         seed = int(self.rng.integers(2**31 - 1))
