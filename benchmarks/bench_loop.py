@@ -224,6 +224,13 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
         work = Path(tmp)
         ds, artifact = make_assets(work)
+        from machine import core_scaling
+
+        sc = core_scaling()
+        print(f"[bench] core scaling: {sc['processes']} one-thread matmul processes at once do "
+              f"{sc['speedup_all_vs_one']:.2f}x the work of one alone (median of {sc['rounds']} rounds: "
+              f"{', '.join(f'{r:.2f}' for r in sc['speedup_per_round'])}; {sc['gflops_alone']:.1f} GFLOP/s alone): "
+              f"the most any graph of processes can gain over the in-process loop here", flush=True)
         print(f"[bench] schedule {a.schedule}; in-process trainer, {a.steps} steps ...", flush=True)
         if a.no_inprocess and not a.profile:
             sys.exit("--no-inprocess only with --profile: the ratios need the in-process run")

@@ -64,3 +64,41 @@ def ros_env(log_dir: Path, domain_base: int = 60, domains: int = 30) -> dict[str
                ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED="1")
     env.pop("LSLAPICFG", None)
     return env
+
+
+def _matmul_rate(n_iter: int = 1500) -> float:
+    import time
+
+    import torch
+
+    torch.set_num_threads(1)
+    a, w = torch.randn(256, 256), torch.randn(256, 256)
+    for _ in range(50):
+        a @ w
+    t0 = time.perf_counter()
+    for _ in range(n_iter):
+        a @ w
+    return 2 * 256 ** 3 * n_iter / (time.perf_counter() - t0) / 1e9
+
+
+def core_scaling(processes: int | None = None, rounds: int = 5) -> dict:
+    """The same one-thread 256x256 matmul loop in one process, then in one process per core at once,
+    alternated ``rounds`` times (this VM's speed drifts within seconds, so only rounds compare): how much
+    more work all the cores do together than one alone, the median over rounds. A graph of processes
+    can gain over the in-process loop at most this much."""
+    import multiprocessing as mp
+    import statistics
+
+    n = processes or os.cpu_count() or 1
+    ratios, alone, together = [], [], []
+    with mp.get_context("spawn").Pool(n) as pool:
+        pool.map(_matmul_rate, [100] * n)  # start-up and imports out of the timing
+        for _ in range(rounds):
+            a = pool.apply(_matmul_rate)
+            t = pool.map(_matmul_rate, [1500] * n)
+            alone.append(a)
+            together.append(sum(t))
+            ratios.append(sum(t) / a)
+    return {"processes": n, "rounds": rounds, "gflops_alone": statistics.median(alone),
+            "gflops_all_together": statistics.median(together), "speedup_all_vs_one": statistics.median(ratios),
+            "speedup_per_round": ratios}
