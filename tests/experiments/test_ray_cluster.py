@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 
 import yaml
 
@@ -70,3 +71,26 @@ def test_sweep_survives_a_lost_worker_node(tmp_path, fake_sweep, netns):
     assert res["killed"] in outcome["retried"], outcome  # the trial that lost its node was retried and reported
     assert len(outcome["trials_per_node"]) == 2, outcome  # trials finished on both nodes
     assert "2 node(s)" in res["stderr"]
+
+
+def test_the_cluster_finds_its_processes_by_a_long_command_line(monkeypatch):
+    # the mark lies past column 80, where `ps -o args` cut it under pytest-xdist (COLUMNS=80)
+    from neuroloop_nodes.experiments.raycluster import _is_descendant, _pids_with
+
+    monkeypatch.setenv("COLUMNS", "80")
+    mark = "nlray_mark_" + str(os.getpid())
+    child = subprocess.Popen([sys.executable, "-c", "import subprocess, sys; subprocess.run(['sleep', '30'])",
+                              "x" * 100, mark])
+    try:
+        deadline = time.time() + 10
+        while time.time() < deadline and len(_pids_with(mark)) < 2:
+            time.sleep(0.05)
+        pids = _pids_with(mark)
+        assert child.pid in pids, pids
+        grandchildren = [p for p in pids if p != child.pid]
+        assert grandchildren and all(_is_descendant(p, child.pid) for p in grandchildren), pids
+    finally:
+        for p in _pids_with(mark):
+            os.kill(p, 9)
+        child.kill()
+        child.wait(timeout=10)

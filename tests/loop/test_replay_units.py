@@ -112,11 +112,51 @@ def test_live_window_takes_the_online_step_nearest_its_end_minus_the_delay():
     assert (m.matched, m.unmatched) == (2, 1)
 
 
+class _Timer:
+    """rclpy's Timer as far as the sim's idle wait uses it."""
+
+    def __init__(self):
+        self.canceled, self.resets = False, 0
+
+    def cancel(self):
+        self.canceled = True
+
+    def is_canceled(self):
+        return self.canceled
+
+    def reset(self):
+        self.canceled, self.resets = False, self.resets + 1
+
+
+def _fake_sim(**fields):
+    from neuroloop_nodes.nodes.sim_node import SimNode
+
+    sim = SimpleNamespace(timer=_Timer(), **fields)
+    sim._wake = lambda: SimNode._wake(sim)
+    sim.inflight = lambda: SimNode.inflight(sim)
+    return sim
+
+
+def test_an_idle_sim_sleeps_until_a_status_or_weights_arrive():
+    """Idle (flow control), the sim cancels its episode timer instead of polling; the learner's next
+    status restarts it, and a status while it runs leaves the timer alone."""
+    from neuroloop_nodes.nodes.sim_node import SimNode
+
+    cfg = SimpleNamespace(wait_for_weights=False, max_episodes=0, max_inflight_episodes=3, n_sims=1)
+    sim = _fake_sim(n_published=3, learner_base=0, learner_episodes=0, config=cfg, policy=None)
+    SimNode.episode_callback(sim)  # 3 in flight of at most 3: idle
+    assert sim.timer.is_canceled() and sim.n_published == 3
+    SimNode.status_callback(sim, SimpleNamespace(episodes=2))
+    assert not sim.timer.is_canceled() and sim.timer.resets == 1 and SimNode.inflight(sim) == 1
+    SimNode.status_callback(sim, SimpleNamespace(episodes=3))  # running: no second reset
+    assert sim.timer.resets == 1
+
+
 def test_sim_flow_control_counts_from_its_own_start():
     """A restarted sim starts at episode 0 while the learner's count includes the earlier sim's episodes."""
     from neuroloop_nodes.nodes.sim_node import SimNode
 
-    sim = SimpleNamespace(n_published=7, learner_base=None, learner_episodes=0, config=SimpleNamespace(n_sims=1))
+    sim = _fake_sim(n_published=7, learner_base=None, learner_episodes=0, config=SimpleNamespace(n_sims=1))
     assert SimNode.inflight(sim) == 7  # no status yet: all of them
     SimNode.status_callback(sim, SimpleNamespace(episodes=1200))  # a learner that already learned 1200
     assert sim.learner_base == 1200 and SimNode.inflight(sim) == 7  # before the fix: 7 - 1200 < 0, never throttled
@@ -125,7 +165,7 @@ def test_sim_flow_control_counts_from_its_own_start():
     SimNode.status_callback(sim, SimpleNamespace(episodes=1100))  # the learner resumed from an older checkpoint
     assert SimNode.inflight(sim) == 7
     # one of two sims: half of what the learner took since this sim started is its share
-    two = SimpleNamespace(n_published=7, learner_base=None, learner_episodes=0, config=SimpleNamespace(n_sims=2))
+    two = _fake_sim(n_published=7, learner_base=None, learner_episodes=0, config=SimpleNamespace(n_sims=2))
     SimNode.status_callback(two, SimpleNamespace(episodes=100))
     SimNode.status_callback(two, SimpleNamespace(episodes=110))
     assert SimNode.inflight(two) == 2

@@ -39,9 +39,14 @@ def _ray_cli() -> str:
 
 def _pids_with(text: str) -> list[int]:
     """Processes whose command line holds ``text``, and their descendants."""
-    out = subprocess.run(["ps", "-eo", "pid=,ppid=,args="], capture_output=True, text=True).stdout
-    rows = [line.split(None, 2) for line in out.splitlines() if line.strip()]
-    procs = {int(r[0]): (int(r[1]), r[2] if len(r) > 2 else "") for r in rows}
+    # /proc, not `ps -o args`: ps cuts a command line to $COLUMNS (80 under pytest-xdist, and
+    # without a terminal), which hid the raylet's --temp-dir and with it the whole cluster
+    procs = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            ppid = _ppid(int(d.name))
+            if ppid is not None:
+                procs[int(d.name)] = (ppid, _cmdline(int(d.name)))
     chosen = {pid for pid, (_, args) in procs.items() if text in args and pid != os.getpid()}
     grew = True
     while grew:
@@ -158,11 +163,17 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
+def _ppid(pid: int) -> int | None:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _is_descendant(pid: int, ancestor: int) -> bool:
     while pid > 1:
-        try:
-            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
-        except (OSError, IndexError, ValueError):
+        pid = _ppid(pid)
+        if pid is None:
             return False
         if pid == ancestor:
             return True
