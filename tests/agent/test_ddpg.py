@@ -316,3 +316,14 @@ def test_cpu_name_says_the_model_and_the_vector_extensions_results_depend_on():
     assert cpu.cpu_name(info) == "AMD EPYC, AVX-512 + BF16"
     assert cpu.cpu_name("model name : Xeon\nflags : avx2 amx_tile\n") == "Xeon, AVX2 + AMX"
     assert cpu.cpu_name("model name : Old\nflags : sse2\n") == "Old, SSE"
+
+
+def test_cpu_model_tells_apart_two_epyc_generations_with_one_cpu_name():
+    zen2 = "model name : AMD EPYC\ncpu family : 23\nmodel : 1\nstepping : 2\nflags : avx2 fma\n"
+    zen3 = "model name : AMD EPYC\ncpu family : 25\nmodel : 1\nstepping : 1\nflags : avx2 fma\n"
+    assert cpu.cpu_name(zen2) == cpu.cpu_name(zen3) == "AMD EPYC, AVX2"
+    assert cpu.cpu_model(zen2) == "AMD EPYC, family 23 model 1 stepping 2"
+    assert cpu.cpu_model(zen3) != cpu.cpu_model(zen2)
+    # the first processor's block only: the second core's must not overwrite it
+    assert cpu.cpu_model(zen3 + "\n" + zen2) == "AMD EPYC, family 25 model 1 stepping 1"
+    assert cpu.cpu_model("flags : sse2\n").endswith("family unknown")

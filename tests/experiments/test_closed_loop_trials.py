@@ -90,5 +90,6 @@ def test_a_closed_loop_trial_runs_through_the_runner(small_v3_dataset, tmp_path)
     assert s["status"] == "done" and s["online_feedback"] == "decoded" and s["env_steps"] >= 2600
     assert s["windows"] > 10 and s["feedback_applied"] > 0 and s["feedback_missing"] == 0
     assert (trial / "machine.txt").read_text().strip() and "user_s" in (trial / "time.txt").read_text()
+    assert "family" in (trial / "cpu.txt").read_text()
     assert (trial / "results.csv").is_file() and (trial / "injection.json").is_file()
     assert list((tmp_path / "online" / "decoders").glob("passive_binary_*_per_participant.skops"))

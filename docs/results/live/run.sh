@@ -6,7 +6,7 @@
 # Usage: [DATASET=dir] [DECODER=artifact] [GRANULARITY=binary|continuous] [PARTICIPANT=001]
 #        docs/results/live/run.sh NAME SEED ARM [--set KEY=VALUE ...]
 #   ARM: off | decoded | shuffled | oracle (the label control on online feedback only)
-# Results: runs/live/NAME-sSEED/ (results.csv, closed_loop.json, injection.json, time.txt, machine.txt)
+# Results: runs/live/NAME-sSEED/ (results.csv, closed_loop.json, injection.json, time.txt, machine.txt, cpu.txt)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 name=$1; seed=$2; arm=$3; shift 3
@@ -16,6 +16,7 @@ data=${DATASET:-data/synthetic_v3}
 gran=${GRANULARITY:-binary}
 decoder=${DECODER:-data/decoders/synthetic_v3_passive_${gran}_calibrated30pct_lda_per_participant}
 PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_name; print(cpu_name())" > "$out/machine.txt"
+PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_model; print(cpu_model())" > "$out/cpu.txt"
 PYTHONPATH=neuroloop_nodes exec /usr/bin/time -f "wall_s %e user_s %U sys_s %S" -o "$out/time.txt" \
   .venv/bin/python -m neuroloop_nodes.loop.inprocess --dataset "$data" --decoder "$decoder" \
   --online-feedback "$arm" --participant "${PARTICIPANT:-001}" --out "$out" --no-progress \

@@ -24,7 +24,8 @@ then writes, from the committed copies only:
                  success curves of the arms at the tuned schedule
 Steps to a level are interpolated between the two evaluations around it (experiments.stats.steps_to);
 a run that ends before a level has it empty. Only runs of one machine are compared: make.py stops if
-the committed runs name more than one.
+the committed runs name more than one (machine.txt), or more than one CPU model where they record it
+(cpu.txt: family, model, stepping; two EPYC generations with AVX2 share one machine.txt).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ COMMITTED = HERE / "runs"  # --out OUT: OUT/runs
 OUT = HERE  # where the tables and the figure go
 PER_SEED_COLUMNS = ["condition", "labels", "method", "updates_per_env_step", "seed", "machine", "steps_to_0.5",
                     "steps_to_0.9", "wall_s_to_0.9", "label_balanced_accuracy", "mean_bonus"]
-FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "time.txt", "closed_loop.json")
+FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "cpu.txt", "time.txt", "closed_loop.json")
 
 
 def copy_runs(src: Path) -> None:
@@ -124,6 +125,7 @@ def load_runs() -> pd.DataFrame:
             "steps_to_0.5": steps_to(s, y, 0.5), "steps_to_0.9": s9, "wall_s_to_0.9": wall9,
             "label_balanced_accuracy": float("nan") if bacc is None else bacc,
             "mean_bonus": inj.get("mean_bonus", 0.0) or 0.0,
+            "_cpu": (run / "cpu.txt").read_text().strip() if (run / "cpu.txt").is_file() else "",
             "_run": run.name, "_wall_s": float(tm.get("wall_s", "nan")),
             "_cpu_s": float(tm.get("user_s", "nan")) + float(tm.get("sys_s", "nan")),
             "_last_step": int(s[-1]), "_final": float(y[-1])})
@@ -132,6 +134,10 @@ def load_runs() -> pd.DataFrame:
     machines = sorted(set(df["machine"])) if len(df) else []
     if len(machines) > 1:
         raise SystemExit(f"{COMMITTED}: runs from more than one machine {machines}; a comparison runs on one")
+    # machine.txt names two EPYC generations alike; cpu.txt (family, model, stepping) tells them apart
+    models = sorted(set(df["_cpu"]) - {""}) if len(df) else []
+    if len(models) > 1:
+        raise SystemExit(f"{COMMITTED}: runs from more than one CPU model {models} (cpu.txt); a comparison runs on one")
     return df, curves
 
 

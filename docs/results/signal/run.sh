@@ -3,7 +3,7 @@
 # (generator v2) decoded by the calibrated per-participant LDA, binary labels, 10 gradient steps every
 # EVERY online episodes (updates per env step = 10 / (50 * EVERY)), to 0.9 eval success, one torch thread.
 # Usage: [DATASET=dir] [TOTAL_STEPS=n] docs/results/signal/run.sh NAME SEED EVERY [--set KEY=VALUE ...]
-# Results: runs/signal/NAME-sSEED/ (results.csv, injection.json, time.txt: wall and CPU seconds, machine.txt)
+# Results: runs/signal/NAME-sSEED/ (results.csv, injection.json, time.txt: wall and CPU seconds, machine.txt, cpu.txt)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 name=$1; seed=$2; every=$3; shift 3
@@ -11,6 +11,7 @@ out=runs/signal/$name-s$seed
 mkdir -p "$out" runs/signal/cache
 data=${DATASET:-data/synthetic}
 PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_name; print(cpu_name())" > "$out/machine.txt"
+PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_model; print(cpu_model())" > "$out/cpu.txt"
 PYTHONPATH=neuroloop_nodes exec /usr/bin/time -f "wall_s %e user_s %U sys_s %S" -o "$out/time.txt" \
   .venv/bin/python -m neuroloop_nodes.loop.train_cli train --out "$out" --no-progress \
   --set total_steps="${TOTAL_STEPS:-1200000}" --set seed="$seed" --set torch_threads=1 \

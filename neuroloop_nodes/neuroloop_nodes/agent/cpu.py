@@ -47,6 +47,23 @@ def cpu_name(cpuinfo: str | None = None) -> str:
     return f"{model}, {isa}{(' + ' + ' + '.join(extra)) if extra else ''}"
 
 
+def cpu_model(cpuinfo: str | None = None) -> str:
+    """The CPU's family, model and stepping, e.g. "AMD EPYC, family 25 model 1 stepping 1".
+
+    cpu_name() is the same for two EPYC generations with AVX2 (family 23 and 25 both read
+    "AMD EPYC, AVX2"), so runs record this beside it (cpu.txt) and tables refuse to mix two."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            cpuinfo = ""
+    first = cpuinfo.split("\n\n", 1)[0]
+    info = {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in first.splitlines())}
+    parts = [f"{key} {info[field]}" for key, field in (("family", "cpu family"), ("model", "model"),
+                                                       ("stepping", "stepping")) if field in info]
+    return f"{info.get('model name', platform.processor())}, {' '.join(parts) or 'family unknown'}"
+
+
 def torch_capability() -> str:
     try:
         # torch (about a second to import) only where a network runs

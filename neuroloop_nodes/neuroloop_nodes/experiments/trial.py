@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from neuroloop_nodes.agent.cpu import cpu_name
+from neuroloop_nodes.agent.cpu import cpu_model, cpu_name
 from neuroloop_nodes.agent.demos import expert_demonstrations
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.data.features import NormaliserSpec
@@ -227,9 +227,11 @@ def _closed_loop(tr, trial: Trial, cfg, closed_loop: dict | None) -> None:
 
 
 def _process_times(out: Path, wall_s: float) -> None:
-    """machine.txt and time.txt as docs/results/*/run.sh write them (a trial is its worker's only work)."""
+    """machine.txt, cpu.txt and time.txt as docs/results/*/run.sh write them (a trial is its worker's only
+    work)."""
     ru = resource.getrusage(resource.RUSAGE_SELF)
     atomic_write_text(out / "machine.txt", cpu_name() + "\n")
+    atomic_write_text(out / "cpu.txt", cpu_model() + "\n")
     atomic_write_text(out / "time.txt", f"wall_s {wall_s:.2f} user_s {ru.ru_utime:.2f} sys_s {ru.ru_stime:.2f}\n")
 
 
