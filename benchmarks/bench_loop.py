@@ -76,7 +76,7 @@ def run_in_process(ds: Path, work: Path, steps: int, schedule: str) -> dict:
     first, last = tr.rows[0], tr.rows[-1]
     wall = last["wall_s"] - first["wall_s"]
     steps = last["online_steps"] - first["online_steps"]
-    return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
+    return {"online_steps": steps, "wall_s": wall, "steps_per_s": steps / wall, "updates": int(last["updates"])}
 
 
 def profile_nodes(procs: dict, out: Path, names=("learner", "sim", "sim_1")) -> list[subprocess.Popen]:
@@ -111,7 +111,7 @@ def top_frames(collapsed: Path, n: int = 12) -> list[tuple[str, float]]:
 def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: bool, schedule: str,
               sims: int = 1, profile: Path | None = None) -> dict:
     work = work / (("graph_participant" if participant else "graph") + (f"_{sims}sims" if sims > 1 else ""))
-    work.mkdir()
+    work.mkdir(parents=True)
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     # the small v2 set and its ternary decoder: the recorded participant 001, not loop.yaml's causal 005
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
@@ -173,7 +173,8 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     rows = pd.read_csv(work / "graph_run" / "eval.csv")
     online = rows["online_steps"].iloc[-1] - rows["online_steps"].iloc[0]
     first, last = rows["wall_s"].iloc[0], rows["wall_s"].iloc[-1]
-    out = {"online_steps": int(online), "wall_s": float(last - first), "cpu_s": cpu}
+    out = {"online_steps": int(online), "wall_s": float(last - first), "cpu_s": cpu,
+           "updates": int(rows["updates"].iloc[-1]) if "updates" in rows else -1}
     out["steps_per_s"] = out["online_steps"] / out["wall_s"]
     # latency: window publish (bag, source timestamp) -> feedback received by the learner
     from rosbags.highlevel import AnyReader
@@ -213,6 +214,8 @@ def main() -> int:
                     help="update schedule of both loops (agent/config.py SCHEDULE_PRESETS; every4 is ./nl up's)")
     ap.add_argument("--sims", type=int, nargs="+", default=[1],
                     help="sims feeding the learner, one graph run (without the participant) per count, e.g. 1 2")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="repeat in-process and graph runs alternately; prints each round's ratios and their median")
     ap.add_argument("--no-participant", action="store_true", help="skip the run with the simulated participant")
     ap.add_argument("--no-inprocess", action="store_true", help="skip the in-process run (only with --profile)")
     ap.add_argument("--profile", type=Path, metavar="DIR",
@@ -231,30 +234,38 @@ def main() -> int:
               f"{sc['speedup_all_vs_one']:.2f}x the work of one alone (median of {sc['rounds']} rounds: "
               f"{', '.join(f'{r:.2f}' for r in sc['speedup_per_round'])}; {sc['gflops_alone']:.1f} GFLOP/s alone): "
               f"the most any graph of processes can gain over the in-process loop here", flush=True)
-        print(f"[bench] schedule {a.schedule}; in-process trainer, {a.steps} steps ...", flush=True)
         if a.no_inprocess and not a.profile:
             sys.exit("--no-inprocess only with --profile: the ratios need the in-process run")
-        inproc = None if a.no_inprocess else run_in_process(ds, work, a.steps, a.schedule)
-        graphs = {}
-        for n in a.sims:
-            print(f"[bench] ROS graph ({4 + n} processes, {n} sim{'s' * (n > 1)}), {a.steps} steps ...", flush=True)
-            graphs[n] = run_graph(ds, artifact, work, a.steps, participant=False, schedule=a.schedule, sims=n,
-                                  profile=a.profile)
+        # this VM's speed drifts by 1.5x within minutes, so runs alternate, round by round, and each
+        # round's ratios are taken within the round: in-process, then each graph, again and again
+        rounds = []
+        for r in range(a.rounds):
+            tag = f"round {r + 1}/{a.rounds}: " if a.rounds > 1 else ""
+            print(f"[bench] {tag}schedule {a.schedule}; in-process trainer, {a.steps} steps ...", flush=True)
+            inproc = None if a.no_inprocess else run_in_process(ds, work / f"r{r}", a.steps, a.schedule)
+            graphs = {}
+            for n in a.sims:
+                print(f"[bench] {tag}ROS graph ({4 + n} processes, {n} sim{'s' * (n > 1)}), {a.steps} steps ...",
+                      flush=True)
+                graphs[n] = run_graph(ds, artifact, work / f"r{r}", a.steps, participant=False, schedule=a.schedule,
+                                      sims=n, profile=a.profile)
+            rounds.append((inproc, graphs))
         if inproc is None:
             return 0
         live = None
         if not a.no_participant:
             print(f"[bench] ROS graph with the simulated participant, {a.steps} steps ...", flush=True)
-            live = run_graph(ds, artifact, work, a.steps, participant=True, schedule=a.schedule)
+            live = run_graph(ds, artifact, work / f"r{a.rounds - 1}", a.steps, participant=True, schedule=a.schedule)
     print()
     print(f"schedule {a.schedule}")
-    print("| run | online env steps | wall s | env steps/s | / in-process |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    # gradient steps in all: equal work on both sides is what makes the ratio a speed
+    print("| run | online env steps | gradient steps | wall s | env steps/s | / in-process |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
     rows = [("in-process Trainer", inproc)] + [(f"ROS graph, {n} sim{'s' * (n > 1)}, same settings", g)
                                                 for n, g in graphs.items()]
     rows += [("ROS graph + simulated participant (online feedback)", live)] if live else []
     for label, g in rows:
-        print(f"| {label} | {g['online_steps']} | {g['wall_s']:.1f} | {g['steps_per_s']:.0f} | "
+        print(f"| {label} | {g['online_steps']} | {g['updates']} | {g['wall_s']:.1f} | {g['steps_per_s']:.0f} | "
               f"{g['steps_per_s'] / inproc['steps_per_s']:.2f} |")
     for label, g in rows[1:]:
         print(f"CPU seconds per node ({label}): " + ", ".join(f"{k} {v:.1f}" for k, v in g["cpu_s"].items()))
@@ -263,6 +274,16 @@ def main() -> int:
     print(f"\ngraph ({a.sims[0]} sim) / in-process throughput at the same settings: {ratio:.2f} (goal >= 0.85; "
           f">= 1.2 at the HER schedule)" + (f"; with the simulated participant: "
                                              f"{live['steps_per_s'] / inproc['steps_per_s']:.2f}" if live else ""))
+    if a.rounds > 1:
+        print(f"\nround by round ({a.rounds} rounds, alternated; the figures above are the last round's):")
+        for n in a.sims:
+            per = [g[n]["steps_per_s"] / i["steps_per_s"] for i, g in rounds]
+            print(f"  graph, {n} sim{'s' * (n > 1)} / in-process: median {np.median(per):.2f} "
+                  f"({', '.join(f'{x:.2f}' for x in per)})")
+        if len(a.sims) > 1:
+            n0, n1 = a.sims[0], a.sims[-1]
+            per = [g[n1]["steps_per_s"] / g[n0]["steps_per_s"] for _, g in rounds]
+            print(f"  {n1} sims / {n0} sim: median {np.median(per):.2f} ({', '.join(f'{x:.2f}' for x in per)})")
     for label, g, phase, goal in [("graph", graph, "injection", 20.0)] + (
             [("with the participant", live, "injection", 20.0), ("with the participant", live, "online", 1000.0)]
             if live else []):
