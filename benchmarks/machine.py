@@ -14,7 +14,7 @@ FLAGS_OF_INTEREST = ("avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16", "am
 
 
 def machine_info() -> dict:
-    from neuroloop_nodes.agent.cpu import cpu_flags, torch_capability
+    from neuroloop_nodes.agent.cpu import cpu_flags, cpu_model, torch_capability
 
     model = platform.processor() or "unknown"
     try:
@@ -25,7 +25,7 @@ def machine_info() -> dict:
     except OSError:
         pass
     flags = cpu_flags() or set()
-    info = {"cpu_model": model, "cpu_flags": [f for f in FLAGS_OF_INTEREST if f in flags],
+    info = {"cpu_model": model, "cpu_family_model": cpu_model(), "cpu_flags": [f for f in FLAGS_OF_INTEREST if f in flags],
             "torch_cpu_capability": torch_capability(), "cores": os.cpu_count(),
             "affinity_cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
             "python": platform.python_version(), "load_average_1min": os.getloadavg()[0]}

@@ -20,18 +20,27 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 LEARNER_CMD = "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_learner.py --threads 1 --json {path}"
-LOOP_CMD = ".venv/bin/python benchmarks/bench_loop.py --schedule every4 --steps 20000 --sims 1 2 --no-participant"
+LOOP_CMD = ".venv/bin/python benchmarks/bench_loop.py --schedule every4 --steps 20000 --sims 1 2 --no-participant --rounds 3"
 
 
 def loop_ratios(text: str) -> dict[str, float]:
-    """graph (1 sim) / in-process and 2 sims / 1 sim, from bench_loop's table: online env steps over wall
-    seconds (the table's env steps/s column is rounded)."""
-    rate = {}
-    for m in re.finditer(r"^\| (in-process Trainer|ROS graph, (\d) sims?, same settings) \| (\d+) \| ([\d.]+) \|",
+    """graph (1 sim) / in-process and 2 sims / 1 sim: the medians over rounds where bench_loop ran
+    --rounds, else from its one table: online env steps over wall seconds (the table's env steps/s column
+    is rounded)."""
+    out = {}
+    m1 = re.search(r"^  graph, 1 sim / in-process: median ([\d.]+)", text, re.M)
+    m2 = re.search(r"^  2 sims / 1 sim: median ([\d.]+)", text, re.M)
+    if m1:
+        out["graph_vs_inprocess_tuned"] = float(m1.group(1))
+    if m2:
+        out["graph_two_sims_vs_one"] = float(m2.group(1))
+    if out:
+        return out
+    rate = {}  # the gradient-steps column is newer: optional
+    for m in re.finditer(r"^\| (in-process Trainer|ROS graph, (\d) sims?, same settings) \| (\d+) \|(?: -?\d+ \|)? ([\d.]+) \|",
                          text, re.M):
         rate["inprocess" if m.group(1).startswith("in-process") else f"graph{m.group(2)}"] = \
             float(m.group(3)) / float(m.group(4))
-    out = {}
     if "inprocess" in rate and "graph1" in rate:
         out["graph_vs_inprocess_tuned"] = rate["graph1"] / rate["inprocess"]
     if "graph1" in rate and "graph2" in rate:
@@ -47,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--suite-source", default="", help="how the suite time was measured")
     ap.add_argument("--nl-up-cold-s", type=float)
     ap.add_argument("--nl-up-source", default="", help="how and on which CPU the cold ./nl up was measured")
+    ap.add_argument("--cpu-detail", default="",
+                    help="family, model, stepping where LEARNER.json predates its cpu_family_model field")
     ap.add_argument("--out", default=str(REPO / "docs" / "results" / "bench" / "speed.json"))
     a = ap.parse_args(argv)
     learner = json.loads(Path(a.learner).read_text())
@@ -66,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         "suite_cold_s": (a.suite_cold_s, a.suite_source or "not measured in this run", "target <= 720"),
     }
     out = {k: v for k, (v, _, _) in figures.items()}
-    out["cpu"] = f"{cpu.get('cpu_model', '?')} ({cpu.get('torch_cpu_capability', '?')}; flags {', '.join(cpu.get('cpu_flags', []))}; " \
+    detail = cpu.get("cpu_family_model") or a.cpu_detail or cpu.get("cpu_model", "?")
+    out["cpu"] = f"{detail} ({cpu.get('torch_cpu_capability', '?')}; flags {', '.join(cpu.get('cpu_flags', []))}; " \
                  f"{cpu.get('cores', '?')} cores)"
     out["commands"] = {k: c for k, (_, c, _) in figures.items()}
     out["targets"] = {k: t for k, (_, _, t) in figures.items()}
