@@ -236,7 +236,39 @@ def bench_update(batch: int = 256, iters: int = 60) -> dict:
     mm = (time.perf_counter() - t0) / 500
     peak = 2 * batch * HIDDEN[0] ** 2 / mm / 1e9
     return {"update_ms": 1e3 * upd, "mflop_per_update": total / 1e6, "update_gflops": total / upd / 1e9,
-            "matmul_gflops": peak, "fraction_of_matmul_rate": total / upd / 1e9 / peak}
+            "matmul_gflops": peak, "fraction_of_matmul_rate": total / upd / 1e9 / peak,
+            **update_breakdown(agent, b, total, peak, [obs + goal, obs + goal + act, *HIDDEN], [act, 1], batch)}
+
+
+def update_breakdown(agent, b, flop: float, peak: float, ins: list[int], outs: list[int], batch: int) -> dict:
+    """Why the update is below the matmul rate: the share of its time in matmul kernels (torch.profiler),
+    the rate those kernels reach inside it, and the rate of each layer shape alone (a narrow input or
+    output layer multiplies far below the 256x256 rate)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    n = 20
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(n):
+            agent.update(b)
+    ev = prof.key_averages()
+    total_us = sum(e.self_cpu_time_total for e in ev)
+    mm_us = sum(e.self_cpu_time_total for e in ev if e.key in ("aten::mm", "aten::addmm", "aten::bmm"))
+    top = sorted(((e.key, e.self_cpu_time_total / total_us) for e in ev), key=lambda kv: -kv[1])[:8]
+    h = HIDDEN[0]
+    shapes = {f"{i}->{h}": (batch, i, h) for i in ins} | {f"{h}->{h}": (batch, h, h)} | \
+             {f"{h}->{o}": (batch, h, o) for o in outs}
+    rates = {}
+    for name, (m, k, o) in shapes.items():
+        x, w = torch.randn(m, k), torch.randn(k, o)
+        for _ in range(20):
+            x @ w
+        t0 = time.perf_counter()
+        for _ in range(500):
+            x @ w
+        rates[name] = 2 * m * k * o / ((time.perf_counter() - t0) / 500) / 1e9 / peak
+    return {"matmul_share_of_update": mm_us / total_us,
+            "matmul_fraction_inside_update": flop * n / (mm_us / 1e6) / 1e9 / peak,
+            "top_ops_share": dict(top), "layer_shape_fraction_of_matmul_rate": rates}
 
 
 def bench_sim(steps: int = 3000) -> dict:
@@ -315,6 +347,12 @@ def main(argv=None) -> int:
     print(f"one update (3x{HIDDEN[0]}, batch 256): {u['update_ms']:.1f} ms = {u['update_gflops']:.1f} GFLOP/s, "
           f"{100 * u['fraction_of_matmul_rate']:.0f} % of this core's {HIDDEN[0]}x{HIDDEN[0]} matmul rate "
           f"({u['matmul_gflops']:.1f} GFLOP/s)", flush=True)
+    print(f"  why: {100 * u['matmul_share_of_update']:.0f} % of the update's op time is in matmul kernels, which run "
+          f"at {100 * u['matmul_fraction_inside_update']:.0f} % of the 256x256 rate inside it; the rest is "
+          + ", ".join(f"{k.replace('aten::', '')} {100 * v:.1f} %" for k, v in u["top_ops_share"].items()
+                      if k not in ("aten::mm", "aten::addmm", "aten::bmm"))
+          + "; each layer shape alone: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in
+                                                    u["layer_shape_fraction_of_matmul_rate"].items()), flush=True)
     res["per"] = bench_per()
     print("PER 1M, batch 256:", json.dumps({k: round(v, 3) for k, v in res["per"].items()}), flush=True)
     from neuroloop_nodes.agent.cpu import bf16_problem
