@@ -227,17 +227,24 @@ def bench_update(batch: int = 256, iters: int = 60) -> dict:
     # target: actor + critic forward; critic step: forward + backward (2x); actor step: actor and
     # critic forward, backward through both (input gradients of the critic, weight gradients of the actor)
     total = (fa + fc) + 3 * fc + (fa + fc) + (2 * fc + 2 * fa)
-    a_, w_ = torch.randn(batch, HIDDEN[0]), torch.randn(HIDDEN[0], HIDDEN[0])
-    for _ in range(20):
-        a_ @ w_
-    t0 = time.perf_counter()
-    for _ in range(500):
-        a_ @ w_
-    mm = (time.perf_counter() - t0) / 500
-    peak = 2 * batch * HIDDEN[0] ** 2 / mm / 1e9
+    peak = _matmul_gflops(batch, HIDDEN[0], HIDDEN[0])
     return {"update_ms": 1e3 * upd, "mflop_per_update": total / 1e6, "update_gflops": total / upd / 1e9,
             "matmul_gflops": peak, "fraction_of_matmul_rate": total / upd / 1e9 / peak,
             **update_breakdown(agent, b, total, peak, [obs + goal, obs + goal + act, *HIDDEN], [act, 1], batch)}
+
+
+MATMUL_OPS = ("aten::mm", "aten::addmm", "aten::bmm")
+
+
+def _matmul_gflops(m: int, k: int, n: int, iters: int = 500) -> float:
+    """One thread's rate for an (m x k) @ (k x n) product, after a warm-up."""
+    x, w = torch.randn(m, k), torch.randn(k, n)
+    for _ in range(20):
+        x @ w
+    t0 = time.perf_counter()
+    for _ in range(iters):
+        x @ w
+    return 2 * m * k * n / ((time.perf_counter() - t0) / iters) / 1e9
 
 
 def update_breakdown(agent, b, flop: float, peak: float, ins: list[int], outs: list[int], batch: int) -> dict:
@@ -252,20 +259,12 @@ def update_breakdown(agent, b, flop: float, peak: float, ins: list[int], outs: l
             agent.update(b)
     ev = prof.key_averages()
     total_us = sum(e.self_cpu_time_total for e in ev)
-    mm_us = sum(e.self_cpu_time_total for e in ev if e.key in ("aten::mm", "aten::addmm", "aten::bmm"))
+    mm_us = sum(e.self_cpu_time_total for e in ev if e.key in MATMUL_OPS)
     top = sorted(((e.key, e.self_cpu_time_total / total_us) for e in ev), key=lambda kv: -kv[1])[:8]
     h = HIDDEN[0]
     shapes = {f"{i}->{h}": (batch, i, h) for i in ins} | {f"{h}->{h}": (batch, h, h)} | \
              {f"{h}->{o}": (batch, h, o) for o in outs}
-    rates = {}
-    for name, (m, k, o) in shapes.items():
-        x, w = torch.randn(m, k), torch.randn(k, o)
-        for _ in range(20):
-            x @ w
-        t0 = time.perf_counter()
-        for _ in range(500):
-            x @ w
-        rates[name] = 2 * m * k * o / ((time.perf_counter() - t0) / 500) / 1e9 / peak
+    rates = {name: _matmul_gflops(*shape) / peak for name, shape in shapes.items()}
     return {"matmul_share_of_update": mm_us / total_us,
             "matmul_fraction_inside_update": flop * n / (mm_us / 1e6) / 1e9 / peak,
             "top_ops_share": dict(top), "layer_shape_fraction_of_matmul_rate": rates}
@@ -350,7 +349,7 @@ def main(argv=None) -> int:
     print(f"  why: {100 * u['matmul_share_of_update']:.0f} % of the update's op time is in matmul kernels, which run "
           f"at {100 * u['matmul_fraction_inside_update']:.0f} % of the 256x256 rate inside it; the rest is "
           + ", ".join(f"{k.replace('aten::', '')} {100 * v:.1f} %" for k, v in u["top_ops_share"].items()
-                      if k not in ("aten::mm", "aten::addmm", "aten::bmm"))
+                      if k not in MATMUL_OPS)
           + "; each layer shape alone: " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in
                                                     u["layer_shape_fraction_of_matmul_rate"].items()), flush=True)
     res["per"] = bench_per()

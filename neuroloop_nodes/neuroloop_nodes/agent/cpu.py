@@ -17,13 +17,21 @@ from pathlib import Path
 NATIVE_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 
 
+def _read_cpuinfo(cpuinfo: str | None) -> str | None:
+    """The text given, else /proc/cpuinfo's; None where it cannot be read (not Linux)."""
+    if cpuinfo is not None:
+        return cpuinfo
+    try:
+        return Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return None
+
+
 def cpu_flags(cpuinfo: str | None = None) -> set[str] | None:
     """The CPU's feature flags (from /proc/cpuinfo text, or the file), None where unknown (not Linux)."""
+    cpuinfo = _read_cpuinfo(cpuinfo)
     if cpuinfo is None:
-        try:
-            cpuinfo = Path("/proc/cpuinfo").read_text()
-        except OSError:
-            return None
+        return None
     for line in cpuinfo.splitlines():
         key, _, value = line.partition(":")
         if key.strip() in ("flags", "Features"):
@@ -34,11 +42,7 @@ def cpu_flags(cpuinfo: str | None = None) -> set[str] | None:
 def cpu_name(cpuinfo: str | None = None) -> str:
     """The CPU as results name it, e.g. "AMD EPYC, AVX-512 + BF16": runs compare only within one."""
 
-    if cpuinfo is None:
-        try:
-            cpuinfo = Path("/proc/cpuinfo").read_text()
-        except OSError:
-            cpuinfo = ""
+    cpuinfo = _read_cpuinfo(cpuinfo) or ""
     model = next((line.split(":", 1)[1].strip() for line in cpuinfo.splitlines() if line.startswith("model name")),
                  platform.processor())
     flags = cpu_flags(cpuinfo) or set()
@@ -52,12 +56,7 @@ def cpu_model(cpuinfo: str | None = None) -> str:
 
     cpu_name() is the same for two EPYC generations with AVX2 (family 23 and 25 both read
     "AMD EPYC, AVX2"), so runs record this beside it (cpu.txt) and tables refuse to mix two."""
-    if cpuinfo is None:
-        try:
-            cpuinfo = Path("/proc/cpuinfo").read_text()
-        except OSError:
-            cpuinfo = ""
-    first = cpuinfo.split("\n\n", 1)[0]
+    first = (_read_cpuinfo(cpuinfo) or "").split("\n\n", 1)[0]
     info = {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in first.splitlines())}
     parts = [f"{key} {info[field]}" for key, field in (("family", "cpu family"), ("model", "model"),
                                                        ("stepping", "stepping")) if field in info]
