@@ -168,3 +168,40 @@ def test_generate_cli_rejects_unknown_setting(tmp_path, capsys):
     assert main(["generate", str(tmp_path / "d"), "--set", "suboptimal_share=2"]) == 2
     assert "suboptimal_share must be in (0, 1), got 2" in capsys.readouterr().err
     assert not (tmp_path / "d").exists()
+
+
+def _dataset_bytes(root) -> dict:
+    """Every file's bytes; the marker without its timings (rollout_seconds, total_seconds)."""
+    import json
+
+    out = {}
+    for f in sorted(p for p in root.rglob("*") if p.is_file()):
+        b = f.read_bytes()
+        if f.name == "SYNTHETIC_DATASET.json":
+            meta = json.loads(b)
+            meta.pop("rollout_seconds"), meta.pop("total_seconds")
+            b = json.dumps(meta, sort_keys=True).encode()
+        out[str(f.relative_to(root))] = b
+    return out
+
+
+def test_sessions_in_two_processes_write_the_same_bytes(small_v3_dataset, tmp_path):
+    """workers=2 splits the sessions over spawned processes; each file (pickles included: a session
+    is written where it was rolled out) matches the one-process dataset byte for byte."""
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    root, _ = small_v3_dataset
+    generate_dataset(tmp_path, SyntheticConfig.small(seed=3, response="causal"), workers=2)
+    one, two = _dataset_bytes(root), _dataset_bytes(tmp_path)
+    assert sorted(one) == sorted(two)
+    assert [f for f in one if one[f] != two[f]] == []
+
+
+def test_a_session_worker_that_fails_says_which_and_why(tmp_path):
+    """A worker's exception reaches the caller with its traceback (here: a session's CSV path is a
+    directory), not as a hang or a bare broken pipe."""
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    (tmp_path / "fNIRS" / "FilteredData" / "001_RW_processed.csv").mkdir(parents=True)
+    with pytest.raises(RuntimeError, match=r"(?s)synthetic data worker \d failed.*IsADirectoryError.*001_RW_processed"):
+        generate_dataset(tmp_path, SyntheticConfig.small(seed=3), workers=2)

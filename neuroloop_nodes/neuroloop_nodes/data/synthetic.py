@@ -44,6 +44,7 @@ per session by a random offset (60-140 s), recorded in the marker file.
 from __future__ import annotations
 
 import json
+import os
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -217,10 +218,9 @@ def _rollout(env, rng: np.random.Generator, seed: int, steps: int, mode: str, sk
                 rewards=np.asarray(rews), success=np.asarray(succ), dev=dev, mode=mode)
 
 
-def _session_rollouts(env_p, env_a, rng, cond: str, minutes: float, cfg: SyntheticConfig, seed_base: int):
+def _session_rollouts(env, rng, cond: str, minutes: float, cfg: SyntheticConfig, seed_base: int):
     """Episodes until the session's duration is filled; returns episodes and per-step task times (rel. s)."""
     steps = cfg.passive_episode_steps if cond == "RW" else cfg.active_episode_steps
-    env = env_p if cond == "RW" else env_a
     skill = float(rng.uniform(0.45, 0.9))
     eps, t = [], float(rng.uniform(3.0, 6.0))  # first step a few s after the fNIRS start
     mode = "good" if rng.random() < 0.5 else "perturbed"
@@ -317,8 +317,17 @@ def _discounted(r: np.ndarray, gamma: float = 0.99) -> np.ndarray:
     return signal.lfilter([1.0], [1.0, -gamma], r)
 
 
-def generate_dataset(out_dir: str | Path, cfg: SyntheticConfig | None = None, progress: bool = False) -> dict:
-    """Write a synthetic dataset to out_dir; returns the marker metadata (also in SYNTHETIC_DATASET.json)."""
+AUTO_WORKERS_MINUTES = 15.0  # session-minutes (about 0.75 CPU-s of rollouts each) that repay spawned workers
+
+
+def generate_dataset(out_dir: str | Path, cfg: SyntheticConfig | None = None, progress: bool = False,
+                     workers: int | None = 1) -> dict:
+    """Write a synthetic dataset to out_dir; returns the marker metadata (also in SYNTHETIC_DATASET.json).
+
+    ``workers`` > 1 rolls out and writes the sessions in that many processes, the same bytes as with 1
+    (each session has its own random streams and every episode resets the sim from its seed;
+    tests/data/test_synthetic_dataset.py holds that). None: one per core where the sessions are long
+    enough to repay starting the processes (about 3 s each), else 1."""
 
     cfg = cfg or SyntheticConfig()
     out = Path(out_dir)
@@ -326,38 +335,33 @@ def generate_dataset(out_dir: str | Path, cfg: SyntheticConfig | None = None, pr
         (out / sub).mkdir(parents=True, exist_ok=True)
     rng_master = np.random.default_rng(cfg.seed)
     plan = [("RW", i + 1) for i in range(cfg.n_passive)] + [("RP", cfg.n_passive + i + 1) for i in range(cfg.n_active)]
-    env_p = _make_env(cfg.passive_episode_steps)
-    env_a = _make_env(cfg.active_episode_steps)
+    if workers is None:
+        long_enough = (len(plan) * (cfg.session_minutes_min + cfg.session_minutes_max) / 2) >= AUTO_WORKERS_MINUTES
+        workers = (os.cpu_count() or 1) if long_enough else 1
+    workers = max(1, min(int(workers), len(plan)))
     t_start = _time.perf_counter()
-    sessions = []
-    n_steps = 0
-    for k, (cond, pnum) in enumerate(tqdm(plan, desc="rollouts", disable=not progress)):
-        rng = np.random.default_rng([cfg.seed, k])
-        minutes = float(rng.uniform(cfg.session_minutes_min, cfg.session_minutes_max))
-        eps = _session_rollouts(env_p, env_a, rng, cond, minutes, cfg, seed_base=cfg.seed * 1_000_000 + k * 1000)
-        n_steps += sum(len(e["acts"]) for e in eps)
-        sessions.append((cond, f"{pnum:03d}", rng, eps))
-    env_p.close()
-    env_a.close()
-    t_roll = _time.perf_counter() - t_start
-    thresholds = {}
-    for cond in ("RW", "RP"):
-        failed = [e["dev"].sum() for c, _, _, eps in sessions if c == cond for e in eps if not e["success"][-1]]
-        thresholds[cond] = calibrate_threshold(np.asarray(failed))
-    # the graded error's scale for the neural drive, per condition (95th percentile of per-step error)
-    err_scale = {}
-    for cond in ("RW", "RP"):
-        devs = [e["dev"] for c, _, _, eps in sessions if c == cond for e in eps]
-        err_scale[cond] = float(np.percentile(np.concatenate(devs), 95)) if devs else 1.0
-    offsets = {}
-    base_day = pd.Timestamp("2024-09-14 15:00:00") + pd.Timedelta(days=int(rng_master.integers(0, 30)))
-    causal = _causal_sessions(cfg, sessions, err_scale) if cfg.response == "causal" else None
-    for k, (cond, pid, rng, eps) in enumerate(tqdm(sessions, desc="fNIRS + files", disable=not progress)):
-        task_t0 = (base_day + pd.Timedelta(minutes=20 * k)).value / 1e9
-        offset = float(rng.uniform(60, 140))
-        offsets[f"{pid}_{cond}"] = offset
-        signal_fn = causal["render"](k) if causal else None
-        _write_session(out, cfg, rng, cond, pid, eps, task_t0, offset, thresholds[cond], err_scale[cond], signal_fn)
+    with _Sessions(cfg, plan, workers) as run:
+        rolled = run.rollouts()
+        sessions = [(cond, f"{pnum:03d}", None, eps) for (cond, pnum), eps
+                    in zip(plan, tqdm(rolled, total=len(plan), desc="rollouts", disable=not progress))]
+        n_steps = sum(len(e["acts"]) for *_, eps in sessions for e in eps)
+        t_roll = _time.perf_counter() - t_start
+        thresholds = {}
+        for cond in ("RW", "RP"):
+            failed = [e["dev"].sum() for c, _, _, eps in sessions if c == cond for e in eps if not e["success"][-1]]
+            thresholds[cond] = calibrate_threshold(np.asarray(failed))
+        # the graded error's scale for the neural drive, per condition (95th percentile of per-step error)
+        err_scale = {}
+        for cond in ("RW", "RP"):
+            devs = [e["dev"] for c, _, _, eps in sessions if c == cond for e in eps]
+            err_scale[cond] = float(np.percentile(np.concatenate(devs), 95)) if devs else 1.0
+        base_day = pd.Timestamp("2024-09-14 15:00:00") + pd.Timedelta(days=int(rng_master.integers(0, 30)))
+        causal = _causal_sessions(cfg, sessions, err_scale) if cfg.response == "causal" else None
+        jobs = [(out, pid, (base_day + pd.Timedelta(minutes=20 * k)).value / 1e9, thresholds[cond], err_scale[cond],
+                 causal["render"](k) if causal else None) for k, (cond, pid, _, _) in enumerate(sessions)]
+        written = run.write(jobs)
+        offsets = {f"{pid}_{cond}": offset for (cond, pid, _, _), offset
+                   in zip(sessions, tqdm(written, total=len(jobs), desc="fNIRS + files", disable=not progress))}
     meta = {
         "synthetic": True,
         "notice": NOTICE,
@@ -377,6 +381,134 @@ def generate_dataset(out_dir: str | Path, cfg: SyntheticConfig | None = None, pr
         f"# SYNTHETIC fNIRS2RL-layout dataset\n\n{NOTICE}\n\nGenerated with `{json.dumps(cfg.to_dict())}`.\n"
         "Layout, columns and quirks mirror the real fNIRS2RL dataset; see neuroloop_nodes/data/synthetic.py.\n")
     return meta
+
+
+class _Sessions:
+    """The sessions' two stages (roll out; label, render and write), in this process or in ``workers``
+    spawned processes (no forked MuJoCo or torch state). A session stays in the process that rolled
+    it out: its episodes are written from the objects that made them, never from a pickled copy
+    (whose arrays pickle to other bytes), so the files are the same bytes with any ``workers``.
+    Sessions go to processes longest first (by their drawn duration), each to the least loaded."""
+
+    def __init__(self, cfg: SyntheticConfig, plan: list, workers: int):
+        self.cfg, self.plan, self.workers = cfg, plan, workers
+        self.local = _SessionStore(cfg)
+        self.procs, self.pipes, self.owner = [], [], {}
+
+    def __enter__(self):
+        if self.workers > 1:
+            import multiprocessing
+
+            ctx = multiprocessing.get_context("spawn")
+            for _ in range(self.workers):
+                mine, theirs = ctx.Pipe()
+                proc = ctx.Process(target=_session_worker, args=(theirs, self.cfg), daemon=True)
+                proc.start()
+                theirs.close()
+                self.procs.append(proc)
+                self.pipes.append(mine)
+            minutes = [float(np.random.default_rng([self.cfg.seed, k]).uniform(
+                self.cfg.session_minutes_min, self.cfg.session_minutes_max)) for k in range(len(self.plan))]
+            load = [0.0] * self.workers
+            for k in sorted(range(len(self.plan)), key=lambda k: -minutes[k]):
+                w = load.index(min(load))
+                self.owner[k] = w
+                load[w] += minutes[k]
+        return self
+
+    def _each(self, op: str, args: list):
+        if not self.procs:
+            yield from (getattr(self.local, op)(k, *a) for k, a in enumerate(args))
+            return
+        from multiprocessing.connection import wait
+
+        # every job is sent before any reply is read: roll jobs are a few bytes and a worker's replies
+        # to write jobs are floats, so neither side can block the other on a full pipe; replies are
+        # read as they come (a worker whose big rollout reply waited would idle) and given in order
+        pending = {w: [] for w in range(len(self.procs))}
+        for k, a in enumerate(args):
+            self.pipes[self.owner[k]].send((op, k, a))
+            pending[self.owner[k]].append(k)
+        done = {}
+        for k in range(len(args)):
+            while k not in done:
+                for pipe in wait([self.pipes[w] for w in pending if pending[w]]):
+                    w = self.pipes.index(pipe)
+                    done[pending[w].pop(0)] = self._reply(w)
+            yield done.pop(k)
+
+    def _reply(self, w: int):
+        try:
+            ok, value = self.pipes[w].recv()
+        except EOFError:
+            raise RuntimeError(f"synthetic data worker {w} exited (code {self.procs[w].exitcode})") from None
+        if not ok:
+            raise RuntimeError(f"synthetic data worker {w} failed:\n{value}")
+        return value
+
+    def rollouts(self):
+        return self._each("roll", [(cond,) for cond, _ in self.plan])
+
+    def write(self, jobs: list):
+        return self._each("write", jobs)
+
+    def __exit__(self, *exc):
+        for pipe in self.pipes:
+            try:
+                pipe.send(None)
+            except OSError:
+                pass
+        for proc in self.procs:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.terminate()
+        self.local.close()
+
+
+class _SessionStore:
+    """One process's sessions: their random streams and episodes between the two stages, and its
+    two Fetch envs (one per condition)."""
+
+    def __init__(self, cfg: SyntheticConfig):
+        self.cfg, self.envs, self.held = cfg, {}, {}
+
+    def roll(self, k: int, cond: str) -> list:
+        cfg = self.cfg
+        if cond not in self.envs:
+            self.envs[cond] = _make_env(cfg.passive_episode_steps if cond == "RW" else cfg.active_episode_steps)
+        rng = np.random.default_rng([cfg.seed, k])
+        minutes = float(rng.uniform(cfg.session_minutes_min, cfg.session_minutes_max))
+        eps = _session_rollouts(self.envs[cond], rng, cond, minutes, cfg, seed_base=cfg.seed * 1_000_000 + k * 1000)
+        self.held[k] = (cond, rng, eps)
+        return eps
+
+    def write(self, k: int, out, pid, task_t0, threshold, err_scale, signal_fn) -> float:
+        cond, rng, eps = self.held.pop(k)
+        offset = float(rng.uniform(60, 140))
+        _write_session(out, self.cfg, rng, cond, pid, eps, task_t0, offset, threshold, err_scale, signal_fn)
+        return offset
+
+    def close(self) -> None:
+        for env in self.envs.values():
+            env.close()
+        self.envs.clear()
+
+
+def _session_worker(pipe, cfg: SyntheticConfig) -> None:
+    import traceback
+
+    store = _SessionStore(cfg)
+    try:
+        while (msg := pipe.recv()) is not None:
+            op, k, args = msg
+            try:
+                pipe.send((True, getattr(store, op)(k, *args)))
+            except Exception:
+                pipe.send((False, traceback.format_exc()))
+    except EOFError:
+        pass
+    finally:
+        store.close()
 
 
 def _causal_sessions(cfg: SyntheticConfig, sessions: list, err_scale: dict) -> dict:
@@ -403,19 +535,27 @@ def _causal_sessions(cfg: SyntheticConfig, sessions: list, err_scale: dict) -> d
 
     def render(k):
         p = per[k]
-
-        def signal_fn(step_t):
-            sig = CausalSignal(p["phys"], p["rng"], cfg.label_strength, scale[p["cond"]])
-            st = BurstClock(step_t[0] - 6.0, p["rng"], cfg.sample_rate_hz).until(step_t[-1] + 3.0)
-            sig.see(step_t, p["drive"], horizon=st[-1])
-            return st, sig.render(st)
-        return signal_fn
+        return _SessionSignal(p["phys"], p["rng"], p["drive"], cfg.label_strength, scale[p["cond"]], cfg.sample_rate_hz)
 
     model = DriveModel()
     return {"render": render, "response_scale": scale,
             "physiology": {f"{p['pid']}_{p['cond']}": p["phys"].to_dict() for p in per},
             "drive_model": {"error_weight": model.error_weight, "event_weights": model.event_weights,
                             "error_scale": err_scale}}
+
+
+class _SessionSignal:
+    """One session's causal ``signal_fn`` for _write_session (a class, so a worker process can take it)."""
+
+    def __init__(self, phys, rng, drive, label_strength, scale, sample_rate_hz):
+        self.phys, self.rng, self.drive = phys, rng, drive
+        self.label_strength, self.scale, self.sample_rate_hz = label_strength, scale, sample_rate_hz
+
+    def __call__(self, step_t):
+        sig = CausalSignal(self.phys, self.rng, self.label_strength, self.scale)
+        st = BurstClock(step_t[0] - 6.0, self.rng, self.sample_rate_hz).until(step_t[-1] + 3.0)
+        sig.see(step_t, self.drive, horizon=st[-1])
+        return st, sig.render(st)
 
 
 def _write_session(out: Path, cfg, rng, cond, pid, eps, task_t0, offset, threshold, err_scale=1.0,

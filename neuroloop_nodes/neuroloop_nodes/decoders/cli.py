@@ -1,6 +1,6 @@
 """Command line: generate a synthetic dataset, train and evaluate decoders.
 
-    python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--preset v1] [--set KEY=VALUE] [--label-strength X] [--seed N]
+    python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--preset v1] [--set KEY=VALUE] [--label-strength X] [--seed N] [--workers N]
     python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
         [--fitting in_sample crossfit calibrated]   (lopo: one table per fitting mode, per participant)
     python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
@@ -57,7 +57,10 @@ def _cmd_generate(a) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    meta = generate_dataset(a.out, cfg, progress=not a.quiet)
+    if a.workers < 0:
+        print(f"error: --workers must be >= 0 (0: one per core), got {a.workers}", file=sys.stderr)
+        return 2
+    meta = generate_dataset(a.out, cfg, progress=not a.quiet, workers=a.workers or None)
     print(f"wrote SYNTHETIC dataset to {a.out}: {cfg.n_passive} passive + {cfg.n_active} active sessions, "
           f"{meta['env_steps']} env steps in {meta['total_seconds']:.1f} s "
           f"({meta['env_steps'] / max(meta['rollout_seconds'], 1e-9):.0f} steps/s rollout); "
@@ -293,6 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "v3: the causal response (data/causal.py), v2's robot episodes")
     gp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="any SyntheticConfig field, e.g. --set suboptimal_share=0.4 (repeatable)")
+    gp.add_argument("--workers", type=int, default=0,
+                    help="processes for the sessions (0: one per core); the files are the same for any number")
     gp.set_defaults(func=_cmd_generate)
     ip = sub.add_parser("inspect", help="what a decoder artifact holds and whether it loads")
     ip.add_argument("artifact", help="artifact path (with or without .skops/.json)")

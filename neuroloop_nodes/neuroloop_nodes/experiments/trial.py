@@ -78,7 +78,7 @@ def prepare_dataset(spec: SweepSpec, store: ResultsStore, log=print) -> Path | N
     if (out / SYNTHETIC_MARKER).is_file():
         return out
     t = time.perf_counter()
-    meta = generate_dataset(out, SyntheticConfig.from_dict(arg or {}))
+    meta = generate_dataset(out, SyntheticConfig.from_dict(arg or {}), workers=None)
     log(f"generated synthetic dataset in {time.perf_counter() - t:.1f} s ({meta['env_steps']} env steps) -> {out}")
     return out
 

@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     if not a.dataset and not (dataset / SYNTHETIC_MARKER).exists():
         print(f"[prepare] generating the default SYNTHETIC dataset (generator {generator}) in {dataset} (15 passive "
               f"+ 13 active participants, 3-5 min each; a few minutes, once)", file=sys.stderr, flush=True)
-        generate_dataset(dataset, preset(), progress=True)
+        generate_dataset(dataset, preset(), progress=True, workers=None)
     # decoders are cached per dataset contents, not only its name
     data_tag = f"{dataset.name}-{dataset_fingerprint(dataset)[:8]}"
     artifact = a.decoder
