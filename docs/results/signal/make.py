@@ -126,6 +126,7 @@ def load_runs() -> pd.DataFrame:
             "label_balanced_accuracy": float("nan") if bacc is None else bacc,
             "mean_bonus": inj.get("mean_bonus", 0.0) or 0.0,
             "_cpu": (run / "cpu.txt").read_text().strip() if (run / "cpu.txt").is_file() else "",
+            "_granularity": cfg.get("demos", {}).get("granularity", "binary") if cond != "baseline" else "",
             "_run": run.name, "_wall_s": float(tm.get("wall_s", "nan")),
             "_cpu_s": float(tm.get("user_s", "nan")) + float(tm.get("sys_s", "nan")),
             "_last_step": int(s[-1]), "_final": float(y[-1])})
@@ -237,8 +238,9 @@ def figure(df: pd.DataFrame, curves: dict, utd: pd.DataFrame, tuned_u: float | N
     ax.set_ylabel("eval success")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.suptitle(f"Signal study, {df['machine'].iloc[0] if len(df) else ''}: FetchPickAndPlace-v4, default data, calibrated LDA, binary",
-                 fontsize=10)
+    labels = ", ".join(sorted(g for g in set(df.get("_granularity", [])) if g)) or "no"
+    fig.suptitle(f"Signal study, {df['machine'].iloc[0] if len(df) else ''}: FetchPickAndPlace-v4, calibrated LDA, "
+                 f"{labels} labels", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 

@@ -39,7 +39,7 @@ studies:
     condition: baseline
     seeds: [1, 2, 3]
     set: {schedule.every: 1}
-  tuned:  # 0.1 gradient steps per env step: the shortest median wall time to 0.9 (docs/results/signal/utd.csv)
+  tuned:  # 0.1 gradient steps per env step; the committed utd.csv's tuned schedule by CPU time is 0.05 (0.1 by the noisier session clock), so the README measured the method at both
     condition: [baseline, bc]
   controls:
     condition: bc
