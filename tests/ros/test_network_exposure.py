@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import ipaddress
+import json
 import os
 import re
 import shutil
@@ -161,6 +162,11 @@ def test_every_socket_of_nl_up_is_on_loopback_or_never_read(start_node, loop_ass
             p.wait(40)
         except subprocess.TimeoutExpired:
             os.killpg(p.pid, signal.SIGKILL)
+    # the launcher's account of where the cores went, printed and kept beside the node logs
+    assert "[launch] CPU per node over" in log.read_text(), log.read_text()[-2000:]
+    cpu = json.loads((tmp_path / "lsl_logs" / "cpu.json").read_text())
+    assert {"learner", "decoder"} <= set(cpu["cpu_s"]) and all(c > 0 for c in cpu["cpu_s"].values()), cpu
+    assert cpu["wall_s"] > 0
 
 
 # --- two namespaces joined by a veth pair ---------------------------------------------------

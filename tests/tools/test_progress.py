@@ -50,3 +50,21 @@ def test_only_lines_that_matter_reach_the_console(tmp_path):
     p = tmp_path / "params.yaml"
     p.write_text("learner:\n  ros__parameters:\n    total_steps: 1234\n")
     assert _total_steps(str(p)) == 1234 and _total_steps(None) == 0 and _total_steps(str(tmp_path / "nope")) == 0
+
+
+def test_the_launcher_reads_a_nodes_cpu_seconds_and_says_where_the_cores_went():
+    import os
+    import subprocess
+    import sys
+
+    from neuroloop_nodes.tools.cli import _cpu_line, _cpu_seconds
+
+    busy = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass"])
+    os.waitid(os.P_PID, busy.pid, os.WEXITED | os.WNOWAIT)  # exited, not reaped: a node that just ended
+    assert _cpu_seconds(busy.pid) >= 0.25  # its whole CPU time is still there to read
+    busy.wait()
+    assert _cpu_seconds(os.getpid()) > 0
+    assert _cpu_seconds(busy.pid) is None  # reaped: gone
+    line = _cpu_line({"sim": 30.0, "learner": 90.0}, 100.0)
+    assert line == ("[launch] CPU per node over 100.0 s of wall time: learner 90.0 s (90%), sim 30.0 s (30%); "
+                    "120.0 s in all")

@@ -8,6 +8,7 @@ starts the graph from the same description `loop.launch.py` uses.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import signal
@@ -66,6 +67,21 @@ def cmd_run(ns: argparse.Namespace) -> int:
     use_loopback_dds()
     os.execv(str(exe), [str(exe), *ns.args])
     return 0  # not reached
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """A live process's user + system CPU seconds (/proc/<pid>/stat), None once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_line(cpu: dict[str, float], wall_s: float) -> str:
+    """Where a graph's two cores went: each node's CPU seconds and its share of the wall time."""
+    parts = ", ".join(f"{n} {c:.1f} s ({c / max(wall_s, 1e-9):.0%})" for n, c in sorted(cpu.items(), key=lambda x: -x[1]))
+    return f"[launch] CPU per node over {wall_s:.1f} s of wall time: {parts}; {sum(cpu.values()):.1f} s in all"
 
 
 def _pump(name: str, stream, out) -> None:
@@ -182,8 +198,12 @@ def cmd_launch(ns: argparse.Namespace) -> int:
     period = 0.5 if console.tty else ns.status_period_s
     next_status = time.monotonic()
     code = 0
+    cpu: dict[str, float] = {}  # each node's last CPU seconds seen (a node that exits keeps its last)
+    started = time.monotonic()
     while not stopping:
         for name, p, required in procs:
+            if (c := _cpu_seconds(p.pid)) is not None and p.returncode is None:
+                cpu[name] = c
             rc = p.poll()
             if rc is not None and required:
                 say(f"[launch] required node {name} exited with {rc}; stopping the graph")
@@ -195,6 +215,7 @@ def cmd_launch(ns: argparse.Namespace) -> int:
             console.set_status(progress.line())
             next_status = time.monotonic() + period
         time.sleep(0.1)
+    ran_s = time.monotonic() - started
     if progress is not None:
         console.set_status(progress.line())
         console.end()
@@ -214,6 +235,11 @@ def cmd_launch(ns: argparse.Namespace) -> int:
                 p.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 p.kill()
+    if cpu:
+        print(_cpu_line(cpu, ran_s), flush=True)
+        if log_dir:
+            (log_dir / "cpu.json").write_text(json.dumps({"wall_s": round(ran_s, 1),
+                                                         "cpu_s": {n: round(c, 1) for n, c in cpu.items()}}, indent=1))
     bad = [(n, p.returncode) for n, p, _ in procs if p.returncode not in (0, None)]
     for n, rc in bad:
         print(f"[launch] {n} exited with {rc}" + (f" (log: {log_dir / (n + '.log')})" if log_dir else ""), flush=True)
