@@ -1,5 +1,5 @@
 # Written by docs/results/live/reference_curves.py from the committed runs; do not edit.
-written_by: docs/results/live/reference_curves.py at dfbe768
+written_by: docs/results/live/reference_curves.py at a1c194f
 note: median evaluation success (25 episodes every 5,000 env steps, injected steps included) over seeds; each run stopped at its first evaluation >= 0.9 and counts as its last value after it
 curves:
   feedback_off:
@@ -32,3 +32,19 @@ curves:
       1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     first_eval_at_0.9: [145000, 145000, 140000, 145000, 145000, 185000, 135000, 150000, 125000, 135000, 145000, 145000, 130000, 150000]
     median_first_eval_at_0.9: 145000
+  tuned_baseline_avx2:
+    kind: tuned_baseline
+    label: tuned Baseline (no neural signal)
+    source: docs/results/signal/replicate_avx2 (Baseline, 0.05 gradient steps per env step)
+    seeds: 6
+    machine: AMD EPYC, AVX2
+    env_steps: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000, 40000, 45000, 50000, 55000, 60000, 65000, 70000, 75000, 80000, 85000, 90000, 95000, 100000, 105000, 110000, 115000, 120000, 125000, 130000,
+      135000, 140000, 145000, 150000, 155000, 160000, 165000, 170000, 175000, 180000, 185000, 190000, 195000, 200000]
+    median_success: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.06, 0.04, 0.1, 0.34, 0.26, 0.26, 0.46, 0.48, 0.64, 0.76, 0.68, 0.78, 0.84, 0.82, 0.88, 0.92, 0.92, 0.92, 0.92,
+      0.92, 0.92, 0.92, 0.92, 0.92, 0.92, 0.92, 0.92]
+    min_success: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.16, 0.2, 0.24, 0.32, 0.44, 0.36, 0.48, 0.6, 0.4, 0.48, 0.56, 0.72, 0.88, 0.72, 0.8, 0.84, 0.92, 0.92,
+      0.92, 0.92, 0.92, 0.92, 0.92, 0.92]
+    max_success: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.12, 0.08, 0.04, 0.36, 0.52, 0.52, 0.52, 0.56, 0.6, 0.72, 0.84, 0.8, 0.88, 0.88, 0.92, 0.96, 0.96, 0.96, 0.96, 0.96, 0.96,
+      0.96, 0.96, 0.96, 0.96, 0.96, 0.96, 0.96]
+    first_eval_at_0.9: [140000, 165000, 135000, 145000, 160000, 140000]
+    median_first_eval_at_0.9: 142500

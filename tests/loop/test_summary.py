@@ -44,7 +44,13 @@ def test_a_run_at_nl_ups_schedule_stands_against_the_committed_references(tmp_pa
     feedback-off and the tuned-Baseline curves (config/reference_curves.yaml), not an older curve."""
     rows = [{**_row(0, 0.0), "injected_steps": 25950}, {**_row(120000, 0.92), "injected_steps": 25950}]
     cfg = {"env_id": "FetchPickAndPlace-v4", "schedule": {"every": 4}}
-    md = write_summary(tmp_path, rows, {"config": cfg}, None, "continuous").read_text()
+    md = write_summary(tmp_path, rows, {"config": cfg, "machine": "AMD EPYC, AVX-512 + BF16"}, None,
+                       "continuous").read_text()
     assert "- this run reached 0.9 at 120,000 env steps, feedback off (live study) at a median" in md
     assert "tuned Baseline (no neural signal) at a median 145,000 (sooner by 25,000)" in md
     assert "committed Baseline curve" not in md and "0.44 / 0.44" not in md
+    # on an AVX2-only EPYC the tuned Baseline is the one measured there (section 5's replicate)
+    md = write_summary(tmp_path, rows, {"config": cfg, "machine": "AMD EPYC, AVX2"}, None, "continuous").read_text()
+    line = next(ln for ln in md.splitlines() if "tuned Baseline (no neural signal) at a median" in ln)
+    assert "AMD EPYC, AVX2;" in line and "replicate_avx2" in line, line
+    assert "- machine: AMD EPYC, AVX2" in md

@@ -94,6 +94,10 @@ def test_the_learning_curve_stands_against_the_committed_references(tmp_path):
         assert ref["seeds"] >= 5 and ref["machine"]
         assert np.all(np.diff(ref["median_success"][-5:]) >= 0) and ref["median_success"][-1] >= 0.9
     assert load_references("FetchReach-v4") == {}  # another task: no reference applies
+    # one kind on two CPUs: a run takes its own CPU's curve, else the kind's first
+    assert load_references("FetchPickAndPlace-v4", "AMD EPYC, AVX2")["tuned_baseline"]["machine"] == "AMD EPYC, AVX2"
+    assert load_references("FetchPickAndPlace-v4", "AMD EPYC, AVX2")["feedback_off"] == refs["feedback_off"]
+    assert load_references("FetchPickAndPlace-v4", "Intel Xeon, AMX") == refs
     off = refs["feedback_off"]["median_first_eval_at_0.9"]
     lines = standing(np.array([0.0, off - 10000.0]), np.array([0.0, 0.92]), refs)
     assert f"this run reached 0.9 at {off - 10000:,} env steps, feedback off (live study) at a median {off:,} " \

@@ -3,7 +3,8 @@
 - "feedback off": the live study's off arm (docs/results/live, continuous study): ./nl up's learner
   settings with the demonstrations injected and no online feedback;
 - "tuned Baseline": the signal study's strongest Baseline (docs/results/signal, 0.05 gradient
-  steps per env step, the demonstrations without any neural signal).
+  steps per env step, the demonstrations without any neural signal), and the same arm of its
+  replicate on AVX2-only EPYCs (docs/results/signal/replicate_avx2): a run takes the one of its CPU.
 
 Each is the median over its seeds of the evaluation success at every 5,000 env steps. Every run
 stopped at its first evaluation at or above 0.9, so after that a seed counts as its last value
@@ -50,6 +51,8 @@ def main() -> None:
     a = ap.parse_args()
     live = sorted((HERE / "runs").glob("cont-off-s*"), key=lambda p: int(p.name.rsplit("s", 1)[1]))
     base = sorted((REPO / "docs/results/signal/runs").glob("baseline-u0.05-s*"), key=lambda p: int(p.name.rsplit("s", 1)[1]))
+    avx2 = sorted((REPO / "docs/results/signal/replicate_avx2/runs").glob("baseline-passive-ft0-s*"),
+                  key=lambda p: int(p.name.rsplit("s", 1)[1]))
     commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()
     doc = {
@@ -62,6 +65,10 @@ def main() -> None:
             "tuned_baseline": {"label": "tuned Baseline (no neural signal)",
                                "source": "docs/results/signal (Baseline, 0.05 gradient steps per env step)",
                                **curve(base)},
+            # the same arm on AVX2-only EPYCs (the replicate of section 5): a run there compares with it
+            "tuned_baseline_avx2": {"kind": "tuned_baseline", "label": "tuned Baseline (no neural signal)",
+                                    "source": "docs/results/signal/replicate_avx2 (Baseline, 0.05 gradient steps per env step)",
+                                    **curve(avx2)},
         },
     }
     Path(a.out).write_text("# Written by docs/results/live/reference_curves.py from the committed runs; do not edit.\n"

@@ -12,6 +12,7 @@ import io
 import numpy as np
 import yaml
 
+from neuroloop_nodes.agent.cpu import cpu_name
 from neuroloop_nodes.loopback import config_file
 
 __all__ = ["wilson_interval", "learning_curve", "load_references", "standing", "draw", "agg_pyplot", "png_base64"]
@@ -20,8 +21,12 @@ ENV_ID = "FetchPickAndPlace-v4"
 STYLES = {"feedback_off": ("tab:grey", "--"), "tuned_baseline": ("tab:purple", ":")}
 
 
-def load_references(env_id: str | None) -> dict:
-    """The reference curves by name, or {} where they do not apply (another task) or are not installed."""
+def load_references(env_id: str | None, machine: str | None = None) -> dict:
+    """The reference curves by kind, or {} where they do not apply (another task) or are not installed.
+
+    A kind may be measured on several CPUs (``kind:`` in the file; the name where it has none):
+    results compare within one CPU, so the curve whose ``machine`` is ``machine`` (the run's,
+    agent.cpu.cpu_name()) is taken, else the kind's first curve."""
     if env_id not in (None, ENV_ID):
         return {}
 
@@ -29,7 +34,12 @@ def load_references(env_id: str | None) -> dict:
         doc = yaml.safe_load(config_file("reference_curves.yaml").read_text())
     except FileNotFoundError:
         return {}
-    return dict(doc.get("curves") or {})
+    out: dict = {}
+    for name, ref in (doc.get("curves") or {}).items():
+        kind = ref.get("kind", name)
+        if kind not in out or (machine and ref.get("machine") == machine and out[kind].get("machine") != machine):
+            out[kind] = ref
+    return out
 
 
 def _first_at(x: np.ndarray, p: np.ndarray, level: float) -> float | None:
@@ -97,13 +107,13 @@ def agg_pyplot():
     return plt
 
 
-def learning_curve(data, references: bool = True) -> tuple[str | None, list[str]]:
+def learning_curve(data, references: bool = True, machine: str | None = None) -> tuple[str | None, list[str]]:
     """The run's curve (``data``: report.page.RunData), drawn against the committed reference curves (config/reference_curves.yaml) unless
-    ``references`` is False."""
+    ``references`` is False; those of ``machine``'s CPU where there are (default: this machine's)."""
     df = data.evals
     if not len(df):
         return None, ["no evaluation yet"]
-    refs = load_references(data.config.get("env_id")) if references else {}
+    refs = load_references(data.config.get("env_id"), machine or cpu_name()) if references else {}
     plt = agg_pyplot()
     n = df["eval_episodes"].to_numpy(float) if "eval_episodes" in df else np.full(len(df), 25.0)
     p = df["success_rate"].to_numpy(float)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.agent.cpu import cpu_name
 from neuroloop_nodes.loop.curves import load_references, standing
 from neuroloop_nodes.types import Granularity
 
@@ -71,14 +72,14 @@ def baseline_comparison(rows: list[dict], schedule_every: int = 20) -> str:
             f"here at {int(at)} env steps, Baseline {base:.2f} there (it first reaches 0.5 {ref['first_0_5']})")
 
 
-def comparison_lines(rows: list[dict], cfg: dict) -> list[str]:
+def comparison_lines(rows: list[dict], cfg: dict, machine: str | None = None) -> list[str]:
     """Where the run stands: against the committed reference curves at ./nl up's schedule (10 gradient
-    steps every 4 episodes on the default data: loop/curves.py), else the committed Baseline of
-    its schedule and data."""
+    steps every 4 episodes on the default data: loop/curves.py; those of ``machine``'s CPU where
+    there are, default this machine's), else the committed Baseline of its schedule and data."""
 
     every = int(cfg.get("schedule", {}).get("every", 20))
     injected = int(max((r.get("injected_steps", 0) for r in rows), default=0))
-    refs = load_references(cfg.get("env_id")) if (every, injected) == (4, V2_STEPS) else {}
+    refs = load_references(cfg.get("env_id"), machine or cpu_name()) if (every, injected) == (4, V2_STEPS) else {}
     if not refs or not rows:
         return [baseline_comparison(rows, every)]
     x = np.array([float(r["env_steps"]) for r in rows])
@@ -166,13 +167,15 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
     fig.tight_layout()
     fig.savefig(run_dir / "learning_curve.png")
     plt.close(fig)
+    machine = info.get("machine") or cpu_name()  # results compare within one CPU: say which
     lines = [f"# NeuroLoop run `{run_dir.name}`", "",
              "![learning curve](learning_curve.png)", "",
              f"- condition: {aug.get('condition')}, labels: {aug.get('labels')}, "
              f"granularity: {cfg.get('demos', {}).get('granularity')}, "
              f"finetune threshold: {cfg.get('demos', {}).get('finetune_threshold')}",
-             *(f"- {k}: {v}" for k, v in info.items() if k != "config"), *signal_lines,
-             *comparison_lines(rows, cfg), "",
+             *(f"- {k}: {v}" for k, v in info.items() if k != "config"),
+             *([] if "machine" in info else [f"- machine: {machine}"]), *signal_lines,
+             *comparison_lines(rows, cfg, machine), "",
              "| env steps | injected | episodes | updates | success | return | wall s |",
              "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
