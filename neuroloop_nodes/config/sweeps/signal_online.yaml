@@ -14,7 +14,8 @@
 # centred: exactly 0) and whose online episodes get the decoded, shuffled or constant error, centred
 # by its running mean.
 # Cost: 4 arms x 14 seeds, each to 0.9 (about 130k-145k env steps): 5-10 min per trial per core on the
-# 2-core AMD EPYC with AVX-512 + BF16 of the committed runs, about 5 h with 2 workers.
+# 2-core AMD EPYC with AVX-512 + BF16 of the committed runs, about 5 h with 2 workers; the utd_*
+# studies (the Baseline's update-rate sweep, added for the AVX2 replicate) about 1 h more on a Zen 3.
 name: signal_online
 description: >
   Online feedback from the causal participant 005 (decoded, shuffled and constant continuous error,
@@ -40,3 +41,17 @@ studies:
     labels: constant
     online_feedback: [decoded, shuffled, constant]
     set: {augmentation.q_bonus_on_relabelled: false, augmentation.centre: true}
+  # The update-rate sweep of the Baseline on the replicate's CPU (docs/results/signal/replicate_avx2):
+  # 0.05 is tuned_baseline above; 0.1, 0.2 and 0.01 gradient steps per env step here.
+  utd_0.1:
+    condition: baseline
+    seeds: [2, 3, 4, 5]
+    set: {schedule.every: 2}
+  utd_0.2:
+    condition: baseline
+    seeds: [2, 3, 4]
+    set: {schedule.every: 1}
+  utd_0.01:
+    condition: baseline
+    seeds: [2, 3, 4]
+    set: {schedule.every: 20, total_steps: 1200000}
