@@ -122,7 +122,7 @@ def test_an_old_default_dataset_is_kept_aside_and_caches_follow_the_contents(sma
     old_fp = dataset_fingerprint(old)
     made = []
 
-    def fake_generate(out, cfg, progress=False):  # the small set stands in for a few minutes of generation
+    def fake_generate(out, cfg, progress=False, workers=1):  # the small set stands in for a few minutes of generation
         shutil.copytree(small_dataset[0], out)
         m = json.loads((Path(out) / SYNTHETIC_MARKER).read_text())
         m["config"] = cfg.to_dict()

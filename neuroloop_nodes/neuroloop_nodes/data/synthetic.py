@@ -44,9 +44,12 @@ per session by a random offset (60-140 s), recorded in the marker file.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import time as _time
+import traceback
 from dataclasses import dataclass
+from multiprocessing.connection import wait
 from pathlib import Path
 
 import numpy as np
@@ -397,8 +400,6 @@ class _Sessions:
 
     def __enter__(self):
         if self.workers > 1:
-            import multiprocessing
-
             ctx = multiprocessing.get_context("spawn")
             for _ in range(self.workers):
                 mine, theirs = ctx.Pipe()
@@ -420,8 +421,6 @@ class _Sessions:
         if not self.procs:
             yield from (getattr(self.local, op)(k, *a) for k, a in enumerate(args))
             return
-        from multiprocessing.connection import wait
-
         # every job is sent before any reply is read: roll jobs are a few bytes and a worker's replies
         # to write jobs are floats, so neither side can block the other on a full pipe; replies are
         # read as they come (a worker whose big rollout reply waited would idle) and given in order
@@ -495,8 +494,6 @@ class _SessionStore:
 
 
 def _session_worker(pipe, cfg: SyntheticConfig) -> None:
-    import traceback
-
     store = _SessionStore(cfg)
     try:
         while (msg := pipe.recv()) is not None:
