@@ -408,8 +408,7 @@ class _Sessions:
                 theirs.close()
                 self.procs.append(proc)
                 self.pipes.append(mine)
-            minutes = [float(np.random.default_rng([self.cfg.seed, k]).uniform(
-                self.cfg.session_minutes_min, self.cfg.session_minutes_max)) for k in range(len(self.plan))]
+            minutes = [_session_stream(self.cfg, k)[1] for k in range(len(self.plan))]
             load = [0.0] * self.workers
             for k in sorted(range(len(self.plan)), key=lambda k: -minutes[k]):
                 w = load.index(min(load))
@@ -464,6 +463,12 @@ class _Sessions:
         self.local.close()
 
 
+def _session_stream(cfg: SyntheticConfig, k: int) -> tuple[np.random.Generator, float]:
+    """Session k's random stream and the duration it draws first (minutes)."""
+    rng = np.random.default_rng([cfg.seed, k])
+    return rng, float(rng.uniform(cfg.session_minutes_min, cfg.session_minutes_max))
+
+
 class _SessionStore:
     """One process's sessions: their random streams and episodes between the two stages, and its
     two Fetch envs (one per condition)."""
@@ -475,8 +480,7 @@ class _SessionStore:
         cfg = self.cfg
         if cond not in self.envs:
             self.envs[cond] = _make_env(cfg.passive_episode_steps if cond == "RW" else cfg.active_episode_steps)
-        rng = np.random.default_rng([cfg.seed, k])
-        minutes = float(rng.uniform(cfg.session_minutes_min, cfg.session_minutes_max))
+        rng, minutes = _session_stream(cfg, k)
         eps = _session_rollouts(self.envs[cond], rng, cond, minutes, cfg, seed_base=cfg.seed * 1_000_000 + k * 1000)
         self.held[k] = (cond, rng, eps)
         return eps
