@@ -93,3 +93,46 @@ def test_a_closed_loop_trial_runs_through_the_runner(small_v3_dataset, tmp_path)
     assert "family" in (trial / "cpu.txt").read_text()
     assert (trial / "results.csv").is_file() and (trial / "injection.json").is_file()
     assert list((tmp_path / "online" / "decoders").glob("passive_binary_*_per_participant.skops"))
+
+
+def test_the_matched_preset_instruments_every_arm_alike_and_names_the_drivers_trials(repo_root):
+    """signal_matched (issue 36): TensorBoard off in every arm, the Baseline included; the online rule
+    and the mean-matched controls are factors; drive.sh's --only names are its trials."""
+    import re
+    import subprocess
+
+    from neuroloop_nodes.experiments.sweep import load_sweep
+
+    spec = load_sweep(repo_root / "neuroloop_nodes" / "config" / "sweeps" / "signal_matched.yaml")
+    by = {t.name: t for t in spec.trials()}
+    assert all(t.config["_tensorboard"] is False for t in by.values())
+    arms = {(t.config["augmentation"]["online_labels"], t.config["augmentation"]["online_centring"])
+            for t in by.values() if t.config.get("_online_feedback")}
+    assert {("decoded", "online"), ("shuffled_online", "online"), ("constant_matched", "online"),
+            ("decoded", "all_steps"), ("constant_matched", "all_steps")} <= arms
+    drive = (repo_root / "docs" / "results" / "signal" / "matched" / "drive.sh").read_text()
+    hashes = dict(re.findall(r"(\w+)=(o[0-9a-f]{6})", drive.split("arm()")[0]))
+    script = drive.split("set -- ")[0].split("cd \"$(dirname")[0] + "\n".join(
+        line for line in drive.splitlines() if line.startswith(("on=", "arm()", "phase()", "  case", "    a)", "    b)",
+                                                                 "    c)", "  esac", "}")))
+    names = subprocess.run(["bash", "-c", script + "\nfor p in a b c; do phase $p 2; done"], capture_output=True,
+                           text=True, check=True).stdout.split()
+    assert len(names) == 13 and len(hashes) == 6
+    assert set(names) <= set(by), sorted(set(names) - set(by))
+
+
+def test_new_settings_at_their_defaults_keep_a_trials_hash_and_a_bad_tensorboard_is_refused():
+    spec = _spec({"on": {"condition": "q_augmentation", "labels": "constant", "online_feedback": "decoded"}},
+                 closed_loop={"participant": "005"})
+    t = spec.trials()[0]
+    moved = _spec({"on": {"condition": "q_augmentation", "labels": "constant", "online_feedback": "decoded",
+                          "set": {"augmentation.online_centring": "online"}}}, closed_loop={"participant": "005"})
+    assert moved.trials()[0].config_hash != t.config_hash
+    stripped = dict(t.config, augmentation={k: v for k, v in t.config["augmentation"].items()
+                                            if k not in ("online_centring", "online_window_episodes")})
+    import dataclasses
+
+    assert dataclasses.replace(t, config=stripped).config_hash == t.config_hash  # as before the settings existed
+    with pytest.raises(ConfigError, match="tensorboard must be one of"):
+        _spec({"on": {"condition": "baseline"}}, tensorboard="sometimes")
+    assert _spec({"on": {"condition": "baseline"}}, tensorboard=False).trials()[0].config["_tensorboard"] is False

@@ -64,6 +64,21 @@ The same controls on online feedback (the simulated participant's windows,
             this one included), per quantity; the mean of one episode alone
             would again be that episode's label;
   inverted  per step, as for demonstrations.
+Online only (``augmentation.online_labels``), the controls whose mean matches decoded feedback's:
+  shuffled_online   as shuffled, drawn from the online steps' decoded labels only (the
+                    demonstrations decode better than the robot's actions: drawing from them too
+                    shifts the mean);
+  constant_matched  each signal-carrying step gets the decoded arm's own running mean of its
+                    centred bonus over online steps (this episode included): the same mean bonus
+                    as decoded feedback, no step or episode told from another;
+  episode_mean      each signal-carrying step gets its episode's mean decoded (centred) bonus.
+
+Centring online feedback (``online_centre``; ``online_centring``): ``all_steps`` subtracts the
+running mean of every decoded step seen, demonstrations included (the committed rule; the robot's
+actions decode worse than the demonstrations, so decoded online feedback keeps a negative mean that
+shuffled and constant lack); ``online`` subtracts the running mean of the online steps' own labels
+(decoded, or the arm's own draws for shuffled, shuffled_online, inverted and oracle), which leaves
+every arm a mean of about 0.
 """
 
 from __future__ import annotations
@@ -72,6 +87,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from neuroloop_nodes.agent.config import LABEL_SOURCES, ONLINE_ONLY_LABELS
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 __all__ = [
@@ -300,7 +316,7 @@ class BatchPool:
 
     observes = False  # the batch needs no record of its decoded labels before the control
 
-    def observe(self, feedbacks: list[Feedback | None], prepared: list[PreparedDemo]) -> None:
+    def observe(self, feedbacks: list[Feedback | None], prepared: list[PreparedDemo], online: bool = False) -> None:
         pass
 
     def shuffled(self, feedbacks: list[Feedback], rng: np.random.Generator) -> list[Feedback]:
@@ -309,7 +325,7 @@ class BatchPool:
     def constant(self, bonuses: list[np.ndarray], masks: list[np.ndarray]) -> list[np.ndarray]:
         return constant_bonus(bonuses, masks)
 
-    def centre(self, bonuses: list[np.ndarray], masks: list[np.ndarray], labels: str):
+    def centre(self, bonuses: list[np.ndarray], masks: list[np.ndarray], cfg):
         return centre_bonus(bonuses, masks)
 
 
@@ -325,6 +341,9 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     labels). ``cfg`` is an :class:`~neuroloop_nodes.agent.config.AugmentationConfig`.
     """
     pool = BatchPool() if pool is None else pool
+    if cfg.labels in ONLINE_ONLY_LABELS and not pool.observes:
+        raise ValueError(f"labels {cfg.labels!r} are a control of online feedback (augmentation.online_labels); "
+                         f"demonstrations take one of {list(LABEL_SOURCES)}")
     episodes = [ep for ep, _ in demos]
     feedbacks = [fb for _, fb in demos]
     any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q or cfg.uses_bc
@@ -332,7 +351,8 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     if pool.observes:  # the decoded labels, before any control, join the pool (this batch included)
         _check_steps(episodes, feedbacks)
         decoded = step_bonuses(feedbacks, cfg) if any_signal else _no_signal(episodes)
-        pool.observe(feedbacks, [PreparedDemo(ep, b, m, fb) for ep, b, m, fb in zip(episodes, *decoded, feedbacks)])
+        pool.observe(feedbacks, [PreparedDemo(ep, b, m, fb) for ep, b, m, fb in zip(episodes, *decoded, feedbacks)],
+                     online=True)
     if not any_signal:
         if pool.observes and cfg.labels == "shuffled":
             pool.shuffled(feedbacks, rng)  # draws nothing used, as online shuffling always did: runs stay identical
@@ -349,17 +369,31 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
         feedbacks = [invert_feedback(fb) for fb in feedbacks]
     elif cfg.labels == "shuffled":
         feedbacks = pool.shuffled(feedbacks, rng)
-    if decoded is not None and cfg.labels in ("decoded", "constant"):  # the labels are the decoded ones
-        bonuses, masks = decoded
+    elif cfg.labels == "shuffled_online":
+        feedbacks = pool.shuffled(feedbacks, rng, online_only=True)
+    if decoded is not None and cfg.labels in ("decoded", "constant", "constant_matched", "episode_mean"):
+        bonuses, masks = decoded  # the labels are the decoded ones
     else:
         _check_steps(episodes, feedbacks)
         bonuses, masks = step_bonuses(feedbacks, cfg)
     if cfg.labels == "constant":
         bonuses = pool.constant(bonuses, masks)
     offset = None
-    if cfg.centre:
-        bonuses, offset = pool.centre(bonuses, masks, cfg.labels)
+    if cfg.labels == "constant_matched":  # the decoded arm's running mean under this centring: centred already
+        bonuses, offset = pool.constant_matched(bonuses, masks, cfg)
+    elif cfg.centre:
+        bonuses, offset = pool.centre(bonuses, masks, cfg)
+    if cfg.labels == "episode_mean":
+        bonuses = [episode_mean_bonus(b, m) for b, m in zip(bonuses, masks)]
     return [PreparedDemo(ep, b, m, fb, offset) for ep, b, m, fb in zip(episodes, bonuses, masks, feedbacks)]
+
+
+def episode_mean_bonus(bonus: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Every signal-carrying step of an episode gets the episode's mean bonus, per column: what the
+    episode-level verdict alone carries, none of the step-to-step differences."""
+    n = mask.sum(axis=0)
+    mean = np.where(n > 0, (bonus.astype(np.float64) * mask).sum(axis=0) / np.maximum(n, 1), 0.0)
+    return np.where(mask, mean, 0.0).astype(np.float32)
 
 
 def _no_signal(episodes: list[Episode]) -> tuple[list[np.ndarray], list[np.ndarray]]:

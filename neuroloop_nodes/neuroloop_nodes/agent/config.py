@@ -35,6 +35,8 @@ __all__ = [
     "LearnerConfig",
     "AUGMENTATION_CONDITIONS",
     "LABEL_SOURCES",
+    "ONLINE_LABEL_SOURCES",
+    "ONLINE_CENTRINGS",
     "SCHEDULE_PRESETS",
     "PROFILES",
 ]
@@ -47,6 +49,15 @@ AUGMENTATION_CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_au
 # the decoded labels shuffled across steps, inverted, or a constant bonus with
 # the same mean as the decoded one.
 LABEL_SOURCES = ("decoded", "oracle", "shuffled", "inverted", "constant")
+# Online feedback only (agent/online_controls.py): the decoded bonuses permuted among online steps,
+# every online step the decoded arm's own running mean bonus (same mean, no information), each step
+# its episode's mean decoded bonus (the episode-level verdict alone).
+ONLINE_ONLY_LABELS = ("shuffled_online", "constant_matched", "episode_mean")
+ONLINE_LABEL_SOURCES = LABEL_SOURCES + ONLINE_ONLY_LABELS
+# The running mean that centres the online bonus: every decoded step seen, the injected demonstrations
+# included (the committed rule, which leaves online feedback a negative mean), or the online steps' own
+# labels only (no mean left: decoded, shuffled and constant online feedback all average 0).
+ONLINE_CENTRINGS = ("all_steps", "online")
 
 
 @dataclass
@@ -247,14 +258,21 @@ class AugmentationConfig(ConfigSection):
     confidence_gate: float = 0.0  # steps decoded with confidence below this carry no signal
     online_labels: str = ""  # the label control on online feedback ("" = augmentation.labels)
     online_centre: bool = False  # centre the online feedback's bonus (also when 'centre' is off)
+    online_centring: str = "all_steps"  # ONLINE_CENTRINGS: the running mean the online bonus is centred by
+    # the online rule's window: its means (centring, constant_matched) and shuffled_online's draws cover the
+    # last this many online episodes; a cumulative mean lags the robot's improvement and leaves a mean
+    online_window_episodes: int = 100
 
     def validate(self) -> None:
         check_choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
         check_choice("augmentation.binary_mapping", self.binary_mapping, ("last", "index"))
         check_choice("augmentation.continuous_mapping", self.continuous_mapping, ("interp", "reference"))
-        check_choice("augmentation.labels", self.labels, LABEL_SOURCES)
+        if not (self.labels in ONLINE_ONLY_LABELS and self.online_labels == self.labels):  # the learner's online copy
+            check_choice("augmentation.labels", self.labels, LABEL_SOURCES)
         if self.online_labels:
-            check_choice("augmentation.online_labels", self.online_labels, LABEL_SOURCES)
+            check_choice("augmentation.online_labels", self.online_labels, ONLINE_LABEL_SOURCES)
+        check_choice("augmentation.online_centring", self.online_centring, ONLINE_CENTRINGS)
+        check_range("augmentation.online_window_episodes", self.online_window_episodes, 1, 1_000_000)
         for name in ("mu_reward", "mu_priority", "mu_q", "mu_bc"):
             mu = getattr(self, name)
             if len(mu) < 2:

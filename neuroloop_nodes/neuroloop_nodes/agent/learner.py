@@ -28,7 +28,7 @@ import torch
 from numpy import dtypes
 
 from neuroloop_nodes.agent.augmentation import SignalTally, injection_summary, prepare_demonstrations
-from neuroloop_nodes.agent.online_controls import OnlineControls
+from neuroloop_nodes.agent.online_controls import AppliedTally, OnlineControls
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
@@ -120,7 +120,8 @@ class Learner:
         self.rng = np.random.default_rng(cfg.seed)  # exploration
         self.sample_rng = np.random.default_rng([cfg.seed, 2])  # replay sampling and HER relabelling
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
-        self.online_controls = OnlineControls()  # label controls across online episodes (augmentation.py)
+        # label controls across online episodes (augmentation.py)
+        self.online_controls = OnlineControls(cfg.augmentation.online_window_episodes)
         a = cfg.augmentation  # online feedback under its own control (online_labels, online_centre), made once
         self.online_augmentation = a if not (a.online_labels or a.online_centre) else dataclasses.replace(
             a, labels=a.online_labels or a.labels, centre=a.centre or a.online_centre)
@@ -145,6 +146,7 @@ class Learner:
         # what the injection applied: label balanced accuracy, mean bonus (augmentation.injection_summary)
         self.injection: dict = {}
         self.signal = SignalTally()  # running mean bonus and label accuracy applied (TensorBoard)
+        self.applied = AppliedTally()  # what online steps were given (applied.json)
 
     # -- acting ------------------------------------------------------------------------------
     def act(self, obs: np.ndarray, goal: np.ndarray, explore: bool = True) -> np.ndarray:
@@ -181,6 +183,7 @@ class Learner:
             prep = self.online_controls.prepare(episode, feedback, aug, self.demo_rng)
             bonus, mask = prep.bonus, prep.mask
             self.signal.observe(prep, aug.labels)
+            self.applied.observe(prep, aug.labels)
         self.buffer.add_episode(episode, bonus, mask, source="online", base_priority=self._base_priority(episode))
         self._normalise_from(episode)
         T = episode.n_steps
@@ -287,6 +290,16 @@ class Learner:
             obs_std=a.o_norm.std.copy(), goal_mean=a.g_norm.mean.copy(), goal_std=a.g_norm.std.copy(),
             clip=a.o_norm.clip)
 
+    def applied_summary(self) -> dict:
+        """What this run applied to its online steps (not what it was configured to apply): the label
+        control, the centring rule, the Q bonus's mean and SD over the online signal-carrying entries
+        and the labels' agreement with the truth. Online steps without feedback count as none."""
+        a = self.online_augmentation
+        fed = self.applied.episodes > 0
+        return {"online_labels": a.labels if fed else "none",
+                "centring": (a.online_centring if a.centre else "off") if fed else "none",
+                "online_episodes": self.episodes, "online_steps": self.online_steps, **self.applied.summary()}
+
     # -- checkpoints ------------------------------------------------------------------------------------
     def state_dict(self, include_replay: bool = True) -> dict:
         return {
@@ -301,6 +314,7 @@ class Learner:
             "demo_rng": self.demo_rng.bit_generator.state,
             "online_controls": self.online_controls.state_dict(),
             "signal": self.signal.state_dict(),
+            "applied": self.applied.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "counters": {k: getattr(self, k) for k in
                          ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending",
@@ -330,6 +344,8 @@ class Learner:
             self.online_controls.load_state_dict(d["online_controls"])
         if d.get("signal") is not None:  # checkpoints before the TensorBoard scalars have none
             self.signal.load_state_dict(d["signal"])
+        if d.get("applied") is not None:  # checkpoints before applied.json have none
+            self.applied.load_state_dict(d["applied"])
         torch.set_rng_state(d["torch_rng"])
         for k, v in d["counters"].items():
             setattr(self, k, int(v))

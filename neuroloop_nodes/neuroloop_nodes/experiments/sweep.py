@@ -79,8 +79,15 @@ CHOICES = {"condition": AUGMENTATION_CONDITIONS, "labels": LABEL_SOURCES,
            "granularity": GRANULARITIES, "task": INTERACTION_TASKS, "online_feedback": ONLINE_FEEDBACK}
 NUMERIC = {"noise_tau": (0.0, 1.0), "finetune_threshold": (0.0, 1.0), "beta": (1e-9, 100.0)}
 TOP_KEYS = {"name", "description", "seeds", "base", "dataset", "decode_seed", "defaults", "studies", "noise_floor",
-            "closed_loop"}
+            "closed_loop", "tensorboard"}
+# TensorBoard in the trials: "auto" as the committed studies ran (on without online feedback, off with
+# it, whose runs were made without); "on"/"off": every arm alike, so arms compare at equal instrumentation
+TENSORBOARD = ("auto", "on", "off")
 DATASET_KINDS = ("synthetic", "dir", "expert")
+# Settings added after trials were finished: at these defaults they leave a trial's configuration hash
+# as it was, so a sweep extended with a study does not run again what it already finished.
+HASH_NEUTRAL_DEFAULTS = {("augmentation", "online_centring"): "all_steps",
+                         ("augmentation", "online_window_episodes"): 100}
 
 
 def applicable_factors(condition: str, labels: str = "decoded") -> tuple[str, ...]:
@@ -124,7 +131,11 @@ class Trial:
 
     @property
     def config_hash(self) -> str:
-        return hashlib.sha1(json.dumps(self.config, sort_keys=True, default=str).encode()).hexdigest()[:16]
+        cfg = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.config.items()}
+        for (section, key), default in HASH_NEUTRAL_DEFAULTS.items():
+            if cfg.get(section, {}).get(key, default) == default:
+                cfg.get(section, {}).pop(key, None)
+        return hashlib.sha1(json.dumps(cfg, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     def learner_config(self, dataset_dir: str = "") -> LearnerConfig:
         data = json.loads(json.dumps({k: v for k, v in self.config.items() if not k.startswith("_")}))
@@ -169,6 +180,7 @@ class SweepSpec:
     studies: dict = field(default_factory=dict)
     noise_floor: dict | None = None
     closed_loop: dict | None = None  # loop.inprocess.ClosedLoopConfig keys, plus `decoder` (an artifact)
+    tensorboard: str = "auto"  # TENSORBOARD
     source: str = ""  # the file it came from
 
     # -- loading ---------------------------------------------------------------------------
@@ -199,7 +211,13 @@ class SweepSpec:
         spec = cls(name=str(d["name"]), description=str(d.get("description", "")), seeds=seeds,
                    base=dict(d.get("base") or {}), dataset=dataset, decode_seed=int(d.get("decode_seed", 0)),
                    defaults=defaults, studies=dict(studies), noise_floor=d.get("noise_floor"),
-                   closed_loop=d.get("closed_loop"), source=source)
+                   closed_loop=d.get("closed_loop"), tensorboard=str(d.get("tensorboard", "auto")).lower(),
+                   source=source)
+        if spec.tensorboard not in TENSORBOARD:  # YAML reads a bare on/off as a bool
+            spec.tensorboard = {"true": "on", "false": "off"}.get(spec.tensorboard, spec.tensorboard)
+        if spec.tensorboard not in TENSORBOARD:
+            raise ConfigError(f"{source or spec.name}: tensorboard must be one of {list(TENSORBOARD)}, "
+                              f"got {d.get('tensorboard')!r}")
         spec.base_config()  # validate the base early, with the file name
         spec.closed_loop_config()
         spec.trials()  # validate every study
@@ -282,6 +300,8 @@ class SweepSpec:
                 s = seed + rep * offset
                 cfg = _resolve(base, f, o, s)
                 cfg["_base_seed"] = seed
+                if self.tensorboard != "auto":  # absent under auto: the committed trials' hashes stay
+                    cfg["_tensorboard"] = self.tensorboard == "on"
                 key = json.dumps({k: v for k, v in cfg.items()}, sort_keys=True)
                 if key in by_key:
                     t = by_key[key]

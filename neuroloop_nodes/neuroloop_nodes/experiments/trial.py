@@ -190,8 +190,8 @@ def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
 
     # a closed-loop trial as docs/results/live/run.sh runs it: without TensorBoard, whose writer was
     # measured to change the training's floats (a 36k-step trial: 76 of 101 checkpoint tensors differ)
-    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name,
-                 tensorboard=not trial.config.get("_online_feedback"))
+    tensorboard = trial.config.get("_tensorboard", not trial.config.get("_online_feedback"))
+    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name, tensorboard=tensorboard)
     tr.session.callbacks.append(ParquetResults())
     return tr
 

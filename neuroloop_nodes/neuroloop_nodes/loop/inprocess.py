@@ -15,8 +15,10 @@ state is not saved).
     python -m neuroloop_nodes.loop.inprocess --dataset data/synthetic_v3 --decoder ARTIFACT \\
         --online-feedback decoded --out runs/live/decoded-s1 --set seed=1
 
-``--online-feedback``: off (episodes without feedback), decoded, shuffled, constant or oracle (the label
-control on online feedback only: the demonstrations keep ``augmentation.labels``). Centred
+``--online-feedback``: off (episodes without feedback), decoded, shuffled, constant, oracle, or the
+mean-matched controls shuffled_online, constant_matched and episode_mean (the label control on online
+feedback only: the demonstrations keep ``augmentation.labels``; agent/augmentation.py defines them).
+``--set augmentation.online_centring=online`` centres by the online steps' own mean (no mean left). Centred
 (``augmentation.online_centre``), constant feedback adds exactly 0: the online episodes then reach the
 learner as late as with feedback, with no bonus, which isolates that delay.
 """
@@ -40,7 +42,7 @@ from neuroloop_nodes.types import DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "main", "ARMS"]
 
-ARMS = ("off", "decoded", "shuffled", "constant", "oracle")
+ARMS = ("off", "decoded", "shuffled", "constant", "oracle", "shuffled_online", "constant_matched", "episode_mean")
 TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
 
 

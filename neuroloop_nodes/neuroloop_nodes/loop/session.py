@@ -185,6 +185,10 @@ class Session:
         self.rows.append(row)
         self.next_eval = next_multiple(L.env_steps, c.eval.every_steps)
         self.write_results()
+        applied = getattr(L, "applied_summary", None)  # a learner core's; test doubles may have none
+        if applied is not None:  # what the online steps were given so far, every arm alike
+            atomic_write_text(self.out / "applied.json",
+                              json.dumps({"env_steps": L.env_steps, **applied()}, indent=1, sort_keys=True) + "\n")
         for cb in self.callbacks:
             cb.on_evaluation(self, row)
         return row
