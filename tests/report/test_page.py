@@ -62,10 +62,11 @@ def test_page_from_the_sample_bag_is_self_contained(tmp_path):
     # condition "all" augments three quantities; beta_q = 2 doubles the Q bonus:
     # binary, mapping "index" (y = 1 -> mu[1]): demonstration steps 2 * 0.5 * mu_q[0] = 1.0 and
     # 2 * 1.0 * mu_q[1] = -0.2; online 2 * 1.0 * mu_q[1] = -0.2
-    assert "q bonus, demonstration transitions: mean +0.400, median +0.400, 50% positive, over 2" in text
-    assert "q bonus, online transitions: mean -0.200" in text
-    assert "reward bonus, demonstration transitions: mean -0.250" in text  # 0.5 * 0.0 and 1.0 * -0.5
-    assert "priority bonus, online transitions: mean -0.100" in text
+    assert ("decoded q bonus before any control or centring, demonstration transitions: mean +0.400, "
+            "median +0.400, 50% positive, over 2") in text
+    assert "decoded q bonus before any control or centring, online transitions: mean -0.200" in text
+    assert "decoded reward bonus before any control or centring, demonstration transitions: mean -0.250" in text
+    assert "decoded priority bonus before any control or centring, online transitions: mean -0.100" in text
     from neuroloop_nodes.recording.reader import BagReader
 
     n_feedback = BagReader(REPO / "bags" / "sample_loop").topics["/neural_feedback"].message_count
@@ -109,3 +110,39 @@ def test_the_learning_curve_stands_against_the_committed_references(tmp_path):
     assert "at 2,000 env steps this run has 0.40, feedback off (live study) a median 0.00" in text
     plain = re.sub(r"<[^>]+>", " ", write_report(run, video=False, references=False).read_text())
     assert "feedback off" not in plain
+
+
+def test_the_page_shows_the_bonus_the_learner_applied_with_its_sign(tmp_path):
+    """Issue 36: the raw decoded bonus was drawn as "applied" (+0.260) where the learner applied the
+    centred value (negative). applied.json, from a real learner, is what the page reports."""
+    import dataclasses
+    import json
+
+    import numpy as np
+
+    from neuroloop_nodes.agent.config import AugmentationConfig, LearnerConfig
+    from neuroloop_nodes.agent.learner import EnvSpec, Learner
+    from neuroloop_nodes.sim.fetch import make_env
+    from neuroloop_nodes.types import Feedback, Granularity
+
+    cfg = dataclasses.replace(LearnerConfig(), augmentation=AugmentationConfig(
+        condition="q_augmentation", labels="constant", centre=True, online_centre=True, online_labels="decoded"))
+    env = make_env(cfg.env_id)
+    learner = Learner(cfg, EnvSpec.from_env(env))
+    env.reset(seed=0)
+    for i, cls in enumerate(([0] * 50, [2] * 50)):  # a good episode, then a bad one: centred +1 and -1
+        e = env.rollout(learner.policy(explore=True))
+        e.episode_id = i
+        e.labels = {"ternary": np.asarray(cls)}
+        learner.add_episode(e, Feedback(Granularity.TERNARY, np.asarray(cls), np.ones(50, np.float32), None))
+    summary = learner.applied_summary()
+    assert summary["online_labels"] == "decoded" and summary["centring"] == "all_steps"
+    assert summary["online_label_agreement"] == 1.0 and summary["online_bonus_entries"] == 100
+    # centred by the running mean including the episode: +1 - 1 = 0 for the first, -1 - 0 = -1 after
+    np.testing.assert_allclose(summary["online_mean_bonus"], -0.5, atol=1e-6)
+    run = _run_dir(tmp_path)
+    (run / "applied.json").write_text(json.dumps(summary))
+    text = re.sub(r"<[^>]+>", " ", write_report(run, video=False).read_text())
+    assert "applied to online steps (online labels decoded, centring all_steps): mean bonus -0.500, SD 0.500" in text
+    assert "agreement of the labels with the truth 1.00" in text
+    assert "applied online bonus 0% positive" in text

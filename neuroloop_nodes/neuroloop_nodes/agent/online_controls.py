@@ -223,8 +223,12 @@ class AppliedTally:
     error for continuous labels, balanced accuracy for classes). ``constant`` and ``constant_matched``
     apply no labels: no agreement. ``episode_mean`` applies its episode's mean decoded error."""
 
+    HIST_EDGES = (-2.0, 2.0, 80)  # the applied bonus's histogram (the report page): 80 bins, the ends clipped in
+
     def __init__(self) -> None:
         self.episodes = 0  # online episodes that came with feedback
+        self.hist = np.zeros(self.HIST_EDGES[2], np.int64)
+        self.positive = 0  # entries with a bonus > 0
         self.n, self.sum, self.sumsq = 0, 0.0, 0.0
         self.xy = np.zeros(6, np.float64)  # n, sum x, sum y, sum xx, sum yy, sum xy (x applied, y true error)
         self.hits, self.totals = np.zeros(3, np.int64), np.zeros(3, np.int64)
@@ -235,6 +239,9 @@ class AppliedTally:
         self.n += int(b.size)
         self.sum += float(b.sum())
         self.sumsq += float((b * b).sum())
+        self.positive += int((b > 0).sum())
+        lo, hi, k = self.HIST_EDGES
+        self.hist += np.bincount(np.clip(((b - lo) / (hi - lo) * k).astype(np.int64), 0, k - 1), minlength=k)
         fb, ep = p.feedback, p.episode
         if fb is None or labels in ("constant", "constant_matched"):
             return
@@ -284,14 +291,20 @@ class AppliedTally:
     def summary(self) -> dict:
         a = self.agreement
         return {"feedback_episodes": self.episodes, "online_bonus_entries": self.n, "online_mean_bonus": self.mean, "online_bonus_sd": self.sd,
-                "online_label_agreement": None if a != a else a}
+                "online_label_agreement": None if a != a else a,
+                "online_bonus_positive_share": self.positive / self.n if self.n else None,
+                "online_bonus_histogram": {"lo": self.HIST_EDGES[0], "hi": self.HIST_EDGES[1],
+                                           "counts": self.hist.tolist()}}
 
     def state_dict(self) -> dict:
-        return {"episodes": self.episodes, "n": self.n, "sum": self.sum, "sumsq": self.sumsq, "xy": self.xy.copy(),
+        return {"episodes": self.episodes, "hist": self.hist.copy(), "positive": self.positive, "n": self.n, "sum": self.sum, "sumsq": self.sumsq, "xy": self.xy.copy(),
                 "hits": self.hits.copy(), "totals": self.totals.copy()}
 
     def load_state_dict(self, d: dict) -> None:
         self.episodes = int(d.get("episodes", 0))
+        if "hist" in d:
+            self.hist = np.asarray(d["hist"], np.int64).copy()
+            self.positive = int(d["positive"])
         self.n, self.sum, self.sumsq = int(d["n"]), float(d["sum"]), float(d["sumsq"])
         self.xy = np.asarray(d["xy"], np.float64).copy()
         self.hits, self.totals = np.asarray(d["hits"], np.int64).copy(), np.asarray(d["totals"], np.int64).copy()

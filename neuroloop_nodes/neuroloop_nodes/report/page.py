@@ -17,8 +17,11 @@ What it shows, every image inlined as base64 (the page needs no network):
 - the confusion matrix with balanced accuracy, per window source (recorded
   windows, simulated participant);
 - the distribution of the augmentation applied: per transition that got
-  feedback, the bonus ``beta_X * c * mu_X[y]`` of each quantity the condition
-  augments (docs/design.md 4);
+  feedback, the decoded bonus ``beta_X * c * mu_X[y]`` of each quantity the
+  condition augments (docs/design.md 4), before any control or centring, and
+  beside it the bonus the learner applied to online steps (``applied.json``,
+  with its sign and the centring rule) and to the demonstrations
+  (``injection.json``);
 - throughput and latency: env steps per second over the run, decode latency,
   window -> feedback and window -> learner latency (p50 / p99);
 - an animated GIF of the final policy's first evaluation episodes, rendered
@@ -32,6 +35,7 @@ from __future__ import annotations
 import argparse
 import base64
 import html
+import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -260,8 +264,39 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
     if not quantities:
         return None, [f"condition {cond}: no quantity is augmented ({len(df)} transitions got feedback)"]
     plt = agg_pyplot()
-    fig, axes = plt.subplots(1, len(quantities), figsize=(3.6 * len(quantities), 3.0), squeeze=False)
+    applied = _read_json(data.run_dir / "applied.json")
+    hist = (applied or {}).get("online_bonus_histogram")
+    with_applied = bool(hist and sum(hist["counts"]) and applied.get("online_labels") not in (None, "none"))
+    n_ax = len(quantities) + with_applied
+    fig, axes = plt.subplots(1, n_ax, figsize=(3.6 * n_ax, 3.0), squeeze=False)
     lines = []
+    injection = _read_json(data.run_dir / "injection.json")
+    if injection and injection.get("mean_bonus") is not None:
+        lines.append(f"applied to the demonstrations (labels {injection.get('labels')}, after the label control and "
+                     f"centring): mean bonus {float(injection['mean_bonus']):+.3f} over {injection.get('steps', '?')} steps")
+    if applied and applied.get("online_labels") not in (None, "none"):
+        agree = applied.get("online_label_agreement")
+        lines.append(f"applied to online steps (online labels {applied['online_labels']}, centring "
+                     f"{applied.get('centring')}): mean bonus {applied['online_mean_bonus']:+.3f}, SD "
+                     f"{applied['online_bonus_sd']:.3f} over {applied['online_bonus_entries']} entries"
+                     + (f"; agreement of the labels with the truth {agree:.2f}" if agree is not None else ""))
+    if with_applied:
+        ax = axes[0][-1]
+        counts = np.asarray(hist["counts"], float)
+        edges = np.linspace(hist["lo"], hist["hi"], len(counts) + 1)
+        centres = (edges[:-1] + edges[1:]) / 2
+        ax.bar(centres, counts / counts.sum(), width=edges[1] - edges[0], color="tab:green", alpha=0.7)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.axvline(applied["online_mean_bonus"], color="tab:red", lw=1.2, ls="--",
+                   label=f"mean {applied['online_mean_bonus']:+.3f}")
+        ax.set_xlabel("bonus the learner applied (online)")
+        ax.set_ylabel("share of entries")
+        ax.set_title(f"applied: {applied['online_labels']}, centring {applied.get('centring')}", fontsize=9)
+        ax.legend(fontsize=7)
+        share = applied.get("online_bonus_positive_share")
+        share = float(np.sum(counts[centres > 0]) / counts.sum()) if share is None else float(share)
+        lines.append(f"applied online bonus {share:.0%} positive "
+                     "(the histogram on the right; the others show the decoded bonus before any control or centring)")
     for ax, q in zip(axes[0], quantities):
         mu = aug.get(f"mu_{q}", getattr(AUG_DEFAULTS, f"mu_{q}"))
         beta = float(aug.get(f"beta_{q}", getattr(AUG_DEFAULTS, f"beta_{q}")))
@@ -275,14 +310,23 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
             b = b[mask] * beta
             # each source as a share of its own transitions: the few demonstrations stay visible
             ax.hist(b, bins=40, alpha=0.6, weights=np.full(len(b), 1.0 / max(len(b), 1)), label=f"{src} ({len(b)})")
-            lines.append(f"{q} bonus, {src} transitions: mean {b.mean():+.3f}, median {np.median(b):+.3f}, "
-                         f"{np.mean(b > 0):.0%} positive, over {len(b)} transitions")
-        ax.set_xlabel(f"beta_{q} * c * mu_{q}[y]")
+            lines.append(f"decoded {q} bonus before any control or centring, {src} transitions: mean {b.mean():+.3f}, "
+                         f"median {np.median(b):+.3f}, {np.mean(b > 0):.0%} positive, over {len(b)} transitions")
+        ax.set_xlabel(f"decoded beta_{q} * c * mu_{q}[y] (raw)")
         ax.set_ylabel("share of transitions")
         ax.set_title(f"{q} augmentation ({cond})", fontsize=9)
         ax.legend(fontsize=7)
     fig.tight_layout()
     return png_base64(fig), lines
+
+
+def _read_json(path: Path) -> dict | None:
+    """A run's small JSON record (applied.json, injection.json), None where absent or unreadable."""
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) else None
 
 
 def _pct(a, q) -> float:
