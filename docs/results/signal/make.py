@@ -9,10 +9,15 @@ Copies each finished run's results.csv, injection.json, config.yaml, machine.txt
 RUNS/<name>-s<seed>/ into docs/results/signal/runs/ (committed; a run already copied is refreshed),
 then writes, from the committed copies only:
   per_seed.csv   one row per run: condition, labels, method, updates_per_env_step, seed, machine,
-                 steps_to_0.5, steps_to_0.9, wall_s_to_0.9, label_balanced_accuracy, mean_bonus
+                 steps_to_0.5, steps_to_0.9, wall_s_to_0.9, label_balanced_accuracy, mean_bonus (the
+                 demonstrations'), and what the run applied to its online steps (applied.json):
+                 online_mean_bonus, online_bonus_sd, online_label_agreement, centring
+  arms.csv       per arm and update rate: seeds, medians to 0.9, the mean applied online bonus
   time.csv       wall and CPU seconds of each run (CPU time does not move with the machine's load)
   utd.csv        per Baseline schedule: median steps, wall and CPU time to 0.9 over its seeds; the tuned
-                 Baseline is the schedule with the shortest median CPU time to 0.9 (each run is one
+                 Baseline (column tuned) is the schedule with the shortest median CPU time to 0.9, the
+                 robot-time one (tuned_robot_time) the fewest median env steps, the wall-time one
+                 (tuned_wall_time) the least median wall time; paired.csv pairs every arm with both (each run is one
                  process on one torch thread that ends at 0.9, so its CPU time is its wall time with a
                  core to itself; the session clocks of runs that shared the machine with other work
                  are longer by however busy it was, see time.csv)
@@ -49,8 +54,13 @@ from neuroloop_nodes.experiments.stats import steps_to, t_ci  # noqa: E402
 COMMITTED = HERE / "runs"  # --out OUT: OUT/runs
 OUT = HERE  # where the tables and the figure go
 PER_SEED_COLUMNS = ["condition", "labels", "method", "updates_per_env_step", "seed", "machine", "steps_to_0.5",
-                    "steps_to_0.9", "wall_s_to_0.9", "label_balanced_accuracy", "mean_bonus"]
-FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "cpu.txt", "time.txt", "closed_loop.json")
+                    "steps_to_0.9", "wall_s_to_0.9", "label_balanced_accuracy", "mean_bonus",
+                    # what the run applied to its online steps (applied.json; empty for runs made before it)
+                    "online_mean_bonus", "online_bonus_sd", "online_label_agreement", "centring"]
+FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "cpu.txt", "time.txt", "closed_loop.json",
+         "applied.json")
+# decoded online feedback minus each control of the same method (the labels' information)
+CONTROLS = ("shuffled", "constant", "shuffled_online", "constant_matched", "episode_mean", "oracle")
 
 
 def copy_runs(src: Path) -> None:
@@ -83,6 +93,8 @@ def method_of(cfg: dict) -> str:
         assert a["labels"] == "constant" and a.get("centre"), "online-feedback runs inject with a zero bonus"
         m = f"online q_augmentation mu_q={list(a['mu_q'])}" + (" centred" if a.get("online_centre") else "")
         m += "" if a.get("q_bonus_on_relabelled", True) else " kept-goals"
+        if a.get("online_centring", "all_steps") != "all_steps":  # committed runs keep their method's name
+            m += f" centring={a['online_centring']}"
         return m + f" {cfg.get('demos', {}).get('granularity', 'binary')}"
     if c == "bc":
         m = f"bc q_filter={str(a['bc_q_filter']).lower()} beta_bc={a['beta_bc']:g} mu_bc={list(a['mu_bc'])}"
@@ -118,6 +130,10 @@ def load_runs() -> pd.DataFrame:
         upd = sch["gradient_steps"] / (sch["every"] * (1 if sch["unit"] == "steps" else cfg["max_episode_steps"]))
         cond = cfg["augmentation"]["condition"]
         bacc = inj.get("label_balanced_accuracy")
+        ap = json.loads((run / "applied.json").read_text()) if (run / "applied.json").is_file() else {}
+        a = cfg["augmentation"]
+        centring = ap.get("centring") or ("" if not a.get("online_labels") or cond == "baseline" else
+                                          (a.get("online_centring", "all_steps") if a.get("centre") or a.get("online_centre") else "off"))
         rows.append({
             "condition": cond, "labels": labels_of(cfg),
             "method": method_of(cfg), "updates_per_env_step": round(upd, 4), "seed": int(cfg["seed"]),
@@ -125,6 +141,12 @@ def load_runs() -> pd.DataFrame:
             "steps_to_0.5": steps_to(s, y, 0.5), "steps_to_0.9": s9, "wall_s_to_0.9": wall9,
             "label_balanced_accuracy": float("nan") if bacc is None else bacc,
             "mean_bonus": inj.get("mean_bonus", 0.0) or 0.0,
+            "online_mean_bonus": ap.get("online_mean_bonus", float("nan")) if ap.get("feedback_episodes") else
+            (0.0 if ap else float("nan")),
+            "online_bonus_sd": ap.get("online_bonus_sd", float("nan")) if ap.get("feedback_episodes") else
+            (0.0 if ap else float("nan")),
+            "online_label_agreement": float("nan") if ap.get("online_label_agreement") is None else ap["online_label_agreement"],
+            "centring": "none" if centring in ("", "none") else centring,
             "_cpu": (run / "cpu.txt").read_text().strip() if (run / "cpu.txt").is_file() else "",
             "_granularity": cfg.get("demos", {}).get("granularity", "binary") if cond != "baseline" else "",
             "_run": run.name, "_wall_s": float(tm.get("wall_s", "nan")),
@@ -157,20 +179,46 @@ def tuned_baseline(df: pd.DataFrame) -> pd.DataFrame:
     if len(t):
         ok = t[t["seeds"] >= 3]
         pool = ok if len(ok) else t
-        best = pool["median_cpu_s"].idxmin() if pool["median_cpu_s"].notna().any() else None
-        t["tuned"] = [i == best for i in t.index]
+        for name, col in (("tuned", "median_cpu_s"), ("tuned_robot_time", "median_steps_to_0.9"),
+                          ("tuned_wall_time", "median_wall_s_to_0.9")):
+            best = pool[col].idxmin() if pool[col].notna().any() else None
+            t[name] = [i == best for i in t.index]
     return t
 
 
-def paired(df: pd.DataFrame, tuned_u: float) -> pd.DataFrame:
+def arms_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per arm and update rate: seeds, medians to 0.9 and the mean of what the runs applied online
+    (the mean-matched controls' mean bonus should equal decoded's)."""
+    rows = []
+    for (cond, method, labels, u), g in df.groupby(["condition", "method", "labels", "updates_per_env_step"]):
+        reached = g["steps_to_0.9"].notna()
+        rows.append({"arm": "baseline" if cond == "baseline" else f"{method} {labels}", "labels": labels,
+                     "centring": ",".join(sorted(set(g["centring"]))), "updates_per_env_step": u, "seeds": len(g),
+                     "reached_0.9": int(reached.sum()),
+                     "median_steps_to_0.9": g["steps_to_0.9"].median() if reached.all() else float("nan"),
+                     "median_wall_s_to_0.9": g["wall_s_to_0.9"].median() if reached.all() else float("nan"),
+                     "median_cpu_s": g["_cpu_s"].median() if reached.all() else float("nan"),
+                     "online_mean_bonus": g["online_mean_bonus"].mean(), "online_bonus_sd": g["online_bonus_sd"].mean(),
+                     "online_label_agreement": g["online_label_agreement"].mean(),
+                     "machine": ",".join(sorted(set(g["machine"]))), "cpu": ",".join(sorted(set(g["_cpu"])))})
+    return pd.DataFrame(rows)
+
+
+def paired(df: pd.DataFrame, tuned_u: float, extra_refs: dict | None = None) -> pd.DataFrame:
+    """Paired by seed at one update rate: each arm minus that rate's Baseline ("tuned baseline" at
+    the tuned one) and minus ``extra_refs`` (name -> the rows of a Baseline at another rate: the
+    robot-time and wall-time tuned ones), and decoded minus each control of its method."""
     at = df[df["updates_per_env_step"] == tuned_u]
     base = at[at["condition"] == "baseline"].set_index("seed")
     rows = []
     for (method, labels), g in at[at["condition"] != "baseline"].groupby(["method", "labels"]):
         g = g.set_index("seed")
-        for ref_name, ref in [("tuned baseline", base)] + [
+        refs = [(n, r.set_index("seed")) for n, r in (extra_refs or {}).items()]
+        for ref_name, ref in [("tuned baseline", base)] + refs + [
                 (f"{method} {other}", at[(at["method"] == method) & (at["labels"] == other)].set_index("seed"))
-                for other in ("shuffled", "constant") if labels == "decoded"]:
+                for other in CONTROLS if labels == "decoded"]:
+            if ref.empty:
+                continue
             for seed in sorted(set(g.index) & set(ref.index)):
                 rows.append({"method": method, "labels": labels, "minus": ref_name, "seed": seed,
                              "steps_to_0.9_difference": g.at[seed, "steps_to_0.9"] - ref.at[seed, "steps_to_0.9"],
@@ -266,7 +314,12 @@ def main() -> None:
     out["wall_s_to_0.9"] = out["wall_s_to_0.9"].round(1)
     out["label_balanced_accuracy"] = out["label_balanced_accuracy"].round(4)
     out["mean_bonus"] = out["mean_bonus"].round(4)
+    for c in ("online_mean_bonus", "online_bonus_sd", "online_label_agreement"):
+        out[c] = out[c].round(4)
     out.to_csv(OUT / "per_seed.csv", index=False)
+    arms = arms_table(df)
+    arms.round({"median_steps_to_0.9": 0, "median_wall_s_to_0.9": 1, "median_cpu_s": 1, "online_mean_bonus": 4,
+                "online_bonus_sd": 4, "online_label_agreement": 4}).to_csv(OUT / "arms.csv", index=False)
     df[["_run", "condition", "labels", "updates_per_env_step", "seed", "machine", "_wall_s", "_cpu_s", "_last_step",
         "_final"]].rename(columns=lambda c: c.lstrip("_")).rename(
         columns={"wall_s": "process_wall_s", "cpu_s": "process_cpu_s", "final": "final_success"}).round(
@@ -276,11 +329,17 @@ def main() -> None:
                                                                                           index=False)
     tuned = utd.loc[utd["tuned"], "updates_per_env_step"] if len(utd) else []
     tuned_u = float(tuned.iloc[0]) if len(tuned) else None
+    b = df[df["condition"] == "baseline"]
+    extra = {}  # the robot-time and the wall-time tuned Baselines, where they are not this rate's
+    for col, what in (("tuned_robot_time", "robot-time"), ("tuned_wall_time", "wall-time")):
+        if len(utd) and col in utd and utd[col].any():
+            u_best = float(utd.loc[utd[col], "updates_per_env_step"].iloc[0])
+            extra[f"{what} tuned baseline ({u_best:g})"] = (u_best, b[b["updates_per_env_step"] == u_best])
     if tuned_u is not None:  # at the tuned schedule first, then at every other one a method ran at
         others = sorted(set(df.loc[df["condition"] != "baseline", "updates_per_env_step"]) - {tuned_u})
         parts = []
         for u in [tuned_u, *others]:
-            p = paired(df, u)
+            p = paired(df, u, {n: r for n, (ub, r) in extra.items() if ub != u})
             p.insert(0, "updates_per_env_step", u)
             p["minus"] = p["minus"].where(p["minus"] != "tuned baseline",
                                           "tuned baseline" if u == tuned_u else f"baseline at {u:g}")
@@ -289,6 +348,7 @@ def main() -> None:
     figure(df, curves, utd, tuned_u, OUT / "signal.png")
     print(out.to_string(index=False))
     print(utd.to_string(index=False))
+    print(arms.to_string(index=False))
     if tuned_u is not None:
         t = pd.read_csv(OUT / "paired.csv")
         print(t[t["seed"].astype(str).str.startswith("mean")].to_string(index=False))
