@@ -44,6 +44,8 @@ class InteractionTask(str, Enum):
 # The values, in order, where a parameter or CLI option offers them as choices.
 GRANULARITIES: tuple[str, ...] = tuple(g.value for g in Granularity)
 INTERACTION_TASKS: tuple[str, ...] = tuple(t.value for t in InteractionTask)
+# what a causal simulated participant's brain reacts to: the action error and the task events, or one alone
+PARTICIPANT_DRIVES: tuple[str, ...] = ("both", "action", "events")
 
 
 @dataclass

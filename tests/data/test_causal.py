@@ -184,3 +184,28 @@ def test_the_causal_participant_names_what_is_missing(v3_dataset, small_dataset)
     v2_marker = json.loads((small_dataset[0] / SYNTHETIC_MARKER).read_text())
     with pytest.raises(ConfigError, match="not of generator v3"):
         CausalParticipant(v2_marker, demos, "001")
+
+
+def test_the_participants_drive_can_be_the_action_error_or_the_events_alone(v3_dataset):
+    """Issue 36 item 5: whether decoded feedback helps through action quality or through events needs
+    a participant whose brain reacts to one of them alone."""
+    from neuroloop_nodes.data.demonstrations import load_demonstrations
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    from neuroloop_nodes.loop.inprocess import ClosedLoopConfig
+    from neuroloop_nodes.sources.participant import CausalParticipant
+
+    root, _ = v3_dataset
+    marker = json.loads((root / SYNTHETIC_MARKER).read_text())
+    demos = load_demonstrations(root, "passive")
+    both, action, events = (CausalParticipant(marker, demos, "001", drive=d) for d in ("both", "action", "events"))
+    assert both.model.error_weight > 0 and any(both.model.event_weights.values())
+    assert action.model.error_weight == both.model.error_weight and not any(action.model.event_weights.values())
+    assert events.model.error_weight == 0 and events.model.event_weights == both.model.event_weights
+    ep = _online(demos, 0, 100)
+    feats = {d: np.stack([w.features for w in p.react(ep, 0)]) for d, p in
+             (("both", both), ("action", action), ("events", events))}
+    assert not np.array_equal(feats["both"], feats["action"]) and not np.array_equal(feats["both"], feats["events"])
+    with pytest.raises(ConfigError, match="participant_drive"):
+        CausalParticipant(marker, demos, "001", drive="dreams")
+    with pytest.raises(ConfigError, match="closed_loop.participant_drive"):
+        ClosedLoopConfig(participant_drive="dreams")

@@ -84,7 +84,13 @@ def labels_of(cfg: dict) -> str:
     return "none" if a["condition"] == "baseline" else (a.get("online_labels") or a["labels"])
 
 
-def method_of(cfg: dict) -> str:
+def method_of(cfg: dict, closed_loop: dict | None = None) -> str:
+    drive = (closed_loop or {}).get("participant_drive", "both")
+    m = _method_of(cfg)
+    return m if drive == "both" else f"{m} drive={drive}"  # the participant reacts to one part alone
+
+
+def _method_of(cfg: dict) -> str:
     a = cfg["augmentation"]
     c = a["condition"]
     if c == "baseline":
@@ -131,12 +137,13 @@ def load_runs() -> pd.DataFrame:
         cond = cfg["augmentation"]["condition"]
         bacc = inj.get("label_balanced_accuracy")
         ap = json.loads((run / "applied.json").read_text()) if (run / "applied.json").is_file() else {}
+        cl = json.loads((run / "closed_loop.json").read_text()) if (run / "closed_loop.json").is_file() else {}
         a = cfg["augmentation"]
         centring = ap.get("centring") or ("" if not a.get("online_labels") or cond == "baseline" else
                                           (a.get("online_centring", "all_steps") if a.get("centre") or a.get("online_centre") else "off"))
         rows.append({
             "condition": cond, "labels": labels_of(cfg),
-            "method": method_of(cfg), "updates_per_env_step": round(upd, 4), "seed": int(cfg["seed"]),
+            "method": method_of(cfg, cl), "updates_per_env_step": round(upd, 4), "seed": int(cfg["seed"]),
             "machine": (run / "machine.txt").read_text().strip() if (run / "machine.txt").is_file() else "",
             "steps_to_0.5": steps_to(s, y, 0.5), "steps_to_0.9": s9, "wall_s_to_0.9": wall9,
             "label_balanced_accuracy": float("nan") if bacc is None else bacc,
@@ -295,15 +302,17 @@ def figure(df: pd.DataFrame, curves: dict, utd: pd.DataFrame, tuned_u: float | N
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--runs", default=str(ROOT / "runs" / "signal"), help="where run.sh (or a sweep) wrote the runs")
+    ap.add_argument("--runs", action="append", help="where run.sh (or a sweep) wrote the runs (repeatable: "
+                    "e.g. signal_matched's trials and signal_drive_events'); default runs/signal")
     ap.add_argument("--out", default=str(HERE), help="copy the runs to OUT/runs and write the tables in OUT")
     args = ap.parse_args()
     global COMMITTED, OUT
     OUT = Path(args.out)
     COMMITTED = OUT / "runs"
     OUT.mkdir(parents=True, exist_ok=True)
-    if Path(args.runs).is_dir():
-        copy_runs(Path(args.runs))
+    for src in args.runs or [str(ROOT / "runs" / "signal")]:
+        if Path(src).is_dir():
+            copy_runs(Path(src))
     df, curves = load_runs()
     if df.empty:
         raise SystemExit(f"no finished runs in {COMMITTED}")

@@ -291,6 +291,9 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         if tr.online is not None:
             summary = {"status": status, "online_feedback": trial.config["_online_feedback"],
                        "env_steps": tr.learner.env_steps, **tr.online.summary()}
+            drive = (closed_loop or {}).get("participant_drive", "both")
+            if drive != "both":  # absent at the default: the committed runs' bytes
+                summary["participant_drive"] = drive
             atomic_write_text(out / "closed_loop.json", json.dumps(summary, indent=1, sort_keys=True))
         _process_times(out, wall)
         store.write_status(trial.name, status="done", **base, config_hash=trial.config_hash,

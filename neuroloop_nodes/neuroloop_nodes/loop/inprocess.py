@@ -37,8 +37,9 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice,
 from neuroloop_nodes.decoders.protocol import RoutingDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
+from neuroloop_nodes.sources.participant import PARTICIPANT_DRIVES
 from neuroloop_nodes.loop.train_cli import build_config
-from neuroloop_nodes.types import DecodeResult, Granularity
+from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "main", "ARMS"]
 
@@ -57,9 +58,12 @@ class ClosedLoopConfig(ConfigSection):
     delay_s: float = 5.0  # haemodynamic delay: a window reacts to the step this long before its end
     credit: str = "response"  # loop/matcher.py ONLINE_CREDIT
     spread_steps: int = 10
+    # the causal participant reacts to the action error and the events (both), or to one alone
+    participant_drive: str = "both"
 
     def validate(self) -> None:
         check_choice("closed_loop.participant_model", self.participant_model, ("causal", "recorded"))
+        check_choice("closed_loop.participant_drive", self.participant_drive, PARTICIPANT_DRIVES)
         check_choice("closed_loop.credit", self.credit, ONLINE_CREDIT)
         check_range("closed_loop.stride_steps", self.stride_steps, 1, 1000)
         check_range("closed_loop.spread_steps", self.spread_steps, 0, 1000)
@@ -119,7 +123,7 @@ class InProcessFeedback:
 
 
 def build_participant(dataset: str, demos, model: str, participant: str, stride_steps: int, seed: int,
-                      granularity: str, delay_s: float, spec, recorded_windows=None):
+                      granularity: str, delay_s: float, spec, recorded_windows=None, drive: str = "both"):
     # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
     # lazy: sources.participant loads pandas; importing this module does not
@@ -131,7 +135,9 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
             raise SystemExit(f"error: --participant-model causal needs a generator-v3 dataset; {marker} does not exist")
         t0 = clock_after_recording(recorded_windows.end_time if recorded_windows is not None else [])
         return CausalParticipant(json.loads(marker.read_text()), demos, participant, stride_steps, seed, spec,
-                                 delay_s, where=str(marker), t0=t0)
+                                 delay_s, where=str(marker), t0=t0, drive=drive)
+    if drive != "both":
+        raise ConfigError(f"parameter 'participant_drive' is {drive!r}: only the causal participant has a drive")
     return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)
 
 
@@ -154,7 +160,8 @@ def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
     demos = load_recorded(dataset, cfg.demos.task)
     participant = build_participant(dataset, demos, loop.participant_model, loop.participant, loop.stride_steps,
-                                    cfg.seed, cfg.demos.granularity, loop.delay_s, ws.spec, mine)
+                                    cfg.seed, cfg.demos.granularity, loop.delay_s, ws.spec, mine,
+                                    loop.participant_drive)
     return InProcessFeedback(participant, load_artifact(decoder), cfg.demos.granularity, loop.credit,
                              loop.spread_steps)
 
@@ -175,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="haemodynamic delay: a window reacts to the step this long before its end")
     ap.add_argument("--credit", choices=ONLINE_CREDIT, default=d.credit)
     ap.add_argument("--spread-steps", type=int, default=d.spread_steps)
+    ap.add_argument("--participant-drive", choices=PARTICIPANT_DRIVES, default=d.participant_drive,
+                    help="the causal participant reacts to the action error and the events, or to one alone")
     ap.add_argument("--config", help="YAML of LearnerConfig keys")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", required=True)
@@ -188,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         loop = ClosedLoopConfig(a.participant, a.participant_model, a.stride_steps, a.delay_s, a.credit,
-                                a.spread_steps)
+                                a.spread_steps, a.participant_drive)
         if a.online_feedback != "off":
             check_schedule(cfg)  # before the trainer starts anything
     except ConfigError as exc:

@@ -34,7 +34,7 @@ from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.sources.base import WindowOut, from_window_set
 from neuroloop_nodes.sources.windower import OnlineWindower
-from neuroloop_nodes.types import GRANULARITIES, Episode, Granularity
+from neuroloop_nodes.types import GRANULARITIES, PARTICIPANT_DRIVES, Episode, Granularity
 
 
 class ActionLabeller:
@@ -112,7 +112,7 @@ class CausalParticipant:
 
     def __init__(self, marker: dict, demos: list[Episode], participant: str, stride_steps: int = 10, seed: int = 0,
                  spec=None, delay_s: float = 5.0, condition: str = "RW", where: str = "the dataset's marker file",
-                 t0: float = 0.0):
+                 t0: float = 0.0, drive: str = "both"):
         # lazy: data.causal loads scipy; importing this module does not
         from neuroloop_nodes.data.causal import BurstClock, CausalSignal, DriveModel, Physiology
 
@@ -129,8 +129,15 @@ class CausalParticipant:
         self.step_period = float(cfg.get("step_period_s", 0.106))
         rate = float(cfg.get("sample_rate_hz", 5.2))
         dm = marker["drive_model"]
-        self.model = DriveModel(error_weight=float(dm["error_weight"]), error_scale=float(dm["error_scale"][condition]),
-                                event_weights={k: float(v) for k, v in dm["event_weights"].items()})
+        if drive not in PARTICIPANT_DRIVES:
+            raise ConfigError(f"parameter 'participant_drive' must be one of {list(PARTICIPANT_DRIVES)}, got {drive!r}")
+        # what the participant's brain reacts to: the generator's drive, or one part of it alone (the other
+        # weights 0), to tell whether decoded feedback helps through action quality or through events
+        self.drive = drive
+        self.model = DriveModel(error_weight=0.0 if drive == "events" else float(dm["error_weight"]),
+                                error_scale=float(dm["error_scale"][condition]),
+                                event_weights={k: 0.0 if drive == "action" else float(v)
+                                               for k, v in dm["event_weights"].items()})
         self.model.validate()
         self.rng = np.random.default_rng([seed, 24])
         self.signal = CausalSignal(Physiology.from_dict(marker["physiology"][key]), self.rng,
@@ -181,7 +188,8 @@ class CausalParticipant:
 
 
 def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], window_sets: list, participant: str,
-                                    stride_steps: int, seed: int, delay_s: float, interaction_task: str):
+                                    stride_steps: int, seed: int, delay_s: float, interaction_task: str,
+                                    drive: str = "both"):
     """The replay node's CausalParticipant: generator v3's marker file of ``dataset_dir``, the clock after
     this participant's recorded windows (``window_sets``)."""
 
@@ -195,7 +203,7 @@ def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], wind
     return CausalParticipant(json.loads(marker_path.read_text()), demos, pid, stride_steps, seed,
                              ws.spec if ws is not None else None, delay_s,
                              "RP" if interaction_task == "active" else "RW", where=str(marker_path),
-                             t0=clock_after_recording(mine))
+                             t0=clock_after_recording(mine), drive=drive)
 
 
 def participant_for(c, schedule):
@@ -204,7 +212,7 @@ def participant_for(c, schedule):
     if c.participant_model == "causal":
         return causal_participant_from_dataset(c.dataset_dir, schedule.demos, schedule.window_sets, c.participant,
                                                c.participant_stride_steps, c.seed, c.haemodynamic_delay_s,
-                                               c.interaction_task)
+                                               c.interaction_task, c.participant_drive)
     return SimulatedParticipant(schedule.window_sets, schedule.demos, c.granularity, c.participant,
                                 c.participant_stride_steps, c.seed, schedule.synthetic)
 

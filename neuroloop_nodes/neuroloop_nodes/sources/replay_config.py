@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.types import Granularity, InteractionTask
+from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
 
@@ -34,6 +34,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
     participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
+    participant_drive: str = "both"  # participant_model causal: reacts to the action error and the events (both), or one alone (action | events)
     seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
     lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
     lsl_resolve_timeout_s: float = 60.0  # source = lsl: wait this long for the stream
@@ -61,5 +62,9 @@ class FnirsReplayNodeConfig(ConfigSection):
             check_range("rate_factor", self.rate_factor, 0, lo_open=True, hint="with source: lsl, the stream's pace; "
                         "1 for a device")
         check_choice("participant_model", self.participant_model, ("recorded", "causal"))
+        check_choice("participant_drive", self.participant_drive, PARTICIPANT_DRIVES)
+        if self.participant_drive != "both" and self.participant_model != "causal":
+            raise ConfigError(f"parameter 'participant_drive' is {self.participant_drive!r}: only participant_model "
+                              "causal has a drive")
         if self.simulated_participant and self.source != "dataset":
             raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
