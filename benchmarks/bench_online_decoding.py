@@ -1,0 +1,166 @@
+"""Online decoding as the measured quantity: how well decoded windows follow the robot's true action error.
+
+    .venv/bin/python benchmarks/bench_online_decoding.py --dataset DIR [--artifact BUNDLE] \
+        [--participants 005,001,003,008,012] [--episodes 200] [--delays 5,6,7] [--csv OUT] [--json OUT]
+
+A session here is what the closed loop (loop/inprocess.py) shows a decoder: generator v3's causal
+participant (sources/participant.py) watching robot episodes and sending a window every 10 steps,
+each window attributed to the step ``delay`` seconds before its end (closed_loop.delay_s, the credit
+rule's delay). The robot episodes are the scripted expert with a per-episode amount of action noise
+and random actions (sigma ~ U(0, 1.2), P(random) ~ U(0, 0.5)), so the action error spans its range;
+the episodes and the participant's noise use seeds no decoder was fitted on.
+
+Decoders, each scored on the same held-out session per participant and delay:
+  bundle        the per-participant calibrated-LDA bundle ``./nl up`` and the sweeps fit on the
+                recorded passive sessions (``--artifact``; fitted here from the dataset when absent);
+  watch_ridge   ridge regression on a calibration session of the same participant watching other
+                robot episodes (another seed), labelled by the action error the robot made: the
+                decoder a lab gets from a calibration block, trained at the delay it is scored at.
+Figures: Pearson r of the decoded error against the true error over windows ("online window r"),
+and the balanced accuracy of the decoded error split at its session median against the true error
+split at its own (above / below the middle: a two-class reading of the same estimate). Pooled rows
+pool the windows of every participant. The dataset's leave-one-session-out figures are the
+decoders README's (``loso_macro_f1`` is filled from its JSON where one names the decoder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "neuroloop_nodes"))
+
+import numpy as np  # noqa: E402
+
+from machine import describe, machine_info, write_json  # noqa: E402
+
+COLUMNS = ["participant", "decoder", "fitting", "delay_s", "windows", "online_window_r", "online_balanced_accuracy",
+           "loso_macro_f1", "machine"]
+
+
+def robot_episodes(env, n: int, seed: int) -> list:
+    from neuroloop_nodes.sim.expert import expert_action
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        sig, p_random = rng.uniform(0.0, 1.2), rng.uniform(0.0, 0.5)
+
+        def policy(o, ag, g):
+            a = expert_action(o, g) + sig * rng.standard_normal(4)
+            return np.clip(rng.uniform(-1, 1, 4) if rng.random() < p_random else a, -1, 1)
+
+        out.append(env.rollout(policy, seed=seed * 100_000 + i, episode_id=i))
+    return out
+
+
+def session(ctx, pid: str, episodes: list, seed: int, delay: float):
+    """(windows, features, true error) of participant ``pid`` watching ``episodes``."""
+    from neuroloop_nodes.sources.participant import CausalParticipant, clock_after_recording
+
+    ws = ctx["windows"]
+    p = CausalParticipant(ctx["marker"], ctx["demos"], pid, stride_steps=10, seed=seed, spec=ws.spec, delay_s=delay,
+                          t0=clock_after_recording(ws.end_time[ws.participant == pid]))
+    out, n = [], 0
+    for e in episodes:
+        got = p.react(e, n)
+        n += len(got)
+        out += got
+    return out, np.stack([w.features for w in out]), np.array([w.labels["continuous"] for w in out])
+
+
+def scores(decoded: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    from sklearn.metrics import balanced_accuracy_score
+
+    ok = np.isfinite(decoded) & np.isfinite(truth)
+    d, t = decoded[ok], truth[ok]
+    r = float(np.corrcoef(d, t)[0, 1]) if ok.sum() > 2 and d.std() > 0 and t.std() > 0 else float("nan")
+    return r, float(balanced_accuracy_score(t > np.median(t), d > np.median(d)))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--dataset", required=True, help="a generator-v3 dataset (./nl decoders generate DIR --preset v3)")
+    ap.add_argument("--artifact", help="the per-participant bundle (default: fit it from the dataset here)")
+    ap.add_argument("--participants", default="005,001,003,008,012")
+    ap.add_argument("--episodes", type=int, default=200, help="robot episodes of each held-out session")
+    ap.add_argument("--calibration-episodes", type=int, default=200)
+    ap.add_argument("--delays", default="5,6,7", help="delay_s values (s) a window is attributed at")
+    ap.add_argument("--csv", help="write the table here (docs/results/decoders/online.csv)")
+    ap.add_argument("--json", help="write the figures here too")
+    a = ap.parse_args()
+
+    from sklearn.linear_model import RidgeCV
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from neuroloop_nodes.data.demonstrations import load_demonstrations
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, load_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.training import train_per_participant
+    from neuroloop_nodes.decoders.registry import load_artifact
+    from neuroloop_nodes.sim.fetch import make_env
+
+    info = machine_info()
+    print(describe(info))
+    marker_path = Path(a.dataset) / SYNTHETIC_MARKER
+    if not marker_path.is_file():
+        raise SystemExit(f"error: --dataset {a.dataset}: no {SYNTHETIC_MARKER}; the causal participant needs "
+                         "a generator-v3 dataset (./nl decoders generate DIR --preset v3)")
+    ctx = {"marker": json.loads(marker_path.read_text()), "demos": load_demonstrations(a.dataset, "passive"),
+           "windows": dataset_windows(load_dataset(a.dataset, "passive"), stride=5)}
+    artifact = a.artifact
+    if not artifact:
+        artifact = str(Path(os.environ.get("TMPDIR", "/tmp")) / "bench_online_bundle")
+        train_per_participant(a.dataset, "passive", "continuous", "calibrated", artifact, 0.3, member_decoder="lda")
+    bundle = load_artifact(artifact)
+    env = make_env("FetchPickAndPlace-v4")
+    t0 = time.perf_counter()
+    calibration, held_out = robot_episodes(env, a.calibration_episodes, 1), robot_episodes(env, a.episodes, 2)
+    print(f"robot episodes: {len(calibration)} calibration + {len(held_out)} held out, "
+          f"{time.perf_counter() - t0:.1f} s; held-out success {np.mean([e.successes[-1] for e in held_out]):.2f}")
+    machine = info["cpu_model"]
+    rows, pooled = [], {}
+    for delay in [float(d) for d in a.delays.split(",")]:
+        for pid in a.participants.split(","):
+            pid = pid.strip().zfill(3)
+            w_cal, x_cal, y_cal = session(ctx, pid, calibration, 11, delay)
+            w, x, y = session(ctx, pid, held_out, 22, delay)
+            _, _, _, err = bundle.decode_windows(x, [v.participant for v in w], [f"{v.participant}_{v.condition}" for v in w],
+                                                 [v.recording_time - v.spec.window_seconds for v in w])
+            ridge = make_pipeline(StandardScaler(), RidgeCV(alphas=(0.1, 1.0, 10.0, 100.0, 1000.0, 1e4))).fit(x_cal, y_cal)
+            for name, fitting, d in (("bundle", "calibrated", np.asarray(err, float)),
+                                     ("watch_ridge", "watch_calibration", ridge.predict(x))):
+                r, bacc = scores(d, y)
+                rows.append({"participant": pid, "decoder": name, "fitting": fitting, "delay_s": delay, "windows": len(y),
+                             "online_window_r": r, "online_balanced_accuracy": bacc, "loso_macro_f1": float("nan"),
+                             "machine": machine})
+                pd_, pt = pooled.setdefault((name, fitting, delay), ([], []))
+                pd_.append(d)
+                pt.append(y)
+                print(f"delay {delay:g} s  {pid}  {name:<12} r {r:+.3f}  balanced accuracy {bacc:.3f}  ({len(y)} windows)",
+                      flush=True)
+    for (name, fitting, delay), (ds, ts) in pooled.items():
+        r, bacc = scores(np.concatenate(ds), np.concatenate(ts))
+        rows.append({"participant": "pooled", "decoder": name, "fitting": fitting, "delay_s": delay,
+                     "windows": int(sum(len(t) for t in ts)), "online_window_r": r, "online_balanced_accuracy": bacc,
+                     "loso_macro_f1": float("nan"), "machine": machine})
+        print(f"delay {delay:g} s  pooled {name:<12} r {r:+.3f}  balanced accuracy {bacc:.3f}")
+    if a.csv:
+        import pandas as pd
+
+        Path(a.csv).parent.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows, columns=COLUMNS).round({"online_window_r": 4, "online_balanced_accuracy": 4}).to_csv(
+            a.csv, index=False)
+    write_json(a.json, {"machine": info, "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
