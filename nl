@@ -105,6 +105,8 @@ case "$cmd" in
     activate
     cd "$ROOT"
     mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo loop.train_cli ;; sweep) echo experiments.cli ;; esac)
+    # a decoder fitted on calibration sessions watching the robot needs the sim and the participant (a layer up)
+    if [[ "$cmd" == decoders && "${1:-}" == calibrate ]]; then shift; mod=sources.calibration; fi
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;
   help|-h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0" ;;
   *) echo "nl: unknown command '$cmd' (try ./nl help)" >&2; exit 2 ;;

@@ -113,7 +113,11 @@ def main() -> int:
     if not marker_path.is_file():
         raise SystemExit(f"error: --dataset {a.dataset}: no {SYNTHETIC_MARKER}; the causal participant needs "
                          "a generator-v3 dataset (./nl decoders generate DIR --preset v3)")
-    ctx = {"marker": json.loads(marker_path.read_text()), "demos": load_demonstrations(a.dataset, "passive"),
+    marker = json.loads(marker_path.read_text())
+    if marker.get("generator") != 3 or "physiology" not in marker:
+        raise SystemExit(f"error: --dataset {a.dataset}: {SYNTHETIC_MARKER} is not of generator v3; the causal "
+                         "participant needs a generator-v3 dataset (./nl decoders generate DIR --preset v3)")
+    ctx = {"marker": marker, "demos": load_demonstrations(a.dataset, "passive"),
            "windows": dataset_windows(load_dataset(a.dataset, "passive"), stride=5)}
     artifact = a.artifact
     if not artifact:

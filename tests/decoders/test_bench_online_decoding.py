@@ -3,11 +3,14 @@ participant watching real robot episodes, decoded by a real bundle and a calibra
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
+import pytest
 
 
 def test_the_online_decoding_benchmark_writes_its_table(small_v3_dataset, repo_root, tmp_path):
@@ -25,8 +28,8 @@ def test_the_online_decoding_benchmark_writes_its_table(small_v3_dataset, repo_r
     assert set(t["participant"]) == {"001", "002", "pooled"} and len(t) == 12
     assert t["windows"].min() > 20 and t["online_window_r"].between(-1, 1).all()
     assert t["online_balanced_accuracy"].between(0, 1).all()
-    pooled = t[t["participant"] == "pooled"]
-    assert (pooled["windows"] == 2 * t[t["participant"] == "001"]["windows"].iloc[0]).all()
+    per = t[t["participant"] != "pooled"].groupby(["decoder", "delay_s"])["windows"].sum()
+    assert t[t["participant"] == "pooled"].set_index(["decoder", "delay_s"])["windows"].sort_index().equals(per.sort_index())
 
 
 def test_the_benchmark_names_a_dataset_that_is_not_generator_v3(small_dataset, repo_root):
@@ -34,3 +37,29 @@ def test_the_benchmark_names_a_dataset_that_is_not_generator_v3(small_dataset, r
     res = subprocess.run([sys.executable, str(repo_root / "benchmarks" / "bench_online_decoding.py"),
                           "--dataset", str(root)], capture_output=True, text=True, timeout=300)
     assert res.returncode != 0 and "generator-v3 dataset" in res.stderr and str(root) in res.stderr
+
+
+def test_a_calibration_session_decoder_is_a_bundle_that_records_its_delay(small_v3_dataset, repo_root, tmp_path):
+    """./nl decoders calibrate (sources/calibration.py): per participant a ridge fitted on their own
+    session watching scripted robot episodes; the artifact loads as a per-participant bundle, routes
+    each participant's windows to their member, and the closed loop refuses it at another delay."""
+    from neuroloop_nodes.configbase import ConfigError
+    from neuroloop_nodes.decoders.registry import load_artifact
+    from neuroloop_nodes.loop.inprocess import check_decoder_delay
+    from neuroloop_nodes.sources.calibration import main
+
+    root, _ = small_v3_dataset
+    out = tmp_path / "watch"
+    assert main([str(root), "--out", str(out), "--delay-s", "7", "--episodes", "6", "--participants", "001,002"]) == 0
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["fitting"] == "watch" and meta["delay_s"] == 7.0 and sorted(meta["participants"]) == ["001", "002"]
+    dec = load_artifact(str(out))
+    assert dec.fitting == "watch" and dec.model_for("001", "001_RW", 1e9) is dec.members["001"].model
+    assert dec.model_for("003", "003_RW", 0.0) is dec.everyone
+    x = np.zeros((2, dec.feature_spec.n_features))
+    cls, conf, _, err = dec.decode_windows(x, ["001", "002"], ["001_RW", "002_RW"], [0.0, 0.0])
+    assert np.all(np.isfinite(err)) and list(cls) == [-1, -1]
+    check_decoder_delay(str(out), 7.0)
+    with pytest.raises(ConfigError, match=r"fitted with windows attributed 7 s .* closed_loop.delay_s is 5"):
+        check_decoder_delay(str(out), 5.0)
+    assert main([str(root), "--out", str(tmp_path / "x"), "--participants", "042", "--episodes", "2"]) == 2

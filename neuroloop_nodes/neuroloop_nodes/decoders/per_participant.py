@@ -27,7 +27,8 @@ from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_m
 from neuroloop_nodes.decoders.registry import register
 from neuroloop_nodes.types import Granularity
 
-FITTINGS = ("crossfit", "calibrated")
+# watch: fitted on calibration sessions of each participant watching the robot (sources/calibration.py)
+FITTINGS = ("crossfit", "calibrated", "watch")
 
 
 @dataclass

@@ -147,6 +147,21 @@ def check_schedule(cfg) -> None:
                           "(set schedule.overlap=false)")
 
 
+def check_decoder_delay(decoder: str, delay_s: float) -> None:
+    """A decoder fitted with windows attributed at one delay (its artifact's ``delay_s``, sources/
+    calibration.py) decodes the error of the step that far back: crediting it at another delay would
+    pair each estimate with the wrong step."""
+    meta = Path(str(decoder)).with_suffix(".json")
+    try:
+        fitted = json.loads(meta.read_text()).get("delay_s")
+    except (OSError, ValueError):
+        return  # the artifact's loader says what is wrong with it
+    if fitted is not None and abs(float(fitted) - float(delay_s)) > 1e-9:
+        raise ConfigError(f"decoder {decoder}: fitted with windows attributed {float(fitted):g} s before their end "
+                          f"({meta} field 'delay_s'), but closed_loop.delay_s is {float(delay_s):g}: set "
+                          f"closed_loop.delay_s to {float(fitted):g}")
+
+
 def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig) -> InProcessFeedback:
     """The trainer's ``online`` source for a run of ``cfg`` (LearnerConfig): ``loop.participant`` of
     ``dataset`` watching the robot, their windows decoded by the artifact ``decoder``."""
@@ -156,6 +171,7 @@ def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig
     from neuroloop_nodes.decoders.evaluation import dataset_windows
 
     check_schedule(cfg)
+    check_decoder_delay(decoder, loop.delay_s)
     ws = dataset_windows(load_dataset(dataset, cfg.demos.task), stride=5)
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
     demos = load_recorded(dataset, cfg.demos.task)

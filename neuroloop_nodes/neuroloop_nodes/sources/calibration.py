@@ -1,0 +1,144 @@
+"""A decoder fitted on calibration sessions: each participant watching scripted robot episodes whose
+action error is known, every window labelled with the step ``delay_s`` before its end.
+
+    ./nl decoders calibrate DATASET --out ARTIFACT [--delay-s 7] [--episodes 200] [--granularity continuous]
+
+Why (issue 41, benchmarks/bench_online_decoding.py): the bundle fitted on the recorded passive
+sessions sees the demonstrations' forced errors and label convention, and a window ending 5 s after
+a step holds only the rising edge of the response to it. A calibration block of the kind the loop
+will show (the robot making errors of every size) at a delay nearer the response's peak decodes the
+online windows better: pooled online window r 0.29 (bundle, 5 s) against 0.42 (this, 7 s) on five
+participants. Here the participant is generator v3's causal one (``CausalParticipant``); a lab's own
+calibration block (a recording plus what the robot did) becomes the same windows and labels.
+
+The robot is the scripted expert with a per-episode action noise sigma ~ U(0, 1.2) and a share of
+uniformly random actions ~ U(0, 0.5), seeded by ``seed``. Each participant's member is a
+``lda`` decoder (ridge for continuous error, shrinkage LDA for classes) fitted on their own session;
+the fallback for anyone else is fitted on every session. The artifact records ``delay_s``: the closed
+loop refuses to credit its windows at another delay (loop/inprocess.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.types import Granularity
+
+__all__ = ["calibration_episodes", "watch_session", "fit_watch_bundle", "main"]
+
+
+def calibration_episodes(env, n: int, seed: int) -> list:
+    """``n`` robot episodes of the noisy scripted expert (the module docstring), seeded."""
+    # lazy: sim.expert loads MuJoCo's helpers; importing this module does not
+    from neuroloop_nodes.sim.expert import expert_action
+
+    rng = np.random.default_rng([seed, 41])
+    out = []
+    for i in range(n):
+        sigma, p_random = rng.uniform(0.0, 1.2), rng.uniform(0.0, 0.5)
+
+        def policy(o, ag, g):
+            a = expert_action(o, g) + sigma * rng.standard_normal(4)
+            return np.clip(rng.uniform(-1, 1, 4) if rng.random() < p_random else a, -1, 1)
+
+        out.append(env.rollout(policy, seed=int(rng.integers(2**31)), episode_id=i))
+    return out
+
+
+def watch_session(marker: dict, demos: list, windows, participant: str, episodes: list, seed: int,
+                  delay_s: float, stride_steps: int = 10):
+    """(features (N, F), labels {granularity: (N,)}) of ``participant`` watching ``episodes``."""
+    # lazy: sources.participant loads pandas; importing this module does not
+    from neuroloop_nodes.sources.participant import CausalParticipant, clock_after_recording
+
+    p = CausalParticipant(marker, demos, participant, stride_steps=stride_steps, seed=seed, spec=windows.spec,
+                          delay_s=delay_s, t0=clock_after_recording(windows.end_time[windows.participant == participant]))
+    out, n = [], 0
+    for e in episodes:
+        got = p.react(e, n)
+        n += len(got)
+        out += got
+    if not out:
+        raise ValueError(f"participant {participant}: no window came of {len(episodes)} calibration episodes")
+    return (np.stack([w.features for w in out]),
+            {g.value: np.array([w.labels[g.value] for w in out], np.float64) for g in Granularity})
+
+
+def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay_s: float = 7.0, episodes: int = 200,
+                     seed: int = 1, participants: list[str] | None = None, task: str = "passive", progress: bool = False):
+    """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants."""
+    # lazy: these load pandas, scikit-learn and MuJoCo; importing this module does not
+    from neuroloop_nodes.data.demonstrations import load_demonstrations
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, load_dataset
+    from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.lda import LDAConfig, LDADecoder
+    from neuroloop_nodes.decoders.per_participant import Member, PerParticipantDecoder
+    from neuroloop_nodes.sim.fetch import make_env
+
+    g = Granularity(granularity)
+    marker_path = Path(dataset) / SYNTHETIC_MARKER
+    if not marker_path.is_file():
+        raise ConfigError(f"{dataset}: no {SYNTHETIC_MARKER}; a calibration session needs generator v3's causal "
+                          "participants (`./nl decoders generate DIR --preset v3`)")
+    marker = json.loads(marker_path.read_text())
+    if marker.get("generator") != 3 or "physiology" not in marker:
+        raise ConfigError(f"{marker_path}: not of generator v3 (no 'physiology'); generate one with --preset v3")
+    suffix = "_RP" if task == "active" else "_RW"
+    known = sorted(k[:-3] for k in marker["physiology"] if k.endswith(suffix))
+    want = known if not participants else [str(p).zfill(3) for p in participants]
+    missing = sorted(set(want) - set(known))
+    if missing:
+        raise ConfigError(f"participants {missing}: {marker_path} has {task} participants {known}")
+    windows = dataset_windows(load_dataset(dataset, task), stride=5)
+    demos = load_demonstrations(dataset, task)
+    eps = calibration_episodes(make_env("FetchPickAndPlace-v4"), episodes, seed)
+    members, xs, ys = {}, [], []
+    for i, pid in enumerate(want):
+        x, labels = watch_session(marker, demos, windows, pid, eps, seed * 1000 + i, delay_s)
+        y = labels[g.value]
+        members[pid] = Member(LDADecoder(granularity=g, config=LDAConfig(seed=seed)).fit(x, y))
+        members[pid].model.trained_on = [pid]
+        xs.append(x)
+        ys.append(y)
+        if progress:
+            print(f"calibration session {pid}: {len(y)} windows", file=sys.stderr, flush=True)
+    everyone = LDADecoder(granularity=g, config=LDAConfig(seed=seed)).fit(np.concatenate(xs), np.concatenate(ys))
+    everyone.trained_on = list(want)
+    return PerParticipantDecoder(g, "watch", members, everyone)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="neuroloop-decoders calibrate", description=__doc__.splitlines()[0])
+    ap.add_argument("dataset", help="a generator-v3 dataset (its participants watch the calibration episodes)")
+    ap.add_argument("--out", required=True, help="artifact path without suffix")
+    ap.add_argument("--granularity", choices=[g.value for g in Granularity], default="continuous")
+    ap.add_argument("--delay-s", type=float, default=7.0, help="a window is about the step this long before its end")
+    ap.add_argument("--episodes", type=int, default=200, help="calibration robot episodes each participant watches")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--participants", help="comma-separated (default: every participant of the task)")
+    ap.add_argument("--task", choices=["passive", "active"], default="passive")
+    a = ap.parse_args(argv)
+    if not 0.0 <= a.delay_s <= 60.0 or a.episodes < 1:
+        print(f"error: --delay-s must be in [0, 60] and --episodes >= 1, got {a.delay_s}, {a.episodes}", file=sys.stderr)
+        return 2
+    try:
+        dec = fit_watch_bundle(a.dataset, a.granularity, a.delay_s, a.episodes, a.seed,
+                               a.participants.split(",") if a.participants else None, a.task, progress=True)
+    except (ConfigError, ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    path = dec.save(a.out, extra={"dataset": str(a.dataset), "task": a.task, "synthetic_data": True,
+                                  "delay_s": a.delay_s, "calibration_episodes": a.episodes, "seed": a.seed})
+    print(f"saved {a.granularity} calibration-session decoder ({len(dec.members)} participants, delay {a.delay_s:g} s) "
+          f"to {path} (+ .json)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
