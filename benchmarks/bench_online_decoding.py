@@ -8,14 +8,16 @@ participant (sources/participant.py) watching robot episodes and sending a windo
 each window attributed to the step ``delay`` seconds before its end (closed_loop.delay_s, the credit
 rule's delay). The robot episodes are the scripted expert with a per-episode amount of action noise
 and random actions (sigma ~ U(0, 1.2), P(random) ~ U(0, 0.5)), so the action error spans its range;
-the episodes and the participant's noise use seeds no decoder was fitted on.
+the episodes and the participant's noise use seeds no decoder was fitted on (sources/calibration.py
+``calibration_episodes``: calibration seed 1, held-out seed 2).
 
 Decoders, each scored on the same held-out session per participant and delay:
   bundle        the per-participant calibrated-LDA bundle ``./nl up`` and the sweeps fit on the
                 recorded passive sessions (``--artifact``; fitted here from the dataset when absent);
-  watch_ridge   ridge regression on a calibration session of the same participant watching other
-                robot episodes (another seed), labelled by the action error the robot made: the
-                decoder a lab gets from a calibration block, trained at the delay it is scored at.
+  watch         the member ``./nl decoders calibrate`` fits (sources/calibration.py): ridge on a
+                calibration session of the same participant watching other robot episodes (another
+                seed), labelled by the action error the robot made: the decoder a lab gets from a
+                calibration block, trained at the delay it is scored at.
 Figures: Pearson r of the decoded error against the true error over windows ("online window r"),
 and the balanced accuracy of the decoded error split at its session median against the true error
 split at its own (above / below the middle: a two-class reading of the same estimate). Pooled rows
@@ -44,35 +46,12 @@ COLUMNS = ["participant", "decoder", "fitting", "delay_s", "windows", "online_wi
            "loso_macro_f1", "machine"]
 
 
-def robot_episodes(env, n: int, seed: int) -> list:
-    from neuroloop_nodes.sim.expert import expert_action
-
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        sig, p_random = rng.uniform(0.0, 1.2), rng.uniform(0.0, 0.5)
-
-        def policy(o, ag, g):
-            a = expert_action(o, g) + sig * rng.standard_normal(4)
-            return np.clip(rng.uniform(-1, 1, 4) if rng.random() < p_random else a, -1, 1)
-
-        out.append(env.rollout(policy, seed=seed * 100_000 + i, episode_id=i))
-    return out
-
-
 def session(ctx, pid: str, episodes: list, seed: int, delay: float):
-    """(windows, features, true error) of participant ``pid`` watching ``episodes``."""
-    from neuroloop_nodes.sources.participant import CausalParticipant, clock_after_recording
+    """(windows' features, true error) of participant ``pid`` watching ``episodes`` (sources/calibration.py)."""
+    from neuroloop_nodes.sources.calibration import watch_session
 
-    ws = ctx["windows"]
-    p = CausalParticipant(ctx["marker"], ctx["demos"], pid, stride_steps=10, seed=seed, spec=ws.spec, delay_s=delay,
-                          t0=clock_after_recording(ws.end_time[ws.participant == pid]))
-    out, n = [], 0
-    for e in episodes:
-        got = p.react(e, n)
-        n += len(got)
-        out += got
-    return out, np.stack([w.features for w in out]), np.array([w.labels["continuous"] for w in out])
+    x, labels = watch_session(ctx["marker"], ctx["demos"], ctx["windows"], pid, episodes, seed, delay)
+    return x, labels["continuous"]
 
 
 def scores(decoded: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -96,16 +75,14 @@ def main() -> int:
     ap.add_argument("--json", help="write the figures here too")
     a = ap.parse_args()
 
-    from sklearn.linear_model import RidgeCV
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
     from neuroloop_nodes.data.demonstrations import load_demonstrations
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
+    from neuroloop_nodes.decoders.lda import LDAConfig, LDADecoder
     from neuroloop_nodes.decoders.training import train_per_participant
     from neuroloop_nodes.decoders.registry import load_artifact
     from neuroloop_nodes.sim.fetch import make_env
+    from neuroloop_nodes.sources.calibration import calibration_episodes
 
     info = machine_info()
     print(describe(info))
@@ -126,7 +103,7 @@ def main() -> int:
     bundle = load_artifact(artifact)
     env = make_env("FetchPickAndPlace-v4")
     t0 = time.perf_counter()
-    calibration, held_out = robot_episodes(env, a.calibration_episodes, 1), robot_episodes(env, a.episodes, 2)
+    calibration, held_out = calibration_episodes(env, a.calibration_episodes, 1), calibration_episodes(env, a.episodes, 2)
     print(f"robot episodes: {len(calibration)} calibration + {len(held_out)} held out, "
           f"{time.perf_counter() - t0:.1f} s; held-out success {np.mean([e.successes[-1] for e in held_out]):.2f}")
     machine = info["cpu_model"]
@@ -134,15 +111,17 @@ def main() -> int:
     for delay in [float(d) for d in a.delays.split(",")]:
         for pid in a.participants.split(","):
             pid = pid.strip().zfill(3)
-            w_cal, x_cal, y_cal = session(ctx, pid, calibration, 11, delay)
-            w, x, y = session(ctx, pid, held_out, 22, delay)
-            _, _, _, err = bundle.decode_windows(x, [v.participant for v in w], [f"{v.participant}_{v.condition}" for v in w],
-                                                 [v.recording_time - v.spec.window_seconds for v in w])
-            ridge = make_pipeline(StandardScaler(), RidgeCV(alphas=(0.1, 1.0, 10.0, 100.0, 1000.0, 1e4))).fit(x_cal, y_cal)
+            x_cal, y_cal = session(ctx, pid, calibration, 11, delay)
+            x, y = session(ctx, pid, held_out, 22, delay)
+            # the windows come after the recorded session: the bundle routes them to the calibrated member
+            _, _, _, err = bundle.decode_windows(x, [pid] * len(x), [f"{pid}_RW"] * len(x), [1e12] * len(x))
+            # the calibration-session decoder of ./nl decoders calibrate: the participant's own member
+            watch = LDADecoder(granularity="continuous", config=LDAConfig(seed=1)).fit(x_cal, y_cal)
             for name, fitting, d in (("bundle", "calibrated", np.asarray(err, float)),
-                                     ("watch_ridge", "watch_calibration", ridge.predict(x))):
+                                     ("watch", "watch", np.asarray(watch.decode_batch(x)[3], float))):
                 r, bacc = scores(d, y)
-                rows.append({"participant": pid, "decoder": name, "fitting": fitting, "delay_s": delay, "windows": len(y),
+                rows.append({"participant": pid, "decoder": "per_participant lda", "fitting": fitting, "delay_s": delay,
+                             "windows": len(y),
                              "online_window_r": r, "online_balanced_accuracy": bacc, "loso_macro_f1": float("nan"),
                              "machine": machine})
                 pd_, pt = pooled.setdefault((name, fitting, delay), ([], []))
@@ -152,7 +131,7 @@ def main() -> int:
                       flush=True)
     for (name, fitting, delay), (ds, ts) in pooled.items():
         r, bacc = scores(np.concatenate(ds), np.concatenate(ts))
-        rows.append({"participant": "pooled", "decoder": name, "fitting": fitting, "delay_s": delay,
+        rows.append({"participant": "pooled", "decoder": "per_participant lda", "fitting": fitting, "delay_s": delay,
                      "windows": int(sum(len(t) for t in ts)), "online_window_r": r, "online_balanced_accuracy": bacc,
                      "loso_macro_f1": float("nan"), "machine": machine})
         print(f"delay {delay:g} s  pooled {name:<12} r {r:+.3f}  balanced accuracy {bacc:.3f}")

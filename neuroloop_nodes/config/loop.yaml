@@ -48,19 +48,24 @@ learner:
     total_steps: 200000            # env steps, the 25,950 injected ones included (a cap: the run ends at 0.9)
     schedule.every: 4
     torch_threads: 1
-    augmentation.condition: q_augmentation
+    # Baseline: the neural feedback is decoded, matched and shown (summary, report page) but not applied.
+    # With its mean matched to its controls' (issue 36, docs/results/signal/matched), decoded online
+    # feedback has not been shown to help: the committed lead (docs/results/live, signal) was the negative
+    # mean the committed centring left it. q_augmentation with the keys below applies it.
+    augmentation.condition: baseline
     finetune_threshold: 0.0
     eval.every_steps: 5000
     eval.stop_at_success: 0.9
     replay.capacity: 200000
     # The closed loop: the simulated participant's windows about the robot's own episodes are decoded
-    # and applied as each step's action error, credited to the steps the response covers, centred (the
-    # running mean of every decoded step seen is subtracted) and on kept goals only. In the live study
-    # (docs/results/live, 8 seeds) this reached 0.9 15.4k env steps sooner than without it on average,
-    # shuffled feedback did not; online_feedback: false turns it off.
+    # and matched to each step's action error, credited to the steps the response covers; with
+    # augmentation.condition q_augmentation they are applied centred by the online steps' own running
+    # mean (online_centring: online, no mean left; all_steps is the committed rule, whose negative mean
+    # was the live study's 15.4k lead) and on kept goals only. online_feedback: false turns it off.
     online_feedback: true
     online_credit: response
     augmentation.online_centre: true
+    augmentation.online_centring: online
     augmentation.q_bonus_on_relabelled: false
     online_feedback_wait_s: 0.5
     tick_budget_s: 0.05            # learn at most this long per tick, then read the topics again

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +169,15 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
     fig.savefig(run_dir / "learning_curve.png")
     plt.close(fig)
     machine = info.get("machine") or cpu_name()  # results compare within one CPU: say which
+    if decoded and aug.get("condition") in ("baseline", "none"):  # the default since issue 36
+        signal_lines.append("- neural feedback: decoded and shown (above; the report page), not applied: with its "
+                            "mean matched to its controls' it has not been shown to help the robot learn "
+                            "(docs/results/signal/matched/README.md)")
+    applied = _read_applied(run_dir)
+    if applied and applied.get("online_labels") not in (None, "none"):  # what the learner applied, with its sign
+        signal_lines.append(f"- applied online bonus ({applied['online_labels']}, centring {applied.get('centring')}): "
+                            f"mean {applied['online_mean_bonus']:+.3f}, SD {applied['online_bonus_sd']:.3f} over "
+                            f"{applied['online_bonus_entries']} entries")
     lines = [f"# NeuroLoop run `{run_dir.name}`", "",
              "![learning curve](learning_curve.png)", "",
              f"- condition: {aug.get('condition')}, labels: {aug.get('labels')}, "
@@ -184,6 +194,14 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
     path = run_dir / "summary.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _read_applied(run_dir: Path) -> dict | None:
+    try:
+        d = json.loads((Path(run_dir) / "applied.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) else None
 
 
 class FeedbackLog:
