@@ -476,6 +476,15 @@ def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
     return out
 
 
+def count_class_hits(y_true: np.ndarray, y_pred: np.ndarray, hits: np.ndarray, totals: np.ndarray) -> None:
+    """Add per true class k (0-2) the steps of class k (``totals``) and those decoded as k (``hits``):
+    balanced accuracy is then the mean of hits / totals over the classes seen."""
+    for k in range(3):
+        sel = y_true == k
+        totals[k] += int(sel.sum())
+        hits[k] += int((y_pred[sel] == k).sum())
+
+
 class SignalTally:
     """What the learner has applied so far (TensorBoard's neural scalars): the mean bonus over the
     signal-carrying entries, and the balanced accuracy of the labels applied against the steps'
@@ -497,11 +506,7 @@ class SignalTally:
             return
         pc = np.asarray(fb.predicted_class)
         sig = pc >= 0
-        yt, yp = np.asarray(ep.labels[g.value])[sig], pc[sig]
-        for k in range(3):
-            sel = yt == k
-            self.totals[k] += int(sel.sum())
-            self.hits[k] += int((yp[sel] == k).sum())
+        count_class_hits(np.asarray(ep.labels[g.value])[sig], pc[sig], self.hits, self.totals)
 
     @property
     def mean_bonus(self) -> float:

@@ -10,7 +10,8 @@ from collections import deque
 
 import numpy as np
 
-from neuroloop_nodes.agent.augmentation import QUANTITIES, PreparedDemo, centre_bonus, prepare_demonstrations
+from neuroloop_nodes.agent.augmentation import (QUANTITIES, PreparedDemo, centre_bonus, count_class_hits,
+                                                prepare_demonstrations)
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
 __all__ = ["OnlineControls", "AppliedTally"]
@@ -263,11 +264,7 @@ class AppliedTally:
         sig = (pc >= 0) & (truth >= 0)
         if labels == "episode_mean" and sig.any():
             pc = np.full_like(pc, np.bincount(pc[sig], minlength=3).argmax())
-        yt, yp = truth[sig], pc[sig]
-        for k in range(3):
-            sel = yt == k
-            self.totals[k] += int(sel.sum())
-            self.hits[k] += int((yp[sel] == k).sum())
+        count_class_hits(truth[sig], pc[sig], self.hits, self.totals)
 
     @property
     def mean(self) -> float:
