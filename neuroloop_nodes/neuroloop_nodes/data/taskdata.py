@@ -68,14 +68,43 @@ def _stack(seq, dim: int, path: Path, ep: int, key: str) -> np.ndarray:
     return arr
 
 
+# What a TaskData pickle may build: numpy arrays, dtypes and scalars, pandas timestamps (the recorded
+# sessions' times), builtin containers, and the torch tensors the fNIRS2RL recordings may hold. Any
+# other global (os.system, builtins.eval, a class with a __reduce__) is refused before it is looked up.
+_TASKDATA_GLOBALS = {
+    ("numpy", "ndarray"), ("numpy", "dtype"),
+    ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
+    ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
+    ("pandas._libs.tslibs.timestamps", "_unpickle_timestamp"), ("pandas._libs.tslibs.timedeltas", "_timedelta_unpickle"),
+    ("datetime", "datetime"), ("datetime", "date"), ("datetime", "timedelta"), ("datetime", "timezone"),
+    ("collections", "OrderedDict"), ("builtins", "set"), ("builtins", "frozenset"), ("builtins", "complex"),
+    ("builtins", "slice"), ("builtins", "bytearray"),
+    ("torch._utils", "_rebuild_tensor_v2"), ("torch._utils", "_rebuild_tensor"), ("torch", "FloatStorage"),
+    ("torch", "DoubleStorage"), ("torch", "LongStorage"), ("torch", "IntStorage"), ("torch", "BoolStorage"),
+}
+
+
+class _TaskDataUnpickler(pickle.Unpickler):
+    """pickle.Unpickler that builds only ``_TASKDATA_GLOBALS`` (numpy dtype classes too): a TaskData
+    file is data, and a crafted one must not run code when a dataset is loaded."""
+
+    def find_class(self, module: str, name: str):
+        if (module, name) in _TASKDATA_GLOBALS or (module == "numpy.dtypes" and name.endswith("DType")):
+            return super().find_class(module, name)
+        raise pickle.UnpicklingError(f"it names {module}.{name}, which a TaskData file has no use for (refused: "
+                                     "only numpy, pandas-timestamp, builtin and torch-tensor data is read)")
+
+
 def read_taskdata(path: str | Path) -> TaskData:
-    """Read and validate a TaskData pickle; errors name the file, episode and key."""
+    """Read and validate a TaskData pickle (restricted: ``_TaskDataUnpickler``); errors name the
+    file, episode and key."""
 
     path = Path(path)
     try:
         with open(path, "rb") as fh:
-            raw = pickle.load(fh)
-    except (pickle.UnpicklingError, EOFError, AttributeError, ModuleNotFoundError) as exc:
+            raw = _TaskDataUnpickler(fh).load()
+    except (pickle.UnpicklingError, EOFError, AttributeError, ModuleNotFoundError, ValueError, TypeError,
+            IndexError, MemoryError, OverflowError) as exc:
         raise DataFormatError(path, f"not a readable TaskData pickle: {exc}") from exc
     if not isinstance(raw, dict):
         raise DataFormatError(path, f"expected a dict of episodes, got {type(raw).__name__}")
