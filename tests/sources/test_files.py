@@ -205,3 +205,40 @@ def test_snirf_raw_intensity_goes_through_optical_density_to_haemoglobin(tmp_pat
     want = hb.get_data(picks=[f"{PAIRS[c][0]} {PAIRS[c][1]}" for c in CH]).T
     np.testing.assert_allclose(rec.values, want)
     assert rec.values.shape == (n, 8) and np.all(np.isfinite(rec.values))
+
+
+def test_a_snirf_file_that_pulls_its_data_from_another_file_is_refused(tmp_path, channel_map):
+    """Issue 39: HDF5 external storage, external links and virtual datasets made the replay read
+    another local file's bytes as the recording; each is refused, naming the dataset."""
+    import h5py
+
+    times = np.arange(0, 120, 1 / 5.2)
+    good = tmp_path / "good.snirf"
+    _write_snirf(good, times, np.zeros((len(times), len(CH))))
+    secret = tmp_path / "secret.bin"
+    secret.write_bytes(np.arange(len(times) * len(CH), dtype=np.float64).tobytes())
+    ext = tmp_path / "external.snirf"
+    ext.write_bytes(good.read_bytes())
+    with h5py.File(ext, "a") as f:
+        del f["nirs/data1/dataTimeSeries"]
+        f.create_dataset("nirs/data1/dataTimeSeries", shape=(len(times), len(CH)), dtype="f8",
+                         external=[(str(secret), 0, h5py.h5f.UNLIMITED)])
+    with pytest.raises(RecordingError, match=r"external\.snirf: refused.*/nirs/data1/dataTimeSeries keeps its data in "
+                                              r".*secret\.bin.*external storage"):
+        read_snirf(ext, channel_map)
+    link = tmp_path / "link.snirf"
+    link.write_bytes(good.read_bytes())
+    with h5py.File(link, "a") as f:
+        f["nirs/probe/elsewhere"] = h5py.ExternalLink(str(good), "/nirs/probe")
+    with pytest.raises(RecordingError, match=r"/nirs/probe/elsewhere is an external link to .*good\.snirf"):
+        read_snirf(link, channel_map)
+    virt = tmp_path / "virtual.snirf"
+    virt.write_bytes(good.read_bytes())
+    with h5py.File(virt, "a") as f:
+        layout = h5py.VirtualLayout(shape=(len(times),), dtype="f8")
+        layout[:] = h5py.VirtualSource(str(good), "nirs/data1/time", shape=(len(times),))
+        del f["nirs/data1/time"]
+        f.create_virtual_dataset("nirs/data1/time", layout)
+    with pytest.raises(RecordingError, match=r"/nirs/data1/time is a virtual dataset"):
+        read_snirf(virt, channel_map)
+    assert read_snirf(good, channel_map) is not None  # a self-contained file still loads

@@ -147,6 +147,35 @@ def read_channel_map(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC) -> dict
     return {k: cmap[k].strip() for k in spec.channels}
 
 
+def check_self_contained(path: Path) -> None:
+    """Refuse an HDF5 file whose data lives elsewhere: external links, external storage and virtual
+    datasets make the reader pull bytes from other files on this machine, which the replay would then
+    publish as the recording and the recorder write into a bag."""
+    # h5py only for SNIRF files (MNE's reader needs it too)
+    import h5py
+
+    try:
+        f = h5py.File(path, "r")
+    except (OSError, ValueError) as exc:
+        raise RecordingError(f"{path}: not a readable SNIRF file (HDF5: {exc})") from None
+    bad: list[str] = []
+    with f:
+        f.visititems_links(lambda name, link: bad.append(f"/{name} is an external link to {link.filename}")
+                           if isinstance(link, h5py.ExternalLink) else None)
+
+        def dataset(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                if obj.external:
+                    bad.append(f"/{name} keeps its data in {obj.external[0][0]!r} (external storage)")
+                if obj.is_virtual:
+                    bad.append(f"/{name} is a virtual dataset (its data lives in other files)")
+
+        f.visititems(dataset)
+    if bad:
+        raise RecordingError(f"{path}: refused, a SNIRF file must hold its own data: " + "; ".join(bad[:5])
+                             + (f" (and {len(bad) - 5} more)" if len(bad) > 5 else ""))
+
+
 def read_snirf(path: str | Path, channel_map: str | Path, spec: FeatureSpec = DEFAULT_SPEC) -> Recording:
     """HbO/HbR of a SNIRF file at the decoder's rate, in the feature spec's channel order."""
     # MNE only for SNIRF files
@@ -155,6 +184,7 @@ def read_snirf(path: str | Path, channel_map: str | Path, spec: FeatureSpec = DE
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"SNIRF file not found: {path}")
+    check_self_contained(path)
     cmap = read_channel_map(channel_map, spec)
     try:
         raw = mne.io.read_raw_snirf(str(path), preload=True, verbose="error")
