@@ -75,6 +75,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the figures here too")
     a = ap.parse_args()
 
+    from neuroloop_nodes.agent.cpu import cpu_model
     from neuroloop_nodes.data.demonstrations import load_demonstrations
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
@@ -106,7 +107,7 @@ def main() -> int:
     calibration, held_out = calibration_episodes(env, a.calibration_episodes, 1), calibration_episodes(env, a.episodes, 2)
     print(f"robot episodes: {len(calibration)} calibration + {len(held_out)} held out, "
           f"{time.perf_counter() - t0:.1f} s; held-out success {np.mean([e.successes[-1] for e in held_out]):.2f}")
-    machine = info["cpu_model"]
+    machine = cpu_model()  # family, model and stepping: results compare on one CPU model
     rows, pooled = [], {}
     for delay in [float(d) for d in a.delays.split(",")]:
         for pid in a.participants.split(","):
