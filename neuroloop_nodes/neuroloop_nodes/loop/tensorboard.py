@@ -9,6 +9,10 @@ scalars against env steps (the paper's x-axis, injected steps included):
   neural/mean_bonus                              mean bonus applied so far (signal-carrying entries)
   neural/label_balanced_accuracy                 of the labels applied so far, against the steps' true
                                                  labels where known (augmentation.SignalTally)
+  neural/online_mean_bonus, neural/online_bonus_sd   the bonus applied to online steps so far, after the
+                                                 label control and centring (applied.json's)
+  neural/online_label_agreement                  the online labels applied against the truth: Pearson r
+                                                 for continuous error, balanced accuracy for classes
   speed/env_steps_per_s                          env steps per second of session time since the last write
 
 torch.utils.tensorboard's SummaryWriter writes the event files (from a thread of its own); the
@@ -48,6 +52,11 @@ class TensorBoardLog(Callback):
             self._scalar(f"train/{k}", L.last_metrics.get(k), step)
         self._scalar("neural/mean_bonus", L.signal.mean_bonus, step)
         self._scalar("neural/label_balanced_accuracy", L.signal.balanced_accuracy, step)
+        applied = getattr(L, "applied", None)  # the online steps' (agent/online_controls.AppliedTally)
+        if applied is not None and applied.n:
+            self._scalar("neural/online_mean_bonus", applied.mean, step)
+            self._scalar("neural/online_bonus_sd", applied.sd, step)
+            self._scalar("neural/online_label_agreement", applied.agreement, step)
         now = session.elapsed_s
         if self._last is not None and now > self._last[1] and step > self._last[0]:
             self._scalar("speed/env_steps_per_s", (step - self._last[0]) / (now - self._last[1]), step)
