@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
 from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders.registry import read_artifact_meta
@@ -425,5 +426,17 @@ def list_streams(decoder: str | None = None, wait_s: float = 2.0, out=print) -> 
     return 0
 
 
+def main(argv=None) -> int:
+    """``./nl lsl``: one line, not a traceback, for a wrong input (exit 2) or Ctrl-C (exit 130)."""
+    try:
+        return _main(argv)
+    except (DataFormatError, ConfigError, LslError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("stopped (Ctrl-C)", file=sys.stderr)
+        return 130
+
+
 if __name__ == "__main__":
-    sys.exit(_main())
+    sys.exit(main())
