@@ -96,3 +96,38 @@ def test_a_checkpoint_with_arrays_rng_states_and_a_backlog_loads(tmp_path):
     assert got["rng"] == state["rng"]
     np.testing.assert_array_equal(got["backlog"][0][0].obs, ep.obs)
     assert got["fb"].granularity is Granularity.TERNARY
+
+
+def _rewrite(src, dst, replace):
+    """Copy the .npz ``src`` to ``dst`` with the members named in ``replace`` (name -> .npy bytes)."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info.filename, replace.get(info.filename, zin.read(info.filename)))
+
+
+def _npy(header: dict, body: bytes) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, header)
+    return buf.getvalue() + body
+
+
+def test_a_demonstrations_file_with_a_lying_header_is_refused_without_allocating(tmp_path):
+    """Issue 39: an array header claiming shape (2**40, 25) ended the run with MemoryError (100 TiB),
+    a JSON list as header.json with AttributeError; both are a PairsFileError naming the file."""
+    good = tmp_path / "good.npz"
+    save_pairs(good, expert_demonstrations(2, "binary", seed=1, max_episode_steps=5), {"k": 1})
+    huge = tmp_path / "huge.npz"
+    _rewrite(good, huge, {"obs.npy": _npy({"descr": "<f4", "fortran_order": False, "shape": (2**40, 25)}, b"\0" * 64)})
+    with pytest.raises(PairsFileError, match=r"huge\.npz: damaged demonstrations file: array obs\.npy claims shape "
+                                             r"\(1099511627776, 25\)"):
+        load_pairs(huge)
+    listed = tmp_path / "listed.npz"
+    body = np.frombuffer(b'["not", "an", "object"]', np.uint8)
+    _rewrite(good, listed, {"header.json.npy": _npy(np.lib.format.header_data_from_array_1_0(body), body.tobytes())})
+    with pytest.raises(PairsFileError, match=r"listed\.npz: its header\.json holds a list"):
+        load_pairs(listed)
+    assert load_pairs(good)[0] == {"k": 1}

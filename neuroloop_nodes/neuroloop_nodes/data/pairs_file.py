@@ -70,15 +70,36 @@ def save_pairs(path: str | Path, pairs: list[tuple[Episode, Feedback | None]], k
     return path
 
 
+def _check_array_sizes(path: Path, z) -> None:
+    """Each array's header against the bytes the archive holds for it, before any is read: a header
+    claiming a shape the file cannot hold would otherwise ask for that much memory."""
+    for info in z.zip.infolist():
+        with z.zip.open(info) as fh:
+            version = np.lib.format.read_magic(fh)
+            read = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+            if read is None:
+                raise PairsFileError(f"{path}: array {info.filename} has .npy format version {version}, expected 1.0 or 2.0")
+            shape, _, dtype = read(fh)
+            claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            held = info.file_size - fh.tell()
+        if claimed != held:
+            raise PairsFileError(f"{path}: damaged demonstrations file: array {info.filename} claims shape "
+                                 f"{tuple(shape)} of {dtype} ({claimed:,} bytes) but holds {held:,} bytes")
+
+
 def load_pairs(path: str | Path) -> tuple[dict | None, list[tuple[Episode, Feedback | None]]]:
     """(key, pairs) of a file ``save_pairs`` wrote; PairsFileError names the file otherwise."""
     path = Path(path)
     try:
         z = np.load(path, allow_pickle=False)
+        _check_array_sizes(path, z)
         header = json.loads(bytes(z["header.json"]).decode())
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # a pickle, a cut zip, no header
         raise PairsFileError(f"{path}: not a NeuroLoop demonstrations file ({type(exc).__name__}: {exc}); "
                              "caches of earlier versions were pickles, which are not loaded") from None
+    if not isinstance(header, dict):
+        raise PairsFileError(f"{path}: its header.json holds a {type(header).__name__}, expected an object "
+                             f"with field 'format' {FORMAT!r}")
     if header.get("format") != FORMAT:
         raise PairsFileError(f"{path}: field 'format' is {header.get('format')!r}, expected {FORMAT!r}")
     try:
