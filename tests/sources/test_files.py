@@ -242,3 +242,27 @@ def test_a_snirf_file_that_pulls_its_data_from_another_file_is_refused(tmp_path,
     with pytest.raises(RecordingError, match=r"/nirs/data1/time is a virtual dataset"):
         read_snirf(virt, channel_map)
     assert read_snirf(good, channel_map) is not None  # a self-contained file still loads
+
+
+def test_a_cut_or_lying_xdf_is_refused_naming_where(tmp_path):
+    """Issue 39: a truncated XDF (60 % of its bytes) replayed part of its samples and none of its
+    markers without a word; a header chunk claiming 2**62 bytes gave a bare MemoryError; two NIRS
+    streams did not name the xdf_stream parameter."""
+    times = np.arange(0, 200, 1 / 5.2)
+    good = tmp_path / "good.xdf"
+    _xdf(good, times, np.zeros((len(times), len(CH))), markers=[(10.0, "grasp"), (20.0, "lift")])
+    assert read_xdf(good).values.shape[0] == len(times)
+    cut = tmp_path / "cut.xdf"
+    cut.write_bytes(good.read_bytes()[: int(0.6 * good.stat().st_size)])
+    with pytest.raises(RecordingError, match=r"cut\.xdf: not a readable XDF file \(truncated or damaged\): chunk \d+ at byte [\d,]+ claims"):
+        read_xdf(cut)
+    lying = tmp_path / "lying.xdf"
+    raw = good.read_bytes()
+    lying.write_bytes(raw[:4] + bytes([8]) + (2**62).to_bytes(8, "little") + raw[5 + raw[4]:])
+    with pytest.raises(RecordingError, match=r"lying\.xdf: .*chunk 0 at byte 4 claims 4,611,686,018,427,387,904 bytes"):
+        read_xdf(lying)
+    two = tmp_path / "two.xdf"
+    write_xdf(two, [{"name": n, "type": "NIRS", "labels": CH, "times": times, "values": np.zeros((len(times), len(CH))),
+                     "clock_offset": 0.0} for n in ("Imagent", "NIRSport")])
+    with pytest.raises(RecordingError, match=r"set the parameter 'xdf_stream' to one of \['Imagent', 'NIRSport'\]"):
+        read_xdf(two)

@@ -79,6 +79,32 @@ def _xdf_labels(stream: dict) -> list[str]:
         return []
 
 
+def check_xdf_chunks(path: Path) -> None:
+    """Walk an XDF file's chunk headers (a length of 1, 4 or 8 bytes, then that many bytes) before
+    pyxdf reads it: a file cut short (a recorder that died) or a chunk claiming more bytes than the
+    file holds is refused here, naming where, instead of replaying part of it without a word or
+    failing inside pyxdf with a bare MemoryError."""
+    size = path.stat().st_size
+    with path.open("rb") as fh:
+        if fh.read(4) != b"XDF:":
+            raise RecordingError(f"{path}: not a readable XDF file (it does not start with 'XDF:')")
+        pos, k = 4, 0
+        while pos < size:
+            n_bytes = fh.read(1)
+            if not n_bytes or n_bytes[0] not in (1, 4, 8):
+                raise RecordingError(f"{path}: not a readable XDF file (damaged): chunk {k} at byte {pos:,} has a length field of "
+                                     f"{n_bytes[0] if n_bytes else 0} bytes (1, 4 or 8 expected)")
+            raw = fh.read(n_bytes[0])
+            length = int.from_bytes(raw, "little")
+            start = pos + 1 + n_bytes[0]
+            if len(raw) < n_bytes[0] or start + length > size:
+                raise RecordingError(f"{path}: not a readable XDF file (truncated or damaged): chunk {k} at byte {pos:,} claims "
+                                     f"{length:,} bytes, the file holds {max(size - start, 0):,} more (of {size:,}); "
+                                     "nothing of it was replayed")
+            fh.seek(start + length)
+            pos, k = start + length, k + 1
+
+
 def read_xdf(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC, stream_name: str = "") -> Recording:
     """The NIRS stream (type NIRS, or named ``stream_name``) of an XDF file, and its markers."""
     # pyxdf only for XDF files
@@ -87,6 +113,7 @@ def read_xdf(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC, stream_name: st
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"XDF file not found: {path}")
+    check_xdf_chunks(path)
     try:
         streams, _ = pyxdf.load_xdf(str(path), synchronize_clocks=True, dejitter_timestamps=True)
     except Exception as exc:  # noqa: BLE001 - pyxdf raises many kinds on a damaged file
@@ -102,7 +129,9 @@ def read_xdf(path: str | Path, spec: FeatureSpec = DEFAULT_SPEC, stream_name: st
     nirs = [s for s in streams if (name(s) == stream_name if stream_name else kind(s) == XDF_STREAM_TYPE)]
     if len(nirs) != 1:
         want = f"named {stream_name!r}" if stream_name else f"of type {XDF_STREAM_TYPE!r}"
-        raise RecordingError(f"{path}: expected one stream {want}, found {len(nirs)}; streams: {found or 'none'}")
+        hint = (f"; set the parameter 'xdf_stream' to one of {[name(s) for s in nirs]}" if len(nirs) > 1 else
+                "; set the parameter 'xdf_stream' to the NIRS stream's name" if found else "")
+        raise RecordingError(f"{path}: expected one stream {want}, found {len(nirs)}; streams: {found or 'none'}{hint}")
     s = nirs[0]
     idx = _check_channels(path, _xdf_labels(s), spec, f"stream {name(s)!r}")
     series = np.asarray(s["time_series"], dtype=np.float64)
