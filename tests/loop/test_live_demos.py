@@ -251,3 +251,29 @@ def test_a_tick_budget_leaves_the_rest_of_a_backlog_for_the_next_ticks(tmp_path)
     assert not unbounded.matcher.held_online and unbounded.learner.episodes + len(unbounded.session.backlog) == 4
     with pytest.raises(Exception, match="tick_budget_s"):
         make_loop(tmp_path / "bad", Clock(), tick_budget_s=-1.0)
+
+
+class _RunsCode:
+    def __reduce__(self):
+        import os
+
+        return (os.system, ("true",))
+
+
+def test_a_hostile_checkpoint_on_resume_is_one_sentence_and_leaves_the_run_directory_alone(tmp_path):
+    """Issue 39: the learner node printed a 40-line traceback ending in torch's advice to pass
+    weights_only=False, and left an empty TensorBoard event file behind."""
+    import torch
+
+    from neuroloop_nodes.configbase import ConfigError
+
+    run = tmp_path / "run"
+    run.mkdir()
+    torch.save({"format": 1, "x": _RunsCode()}, run / "checkpoint.pt")
+    before = sorted(p.name for p in run.iterdir())
+    with pytest.raises(ConfigError) as e:
+        make_loop(run, lambda: 0.0)
+    msg = str(e.value)
+    assert msg.startswith("parameter 'resume' is true but the checkpoint cannot be used") and "checkpoint.pt" in msg
+    assert "weights_only" not in msg and ("posix.system" in msg or "os.system" in msg), msg
+    assert sorted(p.name for p in run.iterdir()) == before  # no events.out.tfevents, nothing else

@@ -29,6 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from neuroloop_nodes.agent.evaluation import EvaluationCancelled
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.matcher import FeedbackMatcher
 from neuroloop_nodes.types import DecodeResult
@@ -57,10 +58,6 @@ class LiveLoop(Callback):
         self.learner = Learner(self.cfg, EnvSpec.from_env(self.env))
         self.session = Session(self.cfg, self.learner, c.run_dir, results_file="eval.csv", checkpoint_every_steps=0,
                                checkpoint_period_s=c.checkpoint_period_s, callbacks=[self], clock=clock)
-        self.tensorboard = None
-        if getattr(c, "tensorboard", True):
-            self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
-            self.session.callbacks.append(self.tensorboard)
         self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
         # One stream per sim (episode id mod n_sims): [newest id taken, newest sim stamp (ns)]. Re-delivery
         # is judged within a stream; across sims ids and stamps interleave in any order.
@@ -73,7 +70,11 @@ class LiveLoop(Callback):
         self.taken: dict[int, list[int]] = {}
         extra = {}
         if c.resume and self.session.checkpoint_path.exists():
-            extra = self.session.resume()
+            try:
+                extra = self.session.resume()
+            except (ValueError, OSError) as exc:  # a hostile, damaged or foreign checkpoint: one sentence
+                raise ConfigError(f"parameter 'resume' is true but the checkpoint cannot be used: {exc}. Move it "
+                                  "away (or start with resume:=false); nothing in the run directory was changed") from None
             self.counters.update({k: v for k, v in extra.get("counters", {}).items() if k in self.counters})
             streams = extra.get("online_streams") or {0: [extra.get("last_online_id", -1),
                                                           extra.get("last_online_stamp", -1)]}
@@ -81,6 +82,11 @@ class LiveLoop(Callback):
             self.last_online = {k: list(v) for k, v in self.taken.items()}
             log("info", f"resumed from {self.session.checkpoint_path}: {self.learner.env_steps} env steps, "
                         f"policy v{self.learner.version}")
+        # after the resume: a refused one leaves no empty event file in the run directory
+        self.tensorboard = None
+        if getattr(c, "tensorboard", True):
+            self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
+            self.session.callbacks.append(self.tensorboard)
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
         self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
                                        c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied,
