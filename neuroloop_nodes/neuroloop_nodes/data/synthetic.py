@@ -46,6 +46,8 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import signal as _signal  # scipy.signal is `signal` here
+import threading
 import time as _time
 import traceback
 from dataclasses import dataclass
@@ -401,13 +403,22 @@ class _Sessions:
     def __enter__(self):
         if self.workers > 1:
             ctx = multiprocessing.get_context("spawn")
-            for _ in range(self.workers):
-                mine, theirs = ctx.Pipe()
-                proc = ctx.Process(target=_session_worker, args=(theirs, self.cfg), daemon=True)
-                proc.start()
-                theirs.close()
-                self.procs.append(proc)
-                self.pipes.append(mine)
+            # The workers are born ignoring Ctrl-C (a signal ignored at exec stays ignored, and Python then
+            # installs no KeyboardInterrupt handler): the parent stops the run and says so, the workers end
+            # when their pipes close, and none prints a traceback, even while still importing.
+            main = threading.current_thread() is threading.main_thread()
+            previous = _signal.signal(_signal.SIGINT, _signal.SIG_IGN) if main else None
+            try:
+                for _ in range(self.workers):
+                    mine, theirs = ctx.Pipe()
+                    proc = ctx.Process(target=_session_worker, args=(theirs, self.cfg), daemon=True)
+                    proc.start()
+                    theirs.close()
+                    self.procs.append(proc)
+                    self.pipes.append(mine)
+            finally:
+                if main:
+                    _signal.signal(_signal.SIGINT, previous)
             minutes = [_session_stream(self.cfg, k)[1] for k in range(len(self.plan))]
             load = [0.0] * self.workers
             for k in sorted(range(len(self.plan)), key=lambda k: -minutes[k]):
@@ -498,6 +509,7 @@ class _SessionStore:
 
 
 def _session_worker(pipe, cfg: SyntheticConfig) -> None:
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)  # as it was born (_Sessions): the parent handles Ctrl-C
     store = _SessionStore(cfg)
     try:
         while (msg := pipe.recv()) is not None:

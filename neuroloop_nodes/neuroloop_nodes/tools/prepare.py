@@ -130,5 +130,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def cli(argv: list[str] | None = None) -> int:
+    """``./nl up``'s prepare step: Ctrl-C is one line and exit 130, not a traceback."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print("[prepare] stopped (Ctrl-C). A dataset cut short has no SYNTHETIC_DATASET.json and a decoder no "
+              ".skops: each is made again on the next ./nl up", file=sys.stderr, flush=True)
+        return 130
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli())
