@@ -26,7 +26,10 @@ def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **l
     lp = params["learner"]["ros__parameters"]
     lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
                "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True,
-               "online_feedback": True, "eval.stop_at_success": 0.0})
+               "online_feedback": True, "eval.stop_at_success": 0.0,
+               # the feedback applied, as augmentation.condition q_augmentation turns it on: the graph's whole
+               # path (./nl up's default is the Baseline with the feedback decoded and shown, not applied)
+               "augmentation.condition": "q_augmentation"})
     lp.update(learner)
     params["recorder"]["ros__parameters"].update(output_dir=str(bag_dir), flush_interval_s=0.2)
     path = tmp_path / "params.yaml"

@@ -295,7 +295,7 @@ class Learner:
         control, the centring rule, the Q bonus's mean and SD over the online signal-carrying entries
         and the labels' agreement with the truth. Online steps without feedback count as none."""
         a = self.online_augmentation
-        fed = self.applied.episodes > 0
+        fed = self.applied.n > 0  # feedback that carried a bonus (a Baseline shown feedback applies none)
         return {"online_labels": a.labels if fed else "none",
                 "centring": (a.online_centring if a.centre else "off") if fed else "none",
                 "online_episodes": self.episodes, "online_steps": self.online_steps, **self.applied.summary()}
