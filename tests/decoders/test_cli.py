@@ -29,3 +29,12 @@ def test_train_saves_loadable_artifact(small_dataset, tmp_path, capsys):
 def test_bad_dataset_exit_code(tmp_path, capsys):
     assert main(["info", str(tmp_path)]) == 2
     assert "not an fNIRS2RL dataset" in capsys.readouterr().err
+
+
+def test_info_names_the_sessions_of_the_other_task(small_dataset, capsys):
+    """Issue 39: `info DIR` listed the passive sessions and said nothing of the active ones."""
+    assert main(["info", str(small_dataset[0])]) == 0
+    out = capsys.readouterr().out
+    assert "also holds 3 active session(s), not listed above (--task active or --task pooled lists them)" in out
+    assert main(["info", str(small_dataset[0]), "--task", "pooled"]) == 0
+    assert "also holds" not in capsys.readouterr().out

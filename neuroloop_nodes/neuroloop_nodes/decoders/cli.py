@@ -209,8 +209,23 @@ def _is_artifact(path: str) -> bool:
 def _cmd_info(a) -> int:
     if _is_artifact(a.dataset):
         return _inspect(a.dataset)
-    _load(a)
-    return 0
+    # lazy: data.loader loads pandas and numpy; importing this module does not
+    from neuroloop_nodes.data.loader import DataFormatError, load_dataset
+
+    code = 0
+    try:
+        _load(a)
+    except SystemExit as exc:  # no valid session of this task: said; the other task's are named below
+        code = exc.code if isinstance(exc.code, int) else 2
+    for other in [t for t in ("passive", "active") if a.task not in ("pooled", t)]:
+        try:  # the other task's sessions are named, not filtered out without a word
+            n = len(load_dataset(a.dataset, other).sessions)
+        except (DataFormatError, OSError):
+            continue
+        if n:
+            print(f"note: {a.dataset} also holds {n} {other} session(s), not listed above "
+                  f"(--task {other} or --task pooled lists them)")
+    return code
 
 
 def _inspect(path: str) -> int:
