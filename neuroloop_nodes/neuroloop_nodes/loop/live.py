@@ -286,7 +286,10 @@ class LiveLoop(Callback):
     def finish(self) -> None:
         self.phase = "done"
         self.save_checkpoint()
-        online = ("applied to the online episodes" if self.config.online_feedback else
+        shown_only = self.cfg.augmentation.condition in ("baseline", "none")  # ./nl up's default
+        online = ("matched to the online episodes and shown, not applied (condition "
+                  f"{self.cfg.augmentation.condition})" if self.config.online_feedback and shown_only else
+                  "applied to the online episodes" if self.config.online_feedback else
                   "off (windows from the online episodes are decoded and scored, not applied)")
         path = self.session.write_summary({"online_feedback": online, **self.counters, **self.matcher.counts},
                                           self.matcher.decoded_with_truth())
