@@ -64,6 +64,9 @@ class ClosedLoopConfig(ConfigSection):
     def validate(self) -> None:
         check_choice("closed_loop.participant_model", self.participant_model, ("causal", "recorded"))
         check_choice("closed_loop.participant_drive", self.participant_drive, PARTICIPANT_DRIVES)
+        if self.participant_drive != "both" and self.participant_model != "causal":
+            raise ConfigError(f"closed_loop.participant_drive is {self.participant_drive!r}: only participant_model "
+                              "causal has a drive")
         check_choice("closed_loop.credit", self.credit, ONLINE_CREDIT)
         check_range("closed_loop.stride_steps", self.stride_steps, 1, 1000)
         check_range("closed_loop.spread_steps", self.spread_steps, 0, 1000)
@@ -136,8 +139,6 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
         t0 = clock_after_recording(recorded_windows.end_time if recorded_windows is not None else [])
         return CausalParticipant(json.loads(marker.read_text()), demos, participant, stride_steps, seed, spec,
                                  delay_s, where=str(marker), t0=t0, drive=drive)
-    if drive != "both":
-        raise ConfigError(f"parameter 'participant_drive' is {drive!r}: only the causal participant has a drive")
     return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)
 
 

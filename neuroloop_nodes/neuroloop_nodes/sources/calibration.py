@@ -133,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("stopped (Ctrl-C): no artifact written", file=sys.stderr)
+        return 130
     path = dec.save(a.out, extra={"dataset": str(a.dataset), "task": a.task, "synthetic_data": True,
                                   "delay_s": a.delay_s, "calibration_episodes": a.episodes, "seed": a.seed})
     print(f"saved {a.granularity} calibration-session decoder ({len(dec.members)} participants, delay {a.delay_s:g} s) "
