@@ -9,6 +9,7 @@ and ``WriteError`` (an OSError, with the errno kept) names the file and says it 
 from __future__ import annotations
 
 import errno
+import json
 import os
 from pathlib import Path
 from typing import BinaryIO, Callable
@@ -75,3 +76,13 @@ def atomic_write(path: str | Path, write: Callable[[BinaryIO], None]) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write(path, lambda fh: fh.write(text.encode()))
+
+
+def read_json_object(path: str | Path) -> dict | None:
+    """A run's small JSON record (applied.json, injection.json) as a dict; None where it is absent,
+    unreadable or not an object (the readers say so in their own words)."""
+    try:
+        d = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) else None

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 import numpy as np
 
 from neuroloop_nodes.agent.cpu import cpu_name
+from neuroloop_nodes.fileio import read_json_object
 from neuroloop_nodes.loop.curves import load_references, standing
 from neuroloop_nodes.types import Granularity
 
@@ -173,7 +173,7 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
         signal_lines.append("- neural feedback: decoded and shown (above; the report page), not applied: with its "
                             "mean matched to its controls' it has not been shown to help the robot learn "
                             "(docs/results/signal/matched/README.md)")
-    applied = _read_applied(run_dir)
+    applied = read_json_object(Path(run_dir) / "applied.json")
     if applied and applied.get("online_labels") not in (None, "none"):  # what the learner applied, with its sign
         signal_lines.append(f"- applied online bonus ({applied['online_labels']}, centring {applied.get('centring')}): "
                             f"mean {applied['online_mean_bonus']:+.3f}, SD {applied['online_bonus_sd']:.3f} over "
@@ -194,14 +194,6 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
     path = run_dir / "summary.md"
     path.write_text("\n".join(lines) + "\n")
     return path
-
-
-def _read_applied(run_dir: Path) -> dict | None:
-    try:
-        d = json.loads((Path(run_dir) / "applied.json").read_text())
-    except (OSError, ValueError):
-        return None
-    return d if isinstance(d, dict) else None
 
 
 class FeedbackLog:

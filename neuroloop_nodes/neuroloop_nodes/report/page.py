@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import base64
 import html
-import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +44,7 @@ import yaml
 
 from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
 from neuroloop_nodes.agent.config import AugmentationConfig
+from neuroloop_nodes.fileio import read_json_object
 from neuroloop_nodes.loop.curves import agg_pyplot, png_base64, learning_curve, wilson_interval
 from neuroloop_nodes.report.video import VideoError, render_run_video
 from neuroloop_nodes.types import Granularity
@@ -264,13 +264,13 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
     if not quantities:
         return None, [f"condition {cond}: no quantity is augmented ({len(df)} transitions got feedback)"]
     plt = agg_pyplot()
-    applied = _read_json(data.run_dir / "applied.json")
+    applied = read_json_object(data.run_dir / "applied.json")
     hist = (applied or {}).get("online_bonus_histogram")
     with_applied = bool(hist and sum(hist["counts"]) and applied.get("online_labels") not in (None, "none"))
     n_ax = len(quantities) + with_applied
     fig, axes = plt.subplots(1, n_ax, figsize=(3.6 * n_ax, 3.0), squeeze=False)
     lines = []
-    injection = _read_json(data.run_dir / "injection.json")
+    injection = read_json_object(data.run_dir / "injection.json")
     if injection and injection.get("mean_bonus") is not None:
         lines.append(f"applied to the demonstrations (labels {injection.get('labels')}, after the label control and "
                      f"centring): mean bonus {float(injection['mean_bonus']):+.3f} over {injection.get('steps', '?')} steps")
@@ -318,15 +318,6 @@ def augmentation(data: RunData) -> tuple[str | None, list[str]]:
         ax.legend(fontsize=7)
     fig.tight_layout()
     return png_base64(fig), lines
-
-
-def _read_json(path: Path) -> dict | None:
-    """A run's small JSON record (applied.json, injection.json), None where absent or unreadable."""
-    try:
-        d = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return d if isinstance(d, dict) else None
 
 
 def _pct(a, q) -> float:
