@@ -7,9 +7,10 @@ Why (issue 41, benchmarks/bench_online_decoding.py): the bundle fitted on the re
 sessions sees the demonstrations' forced errors and label convention, and a window ending 5 s after
 a step holds only the rising edge of the response to it. A calibration block of the kind the loop
 will show (the robot making errors of every size) at a delay nearer the response's peak decodes the
-online windows better: pooled online window r 0.29 (bundle, 5 s) against 0.42 (this, 7 s) on five
-participants. Here the participant is generator v3's causal one (``CausalParticipant``); a lab's own
-calibration block (a recording plus what the robot did) becomes the same windows and labels.
+online windows better: pooled online window r 0.376 (bundle, 5 s) against 0.436-0.469 (this, 5-8 s)
+on five participants, the same held-out sessions (docs/results/decoders/online.csv). Here the
+participant is generator v3's causal one (``CausalParticipant``); a lab's own calibration block
+(a recording plus what the robot did) becomes the same windows and labels.
 
 The robot is the scripted expert with a per-episode action noise sigma ~ U(0, 1.2) and a share of
 uniformly random actions ~ U(0, 0.5), seeded by ``seed``. Each participant's member is a
