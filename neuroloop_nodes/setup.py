@@ -23,7 +23,7 @@ TOOLS = {
     "neuroloop-decoders": "neuroloop_nodes.decoders.cli:main",
     "neuroloop-learn": "neuroloop_nodes.loop.train_cli:main",
     "neuroloop-sweep": "neuroloop_nodes.experiments.cli:main",
-    "neuroloop-prepare": "neuroloop_nodes.tools.prepare:main",
+    "neuroloop-prepare": "neuroloop_nodes.tools.prepare:cli",
 }
 
 setup(

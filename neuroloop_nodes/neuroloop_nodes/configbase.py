@@ -29,6 +29,39 @@ class ConfigError(ValueError):
     """A configuration value or key is invalid; the message names it."""
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML error in one line: what and where (PyYAML's own message spans several, with a caret)."""
+    mark = getattr(exc, "problem_mark", None)
+    what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    if isinstance(exc, yaml.constructor.ConstructorError) and "tag" in str(what):
+        what = f"{what} (tags that build objects are not read: plain YAML only)"
+    return f"{what} at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else str(what)
+
+
+def load_yaml_mapping(path: str | Path, what: str = "config file") -> dict:
+    """A YAML file that must hold a mapping (empty: {}), read with the safe loader; any other
+    content is a ConfigError naming the file and what it holds instead."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: a directory, where a {what} (YAML) is expected") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file, where a {what} (YAML) is expected") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the {what} must hold a mapping of keys to values, got a "
+                          f"{type(data).__name__}")
+    return data
+
+
 # The validators every config (the learner's sections, the nodes') uses, so errors read the same.
 def check_range(name: str, value: float, lo: float | None = None, hi: float | None = None,
                 lo_open: bool = False, hi_open: bool = False, hint: str = "") -> None:
@@ -147,14 +180,11 @@ class ConfigSection:
     @classmethod
     def from_yaml(cls: type[T], path: str | Path, key: str | None = None) -> T:
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except FileNotFoundError:
-            raise ConfigError(f"config file not found: {path}") from None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        data = load_yaml_mapping(path)
         if key is not None:
             data = data.get(key, {})
+            if not isinstance(data, dict):
+                raise ConfigError(f"{path}: section {key!r} must be a mapping, got a {type(data).__name__}")
         try:
             return cls.from_dict(data)
         except ConfigError as exc:

@@ -149,6 +149,19 @@ def test_bc_weights_sit_in_the_actor_critic_column_and_change_no_q_target():
         AugmentationConfig(condition="bc", mu_bc=(1.0, -1.0))
 
 
+def test_advantage_bc_weights_are_the_centred_q_bonus_and_change_no_q_target():
+    demos = [_binary_demo([0, 1, 0, -1], [0.9, 0.7, 0.6, 1.0], [0, 1, 1, 0])]
+    cfg = AugmentationConfig(condition="advantage_bc", centre=True)  # centring allowed: the weight's sign is the point
+    assert cfg.uses_bc and not cfg.uses_q and cfg.bc_weights == cfg.mu_q
+    p = A.prepare_demonstrations(demos, cfg, np.random.default_rng(0))[0]
+    q = A.prepare_demonstrations(demos, AugmentationConfig(condition="q_augmentation", centre=True),
+                                 np.random.default_rng(0))[0]
+    np.testing.assert_array_equal(p.bonus, q.bonus)  # the same numbers as the Q bonus, used as a cloning weight
+    np.testing.assert_array_equal(p.mask, q.mask)
+    assert (p.bonus[p.mask[:, 2], 2] > 0).any() and (p.bonus[p.mask[:, 2], 2] < 0).any()
+    assert "mean_bonus_q" in A.injection_summary([p], cfg)
+
+
 def test_injection_summary_balanced_accuracy_and_mean_bonus():
     demos = [_binary_demo([0, 1, 0, -1], [1.0, 0.5, 0.8, 1.0], [0, 1, 1, 0]),
              _binary_demo([1, 1, 0, 0], [1.0, 1.0, 0.6, 0.5], [1, 1, 0, 0])]

@@ -287,6 +287,20 @@ def test_bc_condition_adds_the_cloning_term_to_the_actor_loss_only():
     assert m1["actor_loss"] - m0["actor_loss"] == pytest.approx(expect, rel=1e-4)
 
 
+def test_advantage_bc_clones_the_positively_weighted_rows_and_leaves_the_critic_step():
+    cfg = DDPGConfig.from_dict(dict(actor_hidden=[4], critic_hidden=[4], gamma=0.9))
+    base = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="baseline"), seed=0)
+    adv = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="advantage_bc", bc_q_filter=False), seed=0)
+    b = batch([-1.0] * 3, q_bonus=[0.5, -0.5, 0.25], q_mask=[True, True, True])  # a centred weight: one row < 0
+    x = base._input(b.obs, b.goal)
+    err = ((base.actor(x).detach() - torch.as_tensor(b.action))).square().sum(-1)
+    expect = ((0.5 * err[0] + 0.25 * err[2]) / 3).item()  # the row judged worse than usual is not cloned away from
+    td0, m0 = base.update(b)
+    td1, m1 = adv.update(b)
+    np.testing.assert_allclose(td0, td1)  # no Q-target change
+    assert m1["actor_loss"] - m0["actor_loss"] == pytest.approx(expect, rel=1e-4)
+
+
 def test_bc_decay_scales_the_cloning_term_down_to_nothing():
     from types import SimpleNamespace
 

@@ -412,11 +412,11 @@ def _check_steps(episodes: list[Episode], feedbacks: list[Feedback]) -> None:
 
 def step_bonuses(feedbacks: list[Feedback], cfg) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Per-episode (T, 3) bonus and mask arrays (columns QUANTITIES) of the quantities
-    the condition uses. Condition ``bc`` puts its cloning weight c * mu_bc[y] in the
-    "q" column, the actor-critic step's (it changes no Q-target: uses_q is False), so
+    the condition uses. Conditions ``bc`` and ``advantage_bc`` put their cloning weight
+    (c * mu_bc[y], the Q bonus c * mu_q[y]) in the "q" column, the actor-critic step's (it changes no Q-target: uses_q is False), so
     the compiled replay sampler hands it to the update unchanged."""
     use = {"reward": cfg.uses_reward, "priority": cfg.uses_priority, "q": cfg.uses_q or cfg.uses_bc}
-    mus = {"reward": cfg.mu_reward, "priority": cfg.mu_priority, "q": cfg.mu_bc if cfg.uses_bc else cfg.mu_q}
+    mus = {"reward": cfg.mu_reward, "priority": cfg.mu_priority, "q": cfg.bc_weights}
     gate = float(getattr(cfg, "confidence_gate", 0.0))
     bonuses, masks = [], []
     for fb in feedbacks:
@@ -461,7 +461,7 @@ def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
         if q in cols:
             num = sum(float((p.bonus[:, j].astype(np.float64) * p.mask[:, j]).sum()) for p in prepared)
             den = sum(int(p.mask[:, j].sum()) for p in prepared)
-            out[f"mean_bonus_{'bc' if (q == 'q' and cfg.uses_bc) else q}"] = num / den if den else float("nan")
+            out[f"mean_bonus_{'bc' if (q == 'q' and cfg.condition == 'bc') else q}"] = num / den if den else float("nan")
     means = [v for k, v in out.items() if k.startswith("mean_bonus_")]
     out["mean_bonus"] = float(np.mean(means)) if means else 0.0
     out["label_balanced_accuracy"] = float("nan")

@@ -43,8 +43,12 @@ __all__ = [
 
 # Augmentation conditions. "none" = pure online (no demonstrations injected);
 # "baseline" = demonstrations injected without neural signal; "bc" = the neural
-# signal weights a (Q-filtered) behaviour-cloning term on the demonstrations.
-AUGMENTATION_CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all", "bc")
+# signal weights a (Q-filtered) behaviour-cloning term on the demonstrations;
+# "advantage_bc" = the (centred) Q bonus becomes an advantage weight on cloning the
+# steps it favours, the robot's own online actions included, instead of a Q-target
+# change (issue 36 item 6; AugmentationConfig).
+AUGMENTATION_CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all", "bc",
+                           "advantage_bc")
 # Where the labels come from (controls): the decoder's output, the ground truth,
 # the decoded labels shuffled across steps, inverted, or a constant bonus with
 # the same mean as the decoded one.
@@ -219,6 +223,15 @@ class AugmentationConfig(ConfigSection):
     (0: never decays): cloning gives an early lead and then holds the policy
     near the demonstrations (docs/results/signal), so it is let go.
 
+    Advantage-weighted cloning (condition ``advantage_bc``, not in the paper): the
+    same cloning term, with the step's Q bonus (``mu_q``, centred as the Q bonus
+    is, so it reads "better or worse than this robot's usual step") as its weight
+    where it is positive, and no Q-target change. With online feedback the robot
+    imitates its own online actions the participant judged better than usual; the
+    mean-matched control is ``shuffled_online`` (the same weights, on random steps).
+    A Q-target bonus whose mean is matched adds noise; a weight on which actions
+    to imitate is where step-to-step information can act alone.
+
     ``centre``: subtract from every signal-carrying step the mean bonus of all
     injected steps (per quantity, after the label control), so that labels
     without information (shuffled, constant) add nothing on average; the
@@ -289,7 +302,7 @@ class AugmentationConfig(ConfigSection):
         if isinstance(self.bc_decay_steps, bool) or not isinstance(self.bc_decay_steps, int) or self.bc_decay_steps < 0:
             raise ConfigError(f"parameter 'augmentation.bc_decay_steps' must be an integer >= 0 (online env steps; "
                               f"0 = no decay), got {self.bc_decay_steps!r}")
-        if self.centre and self.condition == "bc":
+        if self.centre and self.condition == "bc":  # advantage_bc's weight is centred on purpose
             raise ConfigError("parameter 'augmentation.centre' is true but 'augmentation.condition' is bc: a centred "
                               "cloning weight would be negative (cloning away from an action); centre the Q, reward "
                               "or priority bonus instead")
@@ -309,7 +322,13 @@ class AugmentationConfig(ConfigSection):
 
     @property
     def uses_bc(self) -> bool:
-        return self.condition == "bc"
+        """The actor loss gains the cloning term (its weights in the q column)."""
+        return self.condition in ("bc", "advantage_bc")
+
+    @property
+    def bc_weights(self) -> tuple[float, ...]:
+        """The class weights of the q column: mu_bc for bc, mu_q otherwise (advantage_bc's is the Q bonus)."""
+        return self.mu_bc if self.condition == "bc" else self.mu_q
 
     @property
     def injects(self) -> bool:

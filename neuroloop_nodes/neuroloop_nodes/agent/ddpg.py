@@ -13,8 +13,8 @@ One gradient step (``DDPG.update``):
        bonus is added before the clip instead, as the reference does)
   L_critic = mean(w * (Q(x, u) - y)^2)               (w: PER IS weights)
   L_actor  = -mean(Q(x, pi(x))) + action_l2 * mean((pi(x)/max_action)^2)
-             [+ beta_bc * bc_loss  (condition bc: Q-filtered cloning of the
-              demonstrated actions the neural signal weights; ``bc_loss``)]
+             [+ beta_bc * bc_loss  (conditions bc, advantage_bc: Q-filtered cloning
+              of the stored actions the neural signal weights; ``bc_loss``)]
 Then ``soft_update_targets`` (once per update cycle, see the schedule):
   theta_targ <- polyak * theta_targ + (1 - polyak) * theta.
 The critic's own weights get no gradient from the actor loss (they are
@@ -198,8 +198,8 @@ class DDPG:
         return td_abs, {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q.detach().mean().item()}
 
     def bc_loss(self, x: torch.Tensor, u: torch.Tensor, pi: torch.Tensor, batch: Batch) -> torch.Tensor:
-        """Behaviour cloning on the demonstration samples the neural signal weights
-        (condition bc): mean over the batch of w * f * |pi - a|^2 / max_action^2, where
+        """Behaviour cloning on the samples the neural signal weights (condition bc: the
+        demonstrations; advantage_bc: every step with a positive centred bonus): mean over the batch of w * f * |pi - a|^2 / max_action^2, where
         w is the step's cloning weight (the batch's q_bonus column, where q_mask) and f
         the Q-filter 1[Q(s, a) > Q(s, pi(s))] under the critic just updated (ddpg.bc_q_filter)."""
         w = torch.where(torch.as_tensor(batch.q_mask), torch.as_tensor(batch.q_bonus), 0.0)

@@ -374,7 +374,7 @@ class Learner:
         # only, so a checkpoint someone shared cannot run code as it loads
         try:
             with torch.serialization.safe_globals(checkpoint_safe_globals()):
-                return torch.load(path, map_location="cpu", weights_only=True)
+                d = torch.load(path, map_location="cpu", weights_only=True)
         except pickle.UnpicklingError as exc:
             found = re.search(r"(?:Unsupported global: GLOBAL|unsupported GLOBAL) (\S+)", str(exc))
             if found is None:
@@ -384,6 +384,11 @@ class Learner:
                              "anything else could run code as it loads)") from exc
         except Exception as exc:  # noqa: BLE001 - a broken file of any kind
             raise ValueError(f"{path}: not a readable checkpoint ({exc})") from exc
+        if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT or not isinstance(d.get("config"), dict):
+            got = f"format {d.get('format')!r}" if isinstance(d, dict) else f"a {type(d).__name__}"
+            raise ValueError(f"{path}: a torch file but not a NeuroLoop learner checkpoint ({got}; expected format "
+                             f"{CHECKPOINT_FORMAT!r} with its config, as ./nl learn train or the learner node writes)")
+        return d
 
     @classmethod
     def load(cls, path: str | Path, cfg: LearnerConfig, spec: EnvSpec) -> "Learner":

@@ -179,10 +179,19 @@ def _expand(args) -> int:
     return 0
 
 
+def _check_sweep_dir(root: str, needs: str) -> None:
+    """A sweep directory (what `run` writes) or a ConfigError naming what is missing."""
+    if not Path(root).is_dir():
+        raise ConfigError(f"no sweep directory at {root} (`run` writes <out>/<sweep name>, e.g. runs/sweeps/small)")
+    if not (Path(root) / needs).is_file():
+        raise ConfigError(f"{root}: not a sweep directory: no {needs} (`run` writes it when the sweep starts)")
+
+
 def _report(args) -> int:
     # lazy: experiments.report loads pandas; importing this module does not
     from neuroloop_nodes.experiments.report import build_report
 
+    _check_sweep_dir(args.root, "sweep.yaml")
     md = build_report(args.root, args.out, cost_note=_note(args.cost_note))
     print(md)
     return 0
@@ -215,6 +224,7 @@ def _status(args) -> int:
     # lazy: experiments.store loads pandas; importing this module does not
     from neuroloop_nodes.experiments.store import ResultsStore
 
+    _check_sweep_dir(args.root, "trials.csv")
     store = ResultsStore(args.root)
     man = store.manifest()
     counts: dict[str, int] = {}

@@ -62,7 +62,7 @@ from typing import Any
 import yaml
 
 from neuroloop_nodes.agent.config import AUGMENTATION_CONDITIONS, LABEL_SOURCES, LearnerConfig
-from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig
 from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
@@ -396,10 +396,4 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> dict:
 
 def load_sweep(path: str | Path) -> SweepSpec:
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"sweep file not found: {path}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    return SweepSpec.from_dict(data, source=str(path))
+    return SweepSpec.from_dict(load_yaml_mapping(path, "sweep file"), source=str(path))

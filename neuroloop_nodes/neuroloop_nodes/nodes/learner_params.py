@@ -42,7 +42,9 @@ CORE_DOCS = {
     "schedule.every": "run one update cycle every this many units (online data only)",
     "schedule.gradient_steps": "gradient steps per update cycle, followed by one soft target update",
     "augmentation.condition": "which quantity the neural signal modulates: none (no demonstrations), baseline "
-                              "(demonstrations without signal), prioritization, reward, q_augmentation, all",
+                              "(demonstrations without signal), prioritization, reward, q_augmentation, all, bc (label-weighted "
+                              "cloning of the demonstrations), advantage_bc (the centred Q bonus as a weight on "
+                              "cloning the steps it favours, online ones included)",
     "augmentation.labels": "where the labels come from: decoded, oracle, shuffled, inverted, constant (controls)",
     "augmentation.mu_reward": "reward bonus per class, index 0 = optimal (n = (x + c * mu[y]) * beta)",
     "augmentation.mu_priority": "priority bonus per class, index 0 = optimal",

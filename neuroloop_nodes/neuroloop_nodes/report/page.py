@@ -44,6 +44,7 @@ import yaml
 
 from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
 from neuroloop_nodes.agent.config import AugmentationConfig
+from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.fileio import read_json_object
 from neuroloop_nodes.loop.curves import agg_pyplot, png_base64, learning_curve, wilson_interval
 from neuroloop_nodes.report.video import VideoError, render_run_video
@@ -53,7 +54,8 @@ __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "writ
 
 SOURCE_NAMES = {0: "recorded windows", 1: "simulated participant"}
 CONDITION_QUANTITIES = {"none": (), "baseline": (), "prioritization": ("priority",), "reward": ("reward",),
-                        "q_augmentation": ("q",), "all": ("reward", "priority", "q")}
+                        "q_augmentation": ("q",), "all": ("reward", "priority", "q"),
+                        "bc": ("q",), "advantage_bc": ("q",)}  # bc's cloning weight sits in the q column
 
 
 def balanced_accuracy(y_true, y_pred) -> float:
@@ -96,6 +98,10 @@ def find_bag(run_dir: Path) -> Path | None:
     return None
 
 
+class NotARunError(ValueError):
+    """The directory is not a run's, or a file in it is not what a run writes; the message names it."""
+
+
 def load_run(run_dir: str | Path, bag: str | Path | None = None) -> RunData:
     # pandas only where a table is read or written
     import pandas as pd
@@ -104,9 +110,18 @@ def load_run(run_dir: str | Path, bag: str | Path | None = None) -> RunData:
     if not run_dir.is_dir():
         raise FileNotFoundError(f"no run directory at {run_dir}")
     res = next((run_dir / f for f in ("eval.csv", "results.csv") if (run_dir / f).is_file()), None)
-    evals = pd.read_csv(res) if res else pd.DataFrame()
     cfg_path = run_dir / "config.yaml"
-    config = yaml.safe_load(cfg_path.read_text()) if cfg_path.is_file() else {}
+    if res is None and not cfg_path.is_file() and bag is None:
+        raise NotARunError(f"{run_dir}: not a run directory (no eval.csv, results.csv or config.yaml; a run "
+                           f"directory is what ./nl up or ./nl learn train writes, e.g. runs/loop_<stamp>)")
+    try:
+        evals = pd.read_csv(res) if res else pd.DataFrame()
+    except (ValueError, UnicodeDecodeError) as exc:  # pandas' ParserError and EmptyDataError are ValueErrors
+        raise NotARunError(f"{res}: not a readable evaluation table ({str(exc).splitlines()[0]})") from None
+    try:
+        config = load_yaml_mapping(cfg_path, "run configuration") if cfg_path.is_file() else {}
+    except ConfigError as exc:
+        raise NotARunError(str(exc)) from None
     bag = Path(bag) if bag else find_bag(run_dir)
     data = RunData(run_dir, bag, evals, config or {})
     data.granularity = (config or {}).get("demos", {}).get("granularity", "binary")
@@ -472,9 +487,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         path = write_report(ns.run_dir, ns.bag, ns.out, video=not ns.no_video, video_episodes=ns.video_episodes,
                             references=not ns.no_references)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, NotARunError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     print(path)
     return 0
 

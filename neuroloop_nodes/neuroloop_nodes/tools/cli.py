@@ -34,6 +34,8 @@ def _ament():
         from ament_index_python.packages import PackageNotFoundError, get_package_prefix, get_package_share_directory
     except ImportError:
         sys.exit(f"error: ament_index_python is not importable: the ROS environment is not set up; {FIX}")
+    if not os.environ.get("AMENT_PREFIX_PATH"):  # the index raises a bare OSError about it otherwise
+        sys.exit(f"error: AMENT_PREFIX_PATH is not set: the ROS workspace is not sourced; {FIX}")
     return PackageNotFoundError, get_package_prefix, get_package_share_directory
 
 
@@ -394,7 +396,16 @@ def main(argv: list[str] | None = None) -> int:
 
     add_introspection_commands(sub)
     ns = ap.parse_args(argv)
-    return ns.func(ns)
+    try:
+        return ns.func(ns)
+    except SystemExit as exc:  # "error: ..." raised for bad input: one line, exit 2 (argparse's code)
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+            return 2
+        raise
+    except KeyboardInterrupt:
+        print("stopped (Ctrl-C)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 
@@ -48,9 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overlay", action="append", default=[],
                     help="a parameters file whose node sections override the base's, key by key (repeatable)")
     a = ap.parse_args(argv)
-    params = yaml.safe_load(Path(a.params).read_text())
+    params = node_sections(a.params, required=("fnirs_replay", "decoder", "learner", "recorder"))
     for path in a.overlay:
-        params = merge_params(params, yaml.safe_load(Path(path).read_text()) or {})
+        params = merge_params(params, node_sections(path))
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
@@ -130,10 +131,28 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def node_sections(path: str, required: tuple[str, ...] = ()) -> dict:
+    """A ROS parameters file's node sections ({node: {ros__parameters: {...}}}), each checked."""
+    doc = load_yaml_mapping(path, "parameters file")
+    for node, section in doc.items():
+        inner = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(inner, dict):
+            raise ConfigError(f"{path}: node section {node!r} must be a mapping with a 'ros__parameters' mapping "
+                              f"(as in neuroloop_nodes/config/loop.yaml)")
+    missing = [n for n in required if n not in doc]
+    if missing:
+        raise ConfigError(f"{path}: no node section {', '.join(map(repr, missing))}; a run's parameters file holds "
+                          f"the sections of every node ({', '.join(required)}; see neuroloop_nodes/config/loop.yaml)")
+    return doc
+
+
 def cli(argv: list[str] | None = None) -> int:
-    """``./nl up``'s prepare step: Ctrl-C is one line and exit 130, not a traceback."""
+    """``./nl up``'s prepare step: Ctrl-C is one line and exit 130, bad input one line and exit 2."""
     try:
         return main(argv)
+    except ConfigError as exc:
+        print(f"[prepare] error: {exc}", file=sys.stderr, flush=True)
+        return 2
     except KeyboardInterrupt:
         print("[prepare] stopped (Ctrl-C). A dataset cut short has no SYNTHETIC_DATASET.json and a decoder no "
               ".skops: each is made again on the next ./nl up", file=sys.stderr, flush=True)
