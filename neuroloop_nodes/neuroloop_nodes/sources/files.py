@@ -189,9 +189,6 @@ def check_self_contained(path: Path) -> None:
         raise RecordingError(f"{path}: not a readable SNIRF file (HDF5: {exc})") from None
     bad: list[str] = []
     with f:
-        f.visititems_links(lambda name, link: bad.append(f"/{name} is an external link to {link.filename}")
-                           if isinstance(link, h5py.ExternalLink) else None)
-
         def dataset(name, obj):
             if isinstance(obj, h5py.Dataset):
                 if obj.external:
@@ -199,7 +196,12 @@ def check_self_contained(path: Path) -> None:
                 if obj.is_virtual:
                     bad.append(f"/{name} is a virtual dataset (its data lives in other files)")
 
-        f.visititems(dataset)
+        try:  # a damaged file fails as the walk reaches the damage, with HDF5's own exception kinds
+            f.visititems_links(lambda name, link: bad.append(f"/{name} is an external link to {link.filename}")
+                               if isinstance(link, h5py.ExternalLink) else None)
+            f.visititems(dataset)
+        except Exception as exc:  # noqa: BLE001 - OSError, RuntimeError, UnicodeDecodeError, SystemError seen
+            raise RecordingError(f"{path}: not a readable SNIRF file (HDF5: {type(exc).__name__}: {exc})") from None
     if bad:
         raise RecordingError(f"{path}: refused, a SNIRF file must hold its own data: " + "; ".join(bad[:5])
                              + (f" (and {len(bad) - 5} more)" if len(bad) > 5 else ""))
