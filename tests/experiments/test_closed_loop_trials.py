@@ -114,10 +114,10 @@ def test_the_matched_preset_instruments_every_arm_alike_and_names_the_drivers_tr
     hashes = dict(re.findall(r"(\w+)=(o[0-9a-f]{6})", drive.split("arm()")[0]))
     script = drive.split("set -- ")[0].split("cd \"$(dirname")[0] + "\n".join(
         line for line in drive.splitlines() if line.startswith(("on=", "arm()", "phase()", "  case", "    a)", "    b)",
-                                                                 "    c)", "  esac", "}")))
-    names = subprocess.run(["bash", "-c", script + "\nfor p in a b c; do phase $p 2; done"], capture_output=True,
+                                                                 "    c)", "    d)", "  esac", "}")))
+    names = subprocess.run(["bash", "-c", script + "\nfor p in a b c d; do phase $p 2; done"], capture_output=True,
                            text=True, check=True).stdout.split()
-    assert len(names) == 13 and len(hashes) == 6
+    assert len(names) == 14 and len(hashes) == 7
     assert set(names) <= set(by), sorted(set(names) - set(by))
 
 

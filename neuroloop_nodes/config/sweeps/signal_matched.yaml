@@ -9,13 +9,14 @@
 #   .venv/bin/python docs/results/signal/make.py --runs runs/sweeps/signal_matched/trials --out DIR
 # The closed loop and its decoder are signal_online's: generator v3's causal participant 005, a
 # per-participant calibrated-LDA bundle decoding the continuous action error, response credit.
-# Update rates: 10 gradient steps every 4, 2 or 1 online episodes (0.05, 0.1, 0.2 per env step).
+# Update rates: 10 gradient steps every 4, 2 or 1 online episodes (0.05, 0.1, 0.2 per env step), 20 every
+# episode (0.4, the Baseline only).
 # Cost: each trial to 0.9 (about 75k-150k env steps); on a 2-core Zen 2 EPYC 8-15 min per trial per core.
 name: signal_matched
 description: >
   Mean-matched online feedback from the causal participant 005 (decoded, shuffled among online steps,
   the decoded arm's running mean, the episode's mean, oracle) under the online and the committed
-  centring, against the Baseline at 0.05, 0.1 and 0.2 gradient steps per env step; each to 0.9.
+  centring, against the Baseline at 0.05, 0.1, 0.2 and 0.4 gradient steps per env step; each to 0.9.
 seeds: [2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
 tensorboard: off
 base:
@@ -40,6 +41,9 @@ studies:
   baseline_u0.2:
     condition: baseline
     set: {schedule.every: 1}
+  baseline_u0.4:  # steps to 0.9 kept falling from 0.1 to 0.2 (issue 36 item 4)
+    condition: baseline
+    set: {schedule.every: 1, schedule.gradient_steps: 20}
   # mean 0 in every arm: decoded against the controls with the same mean, at 0.1
   matched_u0.1:
     condition: q_augmentation
