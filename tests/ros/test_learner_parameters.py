@@ -48,3 +48,33 @@ def test_every_learner_parameter_is_described(start_node, node_args, ros_env, tm
     assert {"granularity", "seed", "env_id", "finetune_threshold", "ddpg.gamma", "eval.every_steps",
             "checkpoint_period_s"} <= set(ours)
     assert "granularity" in ours["granularity"] and "discount" in ours["ddpg.gamma"]
+
+
+class _Payload:
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, (f"touch {self.path}",))
+
+
+def test_the_learner_node_refuses_a_hostile_checkpoint_in_a_sentence(start_node, ros_env, tmp_path):
+    """issue 39: `-p resume:=true` on a checkpoint whose pickle would run code: exit 2, one sentence naming the
+    file, nothing run, no advice to turn the safety off, nothing written into the run directory."""
+    import pickle
+
+    run = tmp_path / "run"
+    run.mkdir()
+    marker = tmp_path / "PWNED"
+    (run / "checkpoint.pt").write_bytes(pickle.dumps({"format": "neuroloop-learner-v1", "config": _Payload(marker)}))
+    before = sorted(p.name for p in run.iterdir())
+    learner = start_node("learner", "--ros-args", "-p", f"run_dir:={run}", "-p", "resume:=true")
+    rc = learner.proc.wait(timeout=120)
+    out = learner.output()
+    assert rc == 2, out[-2000:]
+    assert "Traceback" not in out and "weights_only" not in out, out[-2000:]
+    assert "checkpoint.pt" in out and "resume" in out, out[-1000:]
+    assert not marker.exists()
+    assert sorted(p.name for p in run.iterdir()) == before  # no events.out.tfevents, no eval.csv

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import pickle
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -373,7 +374,9 @@ class Learner:
         # weights_only: torch's restricted unpickler builds tensors, containers and the types below
         # only, so a checkpoint someone shared cannot run code as it loads
         try:
-            with torch.serialization.safe_globals(checkpoint_safe_globals()):
+            with torch.serialization.safe_globals(checkpoint_safe_globals()), warnings.catch_warnings():
+                # torch warns about a plain pickle's protocol before refusing it: the refusal says it all
+                warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
                 d = torch.load(path, map_location="cpu", weights_only=True)
         except pickle.UnpicklingError as exc:
             found = re.search(r"(?:Unsupported global: GLOBAL|unsupported GLOBAL) (\S+)", str(exc))
