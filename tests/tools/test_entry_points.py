@@ -64,6 +64,8 @@ def _files(d: Path) -> dict[str, Path]:
     f["run_bad_csv"] = d / "run_bad_csv"
     f["run_bad_csv"].mkdir()
     (f["run_bad_csv"] / "eval.csv").write_bytes(b"\xff\xfe\x00garbage\x00\n\x01")
+    f["fake.snirf"] = d / "x.snirf"
+    f["fake.snirf"].write_bytes(b"not hdf5 at all")
     f["csv"] = d / "001_RW_processed.csv"
     f["csv"].write_text("a,b\n1,2\n")
     return f
@@ -109,6 +111,7 @@ CASES = [
     ("bag-info-text", "tools.cli", ["bag", "info", "{garbage.bin}"], "garbage.bin"),
     ("bag-info-empty", "tools.cli", ["bag", "info", "{emptydir}"], "emptydir"),
     ("lsl-play-csv", "sources.lsl", ["play", "{csv}", "--wait", "0"], "001_RW_processed.csv"),
+    ("lsl-play-snirf-garbage", "sources.lsl", ["play", "{fake.snirf}", "--wait", "0"], "x.snirf"),
     ("lsl-play-huge-xdf", "sources.lsl", ["play", "{huge.xdf}", "--wait", "0"], "huge.xdf"),
     ("lsl-play-missing", "sources.lsl", ["play", "{d}/missing", "--wait", "0"], "missing"),
 ]
@@ -165,3 +168,28 @@ def test_ros_commands_outside_a_sourced_workspace_say_how_to_source_it(case, tab
     r = _run(module, argv, d, files, repo_root, sourced=False)
     _check(r, name, d)
     assert "source ros2_ws/install/setup.bash" in r.stderr
+
+
+def test_ctrl_c_during_lsl_play_is_one_line_and_exit_130(small_dataset, netns, repo_root, tmp_path):
+    """`./nl lsl play DATASET` stopped by a terminal's Ctrl-C (SIGINT to the process group), in a network
+    namespace of its own (the outlet binds every interface there is: only loopback here)."""
+    import signal
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(repo_root / "neuroloop_nodes"), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "PYTHONUNBUFFERED": "1"}
+    env.pop("LSLAPICFG", None)
+    log = tmp_path / "play.log"
+    cmd = netns + ["sh", "-c", 'ip link set lo up && exec "$0" -m neuroloop_nodes.sources.lsl play "$1" --rate 1 --wait 0',
+                   sys.executable, str(small_dataset[0])]
+    with log.open("wb") as fh:
+        p = subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=tmp_path, start_new_session=True)
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and "stream" not in log.read_text(errors="replace") and p.poll() is None:
+            time.sleep(0.5)
+        time.sleep(1.0)
+        os.killpg(p.pid, signal.SIGINT)
+        rc = p.wait(30)
+    out = log.read_text(errors="replace")
+    assert rc == 130, (rc, out[-2000:])
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out[-2000:]
