@@ -20,6 +20,7 @@ import dataclasses
 import pickle
 import re
 import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -381,11 +382,19 @@ class Learner:
         except pickle.UnpicklingError as exc:
             found = re.search(r"(?:Unsupported global: GLOBAL|unsupported GLOBAL) (\S+)", str(exc))
             if found is None:
+                with open(path, "rb") as fh:
+                    plain = fh.read(2)[:1] == b"\x80" and not zipfile.is_zipfile(path)
+                if plain:  # torch writes zip archives; a bare pickle is someone else's and may run code
+                    raise ValueError(f"{path}: not loaded: a plain pickle, not a torch checkpoint (torch writes a zip "
+                                     "archive); a pickle can run code as it loads, so NeuroLoop reads none") from exc
                 raise ValueError(f"{path}: not a readable checkpoint (truncated or not a checkpoint)") from exc
             raise ValueError(f"{path}: not loaded: it holds {found.group(1)}, which a checkpoint may not (a "
                              "checkpoint holds tensors, numpy arrays, numbers, strings and NeuroLoop's episodes; "
                              "anything else could run code as it loads)") from exc
         except Exception as exc:  # noqa: BLE001 - a broken file of any kind
+            if "central directory" in str(exc):  # miniz's words for a zip archive cut short
+                raise ValueError(f"{path}: not a readable checkpoint: a torch archive cut short or damaged (copy it "
+                                 "again, or use the one the run wrote before)") from exc
             raise ValueError(f"{path}: not a readable checkpoint ({exc})") from exc
         if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT or not isinstance(d.get("config"), dict):
             got = f"format {d.get('format')!r}" if isinstance(d, dict) else f"a {type(d).__name__}"
