@@ -136,3 +136,31 @@ def test_new_settings_at_their_defaults_keep_a_trials_hash_and_a_bad_tensorboard
     with pytest.raises(ConfigError, match="tensorboard must be one of"):
         _spec({"on": {"condition": "baseline"}}, tensorboard="sometimes")
     assert _spec({"on": {"condition": "baseline"}}, tensorboard=False).trials()[0].config["_tensorboard"] is False
+
+
+def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_delay(small_v3_dataset, tmp_path,
+                                                                                     monkeypatch):
+    """closed_loop.decoder: watch (issue 41): the calibration-session bundle of the loop's participant, at the
+    loop's delay (recorded in the artifact, which the loop checks), made once per sweep directory."""
+    import json
+    from types import SimpleNamespace
+
+    from neuroloop_nodes.experiments import trial
+    from neuroloop_nodes.loop.inprocess import check_decoder_delay
+
+    monkeypatch.setattr(trial, "WATCH_EPISODES", 6)
+    store = SimpleNamespace(root=tmp_path)
+    said = []
+    path = trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
+                                {"delay_s": 6.0, "participant": "1"}, said.append)
+    meta = json.loads(open(path + ".json").read())
+    assert meta["delay_s"] == 6.0 and meta["calibration_episodes"] == 6 and "watch_001_delay6" in path
+    assert said and "calibration sessions of participant 001" in said[0]
+    check_decoder_delay(path, 6.0)
+    with pytest.raises(ConfigError, match="delay_s"):
+        check_decoder_delay(path, 5.0)
+    import neuroloop_nodes.sources.calibration as cal
+
+    monkeypatch.setattr(cal, "fit_watch_bundle", lambda *a, **k: (_ for _ in ()).throw(AssertionError("refitted")))
+    assert trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
+                                {"delay_s": 6.0, "participant": "001"}, said.append) == path

@@ -87,6 +87,8 @@ def labels_of(cfg: dict) -> str:
 def method_of(cfg: dict, closed_loop: dict | None = None) -> str:
     drive = (closed_loop or {}).get("participant_drive", "both")
     m = _method_of(cfg)
+    if (closed_loop or {}).get("decoder_fitting"):  # another closed-loop decoder (signal_watch: watch)
+        m += f" decoder={closed_loop['decoder_fitting']}"
     return m if drive == "both" else f"{m} drive={drive}"  # the participant reacts to one part alone
 
 

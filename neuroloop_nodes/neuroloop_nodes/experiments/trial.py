@@ -137,7 +137,9 @@ def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial
         raise ConfigError(f"{spec.source or spec.name}: online feedback needs a dataset (dataset: synthetic or "
                           "dir), the simulated participant's physiology and windows come from it")
     decoder = section.get("decoder")
-    if decoder:
+    if decoder == "watch":  # issue 41: fitted on calibration sessions of the loop's participant, at its delay
+        decoder = _watch_decoder(store, dataset, keys[0], loop, log)
+    elif decoder:
         if not any(Path(str(decoder) + ext).is_file() for ext in (".skops", ".joblib")):
             raise ConfigError(f"{spec.source or spec.name}: closed_loop.decoder {decoder!r}: no artifact "
                               f"({decoder}.skops) there")
@@ -151,6 +153,31 @@ def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial
             log(f"closed-loop decoder {task}/{gran} (per participant, calibrated LDA): "
                 f"{time.perf_counter() - t:.1f} s -> {decoder}")
     return {**loop, "decoder": str(decoder), "dataset": str(dataset)}
+
+
+WATCH_EPISODES = 200  # ./nl decoders calibrate's default
+
+
+def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log) -> str:
+    """``closed_loop.decoder: watch``: the calibration-session decoder (``./nl decoders calibrate``) of the
+    loop's participant, fitted once per sweep at the loop's delay (the artifact records it and the loop
+    checks it), WATCH_EPISODES calibration episodes, seed 1."""
+    # lazy: sources.calibration loads MuJoCo and scikit-learn; importing this module does not
+    from neuroloop_nodes.sources.calibration import fit_watch_bundle
+
+    task, gran = key
+    delay = float(loop["delay_s"])
+    pid = str(loop["participant"]).zfill(3)
+    decoder = str(store.root / "decoders" / f"{task}_{gran}_watch_{pid}_delay{delay:g}_lda_per_participant")
+    if not Path(decoder + ".skops").is_file():
+        t = time.perf_counter()
+        (store.root / "decoders").mkdir(parents=True, exist_ok=True)
+        dec = fit_watch_bundle(dataset, gran, delay, WATCH_EPISODES, 1, [pid], task)
+        dec.save(decoder, extra={"dataset": str(dataset), "task": task, "synthetic_data": True, "delay_s": delay,
+                                 "calibration_episodes": WATCH_EPISODES, "seed": 1})
+        log(f"closed-loop decoder {task}/{gran} (calibration sessions of participant {pid}, delay {delay:g} s): "
+            f"{time.perf_counter() - t:.1f} s -> {decoder}")
+    return decoder
 
 
 def apply_noise(pairs: list, tau: float, rng) -> list:
@@ -294,6 +321,8 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
             drive = (closed_loop or {}).get("participant_drive", "both")
             if drive != "both":  # absent at the default: the committed runs' bytes
                 summary["participant_drive"] = drive
+            if "_watch_" in Path(str((closed_loop or {}).get("decoder", ""))).name:  # likewise absent otherwise
+                summary["decoder_fitting"] = "watch"
             atomic_write_text(out / "closed_loop.json", json.dumps(summary, indent=1, sort_keys=True))
         _process_times(out, wall)
         store.write_status(trial.name, status="done", **base, config_hash=trial.config_hash,
