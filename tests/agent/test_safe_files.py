@@ -87,7 +87,7 @@ def test_a_checkpoint_that_would_run_code_is_refused_naming_the_file(tmp_path):
 def test_a_checkpoint_with_arrays_rng_states_and_a_backlog_loads(tmp_path):
     pairs = expert_demonstrations(1, "binary", seed=0, max_episode_steps=4)
     ep, fb = pairs[0]
-    state = {"format": CHECKPOINT_FORMAT, "config": {}, "x": np.float64(2.5), "n": np.int64(3), "a": np.arange(4, dtype=np.float32),
+    state = {"x": np.float64(2.5), "n": np.int64(3), "a": np.arange(4, dtype=np.float32),
              "rng": np.random.default_rng(0).bit_generator.state, "backlog": [(ep, fb, True)],
              "fb": Feedback(Granularity.TERNARY, np.zeros(4, np.int64), np.ones(4, np.float32))}
     torch.save(state, tmp_path / "c.pt")
@@ -97,8 +97,11 @@ def test_a_checkpoint_with_arrays_rng_states_and_a_backlog_loads(tmp_path):
     np.testing.assert_array_equal(got["backlog"][0][0].obs, ep.obs)
     assert got["fb"].granularity is Granularity.TERNARY
     torch.save({"x": 1}, tmp_path / "other.pt")  # a torch file of someone else's: one sentence, not a KeyError later
+    assert Learner.read_checkpoint(tmp_path / "other.pt") == {"x": 1}  # the safe loader reads any plain torch file
     with pytest.raises(ValueError, match=r"other\.pt: a torch file but not a NeuroLoop learner checkpoint"):
-        Learner.read_checkpoint(tmp_path / "other.pt")
+        Learner.read_learner_checkpoint(tmp_path / "other.pt")
+    torch.save({"format": CHECKPOINT_FORMAT, "config": {}}, tmp_path / "ours.pt")
+    assert Learner.read_learner_checkpoint(tmp_path / "ours.pt")["config"] == {}
 
 
 def _rewrite(src, dst, replace):

@@ -396,6 +396,13 @@ class Learner:
                 raise ValueError(f"{path}: not a readable checkpoint: a torch archive cut short or damaged (copy it "
                                  "again, or use the one the run wrote before)") from exc
             raise ValueError(f"{path}: not a readable checkpoint ({exc})") from exc
+        return d
+
+    @staticmethod
+    def read_learner_checkpoint(path: str | Path) -> dict:
+        """``read_checkpoint``, and the file must be a learner's: its format and its config, so a torch file
+        of another program is one sentence here, not a KeyError later."""
+        d = Learner.read_checkpoint(path)
         if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT or not isinstance(d.get("config"), dict):
             got = f"format {d.get('format')!r}" if isinstance(d, dict) else f"a {type(d).__name__}"
             raise ValueError(f"{path}: a torch file but not a NeuroLoop learner checkpoint ({got}; expected format "
@@ -404,7 +411,7 @@ class Learner:
 
     @classmethod
     def load(cls, path: str | Path, cfg: LearnerConfig, spec: EnvSpec) -> "Learner":
-        d = cls.read_checkpoint(path)
+        d = cls.read_learner_checkpoint(path)
         learner = cls(cfg, spec)
         try:
             learner.load_state_dict(d)

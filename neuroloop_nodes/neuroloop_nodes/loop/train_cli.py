@@ -84,7 +84,7 @@ def _evaluate(args) -> int:
     # lazy: agent.learner loads torch; importing this module does not
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
 
-    d = Learner.read_checkpoint(args.checkpoint)
+    d = Learner.read_learner_checkpoint(args.checkpoint)
     cfg = LearnerConfig.from_dict(d["config"])
     env = make_env(cfg.env_id, cfg.max_episode_steps)
     learner = Learner(cfg, EnvSpec.from_env(env))

@@ -55,7 +55,7 @@ def _policy_from_checkpoint(run_dir: Path):
     # lazy: agent.learner loads torch and numpy; importing this module does not
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
 
-    ckpt = Learner.read_checkpoint(run_dir / "checkpoint.pt")
+    ckpt = Learner.read_learner_checkpoint(run_dir / "checkpoint.pt")
     cfg = LearnerConfig.from_dict(ckpt["config"])
     cfg.replay.capacity = 1000  # only the actor is needed; the buffer is not loaded
     ckpt["replay"] = None
