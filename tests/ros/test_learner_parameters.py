@@ -50,20 +50,12 @@ def test_every_learner_parameter_is_described(start_node, node_args, ros_env, tm
     assert "granularity" in ours["granularity"] and "discount" in ours["ddpg.gamma"]
 
 
-class _Payload:
-    def __init__(self, path):
-        self.path = path
-
-    def __reduce__(self):
-        import os
-
-        return (os.system, (f"touch {self.path}",))
-
-
 def test_the_learner_node_refuses_a_hostile_checkpoint_in_a_sentence(start_node, ros_env, tmp_path):
     """issue 39: `-p resume:=true` on a checkpoint whose pickle would run code: exit 2, one sentence naming the
     file, nothing run, no advice to turn the safety off, nothing written into the run directory."""
     import pickle
+
+    from tests.tools.test_entry_points import _Payload  # unpickling it would create the marker file
 
     run = tmp_path / "run"
     run.mkdir()
