@@ -10,6 +10,7 @@
 #   ./nl bag info|play|recover BAG   like `ros2 bag`: inspect, replay, complete a cut-off bag
 #   ./nl topic list|echo T|hz T, ./nl node list   like `ros2 topic` / `ros2 node` on a running graph
 #   ./nl report RUN_DIR     write RUN_DIR/report.html (one self-contained page: curves, decoding, video)
+#   ./nl inspect FILE [--map-template MAP.yaml]   what a .snirf / .xdf file or a dataset holds; a channel map
 #   ./nl decoders|learn|sweep ARGS   the ROS-free tools (data+decoders, trainer, experiments)
 #   ./nl lsl list | play DATASET     LSL streams visible here; stream a recorded session (loopback only)
 #   ./nl setup              only the set-up
@@ -101,6 +102,9 @@ case "$cmd" in
   report)
     activate
     exec "$VENV/bin/python" -m neuroloop_nodes.report.page "$@" ;;
+  inspect)
+    activate
+    exec "$VENV/bin/python" -m neuroloop_nodes.data.inspect "$@" ;;
   decoders|learn|sweep)
     activate
     cd "$ROOT"

@@ -1,6 +1,9 @@
-# Which SNIRF channel feeds each of the decoder's eight feature channels (fnirs_replay, source: snirf,
-# parameter snirf_channel_map). Names as MNE-Python names a SNIRF file's channels after conversion to
-# haemoglobin: "S<source>_D<detector> hbo" / "... hbr". Every feature channel exactly once.
+# Which SNIRF channel feeds each feature channel (fnirs_replay, source: snirf or xdf, parameter
+# channel_map; ./nl decoders train --recordings --channel-map). Names as MNE-Python names a SNIRF file's
+# channels after conversion to haemoglobin: "S<source>_D<detector> hbo" / "... hbr" (for XDF: a channel's
+# label or 0-based index). The keys are the montage: these eight are the fNIRS2RL device's, which the
+# default decoders were trained on; `./nl inspect FILE --map-template MAP.yaml` writes a map of your own
+# device's channels (then train a decoder on your recordings: docs/guide.md).
 channels:
   L_O_DSI: S1_D1 hbo
   L_D_DSI: S1_D1 hbr

@@ -2,6 +2,8 @@
 (XDF with the minimal writer beside this test, SNIRF with the snirf package) give the same windows as
 the FilteredData CSVs' samples, markers become task events, and every error names the file."""
 
+import re
+
 import numpy as np
 import pytest
 import yaml
@@ -128,12 +130,12 @@ def test_snirf_windows_equal_the_windows_of_the_same_samples(session, tmp_path, 
     vals = vals * 1e-6  # SNIRF haemoglobin in M
     _write_snirf(tmp_path / "s.snirf", grid, vals)
     rec = read_snirf(tmp_path / "s.snirf", channel_map)
-    assert rec.values.shape == vals.shape
-    np.testing.assert_allclose(rec.values, vals, rtol=1e-9, atol=0)
+    assert rec.values.shape == vals.shape and rec.unit == "uM"
+    np.testing.assert_allclose(rec.values, vals * 1e6, rtol=1e-9, atol=0)  # replayed in uM
     np.testing.assert_allclose(rec.times, grid, atol=1e-9)
-    a, b = make_windows(rec.times, rec.values, stride=1), make_windows(grid, vals, stride=1)
+    a, b = make_windows(rec.times, rec.values, stride=1), make_windows(grid, vals * 1e6, stride=1)
     assert len(a) == len(b) > 0
-    np.testing.assert_allclose(a.features, b.features, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(a.features, b.features, rtol=1e-6, atol=1e-9)
     assert [m for _, m in rec.markers] == ["grasp"]
     # at twice the rate, MNE resamples it to the decoder's
     fine = np.arange(2 * len(grid) - 1) / (2 * DEFAULT_SPEC.sample_rate_hz)
@@ -148,7 +150,8 @@ def test_snirf_and_channel_map_errors_name_the_file(session, tmp_path, channel_m
     bad.write_text(yaml.safe_dump({"channels": {"L_O_DSI": "S1_D1 hbo", "X": "S9_D9 hbo"}}))
     with pytest.raises(RecordingError, match=r"bad\.yaml: 'channels' must name each feature channel .*unknown \['X'\]; "
                                              r"missing \['L_D_DSI'"):
-        read_channel_map(bad)
+        read_channel_map(bad, DEFAULT_SPEC)  # a decoder's montage: exactly its channels
+    assert read_channel_map(bad).spec.channels == ("L_O_DSI", "X")  # else the map's names are the montage
     bad.write_text("- just a list")
     with pytest.raises(RecordingError, match=r"bad\.yaml: expected a mapping with key 'channels'"):
         read_channel_map(bad)
@@ -198,12 +201,13 @@ def test_snirf_raw_intensity_goes_through_optical_density_to_haemoglobin(tmp_pat
         nirs.probe.detectorLabels = np.array(["D1", "D2", "D3", "D4"])
         f.save()
     rec = read_snirf(tmp_path / "cw.snirf", channel_map)
+    assert rec.unit == "uM"
     assert "raw intensity -> optical density -> haemoglobin (MNE, ppf 6)" in rec.summary
     # the path documented in sources/files.py, step by step with MNE's own functions
     raw = mne.io.read_raw_snirf(str(tmp_path / "cw.snirf"), preload=True, verbose="error")
     hb = mne.preprocessing.nirs.beer_lambert_law(mne.preprocessing.nirs.optical_density(raw), ppf=6.0)
     want = hb.get_data(picks=[f"{PAIRS[c][0]} {PAIRS[c][1]}" for c in CH]).T
-    np.testing.assert_allclose(rec.values, want)
+    np.testing.assert_allclose(rec.values, want * 1e6)  # M -> uM
     assert rec.values.shape == (n, 8) and np.all(np.isfinite(rec.values))
 
 
@@ -214,7 +218,7 @@ def test_a_snirf_file_that_pulls_its_data_from_another_file_is_refused(tmp_path,
 
     times = np.arange(0, 120, 1 / 5.2)
     good = tmp_path / "good.snirf"
-    _write_snirf(good, times, np.zeros((len(times), len(CH))))
+    _write_snirf(good, times, np.random.default_rng(0).standard_normal((len(times), len(CH))) * 1e-6)
     secret = tmp_path / "secret.bin"
     secret.write_bytes(np.arange(len(times) * len(CH), dtype=np.float64).tobytes())
     ext = tmp_path / "external.snirf"
@@ -244,25 +248,37 @@ def test_a_snirf_file_that_pulls_its_data_from_another_file_is_refused(tmp_path,
     assert read_snirf(good, channel_map) is not None  # a self-contained file still loads
 
 
-def test_a_cut_or_lying_xdf_is_refused_naming_where(tmp_path):
+def test_a_cut_xdf_replays_what_it_holds_and_a_lying_one_is_refused_naming_where(tmp_path):
     """Issue 39: a truncated XDF (60 % of its bytes) replayed part of its samples and none of its
     markers without a word; a header chunk claiming 2**62 bytes gave a bare MemoryError; two NIRS
-    streams did not name the xdf_stream parameter."""
+    streams did not name the xdf_stream parameter. Issue 37: the cut file replays its complete
+    chunks and says what is missing; one cut inside its headers is refused."""
     times = np.arange(0, 200, 1 / 5.2)
     good = tmp_path / "good.xdf"
-    _xdf(good, times, np.zeros((len(times), len(CH))), markers=[(10.0, "grasp"), (20.0, "lift")])
+    _xdf(good, times, np.random.default_rng(0).standard_normal((len(times), len(CH))),
+         markers=[(10.0, "grasp"), (20.0, "lift")])
     assert read_xdf(good).values.shape[0] == len(times)
     cut = tmp_path / "cut.xdf"
     cut.write_bytes(good.read_bytes()[: int(0.6 * good.stat().st_size)])
-    with pytest.raises(RecordingError, match=r"cut\.xdf: not a readable XDF file \(truncated or damaged\): chunk \d+ at byte [\d,]+ claims"):
-        read_xdf(cut)
+    rec = read_xdf(cut)
+    assert 0 < len(rec.times) < len(times) and "(file cut short)" in rec.summary
+    assert re.search(r"cut\.xdf: the file is cut short: chunk \d+ at byte [\d,]+ claims [\d,]+ bytes, [\d,]+ of them are "
+                     r"there .*how many samples are lost is not known", rec.notes[0])
+    logged = []
+    file_schedule("xdf", str(cut), log=logged.append)
+    assert any("cut short" in line for line in logged)
+    head = tmp_path / "head.xdf"
+    head.write_bytes(good.read_bytes()[:40])
+    with pytest.raises(RecordingError, match=r"head\.xdf: not a readable XDF file \(truncated or damaged\): chunk [01] at "
+                                             r"byte [\d,]+ claims .*nothing of it was replayed"):
+        read_xdf(head)
     lying = tmp_path / "lying.xdf"
     raw = good.read_bytes()
     lying.write_bytes(raw[:4] + bytes([8]) + (2**62).to_bytes(8, "little") + raw[5 + raw[4]:])
     with pytest.raises(RecordingError, match=r"lying\.xdf: .*chunk 0 at byte 4 claims 4,611,686,018,427,387,904 bytes"):
         read_xdf(lying)
     two = tmp_path / "two.xdf"
-    write_xdf(two, [{"name": n, "type": "NIRS", "labels": CH, "times": times, "values": np.zeros((len(times), len(CH))),
+    write_xdf(two, [{"name": n, "type": "NIRS", "labels": CH, "times": times, "values": np.ones((len(times), len(CH))),
                      "clock_offset": 0.0} for n in ("Imagent", "NIRSport")])
     with pytest.raises(RecordingError, match=r"set the parameter 'xdf_stream' to one of \['Imagent', 'NIRSport'\]"):
         read_xdf(two)

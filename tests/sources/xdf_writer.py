@@ -26,26 +26,32 @@ def _chunk(tag: int, content: bytes) -> bytes:
     return _varlen(len(body)) + body
 
 
-def _header_xml(name, kind, labels, srate, fmt, source_id) -> bytes:
-    chans = "".join(f"<channel><label>{escape(c)}</label><type>{escape(kind)}</type></channel>" for c in labels)
+def _header_xml(name, kind, labels, srate, fmt, source_id, count=None, units=None) -> bytes:
+    units = units or [""] * len(labels)
+    chans = "".join(f"<channel><label>{escape(c)}</label><type>{escape(kind)}</type>"
+                    + (f"<unit>{escape(u)}</unit>" if u else "") + "</channel>" for c, u in zip(labels, units))
+    desc = f"<desc><channels>{chans}</channels></desc>" if labels else "<desc/>"
     return (f'<?xml version="1.0"?><info><name>{escape(name)}</name><type>{escape(kind)}</type>'
-            f"<channel_count>{len(labels)}</channel_count><nominal_srate>{srate}</nominal_srate>"
+            f"<channel_count>{len(labels) if count is None else count}</channel_count><nominal_srate>{srate}</nominal_srate>"
             f"<channel_format>{fmt}</channel_format><source_id>{escape(source_id)}</source_id><version>1.1</version>"
             f"<created_at>0</created_at><uid>{escape(source_id)}-uid</uid><session_id>default</session_id>"
-            f"<hostname>test</hostname><desc><channels>{chans}</channels></desc></info>").encode()
+            f"<hostname>test</hostname>{desc}</info>").encode()
 
 
 def write_xdf(path, streams: list[dict]) -> None:
-    """streams: dicts with name, type, labels, times (seconds), values ((M, C) floats, or a list of str
+    """streams: dicts with name, type, labels (None on a numeric stream: no channel descriptions),
+    optional units, times (seconds), values ((M, C) floats, or a list of str
     for a marker stream), optional srate (0 = irregular), clock_offset (seconds, written at the start
     and the end), chunk (samples per chunk)."""
     out = [b"XDF:", _chunk(1, b'<?xml version="1.0"?><info><version>1.0</version></info>')]
     for sid, s in enumerate(streams, 1):
         is_str = isinstance(s["values"], list) and s["values"] and isinstance(s["values"][0], str)
         fmt = "string" if is_str else "double64"
-        labels = s.get("labels") or ["marker"]
+        unlabelled = s.get("labels", ()) is None and not is_str
+        labels = [] if unlabelled else (s.get("labels") or ["marker"])
+        count = len(s["values"][0]) if unlabelled else None
         out.append(_chunk(2, struct.pack("<I", sid) + _header_xml(s["name"], s["type"], labels, s.get("srate", 0), fmt,
-                                                                s.get("source_id", s["name"]))))
+                                                                s.get("source_id", s["name"]), count, s.get("units"))))
     for sid, s in enumerate(streams, 1):
         times, values = list(s["times"]), s["values"]
         off = s.get("clock_offset", 0.0)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["DataFormatError", "FeatureError", "PairsFileError"]
+from neuroloop_nodes.configbase import ConfigError
+
+__all__ = ["DataFormatError", "FeatureError", "PairsFileError", "RecordingError"]
 
 
 class DataFormatError(ValueError):
@@ -26,3 +28,7 @@ class FeatureError(ValueError):
 
 class PairsFileError(ValueError):
     """A demonstrations file is not one of ours, or is damaged."""
+
+
+class RecordingError(ConfigError):
+    """A recording file (XDF, SNIRF) or its channel map cannot be read as the decoder's input."""

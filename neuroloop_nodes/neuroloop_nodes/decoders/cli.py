@@ -110,10 +110,64 @@ def _check_groups(ds, ws, scheme: str, dataset: str) -> None:
     raise SystemExit(2)
 
 
+def _recordings(a):
+    """(windows, recordings) of ``--recordings``; exit 2 naming the file or field at fault."""
+    # lazy: the readers load MNE, pyxdf and h5py; importing this module does not
+    from neuroloop_nodes.data.errors import RecordingError
+    from neuroloop_nodes.decoders.recording_sessions import recording_session_windows
+
+    if a.dataset:
+        print(f"error: give a dataset ({a.dataset}) or --recordings, not both", file=sys.stderr)
+        raise SystemExit(2)
+    try:
+        ws, recs = recording_session_windows(a.recordings, a.channel_map, a.granularity[0], a.labels, a.delay_s,
+                                             a.label_max_age_s, a.stride, _normaliser(a), a.xdf_stream,
+                                             log=(lambda text: None) if a.quiet else print)
+    except RecordingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    if len(a.granularity) > 1:
+        print(f"note: --recordings labels one granularity; using {a.granularity[0]}", file=sys.stderr)
+        a.granularity = a.granularity[:1]
+    scheme = a.scheme or "loso"
+    groups = sorted(set((ws.session if scheme == "loso" else ws.participant).astype(str).tolist()))
+    if scheme != "episode" and len(groups) < 2:
+        print(f"error: {scheme} cross-validation needs at least 2 {'sessions' if scheme == 'loso' else 'participants'} "
+              f"with labelled windows; the recordings give {groups}", file=sys.stderr)
+        raise SystemExit(2)
+    return ws, recs, scheme
+
+
+def _cmd_evaluate_recordings(a) -> int:
+    # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
+    from neuroloop_nodes.decoders.evaluation import cross_validate
+
+    ws, recs, scheme = _recordings(a)
+    g = a.granularity[0]
+    r = cross_validate(ws, g, scheme, decoder=a.decoder, progress=not a.quiet)
+    key = "r2" if g == "continuous" else "f1_macro"
+    print(f"\n{len(recs)} recordings | {a.decoder} | {scheme} CV | {g} | montage {list(ws.spec.channels)} | "
+          f"{len(ws)} labelled windows, {len(set(ws.participant))} participants")
+    print(f"{'held out':<28}{key:>10}{'balAcc':>8}{'n':>7}")
+    for f in r.folds:
+        print(f"{f['group']:<28}{f.get(key, float('nan')):>10.3f}{f.get('balanced_accuracy', float('nan')):>8.3f}"
+              f"{f.get('n', 0):>7}")
+    p = r.pooled
+    print(f"{'pooled':<28}{p.get(key, float('nan')):>10.3f}{p.get('balanced_accuracy', float('nan')):>8.3f}"
+          f"{p.get('n', 0):>7}")
+    if a.json:
+        Path(a.json).write_text(json.dumps({g: {"pooled": p, "folds": r.folds, "scheme": scheme}}, indent=2))
+    return 0
+
+
 def _cmd_evaluate(a) -> int:
     # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
 
+    if a.recordings:
+        return _cmd_evaluate_recordings(a)
+    _need_dataset(a)
+    a.scheme = a.scheme or "lopo"
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
     _check_groups(ds, ws, a.scheme, a.dataset)
@@ -185,6 +239,16 @@ def _cmd_train(a) -> int:
     # lazy: decoders.registry loads numpy; importing this module does not
     from neuroloop_nodes.decoders.registry import create
 
+    if a.recordings:
+        return _train_recordings(a)
+    _need_dataset(a)
+    a.scheme = a.scheme or "lopo"
+    if a.scheme == "loso":
+        print("error: --scheme loso is for --recordings (a dataset's sessions are its participants')", file=sys.stderr)
+        return 2
+    if a.bundle:
+        print("error: --bundle is for --recordings; ./nl up's prepare step trains a dataset's bundle", file=sys.stderr)
+        return 2
     ds = _load(a)
     ws = dataset_windows(ds, stride=a.stride, normaliser=_normaliser(a))
     _check_groups(ds, ws, a.scheme, a.dataset)
@@ -196,6 +260,43 @@ def _cmd_train(a) -> int:
     dec.trained_on = sorted(set(ws.participant.tolist()))
     path = dec.save(a.out, extra={"dataset": str(ds.root), "task": a.task, "synthetic_data": ds.synthetic})
     print(f"saved {g} decoder to {path} (+ .json); {a.scheme} CV: {json.dumps(r.pooled)}")
+    return 0
+
+
+def _need_dataset(a) -> None:
+    if not a.dataset:
+        print(f"error: {a.cmd} needs a dataset directory (fNIRS2RL layout) or --recordings FILE ...", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _train_recordings(a) -> int:
+    """A decoder (or, with --bundle, a per-participant calibrated bundle) from a lab's recordings."""
+    # lazy: these load sklearn and scipy; importing this module does not
+    from neuroloop_nodes.decoders.evaluation import cross_validate
+    from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
+    from neuroloop_nodes.decoders.recording_sessions import artifact_extra
+    from neuroloop_nodes.decoders.registry import create
+
+    ws, recs, scheme = _recordings(a)
+    g = a.granularity[0]
+    r = cross_validate(ws, g, scheme, decoder=a.decoder, progress=not a.quiet)
+    extra = artifact_extra(ws, recs, a.channel_map, a.delay_s, a.labels)
+    if a.bundle:
+        try:
+            dec = PerParticipantDecoder.fit_bundle(ws, g, "calibrated", a.decoder, progress=not a.quiet)
+        except ValueError as exc:
+            print(f"error: --bundle: {exc}", file=sys.stderr)
+            return 2
+    else:
+        dec = create(a.decoder, granularity=g, normaliser=_normaliser(a), feature_spec=ws.spec)
+        dec.fit(ws.features, ws.labels[g], groups=ws.participant)
+        dec.trained_on = sorted(set(ws.participant.tolist()))
+    dec.metrics = {f"{scheme}_cv": r.pooled}
+    path = dec.save(a.out, extra=extra)
+    key = "r2" if g == "continuous" else "f1_macro"
+    print(f"saved {g} {'per-participant bundle' if a.bundle else a.decoder + ' decoder'} to {path} (+ .json): montage "
+          f"{list(ws.spec.channels)}, unit {extra['input_unit'] or 'not recorded'}, {len(ws)} windows of "
+          f"{len(recs)} recordings; {scheme} CV {key} {r.pooled.get(key, float('nan')):.3f}")
     return 0
 
 
@@ -325,9 +426,26 @@ def build_parser() -> argparse.ArgumentParser:
                                  ("train", _cmd_train, "train on all data, save an artifact"),
                                  ("info", _cmd_info, "load and report a dataset (or inspect an artifact)")):
         sp = sub.add_parser(name, help=helptext)
-        sp.add_argument("dataset")
+        sp.add_argument("dataset", nargs="?" if name != "info" else None,
+                        help="a dataset directory (fNIRS2RL layout)" + (" (or --recordings)" if name != "info" else ""))
         sp.add_argument("--task", choices=INTERACTION_TASKS, default=InteractionTask.PASSIVE.value)
-        sp.add_argument("--scheme", choices=["lopo", "episode"], default="lopo")
+        sp.add_argument("--scheme", choices=["lopo", "loso", "episode"], default=None,
+                        help="leave one participant out (a dataset's default), one session out (--recordings' "
+                             "default), or episodes in 5 folds")
+        if name != "info":
+            sp.add_argument("--recordings", nargs="+", metavar="FILE",
+                            help="a lab's own calibration sessions instead of a dataset: SNIRF or XDF files, one "
+                                 "session each (decoders/recording_sessions.py)")
+            sp.add_argument("--channel-map", default="", help="(--recordings) the channel map YAML: which channel "
+                            "feeds each feature channel; its names are the montage (./nl inspect FILE --map-template)")
+            sp.add_argument("--labels", choices=["markers", "csv"], default="markers",
+                            help="(--recordings) labels from the recording's markers / SNIRF stim, or from "
+                                 "<recording stem>.labels.csv (time,label)")
+            sp.add_argument("--delay-s", type=float, default=0.0,
+                            help="(--recordings) a window takes the label this long before its end")
+            sp.add_argument("--label-max-age-s", type=float, default=2.0,
+                            help="(--recordings) ... if that label is at most this much older")
+            sp.add_argument("--xdf-stream", default="", help="(--recordings) the XDF NIRS stream's name")
         sp.add_argument("--granularity", nargs="+", choices=GRANULARITIES,
                         default=list(GRANULARITIES) if name != "train" else [Granularity.BINARY.value])
         sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
@@ -341,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("--calibration-fraction", type=float, default=0.3)
         if name == "train":
             sp.add_argument("--out", required=True, help="artifact path without suffix")
+            sp.add_argument("--bundle", action="store_true",
+                            help="a per-participant calibrated bundle of --decoder members (what ./nl up trains) "
+                                 "instead of one decoder for everyone")
         sp.set_defaults(func=func)
     for sp in sub.choices.values():
         sp.add_argument("-q", "--quiet", action="store_true")

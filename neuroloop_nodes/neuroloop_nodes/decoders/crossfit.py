@@ -32,7 +32,7 @@ from tqdm.auto import tqdm
 
 from neuroloop_nodes.data.alignment import episode_condition, nearest_windows
 from neuroloop_nodes.data.demonstrations import load_demonstrations
-from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
+from neuroloop_nodes.data.features import DEFAULT_NORMALISER, DEFAULT_SPEC, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset, load_dataset
 from neuroloop_nodes.decoders.evaluation import dataset_windows, metrics
 from neuroloop_nodes.decoders.lda import LDAConfig
@@ -96,6 +96,8 @@ def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: 
     else:
         idx = np.flatnonzero(split.train)
     y = ws.labels[granularity.value][idx]
+    if ws.spec != DEFAULT_SPEC:  # another montage's windows (a lab's recordings): its channels
+        decoder_kwargs.setdefault("feature_spec", ws.spec)
     dec = create(decoder, granularity=granularity, **decoder_kwargs)
     if isinstance(dec, FeatureDecoder):
         dec.normaliser = normaliser  # recorded in the artifact: what the inputs were

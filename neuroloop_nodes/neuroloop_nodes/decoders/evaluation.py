@@ -18,7 +18,7 @@ from sklearn.metrics import balanced_accuracy_score, f1_score, mean_absolute_err
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
 from tqdm.auto import tqdm
 
-from neuroloop_nodes.data.features import DEFAULT_NORMALISER, NormaliserSpec, WindowSet, make_windows, normalise_session
+from neuroloop_nodes.data.features import DEFAULT_NORMALISER, DEFAULT_SPEC, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset
 from neuroloop_nodes.decoders.registry import create
 from neuroloop_nodes.types import Granularity
@@ -99,11 +99,16 @@ def cross_validate(ws: WindowSet, granularity: Granularity | str, scheme: str = 
     if scheme == "lopo":
         groups = ws.participant.astype(str)
         splitter = LeaveOneGroupOut()
+    elif scheme == "loso":  # leave one session (recording) out
+        groups = ws.session.astype(str)
+        splitter = LeaveOneGroupOut()
     elif scheme == "episode":
         groups = np.char.add(ws.session.astype(str), np.char.add("#", ws.episode.astype(str)))
         splitter = GroupKFold(n_splits=min(n_splits, len(np.unique(groups))))
     else:
-        raise ValueError(f"scheme must be 'lopo' or 'episode', got {scheme!r}")
+        raise ValueError(f"scheme must be 'lopo', 'loso' or 'episode', got {scheme!r}")
+    if ws.spec != DEFAULT_SPEC:  # another montage's windows (a lab's recordings): its channels
+        decoder_kwargs.setdefault("feature_spec", ws.spec)
     if len(np.unique(groups)) < 2:
         raise ValueError(f"{scheme} cross-validation needs at least 2 groups, got {len(np.unique(groups))}")
     oof = np.full(len(y), np.nan)
@@ -116,6 +121,6 @@ def cross_validate(ws: WindowSet, granularity: Granularity | str, scheme: str = 
         pred = err if g is Granularity.CONTINUOUS else cls
         oof[te] = pred
         m = metrics(g, y[te], pred) if (g is Granularity.CONTINUOUS and len(te) > 1) or g is not Granularity.CONTINUOUS else {}
-        m["group"] = str(np.unique(groups[te])[0]) if scheme == "lopo" else f"fold{len(folds)}"
+        m["group"] = str(np.unique(groups[te])[0]) if scheme in ("lopo", "loso") else f"fold{len(folds)}"
         folds.append(m)
     return CVResult(g, scheme, metrics(g, y, oof), folds, oof)

@@ -23,6 +23,7 @@ Classes are balanced by oversampling in ``fit`` (active sessions are mostly
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
 import warnings
@@ -86,6 +87,17 @@ def _balance(X, y, groups, rng):
     return X[idx], y[idx], (groups[idx] if groups is not None else None)
 
 
+def _own_montage(meta: dict) -> FeatureSpec | None:
+    """The artifact's own feature spec when only its channels differ from ours: a decoder trained on
+    another montage (a lab's recordings) computes this build's features over its own channels."""
+    try:
+        spec = FeatureSpec.from_dict(meta["feature_spec"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    same = dataclasses.replace(spec, channels=DEFAULT_SPEC.channels) == DEFAULT_SPEC
+    return spec if same and spec.channels and spec.spec_id == meta.get("feature_spec_id") else None
+
+
 def read_checked_meta(path: str | Path, feature_spec: FeatureSpec | None = None) -> tuple[Path, Path, dict]:
     """(<base>.json, <base>.skops, metadata) of an artifact whose metadata exists and whose features
     are ``feature_spec``'s (default: ours); ArtifactError names the file and field otherwise."""
@@ -94,7 +106,7 @@ def read_checked_meta(path: str | Path, feature_spec: FeatureSpec | None = None)
     if not meta_path.exists():
         raise ArtifactError(f"decoder artifact file missing: {meta_path}")
     meta = json.loads(meta_path.read_text())
-    expect = feature_spec or DEFAULT_SPEC
+    expect = feature_spec or _own_montage(meta) or DEFAULT_SPEC
     got = meta.get("feature_spec_id")
     if got != expect.spec_id:
         raise ArtifactError(

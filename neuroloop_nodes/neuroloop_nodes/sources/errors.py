@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.data.errors import RecordingError  # re-exported: the readers live in data/recordings.py
 
 __all__ = ["RecordingError", "LslError", "StreamNotFound"]
-
-
-class RecordingError(ConfigError):
-    """A recording file cannot be replayed as the decoder's input."""
 
 
 class LslError(RuntimeError):

@@ -16,7 +16,8 @@ class FnirsReplayNodeConfig(ConfigSection):
     source: str = "dataset"  # dataset | bag | lsl | xdf | snirf
     recording: str = ""  # source = xdf | snirf: the recording file to replay
     xdf_stream: str = ""  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
-    snirf_channel_map: str = ""  # source = snirf: YAML {channels: {feature channel: SNIRF channel, e.g. 'S1_D1 hbo'}}
+    channel_map: str = ""  # source = snirf (needed) | xdf: YAML {channels: {feature channel: the file's channel, e.g. 'S1_D1 hbo'}}; its names are the montage
+    decoder_artifact: str = ""  # source = xdf | snirf: the decoder the windows go to; a recording of another montage, unit or scale is refused ("" = not checked)
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
     interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
@@ -48,8 +49,10 @@ class FnirsReplayNodeConfig(ConfigSection):
         if self.source in ("xdf", "snirf"):
             check_path("recording", self.recording, f"the {self.source} file that source {self.source} replays")
         if self.source == "snirf":
-            check_path("snirf_channel_map", self.snirf_channel_map,
+            check_path("channel_map", self.channel_map,
                        "the YAML file that maps each feature channel to a SNIRF channel (source snirf)")
+        if self.source == "xdf" and self.channel_map:
+            check_path("channel_map", self.channel_map, "the YAML file that maps each feature channel to an XDF channel")
         check_enum("interaction_task", self.interaction_task, InteractionTask)
         check_enum("granularity", self.granularity, Granularity)
         for name in ("rate_factor", "max_lag_s", "haemodynamic_delay_s", "wait_for_subscribers_s",

@@ -14,7 +14,7 @@ def schedule_for(c, log=lambda text: None) -> Schedule:
     """The schedule of the replay node's recorded source (``c``: FnirsReplayNodeConfig; not ``lsl``)."""
     if c.source in ("xdf", "snirf"):
         return file_schedule(c.source, c.recording, c.participant, c.window_stride, c.xdf_stream,
-                             c.snirf_channel_map, log=log)
+                             c.channel_map, log=log, decoder_artifact=c.decoder_artifact)
     if c.source == "dataset":
         return dataset_schedule(c.dataset_dir, c.interaction_task, c.participants, c.window_stride, c.max_lag_s,
                                 c.publish_demonstrations, log)
