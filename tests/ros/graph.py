@@ -53,6 +53,27 @@ class Graph:
         return self.nodes[name]
 
 
+def snirf_lsl_params(tmp_path: Path, recording: Path, channel_map: Path, decoder: Path) -> Path:
+    """The live graph with a lab's own device: a SNIRF session of its montage played over LSL through
+    its channel map, decoded by the decoder trained on its other sessions (issue 37)."""
+    from neuroloop_nodes.tools.prepare import merge_params
+
+    params = merge_params(loop_yaml(), yaml.safe_load((REPO / "neuroloop_nodes/config/lsl.yaml").read_text()))
+    params["/**"]["ros__parameters"]["granularity"] = "binary"
+    params["decoder"]["ros__parameters"].update(decoder="lda", artifact=str(decoder))
+    params["fnirs_replay"]["ros__parameters"].update(rate_factor=4.0, lsl_stream="nl-test-montage",
+                                                     decoder_artifact=str(decoder), participant="p2")
+    params["lsl_player"]["ros__parameters"].update(dataset_dir=str(recording), channel_map=str(channel_map),
+                                                   rate_factor=4.0, stream_name="nl-test-montage")
+    params["learner"]["ros__parameters"].update({
+        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
+        "online_feedback_wait_s": 3.0, "log_feedback": True})
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
 def lsl_params(tmp_path: Path, assets: dict) -> Path:
     from neuroloop_nodes.tools.prepare import merge_params
 

@@ -14,18 +14,44 @@ import signal
 import subprocess
 
 import pytest
+import yaml
 
 from .conftest import REPO
-from .graph import lsl_params
+from .graph import snirf_lsl_params
 
 pytestmark = pytest.mark.ros
 pytest.importorskip("pylsl")
 
 
-def test_live_lsl_windows_reach_the_learner_as_feedback(loop_assets, ros_env, netns, tmp_path):
+def _snirf_device(tmp_path):
+    """A lab's own device (issue 37): SNIRF sessions of a 3-pair haemoglobin montage in mol/L with stim, the
+    map ./nl inspect writes, and an LDA decoder trained on five of the sessions (./nl decoders train
+    --recordings); the sixth is the one streamed."""
+    from neuroloop_nodes.data.inspect import main as inspect_main
+    from neuroloop_nodes.decoders.cli import main as decoders_main
+    from tests.sources.snirf_sessions import write_session
+
+    files = []
+    for p in range(3):
+        for s in range(2):
+            files.append(tmp_path / f"p{p}_s{s}.snirf")
+            write_session(files[-1], "hb", seed=10 * p + s, subject=f"p{p}", seconds=200.0)
+    cmap = tmp_path / "map.yaml"
+    assert inspect_main([str(files[0]), "--map-template", str(cmap)]) == 0
+    assert decoders_main(["train", "--recordings", *map(str, files[:-1]), "--channel-map", str(cmap), "--decoder",
+                          "lda", "--granularity", "binary", "--delay-s", "4", "--out", str(tmp_path / "dec"), "-q"]) == 0
+    return files[-1], cmap, tmp_path / "dec"
+
+
+def test_live_lsl_windows_of_another_montage_reach_the_learner_as_feedback(ros_env, netns, tmp_path):
+    """The whole live graph with a SNIRF recording of a montage other than fNIRS2RL's, in mol/L: played over
+    LSL through its channel map, windowed in its montage, decoded by the decoder trained on its own sessions,
+    applied by the learner to the online steps the windows name."""
     from rosbags.highlevel import AnyReader
 
-    params = lsl_params(tmp_path, loop_assets)
+    recording, cmap, decoder = _snirf_device(tmp_path)
+    montage = list(yaml.safe_load(cmap.read_text())["channels"])
+    params = snirf_lsl_params(tmp_path, recording, cmap, decoder)
     env = dict(ros_env)
     env.pop("LSLAPICFG", None)
     cmd = netns + ["sh", "-c", 'ip link set lo up && exec "$0" launch neuroloop_nodes loop_lsl "$1"',
@@ -42,7 +68,7 @@ def test_live_lsl_windows_reach_the_learner_as_feedback(loop_assets, ros_env, ne
     out = log.read_text(errors="replace")
     assert rc == 0, out[-6000:]
     assert "Traceback" not in out, out[-6000:]
-    assert "[fnirs_replay]" in out and "LSL stream 'nl-test-loop' open" in out, out[-4000:]
+    assert "[fnirs_replay]" in out and "LSL stream 'nl-test-montage' open: 6 channels" in out, out[-4000:]
 
     # what was on the topics: every window is a live one; tagged ones name online episodes
     windows, episodes = {}, set()
@@ -55,6 +81,8 @@ def test_live_lsl_windows_reach_the_learner_as_feedback(loop_assets, ros_env, ne
                 episodes.add(int(m.episode_id))
     assert len(windows) >= 10
     assert {int(w.source) for w in windows.values()} == {2}  # FnirsWindow.SOURCE_LIVE
+    assert {tuple(w.channel_names) for w in windows.values()} == {tuple(montage)}
+    assert {len(w.features) for w in windows.values()} == {6 * len(montage)}
     tagged = {i: w for i, w in windows.items() if w.episode_id >= 0}
     assert tagged and {int(w.episode_id) for w in tagged.values()} <= episodes
 

@@ -45,3 +45,23 @@ def test_gap_ends_the_segment_and_is_counted():
     assert w.gaps == 2 and len(again) == len(make_windows(t[:200], x[:200], stride=5))
     with pytest.raises(ValueError, match="channels"):
         w.push([t[-1] + 1], np.zeros((1, 3)))
+
+
+def test_a_bad_sample_ends_the_segment_like_the_recordings_gap():
+    """Issue 37: a live stream's NaN samples (a device's bad ones, or a SNIRF file's bad stretch played
+    over LSL) end the segment; the windows are those the file path cuts around the same stretch."""
+    from neuroloop_nodes.data.recordings import Recording, recording_windows
+    from neuroloop_nodes.data.quality import find_bad_stretches
+
+    t, x = _session()
+    x = x.copy()
+    x[300:304, 1] = np.nan
+    w = OnlineWindower(hop=5)
+    live = []
+    for i in range(0, len(t), 7):
+        live += w.push(t[i:i + 7], x[i:i + 7])
+    assert w.bad_samples == 4 and w.gaps == 1 and {lw.segment for lw in live} == {0, 1}
+    bad, stretches = find_bad_stretches(t, x, DEFAULT_SPEC.channels)
+    offline = recording_windows(Recording(None, t, x, DEFAULT_SPEC.channels, bad=bad, stretches=stretches), stride=5)
+    np.testing.assert_allclose([lw.end_time for lw in live], offline.end_time, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.stack([lw.features for lw in live]), offline.features, rtol=1e-9, atol=1e-9)

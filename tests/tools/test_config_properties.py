@@ -57,6 +57,7 @@ def nest(key: str, value):
 
 @settings(max_examples=300, deadline=None)
 @example(cls=LearnerConfig, key="ddpg", value=5)  # found by hypothesis: a section given a scalar raised TypeError
+@example(cls=LearnerConfig, key="profile", value=[])  # found by hypothesis: an unhashable profile raised TypeError
 @given(cls=st.sampled_from(CONFIGS), key=st.data(), value=values)
 def test_any_value_of_any_parameter_parses_or_names_it(cls, key, value):
     if not isinstance(key, str):

@@ -468,7 +468,7 @@ class LearnerConfig(ConfigSection):
         wherever the data does not give them."""
         data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in dict(data or {}).items()}
         profile = data.get("profile", "neuroloop")
-        if profile not in PROFILES:
+        if not isinstance(profile, str) or profile not in PROFILES:  # a list is unhashable (found by hypothesis)
             raise ConfigError(f"parameter 'profile' must be one of {list(PROFILES)}, got {profile!r}")
         for key, value in PROFILES[profile].items():
             _set_dotted(data, key, value, only_if_absent=True)

@@ -395,8 +395,14 @@ def read_recording(source: str, path: str, spec: FeatureSpec = DEFAULT_SPEC, str
         return read_xdf(path, spec, stream_name, read_channel_map(channel_map) if channel_map else None)
     if source == "snirf":
         if not channel_map:
-            raise RecordingError("parameter 'channel_map' is empty: source snirf needs the YAML file that maps "
-                                 "each feature channel to a SNIRF channel")
+            p = Path(path)
+            if not p.is_file():
+                raise RecordingError(f"SNIRF file not found: {p}")
+            check_self_contained(p)
+            check_snirf_fields(p)
+            raise RecordingError(f"{p}: parameter 'channel_map' is empty: a SNIRF recording needs the YAML file that "
+                                 "maps each feature channel to one of its channels (./nl inspect FILE --map-template "
+                                 "MAP.yaml writes one)")
         return read_snirf(path, channel_map)
     raise RecordingError(f"unknown recording source {source!r}; expected xdf or snirf")
 

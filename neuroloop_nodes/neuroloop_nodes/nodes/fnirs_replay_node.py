@@ -28,6 +28,7 @@ from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_episode, window_to_msg
 from neuroloop_nodes.nodes.readiness import consumers_matched
 from neuroloop_nodes.nodes.qos import TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
+from neuroloop_nodes.sources.files import montage_of
 from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
 TOPIC_MARKERS = "fnirs/markers"
@@ -52,7 +53,8 @@ class FnirsReplayNode(Node):
 
             self.schedule = None
             self.live = LiveFeed(c.lsl_stream, c.lsl_hop, c.lsl_max_gap_s, c.rate_factor, c.lsl_resolve_timeout_s,
-                                 c.haemodynamic_delay_s, c.max_lag_s, c.live_match_wait_s, c.participant)
+                                 c.haemodynamic_delay_s, c.max_lag_s, c.live_match_wait_s, c.participant,
+                                 montage_of(c.decoder_artifact))
             self.next_window_index, self.n_demos = 0, 0
             summary = f"LSL stream {c.lsl_stream!r} (opened once the graph is up)"
         else:

@@ -15,7 +15,30 @@ from neuroloop_nodes.sources.base import from_window_set
 from neuroloop_nodes.sources.recorded import Schedule
 
 __all__ = ["Recording", "RecordingError", "read_xdf", "read_snirf", "read_channel_map", "read_recording",
-           "file_schedule", "recording_windows", "XDF_STREAM_TYPE"]
+           "file_schedule", "recording_windows", "montage_of", "XDF_STREAM_TYPE"]
+
+
+def _artifact_meta(decoder_artifact: str) -> dict:
+    # the registry reads and checks artifact metadata; lazy: it is needed only with a decoder to check against
+    from neuroloop_nodes.decoders.registry import read_artifact_meta
+
+    try:
+        return read_artifact_meta(decoder_artifact)[1]
+    except (FileNotFoundError, ValueError) as exc:
+        raise RecordingError(f"parameter 'decoder_artifact': {exc}") from None
+
+
+def montage_of(decoder_artifact: str) -> FeatureSpec:
+    """The feature spec (montage) of the decoder the windows go to; the default without one."""
+    if not decoder_artifact:
+        return DEFAULT_SPEC
+    meta = _artifact_meta(decoder_artifact)
+    try:
+        spec = FeatureSpec.from_dict(meta["feature_spec"])
+    except (KeyError, TypeError, ValueError):
+        raise RecordingError(f"parameter 'decoder_artifact': {decoder_artifact} has no readable field "
+                             "'feature_spec'") from None
+    return DEFAULT_SPEC if spec == DEFAULT_SPEC else spec
 
 
 def file_schedule(source: str, path: str, participant: str = "", window_stride: int = 1, stream_name: str = "",
@@ -30,13 +53,7 @@ def file_schedule(source: str, path: str, participant: str = "", window_stride: 
     for note in rec.notes:
         log(note)
     if decoder_artifact:
-        # the registry reads and checks artifact metadata; lazy: it is needed only with a decoder to check against
-        from neuroloop_nodes.decoders.registry import read_artifact_meta
-
-        try:
-            _, meta = read_artifact_meta(decoder_artifact)
-        except (FileNotFoundError, ValueError) as exc:
-            raise RecordingError(f"parameter 'decoder_artifact': {exc}") from None
+        meta = _artifact_meta(decoder_artifact)
         want = tuple(meta.get("feature_spec", {}).get("channels", ()))
         if want and want != rec.channels and set(want) == set(rec.channels):  # the decoder's order
             order = [rec.channels.index(c) for c in want]

@@ -10,6 +10,7 @@ for a real lab network. ``player``/``WindowSource`` call it themselves.
 
     python -m neuroloop_nodes.sources.lsl play DATASET --participant 001 --condition RW [--rate 1] [--burst 7]
     python -m neuroloop_nodes.sources.lsl play RECORDING.xdf [--rate 1]   # a LabRecorder file's NIRS stream
+    python -m neuroloop_nodes.sources.lsl play RECORDING.snirf --channel-map MAP.yaml   # a SNIRF file's, as the map names them
     python -m neuroloop_nodes.sources.lsl list          # the LSL streams visible from here
     lsl_player --ros-args --params-file loop.yaml        # the player as a graph process (its `lsl_player` section)
 """
@@ -35,7 +36,7 @@ from neuroloop_nodes.decoders.registry import read_artifact_meta
 from neuroloop_nodes.loopback import private_network, warn_once
 from neuroloop_nodes.sources.base import WindowOut
 from neuroloop_nodes.sources.errors import LslError, RecordingError, StreamNotFound
-from neuroloop_nodes.sources.files import read_xdf
+from neuroloop_nodes.data.recordings import read_recording
 from neuroloop_nodes.sources.live import LiveMatcher, StreamClock
 from neuroloop_nodes.sources.windower import OnlineWindower
 
@@ -78,8 +79,10 @@ class LiveFeed:
     it reacts to (sources/live.py LiveMatcher). ROS-free; the node only publishes what ``poll`` returns."""
 
     def __init__(self, stream: str, hop: int, max_gap_s: float, rate_factor: float, resolve_timeout_s: float,
-                 delay_s: float, max_lag_s: float, match_wait_s: float, participant: str) -> None:
+                 delay_s: float, max_lag_s: float, match_wait_s: float, participant: str,
+                 spec: FeatureSpec = DEFAULT_SPEC) -> None:
         self.stream, self.hop, self.max_gap_s, self.rate_factor = stream, hop, max_gap_s, rate_factor
+        self.spec = spec  # the decoder's montage: the stream must offer exactly its channels
         self.resolve_timeout_s, self.participant = resolve_timeout_s, participant
         self.matcher = LiveMatcher(delay_s / rate_factor, max_lag_s / rate_factor, match_wait_s)
         self.source: WindowSource | None = None
@@ -93,7 +96,7 @@ class LiveFeed:
         if self.deadline is None:
             self.deadline = now + self.resolve_timeout_s
         try:
-            self.source = WindowSource(self.stream, DEFAULT_SPEC, self.hop, max(0.1, min(1.0, self.deadline - now)),
+            self.source = WindowSource(self.stream, self.spec, self.hop, max(0.1, min(1.0, self.deadline - now)),
                                        self.max_gap_s, self.rate_factor)
         except StreamNotFound as exc:
             if time.monotonic() < self.deadline:
@@ -102,7 +105,7 @@ class LiveFeed:
                               f"{self.resolve_timeout_s:g} s)") from None
         except LslError as exc:
             raise ConfigError(f"parameter 'lsl_stream': {exc}") from None
-        return (f"LSL stream {self.stream!r} open: {len(DEFAULT_SPEC.channels)} channels, "
+        return (f"LSL stream {self.stream!r} open: {len(self.spec.channels)} channels, "
                 f"windows every {self.hop} grid samples")
 
     def poll(self, now: float) -> tuple[list, str | None]:
@@ -245,7 +248,8 @@ class WindowSource:
 
 
 PLAYER_PARAMETERS = {  # the `lsl_player` section of a parameters file: name -> (type, default, meaning)
-    "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session, or an .xdf file"),
+    "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session, or an .xdf or .snirf file"),
+    "channel_map": (str, "", "an .xdf or .snirf file's channel map (needed for SNIRF): its names are the stream's labels"),
     "participant": (str, "001", "whose FilteredData session to stream"),
     "interaction_task": (str, "passive", "passive (RW) or active (RP) session (loop-wide)"),
     "rate_factor": (float, 1.0, "times the recorded pace"),
@@ -312,21 +316,28 @@ def player_main(argv: list[str] | None = None) -> int:
     cond = "RW" if p["interaction_task"] == "passive" else "RP"
     try:
         return _play_session(p["dataset_dir"], p["participant"], cond, p["stream_name"], p["rate_factor"],
-                             p["burst"], p["wait_for_consumer_s"], p["repeat"])
+                             p["burst"], p["wait_for_consumer_s"], p["repeat"], channel_map=p["channel_map"])
     except KeyboardInterrupt:
         return 0
 
 
-def _recorded_samples(dataset: str, participant: str, condition: str):
-    """(times, values, what) of the session to stream: a dataset's FilteredData session, or the
-    NIRS stream of an XDF file (sources/files.py); None after printing why not."""
-    if dataset.lower().endswith(".xdf"):
+def _recorded_samples(dataset: str, participant: str, condition: str, channel_map: str = ""):
+    """(times, values, what, channels) of the session to stream: a dataset's FilteredData session, or
+    the NIRS stream of an XDF or SNIRF file through its channel map (data/recordings.py; samples of NaN and
+    flat stretches go out as NaN); None after printing why not."""
+    if dataset.lower().endswith((".xdf", ".snirf")):
         try:
-            rec = read_xdf(dataset)
+            rec = read_recording("xdf" if dataset.lower().endswith(".xdf") else "snirf", dataset,
+                                 channel_map=channel_map)
         except RecordingError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return None
-        return rec.times, rec.values, rec.summary
+        for note in rec.notes:
+            print(note, flush=True)
+        values = rec.values.copy()
+        if rec.bad is not None:
+            values[rec.bad] = np.nan  # streamed as NaN, as a device marks a bad sample: the window source's gap
+        return rec.times, values, rec.summary, rec.channels
 
     ds = load_dataset(dataset)
     pid = participant.zfill(3)
@@ -335,21 +346,21 @@ def _recorded_samples(dataset: str, participant: str, condition: str):
         print(f"error: {dataset}: no FilteredData session {pid}_{condition}; have "
               f"{sorted(s.key for s in ds.sessions)}", file=sys.stderr)
         return None
-    return ses[0].times, ses[0].values, f"{pid}_{condition} of {dataset}"
+    return ses[0].times, ses[0].values, f"{pid}_{condition} of {dataset}", DEFAULT_SPEC.channels
 
 
 def _play_session(dataset: str, participant: str, condition: str, name: str, rate: float, burst: int,
-                  wait_s: float, repeat: int, push_log: str | None = None) -> int:
-    got = _recorded_samples(dataset, participant, condition)
+                  wait_s: float, repeat: int, push_log: str | None = None, channel_map: str = "") -> int:
+    got = _recorded_samples(dataset, participant, condition, channel_map)
     if got is None:
         return 2
-    times, values, what = got
+    times, values, what, channels = got
     print(f"lsl player: streaming {what} as {name!r} at {rate:g}x "
           f"({'until stopped' if repeat == 0 else f'{repeat} time(s)'})", flush=True)
     log_file = open(push_log, "w", buffering=1) if push_log else None  # noqa: SIM115 - closed below; line-buffered
     on_push = (lambda ts, wall: log_file.write(f"{float(ts)!r},{float(wall)!r}\n")) if log_file else None
     try:
-        play(times, values, name, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
+        play(times, values, name, channels=channels, rate_factor=rate, burst=burst, wait_s=wait_s, repeat=repeat,
              log=lambda text: print(text, flush=True), on_push=on_push)
     finally:
         if log_file:
@@ -360,9 +371,11 @@ def _play_session(dataset: str, participant: str, condition: str, name: str, rat
 def _main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="neuroloop_nodes.sources.lsl", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    pl = sub.add_parser("play", help="stream one recorded FilteredData session, or an XDF file's NIRS stream, "
-                                     "as an LSL outlet")
-    pl.add_argument("dataset", help="a dataset directory (fNIRS2RL layout) or an .xdf file")
+    pl = sub.add_parser("play", help="stream one recorded FilteredData session, or an XDF or SNIRF file's NIRS "
+                                     "channels, as an LSL outlet")
+    pl.add_argument("dataset", help="a dataset directory (fNIRS2RL layout), or an .xdf or .snirf file")
+    pl.add_argument("--channel-map", default="", help="(.snirf: needed; .xdf: optional) the channel map: which "
+                    "channel feeds each stream channel, named as the map names it (the decoder's montage)")
     pl.add_argument("--participant", default="001")
     pl.add_argument("--condition", default="RW")
     pl.add_argument("--name", default=DEFAULT_NAME)
@@ -378,7 +391,7 @@ def _main(argv=None) -> int:
     if a.cmd == "list":
         return list_streams(a.decoder, a.wait)
     return _play_session(a.dataset, a.participant, a.condition, a.name, a.rate, a.burst, a.wait, a.repeat,
-                         a.push_log)
+                         a.push_log, a.channel_map)
 
 
 def stream_channels(info) -> list[str]:

@@ -17,7 +17,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     recording: str = ""  # source = xdf | snirf: the recording file to replay
     xdf_stream: str = ""  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
     channel_map: str = ""  # source = snirf (needed) | xdf: YAML {channels: {feature channel: the file's channel, e.g. 'S1_D1 hbo'}}; its names are the montage
-    decoder_artifact: str = ""  # source = xdf | snirf: the decoder the windows go to; a recording of another montage, unit or scale is refused ("" = not checked)
+    decoder_artifact: str = ""  # source = xdf | snirf | lsl: the decoder the windows go to: its montage (lsl: the stream's channels); a recording of another montage, unit or scale is refused ("" = the default montage, not checked)
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
     interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)

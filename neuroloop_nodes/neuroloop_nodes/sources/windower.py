@@ -6,7 +6,7 @@ samples. Live, samples arrive in bursts; ``OnlineWindower`` keeps the raw sample
 and emits a window as soon as a raw sample at or after its last grid point has arrived (linear
 interpolation needs both neighbours), so its windows are the offline windows of the same samples.
 A gap longer than ``max_gap_s`` ends the segment (counted in ``gaps``); no window spans it. So
-does a jump back by more than that (a restarted stream or device whose clock starts again);
+does a sample with a NaN or inf channel (a device's bad sample; counted in ``bad_samples``), and a jump back by more than that (a restarted stream or device whose clock starts again);
 samples that are late by less are dropped and counted.
 Written by hand: no library cuts bursty irregular samples onto the training grid incrementally.
 """
@@ -26,6 +26,7 @@ class OnlineWindower:
         self.spec, self.hop, self.max_gap_s = spec, int(hop), float(max_gap_s)
         self.rate = spec.sample_rate_hz
         self.gaps = 0
+        self.bad_samples = 0
         self.dropped_out_of_order = 0
         self.segment = -1
         self._reset()
@@ -46,7 +47,14 @@ class OnlineWindower:
             raise ValueError(f"samples have {values.shape[1]} channels, the feature spec has "
                              f"{len(self.spec.channels)} ({', '.join(self.spec.channels)})")
         out: list[WindowOut] = []
-        for t, v in zip(times, values):
+        finite = np.isfinite(values).all(axis=1)
+        for t, v, ok in zip(times, values, finite):
+            if not ok:  # a bad sample ends the segment: no window spans it
+                self.bad_samples += 1
+                if self.t0 is not None:
+                    self.gaps += 1
+                    self._reset()
+                continue
             last = self.times[-1] if len(self.times) else (None if self.t0 is None else self.t0)
             if last is not None and last - self.max_gap_s <= t <= last:
                 self.dropped_out_of_order += 1  # a late or repeated sample
