@@ -53,6 +53,7 @@ case "$cmd" in
     params="$("$VENV/bin/python" -m neuroloop_nodes.tools.prepare \
       --params "${NEUROLOOP_PARAMS:-neuroloop_nodes/config/loop.yaml}" ${overlay[@]+"${overlay[@]}"} --work data \
       ${NEUROLOOP_DATASET:+--dataset "$NEUROLOOP_DATASET"} ${NEUROLOOP_DECODER:+--decoder "$NEUROLOOP_DECODER"} \
+      ${NEUROLOOP_RECORDING:+--recording "$NEUROLOOP_RECORDING"} ${NEUROLOOP_CHANNEL_MAP:+--channel-map "$NEUROLOOP_CHANNEL_MAP"} \
       --run-dir "$run" --bag-dir "bags/run_$stamp" --out "$run/params.yaml" | tail -n 1)"
     # The LSL source: liblsl binds its outlet to every interface, so the graph runs in a network
     # namespace of its own (loopback only) unless the user exposes it on purpose.

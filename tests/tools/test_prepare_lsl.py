@@ -184,3 +184,30 @@ def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tm
     from neuroloop_nodes.decoders.registry import load_artifact
 
     assert load_artifact(artifact).fitting == "calibrated"
+
+
+def test_a_labs_own_recording_streams_into_its_decoder(tmp_path, capsys):
+    """Issue 37: NEUROLOOP_SOURCE=lsl NEUROLOOP_RECORDING=s.snirf NEUROLOOP_CHANNEL_MAP=map.yaml
+    NEUROLOOP_DECODER=dec ./nl up: the player streams the recording through its map, the replay windows
+    it in the decoder's montage, the decoder's name and granularity come from its artifact; no dataset."""
+    import json
+
+    rec, cmap, dec = tmp_path / "s.snirf", tmp_path / "map.yaml", tmp_path / "dec"
+    rec.write_bytes(b"")
+    cmap.write_text("channels: {a: S1_D1 hbo}\n")
+    (tmp_path / "dec.json").write_text(json.dumps({"decoder": "lda", "granularity": "ternary"}))
+    out = tmp_path / "params.yaml"
+    args = ["--params", str(CONFIG / "loop.yaml"), "--overlay", str(CONFIG / "lsl.yaml"), "--recording", str(rec),
+            "--channel-map", str(cmap), "--decoder", str(dec), "--out", str(out), "--work", str(tmp_path / "work")]
+    assert prepare(args) == 0
+    p = yaml.safe_load(out.read_text())
+    assert p["lsl_player"]["ros__parameters"]["dataset_dir"] == str(rec)
+    assert p["lsl_player"]["ros__parameters"]["channel_map"] == str(cmap)
+    assert p["fnirs_replay"]["ros__parameters"]["decoder_artifact"] == str(dec)
+    assert p["decoder"]["ros__parameters"]["decoder"] == "lda" and p["decoder"]["ros__parameters"]["artifact"] == str(dec)
+    assert p["/**"]["ros__parameters"]["granularity"] == "ternary"
+    assert not (tmp_path / "work").exists()  # no dataset generated for a live stream
+    assert prepare([a for a in args if a not in ("--overlay", str(CONFIG / "lsl.yaml"))]) == 2
+    assert "NEUROLOOP_SOURCE=lsl" in capsys.readouterr().err
+    assert prepare(args[:6] + ["--out", str(out)]) == 2
+    assert "needs NEUROLOOP_DECODER" in capsys.readouterr().err

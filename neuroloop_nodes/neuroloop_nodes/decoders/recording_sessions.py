@@ -149,7 +149,8 @@ def artifact_extra(ws: WindowSet, recs: list[Recording], channel_map: str, delay
     """What a decoder trained on recordings records beside the model: the montage, the unit and the
     per-channel scale it was trained on (the replay refuses another; data/montage.py check_scale),
     and where its labels came from."""
+    sources = read_channel_map(channel_map).channels if channel_map else {c: c for c in ws.spec.channels}
     return {"recordings": [str(r.path) for r in recs], "channel_map": str(channel_map),
-            "montage": list(ws.spec.channels), "input_unit": recs[0].unit,
+            "montage": list(ws.spec.channels), "montage_sources": sources, "input_unit": recs[0].unit,
             "input_scale": signal_scale(ws.samples, ws.spec.channels), "label_source": labels,
             "label_delay_s": delay_s, "synthetic_data": False}

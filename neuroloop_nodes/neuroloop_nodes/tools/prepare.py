@@ -43,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", default="data", help="where generated data and decoders go")
     ap.add_argument("--dataset", help="an existing dataset directory (fNIRS2RL layout)")
     ap.add_argument("--decoder", help="an existing decoder artifact")
+    ap.add_argument("--recording", help="a lab's own .snirf or .xdf session, streamed over LSL (with the lsl overlay) "
+                    "into the decoder named by --decoder, trained on that montage (./nl decoders train --recordings)")
+    ap.add_argument("--channel-map", default="", help="--recording's channel map (needed for SNIRF)")
     ap.add_argument("--run-dir", default=None, help="run directory (default from the params file)")
     ap.add_argument("--bag-dir", default=None, help="recorder output directory (default from the params file)")
     ap.add_argument("--out", required=True, help="write the run's parameters file here")
@@ -57,6 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
     task = replay.get("interaction_task", loop_wide.get("interaction_task", "passive"))
     granularity = dec.get("granularity", loop_wide.get("granularity", "ternary"))
+    if a.recording:
+        return _own_recording(a, params)
     work = Path(a.work)
     # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, dataset_fingerprint
@@ -120,6 +125,49 @@ def main(argv: list[str] | None = None) -> int:
         player["dataset_dir"] = str(dataset)
         first = str(replay.get("participants", "001")).split(",")[0].strip()
         player["participant"] = first.zfill(3) if first not in ("", "all") else player.get("participant", "001")
+    if a.run_dir:
+        params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
+    if a.bag_dir:
+        params["recorder"]["ros__parameters"]["output_dir"] = a.bag_dir
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(params, sort_keys=False))
+    print(out)
+    return 0
+
+
+def _own_recording(a, params: dict) -> int:
+    """A lab's own recording on the live path: the player streams it through its channel map, the replay
+    windows it in the decoder's montage and checks it against the decoder, which sets the loop's granularity.
+    No dataset is made: a live stream brings no demonstrations."""
+    # lazy: the registry loads numpy; importing this module does not
+    from neuroloop_nodes.decoders.registry import read_artifact_meta
+
+    if "lsl_player" not in params:
+        print("[prepare] error: NEUROLOOP_RECORDING streams the recording over LSL, as a device would: run it with "
+              "NEUROLOOP_SOURCE=lsl", file=sys.stderr)
+        return 2
+    if not a.decoder:
+        print("[prepare] error: NEUROLOOP_RECORDING needs NEUROLOOP_DECODER: a decoder trained on this montage "
+              "(./nl decoders train --recordings ... --out ARTIFACT; docs/guide.md)", file=sys.stderr)
+        return 2
+    if not Path(a.recording).is_file():
+        print(f"[prepare] error: NEUROLOOP_RECORDING: no such file: {a.recording}", file=sys.stderr)
+        return 2
+    try:
+        _, meta = read_artifact_meta(a.decoder)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"[prepare] error: NEUROLOOP_DECODER: {exc}", file=sys.stderr)
+        return 2
+    params["lsl_player"]["ros__parameters"].update(dataset_dir=str(a.recording), channel_map=str(a.channel_map))
+    params["fnirs_replay"]["ros__parameters"]["decoder_artifact"] = str(a.decoder)
+    dec = params["decoder"]["ros__parameters"]
+    dec["artifact"], dec["decoder"] = str(a.decoder), str(meta.get("decoder", dec.get("decoder", "mlp")))
+    if meta.get("decoder") != "per_participant":
+        dec["decoder_params"] = ""
+    params.setdefault("/**", {}).setdefault("ros__parameters", {})["granularity"] = str(meta.get("granularity"))
+    print(f"[prepare] streaming {a.recording} over LSL into {a.decoder} ({meta.get('decoder')}, "
+          f"{meta.get('granularity')}, montage {meta.get('feature_spec', {}).get('channels')})", file=sys.stderr)
     if a.run_dir:
         params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
     if a.bag_dir:
