@@ -4,6 +4,9 @@
 # label or 0-based index). The keys are the montage: these eight are the fNIRS2RL device's, which the
 # default decoders were trained on; `./nl inspect FILE --map-template MAP.yaml` writes a map of your own
 # device's channels (then train a decoder on your recordings: docs/guide.md).
+# The example is refused as it is (its SNIRF names match some files by accident): copy it, edit the
+# names, and delete the next line.
+example: true
 channels:
   L_O_DSI: S1_D1 hbo
   L_D_DSI: S1_D1 hbr

@@ -155,3 +155,18 @@ def test_a_recording_in_another_unit_or_scale_than_its_decoder_is_refused(tmp_pa
     art.write_text(json.dumps(other))
     with pytest.raises(RecordingError, match=r"s\.snirf: its montage is \['L_O_DSI', .*trained on \['a', 'b'\]"):
         file_schedule("snirf", str(tmp_path / "s.snirf"), channel_map=str(channel_map), decoder_artifact=str(art))
+
+
+def test_the_example_channel_map_is_refused_as_it_is(tmp_path):
+    """Issue 37: the example map's placeholder names (S1_D1 ... S4_D4) matched two real files by accident,
+    which then replayed channels nobody chose."""
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[2] / "neuroloop_nodes/config/snirf_channels.example.yaml"
+    with pytest.raises(RecordingError, match=r"snirf_channels\.example\.yaml is the example channel map: .*--map-template"
+                                             r".*delete its line 'example: true'"):
+        read_channel_map(example)
+    edited = yaml.safe_load(example.read_text())
+    del edited["example"]
+    (tmp_path / "mine.yaml").write_text(yaml.safe_dump(edited))
+    assert read_channel_map(tmp_path / "mine.yaml").spec == DEFAULT_SPEC  # the copy: the fNIRS2RL montage, on purpose

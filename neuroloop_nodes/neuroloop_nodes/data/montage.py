@@ -61,6 +61,11 @@ def read_channel_map(path: str | Path, spec: FeatureSpec | None = None) -> Chann
     if not isinstance(doc, dict) or not isinstance(doc.get("channels"), dict) or not doc["channels"]:
         raise RecordingError(f"{path}: expected a mapping with key 'channels': {{feature channel: recording channel}}, "
                              f"got {type(doc).__name__ if not isinstance(doc, dict) else sorted(doc)}")
+    if doc.get("example") is True:
+        raise RecordingError(f"{path} is the example channel map: its SNIRF channel names are placeholders, and a file "
+                             "that happens to hold them would replay channels nobody chose. Write your device's map "
+                             "(./nl inspect FILE --map-template MAP.yaml) and train a decoder on that montage; to feed "
+                             "the fNIRS2RL decoders on purpose, copy this file and delete its line 'example: true'")
     cmap = {str(k): v for k, v in doc["channels"].items()}
     if spec is None and set(cmap) == set(CHANNELS):
         spec = DEFAULT_SPEC  # the fNIRS2RL montage, in its own order whatever the file's (a sorted YAML dump)
