@@ -26,6 +26,7 @@ def test_lsl_overlay_fills_the_player_and_keeps_the_rest(small_dataset, tmp_path
     assert replay["source"] == "lsl" and replay["dataset_dir"] == str(small_dataset[0])
     assert replay["participants"] == "001"  # the streamed participant, not loop.yaml's "all"
     assert p["decoder"]["ros__parameters"]["decoder"] == "mlp"  # one model for a live person
+    assert replay["decoder_artifact"] == str(tmp_path / "some_decoder")  # the stream is windowed in its montage
     assert p["sim"] == base["sim"]  # the rest kept from loop.yaml
     player = p["lsl_player"]["ros__parameters"]
     assert player["dataset_dir"] == str(small_dataset[0]) and player["participant"] == "001"

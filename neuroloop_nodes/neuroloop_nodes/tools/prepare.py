@@ -120,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
     replay["dataset_dir"] = str(dataset)
     dec["artifact"] = str(artifact)
+    if replay.get("source") in ("xdf", "snirf", "lsl") and not replay.get("decoder_artifact"):
+        replay["decoder_artifact"] = str(artifact)  # windows in its montage; a file of another unit is refused
     if "lsl_player" in params:  # the live path: the player streams the replayed participant's session
         player = params["lsl_player"].setdefault("ros__parameters", {})
         player["dataset_dir"] = str(dataset)
