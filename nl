@@ -45,7 +45,7 @@ case "$cmd" in
     run="runs/loop_$stamp"
     graph=loop overlay=()
     case "${NEUROLOOP_SOURCE:-dataset}" in
-      dataset) ;;
+      dataset) [[ -z "${NEUROLOOP_GRAPH:-}" ]] && graph="$("$VENV/bin/python" -m neuroloop_nodes.tools.sims)" ;;
       lsl) graph=loop_lsl overlay=(--overlay neuroloop_nodes/config/lsl.yaml) ;;
       *) echo "nl: NEUROLOOP_SOURCE must be dataset or lsl, got '$NEUROLOOP_SOURCE'" >&2; exit 2 ;;
     esac

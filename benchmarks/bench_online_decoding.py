@@ -18,6 +18,9 @@ Decoders, each scored on the same held-out session per participant and delay:
                 calibration session of the same participant watching other robot episodes (another
                 seed), labelled by the action error the robot made: the decoder a lab gets from a
                 calibration block, trained at the delay it is scored at.
+  watch lagK    sequence decoding, a candidate (not yet a registry entry): ridge on the same
+                calibration session with each window's features beside those of the K windows before
+                it in its episode (causal: no added delay; ``--lags``, default 3).
 Figures: Pearson r of the decoded error against the true error over windows ("online window r"),
 and the balanced accuracy of the decoded error split at its session median against the true error
 split at its own (above / below the middle: a two-class reading of the same estimate). Pooled rows
@@ -47,11 +50,35 @@ COLUMNS = ["participant", "decoder", "fitting", "delay_s", "windows", "online_wi
 
 
 def session(ctx, pid: str, episodes: list, seed: int, delay: float):
-    """(windows' features, true error) of participant ``pid`` watching ``episodes`` (sources/calibration.py)."""
-    from neuroloop_nodes.sources.calibration import watch_session
+    """(windows' features, true error, episode ids) of participant ``pid`` watching ``episodes``
+    (sources/calibration.py)."""
+    from neuroloop_nodes.sources.calibration import watch_windows
 
-    x, labels = watch_session(ctx["marker"], ctx["demos"], ctx["windows"], pid, episodes, seed, delay)
-    return x, labels["continuous"]
+    ws = watch_windows(ctx["marker"], ctx["demos"], ctx["windows"], pid, episodes, seed, delay)
+    return (np.stack([w.features for w in ws]), np.array([w.labels["continuous"] for w in ws], np.float64),
+            np.array([w.episode_id for w in ws]))
+
+
+def lagged(x: np.ndarray, episode: np.ndarray, lags: int) -> np.ndarray:
+    """Each window's features beside those of the ``lags`` windows before it in its episode (a window
+    with fewer predecessors repeats its own): causal, so a live decoder adds no delay."""
+    cols = [x]
+    for j in range(1, lags + 1):
+        prev = np.roll(x, j, axis=0)
+        same = np.roll(episode, j) == episode
+        same[:j] = False
+        prev[~same] = x[~same]
+        cols.append(prev)
+    return np.hstack(cols)
+
+
+def fit_lagged(x, y, episode, lags: int):
+    """The sequence candidate: ridge (alpha by RidgeCV's leave-one-out) on standardised lagged features."""
+    from sklearn.linear_model import RidgeCV
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    return make_pipeline(StandardScaler(), RidgeCV(alphas=np.logspace(-2, 4, 13))).fit(lagged(x, episode, lags), y)
 
 
 def scores(decoded: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
@@ -71,6 +98,7 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=200, help="robot episodes of each held-out session")
     ap.add_argument("--calibration-episodes", type=int, default=200)
     ap.add_argument("--delays", default="5,6,7", help="delay_s values (s) a window is attributed at")
+    ap.add_argument("--lags", type=int, default=3, help="the sequence candidate: windows before each in its episode")
     ap.add_argument("--csv", help="write the table here (docs/results/decoders/online.csv)")
     ap.add_argument("--json", help="write the figures here too")
     a = ap.parse_args()
@@ -112,27 +140,30 @@ def main() -> int:
     for delay in [float(d) for d in a.delays.split(",")]:
         for pid in a.participants.split(","):
             pid = pid.strip().zfill(3)
-            x_cal, y_cal = session(ctx, pid, calibration, 11, delay)
-            x, y = session(ctx, pid, held_out, 22, delay)
+            x_cal, y_cal, e_cal = session(ctx, pid, calibration, 11, delay)
+            x, y, e = session(ctx, pid, held_out, 22, delay)
             # the windows come after the recorded session: the bundle routes them to the calibrated member
             _, _, _, err = bundle.decode_windows(x, [pid] * len(x), [f"{pid}_RW"] * len(x), [1e12] * len(x))
             # the calibration-session decoder of ./nl decoders calibrate: the participant's own member
             watch = LDADecoder(granularity="continuous", config=LDAConfig(seed=1)).fit(x_cal, y_cal)
-            for name, fitting, d in (("bundle", "calibrated", np.asarray(err, float)),
-                                     ("watch", "watch", np.asarray(watch.decode_batch(x)[3], float))):
+            seq = fit_lagged(x_cal, y_cal, e_cal, a.lags).predict(lagged(x, e, a.lags))
+            for name, dname, fitting, d in (("bundle", "per_participant lda", "calibrated", np.asarray(err, float)),
+                                            ("watch", "per_participant lda", "watch",
+                                             np.asarray(watch.decode_batch(x)[3], float)),
+                                            (f"watch lag{a.lags}", f"sequence ridge lag{a.lags}", "watch", seq)):
                 r, bacc = scores(d, y)
-                rows.append({"participant": pid, "decoder": "per_participant lda", "fitting": fitting, "delay_s": delay,
+                rows.append({"participant": pid, "decoder": dname, "fitting": fitting, "delay_s": delay,
                              "windows": len(y),
                              "online_window_r": r, "online_balanced_accuracy": bacc, "loso_macro_f1": float("nan"),
                              "machine": machine})
-                pd_, pt = pooled.setdefault((name, fitting, delay), ([], []))
+                pd_, pt = pooled.setdefault((name, dname, fitting, delay), ([], []))
                 pd_.append(d)
                 pt.append(y)
                 print(f"delay {delay:g} s  {pid}  {name:<12} r {r:+.3f}  balanced accuracy {bacc:.3f}  ({len(y)} windows)",
                       flush=True)
-    for (name, fitting, delay), (ds, ts) in pooled.items():
+    for (name, dname, fitting, delay), (ds, ts) in pooled.items():
         r, bacc = scores(np.concatenate(ds), np.concatenate(ts))
-        rows.append({"participant": "pooled", "decoder": "per_participant lda", "fitting": fitting, "delay_s": delay,
+        rows.append({"participant": "pooled", "decoder": dname, "fitting": fitting, "delay_s": delay,
                      "windows": int(sum(len(t) for t in ts)), "online_window_r": r, "online_balanced_accuracy": bacc,
                      "loso_macro_f1": float("nan"), "machine": machine})
         print(f"delay {delay:g} s  pooled {name:<12} r {r:+.3f}  balanced accuracy {bacc:.3f}")

@@ -80,6 +80,12 @@ def main(argv: list[str] | None = None) -> int:
     detail = cpu.get("cpu_family_model") or a.cpu_detail or cpu.get("cpu_model", "?")
     out["cpu"] = f"{detail} ({cpu.get('torch_cpu_capability', '?')}; flags {', '.join(cpu.get('cpu_flags', []))}; " \
                  f"{cpu.get('cores', '?')} cores)"
+    # the graph `./nl up` chooses on this machine (neuroloop_nodes/tools/sims.py): two sims only with a core for the second
+    sys.path.insert(0, str(REPO / "neuroloop_nodes"))
+    from neuroloop_nodes.tools.sims import graph_for
+
+    cores = cpu.get("cores")
+    out["nl_up_graph"] = (f"{graph_for(int(cores))[1]}" if isinstance(cores, int) else "cores not recorded")
     out["commands"] = {k: c for k, (_, c, _) in figures.items()}
     out["targets"] = {k: t for k, (_, _, t) in figures.items()}
     out["variants"] = {"her": {k: v for k, v in her.items() if k.startswith("speedup_")},

@@ -31,7 +31,7 @@ import numpy as np
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.types import Granularity
 
-__all__ = ["calibration_episodes", "watch_session", "fit_watch_bundle", "main"]
+__all__ = ["calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
 
 
 def calibration_episodes(env, n: int, seed: int) -> list:
@@ -52,9 +52,10 @@ def calibration_episodes(env, n: int, seed: int) -> list:
     return out
 
 
-def watch_session(marker: dict, demos: list, windows, participant: str, episodes: list, seed: int,
-                  delay_s: float, stride_steps: int = 10):
-    """(features (N, F), labels {granularity: (N,)}) of ``participant`` watching ``episodes``."""
+def watch_windows(marker: dict, demos: list, windows, participant: str, episodes: list, seed: int,
+                  delay_s: float, stride_steps: int = 10) -> list:
+    """The windows (sources/base.py WindowOut, in order, with episode and step) of ``participant``
+    watching ``episodes``."""
     # lazy: sources.participant loads pandas; importing this module does not
     from neuroloop_nodes.sources.participant import CausalParticipant, clock_after_recording
 
@@ -67,6 +68,13 @@ def watch_session(marker: dict, demos: list, windows, participant: str, episodes
         out += got
     if not out:
         raise ValueError(f"participant {participant}: no window came of {len(episodes)} calibration episodes")
+    return out
+
+
+def watch_session(marker: dict, demos: list, windows, participant: str, episodes: list, seed: int,
+                  delay_s: float, stride_steps: int = 10):
+    """(features (N, F), labels {granularity: (N,)}) of ``participant`` watching ``episodes``."""
+    out = watch_windows(marker, demos, windows, participant, episodes, seed, delay_s, stride_steps)
     return (np.stack([w.features for w in out]),
             {g.value: np.array([w.labels[g.value] for w in out], np.float64) for g in Granularity})
 
