@@ -164,3 +164,12 @@ def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_
     monkeypatch.setattr(cal, "fit_watch_bundle", lambda *a, **k: (_ for _ in ()).throw(AssertionError("refitted")))
     assert trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
                                 {"delay_s": 6.0, "participant": "001"}, said.append) == path
+    # watch_sequence: the sequence decoder of the same sessions (decoders/sequence.py), its own artifact
+    monkeypatch.undo()
+    monkeypatch.setattr(trial, "WATCH_EPISODES", 6)
+    seq = trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
+                               {"delay_s": 6.0, "participant": "001"}, said.append, lags=3)
+    meta = json.loads(open(seq + ".json").read())
+    assert seq != path and "watch_001_delay6_sequence_lag3" in seq
+    assert meta["decoder"] == "sequence" and meta["lags"] == 3 and meta["delay_s"] == 6.0
+    check_decoder_delay(seq, 6.0)

@@ -27,7 +27,7 @@ class ScriptedParticipant:
 
     def react(self, ep, first_index):
         spec = SimpleNamespace(window_seconds=4.0)
-        return [SimpleNamespace(index=first_index + i, episode_id=e, step_index=s, labels={"binary": float(y)},
+        return [SimpleNamespace(index=first_index + i, episode_id=e, step_index=s, labels={"binary": float(y), "continuous": float(y)},
                                 features=np.full(3, float(y)), participant="001", condition="RW",
                                 recording_time=100.0, spec=spec)
                 for i, (e, s, y) in enumerate(self.script.pop(0))]
@@ -98,3 +98,40 @@ def test_the_closed_loop_refuses_overlap_with_online_feedback(small_v3_dataset, 
     rc = main(["--dataset", str(root), "--decoder", v3_decoder, "--out", str(tmp_path / "x"),
                "--set", "schedule.overlap=true"])
     assert rc == 2 and "schedule.overlap" in capsys.readouterr().err
+
+
+class EpisodeCountDecoder:
+    """A stream decoder (decoders/protocol.py StreamDecoder): the error it gives a window is how many
+    windows of its episode it saw before it, /10; decode_batch must not be called."""
+
+    name, granularity = "count", "continuous"
+
+    def __init__(self):
+        self.seen = {}
+
+    def decode_batch(self, x):
+        raise AssertionError("a stream decoder is fed through decode_stream")
+
+    def decode(self, x):
+        raise AssertionError("a stream decoder is fed through decode_stream")
+
+    def decode_stream(self, x, participants, episodes):
+        err = []
+        for p, e in zip(participants, episodes):
+            k = self.seen.get((p, e), 0)
+            self.seen[(p, e)] = k + 1
+            err.append(k / 10)
+        n = len(err)
+        return np.full(n, -1), np.full(n, 0.5), np.zeros((n, 0)), np.array(err)
+
+
+def test_a_stream_decoder_gets_each_episodes_windows_in_order():
+    """Issue 41: the in-process loop feeds a sequence decoder the windows of each episode in arrival order,
+    with their participant and episode, as the decoder node does."""
+    p = ScriptedParticipant([[(0, 2, 1), (0, 9, 1)], [(0, 18, 0), (1, 5, 1)], [(1, 15, 1)]])
+    dec = EpisodeCountDecoder()
+    loop = InProcessFeedback(p, dec, "continuous", credit="response", spread_steps=3)
+    loop.take(_ep(0))
+    ((ep0, fb0),) = loop.take(_ep(1))
+    np.testing.assert_allclose(fb0.error_estimate[[2, 9, 18]], [0.0, 0.1, 0.2])  # 3rd window of episode 0 saw 2 before
+    assert dec.seen == {("001", 0): 3, ("001", 1): 1}

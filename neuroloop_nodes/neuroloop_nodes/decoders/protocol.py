@@ -64,6 +64,15 @@ class RoutingDecoder(Decoder, Protocol):
 
 
 @runtime_checkable
+class StreamDecoder(Decoder, Protocol):
+    """Decodes a window with the windows of its episode seen before it (decoders/sequence.py): fed
+    in arrival order, with each window's participant and episode."""
+
+    def decode_stream(self, x: np.ndarray, participants, episodes):
+        ...
+
+
+@runtime_checkable
 class SavedDecoder(Decoder, Protocol):
     def save(self, path: str | Path, extra: dict | None = None) -> Path:
         """Write <base>.json (metadata, naming the registry name) and <base>.skops."""

@@ -137,8 +137,8 @@ def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial
         raise ConfigError(f"{spec.source or spec.name}: online feedback needs a dataset (dataset: synthetic or "
                           "dir), the simulated participant's physiology and windows come from it")
     decoder = section.get("decoder")
-    if decoder == "watch":  # issue 41: fitted on calibration sessions of the loop's participant, at its delay
-        decoder = _watch_decoder(store, dataset, keys[0], loop, log)
+    if decoder in ("watch", "watch_sequence"):  # issue 41: fitted on calibration sessions of the loop's participant
+        decoder = _watch_decoder(store, dataset, keys[0], loop, log, SEQUENCE_LAGS if decoder == "watch_sequence" else 0)
     elif decoder:
         if not any(Path(str(decoder) + ext).is_file() for ext in (".skops", ".joblib")):
             raise ConfigError(f"{spec.source or spec.name}: closed_loop.decoder {decoder!r}: no artifact "
@@ -156,23 +156,26 @@ def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial
 
 
 WATCH_EPISODES = 200  # ./nl decoders calibrate's default
+SEQUENCE_LAGS = 3  # watch_sequence: benchmarks/bench_online_decoding.py's candidate (docs/results/decoders/online.csv)
 
 
-def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log) -> str:
+def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log, lags: int = 0) -> str:
     """``closed_loop.decoder: watch``: the calibration-session decoder (``./nl decoders calibrate``) of the
     loop's participant, fitted once per sweep at the loop's delay (the artifact records it and the loop
-    checks it), WATCH_EPISODES calibration episodes, seed 1."""
+    checks it), WATCH_EPISODES calibration episodes, seed 1; ``watch_sequence``: the sequence decoder of
+    the same sessions (``--lags 3``)."""
     # lazy: sources.calibration loads MuJoCo and scikit-learn; importing this module does not
     from neuroloop_nodes.sources.calibration import fit_watch_bundle
 
     task, gran = key
     delay = float(loop["delay_s"])
     pid = str(loop["participant"]).zfill(3)
-    decoder = str(store.root / "decoders" / f"{task}_{gran}_watch_{pid}_delay{delay:g}_lda_per_participant")
+    kind = f"sequence_lag{lags}" if lags else "lda_per_participant"
+    decoder = str(store.root / "decoders" / f"{task}_{gran}_watch_{pid}_delay{delay:g}_{kind}")
     if not Path(decoder + ".skops").is_file():
         t = time.perf_counter()
         (store.root / "decoders").mkdir(parents=True, exist_ok=True)
-        dec = fit_watch_bundle(dataset, gran, delay, WATCH_EPISODES, 1, [pid], task)
+        dec = fit_watch_bundle(dataset, gran, delay, WATCH_EPISODES, 1, [pid], task, lags=lags)
         dec.save(decoder, extra={"dataset": str(dataset), "task": task, "synthetic_data": True, "delay_s": delay,
                                  "calibration_episodes": WATCH_EPISODES, "seed": 1})
         log(f"closed-loop decoder {task}/{gran} (calibration sessions of participant {pid}, delay {delay:g} s): "
@@ -321,8 +324,9 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
             drive = (closed_loop or {}).get("participant_drive", "both")
             if drive != "both":  # absent at the default: the committed runs' bytes
                 summary["participant_drive"] = drive
-            if "_watch_" in Path(str((closed_loop or {}).get("decoder", ""))).name:  # likewise absent otherwise
-                summary["decoder_fitting"] = "watch"
+            name = Path(str((closed_loop or {}).get("decoder", ""))).name
+            if "_watch_" in name:  # likewise absent otherwise
+                summary["decoder_fitting"] = "watch_sequence" if "_sequence_" in name else "watch"
             atomic_write_text(out / "closed_loop.json", json.dumps(summary, indent=1, sort_keys=True))
         _process_times(out, wall)
         store.write_status(trial.name, status="done", **base, config_hash=trial.config_hash,

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
-from neuroloop_nodes.decoders.protocol import RoutingDecoder
+from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
 from neuroloop_nodes.sources.participant import PARTICIPANT_DRIVES
@@ -86,6 +86,8 @@ class InProcessFeedback:
 
     def _decode(self, ws):
         x = np.stack([w.features for w in ws])
+        if isinstance(self.decoder, StreamDecoder):  # with the windows of the episode before each
+            return self.decoder.decode_stream(x, [w.participant for w in ws], [w.episode_id for w in ws])
         if isinstance(self.decoder, RoutingDecoder):
             return self.decoder.decode_windows(x, [w.participant for w in ws],
                                                [f"{w.participant}_{w.condition}" for w in ws],

@@ -30,7 +30,7 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_enum, c
 from neuroloop_nodes.data.features import DEFAULT_SPEC, SessionNormaliser, compute_features
 from neuroloop_nodes.decoders import factory
 from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
-from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder
+from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
@@ -76,6 +76,7 @@ class DecoderNode(Node):
                               f"({c.artifact or 'no artifact'}) decodes {got!r}")
         own = isinstance(self.decoder, FeatureDecoder)  # else: the default features, not normalised
         self.routes = isinstance(self.decoder, RoutingDecoder)  # asked once: a protocol check is slow per batch
+        self.streams = isinstance(self.decoder, StreamDecoder)  # decodes with the windows of the episode before
         self.spec = self.decoder.feature_spec if own else DEFAULT_SPEC
         self.normaliser_spec = self.decoder.normaliser if own else None
         self.input_spec_id = self.decoder.input_spec_id if own else self.spec.spec_id
@@ -136,7 +137,10 @@ class DecoderNode(Node):
                                           f"[{self.n_rejected} rejected so far]")
         if not batch:
             return
-        if self.routes:  # a per-participant bundle: route each window to its model
+        if self.streams:  # a sequence decoder: each window with those of its episode before it, in arrival order
+            classes, conf, proba, err = self.decoder.decode_stream(np.stack(inputs), [w.participant for w in batch],
+                                                                   [int(w.episode_id) for w in batch])
+        elif self.routes:  # a per-participant bundle: route each window to its model
             stamps = [w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - self.spec.window_seconds for w in batch]
             sessions = [f"{w.participant}_{CONDITION_OF_TASK.get(int(w.interaction_task), '?')}" for w in batch]
             classes, conf, proba, err = self.decoder.decode_windows(np.stack(inputs), [w.participant for w in batch],

@@ -1,7 +1,7 @@
 """A decoder fitted on calibration sessions: each participant watching scripted robot episodes whose
 action error is known, every window labelled with the step ``delay_s`` before its end.
 
-    ./nl decoders calibrate DATASET --out ARTIFACT [--delay-s 7] [--episodes 200] [--granularity continuous]
+    ./nl decoders calibrate DATASET --out ARTIFACT [--delay-s 7] [--episodes 200] [--granularity continuous] [--lags 3]
 
 Why (issue 41, benchmarks/bench_online_decoding.py): the bundle fitted on the recorded passive
 sessions sees the demonstrations' forced errors and label convention, and a window ending 5 s after
@@ -80,8 +80,10 @@ def watch_session(marker: dict, demos: list, windows, participant: str, episodes
 
 
 def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay_s: float = 7.0, episodes: int = 200,
-                     seed: int = 1, participants: list[str] | None = None, task: str = "passive", progress: bool = False):
-    """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants."""
+                     seed: int = 1, participants: list[str] | None = None, task: str = "passive", progress: bool = False,
+                     lags: int = 0):
+    """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants;
+    with ``lags`` > 0, the sequence decoder (decoders/sequence.py) on the same sessions."""
     # lazy: these load pandas, scikit-learn and MuJoCo; importing this module does not
     from neuroloop_nodes.data.demonstrations import load_demonstrations
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, load_dataset
@@ -107,6 +109,8 @@ def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay
     windows = dataset_windows(load_dataset(dataset, task), stride=5)
     demos = load_demonstrations(dataset, task)
     eps = calibration_episodes(make_env("FetchPickAndPlace-v4"), episodes, seed)
+    if lags > 0:
+        return _fit_sequence(marker, demos, windows, want, eps, seed, delay_s, g, lags, progress)
     members, xs, ys = {}, [], []
     for i, pid in enumerate(want):
         x, labels = watch_session(marker, demos, windows, pid, eps, seed * 1000 + i, delay_s)
@@ -122,6 +126,27 @@ def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay
     return PerParticipantDecoder(g, "watch", members, everyone)
 
 
+def _fit_sequence(marker, demos, windows, participants, eps, seed, delay_s, g, lags, progress):
+    """The sequence decoder: per participant, ridge on the lagged features of their calibration session
+    (the same windows, seeds and labels as the bundle's members)."""
+    # lazy: decoders.sequence loads scikit-learn when it fits
+    from neuroloop_nodes.decoders.sequence import SequenceDecoder, fit_ridge, stack_lags
+
+    if g is not Granularity.CONTINUOUS:
+        raise ConfigError(f"--lags: the sequence decoder decodes the continuous error only, not {g.value!r}")
+    members, xs, ys = {}, [], []
+    for i, pid in enumerate(participants):
+        ws = watch_windows(marker, demos, windows, pid, eps, seed * 1000 + i, delay_s)
+        x = stack_lags(np.stack([w.features for w in ws]), np.array([w.episode_id for w in ws]), lags)
+        y = np.array([w.labels[g.value] for w in ws], np.float64)
+        members[pid] = fit_ridge(x, y)
+        xs.append(x)
+        ys.append(y)
+        if progress:
+            print(f"calibration session {pid}: {len(y)} windows (sequence, {lags} lags)", file=sys.stderr, flush=True)
+    return SequenceDecoder(g, lags, members, fit_ridge(np.concatenate(xs), np.concatenate(ys)), windows.spec)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="neuroloop-decoders calibrate", description=__doc__.splitlines()[0])
     ap.add_argument("dataset", help="a generator-v3 dataset (its participants watch the calibration episodes)")
@@ -132,13 +157,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--participants", help="comma-separated (default: every participant of the task)")
     ap.add_argument("--task", choices=["passive", "active"], default="passive")
+    ap.add_argument("--lags", type=int, default=0,
+                    help="> 0: the sequence decoder, each window read beside the LAGS windows before it in its episode "
+                         "(decoders/sequence.py; continuous only)")
     a = ap.parse_args(argv)
-    if not 0.0 <= a.delay_s <= 60.0 or a.episodes < 1:
-        print(f"error: --delay-s must be in [0, 60] and --episodes >= 1, got {a.delay_s}, {a.episodes}", file=sys.stderr)
+    if not 0.0 <= a.delay_s <= 60.0 or a.episodes < 1 or a.lags < 0:
+        print(f"error: --delay-s must be in [0, 60], --episodes >= 1 and --lags >= 0, got {a.delay_s}, {a.episodes}, "
+              f"{a.lags}", file=sys.stderr)
         return 2
     try:
         dec = fit_watch_bundle(a.dataset, a.granularity, a.delay_s, a.episodes, a.seed,
-                               a.participants.split(",") if a.participants else None, a.task, progress=True)
+                               a.participants.split(",") if a.participants else None, a.task, progress=True,
+                               lags=a.lags)
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -147,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     path = dec.save(a.out, extra={"dataset": str(a.dataset), "task": a.task, "synthetic_data": True,
                                   "delay_s": a.delay_s, "calibration_episodes": a.episodes, "seed": a.seed})
-    print(f"saved {a.granularity} calibration-session decoder ({len(dec.members)} participants, delay {a.delay_s:g} s) "
+    print(f"saved {a.granularity} calibration-session {'sequence ' if a.lags else ''}decoder ({len(dec.members)} "
+          f"participants, delay {a.delay_s:g} s{f', {a.lags} lags' if a.lags else ''}) "
           f"to {path} (+ .json)")
     return 0
 
