@@ -25,11 +25,13 @@ def test_the_online_decoding_benchmark_writes_its_table(small_v3_dataset, repo_r
     assert list(t.columns) == ["participant", "decoder", "fitting", "delay_s", "windows", "online_window_r",
                                "online_balanced_accuracy", "loso_macro_f1", "machine"]
     assert set(t["fitting"]) == {"calibrated", "watch"} and set(t["delay_s"]) == {5.0, 6.0}
-    assert set(t["participant"]) == {"001", "002", "pooled"} and len(t) == 12
+    assert set(t["participant"]) == {"001", "002", "pooled"} and len(t) == 18  # bundle, watch, sequence
+    assert set(t["decoder"]) == {"per_participant lda", "sequence ridge lag3"}
     assert t["windows"].min() > 20 and t["online_window_r"].between(-1, 1).all()
     assert t["online_balanced_accuracy"].between(0, 1).all()
-    per = t[t["participant"] != "pooled"].groupby(["fitting", "delay_s"])["windows"].sum()
-    assert t[t["participant"] == "pooled"].set_index(["fitting", "delay_s"])["windows"].sort_index().equals(per.sort_index())
+    keys = ["decoder", "fitting", "delay_s"]
+    per = t[t["participant"] != "pooled"].groupby(keys)["windows"].sum()
+    assert t[t["participant"] == "pooled"].set_index(keys)["windows"].sort_index().equals(per.sort_index())
 
 
 def test_the_benchmark_names_a_dataset_that_is_not_generator_v3(small_dataset, repo_root):
