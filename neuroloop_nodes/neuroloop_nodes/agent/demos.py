@@ -1,6 +1,6 @@
 """Demonstrations for injection: from a dataset (decoded) or generated here.
 
-``load_demonstrations(cfg.demos, env_id, seed)`` returns
+``configured_demonstrations(cfg.demos, env_id, seed)`` returns
 ``list[tuple[Episode, Feedback]]``:
   source = "dataset"  the cross-fitted decoders of the data side decode the
                       dataset's fNIRS (``decoders.crossfit.decode_demonstrations``);
@@ -25,7 +25,7 @@ from neuroloop_nodes.sim.expert import action_deviations, expert_action
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
-__all__ = ["expert_demonstrations", "load_demonstrations"]
+__all__ = ["expert_demonstrations", "configured_demonstrations"]
 
 
 def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ternary", seed: int = 0,
@@ -82,7 +82,7 @@ def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ter
     return out
 
 
-def load_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int = 0) -> list[tuple[Episode, Feedback]]:
+def configured_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int = 0) -> list[tuple[Episode, Feedback]]:
     """Demonstrations as configured by a :class:`~neuroloop_nodes.agent.config.DemoConfig`."""
     if demo_cfg.source == "none":
         return []

@@ -36,7 +36,7 @@ import numpy as np
 from tqdm import tqdm
 
 from neuroloop_nodes.agent.config import LearnerConfig
-from neuroloop_nodes.agent.demos import load_demonstrations
+from neuroloop_nodes.agent.demos import configured_demonstrations
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.session import RESULT_COLUMNS, Callback, Session
 from neuroloop_nodes.loop.tensorboard import TensorBoardLog
@@ -120,7 +120,7 @@ class Trainer:
     # -- steps of the loop ------------------------------------------------------------------------------
     def demonstrations(self):
         if self._demos is None:
-            self._demos = load_demonstrations(self.cfg.demos, self.cfg.env_id, self.cfg.max_episode_steps,
+            self._demos = configured_demonstrations(self.cfg.demos, self.cfg.env_id, self.cfg.max_episode_steps,
                                               self.cfg.seed)
         return self._demos
 
