@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from neuroloop_nodes.loop.live import LiveLoop
+from neuroloop_nodes.loop.message_loop import LiveLoop
 from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
 from neuroloop_nodes.types import Episode

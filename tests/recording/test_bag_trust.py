@@ -14,7 +14,7 @@ from neuroloop_nodes.recording.bag import BagError
 from neuroloop_nodes.recording.reader import BagReader
 from neuroloop_nodes.recording.recover import recover
 from neuroloop_nodes.recording.metadata import read_metadata, write_metadata
-from neuroloop_nodes.recording.qos import QosSpec, with_declared_history
+from neuroloop_nodes.recording.qos_profiles import QosSpec, with_declared_history
 
 from .conftest import REPO
 from .test_bag import write_bag

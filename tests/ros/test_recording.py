@@ -19,7 +19,7 @@ from neuroloop_nodes.recording.reader import BagReader
 from neuroloop_nodes.recording.recover import recover
 from neuroloop_nodes.recording.metadata import read_metadata
 from neuroloop_nodes.recording.msgdefs import MessageDefinitions
-from neuroloop_nodes.recording.qos import QosSpec
+from neuroloop_nodes.recording.qos_profiles import QosSpec
 
 from .conftest import INSTALL, REPO
 

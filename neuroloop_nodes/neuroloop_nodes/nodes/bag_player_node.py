@@ -23,7 +23,7 @@ from neuroloop_nodes.nodes.common import StopRequested, declare_config, message_
 from neuroloop_nodes.recording.bag import BagError
 from neuroloop_nodes.recording.reader import BagReader
 from neuroloop_nodes.recording.player import Playback, parse_remaps
-from neuroloop_nodes.recording.qos import adapt_offer
+from neuroloop_nodes.recording.qos_profiles import adapt_offer
 
 
 @dataclass

@@ -34,7 +34,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, field_docs
 from neuroloop_nodes.loopback import use_loopback_dds
-from neuroloop_nodes.recording.qos import QosSpec
+from neuroloop_nodes.recording.qos_profiles import QosSpec
 
 EXIT_BAD_CONFIG = 2
 

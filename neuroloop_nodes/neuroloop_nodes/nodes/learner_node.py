@@ -1,4 +1,4 @@
-"""Learner node: the training loop (loop/live.py over loop/session.py) behind topics.
+"""Learner node: the training loop (loop/message_loop.py over loop/session.py) behind topics.
 
 Inputs: online Episodes from the sim, demonstration Episodes (each step names
 the window whose feedback belongs to it), the FnirsWindows (to know which
@@ -34,8 +34,8 @@ class LearnerNode(Node):
     def __init__(self) -> None:
         super().__init__("learner")
         self.config = c = declare_config(self, LearnerNodeConfig, exclude=EXCLUDED, docs=CORE_DOCS)
-        # lazy: loop.live loads torch; importing this module does not
-        from neuroloop_nodes.loop.live import LiveLoop
+        # lazy: loop.message_loop loads torch; importing this module does not
+        from neuroloop_nodes.loop.message_loop import LiveLoop
 
         self.weights_pub = self.create_publisher(PolicyWeights, TOPIC_WEIGHTS, LATCHED)
         self.status_pub = self.create_publisher(LearnerStatus, TOPIC_STATUS, LATCHED)

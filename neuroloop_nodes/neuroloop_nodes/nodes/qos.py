@@ -28,7 +28,7 @@ SERVICE_EVALUATE = "evaluate"
 
 # What each of the graph's own publishers declares, by topic (relative name). The recorder
 # fills in history and depth from here, which DDS discovery does not carry
-# (recording/qos.py with_declared_history).
+# (recording/qos_profiles.py with_declared_history).
 DECLARED = {
     TOPIC_WINDOWS: TRAINING_DATA,
     TOPIC_FEEDBACK: TRAINING_DATA,

@@ -23,7 +23,7 @@ from neuroloop_nodes.nodes.common import declare_config, message_class, run_node
 from neuroloop_nodes.nodes.qos import DECLARED
 from neuroloop_nodes.recording.bag import BagDiskFull, BagError
 from neuroloop_nodes.recording.msgdefs import DefinitionNotFound
-from neuroloop_nodes.recording.qos import QosSpec, adapt_subscription, with_declared_history
+from neuroloop_nodes.recording.qos_profiles import QosSpec, adapt_subscription, with_declared_history
 from neuroloop_nodes.recording.recorder_config import RecorderNodeConfig, TopicSelection, open_writer
 
 

@@ -38,7 +38,7 @@ from mcap.writer import CompressionType, Writer
 
 from neuroloop_nodes.recording.metadata import BagInfo, TopicInfo, write_metadata
 from neuroloop_nodes.recording.msgdefs import MessageDefinitions, full_name
-from neuroloop_nodes.recording.qos import QosSpec, dump_profiles
+from neuroloop_nodes.recording.qos_profiles import QosSpec, dump_profiles
 
 MAGIC = b"\x89MCAP0\r\n"
 PROFILE = "ros2"

@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from neuroloop_nodes.recording.qos import QosSpec, load_profiles
+from neuroloop_nodes.recording.qos_profiles import QosSpec, load_profiles
 
 VERSION = 9
 METADATA_FILE = "metadata.yaml"

@@ -15,7 +15,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from neuroloop_nodes.recording.bag import MAGIC, PROFILE, BagError
 from neuroloop_nodes.recording.metadata import METADATA_FILE, BagInfo, TopicInfo, read_metadata
-from neuroloop_nodes.recording.qos import load_profiles
+from neuroloop_nodes.recording.qos_profiles import load_profiles
 
 class BagMessage(NamedTuple):
     topic: str
