@@ -70,7 +70,10 @@ def copy_runs(src: Path) -> None:
         t = run / "time.txt"
         if not (run / "results.csv").is_file() or not t.is_file() or "wall_s" not in t.read_text():
             continue  # still running (time.txt is written when the process ends)
-        dst = COMMITTED / run.name
+        # another closed-loop decoder's runs share the trial names of the bundle's (signal_watch, signal_watch_sequence):
+        # their copies are named by it, so neither overwrites the other
+        cl = json.loads((run / "closed_loop.json").read_text()) if (run / "closed_loop.json").is_file() else {}
+        dst = COMMITTED / (f"{cl['decoder_fitting']}-{run.name}" if cl.get("decoder_fitting") else run.name)
         dst.mkdir(exist_ok=True)
         for f in FILES:
             if (run / f).is_file():
