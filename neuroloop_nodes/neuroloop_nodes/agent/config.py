@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
+from neuroloop_nodes.defaults import EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS
 
 __all__ = [
     "ConfigError",
@@ -75,8 +76,8 @@ class DDPGConfig(ConfigSection):
     batch_size: int = 256
     action_l2: float = 1.0  # weight of mean((pi / max_action)^2) in the actor loss
     clip_target: bool = True  # clip the TD target to [-1/(1-gamma), 0]
-    noise_eps: float = 0.2  # Gaussian exploration std, in units of max_action
-    random_eps: float = 0.3  # probability of a uniformly random action
+    noise_eps: float = EXPLORATION_NOISE_EPS  # Gaussian exploration std, in units of max_action
+    random_eps: float = EXPLORATION_RANDOM_EPS  # probability of a uniformly random action
     clip_obs: float = 5.0  # normalised observations and goals clipped to [-clip, clip]
     norm_eps: float = 0.01  # floor of the normaliser's std
     # "bf16": gradient steps under bfloat16 autocast (master weights fp32), fast only where the CPU
@@ -382,8 +383,8 @@ class EvalConfig(ConfigSection):
     (sweeps that measure time to a success level need not run on)."""
 
     every_steps: int = 10_000
-    n_episodes: int = 25
-    seed: int = 1_000_000
+    n_episodes: int = EVAL_EPISODES
+    seed: int = EVAL_SEED
     stop_at_success: float = 0.0
 
     def validate(self) -> None:

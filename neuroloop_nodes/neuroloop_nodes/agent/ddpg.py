@@ -34,12 +34,14 @@ from neuroloop_nodes.agent.cpu import bf16_problem
 from neuroloop_nodes.agent.networks import Actor, Critic
 from neuroloop_nodes.agent.normaliser import Normaliser
 from neuroloop_nodes.agent.replay import Batch
+from neuroloop_nodes.defaults import EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS
 
 __all__ = ["DDPG"]
 
 
 def numpy_policy(layers: list[tuple[np.ndarray, np.ndarray]], norms: tuple, max_action: float,
-                 rng: np.random.Generator | None = None, noise_eps: float = 0.2, random_eps: float = 0.3):
+                 rng: np.random.Generator | None = None, noise_eps: float = EXPLORATION_NOISE_EPS,
+                 random_eps: float = EXPLORATION_RANDOM_EPS):
     """policy(obs, achieved_goal, goal) -> action from numpy actor layers [(W^T, b), ...].
 
     norms = (obs_mean, obs_std, goal_mean, goal_std, clip). Deterministic when

@@ -15,10 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from neuroloop_nodes.defaults import EVAL_EPISODES, EVAL_SEED
+
 __all__ = ["EvalResult", "evaluate", "eval_seeds"]
 
 
-def eval_seeds(n_episodes: int = 25, seed: int = 1_000_000) -> list[int]:
+def eval_seeds(n_episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> list[int]:
     """The evaluation seed set: seed, seed + 1, ..., seed + n - 1."""
     return [seed + i for i in range(n_episodes)]
 
@@ -39,7 +41,7 @@ class EvaluationCancelled(Exception):
     """``should_stop()`` said so between two episodes (a node shutting down mid-evaluation)."""
 
 
-def evaluate(policy, env, n_episodes: int = 25, seed: int = 1_000_000, should_stop=None) -> EvalResult:
+def evaluate(policy, env, n_episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED, should_stop=None) -> EvalResult:
     """policy(obs, achieved_goal, goal) -> action; env a FetchEnv used only for evaluation."""
     succ, rets = [], []
     for s in eval_seeds(n_episodes, seed):

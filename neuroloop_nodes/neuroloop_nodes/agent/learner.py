@@ -39,6 +39,7 @@ from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
 from neuroloop_nodes.fileio import CHECKPOINT_TYPES, atomic_write
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity, InteractionTask
+from neuroloop_nodes.defaults import EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS
 
 __all__ = ["EnvSpec", "ActorState", "Learner", "actor_from_state", "CHECKPOINT_FORMAT"]
 
@@ -87,8 +88,9 @@ class ActorState:
     clip: float
 
 
-def actor_from_state(state: ActorState, rng: np.random.Generator | None = None, noise_eps: float = 0.2,
-                     random_eps: float = 0.3) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+def actor_from_state(state: ActorState, rng: np.random.Generator | None = None,
+                     noise_eps: float = EXPLORATION_NOISE_EPS, random_eps: float = EXPLORATION_RANDOM_EPS
+                     ) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """policy(obs, achieved_goal, goal) -> action from an ActorState: deterministic, or
     exploring like the learner (Gaussian noise_eps + random_eps uniform) when rng is given."""
     actor = Actor(state.obs_dim + state.goal_dim, state.action_dim, tuple(state.hidden), state.max_action)
