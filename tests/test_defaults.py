@@ -15,10 +15,10 @@ KNOWN = {
     ('beta_reward', '1.0'), ('calibrate', 'True'), ('calibration_fraction', '0.2'), ('channel_map', "''"),
     ('compression', "'zstd'"), ('condition', "''"), ('credit', "'response'"), ('dataset_dir', "''"),
     ('decode_seed', '0'), ('decoder', "'mlp'"), ('decoder_artifact', "''"), ('delay_s', '0.0'), ('delay_s', '5.0'),
-    ('depth', '1000'), ('env_id', "'FetchPickAndPlace-v4'"), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
+    ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
     ('fitting', "'crossfit'"), ('flush_interval_s', '0.5'), ('fsync', 'False'), ('granularity', "'ternary'"),
     ('her_k', '4'), ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
-    ('level_noise', '0.0'), ('max_episode_steps', '50'), ('max_lag_s', '0.5'), ('metadata_interval_s', '1.0'),
+    ('level_noise', '0.0'), ('max_lag_s', '0.5'), ('metadata_interval_s', '1.0'),
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('online_credit', "'forward_fill'"), ('overwrite', 'False'),
     ('participant', "''"), ('participant_drive', "'both'"), ('participants', "'all'"), ('prioritized', 'True'),
     ('priority_eps', '1e-06'), ('priority_floor', '0.001'), ('priority_mode', "'td'"),
@@ -29,7 +29,8 @@ KNOWN = {
     ('train_dataset', "''"), ('train_exclude', "''"), ('train_task', "'passive'"), ('window_stride', '1'),
 }
 UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("eval_episodes", "25"),
-           ("seed", "1000000"), ("eval_seed", "1000000")}  # defaults.py's values: never a literal default again
+           ("seed", "1000000"), ("eval_seed", "1000000"), ("env_id", "'FetchPickAndPlace-v4'"),
+           ("max_episode_steps", "50")}  # defaults.py's values: never a literal default again
 
 
 def literal_defaults():

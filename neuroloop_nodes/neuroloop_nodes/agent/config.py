@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
-from neuroloop_nodes.defaults import EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS
+from neuroloop_nodes.defaults import (ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS,
+                                      MAX_EPISODE_STEPS)
 
 __all__ = [
     "ConfigError",
@@ -445,8 +446,8 @@ def _set_dotted(data: dict, key: str, value: object, only_if_absent: bool = Fals
 class LearnerConfig(ConfigSection):
     # Which definitions the switches of PROFILES take unless given explicitly.
     profile: str = "neuroloop"
-    env_id: str = "FetchPickAndPlace-v4"
-    max_episode_steps: int = 50
+    env_id: str = ENV_ID
+    max_episode_steps: int = MAX_EPISODE_STEPS
     total_steps: int = 4_300_000  # env steps, injected ones included
     seed: int = 0
     torch_threads: int = 0  # 0 = leave torch's default

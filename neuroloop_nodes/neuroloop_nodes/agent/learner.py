@@ -39,7 +39,7 @@ from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
 from neuroloop_nodes.fileio import CHECKPOINT_TYPES, atomic_write
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity, InteractionTask
-from neuroloop_nodes.defaults import EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS
+from neuroloop_nodes.defaults import EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS, MAX_EPISODE_STEPS
 
 __all__ = ["EnvSpec", "ActorState", "Learner", "actor_from_state", "CHECKPOINT_FORMAT"]
 
@@ -62,7 +62,7 @@ class EnvSpec:
         return cls(env.env_id, env.obs_dim, env.goal_dim, env.action_dim, env.max_action, env.compute_reward)
 
     @classmethod
-    def for_env_id(cls, env_id: str, max_episode_steps: int = 50) -> "EnvSpec":
+    def for_env_id(cls, env_id: str, max_episode_steps: int = MAX_EPISODE_STEPS) -> "EnvSpec":
         """Spec of a Fetch env by id (builds the env once to read its spaces; the
         reward function keeps a reference to it)."""
 

@@ -43,6 +43,7 @@ from neuroloop_nodes.nodes.qos import (LATCHED, TOPIC_DEMONSTRATIONS, TOPIC_EPIS
                                        TOPIC_SCENE_POSES, TOPIC_STATUS, TOPIC_WEIGHTS, TOPIC_WINDOWS, VISUALISATION)
 from neuroloop_nodes.recording.msgdefs import MessageDefinitions
 from neuroloop_nodes.sim.scene import Scene
+from neuroloop_nodes.defaults import ENV_ID
 
 TOPICS = {  # topic -> type; the loop's topics the viz node serves
     "/" + TOPIC_WINDOWS: "neuroloop_msgs/msg/FnirsWindow",
@@ -64,7 +65,7 @@ class VizNodeConfig(ConfigSection):
     host: str = "127.0.0.1"  # address the WebSocket server binds; loopback only unless allow_remote
     port: int = 8765  # TCP port (0 = any free port, logged at start)
     allow_remote: bool = False  # permit a non-loopback host (exposes the loop to the network)
-    env_id: str = "FetchPickAndPlace-v4"  # the robot model drawn in 3D (loop-wide)
+    env_id: str = ENV_ID  # the robot model drawn in 3D (loop-wide)
     scene_period_s: float = 0.1  # at most one scene update per this many seconds
     forward_weights: bool = False  # also serve /policy_weights (about 0.5 MB per message)
 

@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 
 from neuroloop_nodes.types import Episode
+from neuroloop_nodes.defaults import ENV_ID, MAX_EPISODE_STEPS
 
 __all__ = ["FetchEnv", "make_env", "SUPPORTED_ENVS", "import_gymnasium_robotics"]
 
@@ -73,7 +74,7 @@ def import_gymnasium_robotics():
 class FetchEnv:
     """A goal-conditioned Fetch env with array-valued reset/step."""
 
-    def __init__(self, env_id: str = "FetchPickAndPlace-v4", max_episode_steps: int = 50, fast: bool = True) -> None:
+    def __init__(self, env_id: str = ENV_ID, max_episode_steps: int = MAX_EPISODE_STEPS, fast: bool = True) -> None:
         if env_id not in SUPPORTED_ENVS:
             raise ValueError(f"env_id must be one of {SUPPORTED_ENVS}, got {env_id!r}")
         if max_episode_steps < 1:
@@ -241,6 +242,6 @@ class FetchEnv:
         self._gym.close()
 
 
-def make_env(env_id: str = "FetchPickAndPlace-v4", max_episode_steps: int = 50, fast: bool = True) -> FetchEnv:
+def make_env(env_id: str = ENV_ID, max_episode_steps: int = MAX_EPISODE_STEPS, fast: bool = True) -> FetchEnv:
     """Create a :class:`FetchEnv` (``FetchPickAndPlace-v4`` or ``FetchReach-v4``, ...)."""
     return FetchEnv(env_id, max_episode_steps, fast)

@@ -5,13 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigSection, check_choice, check_range
-from neuroloop_nodes.defaults import EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS
+from neuroloop_nodes.defaults import (ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS,
+                                      MAX_EPISODE_STEPS)
 
 
 @dataclass
 class SimNodeConfig(ConfigSection):
-    env_id: str = "FetchPickAndPlace-v4"  # Fetch task id (loop-wide)
-    max_episode_steps: int = 50  # env steps per episode (loop-wide)
+    env_id: str = ENV_ID  # Fetch task id (loop-wide)
+    max_episode_steps: int = MAX_EPISODE_STEPS  # env steps per episode (loop-wide)
     seed: int = 0  # seed of the env resets and the exploration noise (loop-wide)
     noise_eps: float = EXPLORATION_NOISE_EPS  # Gaussian exploration std (units of max_action), as the learner's DDPG default
     random_eps: float = EXPLORATION_RANDOM_EPS  # probability of a uniformly random action
