@@ -73,7 +73,8 @@ def copy_runs(src: Path) -> None:
         # another closed-loop decoder's runs share the trial names of the bundle's (signal_watch, signal_watch_sequence):
         # their copies are named by it, so neither overwrites the other
         cl = json.loads((run / "closed_loop.json").read_text()) if (run / "closed_loop.json").is_file() else {}
-        dst = COMMITTED / (f"{cl['decoder_fitting']}-{run.name}" if cl.get("decoder_fitting") else run.name)
+        tag = f"{cl['decoder_fitting']}-" if cl.get("decoder_fitting") else ""
+        dst = COMMITTED / (run.name if run.name.startswith(tag) else tag + run.name)
         dst.mkdir(exist_ok=True)
         for f in FILES:
             if (run / f).is_file():
