@@ -63,6 +63,12 @@ FILES = ("results.csv", "injection.json", "config.yaml", "machine.txt", "cpu.txt
 CONTROLS = ("shuffled", "constant", "shuffled_online", "constant_matched", "episode_mean", "oracle")
 
 
+def _decoder_of(method: str) -> str:
+    """" (decoder X)" where a method names another closed-loop decoder than the bundle (decoder=X)."""
+    got = [w.split("=", 1)[1] for w in method.split() if w.startswith("decoder=")]
+    return f" ({got[0]})" if got else ""
+
+
 def copy_runs(src: Path) -> None:
     """Bring finished runs (results.csv and time.txt written) into the committed folder."""
     COMMITTED.mkdir(exist_ok=True)
@@ -276,7 +282,8 @@ def figure(df: pd.DataFrame, curves: dict, utd: pd.DataFrame, tuned_u: float | N
             ax.plot(med["updates_per_env_step"], med[mcol] / scale, "k-o", label="Baseline, median")
         for (method, labels), g in df[(df["condition"] != "baseline")].groupby(["method", "labels"]):
             if labels == "decoded":
-                ax.scatter(g["updates_per_env_step"], g[col] / scale, marker="x", s=30, label=f"{method.split()[0]} decoded")
+                ax.scatter(g["updates_per_env_step"], g[col] / scale, marker="x", s=30,
+                           label=f"{method.split()[0]} decoded{_decoder_of(method)}")
         ax.set_xscale("log")
         ax.set_xlabel("gradient steps per env step")
         ax.set_ylabel(label)
@@ -293,7 +300,7 @@ def figure(df: pd.DataFrame, curves: dict, utd: pd.DataFrame, tuned_u: float | N
                 y = np.interp(grid, c["env_steps"], c["success_rate"], right=np.nan)
                 y[grid > c["env_steps"].max()] = c["success_rate"].iloc[-1]  # a run stopped at 0.9 stays there
                 ys.append(y)
-            name = "Baseline" if method == "baseline" else f"{method.split()[0]} {labels}"
+            name = "Baseline" if method == "baseline" else f"{method.split()[0]} {labels}{_decoder_of(method)}"
             ax.plot(grid / 1e3, np.nanmedian(ys, axis=0), label=f"{name} (median of {len(ys)})")
         ax.set_title(f"at {tuned_u:g} gradient steps per env step (tuned Baseline's)", fontsize=9)
     ax.set_xlabel("env steps (k), 25,950 injected included")
