@@ -135,7 +135,7 @@ def test_presets_expand():
     pt = paper.trials()
     assert len(pt) == 485 and len(set(configs(pt))) == len(pt)
     assert paper.base_config().total_steps == 4_300_000
-    assert paper.base_config().schedule.updates_per_step() == pytest.approx(0.01)
+    assert paper.base_config().schedule.updates_per_step(paper.base_config().max_episode_steps) == pytest.approx(0.01)
 
 
 def test_every_preset_loads_with_unique_names():
@@ -202,7 +202,7 @@ def test_signal_preset_sweeps_the_update_rate_and_holds_the_controls():
         cfg = t.learner_config()
         f = dict(t.factors)
         assert cfg.eval.stop_at_success == 0.9
-        u = round(cfg.schedule.updates_per_step(), 6)
+        u = round(cfg.schedule.updates_per_step(cfg.max_episode_steps), 6)
         rates.setdefault((f["condition"], f["labels"], u), []).append(t.seed)
     for u in (0.01, 0.05, 0.1, 0.2):
         assert len(rates[("baseline", None, u)]) >= 3, u

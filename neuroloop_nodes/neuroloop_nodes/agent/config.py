@@ -159,8 +159,9 @@ class ScheduleConfig(ConfigSection):
             raise ConfigError(f"schedule preset must be one of {list(SCHEDULE_PRESETS)}, got {name!r}")
         return cls(**SCHEDULE_PRESETS[name])
 
-    def updates_per_step(self, episode_steps: int = 50) -> float:
-        """Gradient steps per online env step (the update-to-data ratio)."""
+    def updates_per_step(self, episode_steps: int) -> float:
+        """Gradient steps per online env step (the update-to-data ratio) with episodes of ``episode_steps``
+        env steps (the run's ``max_episode_steps``: no episode length is assumed here)."""
         steps = self.every * (1 if self.unit == "steps" else episode_steps)
         return self.gradient_steps / steps
 

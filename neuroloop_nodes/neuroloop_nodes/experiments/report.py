@@ -165,7 +165,7 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
               + ", ".join(f"{k} ({v})" for k, v in spec.summary()["per_study"].items()) + ".",
               f"- Budget {base.total_steps:,} env steps per trial (injected demonstration steps included), "
               f"{base.env_id}, schedule every {base.schedule.every} {base.schedule.unit}: {base.schedule.gradient_steps} "
-              f"gradient steps ({base.schedule.updates_per_step():.3g} updates per env step), actor "
+              f"gradient steps ({base.schedule.updates_per_step(base.max_episode_steps):.3g} updates per env step), actor "
               f"{list(base.ddpg.actor_hidden)}, critic {list(base.ddpg.critic_hidden)}, batch {base.ddpg.batch_size}; "
               f"evaluation every {base.eval.every_steps:,} steps on {base.eval.n_episodes} fixed episodes.",
               f"- Code: git `{(prov.get('git_revision') or '?')[:12]}`{' (uncommitted changes)' if prov.get('git_dirty') else ''}; "
