@@ -59,28 +59,6 @@ def session(ctx, pid: str, episodes: list, seed: int, delay: float):
             np.array([w.episode_id for w in ws]))
 
 
-def lagged(x: np.ndarray, episode: np.ndarray, lags: int) -> np.ndarray:
-    """Each window's features beside those of the ``lags`` windows before it in its episode (a window
-    with fewer predecessors repeats its own): causal, so a live decoder adds no delay."""
-    cols = [x]
-    for j in range(1, lags + 1):
-        prev = np.roll(x, j, axis=0)
-        same = np.roll(episode, j) == episode
-        same[:j] = False
-        prev[~same] = x[~same]
-        cols.append(prev)
-    return np.hstack(cols)
-
-
-def fit_lagged(x, y, episode, lags: int):
-    """The sequence candidate: ridge (alpha by RidgeCV's leave-one-out) on standardised lagged features."""
-    from sklearn.linear_model import RidgeCV
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
-    return make_pipeline(StandardScaler(), RidgeCV(alphas=np.logspace(-2, 4, 13))).fit(lagged(x, episode, lags), y)
-
-
 def scores(decoded: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
     from sklearn.metrics import balanced_accuracy_score
 
@@ -110,6 +88,7 @@ def main() -> int:
     from neuroloop_nodes.decoders.lda import LDAConfig, LDADecoder
     from neuroloop_nodes.decoders.training import train_per_participant
     from neuroloop_nodes.decoders.registry import load_artifact
+    from neuroloop_nodes.decoders.sequence import fit_ridge, stack_lags
     from neuroloop_nodes.sim.fetch import make_env
     from neuroloop_nodes.sources.calibration import calibration_episodes
 
@@ -146,7 +125,8 @@ def main() -> int:
             _, _, _, err = bundle.decode_windows(x, [pid] * len(x), [f"{pid}_RW"] * len(x), [1e12] * len(x))
             # the calibration-session decoder of ./nl decoders calibrate: the participant's own member
             watch = LDADecoder(granularity="continuous", config=LDAConfig(seed=1)).fit(x_cal, y_cal)
-            seq = fit_lagged(x_cal, y_cal, e_cal, a.lags).predict(lagged(x, e, a.lags))
+            # the sequence candidate: decoders/sequence.py's lagged stack and ridge
+            seq = fit_ridge(stack_lags(x_cal, e_cal, a.lags), y_cal).predict(stack_lags(x, e, a.lags))
             for name, dname, fitting, d in (("bundle", "per_participant lda", "calibrated", np.asarray(err, float)),
                                             ("watch", "per_participant lda", "watch",
                                              np.asarray(watch.decode_batch(x)[3], float)),

@@ -53,6 +53,17 @@ class Graph:
         return self.nodes[name]
 
 
+def _short_live_run(tmp_path: Path, params: dict) -> Path:
+    """A live-path parameters file for a short run (2,500 env steps, one 2-episode evaluation) in tmp_path."""
+    params["learner"]["ros__parameters"].update({
+        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
+        "online_feedback_wait_s": 3.0, "log_feedback": True})
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
 def snirf_lsl_params(tmp_path: Path, recording: Path, channel_map: Path, decoder: Path) -> Path:
     """The live graph with a lab's own device: a SNIRF session of its montage played over LSL through
     its channel map, decoded by the decoder trained on its other sessions (issue 37)."""
@@ -65,13 +76,7 @@ def snirf_lsl_params(tmp_path: Path, recording: Path, channel_map: Path, decoder
                                                      decoder_artifact=str(decoder), participant="p2")
     params["lsl_player"]["ros__parameters"].update(dataset_dir=str(recording), channel_map=str(channel_map),
                                                    rate_factor=4.0, stream_name="nl-test-montage")
-    params["learner"]["ros__parameters"].update({
-        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
-        "online_feedback_wait_s": 3.0, "log_feedback": True})
-    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
-    path = tmp_path / "params.yaml"
-    path.write_text(yaml.safe_dump(params))
-    return path
+    return _short_live_run(tmp_path, params)
 
 
 def lsl_params(tmp_path: Path, assets: dict) -> Path:
@@ -85,10 +90,4 @@ def lsl_params(tmp_path: Path, assets: dict) -> Path:
                                                      lsl_stream="nl-test-loop")
     params["lsl_player"]["ros__parameters"].update(dataset_dir=str(assets["dataset"]), participant="001",
                                                    rate_factor=4.0, stream_name="nl-test-loop")
-    params["learner"]["ros__parameters"].update({
-        "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
-        "online_feedback_wait_s": 3.0, "log_feedback": True})
-    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
-    path = tmp_path / "params.yaml"
-    path.write_text(yaml.safe_dump(params))
-    return path
+    return _short_live_run(tmp_path, params)

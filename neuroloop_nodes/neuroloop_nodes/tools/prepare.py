@@ -127,6 +127,11 @@ def main(argv: list[str] | None = None) -> int:
         player["dataset_dir"] = str(dataset)
         first = str(replay.get("participants", "001")).split(",")[0].strip()
         player["participant"] = first.zfill(3) if first not in ("", "all") else player.get("participant", "001")
+    return _write_params(a, params)
+
+
+def _write_params(a, params: dict) -> int:
+    """The run's directories filled in, the parameters file written; its path printed (the launcher's argument)."""
     if a.run_dir:
         params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
     if a.bag_dir:
@@ -170,15 +175,7 @@ def _own_recording(a, params: dict) -> int:
     params.setdefault("/**", {}).setdefault("ros__parameters", {})["granularity"] = str(meta.get("granularity"))
     print(f"[prepare] streaming {a.recording} over LSL into {a.decoder} ({meta.get('decoder')}, "
           f"{meta.get('granularity')}, montage {meta.get('feature_spec', {}).get('channels')})", file=sys.stderr)
-    if a.run_dir:
-        params["learner"]["ros__parameters"]["run_dir"] = a.run_dir
-    if a.bag_dir:
-        params["recorder"]["ros__parameters"]["output_dir"] = a.bag_dir
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(yaml.safe_dump(params, sort_keys=False))
-    print(out)
-    return 0
+    return _write_params(a, params)
 
 
 def node_sections(path: str, required: tuple[str, ...] = ()) -> dict:
