@@ -167,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
     except (RecordingError, DataFormatError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("stopped (Ctrl-C)", file=sys.stderr)
+        return 130
     if a.map_template:
         if not template:
             print(f"error: {path}: no NIRS channels to map", file=sys.stderr)

@@ -481,6 +481,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except SystemExit as exc:  # a subcommand's clear error (already printed): its exit code
         return exc.code if isinstance(exc.code, int) else 2
+    except KeyboardInterrupt:  # an artifact is written whole at the end (decoders/artifact.py), so nothing half-made
+        print(f"stopped (Ctrl-C): {a.cmd} did not finish; no artifact written", file=sys.stderr)
+        return 130
 
 
 def generate_main() -> int:
