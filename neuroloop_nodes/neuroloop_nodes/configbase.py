@@ -113,6 +113,13 @@ def check_regex(name: str, value: str) -> None:
         raise ConfigError(f"parameter '{name}' is not a valid regular expression: {exc}") from None
 
 
+@functools.lru_cache(maxsize=None)
+def type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints`` once per class: it re-evaluates every string annotation each call
+    (``from __future__ import annotations``), which made expanding a sweep's presets take 30 s."""
+    return typing.get_type_hints(cls)
+
+
 @dataclasses.dataclass
 class ConfigSection:
     """Base for config dataclasses. Subclasses override ``validate``."""
@@ -125,7 +132,7 @@ class ConfigSection:
         self.validate()
 
     def _coerce(self) -> None:
-        hints = typing.get_type_hints(type(self))
+        hints = type_hints(type(self))
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             hint = hints.get(f.name)
@@ -141,7 +148,7 @@ class ConfigSection:
             raise ConfigError(f"parameter '{where or cls.__name__}' must be a mapping of its keys "
                               f"({', '.join(f.name for f in dataclasses.fields(cls))}), got {data!r}")
         data = dict(data or {})
-        hints = typing.get_type_hints(cls)
+        hints = type_hints(cls)
         names = {f.name: f for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - set(names))
         prefix = f"{where}." if where else ""

@@ -23,8 +23,9 @@ def _bf16_learning_runs_here():
 def test_ddpg_her_solves_fetch_reach(precision):
     cfg = LearnerConfig.from_dict(dict(
         env_id="FetchReach-v4", seed=1, torch_threads=1,
-        ddpg=dict(actor_hidden=[256, 256, 256], critic_hidden=[256, 256, 256],  # reference actor, smaller critic
-                  precision=precision),
+        # small networks: the same algorithm solves it in 1-5k steps at a quarter of the time of the reference's
+        # 256x3 (the reference width's speed and learning live in benchmarks/)
+        ddpg=dict(actor_hidden=[64, 64], critic_hidden=[64, 64], precision=precision),
         schedule=dict(unit="steps", every=100, gradient_steps=40),  # HER paper schedule
         replay=dict(capacity=100_000, prioritized=True),
         augmentation=dict(condition="none")))

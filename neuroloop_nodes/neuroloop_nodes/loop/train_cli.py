@@ -56,13 +56,13 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 
 def _train(args) -> int:
-    # lazy: loop.trainer loads torch; importing this module does not
-    from neuroloop_nodes.loop.trainer import Trainer
-
     out = Path(args.out)
     if args.resume and not args.config and (out / "config.yaml").is_file():
         args.config = str(out / "config.yaml")
-    cfg = build_config(args.config, args.set, args.schedule)
+    cfg = build_config(args.config, args.set, args.schedule)  # a bad setting is refused before torch loads
+    # lazy: loop.trainer loads torch (2-4 s); importing this module does not
+    from neuroloop_nodes.loop.trainer import Trainer
+
     trainer = Trainer(cfg, out, progress=not args.no_progress, run_name=args.run_name)
     agent = trainer.learner.agent
     if cfg.ddpg.precision == "auto":
