@@ -18,9 +18,9 @@
 # Cost: each trial to 0.9 (about 75k-150k env steps); on a 2-core Zen 2 EPYC 8-15 min per trial per core.
 name: signal_drive_action
 description: >
-  Mean-matched online feedback from the causal participant 005 (decoded, shuffled among online steps,
-  the decoded arm's running mean, the episode's mean, oracle) under the online and the committed
-  centring, against the Baseline at 0.05, 0.1 and 0.2 gradient steps per env step; each to 0.9.
+  Mean-matched online feedback (online centring) from the causal participant 005 reacting to the action
+  error only (no event weights): decoded, shuffled among online steps, the decoded arm's running mean and
+  oracle, at 0.1 gradient steps per env step; each to 0.9.
 seeds: [2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
 tensorboard: off
 base:
@@ -39,5 +39,5 @@ studies:
   matched_u0.1:
     condition: q_augmentation
     labels: constant
-    online_feedback: [decoded, shuffled_online, constant_matched]
+    online_feedback: [decoded, shuffled_online, constant_matched, oracle]
     set: {augmentation.q_bonus_on_relabelled: false, augmentation.centre: true, augmentation.online_centring: online}
