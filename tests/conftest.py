@@ -42,24 +42,51 @@ def fnirs2rl_fixtures() -> Path:
     return SHARED_FIXTURES
 
 
+def made_once(tmp_path_factory, name: str, make) -> Path:
+    """The directory ``name``, filled by ``make(dir)`` once per test run: under pytest-xdist every
+    worker has its own session, so a session fixture would be made once per worker (2-11 s each);
+    here the first worker makes it in the run's shared temporary root, under a lock, and the others
+    reuse it. Its users only read it."""
+    from filelock import FileLock
+
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        out = tmp_path_factory.mktemp(name)
+        make(out)
+        return out
+    out = tmp_path_factory.getbasetemp().parent / name
+    done = out.with_name(name + ".made")  # beside it: its users list its files
+    with FileLock(str(out) + ".lock"):
+        if not done.is_file():
+            if out.exists():  # a worker that died half-way: start again
+                import shutil
+
+                shutil.rmtree(out)
+            out.mkdir()
+            make(out)
+            done.touch()
+    return out
+
+
+def _dataset(tmp_path_factory, name: str, **cfg) -> tuple[Path, dict]:
+    import json
+
+    from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+
+    out = made_once(tmp_path_factory, name, lambda d: generate_dataset(d, SyntheticConfig.small(**cfg)))
+    return out, json.loads((out / SYNTHETIC_MARKER).read_text())  # the metadata generate_dataset returned
+
+
 @pytest.fixture(scope="session")
 def small_dataset(tmp_path_factory):
     """A --small synthetic dataset (3 passive + 3 active, ~1 min each; a few seconds), made once per run."""
-    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-
-    out = tmp_path_factory.mktemp("synthetic_small")
-    meta = generate_dataset(out, SyntheticConfig.small(seed=3))
-    return out, meta
+    return _dataset(tmp_path_factory, "synthetic_small", seed=3)
 
 
 @pytest.fixture(scope="session")
 def small_v3_dataset(tmp_path_factory):
     """small_dataset's robot episodes with generator v3's causal response (data/causal.py)."""
-    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
-
-    out = tmp_path_factory.mktemp("synthetic_small_v3")
-    meta = generate_dataset(out, SyntheticConfig.small(seed=3, response="causal"))
-    return out, meta
+    return _dataset(tmp_path_factory, "synthetic_small_v3", seed=3, response="causal")
 
 
 def netns_prefix() -> list[str] | None:

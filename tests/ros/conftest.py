@@ -9,6 +9,7 @@ loopback.
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import re
 import signal
@@ -141,11 +142,19 @@ def loop_assets(small_dataset, tmp_path_factory) -> dict[str, Path]:
     ternary per-participant bundle (calibrated), as ./nl up makes by default."""
     from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 
-    root = tmp_path_factory.mktemp("loop_assets")
+    from ..conftest import made_once
+
     ds_dir = small_dataset[0]
-    artifact = train_decoder_without(ds_dir, "passive", "ternary", {"001"}, root / "decoder_ternary")
-    bundle = train_per_participant(ds_dir, "passive", "ternary", "calibrated", root / "bundle_ternary")
-    return {"dataset": ds_dir, "artifact": artifact, "bundle": bundle}
+    made = {}
+
+    def make(root):
+        made["artifact"] = train_decoder_without(ds_dir, "passive", "ternary", {"001"}, root / "decoder_ternary")
+        made["bundle"] = train_per_participant(ds_dir, "passive", "ternary", "calibrated", root / "bundle_ternary")
+        (root / "paths.json").write_text(json.dumps({k: str(Path(v).relative_to(root)) for k, v in made.items()}))
+
+    root = made_once(tmp_path_factory, "loop_assets", make)
+    paths = {k: root / v for k, v in json.loads((root / "paths.json").read_text()).items()}
+    return {"dataset": ds_dir, **paths}
 
 
 @pytest.fixture
