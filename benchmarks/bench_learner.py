@@ -66,8 +66,7 @@ def bench_ours(schedule: str, steps: int, warmup: int, seed: int = 0, precision:
         e.reset(seed=seed + k)
     pool = ThreadPoolExecutor(1)
     collect = ThreadPoolExecutor(collectors)
-    s = cfg.schedule
-    per_cycle = s.every if s.unit == "episodes" else -(-s.every // 50)
+    per_cycle = L.schedule.episodes_per_cycle(cfg.max_episode_steps)
 
     def iteration():
         if not overlap:  # sequential: the trainer's default loop

@@ -52,7 +52,7 @@ def make_assets(work: Path) -> tuple[Path, Path]:
 
 def learner_overrides(steps: int, node: bool = False, schedule: str = "every4") -> dict:
     """The same run for both loops (the node names the demonstration settings without ``demos.``)."""
-    from neuroloop_nodes.agent.config import SCHEDULE_PRESETS
+    from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
 
     demos = {"granularity": "ternary", "finetune_threshold": 0.0}
     sched = {f"schedule.{k}": v for k, v in SCHEDULE_PRESETS[schedule].items()}

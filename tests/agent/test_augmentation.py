@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from neuroloop_nodes.agent import augmentation as A
+from neuroloop_nodes.agent.applied import injection_summary
 from neuroloop_nodes.agent.config import AugmentationConfig
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
@@ -159,7 +160,7 @@ def test_advantage_bc_weights_are_the_centred_q_bonus_and_change_no_q_target():
     np.testing.assert_array_equal(p.bonus, q.bonus)  # the same numbers as the Q bonus, used as a cloning weight
     np.testing.assert_array_equal(p.mask, q.mask)
     assert (p.bonus[p.mask[:, 2], 2] > 0).any() and (p.bonus[p.mask[:, 2], 2] < 0).any()
-    assert "mean_bonus_q" in A.injection_summary([p], cfg)
+    assert "mean_bonus_q" in injection_summary([p], cfg)
 
 
 def test_injection_summary_balanced_accuracy_and_mean_bonus():
@@ -167,16 +168,16 @@ def test_injection_summary_balanced_accuracy_and_mean_bonus():
              _binary_demo([1, 1, 0, 0], [1.0, 1.0, 0.6, 0.5], [1, 1, 0, 0])]
     rng = np.random.default_rng(0)
     cfg = AugmentationConfig(condition="q_augmentation")
-    s = A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
+    s = injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
     # signal-carrying steps: true [0,1,1,1,1,0,0], decoded [0,1,0,1,1,0,0]: recall 3/3 and 3/4
     assert s["label_balanced_accuracy"] == pytest.approx((1.0 + 0.75) / 2)
     assert s["mean_bonus_q"] == pytest.approx(np.mean([1.0, -0.05, 0.8, -0.1, -0.1, 0.6, 0.5]), rel=1e-6)
     assert s["mean_bonus"] == s["mean_bonus_q"] and s["steps"] == 8
     cfg = AugmentationConfig(condition="q_augmentation", labels="oracle")
-    assert A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)["label_balanced_accuracy"] == 1.0
+    assert injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)["label_balanced_accuracy"] == 1.0
     cfg = AugmentationConfig(condition="q_augmentation", labels="constant")
-    s = A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
+    s = injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
     assert s["label_balanced_accuracy"] == 0.5  # one signal for every step tells nothing apart
     cfg = AugmentationConfig(condition="baseline")
-    s = A.injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
+    s = injection_summary(A.prepare_demonstrations(demos, cfg, rng), cfg)
     assert s["mean_bonus"] == 0.0 and np.isnan(s["label_balanced_accuracy"])

@@ -1,6 +1,7 @@
 import pytest
 
-from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, ScheduleConfig
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.schedule import ScheduleConfig
 
 
 def test_defaults_are_the_reference_values():

@@ -292,7 +292,7 @@ def test_the_new_pool_state_round_trips_and_old_checkpoints_still_load():
 
 
 def test_applied_tally_records_the_bonus_applied_and_the_labels_agreement():
-    from neuroloop_nodes.agent.online_controls import AppliedTally
+    from neuroloop_nodes.agent.applied import AppliedTally
 
     oc = seeded("decoded")
     t = AppliedTally()

@@ -106,11 +106,9 @@ __all__ = [
     "constant_bonus",
     "centre_bonus",
     "step_bonuses",
-    "injection_summary",
     "PreparedDemo",
     "BatchPool",
     "prepare_demonstrations",
-    "SignalTally",
 ]
 
 QUANTITIES = ("reward", "priority", "q")  # column order of the stored bonus arrays
@@ -445,81 +443,3 @@ def centre_bonus(bonuses: list[np.ndarray], masks: list[np.ndarray],
         mean = np.where(n > 0, (b * m).sum(axis=0) / np.maximum(n, 1), 0.0)
     mean = np.asarray(mean, np.float64)
     return [np.where(mk, bk.astype(np.float64) - mean, 0.0).astype(np.float32) for bk, mk in zip(bonuses, masks)], mean
-
-
-def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
-    """What a run injected: per-step balanced accuracy of the labels it injected
-    (after the label control) against the demonstrations' true labels, and the mean
-    bonus it applied per quantity used (over the signal-carrying steps).
-
-    ``constant`` gives every step the same signal, which tells no class from another:
-    balanced accuracy 0.5 by definition. NaN where there is no signal or no truth.
-    """
-    out = {"condition": cfg.condition, "labels": cfg.labels, "steps": int(sum(p.episode.n_steps for p in prepared))}
-    cols = [q for q, u in zip(QUANTITIES, (cfg.uses_reward, cfg.uses_priority, cfg.uses_q or cfg.uses_bc)) if u]
-    for j, q in enumerate(QUANTITIES):
-        if q in cols:
-            num = sum(float((p.bonus[:, j].astype(np.float64) * p.mask[:, j]).sum()) for p in prepared)
-            den = sum(int(p.mask[:, j].sum()) for p in prepared)
-            out[f"mean_bonus_{'bc' if (q == 'q' and cfg.condition == 'bc') else q}"] = num / den if den else float("nan")
-    means = [v for k, v in out.items() if k.startswith("mean_bonus_")]
-    out["mean_bonus"] = float(np.mean(means)) if means else 0.0
-    out["label_balanced_accuracy"] = float("nan")
-    if not cols:
-        return out
-    tally = SignalTally()  # the same counting as the learner's running tally
-    for p in prepared:
-        tally.observe(p)
-    if tally.totals.sum():
-        # constant: one signal for every step tells no class from another
-        out["label_balanced_accuracy"] = 0.5 if cfg.labels == "constant" else tally.balanced_accuracy
-    return out
-
-
-def count_class_hits(y_true: np.ndarray, y_pred: np.ndarray, hits: np.ndarray, totals: np.ndarray) -> None:
-    """Add per true class k (0-2) the steps of class k (``totals``) and those decoded as k (``hits``):
-    balanced accuracy is then the mean of hits / totals over the classes seen."""
-    for k in range(3):
-        sel = y_true == k
-        totals[k] += int(sel.sum())
-        hits[k] += int((y_pred[sel] == k).sum())
-
-
-class SignalTally:
-    """What the learner has applied so far (TensorBoard's neural scalars): the mean bonus over the
-    signal-carrying entries, and the balanced accuracy of the labels applied against the steps'
-    true labels, where an episode carries them (demonstrations; a simulated participant's online
-    episodes). The constant control applies no labels and adds no counts. Travels in checkpoints."""
-
-    def __init__(self) -> None:
-        self.bonus_sum, self.bonus_n = 0.0, 0
-        self.hits, self.totals = np.zeros(3, np.int64), np.zeros(3, np.int64)
-
-    def observe(self, p: PreparedDemo, labels: str = "decoded") -> None:
-        self.bonus_sum += float((p.bonus.astype(np.float64) * p.mask).sum())
-        self.bonus_n += int(p.mask.sum())
-        fb, ep = p.feedback, p.episode
-        if fb is None or labels == "constant":
-            return
-        g = Granularity(fb.granularity)
-        if g is Granularity.CONTINUOUS or g.value not in ep.labels:
-            return
-        pc = np.asarray(fb.predicted_class)
-        sig = pc >= 0
-        count_class_hits(np.asarray(ep.labels[g.value])[sig], pc[sig], self.hits, self.totals)
-
-    @property
-    def mean_bonus(self) -> float:
-        return self.bonus_sum / self.bonus_n if self.bonus_n else 0.0
-
-    @property
-    def balanced_accuracy(self) -> float:
-        seen = self.totals > 0
-        return float(np.mean(self.hits[seen] / self.totals[seen])) if seen.any() else float("nan")
-
-    def state_dict(self) -> dict:
-        return {"bonus_sum": self.bonus_sum, "bonus_n": self.bonus_n, "hits": self.hits.copy(), "totals": self.totals.copy()}
-
-    def load_state_dict(self, d: dict) -> None:
-        self.bonus_sum, self.bonus_n = float(d["bonus_sum"]), int(d["bonus_n"])
-        self.hits, self.totals = np.asarray(d["hits"], np.int64).copy(), np.asarray(d["totals"], np.int64).copy()

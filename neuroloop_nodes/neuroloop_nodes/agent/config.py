@@ -8,7 +8,7 @@ range it must lie in.
 
 Sections:
   ddpg          networks, optimiser, targets, exploration, normalisation
-  schedule      when gradient steps and target updates happen
+  schedule      when gradient steps and target updates happen (agent/schedule.py)
   replay        buffer size, HER, prioritised replay
   augmentation  which quantity the neural signal modulates, mu arrays, beta
   demos         where the demonstrations come from, when they are injected
@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS, ScheduleConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
@@ -29,7 +30,6 @@ from neuroloop_nodes.defaults import (ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORAT
 __all__ = [
     "ConfigError",
     "DDPGConfig",
-    "ScheduleConfig",
     "ReplayConfig",
     "AugmentationConfig",
     "DemoConfig",
@@ -39,7 +39,6 @@ __all__ = [
     "LABEL_SOURCES",
     "ONLINE_LABEL_SOURCES",
     "ONLINE_CENTRINGS",
-    "SCHEDULE_PRESETS",
     "PROFILES",
 ]
 
@@ -102,68 +101,6 @@ class DDPGConfig(ConfigSection):
         check_range("ddpg.clip_obs", self.clip_obs, 0.0, lo_open=True)
         check_range("ddpg.norm_eps", self.norm_eps, 0.0, lo_open=True)
         check_choice("ddpg.precision", self.precision, ("fp32", "bf16", "auto"))
-
-
-SCHEDULE_PRESETS = {
-    # Santaniello et al.: every 20 episodes, 10 gradient steps and one soft target update.
-    "paper": dict(unit="episodes", every=20, gradient_steps=10),
-    # Andrychowicz et al. (HER): 40 gradient steps and one target update per 100 env steps
-    # (per worker: 2 episodes of 50 steps per cycle).
-    "her": dict(unit="steps", every=100, gradient_steps=40),
-    # ./nl up's: the paper's cycle 5x as often (0.05 updates per env step); Baseline reaches 0.5
-    # 3-4x sooner in env steps than at the paper's (docs/results/effect, "The update schedule").
-    "every4": dict(unit="episodes", every=4, gradient_steps=10),
-}
-
-
-@dataclass
-class ScheduleConfig(ConfigSection):
-    """Every ``every`` online episodes (or env steps), run ``gradient_steps``
-    gradient steps, then one soft target update. Counted on online data only:
-    injecting demonstrations does not trigger updates by itself."""
-
-    unit: str = "episodes"
-    every: int = 20
-    gradient_steps: int = 10
-    warmup_transitions: int = 0  # no updates until the buffer holds this many transitions
-    # Pipelined actor-learner (trainer only): while the due cycles train in a
-    # second thread, the next cycle's episodes are collected with the policy
-    # frozen at the previous sync; data joins the buffer at the sync. Same
-    # update-to-data ratio, deterministic, one cycle of policy lag.
-    overlap: bool = False
-    # With overlap: the cycle's episodes are collected by this many envs in
-    # parallel threads (MuJoCo's mj_step releases the GIL: two threads step
-    # 2.0x one on a 2-core EPYC); each env has its own seed (seed + k) and
-    # exploration noise stream, the episodes join in a fixed order, so a run
-    # is still deterministic. Same update-to-data ratio.
-    collectors: int = 1
-    # Run the schedule's update cycles while demonstrations are injected too,
-    # counting injected episodes/steps (the reference trains 10 steps per 20
-    # injected episodes); False = injection adds data only. Not measured separately
-    # (160 gradient steps for the 324 passive episodes); the reference's.
-    updates_during_injection: bool = True
-
-    def validate(self) -> None:
-        check_choice("schedule.unit", self.unit, ("episodes", "steps"))
-        check_range("schedule.every", self.every, 1)
-        check_range("schedule.gradient_steps", self.gradient_steps, 0)
-        check_range("schedule.warmup_transitions", self.warmup_transitions, 0)
-        check_range("schedule.collectors", self.collectors, 1, 64)
-        if self.collectors > 1 and not self.overlap:
-            raise ConfigError(f"parameter 'schedule.collectors' is {self.collectors} but 'schedule.overlap' is false: "
-                              "parallel collectors fill a pipelined cycle; set schedule.overlap: true or collectors: 1")
-
-    @classmethod
-    def preset(cls, name: str) -> "ScheduleConfig":
-        if name not in SCHEDULE_PRESETS:
-            raise ConfigError(f"schedule preset must be one of {list(SCHEDULE_PRESETS)}, got {name!r}")
-        return cls(**SCHEDULE_PRESETS[name])
-
-    def updates_per_step(self, episode_steps: int) -> float:
-        """Gradient steps per online env step (the update-to-data ratio) with episodes of ``episode_steps``
-        env steps (the run's ``max_episode_steps``: no episode length is assumed here)."""
-        steps = self.every * (1 if self.unit == "steps" else episode_steps)
-        return self.gradient_steps / steps
 
 
 @dataclass

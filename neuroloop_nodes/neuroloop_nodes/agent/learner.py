@@ -29,13 +29,15 @@ import numpy as np
 import torch
 from numpy import dtypes
 
-from neuroloop_nodes.agent.augmentation import SignalTally, injection_summary, prepare_demonstrations
-from neuroloop_nodes.agent.online_controls import AppliedTally, OnlineControls
+from neuroloop_nodes.agent.applied import AppliedTally, SignalTally, injection_summary
+from neuroloop_nodes.agent.augmentation import prepare_demonstrations
+from neuroloop_nodes.agent.online_controls import OnlineControls
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
 from neuroloop_nodes.agent.networks import Actor
 from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
+from neuroloop_nodes.agent.schedule import UpdateSchedule
 from neuroloop_nodes.fileio import CHECKPOINT_TYPES, atomic_write
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity, InteractionTask
@@ -144,10 +146,9 @@ class Learner:
         self.episodes = 0  # online episodes
         self.updates = 0  # gradient steps
         self.version = 0  # update cycles
-        self._pending = 0  # online episodes/steps since the last update cycle
-        self._pending_injected = 0  # injected episodes/steps since the last cycle (updates_during_injection)
+        self.schedule = UpdateSchedule(cfg.schedule)  # when update cycles fall due (agent/schedule.py)
         self.last_metrics: dict = {}
-        # what the injection applied: label balanced accuracy, mean bonus (augmentation.injection_summary)
+        # what the injection applied: label balanced accuracy, mean bonus (agent/applied.py)
         self.injection: dict = {}
         self.signal = SignalTally()  # running mean bonus and label accuracy applied (TensorBoard)
         self.applied = AppliedTally()  # what online steps were given (applied.json)
@@ -194,7 +195,7 @@ class Learner:
         self.env_steps += T
         self.online_steps += T
         self.episodes += 1
-        self._pending += 1 if self.cfg.schedule.unit == "episodes" else T
+        self.schedule.add_online(T)
 
     def inject_demonstrations(self, demos: list[tuple[Episode, Feedback | None]]) -> int:
         """Store demonstration episodes with their neural signal; returns transitions added."""
@@ -219,13 +220,8 @@ class Learner:
             n += T
             self.env_steps += T
             self.injected_steps += T
-            if s.updates_during_injection:
-                # the reference trains 10 steps per 20 injected episodes, like online
-                self._pending_injected += 1 if s.unit == "episodes" else T
-                while self._pending_injected >= s.every:
-                    self._pending_injected -= s.every
-                    if len(self.buffer) >= max(s.warmup_transitions, 1) and s.gradient_steps > 0:
-                        self.update(s.gradient_steps)
+            for _ in range(self.schedule.add_injected(T, self._past_warmup())):
+                self.update(s.gradient_steps)
         return n
 
     # -- learning ---------------------------------------------------------------------------------
@@ -258,13 +254,15 @@ class Learner:
     def due_cycles(self) -> int:
         """Take the update cycles that are due off the schedule; returns how many
         must run (cycles while the buffer is below warm-up are dropped)."""
-        s = self.cfg.schedule
-        n = 0
-        while self._pending >= s.every:
-            self._pending -= s.every
-            if len(self.buffer) >= max(s.warmup_transitions, 1) and s.gradient_steps > 0:
-                n += 1
-        return n
+        return self.schedule.take_due(self._past_warmup())
+
+    def _past_warmup(self) -> bool:
+        return len(self.buffer) >= max(self.cfg.schedule.warmup_transitions, 1)
+
+    # the schedule's counters under the checkpoint's names (checkpoints before agent/schedule.py load)
+    _pending = property(lambda self: self.schedule.pending, lambda self, v: setattr(self.schedule, "pending", v))
+    _pending_injected = property(lambda self: self.schedule.pending_injected,
+                                 lambda self, v: setattr(self.schedule, "pending_injected", v))
 
     def run_cycles(self, n_cycles: int) -> int:
         """n update cycles (gradient_steps each, then a target update); returns gradient steps."""

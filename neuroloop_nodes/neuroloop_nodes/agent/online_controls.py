@@ -10,11 +10,10 @@ from collections import deque
 
 import numpy as np
 
-from neuroloop_nodes.agent.augmentation import (QUANTITIES, PreparedDemo, centre_bonus, count_class_hits,
-                                                prepare_demonstrations)
+from neuroloop_nodes.agent.augmentation import QUANTITIES, PreparedDemo, centre_bonus, prepare_demonstrations
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 
-__all__ = ["OnlineControls", "AppliedTally"]
+__all__ = ["OnlineControls"]
 
 
 class _Steps:
@@ -215,93 +214,3 @@ class OnlineControls:
             self.online_sizes.extend(int(k) for k in d["online_sizes"])
             for k in ("decoded_window", "own_window", "matched_window"):
                 getattr(self, k).load(d[k])
-
-
-class AppliedTally:
-    """What the learner applied to online steps (``applied.json``, the sweep tables' online columns):
-    the mean and SD of the bonus over the online signal-carrying entries, and how well the labels
-    applied follow the steps' true labels (Pearson r of the applied error estimate against the true
-    error for continuous labels, balanced accuracy for classes). ``constant`` and ``constant_matched``
-    apply no labels: no agreement. ``episode_mean`` applies its episode's mean decoded error."""
-
-    HIST_EDGES = (-2.0, 2.0, 80)  # the applied bonus's histogram (the report page): 80 bins, the ends clipped in
-
-    def __init__(self) -> None:
-        self.episodes = 0  # online episodes that came with feedback
-        self.hist = np.zeros(self.HIST_EDGES[2], np.int64)
-        self.positive = 0  # entries with a bonus > 0
-        self.n, self.sum, self.sumsq = 0, 0.0, 0.0
-        self.xy = np.zeros(6, np.float64)  # n, sum x, sum y, sum xx, sum yy, sum xy (x applied, y true error)
-        self.hits, self.totals = np.zeros(3, np.int64), np.zeros(3, np.int64)
-
-    def observe(self, p: PreparedDemo, labels: str) -> None:
-        self.episodes += 1
-        b = p.bonus.astype(np.float64)[p.mask]
-        self.n += int(b.size)
-        self.sum += float(b.sum())
-        self.sumsq += float((b * b).sum())
-        self.positive += int((b > 0).sum())
-        lo, hi, k = self.HIST_EDGES
-        self.hist += np.bincount(np.clip(((b - lo) / (hi - lo) * k).astype(np.int64), 0, k - 1), minlength=k)
-        fb, ep = p.feedback, p.episode
-        if fb is None or labels in ("constant", "constant_matched"):
-            return
-        g = Granularity(fb.granularity)
-        if g.value not in ep.labels:
-            return
-        truth = np.asarray(ep.labels[g.value])
-        if g is Granularity.CONTINUOUS:
-            if fb.error_estimate is None:
-                return
-            x = np.asarray(fb.error_estimate, np.float64)
-            ok = np.isfinite(x) & np.isfinite(truth)
-            if labels == "episode_mean" and ok.any():
-                x = np.full_like(x, x[ok].mean())
-            x, y = x[ok], truth[ok].astype(np.float64)
-            self.xy += (x.size, x.sum(), y.sum(), (x * x).sum(), (y * y).sum(), (x * y).sum())
-            return
-        pc = np.asarray(fb.predicted_class)
-        sig = (pc >= 0) & (truth >= 0)
-        if labels == "episode_mean" and sig.any():
-            pc = np.full_like(pc, np.bincount(pc[sig], minlength=3).argmax())
-        count_class_hits(truth[sig], pc[sig], self.hits, self.totals)
-
-    @property
-    def mean(self) -> float:
-        return self.sum / self.n if self.n else 0.0
-
-    @property
-    def sd(self) -> float:
-        return float(np.sqrt(max(self.sumsq / self.n - self.mean ** 2, 0.0))) if self.n else 0.0
-
-    @property
-    def agreement(self) -> float:
-        seen = self.totals > 0
-        if seen.any():
-            return float(np.mean(self.hits[seen] / self.totals[seen]))
-        n, sx, sy, sxx, syy, sxy = self.xy
-        if n < 3:
-            return float("nan")
-        vx, vy = sxx - sx * sx / n, syy - sy * sy / n
-        return float((sxy - sx * sy / n) / np.sqrt(vx * vy)) if vx > 1e-12 and vy > 1e-12 else float("nan")
-
-    def summary(self) -> dict:
-        a = self.agreement
-        return {"feedback_episodes": self.episodes, "online_bonus_entries": self.n, "online_mean_bonus": self.mean, "online_bonus_sd": self.sd,
-                "online_label_agreement": None if a != a else a,
-                "online_bonus_positive_share": self.positive / self.n if self.n else None,
-                "online_bonus_histogram": {"lo": self.HIST_EDGES[0], "hi": self.HIST_EDGES[1],
-                                           "counts": self.hist.tolist()}}
-
-    def state_dict(self) -> dict:
-        return {"episodes": self.episodes, "hist": self.hist.copy(), "positive": self.positive, "n": self.n, "sum": self.sum, "sumsq": self.sumsq, "xy": self.xy.copy(),
-                "hits": self.hits.copy(), "totals": self.totals.copy()}
-
-    def load_state_dict(self, d: dict) -> None:
-        self.episodes = int(d.get("episodes", 0))
-        if "hist" in d:
-            self.hist = np.asarray(d["hist"], np.int64).copy()
-            self.positive = int(d["positive"])
-        self.n, self.sum, self.sumsq = int(d["n"]), float(d["sum"]), float(d["sumsq"])
-        self.xy = np.asarray(d["xy"], np.float64).copy()
-        self.hits, self.totals = np.asarray(d["hits"], np.int64).copy(), np.asarray(d["totals"], np.int64).copy()

@@ -8,7 +8,7 @@ scalars against env steps (the paper's x-axis, injected steps included):
                                                  ``every_steps`` env steps and at evaluations
   neural/mean_bonus                              mean bonus applied so far (signal-carrying entries)
   neural/label_balanced_accuracy                 of the labels applied so far, against the steps' true
-                                                 labels where known (augmentation.SignalTally)
+                                                 labels where known (agent/applied.py SignalTally)
   neural/online_mean_bonus, neural/online_bonus_sd   the bonus applied to online steps so far, after the
                                                  label control and centring (applied.json's)
   neural/online_label_agreement                  the online labels applied against the truth: Pearson r
@@ -52,7 +52,7 @@ class TensorBoardLog(Callback):
             self._scalar(f"train/{k}", L.last_metrics.get(k), step)
         self._scalar("neural/mean_bonus", L.signal.mean_bonus, step)
         self._scalar("neural/label_balanced_accuracy", L.signal.balanced_accuracy, step)
-        applied = getattr(L, "applied", None)  # the online steps' (agent/online_controls.AppliedTally)
+        applied = getattr(L, "applied", None)  # the online steps' (agent/applied.py AppliedTally)
         if applied is not None and applied.n:
             self._scalar("neural/online_mean_bonus", applied.mean, step)
             self._scalar("neural/online_bonus_sd", applied.sd, step)

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.agent.config import SCHEDULE_PRESETS, ConfigError, LearnerConfig, ScheduleConfig
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS, ScheduleConfig
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.sim.fetch import make_env
 

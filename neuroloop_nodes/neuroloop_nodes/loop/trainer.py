@@ -184,7 +184,7 @@ class Trainer:
             policy = L.snapshot_policy(explore=True)
         future = self._pool.submit(L.run_cycles, due) if due else None
         T = c.max_episode_steps
-        n = c.schedule.every if c.schedule.unit == "episodes" else -(-c.schedule.every // T)
+        n = L.schedule.episodes_per_cycle(T)
         n = max(1, min(n, -(-(c.total_steps - L.env_steps) // T)))
         if len(self.envs) > 1:
             episodes = self._collect_parallel(n, policies)

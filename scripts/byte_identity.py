@@ -1,0 +1,184 @@
+#!/usr/bin/env python3
+"""Fingerprints of a run's outputs, to show a restructuring left them byte-identical (issue 38 item 6).
+
+Runs, from one small synthetic dataset, for the same seeds:
+  trainer    ``learn train`` on FetchReach at the HER schedule (env-step unit, the trainer's loop);
+  pipelined  the same with ``schedule.overlap`` (the trainer's second loop);
+  closed     the in-process closed loop: demonstrations injected with the decoded bonus, the causal
+             participant's decoded online feedback (episode unit, updates during injection).
+and prints one sha256 per output file: results.csv, eval.csv (both without the run name and wall
+time), applied.json, injection.json, closed_loop.json (without times) and checkpoint.pt's tensors and
+counters. ``--compare REF.json`` exits 1 naming every file that differs. The committed reference is
+``docs/results/byte_identity/<cpu>.json``; the float path is the CPU's, so compare on the CPU that
+wrote it.
+
+  .venv/bin/python scripts/byte_identity.py --out /tmp/bi --json docs/results/byte_identity/HOST.json
+  .venv/bin/python scripts/byte_identity.py --out /tmp/bi --compare docs/results/byte_identity/HOST.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+VOLATILE_COLUMNS = ("wall_s", "run", "time_s", "cpu_s")
+VOLATILE_KEYS = ("wall_s", "seconds", "time_s", "elapsed_s", "started", "finished", "out", "run_dir", "dataset",
+                 "decoder", "cpu_s", "timestamp")
+TRAINER_SETS = ["env_id=FetchReach-v4", "torch_threads=1", "replay.capacity=20000", "ddpg.actor_hidden=[64]",
+                "ddpg.critic_hidden=[64]", "eval.n_episodes=5", "eval.every_steps=1000", "total_steps=3000",
+                "augmentation.condition=none", "seed=5"]
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def _csv(path: Path) -> str:
+    import pandas as pd
+
+    df = pd.read_csv(path)
+    df = df.drop(columns=[c for c in VOLATILE_COLUMNS if c in df.columns])
+    return _sha(df.to_csv(index=False).encode())
+
+
+def _json(path: Path) -> str:
+    def strip(v):
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items() if k not in VOLATILE_KEYS}
+        if isinstance(v, list):
+            return [strip(x) for x in v]
+        return v
+
+    return _sha(json.dumps(strip(json.loads(path.read_text())), sort_keys=True).encode())
+
+
+def _checkpoint(path: Path) -> str:
+    """The learned state, not the file's bytes: tensors, optimiser state, RNG states and counters
+    (the file also holds the config, whose run-specific paths differ between checkouts)."""
+    import numpy as np
+    import torch
+
+    d = torch.load(path, map_location="cpu", weights_only=False)
+    h = hashlib.sha256()
+
+    def feed(v, key=""):
+        if key in ("config", "rows", "wall_s", "run_name", "extra"):
+            return
+        if isinstance(v, dict):
+            for k in sorted(v, key=str):
+                h.update(str(k).encode())
+                feed(v[k], str(k))
+        elif isinstance(v, (list, tuple)):
+            for x in v:
+                feed(x)
+        elif isinstance(v, torch.Tensor):
+            h.update(v.detach().cpu().contiguous().numpy().tobytes())
+        elif isinstance(v, np.ndarray):
+            h.update(np.ascontiguousarray(v).tobytes())
+        else:
+            h.update(repr(v).encode())
+
+    feed(d)
+    return h.hexdigest()[:16]
+
+
+def fingerprint(run: Path) -> dict[str, str]:
+    out = {}
+    for name, fn in (("results.csv", _csv), ("eval.csv", _csv), ("applied.json", _json),
+                     ("injection.json", _json), ("closed_loop.json", _json), ("checkpoint.pt", _checkpoint)):
+        if (run / name).is_file():
+            out[name] = fn(run / name)
+    return out
+
+
+def _run(cmd: list[str], label: str) -> None:
+    env = dict(os.environ, PYTHONPATH=str(REPO / "neuroloop_nodes"), OMP_NUM_THREADS="1")
+    t0 = time.perf_counter()
+    print(f"[byte_identity] {label}: {' '.join(cmd[2:5])} ...", file=sys.stderr, flush=True)
+    p = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True)
+    if p.returncode != 0:
+        sys.exit(f"byte_identity: {label} failed (exit {p.returncode}):\n{p.stderr[-3000:]}")
+    print(f"[byte_identity] {label}: done in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+
+
+def make_runs(work: Path) -> dict[str, Path]:
+    py = sys.executable
+    sys.path.insert(0, str(REPO / "neuroloop_nodes"))
+    from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
+    from neuroloop_nodes.decoders.training import train_per_participant
+
+    work.mkdir(parents=True, exist_ok=True)
+    ds = work / "dataset"
+    if not (ds / "SYNTHETIC_DATASET.json").is_file():
+        generate_dataset(ds, SyntheticConfig.small(seed=3, response="causal"))
+    dec = work / "decoder" / "per_participant"
+    if not dec.with_suffix(".json").is_file():
+        dec = train_per_participant(ds, "passive", "continuous", "calibrated", dec, member_decoder="lda")
+    runs = {"trainer": work / "trainer", "pipelined": work / "pipelined", "closed": work / "closed"}
+    sets = [x for s in TRAINER_SETS for x in ("--set", s)]
+    _run([py, "-m", "neuroloop_nodes.loop.train_cli", "train", "--out", str(runs["trainer"]), "--no-progress",
+          "--schedule", "her", *sets], "trainer")
+    _run([py, "-m", "neuroloop_nodes.loop.train_cli", "train", "--out", str(runs["pipelined"]), "--no-progress",
+          "--schedule", "her", *sets, "--set", "schedule.overlap=true"], "pipelined")
+    closed_sets = ["total_steps=3000", "eval.every_steps=1000", "eval.n_episodes=5", "torch_threads=1", "seed=5",
+                   f"demos.dataset_dir={ds}", "demos.task=passive", "demos.granularity=continuous",
+                   "demos.decoder=lda", "demos.fitting=calibrated", "augmentation.condition=q_augmentation",
+                   "augmentation.online_centre=true", "augmentation.centre=true", "augmentation.online_centring=online",
+                   "augmentation.labels=constant", "augmentation.online_labels=decoded",
+                   "schedule.every=2", "schedule.gradient_steps=5"]
+    _run([py, "-m", "neuroloop_nodes.loop.inprocess", "--dataset", str(ds), "--decoder", str(dec),
+          "--online-feedback", "decoded", "--participant", "001", "--credit", "response", "--out", str(runs["closed"]),
+          "--no-progress", *[x for s in closed_sets for x in ("--set", s)]], "closed")
+    return runs
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", required=True, help="work directory (its runs are remade; the dataset is kept)")
+    ap.add_argument("--json", help="write the fingerprints here")
+    ap.add_argument("--compare", help="a reference written by --json: exit 1 where a fingerprint differs")
+    a = ap.parse_args(argv)
+    work = Path(a.out)
+    for r in ("trainer", "pipelined", "closed"):
+        if (work / r).exists():
+            import shutil
+
+            shutil.rmtree(work / r)
+    runs = make_runs(work)
+    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")), "unknown")
+    fam = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+           if ln.startswith(("cpu family", "model\t"))][:2]
+    got = {"cpu": f"{cpu} family {fam[0]} model {fam[1]}" if len(fam) == 2 else cpu,
+           "runs": {k: fingerprint(v) for k, v in runs.items()}}
+    text = json.dumps(got, indent=2)
+    print(text)
+    if a.json:
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.json).write_text(text + "\n")
+    if a.compare:
+        ref = json.loads(Path(a.compare).read_text())
+        if ref.get("cpu") != got["cpu"]:
+            print(f"byte_identity: the reference was written on {ref.get('cpu')!r}, this is {got['cpu']!r}: "
+                  "floats may differ for that reason alone", file=sys.stderr)
+        diff = [f"{r}/{f}" for r in ref["runs"] for f in ref["runs"][r]
+                if got["runs"].get(r, {}).get(f) != ref["runs"][r][f]]
+        missing = [f"{r}/{f}" for r in got["runs"] for f in got["runs"][r] if f not in ref["runs"].get(r, {})]
+        if diff:
+            print("byte_identity: DIFFERENT: " + ", ".join(diff), file=sys.stderr)
+            return 1
+        print(f"byte_identity: identical to {a.compare} ({sum(len(v) for v in ref['runs'].values())} files"
+              + (f"; not in the reference: {', '.join(missing)}" if missing else "") + ")", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
