@@ -70,3 +70,19 @@ def test_an_unexplained_function_import_is_caught():
     src = ("import os\n\n\ndef f():\n    # numpy only here\n    import numpy as np\n    return np\n\n\n"
            "def g():\n    import json\n    return json\n")
     assert unexplained_function_imports(src) == [11]
+
+
+MODULE_LINES, NODE_LINES = 500, 200  # issue 38: a module a reader can hold; a node that is only a thin shell
+
+
+def test_modules_and_nodes_stay_within_their_sizes():
+    """Every module of the package at most 500 lines and every ROS node (nodes/*_node.py) at most
+    200: a file that grows past them is split by what its parts do, not left to grow."""
+    pkg = REPO / "neuroloop_nodes" / "neuroloop_nodes"
+    over = []
+    for path in sorted(pkg.rglob("*.py")):
+        n = len(path.read_text().splitlines())
+        limit = NODE_LINES if path.parent.name == "nodes" and path.name.endswith("_node.py") else MODULE_LINES
+        if n > limit:
+            over.append(f"{path.relative_to(REPO)}: {n} lines (at most {limit})")
+    assert not over, "split these by what their parts do:\n" + "\n".join(over)

@@ -486,17 +486,5 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def generate_main() -> int:
-    return main(["generate", *sys.argv[1:]])
-
-
-def evaluate_main() -> int:
-    return main(["evaluate", *sys.argv[1:]])
-
-
-def train_main() -> int:
-    return main(["train", *sys.argv[1:]])
-
-
 if __name__ == "__main__":
     raise SystemExit(main())

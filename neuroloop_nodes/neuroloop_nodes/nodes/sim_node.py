@@ -35,10 +35,8 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim")
         self.config = c = declare_config(self, SimNodeConfig)
-        # torch (about a second to import) only where a network runs
+        # lazy: torch (about a second to import) only where a network runs
         import torch
-
-        # lazy: agent.learner loads torch; importing this module does not
         from neuroloop_nodes.agent.learner import actor_from_state
 
         torch.set_grad_enabled(False)  # an actor only
@@ -51,9 +49,7 @@ class SimNode(Node):
         self.policy_version = -1
         self.n_published = 0  # this sim's episodes; their ids interleave with the other sims'
         self.episode_id = c.sim_index
-        self.total_steps = 0
-        self.rejected = 0
-        self.acked_episode = -1
+        self.total_steps, self.rejected, self.acked_episode = 0, 0, -1
         self.episodes_pub = self.create_publisher(Episode, TOPIC_EPISODES, TRAINING_DATA)
         self.joints_pub = self.create_publisher(JointState, TOPIC_JOINTS, VISUALISATION)
         self.poses_pub = self.create_publisher(PoseArray, TOPIC_SCENE_POSES, VISUALISATION)
