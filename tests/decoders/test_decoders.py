@@ -10,7 +10,8 @@ from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders import registry
 from neuroloop_nodes.decoders.crossfit import decode_demonstrations
 from neuroloop_nodes.decoders.evaluation import cross_validate, dataset_windows
-from neuroloop_nodes.decoders.mlp import ArtifactError, MLPDecoder
+from neuroloop_nodes.decoders.artifact import ArtifactError
+from neuroloop_nodes.decoders.mlp import MLPDecoder
 from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 from neuroloop_nodes.types import Feedback, Granularity
 

@@ -5,7 +5,7 @@ import pytest
 
 from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders.evaluation import dataset_windows
-from neuroloop_nodes.decoders.mlp import ArtifactError
+from neuroloop_nodes.decoders.artifact import ArtifactError
 from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
 from neuroloop_nodes.decoders.factory import build
 from neuroloop_nodes.decoders.registry import load_artifact

@@ -24,14 +24,14 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
-from neuroloop_nodes.decoders.mlp import MLPDecoder
 from neuroloop_nodes.decoders.registry import register
+from neuroloop_nodes.decoders.sklearn_decoder import SklearnDecoder
 from neuroloop_nodes.types import Granularity
 
 
 @dataclass
 class LDAConfig(ConfigSection):
-    """Shrinkage LDA hyper-parameters (the fields MLPDecoder.fit reads, plus the shrinkage)."""
+    """Shrinkage LDA hyper-parameters (the fields SklearnDecoder.fit reads, plus the shrinkage)."""
 
     shrinkage: str = "auto"  # "auto" (Ledoit-Wolf) or a number in [0, 1] as a string
     balance_classes: bool = True
@@ -52,7 +52,7 @@ class LDAConfig(ConfigSection):
 
 
 @register("lda")
-class LDADecoder(MLPDecoder):
+class LDADecoder(SklearnDecoder):
     """Shrinkage LDA (classes) or ridge regression (continuous error) for one granularity."""
 
     name = "lda"

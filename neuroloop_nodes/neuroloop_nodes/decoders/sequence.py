@@ -163,8 +163,8 @@ class SequenceDecoder:
 
     @classmethod
     def load(cls, path: str | Path, feature_spec=None) -> "SequenceDecoder":
-        # lazy: decoders.mlp loads sklearn and scipy; importing this module does not
-        from neuroloop_nodes.decoders.mlp import read_checked_meta
+        # lazy: decoders.sklearn_decoder loads sklearn and scipy; importing this module does not
+        from neuroloop_nodes.decoders.sklearn_decoder import read_checked_meta
 
         meta_path, mpath, meta = read_checked_meta(path, feature_spec)
         lags = meta.get("lags")
