@@ -93,7 +93,8 @@ class SignalTally:
 
 class AppliedTally:
     """What the learner applied to online steps (``applied.json``, the sweep tables' online columns):
-    the mean and SD of the bonus over the online signal-carrying entries, and how well the labels
+    the mean and SD of the bonus b over the online signal-carrying entries (b itself: beta does not
+    scale b but the whole target or priority, (y + b) * beta, agent/augmentation.py), and how well the labels
     applied follow the steps' true labels (Pearson r of the applied error estimate against the true
     error for continuous labels, balanced accuracy for classes). ``constant`` and ``constant_matched``
     apply no labels: no agreement. ``episode_mean`` applies its episode's mean decoded error."""
