@@ -134,3 +134,22 @@ def tmpfs(tmp_path):
     yield mount
     for mnt in mounted:
         subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+# The longest test files (seconds on a 2-core Zen 2 EPYC, 2026-12-24), handed to the xdist workers first:
+# with --dist loadfile a long file that starts last leaves the other worker idle while it runs.
+# Graph runs alternate with learning runs, so the two workers seldom run two graphs at once.
+LONGEST_FIRST = ("tests/ros/test_loop.py", "tests/agent/test_learner.py", "tests/ros/test_workspace.py",
+                 "tests/experiments/test_runner.py", "tests/ros/test_network_exposure.py",
+                 "tests/decoders/test_label_strength.py", "tests/ros/test_lsl_loop.py", "tests/tools/test_entry_points.py",
+                 "tests/ros/test_recording.py", "tests/experiments/test_ray_cluster.py", "tests/sources/test_lsl.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
+
+    def key(item):
+        path = item.nodeid.split("::", 1)[0]
+        return rank.get(path, len(rank))
+
+    items.sort(key=key)  # stable: the order within a file, and of the other files, is kept
