@@ -109,8 +109,12 @@ def _method_of(cfg: dict) -> str:
         return "baseline"
     if a.get("online_labels"):  # online feedback from the causal participant; the demonstrations' bonus 0
         assert a["labels"] == "constant" and a.get("centre"), "online-feedback runs inject with a zero bonus"
-        use = "q_augmentation" if c == "q_augmentation" else f"{c} beta_bc={a.get('beta_bc', 1.0):g}"  # advantage_bc
-        m = f"online {use} mu_q={list(a['mu_q'])}" + (" centred" if a.get("online_centre") else "")
+        if c == "prioritization":  # the priority bonus's own mu
+            m = f"online prioritization mu_priority={list(a['mu_priority'])}"
+        else:
+            use = "q_augmentation" if c == "q_augmentation" else f"{c} beta_bc={a.get('beta_bc', 1.0):g}"  # advantage_bc
+            m = f"online {use} mu_q={list(a['mu_q'])}"
+        m += " centred" if a.get("online_centre") else ""
         m += "" if a.get("q_bonus_on_relabelled", True) else " kept-goals"
         if a.get("online_centring", "all_steps") != "all_steps":  # committed runs keep their method's name
             m += f" centring={a['online_centring']}"
