@@ -280,16 +280,19 @@ class _Sessions:
     def write(self, jobs: list):
         return self._each("write", jobs)
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, *exc):
         for pipe in self.pipes:
             try:
                 pipe.send(None)
             except OSError:
                 pass
         for proc in self.procs:
-            proc.join(timeout=10)
+            # stopped (Ctrl-C, an error): a worker reads its pipe only between jobs, and every job was sent
+            # up front, so it is ended now (the dataset is incomplete anyway: its marker is never written)
+            proc.join(timeout=0 if exc_type is not None else 10)
             if proc.is_alive():
                 proc.terminate()
+                proc.join(timeout=5)
         self.local.close()
 
 
