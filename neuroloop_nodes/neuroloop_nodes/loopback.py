@@ -39,7 +39,7 @@ def config_file(name: str) -> Path:
                  here.parents[4] / "share" / "neuroloop_nodes" / "config" / name):  # colcon install
         if cand.is_file():
             return cand
-    raise FileNotFoundError(f"config/{name} (part of NeuroLoop's loopback-only network set-up) not found next to "
+    raise FileNotFoundError(f"config/{name} (a file of NeuroLoop's package config/) not found next to "
                             f"{here.parent}; reinstall the package (scripts/setup.sh)")
 
 

@@ -6,43 +6,30 @@ import csv
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from neuroloop_nodes.agent.cpu import cpu_name
 from neuroloop_nodes.fileio import read_json_object
 from neuroloop_nodes.loop.curves import load_references, standing
+from neuroloop_nodes.loopback import config_file
 from neuroloop_nodes.types import Granularity
 
-# The committed Baseline curves a run is compared with: Baseline (demonstrations, no neural signal),
-# the synthetic passive set, reference profile, (env steps, eval success). Keyed by the update
-# schedule (10 gradient steps every N online episodes), since that moves the curve 3-4x:
-#  - every 20 (the paper's): seed 1, run ref-baseline-s1 of docs/results/parity/run.sh, every 50k;
-#    it first reaches 0.1 at 440k (the reference implementation's Baseline at 380k);
-#  - every 4 (./nl up's): the mean of seeds 1-3, runs ref-baseline-every4-s{1,2,3}
-#    (docs/results/effect/schedule_every4.csv), every 10k up to 150k where all three ran.
-# Keyed by (schedule.every, injected demonstration steps). The injected count tells which default
-# synthetic set a run used: generator v1's 324 passive episodes (16,200 steps; every result committed
-# before 2026-12-17) or v2's 519 (25,950 steps; the default since). Another count: no comparison.
-V1_STEPS, V2_STEPS = 16200, 25950
-COMMITTED_BASELINES = {
-    (20, V1_STEPS): dict(label="generator-v1 data, paper schedule, seed 1", first_0_5="not by 500k",
-                         curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
-                                (300000, 0.0), (350000, 0.0), (400000, 0.0), (450000, 0.08), (500000, 0.12))),
-    (4, V1_STEPS): dict(label="generator-v1 data, 10 gradient steps every 4 episodes, mean of 3 seeds",
-                        first_0_5="110k-130k",
-                        curve=((0, 0.0), (60000, 0.0), (70000, 0.03), (80000, 0.07), (90000, 0.05), (100000, 0.28),
-                               (110000, 0.43), (120000, 0.48), (130000, 0.52), (140000, 0.68), (150000, 0.71))),
-    # docs/results/effect/generator_v2.csv (in-process runs, neuroloop profile)
-    (20, V2_STEPS): dict(label="default data (generator v2), paper schedule, mean of seeds 1-2", first_0_5="at 515k-548k (3 seeds, median 528k)",
-                         curve=((0, 0.0), (50000, 0.0), (100000, 0.0), (150000, 0.0), (200000, 0.0), (250000, 0.0),
-                                (300000, 0.0), (350000, 0.08), (400000, 0.14), (450000, 0.34), (500000, 0.32),
-                                (520000, 0.4), (530000, 0.64), (550000, 0.44), (600000, 0.52))),
-    (4, V2_STEPS): dict(label="default data (generator v2), 10 gradient steps every 4 episodes, seed 1",
-                        first_0_5="at 97.5k",
-                        curve=((0, 0.0), (30000, 0.0), (40000, 0.0), (50000, 0.0), (60000, 0.0), (70000, 0.08),
-                               (80000, 0.32), (90000, 0.2), (100000, 0.6), (110000, 0.6), (120000, 0.76),
-                               (130000, 0.8), (140000, 0.8), (150000, 0.72))),
-}
-COMMITTED_BASELINE = COMMITTED_BASELINES[(20, V1_STEPS)]["curve"]  # the paper schedule's
+V1_STEPS, V2_STEPS = 16200, 25950  # injected steps of generator v1's and v2's default passive sets
+
+
+def _committed_baselines() -> dict:
+    """The committed Baseline curves by (schedule.every, injected steps): config/baseline_curves.yaml
+    (results as data, not code); {} where the file is not installed."""
+    try:
+        doc = yaml.safe_load(config_file("baseline_curves.yaml").read_text())
+    except FileNotFoundError:
+        return {}
+    return {(int(c["schedule_every"]), int(c["injected_steps"])):
+            dict(label=c["label"], first_0_5=c["first_0_5"], curve=tuple(zip(c["env_steps"], c["success"])))
+            for c in doc["curves"]}
+
+
+COMMITTED_BASELINES = _committed_baselines()
 
 
 def committed_baseline(schedule_every: int, injected_steps: int) -> dict | None:
