@@ -72,11 +72,11 @@ def v3_decoder(small_v3_dataset, tmp_path_factory):
 @pytest.mark.parametrize("arm", ["decoded", "constant"])
 def test_a_short_closed_loop_run_applies_the_causal_participants_decoded_feedback(small_v3_dataset, v3_decoder,
                                                                                   tmp_path, arm):
-    from neuroloop_nodes.loop.inprocess import main
+    from neuroloop_nodes.loop.train_cli import main  # the front door: learn train --feedback MODE
 
     root, _ = small_v3_dataset
     out = tmp_path / arm
-    rc = main(["--dataset", str(root), "--decoder", v3_decoder, "--online-feedback", arm, "--participant", "001",
+    rc = main(["train", "--feedback", arm, "--dataset", str(root), "--decoder", v3_decoder, "--participant", "001",
                "--out", str(out), "--no-progress",
                "--set", "total_steps=2600", "--set", "eval.every_steps=100000", "--set", "eval.n_episodes=2",
                "--set", "torch_threads=1", "--set", f"demos.dataset_dir={root}", "--set", "demos.task=passive",
@@ -135,3 +135,19 @@ def test_a_stream_decoder_gets_each_episodes_windows_in_order():
     ((ep0, fb0),) = loop.take(_ep(1))
     np.testing.assert_allclose(fb0.error_estimate[[2, 9, 18]], [0.0, 0.1, 0.2])  # 3rd window of episode 0 saw 2 before
     assert dec.seen == {("001", 0): 3, ("001", 1): 1}
+
+
+def test_learn_train_names_what_the_closed_loop_takes(small_v3_dataset, v3_decoder, tmp_path, capsys):
+    from neuroloop_nodes.loop.train_cli import main
+
+    root, _ = small_v3_dataset
+    with pytest.raises(SystemExit) as exc:  # closed-loop options without --feedback
+        main(["train", "--out", str(tmp_path / "a"), "--dataset", str(root)])
+    assert exc.value.code == 2 and "go with train --feedback MODE" in capsys.readouterr().err
+    assert main(["train", "--feedback", "decodd", "--out", str(tmp_path / "b"), "--dataset", str(root),
+                 "--decoder", v3_decoder]) == 2
+    assert "--feedback must be one of" in capsys.readouterr().err
+    assert main(["train", "--feedback", "decoded", "--resume", "--out", str(tmp_path / "c"), "--dataset", str(root),
+                 "--decoder", v3_decoder]) == 2
+    assert "--resume and --run-name are the trainer's" in capsys.readouterr().err
+

@@ -20,6 +20,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+import yaml
+
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS, ScheduleConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
@@ -35,6 +37,7 @@ __all__ = [
     "DemoConfig",
     "EvalConfig",
     "LearnerConfig",
+    "build_config",
     "AUGMENTATION_CONDITIONS",
     "LABEL_SOURCES",
     "ONLINE_LABEL_SOURCES",
@@ -461,3 +464,25 @@ class LearnerConfig(ConfigSection):
                 raise ConfigError(f"unknown configuration key {key!r}")
             node[parts[-1]] = value
         return LearnerConfig.from_dict(data)
+
+
+def _parse_sets(items: list[str]) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = yaml.safe_load(v)
+    return out
+
+
+def build_config(config: str | None, sets: list[str] | None, schedule: str | None) -> LearnerConfig:
+    """The command lines' configuration: a YAML file (or the defaults), then ``--set key=value`` overrides
+    (values parsed as YAML), then a schedule preset's own keys where no ``--set`` names them."""
+    cfg = LearnerConfig.from_yaml(config) if config else LearnerConfig()
+    overrides = _parse_sets(sets or [])
+    if schedule:
+        ScheduleConfig.preset(schedule)  # validates the name
+        for k, v in SCHEDULE_PRESETS[schedule].items():  # only the preset's own keys (not the profile's)
+            overrides.setdefault(f"schedule.{k}", v)
+    return cfg.with_overrides(overrides) if overrides else cfg

@@ -33,12 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
+from neuroloop_nodes.agent.config import build_config
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
-from neuroloop_nodes.sources.participant import PARTICIPANT_DRIVES
-from neuroloop_nodes.loop.train_cli import build_config
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "main", "ARMS"]

@@ -3,6 +3,8 @@
   train      train in-process (progress bar, results.csv, checkpoint.pt)
              --config FILE (YAML, LearnerConfig keys) --set key=value ...
              --schedule paper|her --out DIR --resume
+             --feedback MODE --dataset DIR --decoder ARTIFACT [closed-loop options]: with a simulated
+             participant's decoded (or control) feedback, the closed loop in this process
   evaluate   evaluate a checkpoint on the fixed seed set
   config     print the default (or resolved) configuration as YAML
 
@@ -21,32 +23,12 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, build_config
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS, ScheduleConfig
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.sim.fetch import make_env
 
-__all__ = ["main", "build_config"]
-
-
-def _parse_sets(items: list[str]) -> dict:
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ConfigError(f"--set expects key=value, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
-    return out
-
-
-def build_config(config: str | None, sets: list[str] | None, schedule: str | None) -> LearnerConfig:
-    cfg = LearnerConfig.from_yaml(config) if config else LearnerConfig()
-    overrides = _parse_sets(sets or [])
-    if schedule:
-        ScheduleConfig.preset(schedule)  # validates the name
-        for k, v in SCHEDULE_PRESETS[schedule].items():  # only the preset's own keys (not the profile's)
-            overrides.setdefault(f"schedule.{k}", v)
-    return cfg.with_overrides(overrides) if overrides else cfg
+__all__ = ["main"]
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
@@ -54,6 +36,28 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one key, dotted (e.g. --set ddpg.batch_size=128); repeatable")
     p.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
+
+
+def _closed_loop(args, extra: list[str]) -> int:
+    """``train --feedback MODE``: the closed loop in this process (loop/inprocess.py): the trainer's robot
+    with a simulated participant and a decoder. Its own options (--dataset, --decoder, --participant,
+    --credit, ...) pass through to it."""
+    if args.resume or args.run_name:
+        raise ConfigError("--resume and --run-name are the trainer's: the closed loop in one process runs whole")
+    # lazy: loop.inprocess loads the decoders and the simulated participant, which training alone never needs
+    from neuroloop_nodes.loop.inprocess import ARMS
+    from neuroloop_nodes.loop.inprocess import main as closed_loop
+
+    if args.feedback not in ARMS:
+        raise ConfigError(f"--feedback must be one of {list(ARMS)}, got {args.feedback!r}")
+    sets = list(args.set)
+    if args.schedule:  # as build_config: the preset's keys where no --set names them
+        ScheduleConfig.preset(args.schedule)  # validates the name
+        named = {item.split("=", 1)[0].strip() for item in sets}
+        sets += [f"schedule.{k}={v}" for k, v in SCHEDULE_PRESETS[args.schedule].items() if f"schedule.{k}" not in named]
+    argv = ["--online-feedback", args.feedback, "--out", args.out, *(["--config", args.config] if args.config else []),
+            *[x for item in sets for x in ("--set", item)], *(["--no-progress"] if args.no_progress else []), *extra]
+    return closed_loop(argv)
 
 
 def _train(args) -> int:
@@ -112,6 +116,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument("--run-name", help="value of the 'run' column (default: OUT's name)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--feedback", default="off", metavar="MODE",
+                   help="online feedback from a simulated participant, in this process: off (default: the trainer "
+                        "alone), decoded, shuffled, constant, oracle, shuffled_online, constant_matched or "
+                        "episode_mean; then --dataset DIR --decoder ARTIFACT are needed and the closed loop's "
+                        "options (--participant, --participant-model, --credit, --delay-s, --stride-steps, "
+                        "--spread-steps, --participant-drive) are taken")
     p.set_defaults(func=_train)
     p = sub.add_parser("evaluate", help="evaluate a checkpoint")
     p.add_argument("checkpoint")
@@ -121,10 +131,14 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("config", help="print the resolved configuration")
     _add_config_args(p)
     p.set_defaults(func=_config)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    closed = args.cmd == "train" and args.feedback != "off"
+    if extra and not closed:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}"
+                     + (" (the closed loop's options go with train --feedback MODE)" if args.cmd == "train" else ""))
 
     try:
-        return args.func(args)
+        return _closed_loop(args, extra) if closed else args.func(args)
     except WriteError as exc:
         print(f"error: {exc}; the last complete checkpoint and results are intact: free space, then rerun with "
               "--resume", file=sys.stderr)
