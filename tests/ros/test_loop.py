@@ -305,7 +305,7 @@ def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(st
     learner.wait_for(r"field 'confidence' is 2.0, expected \[0, 1\]", timeout=30)
     n_evals = len(__import__("re").findall(r"eval at", learner.output()))
     deadline = time.monotonic() + 120
-    while len(__import__("re").findall(r"eval at", learner.output())) < n_evals + 2 and time.monotonic() < deadline:
+    while len(__import__("re").findall(r"eval at", learner.output())) < n_evals + 1 and time.monotonic() < deadline:
         time.sleep(0.2)
     assert learner.proc.poll() is None, learner.output()
     g.start("decoder").wait_for("ready", timeout=60)

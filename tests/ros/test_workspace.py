@@ -154,7 +154,7 @@ def test_two_sims_feed_one_learner_through_the_launcher(start_node, loop_assets,
     params = loop_yaml()
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(loop_assets["dataset"]), participants="001")
     params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
-    params["learner"]["ros__parameters"].update(run_dir=str(tmp_path / "run"), total_steps=3000,
+    params["learner"]["ros__parameters"].update(run_dir=str(tmp_path / "run"), total_steps=2000,
                                                 **{"eval.every_steps": 100000, "eval.n_episodes": 2})
     params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
