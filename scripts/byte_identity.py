@@ -146,6 +146,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write the fingerprints here")
     ap.add_argument("--compare", help="a reference written by --json: exit 1 where a fingerprint differs")
     a = ap.parse_args(argv)
+    if a.compare:  # before two minutes of runs
+        try:
+            ref = json.loads(Path(a.compare).read_text())
+            ref["runs"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            sys.exit(f"byte_identity: --compare {a.compare}: not a reference written by --json ({exc})")
     work = Path(a.out)
     for r in ("trainer", "pipelined", "closed"):
         if (work / r).exists():
@@ -165,7 +171,6 @@ def main(argv: list[str] | None = None) -> int:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(text + "\n")
     if a.compare:
-        ref = json.loads(Path(a.compare).read_text())
         if ref.get("cpu") != got["cpu"]:
             print(f"byte_identity: the reference was written on {ref.get('cpu')!r}, this is {got['cpu']!r}: "
                   "floats may differ for that reason alone", file=sys.stderr)
@@ -181,4 +186,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        sys.exit(print("byte_identity: stopped (Ctrl-C); rerun to remake the runs", file=sys.stderr) or 130)

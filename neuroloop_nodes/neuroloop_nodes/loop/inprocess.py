@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.agent.config import build_config
+from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
@@ -204,12 +205,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="the causal participant reacts to the action error and the events, or to one alone")
     ap.add_argument("--config", help="YAML of LearnerConfig keys")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
     ap.add_argument("--out", required=True)
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args(argv)
     sets = list(a.set) + ([f"augmentation.online_labels={a.online_feedback}"] if a.online_feedback != "off" else [])
     try:
-        cfg = build_config(a.config, sets, None)
+        cfg = build_config(a.config, sets, a.schedule)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -229,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
                **(trainer.online.summary() if trainer.online is not None else {})}
     (Path(a.out) / "closed_loop.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
     print(json.dumps(summary))
-    return 0
+    return 0 if status == "done" else 130  # as learn train: interrupted (Ctrl-C), the run's files are complete
 
 
 if __name__ == "__main__":

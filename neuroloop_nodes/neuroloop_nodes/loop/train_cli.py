@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, build_config
-from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS, ScheduleConfig
+from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.sim.fetch import make_env
 
@@ -50,13 +50,9 @@ def _closed_loop(args, extra: list[str]) -> int:
 
     if args.feedback not in ARMS:
         raise ConfigError(f"--feedback must be one of {list(ARMS)}, got {args.feedback!r}")
-    sets = list(args.set)
-    if args.schedule:  # as build_config: the preset's keys where no --set names them
-        ScheduleConfig.preset(args.schedule)  # validates the name
-        named = {item.split("=", 1)[0].strip() for item in sets}
-        sets += [f"schedule.{k}={v}" for k, v in SCHEDULE_PRESETS[args.schedule].items() if f"schedule.{k}" not in named]
     argv = ["--online-feedback", args.feedback, "--out", args.out, *(["--config", args.config] if args.config else []),
-            *[x for item in sets for x in ("--set", item)], *(["--no-progress"] if args.no_progress else []), *extra]
+            *(["--schedule", args.schedule] if args.schedule else []), *[x for item in args.set for x in ("--set", item)],
+            *(["--no-progress"] if args.no_progress else []), *extra]
     return closed_loop(argv)
 
 

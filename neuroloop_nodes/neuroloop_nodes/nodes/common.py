@@ -20,7 +20,6 @@ import signal
 import sys
 import threading
 import time
-import typing
 from collections.abc import Callable
 from typing import Any
 
@@ -32,7 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, field_docs
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, field_docs, type_hints
 from neuroloop_nodes.loopback import use_loopback_dds
 from neuroloop_nodes.recording.qos_profiles import QosSpec
 
@@ -50,7 +49,7 @@ def parameter_fields(cls: type[ConfigSection], prefix: str = "", exclude: tuple[
     keep their defaults); ``docs`` supplies descriptions by dotted name where
     a field has no documentation of its own.
     """
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     own = field_docs(cls)
     out: list[tuple[str, Any, str]] = []
     for f in dataclasses.fields(cls):
