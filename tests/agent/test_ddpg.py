@@ -341,3 +341,67 @@ def test_cpu_model_tells_apart_two_epyc_generations_with_one_cpu_name():
     # the first processor's block only: the second core's must not overwrite it
     assert cpu.cpu_model(zen3 + "\n" + zen2) == "AMD EPYC, family 25 model 1 stepping 1"
     assert cpu.cpu_model("flags : sse2\n").endswith("family unknown")
+
+
+def _label_model_pair(beta=1.0):
+    cfg = DDPGConfig.from_dict(dict(actor_hidden=[16], critic_hidden=[4], gamma=0.9))
+    base = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="baseline"), seed=0)
+    lm = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition="label_model", beta_label_model=beta,
+                                                            label_model_hidden=(32,)), seed=0)
+    return base, lm
+
+
+def test_label_model_leaves_the_critic_step_and_fits_only_kept_goal_rows_with_signal():
+    base, lm = _label_model_pair()
+    b = batch([-1.0] * 4, q_bonus=[0.5, -0.5, 0.25, 9.0], q_mask=[True, True, False, True])
+    b.relabelled[:] = [False, False, False, True]  # row 3's label speaks of another goal; row 2 has none
+    x = lm._input(b.obs, b.goal)
+    pred = lm.label_model(x, torch.as_tensor(b.action)).detach()
+    expect = ((pred[:2] - torch.tensor([0.5, -0.5])).square().mean()).item()
+    td0, m0 = base.update(b)
+    td1, m1 = lm.update(b)
+    np.testing.assert_allclose(td0, td1)  # no Q-target change, the same critic step
+    assert m1["label_model_loss"] == pytest.approx(expect, rel=1e-5) and m1["label_model_rows"] == 2
+    assert lm.label_model_summary()["label_model_pulls"] == 1 and base.label_model_summary() == {}
+    # no signal yet: no pull, the actor step is the Baseline's
+    base2, lm2 = _label_model_pair()
+    _, m2 = lm2.update(batch([-1.0] * 3))
+    assert m2["label_model_fitted"] is False and "label_model_pull" not in m2
+    assert lm2.label_model_summary()["label_model_pulls"] == 0
+
+
+def test_label_model_pulls_the_actor_towards_the_actions_the_labels_favour_and_a_constant_does_not():
+    """Labels = -(distance of the action from a target action): fitted, the model's pull moves the
+    actor's actions to the target; a constant label (any mean) fits a flat model and moves nothing."""
+    target = np.array([0.6, -0.4], np.float32)
+
+    def train(labels_of, condition="label_model"):
+        cfg = DDPGConfig.from_dict(dict(actor_hidden=[16], critic_hidden=[4], gamma=0.9))
+        lm = DDPG(OBS, GOAL, ACT, 1.0, cfg, AugmentationConfig(condition=condition, label_model_hidden=(32,)), seed=0)
+        constant(lm.critic, -1.0)  # a flat critic that never learns: only the label model can move the actor
+        lm.critic_opt = torch.optim.SGD(lm.critic.parameters(), lr=0.0)
+        rng = np.random.default_rng(1)
+        for _ in range(400):
+            b = batch([-1.0] * 64, q_mask=[True] * 64)
+            b.obs[:] = rng.normal(size=b.obs.shape)
+            b.action[:] = rng.uniform(-1, 1, size=b.action.shape)
+            b.q_bonus[:] = labels_of(b.action)
+            lm.update(b)
+        x = lm._input(rng.normal(size=(256, OBS)).astype(np.float32), rng.normal(size=(256, GOAL)).astype(np.float32))
+        return lm.actor(x).detach().numpy().mean(0), lm
+
+    toward = lambda a: -np.linalg.norm(a - target, axis=1)  # noqa: E731
+    alone, _ = train(toward, "baseline")  # the action penalty alone (action_l2 1) holds the actions near 0
+    pulled, lm = train(toward)
+    # towards the target, held short of it by the same action penalty
+    assert np.linalg.norm(pulled - target) < 0.3 < 0.6 < np.linalg.norm(alone - target)
+    flat, _ = train(lambda a: np.full(len(a), -0.7, np.float32))
+    assert np.linalg.norm(flat - alone) < 0.05  # a constant label of any mean: no pull
+    state = lm.state_dict()
+    _, fresh = _label_model_pair()
+    fresh.load_state_dict(state)
+    assert fresh.label_model_n == lm.label_model_n and fresh.label_model_tally == lm.label_model_tally
+    with pytest.raises(ValueError, match="no label model"):
+        fresh.load_state_dict({k: v for k, v in state.items() if not k.startswith("label_model")})
+    with pytest.raises(Exception, match="label_model_hidden"):
+        AugmentationConfig(condition="label_model", label_model_hidden=()).validate()

@@ -22,7 +22,7 @@ def injection_summary(prepared: list[PreparedDemo], cfg) -> dict:
     balanced accuracy 0.5 by definition. NaN where there is no signal or no truth.
     """
     out = {"condition": cfg.condition, "labels": cfg.labels, "steps": int(sum(p.episode.n_steps for p in prepared))}
-    cols = [q for q, u in zip(QUANTITIES, (cfg.uses_reward, cfg.uses_priority, cfg.uses_q or cfg.uses_bc)) if u]
+    cols = [q for q, u in zip(QUANTITIES, (cfg.uses_reward, cfg.uses_priority, cfg.uses_q_column)) if u]
     for j, q in enumerate(QUANTITIES):
         if q in cols:
             num = sum(float((p.bonus[:, j].astype(np.float64) * p.mask[:, j]).sum()) for p in prepared)

@@ -344,7 +344,7 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
                          f"demonstrations take one of {list(LABEL_SOURCES)}")
     episodes = [ep for ep, _ in demos]
     feedbacks = [fb for _, fb in demos]
-    any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q or cfg.uses_bc
+    any_signal = cfg.uses_reward or cfg.uses_priority or cfg.uses_q_column
     decoded = None  # the decoded labels' (bonuses, masks), where the pool records them first
     if pool.observes:  # the decoded labels, before any control, join the pool (this batch included)
         _check_steps(episodes, feedbacks)
@@ -413,7 +413,7 @@ def step_bonuses(feedbacks: list[Feedback], cfg) -> tuple[list[np.ndarray], list
     the condition uses. Conditions ``bc`` and ``advantage_bc`` put their cloning weight
     (c * mu_bc[y], the Q bonus c * mu_q[y]) in the "q" column, the actor-critic step's (it changes no Q-target: uses_q is False), so
     the compiled replay sampler hands it to the update unchanged."""
-    use = {"reward": cfg.uses_reward, "priority": cfg.uses_priority, "q": cfg.uses_q or cfg.uses_bc}
+    use = {"reward": cfg.uses_reward, "priority": cfg.uses_priority, "q": cfg.uses_q_column}
     mus = {"reward": cfg.mu_reward, "priority": cfg.mu_priority, "q": cfg.bc_weights}
     gate = float(getattr(cfg, "confidence_gate", 0.0))
     bonuses, masks = [], []

@@ -20,9 +20,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-import yaml
-
-from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS, ScheduleConfig
+from neuroloop_nodes.agent.schedule import ScheduleConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
@@ -37,7 +35,6 @@ __all__ = [
     "DemoConfig",
     "EvalConfig",
     "LearnerConfig",
-    "build_config",
     "AUGMENTATION_CONDITIONS",
     "LABEL_SOURCES",
     "ONLINE_LABEL_SOURCES",
@@ -50,9 +47,10 @@ __all__ = [
 # signal weights a (Q-filtered) behaviour-cloning term on the demonstrations;
 # "advantage_bc" = the (centred) Q bonus becomes an advantage weight on cloning the
 # steps it favours, the robot's own online actions included, instead of a Q-target
-# change (issue 36 item 6; AugmentationConfig).
+# change; "label_model" = a model of the labels, fitted to the Q-bonus column, pulls the actor's
+# actions towards those it predicts the participant judges best (issue 36 item 6; AugmentationConfig).
 AUGMENTATION_CONDITIONS = ("none", "baseline", "prioritization", "reward", "q_augmentation", "all", "bc",
-                           "advantage_bc")
+                           "advantage_bc", "label_model")
 # Where the labels come from (controls): the decoder's output, the ground truth,
 # the decoded labels shuffled across steps, inverted, or a constant bonus with
 # the same mean as the decoded one.
@@ -175,6 +173,10 @@ class AugmentationConfig(ConfigSection):
     A Q-target bonus whose mean is matched adds noise; a weight on which actions
     to imitate is where step-to-step information can act alone.
 
+    A model of the labels (condition ``label_model``, not in the paper): L(s, g, a) fitted to the
+    centred Q bonus pulls the actor by ``-beta_label_model * L(s, g, pi)`` (``DDPG.label_model_step``);
+    constant and shuffled labels fit a flat model, so the mean cannot matter by construction.
+
     ``centre``: subtract from every signal-carrying step the mean bonus of all
     injected steps (per quantity, after the label control), so that labels
     without information (shuffled, constant) add nothing on average; the
@@ -218,6 +220,11 @@ class AugmentationConfig(ConfigSection):
     # the online rule's window: its means (centring, constant_matched) and shuffled_online's draws cover the
     # last this many online episodes; a cumulative mean lags the robot's improvement and leaves a mean
     online_window_episodes: int = 100
+    beta_label_model: float = 1.0  # condition label_model: weight of -L(s, g, pi) in the actor loss
+    label_model_hidden: tuple[int, ...] = (256, 256)  # condition label_model: the label model's hidden layers
+    # condition label_model: fit the model on the demonstrations' labels too (else on online verdicts only:
+    # demonstrations are the expert's actions, not the robot's, and a verdict on them says nothing of its own)
+    label_model_demos: bool = False
 
     def validate(self) -> None:
         check_choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
@@ -237,7 +244,9 @@ class AugmentationConfig(ConfigSection):
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
                     raise ConfigError(f"parameter 'augmentation.{name}' must hold numbers, got {list(mu)}")
                 check_range(f"augmentation.{name}", float(v), -100.0, 100.0)
-        for name in ("beta_reward", "beta_priority", "beta_q", "beta_bc"):
+        if not self.label_model_hidden or any(type(h) is not int or not 1 <= h <= 65536 for h in self.label_model_hidden):
+            raise ConfigError(f"parameter 'augmentation.label_model_hidden' must be a non-empty list of layer sizes in [1, 65536], got {list(self.label_model_hidden)}")
+        for name in ("beta_reward", "beta_priority", "beta_q", "beta_bc", "beta_label_model"):
             check_range(f"augmentation.{name}", getattr(self, name), 0.0, 100.0, lo_open=True)
         if any(float(v) < 0 for v in self.mu_bc):
             raise ConfigError(f"parameter 'augmentation.mu_bc' must hold weights >= 0 (a cloning weight), got {list(self.mu_bc)}")
@@ -267,6 +276,16 @@ class AugmentationConfig(ConfigSection):
     def uses_bc(self) -> bool:
         """The actor loss gains the cloning term (its weights in the q column)."""
         return self.condition in ("bc", "advantage_bc")
+
+    @property
+    def uses_label_model(self) -> bool:
+        """The actor loss gains the label model's pull (its targets in the q column)."""
+        return self.condition == "label_model"
+
+    @property
+    def uses_q_column(self) -> bool:
+        """The q column carries a signal: a Q bonus, a cloning weight or the label model's target."""
+        return self.uses_q or self.uses_bc or self.uses_label_model
 
     @property
     def bc_weights(self) -> tuple[float, ...]:
@@ -464,25 +483,3 @@ class LearnerConfig(ConfigSection):
                 raise ConfigError(f"unknown configuration key {key!r}")
             node[parts[-1]] = value
         return LearnerConfig.from_dict(data)
-
-
-def _parse_sets(items: list[str]) -> dict:
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ConfigError(f"--set expects key=value, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
-    return out
-
-
-def build_config(config: str | None, sets: list[str] | None, schedule: str | None) -> LearnerConfig:
-    """The command lines' configuration: a YAML file (or the defaults), then ``--set key=value`` overrides
-    (values parsed as YAML), then a schedule preset's own keys where no ``--set`` names them."""
-    cfg = LearnerConfig.from_yaml(config) if config else LearnerConfig()
-    overrides = _parse_sets(sets or [])
-    if schedule:
-        ScheduleConfig.preset(schedule)  # validates the name
-        for k, v in SCHEDULE_PRESETS[schedule].items():  # only the preset's own keys (not the profile's)
-            overrides.setdefault(f"schedule.{k}", v)
-    return cfg.with_overrides(overrides) if overrides else cfg

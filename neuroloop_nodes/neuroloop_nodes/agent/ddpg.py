@@ -15,6 +15,8 @@ One gradient step (``DDPG.update``):
   L_actor  = -mean(Q(x, pi(x))) + action_l2 * mean((pi(x)/max_action)^2)
              [+ beta_bc * bc_loss  (conditions bc, advantage_bc: Q-filtered cloning
               of the stored actions the neural signal weights; ``bc_loss``)]
+             [- beta_label_model * mean(L(x, pi(x)))  (condition label_model: L is fitted
+              to the q column's bonus on kept-goal samples first; ``label_model_step``)]
 Then ``soft_update_targets`` (once per update cycle, see the schedule):
   theta_targ <- polyak * theta_targ + (1 - polyak) * theta.
 The critic's own weights get no gradient from the actor loss (they are
@@ -106,6 +108,13 @@ class DDPG:
         self.n_updates = 0
         self.bc_scale = 1.0  # condition bc: the cloning term's share now (augmentation.bc_decay_steps; the learner sets it)
         self._np_layers: list | None = None
+        # condition label_model only (made after everything else, so no other condition's RNG draws move)
+        self.label_model: Critic | None = None
+        if self.aug.uses_label_model:
+            self.label_model = Critic(in_dim, action_dim, tuple(self.aug.label_model_hidden), self.max_action)
+            self.label_model_opt = torch.optim.Adam(self.label_model.parameters(), lr=cfg.critic_lr, fused=True)
+        self.label_model_n = 0  # signal-carrying samples the label model has been fitted on
+        self.label_model_tally = [0, 0.0, float("nan")]  # pulls, sum of mean L(x, pi), last fit loss (applied.json)
 
     # -- acting ---------------------------------------------------------------------
     def _input(self, obs, goal) -> torch.Tensor:
@@ -189,15 +198,51 @@ class DDPG:
         actor_loss = -self.critic(x, pi).float().mean() + cfg.action_l2 * (pi / self.max_action).square().mean()
         if self.aug.uses_bc and self.bc_scale > 0.0:
             actor_loss = actor_loss + self.aug.beta_bc * self.bc_scale * self.bc_loss(x, u, pi, batch)
+        extra = {}
+        if self.label_model is not None:
+            extra = self.label_model_step(x, u, batch)
+            if extra["label_model_fitted"]:
+                for p in self.label_model.parameters():
+                    p.requires_grad_(False)
+                pull = self.label_model(x, pi).float().mean()
+                actor_loss = actor_loss - self.aug.beta_label_model * pull
+                extra["label_model_pull"] = pull.item()
+                self.label_model_tally[0] += 1
+                self.label_model_tally[1] += extra["label_model_pull"]
+            if "label_model_loss" in extra:
+                self.label_model_tally[2] = extra["label_model_loss"]
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_opt.step()
         self._np_layers = None
         for p in self.critic.parameters():
             p.requires_grad_(True)
+        if self.label_model is not None:
+            for p in self.label_model.parameters():
+                p.requires_grad_(True)
         self.n_updates += 1
         td_abs = td.detach().abs().numpy()
-        return td_abs, {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q.detach().mean().item()}
+        return td_abs, {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q.detach().mean().item(),
+                        **extra}
+
+    def label_model_step(self, x: torch.Tensor, u: torch.Tensor, batch: Batch) -> dict:
+        """Why a model of the labels can work where a per-step bonus did not: the regression averages
+        each window's noise over many similar steps, and only the label's dependence on the action
+        reaches the actor (constant labels of any mean, and shuffled ones, fit a flat model: no pull).
+
+        One least-squares step of the label model L(x, a) on the batch's kept-goal samples that
+        carry a signal (the label speaks of the step's own goal, not of a hindsight one). The actor is
+        pulled only once the model has seen signal (``label_model_fitted``)."""
+        rows = torch.nonzero(torch.as_tensor(batch.q_mask & ~batch.relabelled)).squeeze(1)
+        if rows.numel() == 0:
+            return {"label_model_fitted": self.label_model_n > 0}
+        target = torch.as_tensor(batch.q_bonus)[rows].float()
+        loss = (self.label_model(x[rows], u[rows]).float() - target).square().mean()
+        self.label_model_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.label_model_opt.step()
+        self.label_model_n += int(rows.numel())
+        return {"label_model_fitted": True, "label_model_loss": loss.item(), "label_model_rows": int(rows.numel())}
 
     def bc_loss(self, x: torch.Tensor, u: torch.Tensor, pi: torch.Tensor, batch: Batch) -> torch.Tensor:
         """Behaviour cloning on the samples the neural signal weights (condition bc: the
@@ -215,6 +260,16 @@ class DDPG:
             wr = wr * better
         err = ((pr - ur) / self.max_action).square().sum(-1)
         return (wr * err).sum() / x.shape[0]
+
+    def label_model_summary(self) -> dict:
+        """What the label model applied (applied.json): how many updates it pulled the actor in, the mean
+        predicted bonus of the actor's actions over them, its last fit loss; {} without a label model."""
+        if self.label_model is None:
+            return {}
+        n, total, loss = self.label_model_tally
+        return {"label_model_samples": self.label_model_n, "label_model_pulls": n,
+                "label_model_mean_pull": total / n if n else None,
+                "label_model_last_loss": None if loss != loss else loss, "beta_label_model": self.aug.beta_label_model}
 
     @torch.no_grad()
     def soft_update_targets(self) -> None:
@@ -239,6 +294,9 @@ class DDPG:
             "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
             "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
             "o_norm": self.o_norm.state_dict(), "g_norm": self.g_norm.state_dict(), "n_updates": self.n_updates,
+            **({} if self.label_model is None else {
+                "label_model": self.label_model.state_dict(), "label_model_opt": self.label_model_opt.state_dict(),
+                "label_model_n": self.label_model_n, "label_model_tally": list(self.label_model_tally)}),
         }
 
     def load_state_dict(self, d: dict) -> None:
@@ -252,3 +310,10 @@ class DDPG:
         self.o_norm.load_state_dict(d["o_norm"])
         self.g_norm.load_state_dict(d["g_norm"])
         self.n_updates = int(d["n_updates"])
+        if self.label_model is not None:
+            if "label_model" not in d:
+                raise ValueError("checkpoint has no label model but augmentation.condition is label_model")
+            self.label_model.load_state_dict(d["label_model"])
+            self.label_model_opt.load_state_dict(d["label_model_opt"])
+            self.label_model_n = int(d["label_model_n"])
+            self.label_model_tally = list(d["label_model_tally"])

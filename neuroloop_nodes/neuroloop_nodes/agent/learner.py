@@ -212,8 +212,11 @@ class Learner:
             self.signal.observe(p, self.cfg.augmentation.labels)
         s = self.cfg.schedule
         n = 0
+        aug = self.cfg.augmentation
+        fit_demos = not aug.uses_label_model or aug.label_model_demos  # else the model hears only online verdicts
         for i, p in enumerate(prepared):
-            self.buffer.add_episode(p.episode, p.bonus, p.mask, source="demonstration", where=f"demonstration {i}",
+            mask = p.mask if fit_demos else p.mask & np.array([True, True, False])
+            self.buffer.add_episode(p.episode, p.bonus, mask, source="demonstration", where=f"demonstration {i}",
                                     base_priority=self._base_priority(p.episode))
             self._normalise_from(p.episode)
             T = p.episode.n_steps
@@ -300,7 +303,8 @@ class Learner:
         fed = self.applied.n > 0  # feedback that carried a bonus (a Baseline shown feedback applies none)
         return {"online_labels": a.labels if fed else "none",
                 "centring": (a.online_centring if a.centre else "off") if fed else "none",
-                "online_episodes": self.episodes, "online_steps": self.online_steps, **self.applied.summary()}
+                "online_episodes": self.episodes, "online_steps": self.online_steps, **self.applied.summary(),
+                **self.agent.label_model_summary()}
 
     # -- checkpoints ------------------------------------------------------------------------------------
     def state_dict(self, include_replay: bool = True) -> dict:

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.agent.config import build_config
+from neuroloop_nodes.loop.cli_config import build_config
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, build_config
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.loop.cli_config import build_config
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.sim.fetch import make_env
