@@ -44,7 +44,8 @@ CORE_DOCS = {
     "augmentation.condition": "which quantity the neural signal modulates: none (no demonstrations), baseline "
                               "(demonstrations without signal), prioritization, reward, q_augmentation, all, bc (label-weighted "
                               "cloning of the demonstrations), advantage_bc (the centred Q bonus as a weight on "
-                              "cloning the steps it favours, online ones included)",
+                              "cloning the steps it favours, online ones included), label_model (a model fitted to "
+                              "the labels pulls the actor towards the actions it predicts are judged better)",
     "augmentation.labels": "where the labels come from: decoded, oracle, shuffled, inverted, constant (controls)",
     "augmentation.mu_reward": "reward bonus per class, index 0 = optimal (n = (x + c * mu[y]) * beta)",
     "augmentation.mu_priority": "priority bonus per class, index 0 = optimal",

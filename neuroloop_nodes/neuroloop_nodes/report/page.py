@@ -55,7 +55,8 @@ __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "writ
 SOURCE_NAMES = {0: "recorded windows", 1: "simulated participant"}
 CONDITION_QUANTITIES = {"none": (), "baseline": (), "prioritization": ("priority",), "reward": ("reward",),
                         "q_augmentation": ("q",), "all": ("reward", "priority", "q"),
-                        "bc": ("q",), "advantage_bc": ("q",)}  # bc's cloning weight sits in the q column
+                        "bc": ("q",), "advantage_bc": ("q",), "label_model": ("q",)}  # bc's cloning weight and the
+# label model's targets sit in the q column
 
 
 def balanced_accuracy(y_true, y_pred) -> float:
