@@ -368,6 +368,11 @@ def test_label_model_leaves_the_critic_step_and_fits_only_kept_goal_rows_with_si
     _, m2 = lm2.update(batch([-1.0] * 3))
     assert m2["label_model_fitted"] is False and "label_model_pull" not in m2
     assert lm2.label_model_summary()["label_model_pulls"] == 0
+    # a batch of its own (label_model_fit own_batch): every signal row of it, none of the update's
+    _, lm3 = _label_model_pair()
+    own = batch([-1.0] * 5, q_bonus=[0.1, 0.2, 0.3, 0.4, 0.5], q_mask=[True, True, True, False, True])
+    _, m3 = lm3.update(batch([-1.0] * 3, q_bonus=[1.0] * 3, q_mask=[True] * 3), own)
+    assert m3["label_model_rows"] == 4
 
 
 def test_label_model_pulls_the_actor_towards_the_actions_the_labels_favour_and_a_constant_does_not():

@@ -318,3 +318,33 @@ def test_kill_9_while_a_checkpoint_is_written_resumes_from_the_last_complete_one
     a = pd.read_csv(tmp_path / "ref" / "results.csv").drop(columns=["wall_s", "run"])
     b = pd.read_csv(out / "results.csv").drop(columns=["wall_s", "run"])
     pd.testing.assert_frame_equal(a, b)
+
+
+def test_label_model_learner_fits_online_verdicts_only_and_resumes_its_model(reach_env):
+    from neuroloop_nodes.agent.config import LearnerConfig
+
+    cfg = LearnerConfig.from_dict(dict(env_id="FetchReach-v4", replay=dict(capacity=2000), seed=3,
+                                       ddpg=dict(actor_hidden=[8], critic_hidden=[8], batch_size=32),
+                                       augmentation=dict(condition="label_model", label_model_hidden=[8])))
+    L = Learner(cfg, EnvSpec.from_env(reach_env))
+    reach_env.reset(seed=0)
+    demo = reach_env.rollout(L.policy(True))
+    L.inject_demonstrations([(demo, Feedback(Granularity.TERNARY, np.zeros(50, np.int64), np.ones(50, np.float32)))])
+    assert not L.buffer.mask[0, :, 2].any()  # a verdict on the expert's actions says nothing of the robot's
+    ep = reach_env.rollout(L.policy(True))
+    L.add_episode(ep, Feedback(Granularity.TERNARY, np.r_[np.zeros(25, np.int64), np.full(25, 2)], np.ones(50, np.float32)))
+    assert L.buffer.mask[1, :, 2].all()
+    L.update(3)
+    summary = L.applied_summary()
+    assert summary["label_model_pulls"] == 3 and summary["label_model_samples"] > 0
+    import copy
+
+    state = copy.deepcopy(L.state_dict())  # a checkpoint is a copy; the state dict holds live tensors
+    M = Learner(cfg, EnvSpec.from_env(reach_env))
+    M.load_state_dict(state)
+    assert M.label_rng.bit_generator.state == L.label_rng.bit_generator.state
+    for name, t in state["agent"]["label_model"].items():
+        assert torch.equal(t, M.agent.label_model.state_dict()[name])
+    L.update(1), M.update(1)
+    for name, t in L.agent.actor.state_dict().items():
+        assert torch.equal(t, M.agent.actor.state_dict()[name])

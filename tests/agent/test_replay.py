@@ -90,6 +90,8 @@ def test_her_relabel_rewards_recomputed_from_goals():
     rng = np.random.default_rng(1)
     s = b.sample(4000, rng)
     assert 0.75 < s.relabelled.mean() < 0.85  # future_p = 0.8
+    kept = b.sample(500, np.random.default_rng(2), future_p=0.0)  # the label model's batches: no relabelling
+    assert not kept.relabelled.any() and np.all(kept.goal == ep.desired_goal)
     t = s.obs[:, 0].astype(int)
     np.testing.assert_array_equal(s.next_obs[:, 0].astype(int), t + 1)
     np.testing.assert_allclose(s.reward, reward_fn(ep.achieved_goal[t + 1], s.goal))

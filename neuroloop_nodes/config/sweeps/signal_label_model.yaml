@@ -5,6 +5,8 @@
 # mean fit a flat model, so only the labels' dependence on the action reaches the robot. Against the same
 # labels shuffled among online steps, the constant with the decoded arm's mean, and perfect labels (the
 # true action error). The Baseline is signal_matched's baseline_u0.1 (same base, same CPU, paired by seed).
+# label_model_own fits the model on a batch of its own (augmentation.label_model_fit: own_batch);
+# label_model and label_model_strong on the update's kept-goal rows (the rule as first run, 5ab9601).
 #   ./nl sweep run --preset signal_label_model --workers 2
 #   .venv/bin/python docs/results/signal/make.py --runs runs/sweeps/signal_label_model/trials \
 #       --runs docs/results/signal/matched/runs --out docs/results/signal/label_model
@@ -29,6 +31,11 @@ closed_loop: {participant: "005", participant_model: causal, credit: response}
 decode_seed: 0
 defaults: {granularity: continuous, task: passive, noise_tau: 0.0, finetune_threshold: 0.0, beta: 1.0, labels: decoded}
 studies:
+  label_model_own_u0.1:
+    condition: label_model
+    labels: constant
+    online_feedback: [decoded, shuffled_online, constant_matched, oracle]
+    set: {augmentation.centre: true, augmentation.online_centring: online, augmentation.label_model_fit: own_batch}
   label_model_u0.1:
     condition: label_model
     labels: constant

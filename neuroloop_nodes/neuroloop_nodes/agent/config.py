@@ -225,6 +225,11 @@ class AugmentationConfig(ConfigSection):
     # condition label_model: fit the model on the demonstrations' labels too (else on online verdicts only:
     # demonstrations are the expert's actions, not the robot's, and a verdict on them says nothing of its own)
     label_model_demos: bool = False
+    # condition label_model: what it is fitted on each gradient step: "update_batch", the kept-goal rows of
+    # the update's batch (about 20 % of it; fit R^2 about 0.2 with perfect labels at 0.1 gradient steps per
+    # env step: 5ab9601's rule), or "own_batch", a batch of its own drawn without hindsight relabelling
+    # (every sample at its own goal, about 5x the signal rows; one more sample per gradient step)
+    label_model_fit: str = "update_batch"
 
     def validate(self) -> None:
         check_choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
@@ -235,6 +240,7 @@ class AugmentationConfig(ConfigSection):
         if self.online_labels:
             check_choice("augmentation.online_labels", self.online_labels, ONLINE_LABEL_SOURCES)
         check_choice("augmentation.online_centring", self.online_centring, ONLINE_CENTRINGS)
+        check_choice("augmentation.label_model_fit", self.label_model_fit, ("own_batch", "update_batch"))
         check_range("augmentation.online_window_episodes", self.online_window_episodes, 1, 1_000_000)
         for name in ("mu_reward", "mu_priority", "mu_q", "mu_bc"):
             mu = getattr(self, name)

@@ -146,10 +146,11 @@ class DDPG:
         return numpy_policy(layers, (om, os_, gm, gs, c), self.max_action, rng, self.cfg.noise_eps, self.cfg.random_eps)
 
     # -- learning -------------------------------------------------------------------------
-    def update(self, batch: Batch) -> tuple[np.ndarray, dict]:
-        """One gradient step on critic and actor; returns (|TD error|, metrics)."""
+    def update(self, batch: Batch, label_batch: Batch | None = None) -> tuple[np.ndarray, dict]:
+        """One gradient step on critic and actor (and the label model, on ``label_batch`` if given, else on
+        ``batch``'s kept-goal rows); returns (|TD error|, metrics)."""
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.precision == "bf16"):
-            return self._update(batch)
+            return self._update(batch, label_batch)
 
     def q_target(self, y: torch.Tensor, batch: Batch) -> torch.Tensor:
         """Clip and Q-augment a raw TD target r + gamma Q'(s', pi'(s')) in the configured order."""
@@ -174,7 +175,7 @@ class DDPG:
             y = torch.clamp(y, self.clip_lo, 0.0)
         return (y - self.critic(x, torch.as_tensor(action))).abs().numpy().astype(np.float64)
 
-    def _update(self, batch: Batch) -> tuple[np.ndarray, dict]:
+    def _update(self, batch: Batch, label_batch: Batch | None = None) -> tuple[np.ndarray, dict]:
         cfg = self.cfg
         x = self._input(batch.obs, batch.goal)
         x2 = self._input(batch.next_obs, batch.goal)
@@ -200,7 +201,11 @@ class DDPG:
             actor_loss = actor_loss + self.aug.beta_bc * self.bc_scale * self.bc_loss(x, u, pi, batch)
         extra = {}
         if self.label_model is not None:
-            extra = self.label_model_step(x, u, batch)
+            if label_batch is None:
+                extra = self.label_model_step(x, u, batch)
+            else:
+                extra = self.label_model_step(self._input(label_batch.obs, label_batch.goal),
+                                              torch.as_tensor(label_batch.action), label_batch)
             if extra["label_model_fitted"]:
                 for p in self.label_model.parameters():
                     p.requires_grad_(False)

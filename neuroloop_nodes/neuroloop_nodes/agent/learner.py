@@ -125,6 +125,7 @@ class Learner:
         torch.set_flush_denormal(True)
         self.rng = np.random.default_rng(cfg.seed)  # exploration
         self.sample_rng = np.random.default_rng([cfg.seed, 2])  # replay sampling and HER relabelling
+        self.label_rng = np.random.default_rng([cfg.seed, 3])  # the label model's own batches (label_model only)
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
         # label controls across online episodes (augmentation.py)
         self.online_controls = OnlineControls(cfg.augmentation.online_window_episodes)
@@ -241,13 +242,19 @@ class Learner:
         n = self.cfg.augmentation.bc_decay_steps
         return 1.0 if n <= 0 else max(0.0, 1.0 - self.online_steps / n)
 
+    @property
+    def _own_label_batch(self) -> bool:
+        a = self.cfg.augmentation
+        return a.uses_label_model and a.label_model_fit == "own_batch"
+
     def update(self, n_steps: int) -> int:
         """n gradient steps, then one soft target update (one cycle)."""
         B = self.cfg.ddpg.batch_size
         self.agent.bc_scale = self.bc_scale
         for _ in range(n_steps):
             batch = self.buffer.sample(B, self.sample_rng, self.is_beta)
-            td_abs, self.last_metrics = self.agent.update(batch)
+            label_batch = self.buffer.sample(B, self.label_rng, future_p=0.0) if self._own_label_batch else None
+            td_abs, self.last_metrics = self.agent.update(batch, label_batch)
             self.buffer.update_priorities(batch.index, td_abs)
             self.updates += 1
         self.agent.soft_update_targets()
@@ -317,6 +324,7 @@ class Learner:
             "replay": self.buffer.state_dict() if include_replay else None,
             "rng": self.rng.bit_generator.state,
             "sample_rng": self.sample_rng.bit_generator.state,
+            **({"label_rng": self.label_rng.bit_generator.state} if self._own_label_batch else {}),
             "demo_rng": self.demo_rng.bit_generator.state,
             "online_controls": self.online_controls.state_dict(),
             "signal": self.signal.state_dict(),
@@ -345,6 +353,8 @@ class Learner:
             self.buffer.load_state_dict(d["replay"])
         self.rng.bit_generator.state = d["rng"]
         self.sample_rng.bit_generator.state = d["sample_rng"]
+        if "label_rng" in d:  # only label_model's own batches draw from it
+            self.label_rng.bit_generator.state = d["label_rng"]
         self.demo_rng.bit_generator.state = d["demo_rng"]
         if d.get("online_controls") is not None:  # checkpoints before issue 12 have none
             self.online_controls.load_state_dict(d["online_controls"])

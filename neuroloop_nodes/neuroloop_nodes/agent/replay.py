@@ -222,7 +222,10 @@ class HerReplayBuffer:
         return p**self.alpha if self.prioritized else p
 
     # -- sampling -----------------------------------------------------------------
-    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0,
+               future_p: float | None = None) -> Batch:
+        """A batch; ``future_p`` overrides the relabelling probability (0: every sample keeps its goal)."""
+        future_p = self.future_p if future_p is None else future_p
         if self.n_transitions == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         T = self.T
@@ -233,7 +236,7 @@ class HerReplayBuffer:
             u_strat, u_relabel, u_future = rng.random(batch_size), rng.random(batch_size), rng.random(batch_size)
             leaves, p_leaf, obs, next_obs, ag_next, goal, action, b_r, b_q, m_r, m_q, relabel = kernels[2](
                 self.tree.tree, self.tree.size, self.tree.depth, u_strat, self.obs, self.ag, self.goal, self.actions,
-                self.bonus, self.mask, self.length, T, u_relabel, u_future, self.future_p)
+                self.bonus, self.mask, self.length, T, u_relabel, u_future, future_p)
         else:
             leaves = self.tree.sample(batch_size, rng)
             u_relabel, u_future = rng.random(batch_size), rng.random(batch_size)
@@ -243,7 +246,7 @@ class HerReplayBuffer:
             obs, next_obs, ag_next = self.obs[slot, t], self.obs[slot, t + 1], self.ag[slot, t + 1]
             action = self.actions[slot, t]
             goal = self.goal[slot].copy()
-            relabel = u_relabel < self.future_p
+            relabel = u_relabel < future_p
             future_t = t + 1 + np.floor(u_future * (L - t)).astype(np.int64)
             goal[relabel] = self.ag[slot[relabel], future_t[relabel]]
             b_r, b_q = self.bonus[slot, t, 0], self.bonus[slot, t, 2]
