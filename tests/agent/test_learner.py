@@ -294,8 +294,7 @@ def test_kill_9_while_a_checkpoint_is_written_resumes_from_the_last_complete_one
     sets = [*TINY_SETS, "--set", "total_steps=1500", "--set", "checkpoint_every_steps=250", "--set", "eval.every_steps=750",
             "--set", "replay.capacity=2000000", "--set", "schedule.unit=steps", "--set", "schedule.every=100",
             "--set", "schedule.gradient_steps=2"]
-    ref = _cli(["train", "--out", str(tmp_path / "ref"), "--no-progress", *sets])
-    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    ref = _cli(["train", "--out", str(tmp_path / "ref"), "--no-progress", *sets])  # beside the cut run: the second core
     out = tmp_path / "run"
     p = _cli(["train", "--out", str(out), "--no-progress", *sets])
     deadline, killed = time.time() + 240, False
@@ -315,6 +314,7 @@ def test_kill_9_while_a_checkpoint_is_written_resumes_from_the_last_complete_one
     _, stderr = p.communicate(timeout=300)
     assert p.returncode == 0, stderr
     assert not list(out.glob(".checkpoint.pt.*.tmp"))  # the killed writer's part is cleared by the next save
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
     a = pd.read_csv(tmp_path / "ref" / "results.csv").drop(columns=["wall_s", "run"])
     b = pd.read_csv(out / "results.csv").drop(columns=["wall_s", "run"])
     pd.testing.assert_frame_equal(a, b)
