@@ -373,6 +373,12 @@ def test_label_model_leaves_the_critic_step_and_fits_only_kept_goal_rows_with_si
     own = batch([-1.0] * 5, q_bonus=[0.1, 0.2, 0.3, 0.4, 0.5], q_mask=[True, True, True, False, True])
     _, m3 = lm3.update(batch([-1.0] * 3, q_bonus=[1.0] * 3, q_mask=[True] * 3), own)
     assert m3["label_model_rows"] == 4
+    # decayed to nothing (label_model_decay_steps): fitted, but no pull
+    lm3.label_model_scale = 0.0
+    _, m4 = lm3.update(own)
+    assert m4["label_model_fitted"] and "label_model_pull" not in m4
+    with pytest.raises(Exception, match="label_model_decay_steps"):
+        AugmentationConfig(condition="label_model", label_model_decay_steps=-5).validate()
 
 
 def test_label_model_pulls_the_actor_towards_the_actions_the_labels_favour_and_a_constant_does_not():

@@ -6,7 +6,8 @@
 # labels shuffled among online steps, the constant with the decoded arm's mean, and perfect labels (the
 # true action error). The Baseline is signal_matched's baseline_u0.1 (same base, same CPU, paired by seed).
 # label_model_own fits the model on a batch of its own (augmentation.label_model_fit: own_batch);
-# label_model and label_model_strong on the update's kept-goal rows (the rule as first run, 5ab9601).
+# label_model and label_model_strong on the update's kept-goal rows (the rule as first run, 5ab9601);
+# label_model_own_decay pulls 5x as hard at first and lets go over the first 50,000 online env steps.
 #   ./nl sweep run --preset signal_label_model --workers 2
 #   .venv/bin/python docs/results/signal/make.py --runs runs/sweeps/signal_label_model/trials \
 #       --runs docs/results/signal/matched/runs --out docs/results/signal/label_model
@@ -46,3 +47,9 @@ studies:
     labels: constant
     online_feedback: [decoded, oracle]
     set: {augmentation.centre: true, augmentation.online_centring: online, augmentation.beta_label_model: 5.0}
+  label_model_own_decay_u0.1:
+    condition: label_model
+    labels: constant
+    online_feedback: [decoded, shuffled_online, constant_matched, oracle]
+    set: {augmentation.centre: true, augmentation.online_centring: online, augmentation.label_model_fit: own_batch,
+          augmentation.beta_label_model: 5.0, augmentation.label_model_decay_steps: 50000}

@@ -230,6 +230,7 @@ class AugmentationConfig(ConfigSection):
     # env step: 5ab9601's rule), or "own_batch", a batch of its own drawn without hindsight relabelling
     # (every sample at its own goal, about 5x the signal rows; one more sample per gradient step)
     label_model_fit: str = "update_batch"
+    label_model_decay_steps: int = 0  # condition label_model: the pull falls linearly to 0 over this many online env steps (0 = never)
 
     def validate(self) -> None:
         check_choice("augmentation.condition", self.condition, AUGMENTATION_CONDITIONS)
@@ -257,9 +258,10 @@ class AugmentationConfig(ConfigSection):
         if any(float(v) < 0 for v in self.mu_bc):
             raise ConfigError(f"parameter 'augmentation.mu_bc' must hold weights >= 0 (a cloning weight), got {list(self.mu_bc)}")
         check_range("augmentation.confidence_gate", self.confidence_gate, 0.0, 1.0)
-        if isinstance(self.bc_decay_steps, bool) or not isinstance(self.bc_decay_steps, int) or self.bc_decay_steps < 0:
-            raise ConfigError(f"parameter 'augmentation.bc_decay_steps' must be an integer >= 0 (online env steps; "
-                              f"0 = no decay), got {self.bc_decay_steps!r}")
+        for name in ("bc_decay_steps", "label_model_decay_steps"):
+            n = getattr(self, name)
+            if type(n) is not int or n < 0:
+                raise ConfigError(f"parameter 'augmentation.{name}' must be an integer >= 0 (online env steps; 0 = no decay), got {n!r}")
         if self.centre and self.condition == "bc":  # advantage_bc's weight is centred on purpose
             raise ConfigError("parameter 'augmentation.centre' is true but 'augmentation.condition' is bc: a centred "
                               "cloning weight would be negative (cloning away from an action); centre the Q, reward "

@@ -107,6 +107,7 @@ class DDPG:
         self.clip_lo = -1.0 / (1.0 - cfg.gamma)
         self.n_updates = 0
         self.bc_scale = 1.0  # condition bc: the cloning term's share now (augmentation.bc_decay_steps; the learner sets it)
+        self.label_model_scale = 1.0  # condition label_model: the pull's share now (label_model_decay_steps; the learner sets it)
         self._np_layers: list | None = None
         # condition label_model only (made after everything else, so no other condition's RNG draws move)
         self.label_model: Critic | None = None
@@ -206,11 +207,11 @@ class DDPG:
             else:
                 extra = self.label_model_step(self._input(label_batch.obs, label_batch.goal),
                                               torch.as_tensor(label_batch.action), label_batch)
-            if extra["label_model_fitted"]:
+            if extra["label_model_fitted"] and self.label_model_scale > 0.0:
                 for p in self.label_model.parameters():
                     p.requires_grad_(False)
                 pull = self.label_model(x, pi).float().mean()
-                actor_loss = actor_loss - self.aug.beta_label_model * pull
+                actor_loss = actor_loss - self.aug.beta_label_model * self.label_model_scale * pull
                 extra["label_model_pull"] = pull.item()
                 self.label_model_tally[0] += 1
                 self.label_model_tally[1] += extra["label_model_pull"]

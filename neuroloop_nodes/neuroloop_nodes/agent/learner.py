@@ -251,6 +251,8 @@ class Learner:
         """n gradient steps, then one soft target update (one cycle)."""
         B = self.cfg.ddpg.batch_size
         self.agent.bc_scale = self.bc_scale
+        n = self.cfg.augmentation.label_model_decay_steps  # the label model's pull, likewise
+        self.agent.label_model_scale = 1.0 if n <= 0 else max(0.0, 1.0 - self.online_steps / n)
         for _ in range(n_steps):
             batch = self.buffer.sample(B, self.sample_rng, self.is_beta)
             label_batch = self.buffer.sample(B, self.label_rng, future_p=0.0) if self._own_label_batch else None
