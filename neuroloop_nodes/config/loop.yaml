@@ -31,9 +31,12 @@ fnirs_replay:
 decoder:
   ros__parameters:
     decoder: per_participant   # one model per participant, so none decodes a window it was trained on
-    decoder_params: "fitting=calibrated,member_decoder=lda"  # the other participants + the first 30 % of this one's session
-                               # (./nl up's prepare step reads: fitting crossfit|calibrated, calibration_fraction,
-                               # member_decoder mlp|lda)
+    # recorded windows: the other participants + the first 30 % of this one's session (fitting, member_decoder);
+    # the simulated participant's windows: its calibration-session sequence decoder (online_decoder=sequence,
+    # decoders/routed.py; online window r 0.455 against the bundle's 0.376, docs/results/decoders), fitted
+    # once by ./nl up's prepare step (fitting crossfit|calibrated, calibration_fraction, member_decoder
+    # mlp|lda, online_decoder bundle|sequence, calibration_episodes)
+    decoder_params: "fitting=calibrated,member_decoder=lda,online_decoder=sequence"
     artifact: ""               # filled in by ./nl up
     noise_tau: 0.0
 sim:

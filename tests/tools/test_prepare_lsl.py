@@ -176,15 +176,23 @@ def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tm
     made["config"] = SyntheticConfig.v3().to_dict()  # as the default generator v3 would have written it
     (work / "synthetic_v3" / SYNTHETIC_MARKER).write_text(json.dumps(made))
     out = tmp_path / "params.yaml"
-    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--work", str(work), "--out", str(out)]) == 0
+    overlay = tmp_path / "small.yaml"  # the small set's participants; a shorter calibration session
+    overlay.write_text(yaml.safe_dump({"fnirs_replay": {"ros__parameters": {"participant": "002"}}, "decoder": {
+        "ros__parameters": {"decoder_params": base["decoder"]["ros__parameters"]["decoder_params"] + ",calibration_episodes=40"}}}))
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
+                    "--out", str(out)]) == 0
     p = yaml.safe_load(out.read_text())
     assert p["fnirs_replay"]["ros__parameters"]["dataset_dir"] == str(work / "synthetic_v3")
     assert not (work / "synthetic").exists()
     artifact = p["decoder"]["ros__parameters"]["artifact"]
     assert "_passive_continuous_calibrated30pct_lda_per_participant" in artifact
     from neuroloop_nodes.decoders.registry import load_artifact
+    from neuroloop_nodes.decoders.routed import RoutedDecoder
 
-    assert load_artifact(artifact).fitting == "calibrated"
+    # recorded windows to the calibrated bundle, the participant's to its calibration-session sequence decoder
+    routed = load_artifact(artifact)
+    assert p["decoder"]["ros__parameters"]["decoder"] == "routed" and isinstance(routed, RoutedDecoder)
+    assert routed.recorded.fitting == "calibrated" and routed.online.trained_on == ["002"] and routed.online.lags == 3
 
 
 def test_a_labs_own_recording_streams_into_its_decoder(tmp_path, capsys):

@@ -50,7 +50,7 @@ def register(name: str, factory: Callable[..., Any] | None = None):
 
 
 ENTRY_POINT_GROUP = "neuroloop.decoders"
-BUILTIN_MODULES = ("lda", "mlp", "per_participant", "sequence")  # register "lda", "mlp", "per_participant", "sequence"
+BUILTIN_MODULES = ("lda", "mlp", "per_participant", "sequence", "routed")  # each registers its own name
 _plugins_loaded = False
 
 

@@ -32,6 +32,7 @@ from neuroloop_nodes.decoders import factory
 from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
+from neuroloop_nodes.decoders.routed import RoutedDecoder
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -77,6 +78,7 @@ class DecoderNode(Node):
         own = isinstance(self.decoder, FeatureDecoder)  # else: the default features, not normalised
         self.routes = isinstance(self.decoder, RoutingDecoder)  # asked once: a protocol check is slow per batch
         self.streams = isinstance(self.decoder, StreamDecoder)  # decodes with the windows of the episode before
+        self.by_source = isinstance(self.decoder, RoutedDecoder)  # recorded windows and the participant's apart
         self.spec = self.decoder.feature_spec if own else DEFAULT_SPEC
         self.normaliser_spec = self.decoder.normaliser if own else None
         self.input_spec_id = self.decoder.input_spec_id if own else self.spec.spec_id
@@ -137,12 +139,17 @@ class DecoderNode(Node):
                                           f"[{self.n_rejected} rejected so far]")
         if not batch:
             return
-        if self.streams:  # a sequence decoder: each window with those of its episode before it, in arrival order
+        if self.by_source or self.routes:
+            stamps = [w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - self.spec.window_seconds for w in batch]
+            sessions = [f"{w.participant}_{CONDITION_OF_TASK.get(int(w.interaction_task), '?')}" for w in batch]
+        if self.by_source:
+            classes, conf, proba, err = self.decoder.decode_sources(
+                np.stack(inputs), [int(w.source) for w in batch], [w.participant for w in batch],
+                [int(w.episode_id) for w in batch], sessions, stamps)
+        elif self.streams:  # a sequence decoder: each window with those of its episode before it, in arrival order
             classes, conf, proba, err = self.decoder.decode_stream(np.stack(inputs), [w.participant for w in batch],
                                                                    [int(w.episode_id) for w in batch])
         elif self.routes:  # a per-participant bundle: route each window to its model
-            stamps = [w.recording_stamp.sec + w.recording_stamp.nanosec * 1e-9 - self.spec.window_seconds for w in batch]
-            sessions = [f"{w.participant}_{CONDITION_OF_TASK.get(int(w.interaction_task), '?')}" for w in batch]
             classes, conf, proba, err = self.decoder.decode_windows(np.stack(inputs), [w.participant for w in batch],
                                                                     sessions, stamps)
         else:

@@ -8,8 +8,10 @@
   default run) a bundle with one model per participant, fitted as the offline fitting mode
   ``fitting`` in ``decoder_params`` says (``calibrated`` by default: the other participants plus
   the first 30 % of this participant's session; decoders/per_participant.py), so every
-  participant can be replayed and none is decoded by a model that saw the window. Otherwise one
-  model trained on every participant except the ones the run replays;
+  participant can be replayed and none is decoded by a model that saw the window; with
+  ``online_decoder=sequence`` in ``decoder_params`` (the default run) the simulated participant's
+  windows go to that participant's calibration-session sequence decoder instead (decoders/routed.py).
+  Otherwise one model trained on every participant except the ones the run replays;
 - a run parameters file: the packaged loop.yaml (with each ``--overlay`` merged in, e.g.
   config/lsl.yaml for the live LSL path) with those paths filled in.
 Prints the parameters file's path (the launcher's params_file argument).
@@ -107,6 +109,19 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
+        online = str(opts.get("online_decoder", "bundle"))
+        if online not in ("bundle", "sequence"):
+            print(f"[prepare] error: decoder_params 'online_decoder' must be bundle or sequence, got {online!r}",
+                  file=sys.stderr)
+            return 2
+        if online == "sequence" and replay.get("simulated_participant", True):
+            try:
+                artifact = _routed(work, data_tag, dataset, task, granularity, artifact, replay, causal,
+                                   int(opts.get("calibration_episodes", 200)))
+            except (ConfigError, ValueError) as exc:
+                print(f"[prepare] error: {exc}", file=sys.stderr)
+                return 2
+            dec["decoder"] = "routed"
     if not artifact:
         replayed = [p.strip().zfill(3) for p in str(replay.get("participants", "all")).split(",")]
         # cached per dataset, task, granularity and held-out participants
@@ -128,6 +143,36 @@ def main(argv: list[str] | None = None) -> int:
         first = str(replay.get("participants", "001")).split(",")[0].strip()
         player["participant"] = first.zfill(3) if first not in ("", "all") else player.get("participant", "001")
     return _write_params(a, params)
+
+
+def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: str, bundle: str, replay: dict,
+            causal: bool, episodes: int = 200) -> str:
+    """The recorded windows' bundle beside the simulated participant's calibration-session sequence decoder
+    (decoders/routed.py), both cached per dataset; returns the routed artifact's path."""
+    # lazy: these load scikit-learn and MuJoCo; importing this module does not
+    from neuroloop_nodes.decoders.registry import load_artifact
+    from neuroloop_nodes.decoders.routed import RoutedDecoder
+    from neuroloop_nodes.sources.calibration import fit_watch_bundle
+
+    if not causal or granularity != "continuous":
+        raise ConfigError("decoder_params 'online_decoder=sequence' needs fnirs_replay.participant_model causal and "
+                          f"granularity continuous (the sequence decoder reads the causal participant's continuous "
+                          f"error), got {replay.get('participant_model', 'recorded')!r} and {granularity!r}")
+    pid = str(replay.get("participant", "005")).zfill(3)
+    delay = float(replay.get("haemodynamic_delay_s", 5.0))  # calibrated at the delay the credit rule attributes at
+    if episodes < 1:
+        raise ConfigError(f"decoder_params 'calibration_episodes' must be >= 1, got {episodes}")
+    seq = work / "decoders" / f"{data_tag}_{task}_{granularity}_watch_sequence3_{pid}_d{round(delay * 10)}_e{episodes}"
+    if not seq.with_suffix(".skops").exists():
+        print(f"[prepare] fitting participant {pid}'s calibration-session sequence decoder ({episodes} robot episodes "
+              f"watched, 3 lags, {delay:g} s delay; under a minute, once)", file=sys.stderr, flush=True)
+        fit_watch_bundle(dataset, granularity, delay, episodes, 1, [pid], task, progress=True, lags=3).save(
+            seq, extra={"dataset": str(dataset), "task": task, "synthetic_data": True, "delay_s": delay,
+                        "calibration_episodes": episodes, "seed": 1})
+    routed = Path(f"{bundle}_routed_{seq.name}")
+    if not routed.with_suffix(".json").exists():
+        RoutedDecoder(load_artifact(bundle), load_artifact(seq), bundle, str(seq)).save(routed)
+    return str(routed)
 
 
 def _write_params(a, params: dict) -> int:
