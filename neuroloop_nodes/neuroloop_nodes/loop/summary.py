@@ -125,7 +125,9 @@ def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: li
             ax2.set_xlabel("true action error")
             ax2.set_ylabel("decoded error estimate")
             r = float(np.corrcoef(y, e)[0, 1]) if len(y) > 2 and np.std(y) > 0 and np.std(e) > 0 else float("nan")
-            signal_lines.append(f"- decoded vs true error: Pearson r {r:.2f} over {len(y)} windows")
+            signal_lines.append(f"- decoded vs true error: Pearson r {r:.2f} over {len(y)} windows (recorded windows and "
+                                "the participant's pooled, each by its own decoder under the routed default; "
+                                "by source: the report page)")
         else:
             k = Granularity(granularity).n_classes
             cm = np.zeros((k, k), int)
