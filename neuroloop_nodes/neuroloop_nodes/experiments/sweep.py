@@ -87,7 +87,11 @@ DATASET_KINDS = ("synthetic", "dir", "expert")
 # Settings added after trials were finished: at these defaults they leave a trial's configuration hash
 # as it was, so a sweep extended with a study does not run again what it already finished.
 HASH_NEUTRAL_DEFAULTS = {("augmentation", "online_centring"): "all_steps",
-                         ("augmentation", "online_window_episodes"): 100}
+                         ("augmentation", "online_window_episodes"): 100,
+                         # condition label_model's settings (0c12a39): at their defaults a trial's hash is as before
+                         ("augmentation", "beta_label_model"): 1.0, ("augmentation", "label_model_hidden"): [256, 256],
+                         ("augmentation", "label_model_demos"): False, ("augmentation", "label_model_fit"): "update_batch",
+                         ("augmentation", "label_model_decay_steps"): 0}
 
 
 def applicable_factors(condition: str, labels: str = "decoded") -> tuple[str, ...]:
