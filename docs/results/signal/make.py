@@ -113,7 +113,9 @@ def _method_of(cfg: dict) -> str:
             m = f"online prioritization mu_priority={list(a['mu_priority'])}"
         elif c == "label_model":  # the model's strength and what it is fitted on
             m = (f"online label_model beta={a.get('beta_label_model', 1.0):g} "
-                 f"fit={a.get('label_model_fit', 'update_batch')} mu_q={list(a['mu_q'])}")
+                 f"fit={a.get('label_model_fit', 'update_batch')}"
+                 + (f" decay={a['label_model_decay_steps']}" if a.get("label_model_decay_steps") else "")
+                 + f" mu_q={list(a['mu_q'])}")
         else:
             use = "q_augmentation" if c == "q_augmentation" else f"{c} beta_bc={a.get('beta_bc', 1.0):g}"  # advantage_bc
             m = f"online {use} mu_q={list(a['mu_q'])}"
