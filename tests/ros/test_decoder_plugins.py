@@ -54,6 +54,7 @@ CLIENT = textwrap.dedent('''
 
     firsts = json.loads(sys.argv[1])
     features = np.asarray(json.loads(sys.argv[2])) if len(sys.argv) > 2 else None
+    meta = json.loads(sys.argv[3]) if len(sys.argv) > 3 else None  # per window: [source, participant, episode]
     rclpy.init()
     node = rclpy.create_node("plugin_client")
     got = []
@@ -65,6 +66,8 @@ CLIENT = textwrap.dedent('''
     for i, v in enumerate(firsts):
         w = FnirsWindow()
         w.window_index, w.participant, w.episode_id, w.step_index = i, "live", -1, -1
+        if meta is not None:
+            w.source, w.participant, w.episode_id = meta[i][0], meta[i][1], meta[i][2]
         w.channel_names = list(DEFAULT_SPEC.channels)
         w.n_samples = DEFAULT_SPEC.window_samples
         w.samples = f32(np.zeros((w.n_samples, len(w.channel_names))))
@@ -75,7 +78,8 @@ CLIENT = textwrap.dedent('''
     while len(got) < len(firsts) and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
     print(json.dumps({"decoder_id": sorted({m.decoder_id for m in got}),
-                      "classes": [int(m.predicted_class) for m in sorted(got, key=lambda m: m.window_index)]}))
+                      "classes": [int(m.predicted_class) for m in sorted(got, key=lambda m: m.window_index)],
+                      "errors": [float(m.error_estimate) for m in sorted(got, key=lambda m: m.window_index)]}))
 ''')
 
 
@@ -94,8 +98,9 @@ def plugin_env(ros_env, tmp_path):
     return env
 
 
-def _client(env, firsts, features=None, timeout=60):
+def _client(env, firsts, features=None, timeout=60, meta=None):
     args = [json.dumps(firsts)] + ([json.dumps(np.asarray(features).tolist())] if features is not None else [])
+    args += [json.dumps(meta)] if meta is not None else []
     r = subprocess.run([sys.executable, "-c", CLIENT, *args], env=env, capture_output=True, text=True,
                        timeout=timeout, cwd=REPO)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -107,7 +112,7 @@ def test_a_plugin_decoder_is_chosen_by_name_and_decodes_without_an_artifact(star
                       "-p", "decoder_params:=threshold=0.5", env=plugin_env)
     node.wait_for(r"ready: nl_threshold \(binary\)", timeout=60)
     got = _client(plugin_env, [0.2, 0.9, 0.6, -3.0])
-    assert got == {"decoder_id": ["nl_threshold"], "classes": [0, 1, 1, 0]}  # its threshold came from decoder_params
+    assert got["decoder_id"] == ["nl_threshold"] and got["classes"] == [0, 1, 1, 0]  # its threshold: decoder_params
     assert node.stop() == 0 and "Traceback" not in node.output()
 
 
@@ -156,3 +161,32 @@ def test_lda_runs_in_the_node_from_an_artifact_and_trained_at_start(start_node, 
     wrong = start_node("decoder", "--ros-args", "-p", "decoder:=mlp", "-p", f"artifact:={art}",
                        "-p", "granularity:=binary")
     assert wrong.wait(60) == 2 and "holds a 'lda' decoder, but parameter 'decoder' is 'mlp'" in wrong.output()
+
+
+def test_a_routed_decoder_reads_each_window_by_its_source(start_node, ros_env, tmp_path):
+    """./nl up's default (issue 41): recorded windows by the bundle's member, the participant's by its
+    sequence decoder with the episode's earlier windows, in the node as offline."""
+    from neuroloop_nodes.data.features import DEFAULT_SPEC
+    from neuroloop_nodes.decoders.lda import LDADecoder
+    from neuroloop_nodes.decoders.routed import RoutedDecoder
+    from neuroloop_nodes.decoders.sequence import SequenceDecoder, fit_ridge, stack_lags
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((200, DEFAULT_SPEC.n_features))
+    y = np.clip(0.5 + 0.3 * x[:, 0] + 0.05 * rng.standard_normal(200), 0, 1)
+    recorded = LDADecoder(granularity="continuous").fit(x, y)
+    ridge = fit_ridge(stack_lags(x, np.repeat(np.arange(40), 5), 2), 1 - y)
+    seq = SequenceDecoder("continuous", 2, {"005": ridge}, ridge)
+    rec_path, seq_path = recorded.save(tmp_path / "bundle"), seq.save(tmp_path / "seq")
+    art = RoutedDecoder(recorded, seq, str(rec_path.with_suffix("")), str(seq_path.with_suffix(""))).save(tmp_path / "routed")
+    feats = x[:6].astype(np.float32).astype(np.float64)  # as the message carries them
+    meta = [[0, "001", 3], [1, "005", 7], [1, "005", 7], [0, "002", 3], [1, "005", 7], [1, "005", 8]]
+    src, who, eps = zip(*meta)
+    fresh = RoutedDecoder(recorded, SequenceDecoder("continuous", 2, seq.members, seq.everyone))
+    want = fresh.decode_sources(feats, list(src), list(who), list(eps), ["s"] * 6, [0.0] * 6)[3]
+    node = start_node("decoder", "--ros-args", "-p", "decoder:=routed", "-p", f"artifact:={art.with_suffix('')}",
+                      "-p", "granularity:=continuous")
+    node.wait_for(r"ready: routed:routed \(continuous\)", timeout=60)
+    got = _client(ros_env, feats[:, 0].tolist(), feats, meta=meta)
+    np.testing.assert_allclose(got["errors"], want, rtol=1e-4, atol=1e-5)
+    assert node.stop() == 0 and "Traceback" not in node.output()
