@@ -193,6 +193,11 @@ def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tm
     routed = load_artifact(artifact)
     assert p["decoder"]["ros__parameters"]["decoder"] == "routed" and isinstance(routed, RoutedDecoder)
     assert routed.recorded.fitting == "calibrated" and routed.online.trained_on == ["002"] and routed.online.lags == 3
+    # a sequence decoder saved only in part (Ctrl-C between its two files) is fitted again, not loaded
+    seq_meta = Path(routed.online_path).with_suffix(".json")
+    seq_meta.unlink()
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
+                    "--out", str(out)]) == 0 and seq_meta.exists()
 
 
 def test_a_labs_own_recording_streams_into_its_decoder(tmp_path, capsys):

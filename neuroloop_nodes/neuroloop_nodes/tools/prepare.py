@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 artifact = _routed(work, data_tag, dataset, task, granularity, artifact, replay, causal,
                                    int(opts.get("calibration_episodes", 200)))
-            except (ConfigError, ValueError) as exc:
+            except (ConfigError, ValueError, FileNotFoundError) as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
             dec["decoder"] = "routed"
@@ -163,7 +163,7 @@ def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: st
     if episodes < 1:
         raise ConfigError(f"decoder_params 'calibration_episodes' must be >= 1, got {episodes}")
     seq = work / "decoders" / f"{data_tag}_{task}_{granularity}_watch_sequence3_{pid}_d{round(delay * 10)}_e{episodes}"
-    if not seq.with_suffix(".skops").exists():
+    if not (seq.with_suffix(".skops").exists() and seq.with_suffix(".json").exists()):  # a save cut short: again
         print(f"[prepare] fitting participant {pid}'s calibration-session sequence decoder ({episodes} robot episodes "
               f"watched, 3 lags, {delay:g} s delay; under a minute, once)", file=sys.stderr, flush=True)
         fit_watch_bundle(dataset, granularity, delay, episodes, 1, [pid], task, progress=True, lags=3).save(
