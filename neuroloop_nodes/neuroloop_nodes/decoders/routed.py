@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.decoders.artifact import ArtifactError
+from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import register
 from neuroloop_nodes.types import DecodeResult, Granularity
 
@@ -48,6 +49,9 @@ class RoutedDecoder:
             raise ValueError(f"routed decoder: the members read different inputs (feature spec {ids[0]!r} and "
                              f"{ids[1]!r}); one node computes one feature vector per window")
         self.recorded, self.online = recorded, online
+        # how each member decodes, asked once (a protocol check is slow per batch), as the decoder node asks
+        self._ways = {id(m): ("stream" if isinstance(m, StreamDecoder) else "routes" if isinstance(m, RoutingDecoder)
+                              else "batch") for m in (recorded, online)}
         self.recorded_path, self.online_path = str(recorded_path), str(online_path)
         self.granularity = Granularity(recorded.granularity)
         self.feature_spec, self.normaliser = recorded.feature_spec, recorded.normaliser
@@ -75,9 +79,10 @@ class RoutedDecoder:
                 continue
             member = self.recorded if recorded else self.online
             pick = lambda seq: [seq[i] for i in rows]  # noqa: E731
-            if hasattr(member, "decode_stream"):
+            way = self._ways[id(member)]
+            if way == "stream":
                 got = member.decode_stream(x[rows], pick(participants), pick(episodes))
-            elif hasattr(member, "decode_windows"):
+            elif way == "routes":
                 got = member.decode_windows(x[rows], pick(participants), pick(sessions), pick(start_times))
             else:
                 got = member.decode_batch(x[rows])
