@@ -103,6 +103,16 @@ def test_set_overrides_make_their_own_trials():
     assert len(ts) == 2 and ts[1].name.startswith("baseline-passive-ft0-o") and ts[1].config["schedule"]["gradient_steps"] == 3
 
 
+def test_a_label_use_may_run_without_demonstrations_but_a_baseline_may_not_lose_them():
+    s = spec({"a": {"condition": "label_model", "labels": "constant", "set": {"demos.source": "none"}}}, seeds=[0])
+    c = s.trials()[0].learner_config("/data/x")
+    assert c.demos.source == "none" and c.augmentation.condition == "label_model" and c.demos.dataset_dir == ""
+    with pytest.raises(ConfigError, match=r"may not change 'demos.source'"):
+        spec({"a": {"condition": "baseline", "set": {"demos.source": "none"}}}, seeds=[0]).trials()
+    with pytest.raises(ConfigError, match=r"may not change 'demos.source'"):
+        spec({"a": {"condition": "label_model", "set": {"demos.source": "expert"}}}, seeds=[0]).trials()
+
+
 @pytest.mark.parametrize("bad, match", [
     ({"studies": {"m": {"conditon": "baseline"}}}, r"studies\.m: unknown key\(s\) \['conditon'\]"),
     ({"studies": {"m": {"condition": "qaug"}}}, r"studies\.m\.condition: must be one of"),

@@ -386,6 +386,8 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> dict:
          "demos.noise_tau": val["noise_tau"], "demos.finetune_threshold": val["finetune_threshold"],
          "demos.source": "none" if val["condition"] == "none" else "dataset", "demos.dataset_dir": ""}
     for k in overrides:
+        if k == "demos.source" and overrides[k] == "none" and val["condition"] not in ("baseline", "none"):
+            continue  # a use of the labels without demonstrations: what the labels alone are worth (issue 36)
         if k in o or k.split(".")[0] in ("seed",) or k == "augmentation.online_labels":
             raise ConfigError(f"`set` may not change {k!r}: it is a sweep factor; use the factor instead")
     online = val["online_feedback"] if f["condition"] not in ("baseline", "none") else "none"
