@@ -348,3 +348,26 @@ def test_label_model_learner_fits_online_verdicts_only_and_resumes_its_model(rea
     L.update(1), M.update(1)
     for name, t in L.agent.actor.state_dict().items():
         assert torch.equal(t, M.agent.actor.state_dict()[name])
+
+
+@pytest.mark.parametrize("condition", ["label_model", "q_augmentation"])
+def test_a_label_use_without_demonstrations_centres_the_online_verdicts_alone(reach_env, condition):
+    from neuroloop_nodes.agent.config import LearnerConfig
+
+    cfg = LearnerConfig.from_dict(dict(env_id="FetchReach-v4", replay=dict(capacity=2000), seed=3,
+                                       ddpg=dict(actor_hidden=[8], critic_hidden=[8], batch_size=32),
+                                       demos=dict(source="none"),
+                                       augmentation=dict(condition=condition, labels="constant", online_labels="decoded",
+                                                         centre=True, online_centre=True, online_centring="online",
+                                                         label_model_hidden=[8], label_model_fit="own_batch")))
+    L = Learner(cfg, EnvSpec.from_env(reach_env))
+    assert L.inject_demonstrations([]) == 0 and L.injected_steps == 0  # nothing demonstrated, nothing pooled
+    reach_env.reset(seed=0)
+    for _ in range(2):
+        ep = reach_env.rollout(L.policy(True))
+        L.add_episode(ep, Feedback(Granularity.TERNARY, np.r_[np.zeros(25, np.int64), np.full(25, 2)],
+                                   np.ones(50, np.float32)))
+    q = L.buffer.bonus[:2, :, 2][L.buffer.mask[:2, :, 2]]
+    assert q.size == 100 and abs(float(q.mean())) < 1e-6 and q.std() > 0  # the online steps' own mean taken out
+    L.update(2)
+    assert np.isfinite(L.applied_summary()["online_mean_bonus"])

@@ -339,6 +339,8 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     labels). ``cfg`` is an :class:`~neuroloop_nodes.agent.config.AugmentationConfig`.
     """
     pool = BatchPool() if pool is None else pool
+    if not demos:  # nothing demonstrated (demos.source: none): no labels to pool, centre or hold constant
+        return []
     if cfg.labels in ONLINE_ONLY_LABELS and not pool.observes:
         raise ValueError(f"labels {cfg.labels!r} are a control of online feedback (augmentation.online_labels); "
                          f"demonstrations take one of {list(LABEL_SOURCES)}")
