@@ -1,8 +1,10 @@
 """The shared validators: every config's errors name the parameter and say what was expected."""
 
+import dataclasses
+
 import pytest
 
-from neuroloop_nodes.configbase import ConfigError, check_choice, check_enum, check_path, check_range, check_regex
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range, check_regex
 from neuroloop_nodes.recording.recorder_config import RecorderNodeConfig
 from neuroloop_nodes.sim.sim_config import SimNodeConfig
 from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
@@ -42,3 +44,32 @@ def test_each_validator_names_the_parameter_and_what_it_expected(tmp_path):
 def test_the_node_configs_use_them(cls, data, match):
     with pytest.raises(ConfigError, match=match):
         cls.from_dict(data)
+
+
+def test_command_line_options_come_from_the_section():
+    import argparse
+
+    from neuroloop_nodes.configbase import add_config_options, config_from_options, given_options
+
+    @dataclasses.dataclass
+    class Opts(ConfigSection):
+        rate: float = 0.5  # how often, in % of steps
+        count: int = 3
+        name: str = "a"
+        on: bool = False
+        sizes: tuple[int, ...] = (1, 2)
+
+        def validate(self) -> None:
+            if self.count < 1:
+                raise ConfigError(f"opts.count must be >= 1, got {self.count}")
+
+    ap = argparse.ArgumentParser()
+    assert add_config_options(ap, Opts) == ["--rate", "--count", "--name", "--on"]  # tuples are --set's
+    assert "how often, in % of steps (default: 0.5)" in " ".join(ap.format_help().split())
+    a = ap.parse_args(["--count", "7", "--on", "true"])
+    assert given_options(a, Opts) == ["--count", "--on"]
+    assert config_from_options(a, Opts) == Opts(count=7, on=True)
+    with pytest.raises(ConfigError, match="opts.count must be >= 1"):
+        config_from_options(ap.parse_args(["--count", "0"]), Opts)
+    with pytest.raises(SystemExit):
+        ap.parse_args(["--on", "maybe"])

@@ -151,3 +151,26 @@ def test_learn_train_names_what_the_closed_loop_takes(small_v3_dataset, v3_decod
                  "--decoder", v3_decoder]) == 2
     assert "--resume and --run-name are the trainer's" in capsys.readouterr().err
 
+    assert main(["train", "--feedback", "decoded", "--out", str(tmp_path / "d"), "--dataset", str(root)]) == 2
+    assert "needs --decoder" in capsys.readouterr().err
+    assert main(["train", "--feedback", "decoded", "--out", str(tmp_path / "e"), "--dataset", str(root),
+                 "--decoder", v3_decoder, "--credit", "sideways"]) == 2
+    err = capsys.readouterr().err
+    assert "closed_loop.credit" in err and "response" in err and not (tmp_path / "e").exists()
+
+
+def test_the_closed_loop_options_are_the_config_fields(capsys):
+    """Every scalar field of ClosedLoopConfig is an option of `learn train`, its help the field's own doc."""
+    import dataclasses
+
+    from neuroloop_nodes.configbase import field_docs
+    from neuroloop_nodes.loop.inprocess import ClosedLoopConfig
+    from neuroloop_nodes.loop.train_cli import main
+
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    docs = field_docs(ClosedLoopConfig)
+    for f in dataclasses.fields(ClosedLoopConfig):
+        assert "--" + f.name.replace("_", "-") in text
+        assert f"{' '.join(docs[f.name].split())} (default: {f.default})" in text

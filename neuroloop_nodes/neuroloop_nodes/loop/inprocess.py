@@ -35,13 +35,15 @@ import numpy as np
 
 from neuroloop_nodes.loop.cli_config import build_config
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
+from neuroloop_nodes.configbase import (ConfigError, ConfigSection, add_config_options, check_choice, check_range,
+                                        config_from_options)
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
-__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "main", "ARMS"]
+__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "main",
+           "ARMS"]
 
 ARMS = ("off", "decoded", "shuffled", "constant", "oracle", "shuffled_online", "constant_matched", "episode_mean")
 TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
@@ -52,12 +54,14 @@ class ClosedLoopConfig(ConfigSection):
     """Who watches the robot and how their windows credit its steps (the command line's options; a
     sweep's ``closed_loop`` section)."""
 
-    participant: str = "001"
+    participant: str = "001"  # the dataset's participant who watches the robot (a number such as 005)
     participant_model: str = "causal"  # causal (generator v3) or recorded (windows drawn by label)
     stride_steps: int = 10  # one window per this many steps of an online episode
     delay_s: float = 5.0  # haemodynamic delay: a window reacts to the step this long before its end
-    credit: str = "response"  # loop/matcher.py ONLINE_CREDIT
-    spread_steps: int = 10
+    # how a window's verdict credits steps (loop/matcher.py): response (the steps near the one it reacts
+    # to) or forward_fill (every step until the next window)
+    credit: str = "response"
+    spread_steps: int = 10  # credit response: steps on either side of that step that share its verdict
     # the causal participant reacts to the action error and the events (both), or to one alone
     participant_drive: str = "both"
 
@@ -185,24 +189,40 @@ def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig
                              loop.spread_steps)
 
 
-def main(argv: list[str] | None = None) -> int:
+def run(cfg, out: str | Path, dataset: str, decoder: str, loop: ClosedLoopConfig, feedback: str = "decoded",
+        progress: bool = True) -> int:
+    """Train ``cfg`` with the closed loop's feedback in this process (``learn train --feedback`` and this
+    module's command line); writes OUT/closed_loop.json. 0 done, 130 interrupted."""
     # lazy: loop.trainer loads torch; importing this module does not
     from neuroloop_nodes.loop.trainer import Trainer
 
+    if feedback not in ARMS:
+        raise ConfigError(f"--feedback must be one of {list(ARMS)}, got {feedback!r}")
+    if feedback != "off":
+        check_schedule(cfg)  # before the trainer starts anything
+    trainer = Trainer(cfg, out, progress=progress, tensorboard=False)
+    if feedback != "off":
+        trainer.online = closed_loop_feedback(cfg, dataset, decoder, loop)
+    status = trainer.run()
+    summary = {"status": status, "online_feedback": feedback, "env_steps": trainer.learner.env_steps,
+               **(trainer.online.summary() if trainer.online is not None else {})}
+    (Path(out) / "closed_loop.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
+    print(json.dumps(summary))
+    return 0 if status == "done" else 130  # as learn train: interrupted (Ctrl-C), the run's files are complete
+
+
+def add_closed_loop_options(ap: argparse.ArgumentParser, required: bool = True) -> None:
+    """--dataset, --decoder and one option per ClosedLoopConfig field (generated from the config)."""
+    g = ap.add_argument_group("closed loop", "the simulated participant, its decoder and the credit rule")
+    g.add_argument("--dataset", required=required, help="the dataset the demonstrations and the participant come from")
+    g.add_argument("--decoder", required=required, help="decoder artifact for the participant's windows")
+    add_config_options(ap, ClosedLoopConfig, "closed loop: participant and credit")
+
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="neuroloop-closed-loop", description=__doc__.splitlines()[0])
-    ap.add_argument("--dataset", required=True, help="the dataset the demonstrations and the participant come from")
-    ap.add_argument("--decoder", required=True, help="decoder artifact for the participant's windows")
     ap.add_argument("--online-feedback", choices=ARMS, default="decoded")
-    d = ClosedLoopConfig()  # the defaults live in the config
-    ap.add_argument("--participant", default=d.participant)
-    ap.add_argument("--participant-model", choices=("causal", "recorded"), default=d.participant_model)
-    ap.add_argument("--stride-steps", type=int, default=d.stride_steps)
-    ap.add_argument("--delay-s", type=float, default=d.delay_s,
-                    help="haemodynamic delay: a window reacts to the step this long before its end")
-    ap.add_argument("--credit", choices=ONLINE_CREDIT, default=d.credit)
-    ap.add_argument("--spread-steps", type=int, default=d.spread_steps)
-    ap.add_argument("--participant-drive", choices=PARTICIPANT_DRIVES, default=d.participant_drive,
-                    help="the causal participant reacts to the action error and the events, or to one alone")
+    add_closed_loop_options(ap)
     ap.add_argument("--config", help="YAML of LearnerConfig keys")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
@@ -212,26 +232,11 @@ def main(argv: list[str] | None = None) -> int:
     sets = list(a.set) + ([f"augmentation.online_labels={a.online_feedback}"] if a.online_feedback != "off" else [])
     try:
         cfg = build_config(a.config, sets, a.schedule)
+        loop = config_from_options(a, ClosedLoopConfig)
+        return run(cfg, a.out, a.dataset, a.decoder, loop, a.online_feedback, progress=not a.no_progress)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    try:
-        loop = ClosedLoopConfig(a.participant, a.participant_model, a.stride_steps, a.delay_s, a.credit,
-                                a.spread_steps, a.participant_drive)
-        if a.online_feedback != "off":
-            check_schedule(cfg)  # before the trainer starts anything
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    trainer = Trainer(cfg, a.out, progress=not a.no_progress, tensorboard=False)
-    if a.online_feedback != "off":
-        trainer.online = closed_loop_feedback(cfg, a.dataset, a.decoder, loop)
-    status = trainer.run()
-    summary = {"status": status, "online_feedback": a.online_feedback, "env_steps": trainer.learner.env_steps,
-               **(trainer.online.summary() if trainer.online is not None else {})}
-    (Path(a.out) / "closed_loop.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
-    print(json.dumps(summary))
-    return 0 if status == "done" else 130  # as learn train: interrupted (Ctrl-C), the run's files are complete
 
 
 if __name__ == "__main__":

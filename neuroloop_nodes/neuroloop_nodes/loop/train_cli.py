@@ -24,8 +24,11 @@ from pathlib import Path
 import yaml
 
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
-from neuroloop_nodes.loop.cli_config import build_config
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
+from neuroloop_nodes.configbase import config_from_options, given_options
+from neuroloop_nodes.loop.cli_config import build_config
+from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig, add_closed_loop_options
+from neuroloop_nodes.loop.inprocess import run as run_closed_loop
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.sim.fetch import make_env
 
@@ -39,22 +42,19 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
 
 
-def _closed_loop(args, extra: list[str]) -> int:
+def _closed_loop(args) -> int:
     """``train --feedback MODE``: the closed loop in this process (loop/inprocess.py): the trainer's robot
-    with a simulated participant and a decoder. Its own options (--dataset, --decoder, --participant,
-    --credit, ...) pass through to it."""
+    with a simulated participant and a decoder, its options generated from ClosedLoopConfig."""
     if args.resume or args.run_name:
         raise ConfigError("--resume and --run-name are the trainer's: the closed loop in one process runs whole")
-    # lazy: loop.inprocess loads the decoders and the simulated participant, which training alone never needs
-    from neuroloop_nodes.loop.inprocess import ARMS
-    from neuroloop_nodes.loop.inprocess import main as closed_loop
-
     if args.feedback not in ARMS:
         raise ConfigError(f"--feedback must be one of {list(ARMS)}, got {args.feedback!r}")
-    argv = ["--online-feedback", args.feedback, "--out", args.out, *(["--config", args.config] if args.config else []),
-            *(["--schedule", args.schedule] if args.schedule else []), *[x for item in args.set for x in ("--set", item)],
-            *(["--no-progress"] if args.no_progress else []), *extra]
-    return closed_loop(argv)
+    missing = [f for f, v in (("--dataset", args.dataset), ("--decoder", args.decoder)) if not v]
+    if missing:
+        raise ConfigError(f"train --feedback {args.feedback} needs {' and '.join(missing)}")
+    cfg = build_config(args.config, [*args.set, f"augmentation.online_labels={args.feedback}"], args.schedule)
+    return run_closed_loop(cfg, args.out, args.dataset, args.decoder, config_from_options(args, ClosedLoopConfig),
+                           args.feedback, progress=not args.no_progress)
 
 
 def _train(args) -> int:
@@ -114,11 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run-name", help="value of the 'run' column (default: OUT's name)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--feedback", default="off", metavar="MODE",
-                   help="online feedback from a simulated participant, in this process: off (default: the trainer "
-                        "alone), decoded, shuffled, constant, oracle, shuffled_online, constant_matched or "
-                        "episode_mean; then --dataset DIR --decoder ARTIFACT are needed and the closed loop's "
-                        "options (--participant, --participant-model, --credit, --delay-s, --stride-steps, "
-                        "--spread-steps, --participant-drive) are taken")
+                   help=f"online feedback from a simulated participant, in this process: {', '.join(ARMS)} (off, the "
+                        "default: the trainer alone); then --dataset and --decoder are needed and the closed loop's "
+                        "options below are taken")
+    add_closed_loop_options(p, required=False)
     p.set_defaults(func=_train)
     p = sub.add_parser("evaluate", help="evaluate a checkpoint")
     p.add_argument("checkpoint")
@@ -128,14 +127,15 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("config", help="print the resolved configuration")
     _add_config_args(p)
     p.set_defaults(func=_config)
-    args, extra = parser.parse_known_args(argv)
+    args = parser.parse_args(argv)
     closed = args.cmd == "train" and args.feedback != "off"
-    if extra and not closed:
-        parser.error(f"unrecognized arguments: {' '.join(extra)}"
-                     + (" (the closed loop's options go with train --feedback MODE)" if args.cmd == "train" else ""))
+    if args.cmd == "train" and not closed:
+        loose = given_options(args, ClosedLoopConfig) + [f for f in ("--dataset", "--decoder") if getattr(args, f[2:])]
+        if loose:
+            parser.error(f"{' '.join(loose)}: the closed loop's options go with train --feedback MODE")
 
     try:
-        return _closed_loop(args, extra) if closed else args.func(args)
+        return _closed_loop(args) if closed else args.func(args)
     except WriteError as exc:
         print(f"error: {exc}; the last complete checkpoint and results are intact: free space, then rerun with "
               "--resume", file=sys.stderr)
