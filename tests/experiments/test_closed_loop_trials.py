@@ -29,10 +29,11 @@ def test_online_feedback_is_a_factor_of_the_neural_conditions_only():
                               for arm in ("", "+online-decoded", "+online-shuffled") for s in (1, 2)]])
     by = {t.name: t for t in spec.trials()}
     on = by["q_augmentation+constant+online-shuffled-binary-passive-tau0-ft0-beta1-s1"]
-    assert on.config["_online_feedback"] == "shuffled" and on.config["augmentation"]["online_labels"] == "shuffled"
+    assert on.online_feedback == "shuffled" and on.config["augmentation"]["online_labels"] == "shuffled"
+    assert not any(k.startswith("_online") for k in on.config)  # no private key in the learner's config
     assert on.learner_config().augmentation.online_labels == "shuffled"
     plain = by["q_augmentation+constant-binary-passive-tau0-ft0-beta1-s1"]
-    assert "_online_feedback" not in plain.config and plain.config["augmentation"]["online_labels"] == ""
+    assert plain.online_feedback == "none" and plain.config["augmentation"]["online_labels"] == ""
     assert spec.closed_loop_config().participant == "005" and spec.closed_loop_config().credit == "response"
 
 
@@ -46,7 +47,18 @@ def test_a_sweep_without_online_feedback_keeps_its_trials_and_hashes(repo_root):
     assert len(by) == 33
     assert by["none-s0"].config_hash == "15e8695074c73c81"
     assert by["q_augmentation-ternary-passive-tau0-ft0-beta1-s0"].config_hash == "ed619c7dc327c0ca"
-    assert not any("_online_feedback" in t.config for t in by.values())
+    assert all(t.online_feedback == "none" for t in by.values())
+
+
+def test_closed_loop_trials_keep_their_config_hashes(repo_root):
+    """The arm left the config dict for a field of the trial: the hashes of finished closed-loop trials
+    are the ones they were written with (taken from the code before the change)."""
+    from neuroloop_nodes.experiments.sweep import load_sweep
+
+    spec = load_sweep(repo_root / "neuroloop_nodes" / "config" / "sweeps" / "signal_matched.yaml")
+    by = {t.name: t for t in spec.trials()}
+    t = by["q_augmentation+constant+online-decoded-continuous-passive-tau0-ft0-beta1-oc4b1e9-s2"]
+    assert t.online_feedback == "decoded" and t.config_hash == "0473c195bf54bc46"
 
 
 @pytest.mark.parametrize("section, msg", [
@@ -107,7 +119,7 @@ def test_the_matched_preset_instruments_every_arm_alike_and_names_the_drivers_tr
     by = {t.name: t for t in spec.trials()}
     assert all(t.config["_tensorboard"] is False for t in by.values())
     arms = {(t.config["augmentation"]["online_labels"], t.config["augmentation"]["online_centring"])
-            for t in by.values() if t.config.get("_online_feedback")}
+            for t in by.values() if t.online_feedback != "none"}
     assert {("decoded", "online"), ("shuffled_online", "online"), ("constant_matched", "online"),
             ("decoded", "all_steps"), ("constant_matched", "all_steps")} <= arms
     drive = (repo_root / "docs" / "results" / "signal" / "matched" / "drive.sh").read_text()

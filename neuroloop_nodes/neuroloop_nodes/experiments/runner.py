@@ -154,7 +154,7 @@ def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None,
             f"{'ray ' + ray_address if ray_address else f'{default_workers() if workers is None else workers} local workers'}")
         if pending:
             # closed-loop trials decode their own (experiments/trial.py run_trial)
-            shared = [t for t in pending if not t.config.get("_online_feedback")]
+            shared = [t for t in pending if t.online_feedback == "none"]
             demo_paths = prepare_demos(spec, store, shared, log=say) if trial_fn is run_trial else {}
             dataset_dir = str(store.dataset_dir) if "synthetic" in spec.dataset else str(spec.dataset.get("dir", ""))
             kwargs = dict(decode_seed=spec.decode_seed, keep_checkpoint=keep_checkpoints, sweep=spec.name,

@@ -123,6 +123,9 @@ class Trial:
     overrides: tuple[tuple[str, Any], ...] = ()
     studies: tuple[str, ...] = ()
     config: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+    # the closed loop's feedback arm ("none": the trainer alone); its learner config says it as
+    # augmentation.online_labels, this says the trial runs the closed loop (experiments/trial.py)
+    online_feedback: str = field(default="none", compare=False, hash=False)
 
     @property
     def f(self) -> dict[str, Any]:
@@ -136,6 +139,8 @@ class Trial:
     @property
     def config_hash(self) -> str:
         cfg = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.config.items()}
+        if self.online_feedback != "none":  # hashed as the config dict once carried it: finished trials stay finished
+            cfg["_online_feedback"] = self.online_feedback
         for (section, key), default in HASH_NEUTRAL_DEFAULTS.items():
             if cfg.get(section, {}).get(key, default) == default:
                 cfg.get(section, {}).pop(key, None)
@@ -302,11 +307,11 @@ class SweepSpec:
         for study, f, o, rep, seeds in plan:
             for seed in seeds:
                 s = seed + rep * offset
-                cfg = _resolve(base, f, o, s)
+                cfg, online = _resolve(base, f, o, s)
                 cfg["_base_seed"] = seed
                 if self.tensorboard != "auto":  # absent under auto: the committed trials' hashes stay
                     cfg["_tensorboard"] = self.tensorboard == "on"
-                key = json.dumps({k: v for k, v in cfg.items()}, sort_keys=True)
+                key = json.dumps({**cfg, "_online_feedback": online}, sort_keys=True)
                 if key in by_key:
                     t = by_key[key]
                     if study not in t.studies:
@@ -314,7 +319,7 @@ class SweepSpec:
                     continue
                 name = trial_name(f, s, rep, o)
                 t = Trial(name=name, factors=tuple(f.items()), seed=s, replicate=rep,
-                          overrides=tuple(sorted(o.items())), studies=(study,), config=cfg)
+                          overrides=tuple(sorted(o.items())), studies=(study,), config=cfg, online_feedback=online)
                 by_key[key] = t
                 order.append(key)
         trials = [by_key[k] for k in order]
@@ -370,8 +375,9 @@ def trial_name(f: dict, seed: int, replicate: int = 0, overrides: dict | None = 
     return "-".join(parts)
 
 
-def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> dict:
-    """The LearnerConfig dict of one trial (validated); non-applicable factors get canonical values."""
+def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> tuple[dict, str]:
+    """The LearnerConfig dict of one trial (validated; non-applicable factors get canonical values) and
+    its online feedback arm ("none": no closed loop)."""
     d = DEFAULT_FACTORS
     val = {k: (f[k] if f[k] is not None else d[k]) for k in FACTORS}
     if f["condition"] == "baseline" or f["condition"] == "none":
@@ -394,10 +400,7 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> dict:
     if online != "none":
         o["augmentation.online_labels"] = online
     o.update(overrides)
-    cfg = LearnerConfig.from_dict(base).with_overrides(o).to_dict()
-    if online != "none":  # the trial runs the closed loop (experiments/trial.py); absent, its hash is as before
-        cfg["_online_feedback"] = online
-    return cfg
+    return LearnerConfig.from_dict(base).with_overrides(o).to_dict(), online
 
 
 def load_sweep(path: str | Path) -> SweepSpec:

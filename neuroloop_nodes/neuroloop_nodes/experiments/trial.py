@@ -124,7 +124,7 @@ def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial
     bundle fitted once per sweep (decoders/per_participant.py: calibrated, shrinkage LDA members, as
     ``./nl up`` fits it) in ``decoders/``. None when no trial has online feedback."""
     keys = sorted({(t.config["demos"]["task"], t.config["demos"]["granularity"]) for t in trials
-                   if t.config.get("_online_feedback")})
+                   if t.online_feedback != "none"})
     if not keys:
         return None
     if len(keys) > 1:
@@ -220,7 +220,7 @@ def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
 
     # a closed-loop trial as docs/results/live/run.sh runs it: without TensorBoard, whose writer was
     # measured to change the training's floats (a 36k-step trial: 76 of 101 checkpoint tensors differ)
-    tensorboard = trial.config.get("_tensorboard", not trial.config.get("_online_feedback"))
+    tensorboard = trial.config.get("_tensorboard", trial.online_feedback == "none")
     tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name, tensorboard=tensorboard)
     tr.session.callbacks.append(ParquetResults())
     return tr
@@ -286,7 +286,7 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         out = store.trial_dir(trial.name)
         out.mkdir(parents=True, exist_ok=True)
         store.write_status(trial.name, status="running", **base, started=time.strftime("%Y-%m-%dT%H:%M:%S"))
-        online = bool(trial.config.get("_online_feedback"))
+        online = trial.online_feedback != "none"
         # a closed-loop trial decodes its own demonstrations, seeded by the trial (as the committed
         # study's runs did): their decoded labels join the online controls' pool (the running mean that
         # centres the online bonus, the draws of shuffled), so one decoding for every seed would not do
@@ -319,7 +319,7 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         final = rows[-1]["success_rate"] if rows else None
         wall = time.perf_counter() - t0
         if tr.online is not None:
-            summary = {"status": status, "online_feedback": trial.config["_online_feedback"],
+            summary = {"status": status, "online_feedback": trial.online_feedback,
                        "env_steps": tr.learner.env_steps, **tr.online.summary()}
             drive = (closed_loop or {}).get("participant_drive", "both")
             if drive != "both":  # absent at the default: the committed runs' bytes
