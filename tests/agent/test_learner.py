@@ -371,3 +371,30 @@ def test_a_label_use_without_demonstrations_centres_the_online_verdicts_alone(re
     assert q.size == 100 and abs(float(q.mean())) < 1e-6 and q.std() > 0  # the online steps' own mean taken out
     L.update(2)
     assert np.isfinite(L.applied_summary()["online_mean_bonus"])
+
+
+def test_demos_episodes_injects_the_same_seeded_subset_in_every_arm():
+    from neuroloop_nodes.agent.config import LearnerConfig
+    from neuroloop_nodes.agent.demos import subset_demonstrations
+
+    env = make_env("FetchPickAndPlace-v4")
+    demos = []
+    for i in range(10):
+        ep, fb = _demo()
+        ep.episode_id = i
+        demos.append((ep, fb))
+    picked = [ep.episode_id for ep, _ in subset_demonstrations(demos, 3, seed=4)]
+    assert picked == sorted(picked) and len(set(picked)) == 3
+    assert picked == [ep.episode_id for ep, _ in subset_demonstrations(demos, 3, seed=4)]  # a seed's draw is fixed
+    assert picked != [ep.episode_id for ep, _ in subset_demonstrations(demos, 3, seed=5)]
+    assert len(subset_demonstrations(demos, 0, seed=4)) == 10 and len(subset_demonstrations(demos, 99, seed=4)) == 10
+    steps = {}
+    for condition in ("baseline", "q_augmentation"):  # a Baseline and a use of the labels: the same episodes
+        cfg = LearnerConfig.from_dict(dict(replay=dict(capacity=1000), seed=4, demos=dict(episodes=3),
+                                           augmentation=dict(condition=condition),
+                                           ddpg=dict(actor_hidden=[8], critic_hidden=[8])))
+        L = Learner(cfg, EnvSpec.from_env(env))
+        steps[condition] = L.inject_demonstrations(demos)
+        assert L.injected_steps == 150 and L.buffer.n_episodes_stored == 3
+    with pytest.raises(ConfigError, match="demos.episodes"):
+        LearnerConfig.from_dict(dict(demos=dict(episodes=-1)))

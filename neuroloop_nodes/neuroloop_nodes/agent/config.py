@@ -322,6 +322,7 @@ class DemoConfig(ConfigSection):
     granularity: str = "ternary"
     noise_tau: float = 0.0
     n_expert_episodes: int = 100  # source = expert only
+    episodes: int = 0  # inject only this many of the demonstration episodes, a seeded draw (0: all)
     finetune_threshold: float = 0.0  # inject once eval success >= this; 0.0 = before online learning
     # source = dataset: "crossfit" decodes each participant with a model trained on the others;
     # "calibrated" adds the first part of the participant's own session, as a real BCI calibrates;
@@ -341,6 +342,7 @@ class DemoConfig(ConfigSection):
         check_choice("demos.normaliser", self.normaliser, ("none", "session_causal"))
         check_choice("demos.decoder", self.decoder, ("mlp", "lda"))
         check_range("demos.n_expert_episodes", self.n_expert_episodes, 1, 1_000_000)
+        check_range("demos.episodes", self.episodes, 0, 1_000_000)
         check_range("demos.finetune_threshold", self.finetune_threshold, 0.0, 1.0)
 
 

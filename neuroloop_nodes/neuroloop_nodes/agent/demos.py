@@ -26,7 +26,7 @@ from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Feedback, Granularity
 from neuroloop_nodes.defaults import ENV_ID, MAX_EPISODE_STEPS
 
-__all__ = ["expert_demonstrations", "configured_demonstrations"]
+__all__ = ["expert_demonstrations", "configured_demonstrations", "subset_demonstrations"]
 
 
 def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ternary", seed: int = 0,
@@ -81,6 +81,16 @@ def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ter
         y[flip] = (y[flip] + rng.integers(1, g.n_classes, flip.sum())) % g.n_classes
         out.append((ep, Feedback(g, y, conf, None)))
     return out
+
+
+def subset_demonstrations(demos: list, n_episodes: int, seed: int) -> list:
+    """``demos.episodes``: ``n_episodes`` of the demonstrations drawn without replacement (0: all), in
+    their order. Its own stream of the run's seed, so every arm of a seed gets the same episodes and the
+    other streams are untouched (issue 36: how much the labels add as demonstrations get fewer)."""
+    if n_episodes <= 0 or n_episodes >= len(demos):
+        return list(demos)
+    keep = np.sort(np.random.default_rng([int(seed), 31]).permutation(len(demos))[:n_episodes])
+    return [demos[i] for i in keep]
 
 
 def configured_demonstrations(demo_cfg, env_id: str, max_episode_steps: int, seed: int = 0) -> list[tuple[Episode, Feedback]]:

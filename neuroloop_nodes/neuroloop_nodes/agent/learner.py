@@ -33,6 +33,7 @@ from neuroloop_nodes.agent.applied import AppliedTally, SignalTally, injection_s
 from neuroloop_nodes.agent.augmentation import prepare_demonstrations
 from neuroloop_nodes.agent.online_controls import OnlineControls
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.demos import subset_demonstrations
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
 from neuroloop_nodes.agent.networks import Actor
@@ -202,6 +203,7 @@ class Learner:
         """Store demonstration episodes with their neural signal; returns transitions added."""
         if not self.cfg.augmentation.injects:
             return 0
+        demos = subset_demonstrations(demos, self.cfg.demos.episodes, self.cfg.seed)
         for i, item in enumerate(demos):
             if not (isinstance(item, tuple) and len(item) == 2):
                 raise ValueError(f"demonstration {i}: expected an (Episode, Feedback | None) tuple, got {type(item).__name__}")

@@ -91,7 +91,7 @@ HASH_NEUTRAL_DEFAULTS = {("augmentation", "online_centring"): "all_steps",
                          # condition label_model's settings (0c12a39): at their defaults a trial's hash is as before
                          ("augmentation", "beta_label_model"): 1.0, ("augmentation", "label_model_hidden"): [256, 256],
                          ("augmentation", "label_model_demos"): False, ("augmentation", "label_model_fit"): "update_batch",
-                         ("augmentation", "label_model_decay_steps"): 0}
+                         ("augmentation", "label_model_decay_steps"): 0, ("demos", "episodes"): 0}
 
 
 def applicable_factors(condition: str, labels: str = "decoded") -> tuple[str, ...]:
