@@ -1,6 +1,10 @@
-"""Tables and figure of the no-demonstrations study (README.md here) from the runs of `signal_no_demos`.
+"""Tables and figure of the no-demonstrations study (README.md here) from the runs of `signal_no_demos`,
+and of the few-demonstrations study (../few_demos/) from those of `signal_few_demos`.
 
-    .venv/bin/python docs/results/signal/no_demos/make.py --runs runs/sweeps/signal_no_demos/trials
+    .venv/bin/python docs/results/signal/no_demos/make.py --runs runs/sweeps/signal_no_demos/trials \
+        [--runs runs/sweeps/signal_no_demos_sequence/trials]
+    .venv/bin/python docs/results/signal/no_demos/make.py --runs runs/sweeps/signal_few_demos/trials \
+        --out docs/results/signal/few_demos
 
 Without demonstrations no arm is expected to reach 0.9 within its budget, so a run is read at fixed
 budgets instead of at a success level: its eval success at 50k, 100k and 150k env steps (the mean of the
@@ -16,7 +20,14 @@ OUT/runs; the tables come from the copies only:
                  the labels' information; oracle minus them: what perfect labels carry); rows
                  "mean of n" give each mean with its 95 % t interval
   curves.png     mean eval success against env steps per arm (thin lines: each seed)
-Only one CPU model's runs are compared (cpu.txt): make.py stops otherwise.
+The reference arm is the robot alone (condition none) without demonstrations, the Baseline (the same
+demonstrations, no labels) with them. A run that stopped at eval.stop_at_success before a budget keeps its
+last three evaluations' mean from there on (it stopped because it had reached the target). Runs decoded by
+another closed-loop decoder (closed_loop.json's decoder_fitting: signal_no_demos_sequence) are their own
+arm, labels "decoded@watch_sequence"; their controls are the bundle's where they have none of their own,
+and paired.csv's `oracle_share` is (decoded - control) / (oracle - control) of the means.
+Only one CPU model's runs, and one number of demonstrated episodes, are compared (cpu.txt, config.yaml):
+make.py stops otherwise.
 """
 
 from __future__ import annotations
@@ -38,13 +49,27 @@ _spec.loader.exec_module(signal_make)
 steps_to, t_ci = signal_make.steps_to, signal_make.t_ci
 
 BUDGETS = (50_000, 100_000, 150_000)
-FIGURES = [f"success_at_{b // 1000}k" for b in BUDGETS] + ["mean_success", "steps_to_0.2", "steps_to_0.5"]
+FIGURES = ([f"success_at_{b // 1000}k" for b in BUDGETS]
+           + ["mean_success", "steps_to_0.2", "steps_to_0.5", "steps_to_0.9"])
+REFERENCES = ("alone", "baseline")
 CONTROLS = ("shuffled_online", "constant_matched")
 
 
-def _at(s: np.ndarray, y: np.ndarray, budget: int) -> float:
+def _at(s: np.ndarray, y: np.ndarray, budget: int, stopped: bool = False) -> float:
+    if stopped and s[-1] < budget:  # it stopped at the target: its level from there on
+        return float(y[-3:].mean())
     near = (s <= budget) & (s > budget - 15_000)  # the (up to) three evaluations ending at the budget
     return float(y[near][-3:].mean()) if s[-1] >= budget - 2_500 and near.any() else float("nan")
+
+
+def _auc(s: np.ndarray, y: np.ndarray, stopped: bool, budget: int) -> float:
+    """Mean success over the run: a run stopped at the target is held at its last three evaluations' mean
+    up to the budget (else one that stopped would score less than one that went on)."""
+    if len(s) < 2:
+        return float("nan")
+    if stopped and s[-1] < budget:
+        s, y = np.r_[s, budget], np.r_[y, y[-3:].mean()]
+    return float(np.trapezoid(y, s) / (s[-1] - s[0]))
 
 
 def load(committed: Path) -> tuple[pd.DataFrame, dict]:
@@ -54,16 +79,27 @@ def load(committed: Path) -> tuple[pd.DataFrame, dict]:
         res = pd.read_csv(run / "results.csv").sort_values("env_steps")
         s, y = res["env_steps"].to_numpy(float), res["success_rate"].to_numpy(float)
         ap = json.loads((run / "applied.json").read_text()) if (run / "applied.json").is_file() else {}
+        cl = json.loads((run / "closed_loop.json").read_text()) if (run / "closed_loop.json").is_file() else {}
         a = cfg["augmentation"]
-        alone = a["condition"] == "none"
-        use = "alone" if alone else ("label_model" if a["condition"] == "label_model" else "q_bonus")
-        auc = float(np.trapezoid(y, s) / (s[-1] - s[0])) if len(s) > 1 else float("nan")
-        rows.append({"use": use, "labels": "none" if alone else a["online_labels"],
-                     "method": "robot alone (no demonstrations)" if alone else signal_make.method_of(cfg),
-                     "seed": int(cfg["seed"]), "demonstrations": cfg["demos"]["source"],
+        alone = a["condition"] in ("none", "baseline")  # a reference arm: no labels
+        use = {"none": "alone", "baseline": "baseline", "label_model": "label_model"}.get(a["condition"], "q_bonus")
+        stop = float(cfg["eval"].get("stop_at_success", 0.0))
+        stopped = stop > 0 and bool(len(y)) and y[-1] >= stop
+        budget = int(cfg["total_steps"])
+        auc = _auc(s, y, stopped, budget)
+        labels = "none" if alone else a["online_labels"]
+        if cl.get("decoder_fitting") and labels != "oracle":  # the oracle reads no decoder
+            labels = f"{labels}@{cl['decoder_fitting']}"
+        n_demos = ("none" if cfg["demos"]["source"] == "none" or a["condition"] == "none"
+                   else str(cfg["demos"].get("episodes", 0) or "all"))
+        method = ("robot alone (no demonstrations)" if use == "alone" else
+                  f"baseline ({n_demos} demonstrated episodes)" if use == "baseline" else signal_make.method_of(cfg, cl))
+        rows.append({"use": use, "labels": labels, "method": method,
+                     "seed": int(cfg["seed"]), "demonstrations": n_demos,
                      "machine": (run / "cpu.txt").read_text().strip() if (run / "cpu.txt").is_file() else "",
-                     **{f"success_at_{b // 1000}k": _at(s, y, b) for b in BUDGETS},
+                     **{f"success_at_{b // 1000}k": _at(s, y, b, stopped) for b in BUDGETS},
                      "mean_success": auc, "steps_to_0.2": steps_to(s, y, 0.2), "steps_to_0.5": steps_to(s, y, 0.5),
+                     "steps_to_0.9": steps_to(s, y, 0.9),
                      "last_step": int(s[-1]),
                      "online_mean_bonus": ap.get("online_mean_bonus", float("nan")) if not alone else 0.0,
                      "online_bonus_sd": ap.get("online_bonus_sd", float("nan")) if not alone else 0.0,
@@ -73,18 +109,25 @@ def load(committed: Path) -> tuple[pd.DataFrame, dict]:
     df = pd.DataFrame(rows)
     if len(df) and df["machine"].nunique() > 1:
         raise SystemExit(f"{committed}: runs from more than one CPU model {sorted(set(df['machine']))}")
-    if len(df) and (df.loc[df["use"] != "alone", "demonstrations"] != "none").any():
-        raise SystemExit(f"{committed}: a run injected demonstrations; this study's runs have none")
+    if len(df) and df.loc[df["use"] != "alone", "demonstrations"].nunique() > 1:
+        raise SystemExit(f"{committed}: runs with different demonstrations "
+                         f"{sorted(set(df.loc[df['use'] != 'alone', 'demonstrations']))}; one table compares one")
     return df, curves
 
 
 def paired(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
-    alone = df[df["use"] == "alone"].set_index("seed")
-    for (use, labels), g in df[df["use"] != "alone"].groupby(["use", "labels"]):
+    refs_of = [(r, df[df["use"] == r].set_index("seed")) for r in REFERENCES if (df["use"] == r).any()]
+    for (use, labels), g in df[~df["use"].isin(REFERENCES)].groupby(["use", "labels"]):
         g = g.set_index("seed")
-        refs = [("alone", alone)] + [(c, df[(df["use"] == use) & (df["labels"] == c)].set_index("seed"))
-                                     for c in CONTROLS if c != labels and labels in ("decoded", "oracle")]
+        base, _, decoder = labels.partition("@")
+        refs = list(refs_of)
+        if base in ("decoded", "oracle"):
+            for c in CONTROLS:  # the control decoded alike where it exists, else the bundle's
+                own = df[(df["use"] == use) & (df["labels"] == (f"{c}@{decoder}" if decoder else c))]
+                ctl = own if len(own) else df[(df["use"] == use) & (df["labels"] == c)]
+                if len(ctl):
+                    refs.append((ctl["labels"].iloc[0], ctl.set_index("seed")))
         for minus, ref in refs:
             seeds = sorted(set(g.index) & set(ref.index))
             if not seeds:
@@ -99,10 +142,23 @@ def paired(df: pd.DataFrame) -> pd.DataFrame:
                 mean[f] = float(m)
                 mean[f + "_ci95"] = float(h)
             rows.append(mean)
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    for f in FIGURES if len(out) else ():
+        out[f + "_oracle_share"] = float("nan")
+    if len(out):  # each decoded arm's share of the oracle's lead over the same control (means of their seeds)
+        means = out[out["seed"].str.startswith("mean")]
+        for i, r in means.iterrows():
+            if not r["labels"].startswith("decoded"):
+                continue
+            o = means[(means["use"] == r["use"]) & (means["labels"] == "oracle") & (means["minus"] == r["minus"])]
+            if len(o):
+                for f in FIGURES:
+                    lead = float(o[f].iloc[0])
+                    out.at[i, f + "_oracle_share"] = r[f] / lead if abs(lead) > 1e-12 else float("nan")
+    return out
 
 
-def figure(curves: dict, path: Path) -> None:
+def figure(curves: dict, path: Path, title: str = "no demonstrations") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -111,19 +167,19 @@ def figure(curves: dict, path: Path) -> None:
     arms = sorted({(u, lab) for u, lab, _, _ in curves.values()})
     uses = sorted({u for u, _ in arms} - {"alone"})
     fig, axes = plt.subplots(1, max(len(uses), 1), figsize=(6 * max(len(uses), 1), 4.2), squeeze=False, sharey=True)
-    colours = {"none": "black", "oracle": "tab:green", "decoded": "tab:blue", "shuffled_online": "tab:orange",
+    colours = {"none": "black", "decoded@watch_sequence": "tab:purple", "oracle": "tab:green", "decoded": "tab:blue", "shuffled_online": "tab:orange",
                "constant_matched": "tab:red"}
     grid = np.arange(5_000, 150_001, 5_000)
     for ax, use in zip(axes[0], uses or ["alone"]):
         for u, lab in arms:
-            if u not in (use, "alone"):
+            if u not in (use, *REFERENCES):
                 continue
             ys = [np.interp(grid, s, y, right=np.nan) for uu, ll, s, y in curves.values() if (uu, ll) == (u, lab)]
             for y in ys:
                 ax.plot(grid / 1e3, y, color=colours.get(lab, "grey"), lw=0.6, alpha=0.35)
             ax.plot(grid / 1e3, np.nanmean(ys, axis=0), color=colours.get(lab, "grey"), lw=2,
-                    label=f"{'robot alone' if u == 'alone' else lab} ({len(ys)})")
-        ax.set_title(f"no demonstrations: {use}")
+                    label=f"{'robot alone' if u == 'alone' else 'Baseline' if u == 'baseline' else lab} ({len(ys)})")
+        ax.set_title(f"{title}: {use}")
         ax.set_xlabel("env steps (k)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -151,7 +207,8 @@ def main() -> None:
     df.round(4).to_csv(out / "per_seed.csv", index=False)
     p = paired(df)
     p.round(4).to_csv(out / "paired.csv", index=False)
-    figure(curves, out / "curves.png")
+    demos = sorted(set(df.loc[df["use"] != "alone", "demonstrations"]) or {"none"})[0]
+    figure(curves, out / "curves.png", "no demonstrations" if demos == "none" else f"{demos} demonstrated episodes")
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(df[["use", "labels", "seed"] + FIGURES + ["online_mean_bonus"]].to_string(index=False))
         if len(p):
