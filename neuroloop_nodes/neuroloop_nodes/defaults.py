@@ -11,3 +11,11 @@ EXPLORATION_NOISE_EPS = 0.2  # Gaussian exploration std, in units of max_action
 EXPLORATION_RANDOM_EPS = 0.3  # probability of a uniformly random action
 ENV_ID = "FetchPickAndPlace-v4"  # the task (Fetch Pick-and-Place, gymnasium-robotics)
 MAX_EPISODE_STEPS = 50  # env steps per episode
+# The online feedback's credit rule, as the graph's learner and the in-process closed loop apply it
+# (loop/matcher.py): which steps a window's verdict credits, and how far one response spreads.
+CREDIT_RULE = "response"  # response (the steps near the one the window reacts to) | forward_fill
+RESPONSE_SPREAD_STEPS = 10  # credit response: steps on either side of the named step that share its verdict
+# The simulated participant (sources/participant.py): a window every this many steps of an online
+# episode, reacting to the step this long before its end (the haemodynamic delay the decoders are fitted at).
+PARTICIPANT_STRIDE_STEPS = 10
+HAEMODYNAMIC_DELAY_S = 5.0

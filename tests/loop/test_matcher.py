@@ -70,7 +70,7 @@ def test_demonstrations_ready_when_the_stream_is_complete_or_waited_out():
 
 
 def test_an_online_step_takes_the_latest_window_at_or_before_it():
-    m = FeedbackMatcher("ternary", online_wait_s=1.0)
+    m = FeedbackMatcher("ternary", online_wait_s=1.0, online_credit="forward_fill")
     m.add_online(ep(7, T=8, source="online"), now=0.0)
     m.add_window(100, now=0.2, online_episode=7, step=2)
     m.add_window(101, now=0.3, online_episode=7, step=5)
@@ -129,7 +129,7 @@ def test_response_credit_covers_the_steps_around_the_named_one_and_no_others():
     per = window_of_step(10, [(2, 1), (6, 2)], "response", spread_steps=4)
     np.testing.assert_array_equal(per, [1, 1, 1, 1, 2, 2, 2, 2, 2, 2])
     # forward fill is the rule it was
-    np.testing.assert_array_equal(window_of_step(6, [(2, 7), (4, 8)]), [-1, -1, 7, 7, 8, 8])
+    np.testing.assert_array_equal(window_of_step(6, [(2, 7), (4, 8)], "forward_fill"), [-1, -1, 7, 7, 8, 8])
     # steps outside the episode are ignored, spread 0 credits the named step only
     np.testing.assert_array_equal(window_of_step(4, [(9, 5), (1, 6)], "response", 0), [-1, 6, -1, -1])
     with pytest.raises(ValueError, match="online_credit"):

@@ -417,7 +417,7 @@ def step_bonuses(feedbacks: list[Feedback], cfg) -> tuple[list[np.ndarray], list
     the compiled replay sampler hands it to the update unchanged."""
     use = {"reward": cfg.uses_reward, "priority": cfg.uses_priority, "q": cfg.uses_q_column}
     mus = {"reward": cfg.mu_reward, "priority": cfg.mu_priority, "q": cfg.bc_weights}
-    gate = float(getattr(cfg, "confidence_gate", 0.0))
+    gate = float(cfg.confidence_gate)
     bonuses, masks = [], []
     for fb in feedbacks:
         cols, mcols = [], []

@@ -175,7 +175,7 @@ class OnlineControls:
         """The mean this episode's bonus is centred by (this episode included): the committed rule's
         cumulative mean over every decoded step, or the online rule's over the window's online steps'
         own labels (decoded ones for the controls built from them)."""
-        if getattr(cfg, "online_centring", "all_steps") == "all_steps":
+        if cfg.online_centring == "all_steps":
             return self._running_mean()
         if cfg.labels in ("decoded", "constant", "constant_matched", "episode_mean"):
             return self.decoded_window.mean()  # observed before the control: this episode is in

@@ -40,6 +40,7 @@ from neuroloop_nodes.configbase import (ConfigError, ConfigSection, add_config_o
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
+from neuroloop_nodes.defaults import CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT_STRIDE_STEPS, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "main",
@@ -56,12 +57,12 @@ class ClosedLoopConfig(ConfigSection):
 
     participant: str = "001"  # the dataset's participant who watches the robot (a number such as 005)
     participant_model: str = "causal"  # causal (generator v3) or recorded (windows drawn by label)
-    stride_steps: int = 10  # one window per this many steps of an online episode
-    delay_s: float = 5.0  # haemodynamic delay: a window reacts to the step this long before its end
+    stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many steps of an online episode
+    delay_s: float = HAEMODYNAMIC_DELAY_S  # haemodynamic delay: a window reacts to the step this long before its end
     # how a window's verdict credits steps (loop/matcher.py): response (the steps near the one it reacts
     # to) or forward_fill (every step until the next window)
-    credit: str = "response"
-    spread_steps: int = 10  # credit response: steps on either side of that step that share its verdict
+    credit: str = CREDIT_RULE
+    spread_steps: int = RESPONSE_SPREAD_STEPS  # credit response: steps on either side of that step that share its verdict
     # the causal participant reacts to the action error and the events (both), or to one alone
     participant_drive: str = "both"
 
@@ -82,7 +83,8 @@ class ClosedLoopConfig(ConfigSection):
 class InProcessFeedback:
     """``take(episode)`` -> the online episodes now ready, with their feedback (see the module docstring)."""
 
-    def __init__(self, participant, decoder, granularity: str, credit: str = "response", spread_steps: int = 10):
+    def __init__(self, participant, decoder, granularity: str, credit: str = CREDIT_RULE,
+                 spread_steps: int = RESPONSE_SPREAD_STEPS):
         self.participant, self.decoder, self.granularity = participant, decoder, granularity
         self.matcher = FeedbackMatcher(granularity, online_wait_s=1.0, online_feedback=True, online_credit=credit,
                                        response_spread_steps=spread_steps)

@@ -16,9 +16,9 @@ The rule (docs/design.md, "Feedback matching"):
   no error estimate) and each such window counts in ``feedback_missing``;
 - an online episode waits ``online_wait_s`` for the simulated participant's
   windows (each names an episode and a step, the action the response reacts
-  to); with ``online_credit`` "forward_fill" (the default) a step takes the
-  feedback of the latest window at or before it, none before the first; with
-  "response" each window credits the steps its haemodynamic response covers,
+  to); with ``online_credit`` "forward_fill" a step takes the feedback of
+  the latest window at or before it, none before the first; with "response"
+  (the default, defaults.py CREDIT_RULE) each window credits the steps its haemodynamic response covers,
   within ``response_spread_steps`` of the step it names on either side, a
   step covered by several taking the nearest (the later on a tie) and a step
   no response covers taking none; that episode's
@@ -33,6 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from neuroloop_nodes.defaults import CREDIT_RULE, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity
 
 __all__ = ["FeedbackMatcher", "ONLINE_CREDIT", "window_of_step"]
@@ -40,8 +41,8 @@ __all__ = ["FeedbackMatcher", "ONLINE_CREDIT", "window_of_step"]
 ONLINE_CREDIT = ("forward_fill", "response")
 
 
-def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = "forward_fill",
-                   spread_steps: int = 10) -> np.ndarray:
+def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = CREDIT_RULE,
+                   spread_steps: int = RESPONSE_SPREAD_STEPS) -> np.ndarray:
     """(T,) the window whose feedback each step of an online episode takes (-1 = none), from the
     episode's (named step, window index) pairs, under the credit rule (module docstring)."""
     per_step = np.full(n_steps, -1, np.int64)
@@ -67,7 +68,7 @@ class FeedbackMatcher:
     def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = 5.0, online_wait_s: float = 1.0,
                  online_feedback: bool = True,
                  on_applied: Callable[[str, int, int, int, DecodeResult], None] | None = None,
-                 online_credit: str = "forward_fill", response_spread_steps: int = 10) -> None:
+                 online_credit: str = CREDIT_RULE, response_spread_steps: int = RESPONSE_SPREAD_STEPS) -> None:
         if online_credit not in ONLINE_CREDIT:
             raise ValueError(f"online_credit must be one of {list(ONLINE_CREDIT)}, got {online_credit!r}")
         self.online_credit, self.response_spread_steps = online_credit, int(response_spread_steps)

@@ -61,7 +61,7 @@ class LiveLoop(Callback):
         self.counters = dict(messages_rejected=0, windows_seen=0, feedback_received=0, episodes_redelivered=0)
         # One stream per sim (episode id mod n_sims): [newest id taken, newest sim stamp (ns)]. Re-delivery
         # is judged within a stream; across sims ids and stamps interleave in any order.
-        self.n_sims = int(getattr(c, "n_sims", 1))
+        self.n_sims = int(c.n_sims)
         self.last_online: dict[int, list[int]] = {}
         # What a checkpoint may call "already taken": only episodes handed to the session. Ones still
         # waiting in the matcher for their feedback are not in the checkpoint; after a restart their
@@ -84,14 +84,14 @@ class LiveLoop(Callback):
                         f"policy v{self.learner.version}")
         # after the resume: a refused one leaves no empty event file in the run directory
         self.tensorboard = None
-        if getattr(c, "tensorboard", True):
+        if c.tensorboard:
             self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
             self.session.callbacks.append(self.tensorboard)
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
         self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
                                        c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied,
-                                       online_credit=getattr(c, "online_credit", "forward_fill"),
-                                       response_spread_steps=getattr(c, "response_spread_steps", 10))
+                                       online_credit=c.online_credit,
+                                       response_spread_steps=c.response_spread_steps)
         self.matcher.restore_counts(extra.get("counters", {}))
         if extra.get("demonstrations") and not self.session.injected:
             n = self.matcher.restore_demo_state(extra["demonstrations"], clock())

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from neuroloop_nodes.agent.config import (AugmentationConfig, DDPGConfig, DemoConfig, EvalConfig, LearnerConfig,
                                           ReplayConfig, ScheduleConfig)
 from neuroloop_nodes.configbase import ConfigSection, check_choice, check_enum, check_path, check_range
+from neuroloop_nodes.defaults import CREDIT_RULE, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import Granularity, InteractionTask
 
 __all__ = ["LearnerNodeConfig", "EXCLUDED", "CORE_DOCS"]
@@ -101,8 +102,8 @@ class LearnerNodeConfig(ConfigSection):
     online_feedback_wait_s: float = 1.0  # online_feedback: an online episode waits this long for its windows
     # online_feedback: which steps a window's feedback credits: forward_fill (each step takes the latest window at
     # or before it) | response (the steps within response_spread_steps of the step the window names; loop/matcher.py)
-    online_credit: str = "forward_fill"
-    response_spread_steps: int = 10  # online_credit response: half-width, in steps, of what one response covers
+    online_credit: str = CREDIT_RULE
+    response_spread_steps: int = RESPONSE_SPREAD_STEPS  # online_credit response: half-width, in steps, of what one response covers
     evaluation: str = "service"  # service (the sim evaluates) | in_process (own env); before online starts: own env
     log_feedback: bool = False  # write every applied feedback to run_dir/feedback_applied.csv (+ feedback_received.csv)
     tensorboard: bool = True  # TensorBoard event files in run_dir (tensorboard --logdir runs)

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.defaults import PARTICIPANT_STRIDE_STEPS
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
@@ -53,7 +54,7 @@ def calibration_episodes(env, n: int, seed: int) -> list:
 
 
 def watch_windows(marker: dict, demos: list, windows, participant: str, episodes: list, seed: int,
-                  delay_s: float, stride_steps: int = 10) -> list:
+                  delay_s: float, stride_steps: int = PARTICIPANT_STRIDE_STEPS) -> list:
     """The windows (sources/base.py WindowOut, in order, with episode and step) of ``participant``
     watching ``episodes``."""
     # lazy: sources.participant loads pandas; importing this module does not
@@ -72,7 +73,7 @@ def watch_windows(marker: dict, demos: list, windows, participant: str, episodes
 
 
 def watch_session(marker: dict, demos: list, windows, participant: str, episodes: list, seed: int,
-                  delay_s: float, stride_steps: int = 10):
+                  delay_s: float, stride_steps: int = PARTICIPANT_STRIDE_STEPS):
     """(features (N, F), labels {granularity: (N,)}) of ``participant`` watching ``episodes``."""
     out = watch_windows(marker, demos, windows, participant, episodes, seed, delay_s, stride_steps)
     return (np.stack([w.features for w in out]),

@@ -34,6 +34,7 @@ from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.sources.base import WindowOut, from_window_set
 from neuroloop_nodes.sources.windower import OnlineWindower
+from neuroloop_nodes.defaults import HAEMODYNAMIC_DELAY_S, PARTICIPANT_STRIDE_STEPS
 from neuroloop_nodes.types import GRANULARITIES, PARTICIPANT_DRIVES, Episode, Granularity
 
 
@@ -60,7 +61,7 @@ class ActionLabeller:
 
 class SimulatedParticipant:
     def __init__(self, window_sets: list, demos: list[Episode], granularity: str, participant: str = "",
-                 stride_steps: int = 10, seed: int = 0, synthetic: bool = False):
+                 stride_steps: int = PARTICIPANT_STRIDE_STEPS, seed: int = 0, synthetic: bool = False):
         ws = WindowSet.concat(window_sets)
         pid = participant.zfill(3) if participant else (str(ws.participant[0]) if len(ws) else "")
         keep = (ws.participant == pid) & np.isfinite(ws.labels.get(granularity, np.full(len(ws), np.nan)))
@@ -110,8 +111,9 @@ def clock_after_recording(end_times) -> float:
 class CausalParticipant:
     """Generator v3's participant watching the robot online (module docstring)."""
 
-    def __init__(self, marker: dict, demos: list[Episode], participant: str, stride_steps: int = 10, seed: int = 0,
-                 spec=None, delay_s: float = 5.0, condition: str = "RW", where: str = "the dataset's marker file",
+    def __init__(self, marker: dict, demos: list[Episode], participant: str,
+                 stride_steps: int = PARTICIPANT_STRIDE_STEPS, seed: int = 0, spec=None,
+                 delay_s: float = HAEMODYNAMIC_DELAY_S, condition: str = "RW", where: str = "the dataset's marker file",
                  t0: float = 0.0, drive: str = "both"):
         # lazy: data.causal loads scipy; importing this module does not
         from neuroloop_nodes.data.causal import BurstClock, CausalSignal, DriveModel, Physiology
