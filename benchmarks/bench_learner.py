@@ -131,15 +131,16 @@ def bench_per(batch: int = 256, capacity: int = 1_000_000, iters: int = 300) -> 
     """One PER sample + priority update from a full buffer: the compiled sum tree (the default) and the
     numpy one, interleaved on the same buffer; cpprb's C++ PrioritizedReplayBuffer too if installed."""
     from neuroloop_nodes.agent import sumtree
-    from neuroloop_nodes.agent.replay import HerReplayBuffer
+    from neuroloop_nodes.agent.config import AugmentationConfig, ReplayConfig
+    from neuroloop_nodes.agent.replay import HerReplayBuffer, buffer_options
     from neuroloop_nodes.types import Episode
 
     def reward(ag, g):
         return -(np.linalg.norm(ag - g, axis=-1) > 0.05).astype(np.float32)
 
     rng = np.random.default_rng(0)
-    buf = HerReplayBuffer(capacity, 50, 25, 3, 4, reward, prioritized=True, keep_demonstrations=False,
-                          q_bonus_on_relabelled=False)
+    buf = HerReplayBuffer(capacity, 50, 25, 3, 4, reward, **buffer_options(
+        ReplayConfig(), AugmentationConfig(), prioritized=True, keep_demonstrations=False, q_bonus_on_relabelled=False))
     t0 = time.perf_counter()
     ep = Episode(obs=rng.normal(size=(51, 25)).astype(np.float32), achieved_goal=rng.normal(size=(51, 3)).astype(np.float32),
                  desired_goal=np.zeros(3, np.float32), actions=rng.uniform(-1, 1, (50, 4)).astype(np.float32),

@@ -11,20 +11,19 @@ PKG = Path(__file__).resolve().parents[1] / "neuroloop_nodes" / "neuroloop_nodes
 
 # (name, repr(value)) repeated when this check was written (2026-12-23); remove an entry when it is unified
 KNOWN = {
-    ('alpha', '0.6'), ('artifact', "''"), ('bag', "''"), ('balance_classes', 'True'), ('beta_priority', '1.0'),
-    ('beta_reward', '1.0'), ('calibrate', 'True'), ('calibration_fraction', '0.2'), ('channel_map', "''"),
+    ('artifact', "''"), ('bag', "''"), ('balance_classes', 'True'), ('calibrate', 'True'),
+    ('calibration_fraction', '0.2'), ('channel_map', "''"),
     ('compression', "'zstd'"), ('condition', "''"), ('dataset_dir', "''"),
-    ('decode_seed', '0'), ('decoder', "'mlp'"), ('decoder_artifact', "''"), ('delay_s', '0.0'), 
+    ('decode_seed', '0'), ('decoder', "'mlp'"), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
     ('fitting', "'crossfit'"), ('flush_interval_s', '0.5'), ('fsync', 'False'), ('granularity', "'ternary'"),
-    ('her_k', '4'), ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
+    ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
     ('level_noise', '0.0'), ('max_lag_s', '0.5'), ('metadata_interval_s', '1.0'),
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
-    ('participant', "''"), ('participant_drive', "'both'"), ('participants', "'all'"), ('prioritized', 'True'),
-    ('priority_eps', '1e-06'), ('priority_floor', '0.001'), ('priority_mode', "'td'"),
+    ('participant', "''"), ('participant_drive', "'both'"), ('participants', "'all'"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
     ('sample_rate_hz', '5.2'), ('seed', '0'), ('source', "''"),
-    ('source', "'dataset'"), ('source', "'online'"), 
+    ('source', "'dataset'"), ('source', "'online'"),
     ('synthetic', 'False'), ('task', "'passive'"), ('tensorboard', 'True'), ('topics', "'all'"),
     ('train_dataset', "''"), ('train_exclude', "''"), ('train_task', "'passive'"), ('window_stride', '1'),
 }

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from neuroloop_nodes.agent.replay import HerReplayBuffer, SumTree
+from neuroloop_nodes.agent.config import AugmentationConfig, ReplayConfig
+from neuroloop_nodes.agent.replay import HerReplayBuffer, SumTree, buffer_options
 from neuroloop_nodes.types import Episode
 
 
@@ -21,7 +22,7 @@ def make_ep(T=10, goal=(5.0, 5.0, 5.0), seed=0, obs_dim=25):
 
 def buf(T=10, capacity=200, **kw):
     kw = {"keep_demonstrations": False, "q_bonus_on_relabelled": False, **kw}  # the buffer's switches, off
-    return HerReplayBuffer(capacity, T, 25, 3, 4, reward_fn, **kw)
+    return HerReplayBuffer(capacity, T, 25, 3, 4, reward_fn, **buffer_options(ReplayConfig(), AugmentationConfig(), **kw))
 
 
 # -- sum tree ---------------------------------------------------------------------------
@@ -215,7 +216,8 @@ def test_bad_episode_shapes_are_named():
 
 
 def test_one_million_transitions_fit_well_under_1_gib():
-    b = HerReplayBuffer(1_000_000, 50, 25, 3, 4, reward_fn, keep_demonstrations=False, q_bonus_on_relabelled=False)
+    b = HerReplayBuffer(1_000_000, 50, 25, 3, 4, reward_fn, **buffer_options(
+        ReplayConfig(), AugmentationConfig(), keep_demonstrations=False, q_bonus_on_relabelled=False))
     assert b.capacity == 1_000_000
     assert b.nbytes < 300 * 2**20
 

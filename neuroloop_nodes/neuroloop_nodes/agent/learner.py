@@ -37,7 +37,7 @@ from neuroloop_nodes.agent.demos import subset_demonstrations
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
 from neuroloop_nodes.agent.networks import Actor
-from neuroloop_nodes.agent.replay import HerReplayBuffer, check_episode
+from neuroloop_nodes.agent.replay import HerReplayBuffer, buffer_options, check_episode
 from neuroloop_nodes.agent.schedule import UpdateSchedule
 from neuroloop_nodes.fileio import CHECKPOINT_TYPES, atomic_write
 from neuroloop_nodes.sim.fetch import make_env
@@ -138,10 +138,7 @@ class Learner:
         r, a = cfg.replay, cfg.augmentation
         self.buffer = HerReplayBuffer(
             r.capacity, cfg.max_episode_steps, spec.obs_dim, spec.goal_dim, spec.action_dim, spec.compute_reward,
-            her_k=r.her_k, prioritized=r.prioritized, alpha=r.alpha, priority_eps=r.priority_eps,
-            priority_floor=r.priority_floor, beta_priority=a.beta_priority, beta_reward=a.beta_reward,
-            priority_mode=r.priority_mode, keep_demonstrations=r.keep_demonstrations,
-            q_bonus_on_relabelled=a.q_bonus_on_relabelled)
+            **buffer_options(r, a))
         self.env_steps = 0  # online + injected transitions
         self.online_steps = 0
         self.injected_steps = 0

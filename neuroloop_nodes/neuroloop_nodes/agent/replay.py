@@ -72,6 +72,15 @@ class Batch:
 SOURCES = {"online": 0, "demonstration": 1, "evaluation": 2}
 
 
+def buffer_options(replay, augmentation, **changes) -> dict:
+    """HerReplayBuffer's settings from a ReplayConfig and an AugmentationConfig (``changes`` replace some)."""
+    r, a = replay, augmentation
+    return {"her_k": r.her_k, "prioritized": r.prioritized, "alpha": r.alpha, "priority_eps": r.priority_eps,
+            "priority_floor": r.priority_floor, "beta_priority": a.beta_priority, "beta_reward": a.beta_reward,
+            "priority_mode": r.priority_mode, "keep_demonstrations": r.keep_demonstrations,
+            "q_bonus_on_relabelled": a.q_bonus_on_relabelled, **changes}
+
+
 class HerReplayBuffer:
     """Episode storage + HER relabelling + sum-tree prioritised sampling."""
 
@@ -83,17 +92,17 @@ class HerReplayBuffer:
         goal_dim: int,
         action_dim: int,
         compute_reward: Callable[[np.ndarray, np.ndarray], np.ndarray],
-        her_k: int = 4,
-        prioritized: bool = True,
-        alpha: float = 0.6,
-        priority_eps: float = 1e-6,
-        priority_floor: float = 1e-3,
-        beta_priority: float = 1.0,
-        beta_reward: float = 1.0,
-        priority_mode: str = "td",
-        *,
-        keep_demonstrations: bool,  # replay.keep_demonstrations and augmentation.q_bonus_on_relabelled:
-        q_bonus_on_relabelled: bool,  # no defaults here, so none can differ from the config's
+        *,  # the settings of ReplayConfig and AugmentationConfig (buffer_options): no defaults here, so
+        her_k: int,  # none can differ from the config's
+        prioritized: bool,
+        alpha: float,
+        priority_eps: float,
+        priority_floor: float,
+        beta_priority: float,
+        beta_reward: float,
+        priority_mode: str,
+        keep_demonstrations: bool,
+        q_bonus_on_relabelled: bool,
     ) -> None:
         if priority_mode not in ("td", "episode_static"):
             raise ValueError(f"priority_mode must be 'td' or 'episode_static', got {priority_mode!r}")
