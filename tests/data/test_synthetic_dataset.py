@@ -205,3 +205,25 @@ def test_a_session_worker_that_fails_says_which_and_why(tmp_path):
     (tmp_path / "fNIRS" / "FilteredData" / "001_RW_processed.csv").mkdir(parents=True)
     with pytest.raises(RuntimeError, match=r"(?s)synthetic data worker \d failed.*IsADirectoryError.*001_RW_processed"):
         generate_dataset(tmp_path, SyntheticConfig.small(seed=3), workers=2)
+
+
+def test_generate_takes_every_dataset_setting_as_an_option_over_the_preset(tmp_path, capsys, monkeypatch):
+    import dataclasses
+
+    from neuroloop_nodes.decoders import cli
+
+    text = cli.build_parser()._subparsers._group_actions[0].choices["generate"].format_help()
+    for f in dataclasses.fields(SyntheticConfig):  # each field an option, with its own words
+        assert f"--{f.name.replace('_', '-')}" in text, f.name
+    assert "seconds from a step to the peak" in text
+    assert cli.main(["generate", str(tmp_path / "d"), "--stamping", "sideways"]) == 2
+    assert "parameter 'stamping' must be episode or from_peak, got 'sideways'" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()
+    seen = {}
+    meta = {"env_steps": 0, "total_seconds": 0.0, "rollout_seconds": 1.0, "ternary_thresholds": {}}
+    monkeypatch.setattr("neuroloop_nodes.data.synthetic.generate_dataset",  # what it would be given, not run
+                        lambda out, cfg, **kw: seen.setdefault("cfg", cfg) and meta)
+    assert cli.main(["generate", str(tmp_path / "d"), "--preset", "v3", "--label-strength", "2.5"]) == 0
+    cfg = seen["cfg"]
+    assert cfg.label_strength == 2.5 and cfg.response == SyntheticConfig.v3().response == "causal"
+    assert cfg.seed == 0 and cfg.n_passive == SyntheticConfig.v3().n_passive  # the rest as the preset has them

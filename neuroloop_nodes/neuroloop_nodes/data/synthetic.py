@@ -30,7 +30,7 @@ import pandas as pd
 from scipy import signal
 from tqdm.auto import tqdm
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_enum
 from neuroloop_nodes.data.causal import BurstClock, CausalSignal, DriveModel, Physiology, step_drive, step_events
 from neuroloop_nodes.data.features import CHANNELS
 from neuroloop_nodes.data.labels import Stamping, calibrate_threshold, episode_labels
@@ -49,10 +49,10 @@ RESPONSES = ("label_locked", "causal")
 class SyntheticConfig(ConfigSection):
     """Size and physiology of a synthetic dataset (defaults: the full-size set)."""
 
-    n_passive: int = 15
-    n_active: int = 13
+    n_passive: int = 15  # participants with a passive session (watching the robot)
+    n_active: int = 13  # participants with an active session (teleoperating it)
     session_minutes_min: float = 3.0  # real sessions: 2-5 min; 15 passive ones hold 20-30k transitions
-    session_minutes_max: float = 5.0
+    session_minutes_max: float = 5.0  # a session lasts between the min and this many minutes
     passive_policy: str = "mixed"  # "mixed" (the paper's description) | "bimodal" (generator v1)
     suboptimal_share: float = 0.5  # mixed: mean share of forced suboptimal steps
     participant_share_sd: float = 0.25  # mixed: between-participant sd of that share, logit units
@@ -61,15 +61,15 @@ class SyntheticConfig(ConfigSection):
     mistake_strength: float = 1.0  # mixed: how far a forced step is pulled towards the wrong direction (x 0.4-0.9)
     level_noise: float = 0.0  # mixed: extra action noise sd on unforced steps, times the level (sloppier when worse)
     error_drive: float = 0.5  # share of the neural drive that is the graded per-step error (0 = class only)
-    passive_episode_steps: int = 50
-    active_episode_steps: int = 100
-    step_period_s: float = 0.106
+    passive_episode_steps: int = 50  # env steps per episode of a passive session
+    active_episode_steps: int = 100  # env steps per episode of an active session
+    step_period_s: float = 0.106  # seconds per env step on the recording clock
     label_strength: float = 1.8  # label-dependent amplitude / noise std; tuned, see module docstring
-    hrf_peak_s: float = 5.0
-    sample_rate_hz: float = 5.2
-    stamping: str = "episode"
+    hrf_peak_s: float = 5.0  # seconds from a step to the peak of its haemodynamic response
+    sample_rate_hz: float = 5.2  # fNIRS samples per second
+    stamping: str = "episode"  # how labels are stamped on the samples: episode | from_peak
     response: str = "label_locked"  # "label_locked" (v1, v2) | "causal" (v3: data/causal.py)
-    seed: int = 0
+    seed: int = 0  # seed of the whole dataset: the same seed writes the same files
 
     def validate(self) -> None:
         if self.n_passive < 0 or self.n_active < 0 or self.n_passive + self.n_active == 0:
@@ -90,7 +90,7 @@ class SyntheticConfig(ConfigSection):
                               "share_timescale_s > 0")
         if not 0.0 <= self.error_drive <= 1.0:
             raise ConfigError(f"error_drive must be in [0, 1], got {self.error_drive}")
-        Stamping(self.stamping)
+        check_enum("stamping", self.stamping, Stamping)
         if self.response not in RESPONSES:
             raise ConfigError(f"response must be one of {RESPONSES}, got {self.response!r}")
 

@@ -1,6 +1,7 @@
 """Command line: generate a synthetic dataset, train and evaluate decoders.
 
     python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--preset v1] [--set KEY=VALUE] [--label-strength X] [--seed N] [--workers N]
+        (every dataset setting is an option: generate --help)
     python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
         [--fitting in_sample crossfit calibrated]   (lopo: one table per fitting mode, per participant)
     python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.configbase import ConfigError, add_config_options
 from neuroloop_nodes.decoders.artifact import ArtifactError
 
 
@@ -36,10 +37,7 @@ def _cmd_generate(a) -> int:
     # lazy: data.synthetic loads scipy and pandas; importing this module does not
     from neuroloop_nodes.data.synthetic import SyntheticConfig, generate_dataset
 
-    kw = {} if a.label_strength is None else {"label_strength": a.label_strength}
-    kw["seed"] = a.seed
-    if a.stamping:
-        kw["stamping"] = a.stamping
+    kw = {f: getattr(a, f) for f in SyntheticConfig.__dataclass_fields__ if getattr(a, f, None) is not None}
     for item in a.set or []:
         key, sep, value = item.partition("=")
         if not sep or key not in SyntheticConfig.__dataclass_fields__:
@@ -398,20 +396,21 @@ def _cmd_convert(a) -> int:
 def build_parser() -> argparse.ArgumentParser:
     # imported here, as everything numpy-backed is in this CLI: main sets the BLAS thread count first
     from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS, Granularity, InteractionTask
+    # lazy: data.synthetic loads scipy and pandas; importing this module does not
+    from neuroloop_nodes.data.synthetic import SyntheticConfig
 
     p = argparse.ArgumentParser(prog="neuroloop-decoders", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     gp = sub.add_parser("generate", help="write a SYNTHETIC dataset in the fNIRS2RL layout")
     gp.add_argument("out")
     gp.add_argument("--small", action="store_true", help="3+3 participants, ~1 min each (tests)")
-    gp.add_argument("--label-strength", type=float, default=None)
-    gp.add_argument("--stamping", choices=["episode", "from_peak"], default=None)
-    gp.add_argument("--seed", type=int, default=0)
     gp.add_argument("--preset", choices=["default", "v1", "v3"], default="default",
                     help="v1: the generator before the mixed passive policy (early committed results); "
                          "v3: the causal response (data/causal.py), v2's robot episodes")
     gp.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="any SyntheticConfig field, e.g. --set suboptimal_share=0.4 (repeatable)")
+    # every field of the dataset's settings as its own option, over the preset's value where given
+    add_config_options(gp, SyntheticConfig, "dataset settings (over the --preset's)")
     gp.add_argument("--workers", type=int, default=0,
                     help="processes for the sessions (0: one per core); the files are the same for any number")
     gp.set_defaults(func=_cmd_generate)
