@@ -46,6 +46,10 @@ SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 LIBRARY = "neuroloop-recording/0.1 (mcap-python)"
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+# the writer's defaults, which the recorder node's parameters read (recorder_config.py): written once
+COMPRESSION = "zstd"
+FLUSH_INTERVAL_S = 0.5  # a chunk is closed at the latest after this: bounds what a crash loses
+METADATA_INTERVAL_S = 1.0
 
 
 class BagError(RuntimeError):
@@ -152,8 +156,9 @@ class BagWriter:
     docstring); 0 = none (a full disk then leaves a cut-off bag for :func:`recover`).
     """
 
-    def __init__(self, path: Path | str, *, chunk_size: int = 64 * 1024, compression: str = "zstd",
-                 flush_interval_s: float = 0.5, metadata_interval_s: float = 1.0, fsync: bool = False,
+    def __init__(self, path: Path | str, *, chunk_size: int = 64 * 1024, compression: str = COMPRESSION,
+                 flush_interval_s: float = FLUSH_INTERVAL_S, metadata_interval_s: float = METADATA_INTERVAL_S,
+                 fsync: bool = False,
                  overwrite: bool = False, custom_data: dict[str, str] | None = None,
                  definitions: MessageDefinitions | None = None, disk_reserve_bytes: int = 0) -> None:
         if compression not in COMPRESSIONS:

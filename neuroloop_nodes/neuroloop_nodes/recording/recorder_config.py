@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_path, check_range, check_regex
-from neuroloop_nodes.recording.bag import COMPRESSIONS, BagError, BagWriter
+from neuroloop_nodes.recording.bag import (COMPRESSION, COMPRESSIONS, FLUSH_INTERVAL_S, METADATA_INTERVAL_S, BagError,
+                                           BagWriter)
 
 
 @dataclass
@@ -23,9 +24,9 @@ class RecorderNodeConfig(ConfigSection):
     discovery_period_s: float = 0.5  # seconds between looks for new topics and publishers
     depth: int = 1000  # subscription history depth (keep-last)
     chunk_size: int = 65536  # uncompressed bytes per MCAP chunk
-    compression: str = "zstd"  # zstd | lz4 | none (per chunk)
-    flush_interval_s: float = 0.5  # close a chunk at the latest after this: bounds a crash's loss
-    metadata_interval_s: float = 1.0  # metadata.yaml rewrites at most this often (and at every flush)
+    compression: str = COMPRESSION  # zstd | lz4 | none (per chunk)
+    flush_interval_s: float = FLUSH_INTERVAL_S  # close a chunk at the latest after this: bounds a crash's loss
+    metadata_interval_s: float = METADATA_INTERVAL_S  # metadata.yaml rewrites at most this often (and at every flush)
     fsync: bool = False  # fsync after each chunk (power-loss safety; kill -9 does not need it)
     progress_period_s: float = 5.0  # 0 = no progress log
     keep_empty: bool = False  # keep a bag that recorded no message (else it is removed on exit)

@@ -10,7 +10,7 @@ from pathlib import Path
 from mcap.records import Channel, Message, Schema
 from mcap.writer import Writer
 
-from neuroloop_nodes.recording.bag import COMPRESSIONS, LIBRARY, PROFILE, BagError, DirectFile
+from neuroloop_nodes.recording.bag import COMPRESSION, COMPRESSIONS, LIBRARY, PROFILE, BagError, DirectFile
 from neuroloop_nodes.recording.metadata import METADATA_FILE, BagInfo, write_metadata
 from neuroloop_nodes.recording.reader import BagReader, ScanResult, iter_records
 
@@ -75,7 +75,7 @@ def _check_loss(old: BagInfo | None, scan: ScanResult, bag_dir: Path, src: Path,
 
 
 def recover(path: Path | str, *, force: bool = False, keep_original: bool = True, accept_loss: bool = False,
-            chunk_size: int = 1024 * 1024, compression: str = "zstd") -> RecoverReport:
+            chunk_size: int = 1024 * 1024, compression: str = COMPRESSION) -> RecoverReport:
     """Makes a bag complete again after its writer died.
 
     Streams the MCAP, keeps every intact record (the last, unfinished chunk is
