@@ -11,8 +11,7 @@ PKG = Path(__file__).resolve().parents[1] / "neuroloop_nodes" / "neuroloop_nodes
 
 # (name, repr(value)) repeated when this check was written (2026-12-23); remove an entry when it is unified
 KNOWN = {
-    ('artifact', "''"), ('bag', "''"), ('balance_classes', 'True'), ('calibrate', 'True'),
-    ('calibration_fraction', '0.2'), ('channel_map', "''"),
+    ('artifact', "''"), ('bag', "''"), ('channel_map', "''"),
     ('condition', "''"), ('dataset_dir', "''"),
     ('decode_seed', '0'), ('decoder', "'mlp'"), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),

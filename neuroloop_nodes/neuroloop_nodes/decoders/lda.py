@@ -25,7 +25,8 @@ from sklearn.preprocessing import StandardScaler
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.decoders.registry import register
-from neuroloop_nodes.decoders.sklearn_decoder import SklearnDecoder
+from neuroloop_nodes.decoders.sklearn_decoder import (BALANCE_CLASSES, CALIBRATE, CALIBRATION_FRACTION, SklearnDecoder,
+                                                      check_fitting)
 from neuroloop_nodes.types import Granularity
 
 
@@ -34,9 +35,9 @@ class LDAConfig(ConfigSection):
     """Shrinkage LDA hyper-parameters (the fields SklearnDecoder.fit reads, plus the shrinkage)."""
 
     shrinkage: str = "auto"  # "auto" (Ledoit-Wolf) or a number in [0, 1] as a string
-    balance_classes: bool = True
-    calibrate: bool = True
-    calibration_fraction: float = 0.2
+    balance_classes: bool = BALANCE_CLASSES
+    calibrate: bool = CALIBRATE
+    calibration_fraction: float = CALIBRATION_FRACTION
     seed: int = 0
 
     def validate(self) -> None:
@@ -47,8 +48,7 @@ class LDAConfig(ConfigSection):
                 v = -1.0
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"parameter 'shrinkage' must be 'auto' or a number in [0, 1], got {self.shrinkage!r}")
-        if not 0 < self.calibration_fraction < 0.5:
-            raise ConfigError("parameter 'calibration_fraction' must be in (0, 0.5)")
+        check_fitting(self)
 
 
 @register("lda")

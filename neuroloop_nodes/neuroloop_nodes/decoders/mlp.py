@@ -17,7 +17,8 @@ from sklearn.preprocessing import StandardScaler
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.decoders.registry import register
-from neuroloop_nodes.decoders.sklearn_decoder import SklearnDecoder
+from neuroloop_nodes.decoders.sklearn_decoder import (BALANCE_CLASSES, CALIBRATE, CALIBRATION_FRACTION, SklearnDecoder,
+                                                      check_fitting)
 from neuroloop_nodes.types import Granularity
 
 
@@ -32,9 +33,9 @@ class MLPConfig(ConfigSection):
     max_iter: int = 300
     validation_fraction: float = 0.1
     n_iter_no_change: int = 10
-    balance_classes: bool = True
-    calibrate: bool = True
-    calibration_fraction: float = 0.2
+    balance_classes: bool = BALANCE_CLASSES
+    calibrate: bool = CALIBRATE
+    calibration_fraction: float = CALIBRATION_FRACTION
     seed: int = 0
 
     def validate(self) -> None:
@@ -42,8 +43,7 @@ class MLPConfig(ConfigSection):
             v = getattr(self, name)
             if not v or any((not isinstance(h, int)) or h < 1 for h in v):
                 raise ConfigError(f"parameter '{name}' must be a list of positive integers, got {v!r}")
-        if not 0 < self.calibration_fraction < 0.5:
-            raise ConfigError("parameter 'calibration_fraction' must be in (0, 0.5)")
+        check_fitting(self)
         if not 0 < self.validation_fraction < 0.5:
             raise ConfigError("parameter 'validation_fraction' must be in (0, 0.5)")
 

@@ -34,7 +34,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.frozen import FrozenEstimator
 from sklearn.model_selection import GroupShuffleSplit
 
-from neuroloop_nodes.configbase import ConfigSection
+from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.data.features import DEFAULT_SPEC, NO_NORMALISER, FeatureSpec, NormaliserSpec, compute_features
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.fastpath import compile_model
@@ -78,6 +78,18 @@ def read_checked_meta(path: str | Path, feature_spec: FeatureSpec | None = None)
             f"{meta_path}: field 'feature_spec_id' is {got!r} but this build computes features "
             f"{expect.spec_id!r} ({expect.to_dict()}); retrain the decoder for this feature spec")
     return meta_path, model_path(path), meta
+
+
+# The fitting settings every scikit-learn decoder's config has (LDAConfig, MLPConfig), written once.
+BALANCE_CLASSES = True  # weight the classes equally in the fit
+CALIBRATE = True  # calibrate the confidences on a held-out part of the training data
+CALIBRATION_FRACTION = 0.2  # the held-out part, by group
+
+
+def check_fitting(cfg) -> None:
+    """The shared fitting settings' checks (a ConfigError naming the parameter)."""
+    if not 0 < cfg.calibration_fraction < 0.5:
+        raise ConfigError("parameter 'calibration_fraction' must be in (0, 0.5)")
 
 
 class SklearnDecoder:
