@@ -45,7 +45,7 @@ def test_every_learner_parameter_is_described(start_node, node_args, ros_env, tm
     # composed from what the node uses: no data-source keys, no in-process-only options
     for gone in ("demos.source", "demos.dataset_dir", "demos.granularity", "checkpoint_every_steps", "schedule.overlap"):
         assert gone not in ours
-    assert {"granularity", "seed", "env_id", "finetune_threshold", "ddpg.gamma", "eval.every_steps",
+    assert {"granularity", "seed", "env_id", "finetune_threshold", "demo_episodes", "ddpg.gamma", "eval.every_steps",
             "checkpoint_period_s"} <= set(ours)
     assert "granularity" in ours["granularity"] and "discount" in ours["ddpg.gamma"]
 

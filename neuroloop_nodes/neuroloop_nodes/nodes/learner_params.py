@@ -83,6 +83,8 @@ class LearnerNodeConfig(ConfigSection):
     save_replay: bool = _core("save_replay", "include the replay buffer in checkpoints (needed for exact resume)")
     finetune_threshold: float = field(default=_DEMOS["finetune_threshold"].default, metadata={
         "doc": "inject the demonstrations once an evaluation's success rate reaches this; 0.0 = before online learning"})
+    demo_episodes: int = field(default=_DEMOS["episodes"].default, metadata={
+        "doc": "inject only this many of the demonstrated episodes received, a draw seeded by seed (0 = all)"})
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
@@ -112,6 +114,7 @@ class LearnerNodeConfig(ConfigSection):
         check_enum("granularity", self.granularity, Granularity)
         check_enum("interaction_task", self.interaction_task, InteractionTask)
         check_range("finetune_threshold", self.finetune_threshold, 0.0, 1.0)
+        check_range("demo_episodes", self.demo_episodes, 0, hint="0 = all")
         check_range("n_sims", self.n_sims, 1)
         check_range("tick_budget_s", self.tick_budget_s, 0, hint="seconds; 0 = no budget")
         for name in ("status_period_s", "checkpoint_period_s"):
@@ -131,4 +134,4 @@ class LearnerNodeConfig(ConfigSection):
             seed=self.seed, torch_threads=self.torch_threads, save_replay=self.save_replay,
             ddpg=self.ddpg, schedule=self.schedule, replay=self.replay, augmentation=self.augmentation,
             eval=self.eval, demos=DemoConfig(source="none", task=self.interaction_task, granularity=self.granularity,
-                                             finetune_threshold=self.finetune_threshold))
+                                             finetune_threshold=self.finetune_threshold, episodes=self.demo_episodes))
