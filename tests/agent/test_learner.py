@@ -189,18 +189,20 @@ def test_cli_sigint_leaves_usable_checkpoint_and_resumes(tmp_path):
     assert Learner.read_checkpoint(out / "checkpoint.pt")["counters"]["env_steps"] == steps + 100
 
 
-def test_cli_bad_input_exit_code(tmp_path):
-    p = _cli(["train", "--out", str(tmp_path / "x"), "--set", "ddpg.gamma=2"])
-    _, stderr = p.communicate(timeout=60)
-    assert p.returncode == 2 and "ddpg.gamma" in stderr and "[0, 1)" in stderr
+def test_cli_bad_input_exit_code(tmp_path, capsys):
+    # in this process (the exit code is main's return; the command line itself: the SIGINT test below)
+    from neuroloop_nodes.loop.train_cli import main
+
+    assert main(["train", "--out", str(tmp_path / "x"), "--set", "ddpg.gamma=2"]) == 2
+    stderr = capsys.readouterr().err
+    assert "ddpg.gamma" in stderr and "[0, 1)" in stderr
     # resuming a run with a different config is refused and leaves the run untouched
     out = tmp_path / "run"
-    p = _cli(["train", "--out", str(out), "--no-progress", "--set", "total_steps=100", *TINY_SETS])
-    assert p.wait(timeout=120) == 0
+    assert main(["train", "--out", str(out), "--no-progress", "--set", "total_steps=100", *TINY_SETS]) == 0
     before = (out / "config.yaml").read_text()
-    p = _cli(["train", "--out", str(out), "--no-progress", "--resume", "--set", "ddpg.gamma=0.9"])
-    _, stderr = p.communicate(timeout=120)
-    assert p.returncode == 2 and "ddpg.gamma: checkpoint 0.98 vs now 0.9" in stderr
+    capsys.readouterr()
+    assert main(["train", "--out", str(out), "--no-progress", "--resume", "--set", "ddpg.gamma=0.9"]) == 2
+    assert "ddpg.gamma: checkpoint 0.98 vs now 0.9" in capsys.readouterr().err
     assert (out / "config.yaml").read_text() == before
 
 
