@@ -25,7 +25,8 @@ demonstrations, no labels) with them. A run that stopped at eval.stop_at_success
 last three evaluations' mean from there on (it stopped because it had reached the target). Runs decoded by
 another closed-loop decoder (closed_loop.json's decoder_fitting: signal_no_demos_sequence) are their own
 arm, labels "decoded@watch_sequence"; their controls are the bundle's where they have none of their own,
-and paired.csv's `oracle_share` is (decoded - control) / (oracle - control) of the means.
+and paired.csv's `*_oracle_share` is (decoded - control) / (oracle - control), each the mean over the
+seeds both arms have (`oracle_share_seeds`).
 Only one CPU model's runs, and one number of demonstrated episodes, are compared (cpu.txt, config.yaml):
 make.py stops otherwise.
 """
@@ -145,16 +146,20 @@ def paired(df: pd.DataFrame) -> pd.DataFrame:
     out = pd.DataFrame(rows)
     for f in FIGURES if len(out) else ():
         out[f + "_oracle_share"] = float("nan")
-    if len(out):  # each decoded arm's share of the oracle's lead over the same control (means of their seeds)
-        means = out[out["seed"].str.startswith("mean")]
-        for i, r in means.iterrows():
+    if len(out):  # each decoded arm's share of the oracle's lead over the same control, on the seeds both have
+        per = out[~out["seed"].str.startswith("mean")]
+        for i, r in out[out["seed"].str.startswith("mean")].iterrows():
             if not r["labels"].startswith("decoded"):
                 continue
-            o = means[(means["use"] == r["use"]) & (means["labels"] == "oracle") & (means["minus"] == r["minus"])]
-            if len(o):
+            d = per[(per["use"] == r["use"]) & (per["labels"] == r["labels"]) & (per["minus"] == r["minus"])]
+            o = per[(per["use"] == r["use"]) & (per["labels"] == "oracle") & (per["minus"] == r["minus"])]
+            common = sorted(set(d["seed"]) & set(o["seed"]))
+            if common:
+                d, o = d.set_index("seed").loc[common], o.set_index("seed").loc[common]
                 for f in FIGURES:
-                    lead = float(o[f].iloc[0])
-                    out.at[i, f + "_oracle_share"] = r[f] / lead if abs(lead) > 1e-12 else float("nan")
+                    lead = float(o[f].mean())
+                    out.at[i, f + "_oracle_share"] = float(d[f].mean()) / lead if abs(lead) > 1e-12 else float("nan")
+                out.at[i, "oracle_share_seeds"] = len(common)
     return out
 
 
