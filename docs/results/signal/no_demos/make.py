@@ -170,7 +170,7 @@ def figure(curves: dict, path: Path, title: str = "no demonstrations") -> None:
     import matplotlib.pyplot as plt
 
     arms = sorted({(u, lab) for u, lab, _, _ in curves.values()})
-    uses = sorted({u for u, _ in arms} - {"alone"})
+    uses = sorted({u for u, _ in arms} - set(REFERENCES))
     fig, axes = plt.subplots(1, max(len(uses), 1), figsize=(6 * max(len(uses), 1), 4.2), squeeze=False, sharey=True)
     colours = {"none": "black", "decoded@watch_sequence": "tab:purple", "oracle": "tab:green", "decoded": "tab:blue", "shuffled_online": "tab:orange",
                "constant_matched": "tab:red"}
