@@ -134,8 +134,8 @@ def make_runs(work: Path) -> dict[str, Path]:
                    "augmentation.online_centre=true", "augmentation.centre=true", "augmentation.online_centring=online",
                    "augmentation.labels=constant", "augmentation.online_labels=decoded",
                    "schedule.every=2", "schedule.gradient_steps=5"]
-    _run([py, "-m", "neuroloop_nodes.loop.inprocess", "--dataset", str(ds), "--decoder", str(dec),
-          "--online-feedback", "decoded", "--participant", "001", "--credit", "response", "--out", str(runs["closed"]),
+    _run([py, "-m", "neuroloop_nodes.loop.train_cli", "train", "--feedback", "decoded", "--dataset", str(ds),
+          "--decoder", str(dec), "--participant", "001", "--credit", "response", "--out", str(runs["closed"]),
           "--no-progress", *[x for s in closed_sets for x in ("--set", s)]], "closed")
     return runs
 

@@ -92,10 +92,10 @@ def test_a_short_closed_loop_run_applies_the_causal_participants_decoded_feedbac
 
 
 def test_the_closed_loop_refuses_overlap_with_online_feedback(small_v3_dataset, v3_decoder, tmp_path, capsys):
-    from neuroloop_nodes.loop.inprocess import main
+    from neuroloop_nodes.loop.train_cli import main
 
     root, _ = small_v3_dataset
-    rc = main(["--dataset", str(root), "--decoder", v3_decoder, "--out", str(tmp_path / "x"),
+    rc = main(["train", "--feedback", "decoded", "--dataset", str(root), "--decoder", v3_decoder, "--out", str(tmp_path / "x"),
                "--set", "schedule.overlap=true"])
     assert rc == 2 and "schedule.overlap" in capsys.readouterr().err
 

@@ -18,8 +18,8 @@ decoder=${DECODER:-data/decoders/synthetic_v3_passive_${gran}_calibrated30pct_ld
 PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_name; print(cpu_name())" > "$out/machine.txt"
 PYTHONPATH=neuroloop_nodes .venv/bin/python -c "from neuroloop_nodes.agent.cpu import cpu_model; print(cpu_model())" > "$out/cpu.txt"
 PYTHONPATH=neuroloop_nodes exec /usr/bin/time -f "wall_s %e user_s %U sys_s %S" -o "$out/time.txt" \
-  .venv/bin/python -m neuroloop_nodes.loop.inprocess --dataset "$data" --decoder "$decoder" \
-  --online-feedback "$arm" --participant "${PARTICIPANT:-001}" --out "$out" --no-progress \
+  .venv/bin/python -m neuroloop_nodes.loop.train_cli train --feedback "$arm" --dataset "$data" --decoder "$decoder" \
+  --participant "${PARTICIPANT:-001}" --out "$out" --no-progress \
   --set total_steps="${TOTAL_STEPS:-300000}" --set seed="$seed" --set torch_threads=1 \
   --set schedule.unit=episodes --set schedule.every=4 --set schedule.gradient_steps=10 \
   --set eval.every_steps=5000 --set eval.stop_at_success=0.9 \

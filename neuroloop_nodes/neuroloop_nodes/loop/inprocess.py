@@ -12,10 +12,11 @@ windows about its last seconds come then; ``online_wait_s`` is one episode), whe
 ``online_feedback_wait_s`` of wall time. Runs here do not resume from a checkpoint (the participant's
 state is not saved).
 
-    python -m neuroloop_nodes.loop.inprocess --dataset data/synthetic_v3 --decoder ARTIFACT \\
-        --online-feedback decoded --out runs/live/decoded-s1 --set seed=1
+    ./nl learn train --feedback decoded --dataset data/synthetic_v3 --decoder ARTIFACT \\
+        --out runs/live/decoded-s1 --set seed=1
 
-``--online-feedback``: off (episodes without feedback), decoded, shuffled, constant, oracle, or the
+(the trainer's one front door, ``loop/train_cli.py``; this module has no command line of its own).
+``--feedback``: off (episodes without feedback), decoded, shuffled, constant, oracle, or the
 mean-matched controls shuffled_online, constant_matched and episode_mean (the label control on online
 feedback only: the demonstrations keep ``augmentation.labels``; agent/augmentation.py defines them).
 ``--set augmentation.online_centring=online`` centres by the online steps' own mean (no mean left). Centred
@@ -27,24 +28,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.loop.cli_config import build_config
-from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
-from neuroloop_nodes.configbase import (ConfigError, ConfigSection, add_config_options, check_choice, check_range,
-                                        config_from_options)
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, add_config_options, check_choice, check_range
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
 from neuroloop_nodes.defaults import CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT_STRIDE_STEPS, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
-__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "main",
-           "ARMS"]
+__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "ARMS"]
 
 ARMS = ("off", "decoded", "shuffled", "constant", "oracle", "shuffled_online", "constant_matched", "episode_mean")
 TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
@@ -219,27 +215,3 @@ def add_closed_loop_options(ap: argparse.ArgumentParser, required: bool = True) 
     g.add_argument("--dataset", required=required, help="the dataset the demonstrations and the participant come from")
     g.add_argument("--decoder", required=required, help="decoder artifact for the participant's windows")
     add_config_options(ap, ClosedLoopConfig, "closed loop: participant and credit")
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="neuroloop-closed-loop", description=__doc__.splitlines()[0])
-    ap.add_argument("--online-feedback", choices=ARMS, default="decoded")
-    add_closed_loop_options(ap)
-    ap.add_argument("--config", help="YAML of LearnerConfig keys")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--no-progress", action="store_true")
-    a = ap.parse_args(argv)
-    sets = list(a.set) + ([f"augmentation.online_labels={a.online_feedback}"] if a.online_feedback != "off" else [])
-    try:
-        cfg = build_config(a.config, sets, a.schedule)
-        loop = config_from_options(a, ClosedLoopConfig)
-        return run(cfg, a.out, a.dataset, a.decoder, loop, a.online_feedback, progress=not a.no_progress)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
