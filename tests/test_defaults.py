@@ -13,7 +13,7 @@ PKG = Path(__file__).resolve().parents[1] / "neuroloop_nodes" / "neuroloop_nodes
 KNOWN = {
     ('artifact', "''"), ('bag', "''"), ('channel_map', "''"),
     ('condition', "''"), ('dataset_dir', "''"),
-    ('decode_seed', '0'), ('decoder', "'mlp'"), ('decoder_artifact', "''"), ('delay_s', '0.0'),
+    ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
     ('fitting', "'crossfit'"), ('fsync', 'False'), ('granularity', "'ternary'"),
     ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
@@ -28,7 +28,10 @@ KNOWN = {
 }
 UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("eval_episodes", "25"),
            ("seed", "1000000"), ("eval_seed", "1000000"), ("env_id", "'FetchPickAndPlace-v4'"),
-           ("max_episode_steps", "50")}  # defaults.py's values: never a literal default again
+           ("max_episode_steps", "50"),
+           # the loop-wide choices, the replay's alignment, the synthetic participants (issue 38, second round)
+           ("decoder", "'mlp'"), ("member_decoder", "'mlp'"),
+           }  # defaults.py's values: never a literal default again
 
 
 def literal_defaults():
@@ -65,3 +68,12 @@ def test_the_unified_defaults_are_written_once():
     assert not literal, f"a literal default where neuroloop_nodes/defaults.py holds the value: {literal}"
     text = (PKG / "defaults.py").read_text()
     assert "EVAL_SEED = 1_000_000" in text and "EXPLORATION_NOISE_EPS = 0.2" in text
+
+
+def test_the_defaults_that_name_a_choice_are_one_of_its_values():
+    """defaults.py imports nothing from the package, so a default that is an enum's or a choice list's
+    value is a plain string there; it must stay one of them."""
+    from neuroloop_nodes import defaults
+    from neuroloop_nodes.decoders.registry import BUILTIN_MODULES
+
+    assert defaults.DECODER in BUILTIN_MODULES

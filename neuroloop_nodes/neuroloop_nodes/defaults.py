@@ -1,8 +1,12 @@
 """Defaults that more than one layer states, each written once (issue 38: one default per field).
 
 The learner's evaluation and exploration settings appear in the agent's configuration, in the
-sim's (which acts and evaluates for the graph) and in the functions both call; they read these
-names, so a change here reaches every one of them.
+sim's (which acts and evaluates for the graph) and in the functions both call; the loop-wide
+choices (interaction task, granularity, decoder) in the nodes' parameters, the learner's and the
+functions they reach; the synthetic participants' physiology in the generator's configuration and
+the model it drives. They read these names, so a change here reaches every one of them. Plain
+values only (this module imports nothing from the package): a name that is one of an enum's values
+says which (types.py), and tests/test_defaults.py checks that it is.
 """
 
 EVAL_EPISODES = 25  # episodes per evaluation
@@ -19,3 +23,5 @@ RESPONSE_SPREAD_STEPS = 10  # credit response: steps on either side of the named
 # episode, reacting to the step this long before its end (the haemodynamic delay the decoders are fitted at).
 PARTICIPANT_STRIDE_STEPS = 10
 HAEMODYNAMIC_DELAY_S = 5.0
+# The loop-wide choices: which recordings, which labels, which decoder, how they are decoded.
+DECODER = "mlp"  # the registered decoder where none is named: the paper's MLP

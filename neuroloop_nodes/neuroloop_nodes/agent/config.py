@@ -24,8 +24,8 @@ from neuroloop_nodes.agent.schedule import ScheduleConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
-from neuroloop_nodes.defaults import (ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS,
-                                      MAX_EPISODE_STEPS)
+from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
+                                      EXPLORATION_RANDOM_EPS, MAX_EPISODE_STEPS)
 
 __all__ = [
     "ConfigError",
@@ -331,7 +331,7 @@ class DemoConfig(ConfigSection):
     # label-free per-session feature normalisation before decoding (data/features.py): none | session_causal
     normaliser: str = "none"
     # source = dataset: the registered decoder that decodes the demonstrations: mlp (the paper's) | lda
-    decoder: str = "mlp"
+    decoder: str = DECODER
 
     def validate(self) -> None:
         check_choice("demos.source", self.source, ("dataset", "expert", "none"))

@@ -25,6 +25,7 @@ import yaml
 
 from neuroloop_nodes.configbase import ConfigError, add_config_options
 from neuroloop_nodes.decoders.artifact import ArtifactError
+from neuroloop_nodes.defaults import DECODER
 
 
 def _single_thread() -> None:
@@ -449,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
                         default=list(GRANULARITIES) if name != "train" else [Granularity.BINARY.value])
         sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
-        sp.add_argument("--decoder", choices=["mlp", "lda"], default="mlp", help="registered decoder to evaluate/train")
+        sp.add_argument("--decoder", choices=["mlp", "lda"], default=DECODER, help="registered decoder to evaluate/train")
         sp.add_argument("--normaliser", choices=["none", "session_causal"], default="none",
                         help="label-free per-session feature normalisation (data/features.py)")
         if name == "evaluate":

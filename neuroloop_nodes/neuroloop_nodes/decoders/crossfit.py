@@ -40,6 +40,7 @@ from neuroloop_nodes.decoders.mlp import MLPConfig
 from neuroloop_nodes.decoders.noise import apply_noise
 from neuroloop_nodes.decoders.protocol import FeatureDecoder
 from neuroloop_nodes.decoders.registry import create
+from neuroloop_nodes.defaults import DECODER
 from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTask
 
 FITTING_MODES = ("in_sample", "crossfit", "calibrated")
@@ -87,7 +88,7 @@ def fitting_split(ws: WindowSet, participant: str, mode: str, calibration_fracti
     return Split(participant, ~own | own_train, own_train, evaluate, cal_end)
 
 
-def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: str = "mlp",
+def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: str = DECODER,
                 calibration_weight: int = 3, normaliser: NormaliserSpec = DEFAULT_NORMALISER, **decoder_kwargs):
     """Train a registered decoder on ``split.train``; own calibration windows repeated ``calibration_weight`` x."""
     idx = np.flatnonzero(split.train & ~split.own_train)
@@ -107,7 +108,7 @@ def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: 
 
 
 def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str, calibration_fraction: float = 0.3,
-                     calibration_weight: int = 3, decoder: str = "mlp", progress: bool = False,
+                     calibration_weight: int = 3, decoder: str = DECODER, progress: bool = False,
                      **decoder_kwargs) -> dict:
     """Metrics of one fitting mode on labelled windows: pooled and per participant (evaluate masks only)."""
 
@@ -135,7 +136,7 @@ def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str, c
 
 
 def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | str, granularity: Granularity | str,
-                          noise_tau: float = 0.0, seed: int = 0, decoder: str = "mlp", train_stride: int = 5,
+                          noise_tau: float = 0.0, seed: int = 0, decoder: str = DECODER, train_stride: int = 5,
                           max_lag_s: float = 0.5, regressor_noise_sigma: float | None = None,
                           progress: bool = False, fold_log: list | None = None, fitting: str = "crossfit",
                           calibration_fraction: float = 0.3, calibration_weight: int = 3,

@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 from neuroloop_nodes.data.features import DEFAULT_NORMALISER, DEFAULT_SPEC, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset
 from neuroloop_nodes.decoders.registry import create
+from neuroloop_nodes.defaults import DECODER
 from neuroloop_nodes.types import Granularity
 
 
@@ -88,7 +89,7 @@ class CVResult:
         return float(np.mean(v)) if v else float("nan")
 
 
-def cross_validate(ws: WindowSet, granularity: Granularity | str, scheme: str = "lopo", decoder: str = "mlp",
+def cross_validate(ws: WindowSet, granularity: Granularity | str, scheme: str = "lopo", decoder: str = DECODER,
                    n_splits: int = 5, progress: bool = False, **decoder_kwargs) -> CVResult:
     """Grouped CV of a registered decoder on labelled windows."""
 

@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.registry import register
+from neuroloop_nodes.defaults import DECODER
 from neuroloop_nodes.types import Granularity
 
 # watch: fitted on calibration sessions of each participant watching the robot (sources/calibration.py)
@@ -110,7 +111,7 @@ class PerParticipantDecoder:
 
     # ------------------------------------------------------------------ training
     @classmethod
-    def fit_bundle(cls, ws, granularity: Granularity | str, fitting: str = "calibrated", decoder: str = "mlp",
+    def fit_bundle(cls, ws, granularity: Granularity | str, fitting: str = "calibrated", decoder: str = DECODER,
                    calibration_fraction: float = 0.3, calibration_weight: int = 3, seed: int = 0,
                    progress: bool = False) -> "PerParticipantDecoder":
         """Fit every participant's model on windows ``ws`` (a WindowSet) by the offline fitting splits."""
@@ -159,7 +160,7 @@ class PerParticipantDecoder:
         try:
             ws = dataset_windows(load_dataset(dataset, task), stride=5)
             return cls.fit_bundle(ws, granularity, str(params.get("fitting", "calibrated")),
-                                  str(params.get("member_decoder", "mlp")),
+                                  str(params.get("member_decoder", DECODER)),
                                   calibration_fraction=float(params.get("calibration_fraction", 0.3)))
         except (FileNotFoundError, ValueError) as exc:
             raise ConfigError(f"parameter 'train_dataset' / 'decoder_params': {exc}") from None

@@ -12,12 +12,13 @@ import numpy as np
 
 from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
 from neuroloop_nodes.decoders.registry import create
+from neuroloop_nodes.defaults import DECODER
 
 __all__ = ["train_decoder_without", "train_per_participant"]
 
 
 def train_decoder_without(dataset: str | Path, task: str, granularity: str, held_out: set[str],
-                          out: str | Path | None = None, log: bool = False, decoder: str = "mlp",
+                          out: str | Path | None = None, log: bool = False, decoder: str = DECODER,
                           decoder_params: dict | None = None):
     """Train a registered decoder on every participant of ``task`` except ``held_out``.
 
@@ -47,7 +48,7 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
 
 def train_per_participant(dataset: str | Path, task: str, granularity: str, fitting: str, out: str | Path,
                           calibration_fraction: float = 0.3, seed: int = 0, log: bool = False,
-                          member_decoder: str = "mlp") -> Path:
+                          member_decoder: str = DECODER) -> Path:
     """Fit and save a per-participant decoder bundle (decoders/per_participant.py); returns its base path."""
     # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import load_dataset

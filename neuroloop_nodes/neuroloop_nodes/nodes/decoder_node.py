@@ -33,6 +33,7 @@ from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.decoders.routed import RoutedDecoder
+from neuroloop_nodes.defaults import DECODER
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -44,7 +45,7 @@ CONDITION_OF_TASK = {code: cond for cond, code in TASK_CODE.items()}  # FnirsWin
 
 @dataclass
 class DecoderNodeConfig(ConfigSection):
-    decoder: str = "mlp"  # registry name: mlp | lda | a plugin's entry-point name (neuroloop.decoders group)
+    decoder: str = DECODER  # registry name: mlp | lda | a plugin's entry-point name (neuroloop.decoders group)
     artifact: str = ""  # a saved decoder artifact (.skops/.json pair); needed by decoders that must be trained, unless train_dataset
     decoder_params: str = ""  # keyword arguments for the decoder: "threshold=0.3,name=x" or a YAML/JSON mapping string
     train_dataset: str = ""  # no artifact: train the decoder at start on this dataset (fNIRS2RL layout)
