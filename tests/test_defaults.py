@@ -15,7 +15,7 @@ KNOWN = {
     ('condition', "''"), ('dataset_dir', "''"),
     ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
-    ('fitting', "'crossfit'"), ('fsync', 'False'), ('granularity', "'ternary'"),
+    ('fsync', 'False'), ('granularity', "'ternary'"),
     ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
     ('level_noise', '0.0'), ('max_lag_s', '0.5'), 
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
@@ -31,6 +31,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("max_episode_steps", "50"),
            # the loop-wide choices, the replay's alignment, the synthetic participants (issue 38, second round)
            ("decoder", "'mlp'"), ("member_decoder", "'mlp'"),
+           ("fitting", "'crossfit'"),
            }  # defaults.py's values: never a literal default again
 
 
@@ -74,6 +75,8 @@ def test_the_defaults_that_name_a_choice_are_one_of_its_values():
     """defaults.py imports nothing from the package, so a default that is an enum's or a choice list's
     value is a plain string there; it must stay one of them."""
     from neuroloop_nodes import defaults
+    from neuroloop_nodes.decoders.crossfit import FITTING_MODES
     from neuroloop_nodes.decoders.registry import BUILTIN_MODULES
 
     assert defaults.DECODER in BUILTIN_MODULES
+    assert defaults.FITTING in FITTING_MODES

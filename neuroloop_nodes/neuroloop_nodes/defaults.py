@@ -25,3 +25,4 @@ PARTICIPANT_STRIDE_STEPS = 10
 HAEMODYNAMIC_DELAY_S = 5.0
 # The loop-wide choices: which recordings, which labels, which decoder, how they are decoded.
 DECODER = "mlp"  # the registered decoder where none is named: the paper's MLP
+FITTING = "crossfit"  # the demonstrations' decoding: each participant by a model trained on the others

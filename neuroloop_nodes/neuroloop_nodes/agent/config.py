@@ -25,7 +25,7 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice,
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
 from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
-                                      EXPLORATION_RANDOM_EPS, MAX_EPISODE_STEPS)
+                                      EXPLORATION_RANDOM_EPS, FITTING, MAX_EPISODE_STEPS)
 
 __all__ = [
     "ConfigError",
@@ -327,7 +327,7 @@ class DemoConfig(ConfigSection):
     # source = dataset: "crossfit" decodes each participant with a model trained on the others;
     # "calibrated" adds the first part of the participant's own session, as a real BCI calibrates;
     # "in_sample" (the reference code's, leaky: the model saw the decoded participant) for replication only
-    fitting: str = "crossfit"
+    fitting: str = FITTING
     # label-free per-session feature normalisation before decoding (data/features.py): none | session_causal
     normaliser: str = "none"
     # source = dataset: the registered decoder that decodes the demonstrations: mlp (the paper's) | lda
