@@ -15,9 +15,9 @@ KNOWN = {
     ('condition', "''"), ('dataset_dir', "''"),
     ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
-    ('fsync', 'False'), ('granularity', "'ternary'"),
+    ('fsync', 'False'),
     ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
-    ('level_noise', '0.0'), ('max_lag_s', '0.5'), 
+    ('level_noise', '0.0'), ('max_lag_s', '0.5'),
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
     ('participant', "''"), ('participant_drive', "'both'"), ('participants', "'all'"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
@@ -32,6 +32,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            # the loop-wide choices, the replay's alignment, the synthetic participants (issue 38, second round)
            ("decoder", "'mlp'"), ("member_decoder", "'mlp'"),
            ("fitting", "'crossfit'"),
+           ("granularity", "'ternary'"),
            }  # defaults.py's values: never a literal default again
 
 
@@ -77,6 +78,8 @@ def test_the_defaults_that_name_a_choice_are_one_of_its_values():
     from neuroloop_nodes import defaults
     from neuroloop_nodes.decoders.crossfit import FITTING_MODES
     from neuroloop_nodes.decoders.registry import BUILTIN_MODULES
+    from neuroloop_nodes.types import GRANULARITIES
 
     assert defaults.DECODER in BUILTIN_MODULES
     assert defaults.FITTING in FITTING_MODES
+    assert defaults.GRANULARITY in GRANULARITIES

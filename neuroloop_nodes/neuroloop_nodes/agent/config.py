@@ -25,7 +25,7 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice,
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
 from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
-                                      EXPLORATION_RANDOM_EPS, FITTING, MAX_EPISODE_STEPS)
+                                      EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, MAX_EPISODE_STEPS)
 
 __all__ = [
     "ConfigError",
@@ -319,7 +319,7 @@ class DemoConfig(ConfigSection):
     dataset_dir: str = ""
     cache_file: str = ""  # source = dataset: decoded demonstrations are read from / written to this file (arrays, no pickle)
     task: str = "passive"
-    granularity: str = "ternary"
+    granularity: str = GRANULARITY
     noise_tau: float = 0.0
     n_expert_episodes: int = 100  # source = expert only
     episodes: int = 0  # inject only this many of the demonstration episodes, a seeded draw (0: all)

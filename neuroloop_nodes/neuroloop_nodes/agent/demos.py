@@ -24,12 +24,12 @@ from neuroloop_nodes.data.pairs_file import PairsFileError, load_pairs, save_pai
 from neuroloop_nodes.sim.expert import action_deviations, expert_action
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Feedback, Granularity
-from neuroloop_nodes.defaults import ENV_ID, MAX_EPISODE_STEPS
+from neuroloop_nodes.defaults import ENV_ID, GRANULARITY, MAX_EPISODE_STEPS
 
 __all__ = ["expert_demonstrations", "configured_demonstrations", "subset_demonstrations"]
 
 
-def expert_demonstrations(n_episodes: int, granularity: Granularity | str = "ternary", seed: int = 0,
+def expert_demonstrations(n_episodes: int, granularity: Granularity | str = GRANULARITY, seed: int = 0,
                           env_id: str = ENV_ID, max_episode_steps: int = MAX_EPISODE_STEPS,
                           label_noise: float = 0.25) -> list[tuple[Episode, Feedback]]:
     """Roll out the scripted expert; odd episodes perturbed (Gaussian 0.6 on half the steps).

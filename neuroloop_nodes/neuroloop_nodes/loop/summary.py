@@ -9,6 +9,7 @@ import numpy as np
 import yaml
 
 from neuroloop_nodes.agent.cpu import cpu_name
+from neuroloop_nodes.defaults import GRANULARITY
 from neuroloop_nodes.fileio import read_json_object
 from neuroloop_nodes.loop.curves import load_references, standing
 from neuroloop_nodes.loopback import config_file
@@ -76,7 +77,7 @@ def comparison_lines(rows: list[dict], cfg: dict, machine: str | None = None) ->
 
 
 def write_summary(run_dir: str | Path, rows: list[dict], info: dict, decoded: list | None = None,
-                  granularity: str = "ternary") -> Path:
+                  granularity: str = GRANULARITY) -> Path:
     """decoded: (window source, true label, (class, confidence, error)) per window with feedback."""
     # matplotlib only when a figure is drawn (a slow import)
     import matplotlib

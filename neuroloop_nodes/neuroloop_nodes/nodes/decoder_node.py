@@ -33,7 +33,7 @@ from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.decoders.routed import RoutedDecoder
-from neuroloop_nodes.defaults import DECODER
+from neuroloop_nodes.defaults import DECODER, GRANULARITY
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -51,7 +51,7 @@ class DecoderNodeConfig(ConfigSection):
     train_dataset: str = ""  # no artifact: train the decoder at start on this dataset (fNIRS2RL layout)
     train_task: str = "passive"  # train_dataset: which recordings (passive | active | pooled)
     train_exclude: str = ""  # train_dataset: participants left out (comma-separated; the ones replayed)
-    granularity: str = "ternary"  # binary | ternary | continuous; must match the artifact (loop-wide)
+    granularity: str = GRANULARITY  # binary | ternary | continuous; must match the artifact (loop-wide)
     noise_tau: float = 0.0  # label-flip probability (classifiers) / error noise std (continuous)
     seed: int = 0  # seed of the decoder noise (loop-wide)
     use_window_features: bool = True  # trust FnirsWindow.features when its feature_spec_id matches

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
+from neuroloop_nodes.defaults import GRANULARITY
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -31,7 +32,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
     simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
-    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
+    granularity: str = GRANULARITY  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
     participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end

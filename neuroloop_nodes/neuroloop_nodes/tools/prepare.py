@@ -29,7 +29,7 @@ import yaml
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
-from neuroloop_nodes.defaults import DECODER
+from neuroloop_nodes.defaults import DECODER, GRANULARITY
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     dec = params["decoder"]["ros__parameters"]
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
     task = replay.get("interaction_task", loop_wide.get("interaction_task", "passive"))
-    granularity = dec.get("granularity", loop_wide.get("granularity", "ternary"))
+    granularity = dec.get("granularity", loop_wide.get("granularity", GRANULARITY))
     if a.recording:
         return _own_recording(a, params)
     work = Path(a.work)
