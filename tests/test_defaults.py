@@ -16,7 +16,7 @@ KNOWN = {
     ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
     ('fsync', 'False'),
-    ('hrf_peak_s', '5.0'), ('label_strength', '1.8'), ('labels', "'decoded'"),
+    ('hrf_peak_s', '5.0'), ('label_strength', '1.8'),
     ('level_noise', '0.0'), ('max_lag_s', '0.5'),
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
     ('participant', "''"), ('participant_drive', "'both'"), ('participants', "'all'"),
@@ -33,6 +33,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("decoder", "'mlp'"), ("member_decoder", "'mlp'"),
            ("fitting", "'crossfit'"),
            ("granularity", "'ternary'"),
+           ("labels", "'decoded'"),
            }  # defaults.py's values: never a literal default again
 
 
@@ -76,6 +77,7 @@ def test_the_defaults_that_name_a_choice_are_one_of_its_values():
     """defaults.py imports nothing from the package, so a default that is an enum's or a choice list's
     value is a plain string there; it must stay one of them."""
     from neuroloop_nodes import defaults
+    from neuroloop_nodes.agent.config import LABEL_SOURCES
     from neuroloop_nodes.decoders.crossfit import FITTING_MODES
     from neuroloop_nodes.decoders.registry import BUILTIN_MODULES
     from neuroloop_nodes.types import GRANULARITIES
@@ -83,3 +85,4 @@ def test_the_defaults_that_name_a_choice_are_one_of_its_values():
     assert defaults.DECODER in BUILTIN_MODULES
     assert defaults.FITTING in FITTING_MODES
     assert defaults.GRANULARITY in GRANULARITIES
+    assert defaults.LABELS in LABEL_SOURCES

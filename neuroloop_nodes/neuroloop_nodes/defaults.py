@@ -27,3 +27,4 @@ HAEMODYNAMIC_DELAY_S = 5.0
 GRANULARITY = "ternary"  # the decoder's output granularity (a types.Granularity value)
 DECODER = "mlp"  # the registered decoder where none is named: the paper's MLP
 FITTING = "crossfit"  # the demonstrations' decoding: each participant by a model trained on the others
+LABELS = "decoded"  # the labels the learner applies (one of agent/config.py's LABEL_SOURCES): the decoder's

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from neuroloop_nodes.agent.augmentation import QUANTITIES, PreparedDemo
+from neuroloop_nodes.defaults import LABELS
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["AppliedTally", "SignalTally", "count_class_hits", "injection_summary"]
@@ -61,7 +62,7 @@ class SignalTally:
         self.bonus_sum, self.bonus_n = 0.0, 0
         self.hits, self.totals = np.zeros(3, np.int64), np.zeros(3, np.int64)
 
-    def observe(self, p: PreparedDemo, labels: str = "decoded") -> None:
+    def observe(self, p: PreparedDemo, labels: str = LABELS) -> None:
         self.bonus_sum += float((p.bonus.astype(np.float64) * p.mask).sum())
         self.bonus_n += int(p.mask.sum())
         fb, ep = p.feedback, p.episode

@@ -25,7 +25,7 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice,
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
 from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
-                                      EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, MAX_EPISODE_STEPS)
+                                      EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, LABELS, MAX_EPISODE_STEPS)
 
 __all__ = [
     "ConfigError",
@@ -191,7 +191,7 @@ class AugmentationConfig(ConfigSection):
     """
 
     condition: str = "baseline"
-    labels: str = "decoded"
+    labels: str = LABELS
     mu_reward: tuple[float, ...] = (0.0, -0.5, -1.0)
     mu_priority: tuple[float, ...] = (1.0, -0.1, -1.0)
     mu_q: tuple[float, ...] = (1.0, -0.1, -1.0)

@@ -63,14 +63,14 @@ import yaml
 
 from neuroloop_nodes.agent.config import AUGMENTATION_CONDITIONS, LABEL_SOURCES, LearnerConfig
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
-from neuroloop_nodes.defaults import GRANULARITY
+from neuroloop_nodes.defaults import GRANULARITY, LABELS
 from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig
 from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
 __all__ = ["FACTORS", "Trial", "SweepSpec", "applicable_factors", "load_sweep", "fmt_num"]
 
 FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_threshold", "beta", "online_feedback")
-DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels="decoded", granularity=GRANULARITY,
+DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels=LABELS, granularity=GRANULARITY,
                                        task="passive", noise_tau=0.0, finetune_threshold=0.0, beta=1.0,
                                        online_feedback="none")
 # the closed loop (loop/inprocess.py) with this label control on the simulated participant's decoded
@@ -95,7 +95,7 @@ HASH_NEUTRAL_DEFAULTS = {("augmentation", "online_centring"): "all_steps",
                          ("augmentation", "label_model_decay_steps"): 0, ("demos", "episodes"): 0}
 
 
-def applicable_factors(condition: str, labels: str = "decoded") -> tuple[str, ...]:
+def applicable_factors(condition: str, labels: str = LABELS) -> tuple[str, ...]:
     """The factors that change what a trial of this condition computes."""
     if condition == "none":  # pure online: no demonstrations at all
         return ("condition",)
@@ -382,7 +382,7 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> tuple[dict, str
     d = DEFAULT_FACTORS
     val = {k: (f[k] if f[k] is not None else d[k]) for k in FACTORS}
     if f["condition"] == "baseline" or f["condition"] == "none":
-        val.update(labels="decoded", granularity=GRANULARITY, noise_tau=0.0, beta=1.0)
+        val.update(labels=LABELS, granularity=GRANULARITY, noise_tau=0.0, beta=1.0)
     if f["condition"] == "none":
         val.update(task="passive", finetune_threshold=0.0)
     if val["labels"] == "oracle":
