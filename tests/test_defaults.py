@@ -23,8 +23,8 @@ KNOWN = {
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
     ('sample_rate_hz', '5.2'), ('seed', '0'), ('source', "''"),
     ('source', "'dataset'"), ('source', "'online'"),
-    ('synthetic', 'False'), ('task', "'passive'"), ('tensorboard', 'True'), ('topics', "'all'"),
-    ('train_dataset', "''"), ('train_exclude', "''"), ('train_task', "'passive'"), ('window_stride', '1'),
+    ('synthetic', 'False'), ('tensorboard', 'True'), ('topics', "'all'"),
+    ('train_dataset', "''"), ('train_exclude', "''"), ('window_stride', '1'),
 }
 UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("eval_episodes", "25"),
            ("seed", "1000000"), ("eval_seed", "1000000"), ("env_id", "'FetchPickAndPlace-v4'"),
@@ -34,6 +34,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("fitting", "'crossfit'"),
            ("granularity", "'ternary'"),
            ("labels", "'decoded'"),
+           ("task", "'passive'"), ("train_task", "'passive'"), ("interaction_task", "'passive'"),
            }  # defaults.py's values: never a literal default again
 
 
@@ -80,9 +81,10 @@ def test_the_defaults_that_name_a_choice_are_one_of_its_values():
     from neuroloop_nodes.agent.config import LABEL_SOURCES
     from neuroloop_nodes.decoders.crossfit import FITTING_MODES
     from neuroloop_nodes.decoders.registry import BUILTIN_MODULES
-    from neuroloop_nodes.types import GRANULARITIES
+    from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
     assert defaults.DECODER in BUILTIN_MODULES
     assert defaults.FITTING in FITTING_MODES
     assert defaults.GRANULARITY in GRANULARITIES
     assert defaults.LABELS in LABEL_SOURCES
+    assert defaults.INTERACTION_TASK in INTERACTION_TASKS

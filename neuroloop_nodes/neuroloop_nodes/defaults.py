@@ -24,6 +24,7 @@ RESPONSE_SPREAD_STEPS = 10  # credit response: steps on either side of the named
 PARTICIPANT_STRIDE_STEPS = 10
 HAEMODYNAMIC_DELAY_S = 5.0
 # The loop-wide choices: which recordings, which labels, which decoder, how they are decoded.
+INTERACTION_TASK = "passive"  # the recordings' interaction task (a types.InteractionTask value): watching the robot
 GRANULARITY = "ternary"  # the decoder's output granularity (a types.Granularity value)
 DECODER = "mlp"  # the registered decoder where none is named: the paper's MLP
 FITTING = "crossfit"  # the demonstrations' decoding: each participant by a model trained on the others

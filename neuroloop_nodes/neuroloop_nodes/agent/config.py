@@ -25,7 +25,8 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice,
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
 from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
-                                      EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, LABELS, MAX_EPISODE_STEPS)
+                                      EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, INTERACTION_TASK, LABELS,
+                                      MAX_EPISODE_STEPS)
 
 __all__ = [
     "ConfigError",
@@ -318,7 +319,7 @@ class DemoConfig(ConfigSection):
     source: str = "dataset"
     dataset_dir: str = ""
     cache_file: str = ""  # source = dataset: decoded demonstrations are read from / written to this file (arrays, no pickle)
-    task: str = "passive"
+    task: str = INTERACTION_TASK
     granularity: str = GRANULARITY
     noise_tau: float = 0.0
     n_expert_episodes: int = 100  # source = expert only

@@ -450,7 +450,8 @@ def build_parser() -> argparse.ArgumentParser:
                         default=list(GRANULARITIES) if name != "train" else [Granularity.BINARY.value])
         sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
-        sp.add_argument("--decoder", choices=["mlp", "lda"], default=DECODER, help="registered decoder to evaluate/train")
+        sp.add_argument("--decoder", choices=["mlp", "lda"], default=DECODER,
+                        help="registered decoder to evaluate/train")
         sp.add_argument("--normaliser", choices=["none", "session_causal"], default="none",
                         help="label-free per-session feature normalisation (data/features.py)")
         if name == "evaluate":

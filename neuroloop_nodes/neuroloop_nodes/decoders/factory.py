@@ -9,12 +9,13 @@ from neuroloop_nodes.decoders.protocol import ConfiguredFactory, DatasetTrainedF
 from neuroloop_nodes.decoders.registry import ENTRY_POINT_GROUP, available, factory_of, load_artifact, \
     read_artifact_meta
 from neuroloop_nodes.decoders.training import train_decoder_without
+from neuroloop_nodes.defaults import INTERACTION_TASK
 
 __all__ = ["build"]
 
 
 def build(name: str, granularity: str, artifact: str = "", params: dict | None = None, train_dataset: str = "",
-          train_task: str = "passive", train_exclude: str = "", log=lambda text: None):
+          train_task: str = INTERACTION_TASK, train_exclude: str = "", log=lambda text: None):
     """A decoder from the decoder node's parameters; ConfigError names the parameter at fault.
 
     - ``artifact`` given: loaded (its recorded decoder name must be ``name``);

@@ -63,7 +63,7 @@ import yaml
 
 from neuroloop_nodes.agent.config import AUGMENTATION_CONDITIONS, LABEL_SOURCES, LearnerConfig
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
-from neuroloop_nodes.defaults import GRANULARITY, LABELS
+from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK, LABELS
 from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig
 from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
@@ -71,7 +71,7 @@ __all__ = ["FACTORS", "Trial", "SweepSpec", "applicable_factors", "load_sweep", 
 
 FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_threshold", "beta", "online_feedback")
 DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels=LABELS, granularity=GRANULARITY,
-                                       task="passive", noise_tau=0.0, finetune_threshold=0.0, beta=1.0,
+                                       task=INTERACTION_TASK, noise_tau=0.0, finetune_threshold=0.0, beta=1.0,
                                        online_feedback="none")
 # the closed loop (loop/inprocess.py) with this label control on the simulated participant's decoded
 # windows; "none": the trainer alone, no participant watching
@@ -384,7 +384,7 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> tuple[dict, str
     if f["condition"] == "baseline" or f["condition"] == "none":
         val.update(labels=LABELS, granularity=GRANULARITY, noise_tau=0.0, beta=1.0)
     if f["condition"] == "none":
-        val.update(task="passive", finetune_threshold=0.0)
+        val.update(task=INTERACTION_TASK, finetune_threshold=0.0)
     if val["labels"] == "oracle":
         val["noise_tau"] = 0.0
     o = {"seed": seed, "augmentation.condition": val["condition"], "augmentation.labels": val["labels"],

@@ -33,7 +33,7 @@ from neuroloop_nodes.decoders.noise import flip_labels, perturb_errors
 from neuroloop_nodes.decoders.protocol import FeatureDecoder, RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import parse_decoder_params  # noqa: F401 - ROS-free, also used by prepare
 from neuroloop_nodes.decoders.routed import RoutedDecoder
-from neuroloop_nodes.defaults import DECODER, GRANULARITY
+from neuroloop_nodes.defaults import DECODER, GRANULARITY, INTERACTION_TASK
 from neuroloop_nodes.nodes.common import declare_config, drain, run_node
 from neuroloop_nodes.nodes.convert import GRANULARITY_CODE, TASK_CODE, f32, np32
 from neuroloop_nodes.nodes.qos import TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
@@ -49,7 +49,7 @@ class DecoderNodeConfig(ConfigSection):
     artifact: str = ""  # a saved decoder artifact (.skops/.json pair); needed by decoders that must be trained, unless train_dataset
     decoder_params: str = ""  # keyword arguments for the decoder: "threshold=0.3,name=x" or a YAML/JSON mapping string
     train_dataset: str = ""  # no artifact: train the decoder at start on this dataset (fNIRS2RL layout)
-    train_task: str = "passive"  # train_dataset: which recordings (passive | active | pooled)
+    train_task: str = INTERACTION_TASK  # train_dataset: which recordings (passive | active | pooled)
     train_exclude: str = ""  # train_dataset: participants left out (comma-separated; the ones replayed)
     granularity: str = GRANULARITY  # binary | ternary | continuous; must match the artifact (loop-wide)
     noise_tau: float = 0.0  # label-flip probability (classifiers) / error noise std (continuous)

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.defaults import PARTICIPANT_STRIDE_STEPS
+from neuroloop_nodes.defaults import INTERACTION_TASK, PARTICIPANT_STRIDE_STEPS
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
@@ -81,8 +81,8 @@ def watch_session(marker: dict, demos: list, windows, participant: str, episodes
 
 
 def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay_s: float = 7.0, episodes: int = 200,
-                     seed: int = 1, participants: list[str] | None = None, task: str = "passive", progress: bool = False,
-                     lags: int = 0):
+                     seed: int = 1, participants: list[str] | None = None, task: str = INTERACTION_TASK,
+                     progress: bool = False, lags: int = 0):
     """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants;
     with ``lags`` > 0, the sequence decoder (decoders/sequence.py) on the same sessions."""
     # lazy: these load pandas, scikit-learn and MuJoCo; importing this module does not
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=200, help="calibration robot episodes each participant watches")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--participants", help="comma-separated (default: every participant of the task)")
-    ap.add_argument("--task", choices=["passive", "active"], default="passive")
+    ap.add_argument("--task", choices=["passive", "active"], default=INTERACTION_TASK)
     ap.add_argument("--lags", type=int, default=0,
                     help="> 0: the sequence decoder, each window read beside the LAGS windows before it in its episode "
                          "(decoders/sequence.py; continuous only)")

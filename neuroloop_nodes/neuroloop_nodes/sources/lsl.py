@@ -33,6 +33,7 @@ from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
 from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders.registry import read_artifact_meta
+from neuroloop_nodes.defaults import INTERACTION_TASK
 from neuroloop_nodes.loopback import private_network, warn_once
 from neuroloop_nodes.sources.base import WindowOut
 from neuroloop_nodes.sources.errors import LslError, RecordingError, StreamNotFound
@@ -251,7 +252,7 @@ PLAYER_PARAMETERS = {  # the `lsl_player` section of a parameters file: name -> 
     "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session, or an .xdf or .snirf file"),
     "channel_map": (str, "", "an .xdf or .snirf file's channel map (needed for SNIRF): its names are the stream's labels"),
     "participant": (str, "001", "whose FilteredData session to stream"),
-    "interaction_task": (str, "passive", "passive (RW) or active (RP) session (loop-wide)"),
+    "interaction_task": (str, INTERACTION_TASK, "passive (RW) or active (RP) session (loop-wide)"),
     "rate_factor": (float, 1.0, "times the recorded pace"),
     "burst": (int, 7, "samples released together"),
     "stream_name": (str, DEFAULT_NAME, "LSL stream name"),

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.defaults import GRANULARITY
+from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -21,7 +21,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     decoder_artifact: str = ""  # source = xdf | snirf | lsl: the decoder the windows go to: its montage (lsl: the stream's channels); a recording of another montage, unit or scale is refused ("" = the default montage, not checked)
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
-    interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
+    interaction_task: str = INTERACTION_TASK  # which recordings: passive | active | pooled (loop-wide)
     participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
     rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up; lsl: the stream's pace (1 = a device)
     max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded

@@ -29,7 +29,7 @@ import yaml
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
-from neuroloop_nodes.defaults import DECODER, GRANULARITY
+from neuroloop_nodes.defaults import DECODER, GRANULARITY, INTERACTION_TASK
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
-    task = replay.get("interaction_task", loop_wide.get("interaction_task", "passive"))
+    task = replay.get("interaction_task", loop_wide.get("interaction_task", INTERACTION_TASK))
     granularity = dec.get("granularity", loop_wide.get("granularity", GRANULARITY))
     if a.recording:
         return _own_recording(a, params)
