@@ -19,7 +19,7 @@ KNOWN = {
     ('hrf_peak_s', '5.0'), ('label_strength', '1.8'),
     ('level_noise', '0.0'), ('max_lag_s', '0.5'),
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
-    ('participant', "''"), ('participant_drive', "'both'"), ('participants', "'all'"),
+    ('participant', "''"), ('participants', "'all'"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
     ('sample_rate_hz', '5.2'), ('seed', '0'), ('source', "''"),
     ('source', "'dataset'"), ('source', "'online'"),
@@ -35,6 +35,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("granularity", "'ternary'"),
            ("labels", "'decoded'"),
            ("task", "'passive'"), ("train_task", "'passive'"), ("interaction_task", "'passive'"),
+           ("participant_drive", "'both'"), ("drive", "'both'"),
            }  # defaults.py's values: never a literal default again
 
 
@@ -81,10 +82,11 @@ def test_the_defaults_that_name_a_choice_are_one_of_its_values():
     from neuroloop_nodes.agent.config import LABEL_SOURCES
     from neuroloop_nodes.decoders.crossfit import FITTING_MODES
     from neuroloop_nodes.decoders.registry import BUILTIN_MODULES
-    from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
+    from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS, PARTICIPANT_DRIVES
 
     assert defaults.DECODER in BUILTIN_MODULES
     assert defaults.FITTING in FITTING_MODES
     assert defaults.GRANULARITY in GRANULARITIES
     assert defaults.LABELS in LABEL_SOURCES
     assert defaults.INTERACTION_TASK in INTERACTION_TASKS
+    assert defaults.PARTICIPANT_DRIVE in PARTICIPANT_DRIVES

@@ -23,6 +23,8 @@ RESPONSE_SPREAD_STEPS = 10  # credit response: steps on either side of the named
 # episode, reacting to the step this long before its end (the haemodynamic delay the decoders are fitted at).
 PARTICIPANT_STRIDE_STEPS = 10
 HAEMODYNAMIC_DELAY_S = 5.0
+# what the causal one reacts to (a types.PARTICIPANT_DRIVES value): the action error and the task events
+PARTICIPANT_DRIVE = "both"
 # The loop-wide choices: which recordings, which labels, which decoder, how they are decoded.
 INTERACTION_TASK = "passive"  # the recordings' interaction task (a types.InteractionTask value): watching the robot
 GRANULARITY = "ternary"  # the decoder's output granularity (a types.Granularity value)

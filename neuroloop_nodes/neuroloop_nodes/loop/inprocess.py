@@ -40,7 +40,8 @@ from neuroloop_nodes.configbase import (ConfigError, ConfigSection, add_config_o
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
-from neuroloop_nodes.defaults import CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT_STRIDE_STEPS, RESPONSE_SPREAD_STEPS
+from neuroloop_nodes.defaults import (CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS,
+                                      RESPONSE_SPREAD_STEPS)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "main",
@@ -64,7 +65,7 @@ class ClosedLoopConfig(ConfigSection):
     credit: str = CREDIT_RULE
     spread_steps: int = RESPONSE_SPREAD_STEPS  # credit response: steps on either side of that step that share its verdict
     # the causal participant reacts to the action error and the events (both), or to one alone
-    participant_drive: str = "both"
+    participant_drive: str = PARTICIPANT_DRIVE
 
     def validate(self) -> None:
         check_choice("closed_loop.participant_model", self.participant_model, ("causal", "recorded"))
@@ -134,7 +135,7 @@ class InProcessFeedback:
 
 
 def build_participant(dataset: str, demos, model: str, participant: str, stride_steps: int, seed: int,
-                      granularity: str, delay_s: float, spec, recorded_windows=None, drive: str = "both"):
+                      granularity: str, delay_s: float, spec, recorded_windows=None, drive: str = PARTICIPANT_DRIVE):
     # lazy: data.loader loads pandas; importing this module does not
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
     # lazy: sources.participant loads pandas; importing this module does not

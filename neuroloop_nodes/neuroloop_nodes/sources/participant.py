@@ -34,7 +34,7 @@ from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 from neuroloop_nodes.sim.expert import action_deviations
 from neuroloop_nodes.sources.base import WindowOut, from_window_set
 from neuroloop_nodes.sources.windower import OnlineWindower
-from neuroloop_nodes.defaults import HAEMODYNAMIC_DELAY_S, PARTICIPANT_STRIDE_STEPS
+from neuroloop_nodes.defaults import HAEMODYNAMIC_DELAY_S, PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS
 from neuroloop_nodes.types import GRANULARITIES, PARTICIPANT_DRIVES, Episode, Granularity
 
 
@@ -114,7 +114,7 @@ class CausalParticipant:
     def __init__(self, marker: dict, demos: list[Episode], participant: str,
                  stride_steps: int = PARTICIPANT_STRIDE_STEPS, seed: int = 0, spec=None,
                  delay_s: float = HAEMODYNAMIC_DELAY_S, condition: str = "RW", where: str = "the dataset's marker file",
-                 t0: float = 0.0, drive: str = "both"):
+                 t0: float = 0.0, drive: str = PARTICIPANT_DRIVE):
         # lazy: data.causal loads scipy; importing this module does not
         from neuroloop_nodes.data.causal import BurstClock, CausalSignal, DriveModel, Physiology
 
@@ -191,7 +191,7 @@ class CausalParticipant:
 
 def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], window_sets: list, participant: str,
                                     stride_steps: int, seed: int, delay_s: float, interaction_task: str,
-                                    drive: str = "both"):
+                                    drive: str = PARTICIPANT_DRIVE):
     """The replay node's CausalParticipant: generator v3's marker file of ``dataset_dir``, the clock after
     this participant's recorded windows (``window_sets``)."""
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK
+from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK, PARTICIPANT_DRIVE
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -36,7 +36,7 @@ class FnirsReplayNodeConfig(ConfigSection):
     participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
     participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
     haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
-    participant_drive: str = "both"  # participant_model causal: reacts to the action error and the events (both), or one alone (action | events)
+    participant_drive: str = PARTICIPANT_DRIVE  # participant_model causal: reacts to the action error and the events (both), or one alone (action | events)
     seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
     lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
     lsl_resolve_timeout_s: float = 60.0  # source = lsl: wait this long for the stream
