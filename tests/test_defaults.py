@@ -21,7 +21,7 @@ KNOWN = {
     ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
     ('participant', "''"), ('participants', "'all'"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
-    ('sample_rate_hz', '5.2'), ('seed', '0'), ('source', "''"),
+    ('seed', '0'), ('source', "''"),
     ('source', "'dataset'"), ('source', "'online'"),
     ('synthetic', 'False'), ('tensorboard', 'True'), ('topics', "'all'"),
     ('train_dataset', "''"), ('train_exclude', "''"), ('window_stride', '1'),
@@ -36,6 +36,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("labels", "'decoded'"),
            ("task", "'passive'"), ("train_task", "'passive'"), ("interaction_task", "'passive'"),
            ("participant_drive", "'both'"), ("drive", "'both'"),
+           ("sample_rate_hz", "5.2"), ("rate_hz", "5.2"),
            }  # defaults.py's values: never a literal default again
 
 

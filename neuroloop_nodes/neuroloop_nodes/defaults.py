@@ -31,3 +31,6 @@ GRANULARITY = "ternary"  # the decoder's output granularity (a types.Granularity
 DECODER = "mlp"  # the registered decoder where none is named: the paper's MLP
 FITTING = "crossfit"  # the demonstrations' decoding: each participant by a model trained on the others
 LABELS = "decoded"  # the labels the learner applies (one of agent/config.py's LABEL_SOURCES): the decoder's
+# fNIRS samples per second: the fNIRS2RL recordings' mean rate (bursts of 7), at which the synthetic sets
+# sample and on which the windows' uniform grid is cut (data/features.py: 21 samples = the paper's 4 s)
+FNIRS_SAMPLE_RATE_HZ = 5.2

@@ -29,6 +29,7 @@ import numpy as np
 from scipy import stats
 
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.defaults import FNIRS_SAMPLE_RATE_HZ
 
 __all__ = ["EVENTS", "DriveModel", "Physiology", "CausalSignal", "step_events", "step_drive", "hrf", "BurstClock"]
 
@@ -142,7 +143,7 @@ class Physiology:
 class BurstClock:
     """fNIRS sample times in bursts of 7 samples 65 ms apart (5.2 Hz on average), continued across calls."""
 
-    def __init__(self, t0: float, rng: np.random.Generator, rate_hz: float = 5.2):
+    def __init__(self, t0: float, rng: np.random.Generator, rate_hz: float = FNIRS_SAMPLE_RATE_HZ):
         self.next_start, self.rng, self.period = float(t0), rng, 7 / rate_hz
         self.carry = np.zeros(0)
 

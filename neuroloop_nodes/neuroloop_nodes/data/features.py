@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from neuroloop_nodes.data.errors import FeatureError
+from neuroloop_nodes.defaults import FNIRS_SAMPLE_RATE_HZ
 from neuroloop_nodes.jit import njit
 
 CHANNELS: tuple[str, ...] = (
@@ -50,7 +51,7 @@ class FeatureSpec:
 
     channels: tuple[str, ...] = CHANNELS
     stats: tuple[str, ...] = STATS
-    sample_rate_hz: float = 5.2
+    sample_rate_hz: float = FNIRS_SAMPLE_RATE_HZ
     window_samples: int = 21  # 4 s at 5.2 Hz, the paper's window
     version: int = 1
 
