@@ -16,9 +16,8 @@ KNOWN = {
     ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
     ('fsync', 'False'),
-    ('hrf_peak_s', '5.0'), ('label_strength', '1.8'),
     ('level_noise', '0.0'), ('max_lag_s', '0.5'),
-    ('mistake_strength', '1.0'), ('noise_tau', '0.0'), ('overwrite', 'False'),
+    ('noise_tau', '0.0'), ('overwrite', 'False'),
     ('participant', "''"), ('participants', "'all'"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
     ('seed', '0'), ('source', "''"),
@@ -37,6 +36,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("task", "'passive'"), ("train_task", "'passive'"), ("interaction_task", "'passive'"),
            ("participant_drive", "'both'"), ("drive", "'both'"),
            ("sample_rate_hz", "5.2"), ("rate_hz", "5.2"),
+           ("hrf_peak_s", "5.0"), ("label_strength", "1.8"), ("mistake_strength", "1.0"),
            }  # defaults.py's values: never a literal default again
 
 

@@ -34,3 +34,7 @@ LABELS = "decoded"  # the labels the learner applies (one of agent/config.py's L
 # fNIRS samples per second: the fNIRS2RL recordings' mean rate (bursts of 7), at which the synthetic sets
 # sample and on which the windows' uniform grid is cut (data/features.py: 21 samples = the paper's 4 s)
 FNIRS_SAMPLE_RATE_HZ = 5.2
+# The synthetic participants' model (data/synthetic.py's configuration and the functions it calls)
+HRF_PEAK_S = 5.0  # mean seconds from a step to its haemodynamic response's peak (a participant's: N(this, 0.5))
+LABEL_STRENGTH = 1.8  # label-dependent amplitude / noise std of the modelled fNIRS (tuned: data/synthetic.py)
+MISTAKE_STRENGTH = 1.0  # mixed policy: how far a forced step is pulled towards the wrong direction (x 0.4-0.9)

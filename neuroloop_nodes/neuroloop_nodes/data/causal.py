@@ -29,7 +29,7 @@ import numpy as np
 from scipy import stats
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.defaults import FNIRS_SAMPLE_RATE_HZ
+from neuroloop_nodes.defaults import FNIRS_SAMPLE_RATE_HZ, HRF_PEAK_S, LABEL_STRENGTH
 
 __all__ = ["EVENTS", "DriveModel", "Physiology", "CausalSignal", "step_events", "step_drive", "hrf", "BurstClock"]
 
@@ -118,7 +118,7 @@ class Physiology:
     offsets: tuple = (0.0,) * N_CHANNELS
 
     @classmethod
-    def draw(cls, rng: np.random.Generator, hrf_peak_s: float = 5.0) -> "Physiology":
+    def draw(cls, rng: np.random.Generator, hrf_peak_s: float = HRF_PEAK_S) -> "Physiology":
         side = rng.lognormal(0, 0.25, 2)
         o_d = np.array([1.0, -rng.uniform(0.3, 0.6)])
         gains = tuple(float(side[s] * o_d[k]) for s in (0, 1) for _ in (0, 1) for k in (0, 1))
@@ -168,7 +168,7 @@ class CausalSignal:
     sample depends only on steps seen at or before it and on the noise so far.
     """
 
-    def __init__(self, physiology: Physiology, rng: np.random.Generator, label_strength: float = 1.8,
+    def __init__(self, physiology: Physiology, rng: np.random.Generator, label_strength: float = LABEL_STRENGTH,
                  response_scale: float = 1.0):
         self.p, self.rng = physiology, rng
         self.amp = label_strength * 0.5 * np.asarray(physiology.gains) * response_scale

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from neuroloop_nodes.defaults import MISTAKE_STRENGTH
 from neuroloop_nodes.sim.expert import action_deviations, expert_action
 from neuroloop_nodes.sim.fetch import import_gymnasium_robotics
 
@@ -37,7 +38,8 @@ def make_env(max_steps: int):
 
 
 def rollout(env, rng: np.random.Generator, seed: int, steps: int, mode: str, skill: float,
-             level: np.ndarray | None = None, level_noise: float = 0.0, mistake_strength: float = 1.0) -> dict:
+             level: np.ndarray | None = None, level_noise: float = 0.0,
+             mistake_strength: float = MISTAKE_STRENGTH) -> dict:
     """One episode; mode 'good' | 'perturbed' (passive v1) | 'mixed' (passive; level = per-step
     share of forced suboptimal steps) | 'teleop' (active)."""
     o, _ = env.reset(seed=seed)
