@@ -14,7 +14,7 @@ KNOWN = {
     ('artifact', "''"), ('bag', "''"), ('channel_map', "''"),
     ('condition', "''"), ('dataset_dir', "''"),
     ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
-    ('depth', '1000'), ('episode_id', '0'), ('feedback_timeout_s', '5.0'),
+    ('depth', '1000'), ('episode_id', '0'),
     ('fsync', 'False'),
     ('level_noise', '0.0'), ('max_lag_s', '0.5'),
     ('noise_tau', '0.0'), ('overwrite', 'False'),
@@ -37,6 +37,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("participant_drive", "'both'"), ("drive", "'both'"),
            ("sample_rate_hz", "5.2"), ("rate_hz", "5.2"),
            ("hrf_peak_s", "5.0"), ("label_strength", "1.8"), ("mistake_strength", "1.0"),
+           ("feedback_timeout_s", "5.0"),
            }  # defaults.py's values: never a literal default again
 
 

@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from neuroloop_nodes.defaults import CREDIT_RULE, RESPONSE_SPREAD_STEPS
+from neuroloop_nodes.defaults import CREDIT_RULE, FEEDBACK_TIMEOUT_S, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity
 
 __all__ = ["FeedbackMatcher", "ONLINE_CREDIT", "window_of_step"]
@@ -65,8 +65,8 @@ def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = C
 class FeedbackMatcher:
     """``on_applied(source, episode_id, step, window, decoded)`` is called for every step that got feedback."""
 
-    def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = 5.0, online_wait_s: float = 1.0,
-                 online_feedback: bool = True,
+    def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = FEEDBACK_TIMEOUT_S,
+                 online_wait_s: float = 1.0, online_feedback: bool = True,
                  on_applied: Callable[[str, int, int, int, DecodeResult], None] | None = None,
                  online_credit: str = CREDIT_RULE, response_spread_steps: int = RESPONSE_SPREAD_STEPS) -> None:
         if online_credit not in ONLINE_CREDIT:

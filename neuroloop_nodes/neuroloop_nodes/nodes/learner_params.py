@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from neuroloop_nodes.agent.config import (AugmentationConfig, DDPGConfig, DemoConfig, EvalConfig, LearnerConfig,
                                           ReplayConfig, ScheduleConfig)
 from neuroloop_nodes.configbase import ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.defaults import CREDIT_RULE, RESPONSE_SPREAD_STEPS
+from neuroloop_nodes.defaults import CREDIT_RULE, FEEDBACK_TIMEOUT_S, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import Granularity, InteractionTask
 
 __all__ = ["LearnerNodeConfig", "EXCLUDED", "CORE_DOCS"]
@@ -99,7 +99,7 @@ class LearnerNodeConfig(ConfigSection):
     tick_budget_s: float = 0.0
     checkpoint_period_s: float = 60.0  # seconds between checkpoints (and one at the end)
     demo_wait_s: float = 120.0  # wait this long for a complete demonstration stream, then inject what arrived
-    feedback_timeout_s: float = 5.0  # a demonstration waits this long after its last window for missing feedback
+    feedback_timeout_s: float = FEEDBACK_TIMEOUT_S  # a demonstration waits this long after its last window for missing feedback
     online_feedback: bool = False  # match the simulated participant's feedback to online episodes
     online_feedback_wait_s: float = 1.0  # online_feedback: an online episode waits this long for its windows
     # online_feedback: which steps a window's feedback credits: forward_fill (each step takes the latest window at
