@@ -16,9 +16,9 @@ KNOWN = {
     ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'),
     ('depth', '1000'), ('episode_id', '0'),
     ('fsync', 'False'),
-    ('level_noise', '0.0'), ('max_lag_s', '0.5'),
+    ('level_noise', '0.0'),
     ('noise_tau', '0.0'), ('overwrite', 'False'),
-    ('participant', "''"), ('participants', "'all'"),
+    ('participant', "''"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
     ('seed', '0'), ('source', "''"),
     ('source', "'dataset'"), ('source', "'online'"),
@@ -38,6 +38,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("sample_rate_hz", "5.2"), ("rate_hz", "5.2"),
            ("hrf_peak_s", "5.0"), ("label_strength", "1.8"), ("mistake_strength", "1.0"),
            ("feedback_timeout_s", "5.0"),
+           ("max_lag_s", "0.5"), ("participants", "'all'"),
            }  # defaults.py's values: never a literal default again
 
 

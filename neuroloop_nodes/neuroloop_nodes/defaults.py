@@ -39,3 +39,7 @@ FNIRS_SAMPLE_RATE_HZ = 5.2
 HRF_PEAK_S = 5.0  # mean seconds from a step to its haemodynamic response's peak (a participant's: N(this, 0.5))
 LABEL_STRENGTH = 1.8  # label-dependent amplitude / noise std of the modelled fNIRS (tuned: data/synthetic.py)
 MISTAKE_STRENGTH = 1.0  # mixed policy: how far a forced step is pulled towards the wrong direction (x 0.4-0.9)
+# The replay of a dataset's sessions (sources/recorded.py): whose, and how a step finds its window: the
+# nearest within this lag (recording time), else none, as the offline decoding of the demonstrations does.
+PARTICIPANTS = "all"  # "all" or comma-separated ids
+MAX_LAG_S = 0.5

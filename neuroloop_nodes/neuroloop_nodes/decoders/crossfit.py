@@ -40,7 +40,7 @@ from neuroloop_nodes.decoders.mlp import MLPConfig
 from neuroloop_nodes.decoders.noise import apply_noise
 from neuroloop_nodes.decoders.protocol import FeatureDecoder
 from neuroloop_nodes.decoders.registry import create
-from neuroloop_nodes.defaults import DECODER, FITTING
+from neuroloop_nodes.defaults import DECODER, FITTING, MAX_LAG_S
 from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTask
 
 FITTING_MODES = ("in_sample", "crossfit", "calibrated")
@@ -137,7 +137,7 @@ def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str, c
 
 def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | str, granularity: Granularity | str,
                           noise_tau: float = 0.0, seed: int = 0, decoder: str = DECODER, train_stride: int = 5,
-                          max_lag_s: float = 0.5, regressor_noise_sigma: float | None = None,
+                          max_lag_s: float = MAX_LAG_S, regressor_noise_sigma: float | None = None,
                           progress: bool = False, fold_log: list | None = None, fitting: str = FITTING,
                           calibration_fraction: float = 0.3, calibration_weight: int = 3,
                           normaliser: NormaliserSpec = DEFAULT_NORMALISER,

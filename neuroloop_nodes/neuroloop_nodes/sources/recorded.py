@@ -21,6 +21,7 @@ from neuroloop_nodes.data.alignment import episode_condition, nearest_windows
 from neuroloop_nodes.data.demonstrations import load_demonstrations
 from neuroloop_nodes.data.features import make_windows
 from neuroloop_nodes.data.loader import DataFormatError, load_dataset
+from neuroloop_nodes.defaults import MAX_LAG_S, PARTICIPANTS
 from neuroloop_nodes.sources.base import from_window_set
 
 TOPIC_KINDS = {"/fnirs/windows": "window_raw", "/demonstrations": "demo_raw"}
@@ -54,8 +55,9 @@ def select_participants(wanted: str, available: list[str]) -> list[str]:
     return ids
 
 
-def dataset_schedule(dataset_dir: str, task: str, participants: str = "all", window_stride: int = 1,
-                     max_lag_s: float = 0.5, publish_demonstrations: bool = True, log=lambda text: None) -> Schedule:
+def dataset_schedule(dataset_dir: str, task: str, participants: str = PARTICIPANTS, window_stride: int = 1,
+                     max_lag_s: float = MAX_LAG_S, publish_demonstrations: bool = True,
+                     log=lambda text: None) -> Schedule:
     if not dataset_dir:
         raise ConfigError("parameter 'dataset_dir' is empty (source: dataset); ./nl up generates a synthetic one")
     if not Path(dataset_dir).exists():

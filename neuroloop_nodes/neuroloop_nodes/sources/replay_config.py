@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK, PARTICIPANT_DRIVE
+from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK, MAX_LAG_S, PARTICIPANTS, PARTICIPANT_DRIVE
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -22,11 +22,11 @@ class FnirsReplayNodeConfig(ConfigSection):
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
     interaction_task: str = INTERACTION_TASK  # which recordings: passive | active | pooled (loop-wide)
-    participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
+    participants: str = PARTICIPANTS  # "all" or comma-separated ids, e.g. "001,004"
     rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up; lsl: the stream's pace (1 = a device)
     max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded
     window_stride: int = 1  # grid samples between window ends (1 = every 1/5.2 s)
-    max_lag_s: float = 0.5  # a step takes the nearest window within this lag (recording time), else none
+    max_lag_s: float = MAX_LAG_S  # a step takes the nearest window within this lag (recording time), else none
     publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
     wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
