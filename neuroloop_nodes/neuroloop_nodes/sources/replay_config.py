@@ -6,7 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK, MAX_LAG_S, PARTICIPANTS, PARTICIPANT_DRIVE
+from neuroloop_nodes.defaults import (GRANULARITY, HAEMODYNAMIC_DELAY_S, INTERACTION_TASK, MAX_LAG_S, PARTICIPANTS,
+                                      PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -33,9 +34,9 @@ class FnirsReplayNodeConfig(ConfigSection):
     simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
     granularity: str = GRANULARITY  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
-    participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
+    participant_stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many executed steps (and the last step)
     participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
-    haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
+    haemodynamic_delay_s: float = HAEMODYNAMIC_DELAY_S  # recording-time delay from action to window end
     participant_drive: str = PARTICIPANT_DRIVE  # participant_model causal: reacts to the action error and the events (both), or one alone (action | events)
     seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
     lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
