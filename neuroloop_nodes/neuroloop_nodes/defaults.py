@@ -26,20 +26,20 @@ PARTICIPANT_STRIDE_STEPS = 10
 HAEMODYNAMIC_DELAY_S = 5.0
 # what the causal one reacts to (a types.PARTICIPANT_DRIVES value): the action error and the task events
 PARTICIPANT_DRIVE = "both"
-# The loop-wide choices: which recordings, which labels, which decoder, how they are decoded.
+# The loop-wide choices: which recordings, which labels, which decoder, how the demonstrations are decoded.
 INTERACTION_TASK = "passive"  # the recordings' interaction task (a types.InteractionTask value): watching the robot
 GRANULARITY = "ternary"  # the decoder's output granularity (a types.Granularity value)
 DECODER = "mlp"  # the registered decoder where none is named: the paper's MLP
 FITTING = "crossfit"  # the demonstrations' decoding: each participant by a model trained on the others
-LABELS = "decoded"  # the labels the learner applies (one of agent/config.py's LABEL_SOURCES): the decoder's
-# fNIRS samples per second: the fNIRS2RL recordings' mean rate (bursts of 7), at which the synthetic sets
-# sample and on which the windows' uniform grid is cut (data/features.py: 21 samples = the paper's 4 s)
-FNIRS_SAMPLE_RATE_HZ = 5.2
-# The synthetic participants' model (data/synthetic.py's configuration and the functions it calls)
-HRF_PEAK_S = 5.0  # mean seconds from a step to its haemodynamic response's peak (a participant's: N(this, 0.5))
-LABEL_STRENGTH = 1.8  # label-dependent amplitude / noise std of the modelled fNIRS (tuned: data/synthetic.py)
-MISTAKE_STRENGTH = 1.0  # mixed policy: how far a forced step is pulled towards the wrong direction (x 0.4-0.9)
+LABELS = "decoded"  # the labels the learner applies (agent/config.py's LABEL_SOURCES): the decoded ones, no control
 # The replay of a dataset's sessions (sources/recorded.py): whose, and how a step finds its window: the
 # nearest within this lag (recording time), else none, as the offline decoding of the demonstrations does.
 PARTICIPANTS = "all"  # "all" or comma-separated ids
 MAX_LAG_S = 0.5
+# The synthetic participants' model (data/synthetic.py's configuration and the functions it calls). Their
+# samples come at the fNIRS2RL recordings' mean rate (bursts of 7), the rate the windows' uniform grid is cut
+# at (data/features.py: 21 samples, the paper's 4 s).
+FNIRS_SAMPLE_RATE_HZ = 5.2  # fNIRS samples per second
+HRF_PEAK_S = 5.0  # mean seconds from a step to its haemodynamic response's peak (a participant's: N(this, 0.5))
+LABEL_STRENGTH = 1.8  # label-dependent amplitude / noise std of the modelled fNIRS (tuned: data/synthetic.py)
+MISTAKE_STRENGTH = 1.0  # mixed policy: how far a forced step is pulled towards the wrong direction (x 0.4-0.9)
