@@ -24,7 +24,8 @@ from neuroloop_nodes.agent.schedule import ScheduleConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_range
 from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
-from neuroloop_nodes.defaults import (ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS, EXPLORATION_RANDOM_EPS,
+from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
+                                      EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, INTERACTION_TASK, LABELS,
                                       MAX_EPISODE_STEPS)
 
 __all__ = [
@@ -191,7 +192,7 @@ class AugmentationConfig(ConfigSection):
     """
 
     condition: str = "baseline"
-    labels: str = "decoded"
+    labels: str = LABELS
     mu_reward: tuple[float, ...] = (0.0, -0.5, -1.0)
     mu_priority: tuple[float, ...] = (1.0, -0.1, -1.0)
     mu_q: tuple[float, ...] = (1.0, -0.1, -1.0)
@@ -318,8 +319,8 @@ class DemoConfig(ConfigSection):
     source: str = "dataset"
     dataset_dir: str = ""
     cache_file: str = ""  # source = dataset: decoded demonstrations are read from / written to this file (arrays, no pickle)
-    task: str = "passive"
-    granularity: str = "ternary"
+    task: str = INTERACTION_TASK
+    granularity: str = GRANULARITY
     noise_tau: float = 0.0
     n_expert_episodes: int = 100  # source = expert only
     episodes: int = 0  # inject only this many of the demonstration episodes, a seeded draw (0: all)
@@ -327,11 +328,11 @@ class DemoConfig(ConfigSection):
     # source = dataset: "crossfit" decodes each participant with a model trained on the others;
     # "calibrated" adds the first part of the participant's own session, as a real BCI calibrates;
     # "in_sample" (the reference code's, leaky: the model saw the decoded participant) for replication only
-    fitting: str = "crossfit"
+    fitting: str = FITTING
     # label-free per-session feature normalisation before decoding (data/features.py): none | session_causal
     normaliser: str = "none"
     # source = dataset: the registered decoder that decodes the demonstrations: mlp (the paper's) | lda
-    decoder: str = "mlp"
+    decoder: str = DECODER
 
     def validate(self) -> None:
         check_choice("demos.source", self.source, ("dataset", "expert", "none"))

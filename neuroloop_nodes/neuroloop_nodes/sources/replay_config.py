@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
+from neuroloop_nodes.defaults import (GRANULARITY, HAEMODYNAMIC_DELAY_S, INTERACTION_TASK, MAX_LAG_S, PARTICIPANTS,
+                                      PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -20,22 +22,22 @@ class FnirsReplayNodeConfig(ConfigSection):
     decoder_artifact: str = ""  # source = xdf | snirf | lsl: the decoder the windows go to: its montage (lsl: the stream's channels); a recording of another montage, unit or scale is refused ("" = the default montage, not checked)
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
     bag: str = ""  # source = bag: a recorded bag directory (or .mcap file)
-    interaction_task: str = "passive"  # which recordings: passive | active | pooled (loop-wide)
-    participants: str = "all"  # "all" or comma-separated ids, e.g. "001,004"
+    interaction_task: str = INTERACTION_TASK  # which recordings: passive | active | pooled (loop-wide)
+    participants: str = PARTICIPANTS  # "all" or comma-separated ids, e.g. "001,004"
     rate_factor: float = 1.0  # 1 = recorded pace, 100 = 100x faster, 0 = as fast as the decoder keeps up; lsl: the stream's pace (1 = a device)
     max_inflight_windows: int = 200  # rate_factor 0: windows published but not yet decoded
     window_stride: int = 1  # grid samples between window ends (1 = every 1/5.2 s)
-    max_lag_s: float = 0.5  # a step takes the nearest window within this lag (recording time), else none
+    max_lag_s: float = MAX_LAG_S  # a step takes the nearest window within this lag (recording time), else none
     publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
     wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
     simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
-    granularity: str = "ternary"  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
-    participant_stride_steps: int = 10  # one window per this many executed steps (and the last step)
+    granularity: str = GRANULARITY  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
+    participant_stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many executed steps (and the last step)
     participant_model: str = "recorded"  # simulated participant: recorded (a recorded window of the action's label) | causal (generator v3's response to what it saw)
-    haemodynamic_delay_s: float = 5.0  # recording-time delay from action to window end
-    participant_drive: str = "both"  # participant_model causal: reacts to the action error and the events (both), or one alone (action | events)
+    haemodynamic_delay_s: float = HAEMODYNAMIC_DELAY_S  # recording-time delay from action to window end
+    participant_drive: str = PARTICIPANT_DRIVE  # participant_model causal: reacts to the action error and the events (both), or one alone (action | events)
     seed: int = 0  # seed of the simulated participant's window choice (loop-wide)
     lsl_stream: str = "NeuroLoop-fNIRS"  # source = lsl: the LSL stream's name (type NIRS)
     lsl_resolve_timeout_s: float = 60.0  # source = lsl: wait this long for the stream
