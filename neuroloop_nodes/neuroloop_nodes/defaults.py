@@ -43,3 +43,10 @@ FNIRS_SAMPLE_RATE_HZ = 5.2  # fNIRS samples per second
 HRF_PEAK_S = 5.0  # mean seconds from a step to its haemodynamic response's peak (a participant's: N(this, 0.5))
 LABEL_STRENGTH = 1.8  # label-dependent amplitude / noise std of the modelled fNIRS (tuned: data/synthetic.py)
 MISTAKE_STRENGTH = 1.0  # mixed policy: how far a forced step is pulled towards the wrong direction (x 0.4-0.9)
+# The offline datasets' windows (decoders, the calibration session, the closed loop's demonstrations): a
+# labelled window every this many fNIRS samples (about 1 s at 5.2 Hz).
+WINDOW_STRIDE_SAMPLES = 5
+# Fitting "calibrated" (decoders/crossfit.py): the first this share of the participant's own session joins
+# the other participants' windows, repeated this many times, as a lab's calibration block would.
+CALIBRATION_SESSION_FRACTION = 0.3
+CALIBRATION_WEIGHT = 3

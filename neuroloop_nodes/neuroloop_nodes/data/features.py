@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from neuroloop_nodes.data.errors import FeatureError
-from neuroloop_nodes.defaults import FNIRS_SAMPLE_RATE_HZ
+from neuroloop_nodes.defaults import FNIRS_SAMPLE_RATE_HZ, WINDOW_STRIDE_SAMPLES
 from neuroloop_nodes.jit import njit
 
 CHANNELS: tuple[str, ...] = (
@@ -290,7 +290,7 @@ def make_windows(
     times: np.ndarray,
     values: np.ndarray,
     spec: FeatureSpec = DEFAULT_SPEC,
-    stride: int = 5,
+    stride: int = WINDOW_STRIDE_SAMPLES,
     sample_labels: dict[str, np.ndarray] | None = None,
     sample_episode: np.ndarray | None = None,
     participant: str = "",

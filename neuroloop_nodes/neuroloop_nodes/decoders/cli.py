@@ -25,7 +25,7 @@ import yaml
 
 from neuroloop_nodes.configbase import ConfigError, add_config_options
 from neuroloop_nodes.decoders.artifact import ArtifactError
-from neuroloop_nodes.defaults import DECODER
+from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, DECODER, WINDOW_STRIDE_SAMPLES
 
 
 def _single_thread() -> None:
@@ -448,7 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("--xdf-stream", default="", help="(--recordings) the XDF NIRS stream's name")
         sp.add_argument("--granularity", nargs="+", choices=GRANULARITIES,
                         default=list(GRANULARITIES) if name != "train" else [Granularity.BINARY.value])
-        sp.add_argument("--stride", type=int, default=5, help="window stride in 5.2 Hz samples")
+        sp.add_argument("--stride", type=int, default=WINDOW_STRIDE_SAMPLES, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
         sp.add_argument("--decoder", choices=["mlp", "lda"], default=DECODER,
                         help="registered decoder to evaluate/train")
@@ -457,7 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "evaluate":
             sp.add_argument("--fitting", nargs="+", choices=["in_sample", "crossfit", "calibrated"],
                             default=["in_sample", "crossfit", "calibrated"], help="(lopo) fitting modes to report")
-            sp.add_argument("--calibration-fraction", type=float, default=0.3)
+            sp.add_argument("--calibration-fraction", type=float, default=CALIBRATION_SESSION_FRACTION)
         if name == "train":
             sp.add_argument("--out", required=True, help="artifact path without suffix")
             sp.add_argument("--bundle", action="store_true",

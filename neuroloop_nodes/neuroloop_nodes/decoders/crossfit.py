@@ -40,7 +40,8 @@ from neuroloop_nodes.decoders.mlp import MLPConfig
 from neuroloop_nodes.decoders.noise import apply_noise
 from neuroloop_nodes.decoders.protocol import FeatureDecoder
 from neuroloop_nodes.decoders.registry import create
-from neuroloop_nodes.defaults import DECODER, FITTING, MAX_LAG_S
+from neuroloop_nodes.defaults import (CALIBRATION_SESSION_FRACTION, CALIBRATION_WEIGHT, DECODER, FITTING, MAX_LAG_S,
+                                      WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import Episode, Feedback, Granularity, InteractionTask
 
 FITTING_MODES = ("in_sample", "crossfit", "calibrated")
@@ -69,7 +70,8 @@ class Split:
     cal_end: dict[str, float]  # session -> calibration end time (calibrated mode; else empty)
 
 
-def fitting_split(ws: WindowSet, participant: str, mode: str, calibration_fraction: float = 0.3) -> Split:
+def fitting_split(ws: WindowSet, participant: str, mode: str,
+                  calibration_fraction: float = CALIBRATION_SESSION_FRACTION) -> Split:
     """Train / evaluate masks for one participant under a fitting mode (see module docstring)."""
     if mode not in FITTING_MODES:
         raise ValueError(f"fitting mode must be one of {list(FITTING_MODES)}, got {mode!r}")
@@ -89,7 +91,7 @@ def fitting_split(ws: WindowSet, participant: str, mode: str, calibration_fracti
 
 
 def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: str = DECODER,
-                calibration_weight: int = 3, normaliser: NormaliserSpec = DEFAULT_NORMALISER, **decoder_kwargs):
+                calibration_weight: int = CALIBRATION_WEIGHT, normaliser: NormaliserSpec = DEFAULT_NORMALISER, **decoder_kwargs):
     """Train a registered decoder on ``split.train``; own calibration windows repeated ``calibration_weight`` x."""
     idx = np.flatnonzero(split.train & ~split.own_train)
     if split.own_train.any() and not split.train.all():
@@ -107,8 +109,9 @@ def fit_decoder(ws: WindowSet, split: Split, granularity: Granularity, decoder: 
     return dec
 
 
-def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str, calibration_fraction: float = 0.3,
-                     calibration_weight: int = 3, decoder: str = DECODER, progress: bool = False,
+def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str,
+                     calibration_fraction: float = CALIBRATION_SESSION_FRACTION,
+                     calibration_weight: int = CALIBRATION_WEIGHT, decoder: str = DECODER, progress: bool = False,
                      **decoder_kwargs) -> dict:
     """Metrics of one fitting mode on labelled windows: pooled and per participant (evaluate masks only)."""
 
@@ -136,10 +139,10 @@ def evaluate_fitting(ws: WindowSet, granularity: Granularity | str, mode: str, c
 
 
 def decode_demonstrations(data: str | Path | Dataset, task: InteractionTask | str, granularity: Granularity | str,
-                          noise_tau: float = 0.0, seed: int = 0, decoder: str = DECODER, train_stride: int = 5,
+                          noise_tau: float = 0.0, seed: int = 0, decoder: str = DECODER, train_stride: int = WINDOW_STRIDE_SAMPLES,
                           max_lag_s: float = MAX_LAG_S, regressor_noise_sigma: float | None = None,
                           progress: bool = False, fold_log: list | None = None, fitting: str = FITTING,
-                          calibration_fraction: float = 0.3, calibration_weight: int = 3,
+                          calibration_fraction: float = CALIBRATION_SESSION_FRACTION, calibration_weight: int = CALIBRATION_WEIGHT,
                           normaliser: NormaliserSpec = DEFAULT_NORMALISER,
                           **decoder_kwargs) -> list[tuple[Episode, Feedback]]:
     """[(Episode, Feedback)] for every demonstration episode of ``task``, decoded in fitting mode ``fitting``.

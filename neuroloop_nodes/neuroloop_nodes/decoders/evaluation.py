@@ -21,11 +21,11 @@ from tqdm.auto import tqdm
 from neuroloop_nodes.data.features import DEFAULT_NORMALISER, DEFAULT_SPEC, NormaliserSpec, WindowSet, make_windows, normalise_session
 from neuroloop_nodes.data.loader import Dataset
 from neuroloop_nodes.decoders.registry import create
-from neuroloop_nodes.defaults import DECODER
+from neuroloop_nodes.defaults import DECODER, WINDOW_STRIDE_SAMPLES
 from neuroloop_nodes.types import Granularity
 
 
-def dataset_windows(dataset: Dataset, stride: int = 5, labelled_only: bool = True,
+def dataset_windows(dataset: Dataset, stride: int = WINDOW_STRIDE_SAMPLES, labelled_only: bool = True,
                     normaliser: NormaliserSpec = DEFAULT_NORMALISER) -> WindowSet:
     """All windows of a loaded dataset (never crossing a session), with labels of their last sample.
 

@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.registry import register
-from neuroloop_nodes.defaults import DECODER
+from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, CALIBRATION_WEIGHT, DECODER, WINDOW_STRIDE_SAMPLES
 from neuroloop_nodes.types import Granularity
 
 # watch: fitted on calibration sessions of each participant watching the robot (sources/calibration.py)
@@ -47,7 +47,8 @@ class PerParticipantDecoder:
     requires_artifact = True  # a bundle is trained from a dataset (./nl up's prepare step)
 
     def __init__(self, granularity: Granularity | str = Granularity.BINARY, fitting: str = "calibrated",
-                 members: dict[str, Member] | None = None, everyone=None, calibration_fraction: float = 0.3):
+                 members: dict[str, Member] | None = None, everyone=None,
+                 calibration_fraction: float = CALIBRATION_SESSION_FRACTION):
         if fitting not in FITTINGS:
             raise ValueError(f"fitting must be one of {list(FITTINGS)}, got {fitting!r}")
         self.granularity = Granularity(granularity)
@@ -112,7 +113,8 @@ class PerParticipantDecoder:
     # ------------------------------------------------------------------ training
     @classmethod
     def fit_bundle(cls, ws, granularity: Granularity | str, fitting: str = "calibrated", decoder: str = DECODER,
-                   calibration_fraction: float = 0.3, calibration_weight: int = 3, seed: int = 0,
+                   calibration_fraction: float = CALIBRATION_SESSION_FRACTION,
+                   calibration_weight: int = CALIBRATION_WEIGHT, seed: int = 0,
                    progress: bool = False) -> "PerParticipantDecoder":
         """Fit every participant's model on windows ``ws`` (a WindowSet) by the offline fitting splits."""
 
@@ -158,10 +160,10 @@ class PerParticipantDecoder:
             raise ConfigError(f"parameter 'decoder_params': decoder 'per_participant' takes fitting, member_decoder "
                               f"and calibration_fraction, not {sorted(unknown)}")
         try:
-            ws = dataset_windows(load_dataset(dataset, task), stride=5)
+            ws = dataset_windows(load_dataset(dataset, task), stride=WINDOW_STRIDE_SAMPLES)
             return cls.fit_bundle(ws, granularity, str(params.get("fitting", "calibrated")),
                                   str(params.get("member_decoder", DECODER)),
-                                  calibration_fraction=float(params.get("calibration_fraction", 0.3)))
+                                  calibration_fraction=float(params.get("calibration_fraction", CALIBRATION_SESSION_FRACTION)))
         except (FileNotFoundError, ValueError) as exc:
             raise ConfigError(f"parameter 'train_dataset' / 'decoder_params': {exc}") from None
 
@@ -230,4 +232,4 @@ class PerParticipantDecoder:
         members = {p: Member(cls._decoder_from(m["model"], where), cls._decoder_from(m["early"], where),
                              dict(m["cal_end"])) for p, m in blob["members"].items()}
         return cls(meta["granularity"], meta["fitting"], members, cls._decoder_from(blob["everyone"], where),
-                   float(meta.get("calibration_fraction", 0.3)))
+                   float(meta.get("calibration_fraction", 0.3)))  # what artifacts without the key were fitted with

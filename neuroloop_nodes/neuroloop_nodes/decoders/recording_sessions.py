@@ -25,6 +25,7 @@ from neuroloop_nodes.data.errors import RecordingError
 from neuroloop_nodes.data.features import NormaliserSpec, WindowSet, normalise_session
 from neuroloop_nodes.data.montage import read_channel_map, signal_scale
 from neuroloop_nodes.data.recordings import Recording, read_snirf, read_xdf, recording_windows
+from neuroloop_nodes.defaults import WINDOW_STRIDE_SAMPLES
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["LABEL_SOURCES", "recording_session_windows", "artifact_extra"]
@@ -96,7 +97,7 @@ def _label_windows(ws: WindowSet, labels: list[tuple[float, float]], delay_s: fl
 
 
 def recording_session_windows(paths, channel_map: str, granularity: str, labels: str = "markers",
-                              delay_s: float = 0.0, max_age_s: float = 2.0, stride: int = 5,
+                              delay_s: float = 0.0, max_age_s: float = 2.0, stride: int = WINDOW_STRIDE_SAMPLES,
                               normaliser: NormaliserSpec | None = None, stream_name: str = "",
                               log=lambda text: None) -> tuple[WindowSet, list[Recording]]:
     """The labelled windows of every recording (one session each) and the recordings."""

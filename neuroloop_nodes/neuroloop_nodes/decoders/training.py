@@ -12,7 +12,7 @@ import numpy as np
 
 from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
 from neuroloop_nodes.decoders.registry import create
-from neuroloop_nodes.defaults import DECODER
+from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, DECODER, WINDOW_STRIDE_SAMPLES
 
 __all__ = ["train_decoder_without", "train_per_participant"]
 
@@ -31,7 +31,7 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
     # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import dataset_windows
 
-    ws = dataset_windows(load_dataset(dataset, task), stride=5)
+    ws = dataset_windows(load_dataset(dataset, task), stride=WINDOW_STRIDE_SAMPLES)
     mask = ~np.isin(ws.participant.astype(str), sorted(held_out))
     if not mask.any():
         raise ValueError(f"no participants left to train the decoder on (holding out {sorted(held_out)})")
@@ -47,7 +47,7 @@ def train_decoder_without(dataset: str | Path, task: str, granularity: str, held
 
 
 def train_per_participant(dataset: str | Path, task: str, granularity: str, fitting: str, out: str | Path,
-                          calibration_fraction: float = 0.3, seed: int = 0, log: bool = False,
+                          calibration_fraction: float = CALIBRATION_SESSION_FRACTION, seed: int = 0, log: bool = False,
                           member_decoder: str = DECODER) -> Path:
     """Fit and save a per-participant decoder bundle (decoders/per_participant.py); returns its base path."""
     # lazy: data.loader loads pandas; importing this module does not
@@ -55,7 +55,7 @@ def train_per_participant(dataset: str | Path, task: str, granularity: str, fitt
     # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
     from neuroloop_nodes.decoders.evaluation import dataset_windows
 
-    ws = dataset_windows(load_dataset(dataset, task), stride=5)
+    ws = dataset_windows(load_dataset(dataset, task), stride=WINDOW_STRIDE_SAMPLES)
     if log:
         print(f"[prepare] training one {granularity} {member_decoder} decoder per participant ({fitting}) on "
               f"{len(set(ws.participant))} participants; 2-3 minutes on a quiet 2-core machine, once", file=sys.stderr, flush=True)

@@ -38,7 +38,7 @@ from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
 from neuroloop_nodes.defaults import (CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS,
-                                      RESPONSE_SPREAD_STEPS)
+                                      RESPONSE_SPREAD_STEPS, WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "ARMS"]
@@ -178,7 +178,7 @@ def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig
 
     check_schedule(cfg)
     check_decoder_delay(decoder, loop.delay_s)
-    ws = dataset_windows(load_dataset(dataset, cfg.demos.task), stride=5)
+    ws = dataset_windows(load_dataset(dataset, cfg.demos.task), stride=WINDOW_STRIDE_SAMPLES)
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
     demos = load_recorded(dataset, cfg.demos.task)
     participant = build_participant(dataset, demos, loop.participant_model, loop.participant, loop.stride_steps,

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.defaults import INTERACTION_TASK, PARTICIPANT_STRIDE_STEPS
+from neuroloop_nodes.defaults import INTERACTION_TASK, PARTICIPANT_STRIDE_STEPS, WINDOW_STRIDE_SAMPLES
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
@@ -107,7 +107,7 @@ def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay
     missing = sorted(set(want) - set(known))
     if missing:
         raise ConfigError(f"participants {missing}: {marker_path} has {task} participants {known}")
-    windows = dataset_windows(load_dataset(dataset, task), stride=5)
+    windows = dataset_windows(load_dataset(dataset, task), stride=WINDOW_STRIDE_SAMPLES)
     demos = load_demonstrations(dataset, task)
     eps = calibration_episodes(make_env("FetchPickAndPlace-v4"), episodes, seed)
     if lags > 0:

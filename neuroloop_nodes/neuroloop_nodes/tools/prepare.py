@@ -29,7 +29,7 @@ import yaml
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
-from neuroloop_nodes.defaults import DECODER, GRANULARITY, INTERACTION_TASK
+from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, DECODER, GRANULARITY, INTERACTION_TASK
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     if not artifact and dec.get("decoder") == "per_participant":
         opts = parse_decoder_params(str(dec.get("decoder_params", "")))
         fitting = str(opts.get("fitting", "calibrated"))
-        fraction = float(opts.get("calibration_fraction", 0.3))
+        fraction = float(opts.get("calibration_fraction", CALIBRATION_SESSION_FRACTION))
         member = str(opts.get("member_decoder", DECODER))
         if fitting not in ("crossfit", "calibrated") or member not in ("mlp", "lda"):
             print(f"[prepare] error: decoder_params 'fitting' must be crossfit or calibrated and 'member_decoder' "
