@@ -65,7 +65,7 @@ case "$cmd" in
       private=()
     fi
     set +e
-    ${private[@]+"${private[@]}"} "$VENV/bin/python" -m neuroloop_nodes.tools.cli launch --log-dir "$run/logs" neuroloop_nodes "$graph" \
+    ${private[@]+"${private[@]}"} "$VENV/bin/python" -m neuroloop_nodes.tools.nl_cli launch --log-dir "$run/logs" neuroloop_nodes "$graph" \
       params_file:="$ROOT/$params" "$@"
     rc=$?
     set -e
@@ -95,7 +95,7 @@ case "$cmd" in
     exit $rc ;;
   run|launch|doctor|bag|topic|node)
     activate
-    exec "$VENV/bin/python" -m neuroloop_nodes.tools.cli "$cmd" "$@" ;;
+    exec "$VENV/bin/python" -m neuroloop_nodes.tools.nl_cli "$cmd" "$@" ;;
   lsl)
     activate
     cd "$ROOT"
@@ -109,7 +109,7 @@ case "$cmd" in
   decoders|learn|sweep)
     activate
     cd "$ROOT"
-    mod=$(case "$cmd" in decoders) echo decoders.cli ;; learn) echo loop.train_cli ;; sweep) echo experiments.cli ;; esac)
+    mod=$(case "$cmd" in decoders) echo decoders.decoder_cli ;; learn) echo loop.train_cli ;; sweep) echo experiments.sweep_cli ;; esac)
     # a decoder fitted on calibration sessions watching the robot needs the sim and the participant (a layer up)
     if [[ "$cmd" == decoders && "${1:-}" == calibrate ]]; then shift; mod=sources.calibration; fi
     exec "$VENV/bin/python" -m "neuroloop_nodes.$mod" "$@" ;;

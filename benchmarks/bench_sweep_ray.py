@@ -29,7 +29,7 @@ from machine import describe, machine_info, write_json  # noqa: E402
 
 def _sweep(args: list[str], env: dict) -> tuple[dict, float]:
     t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "neuroloop_nodes.experiments.cli", "run", *args, "--no-report"],
+    p = subprocess.run([sys.executable, "-m", "neuroloop_nodes.experiments.sweep_cli", "run", *args, "--no-report"],
                        env=env, cwd=REPO, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if p.returncode != 0:

@@ -19,10 +19,10 @@ NODES = {
 }
 # ROS-free command-line tools.
 TOOLS = {
-    "neuroloop": "neuroloop_nodes.tools.cli:main",
-    "neuroloop-decoders": "neuroloop_nodes.decoders.cli:main",
+    "neuroloop": "neuroloop_nodes.tools.nl_cli:main",
+    "neuroloop-decoders": "neuroloop_nodes.decoders.decoder_cli:main",
     "neuroloop-learn": "neuroloop_nodes.loop.train_cli:main",
-    "neuroloop-sweep": "neuroloop_nodes.experiments.cli:main",
+    "neuroloop-sweep": "neuroloop_nodes.experiments.sweep_cli:main",
     "neuroloop-prepare": "neuroloop_nodes.tools.prepare:cli",
 }
 

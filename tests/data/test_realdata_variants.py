@@ -15,7 +15,7 @@ import pytest
 
 from neuroloop_nodes.data.loader import (estimate_clock_offset, load_dataset, parse_filtered_name,
                                          taskdata_date)
-from neuroloop_nodes.decoders.cli import main as decoders_main
+from neuroloop_nodes.decoders.decoder_cli import main as decoders_main
 
 
 @pytest.fixture()

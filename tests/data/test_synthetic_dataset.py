@@ -159,7 +159,7 @@ def test_generator_presets_and_errors():
 
 
 def test_generate_cli_rejects_unknown_setting(tmp_path, capsys):
-    from neuroloop_nodes.decoders.cli import main
+    from neuroloop_nodes.decoders.decoder_cli import main
 
     assert main(["generate", str(tmp_path / "d"), "--set", "suboptimal_shar=0.4"]) == 2
     err = capsys.readouterr().err
@@ -210,7 +210,7 @@ def test_a_session_worker_that_fails_says_which_and_why(tmp_path):
 def test_generate_takes_every_dataset_setting_as_an_option_over_the_preset(tmp_path, capsys, monkeypatch):
     import dataclasses
 
-    from neuroloop_nodes.decoders import cli
+    from neuroloop_nodes.decoders import decoder_cli as cli
 
     text = cli.build_parser()._subparsers._group_actions[0].choices["generate"].format_help()
     for f in dataclasses.fields(SyntheticConfig):  # each field an option, with its own words

@@ -7,7 +7,7 @@ import pytest
 
 from neuroloop_nodes.data.features import DEFAULT_SPEC
 from neuroloop_nodes.decoders import registry
-from neuroloop_nodes.decoders.cli import main
+from neuroloop_nodes.decoders.decoder_cli import main
 from neuroloop_nodes.decoders.artifact import ArtifactError
 
 

@@ -3,7 +3,7 @@
 import json
 
 from neuroloop_nodes.decoders import registry
-from neuroloop_nodes.decoders.cli import main
+from neuroloop_nodes.decoders.decoder_cli import main
 
 
 def test_evaluate_prints_table(small_dataset, tmp_path, capsys):

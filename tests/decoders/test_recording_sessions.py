@@ -12,7 +12,7 @@ import yaml
 
 from neuroloop_nodes.data.inspect import main as inspect_main
 from neuroloop_nodes.decoders import registry
-from neuroloop_nodes.decoders.cli import main as decoders_main
+from neuroloop_nodes.decoders.decoder_cli import main as decoders_main
 from neuroloop_nodes.decoders.recording_sessions import recording_session_windows
 from neuroloop_nodes.sources.files import RecordingError, file_schedule
 from tests.sources.snirf_sessions import MONTAGES, write_session

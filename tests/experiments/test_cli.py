@@ -2,7 +2,7 @@
 
 import json
 
-from neuroloop_nodes.experiments.cli import main
+from neuroloop_nodes.experiments.sweep_cli import main
 
 
 def test_expand_presets_and_cost(capsys):

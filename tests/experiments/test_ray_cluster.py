@@ -23,7 +23,7 @@ SCRIPT = textwrap.dedent("""
     try:
         cluster.start()
         assert cluster.wait_for_nodes() == 2, "the worker node did not join"
-        cli = subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.experiments.cli", "run", "--sweep", a["sweep"],
+        cli = subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.experiments.sweep_cli", "run", "--sweep", a["sweep"],
                                 "--out", a["out"], "--ray", cluster.address, "--retries", "1", "--no-report",
                                 "--trial-fn", "tests.experiments.fake_trials:slow_trial"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

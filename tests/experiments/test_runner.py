@@ -20,7 +20,7 @@ from .fake_trials import always_fails, crash_first_attempt, slow_trial
 
 def _cli(args, env_extra=None, **kw):
     env = dict(os.environ, PYTHONPATH=f"{REPO}{os.pathsep}{REPO / 'neuroloop_nodes'}", **(env_extra or {}))
-    return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.experiments.cli", *args], env=env, cwd=REPO,
+    return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.experiments.sweep_cli", *args], env=env, cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 

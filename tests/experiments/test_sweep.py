@@ -5,7 +5,7 @@ import json
 import pytest
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.experiments.cli import preset_dir
+from neuroloop_nodes.experiments.sweep_cli import preset_dir
 from neuroloop_nodes.experiments.sweep import SweepSpec, applicable_factors, load_sweep, trial_name
 
 BASE = {"total_steps": 1000, "eval": {"every_steps": 500, "n_episodes": 2}}

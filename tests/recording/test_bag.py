@@ -260,7 +260,7 @@ def test_playback_schedule_rate_filter_and_remap(tmp_path, typestore, definition
 
 
 def test_cli_bag_info_and_recover(tmp_path, typestore, definitions, capsys):
-    from neuroloop_nodes.tools.cli import main
+    from neuroloop_nodes.tools.nl_cli import main
 
     w, _ = write_bag(tmp_path / "c", typestore, definitions, n=50, chunk_size=2048)
     data = (tmp_path / "c" / "c_0.mcap").read_bytes()  # a bag as a crash leaves it: chunks, no summary

@@ -108,7 +108,7 @@ def test_sample_bag_metadata_names_its_own_folder_and_real_qos():
 
 
 def test_bag_info_says_when_metadata_is_ahead_of_the_file(tmp_path, typestore, definitions, capsys):
-    from neuroloop_nodes.tools.cli import main
+    from neuroloop_nodes.tools.nl_cli import main
 
     bag, _ = _cut_bag(tmp_path, typestore, definitions, keep=100)
     counted = read_metadata(bag).message_count

@@ -16,7 +16,7 @@ HELPER = str(REPO / "tests" / "recording" / "ros_helpers.py")
 
 
 def nl(env, *args, timeout=60) -> subprocess.CompletedProcess:
-    return subprocess.run([PY, "-m", "neuroloop_nodes.tools.cli", *args], env=env, capture_output=True, text=True,
+    return subprocess.run([PY, "-m", "neuroloop_nodes.tools.nl_cli", *args], env=env, capture_output=True, text=True,
                           timeout=timeout, cwd=REPO)
 
 

@@ -28,7 +28,7 @@ def _snirf_device(tmp_path):
     map ./nl inspect writes, and an LDA decoder trained on five of the sessions (./nl decoders train
     --recordings); the sixth is the one streamed."""
     from neuroloop_nodes.data.inspect import main as inspect_main
-    from neuroloop_nodes.decoders.cli import main as decoders_main
+    from neuroloop_nodes.decoders.decoder_cli import main as decoders_main
     from tests.sources.snirf_sessions import write_session
 
     files = []

@@ -135,7 +135,7 @@ def test_every_socket_of_nl_up_is_on_loopback_or_never_read(start_node, loop_ass
     env.pop("LSLAPICFG", None)
     log = tmp_path / "lsl.log"
     with log.open("wb") as fh:
-        p = subprocess.Popen([PY, "-m", "neuroloop_nodes.loopback", "private", "--", PY, "-m", "neuroloop_nodes.tools.cli",
+        p = subprocess.Popen([PY, "-m", "neuroloop_nodes.loopback", "private", "--", PY, "-m", "neuroloop_nodes.tools.nl_cli",
                               "launch", "--log-dir", str(tmp_path / "lsl_logs"), "neuroloop_nodes", "loop_lsl",
                               f"params_file:={lsl}"], env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=REPO,
                              start_new_session=True)

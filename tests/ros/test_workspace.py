@@ -59,7 +59,7 @@ def test_executables_resolve_through_the_ament_index(ros_env, name):
     assert exe.is_file() and os.access(exe, os.X_OK)
     # Our `ros2 run` equivalent finds the same file.
     out = subprocess.run([str(REPO / ".venv/bin/python"), "-c",
-                          f"from neuroloop_nodes.tools.cli import resolve_executable as r; print(r('neuroloop_nodes', '{name}'))"],
+                          f"from neuroloop_nodes.tools.nl_cli import resolve_executable as r; print(r('neuroloop_nodes', '{name}'))"],
                          env=ros_env, capture_output=True, text=True, check=True).stdout.strip()
     assert Path(out) == exe
 

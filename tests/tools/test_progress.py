@@ -1,8 +1,8 @@
-"""./nl up's status line (tools/progress.py) and the launcher's console (tools/cli.py, --log-dir)."""
+"""./nl up's status line (tools/progress.py) and the launcher's console (tools/nl_cli.py, --log-dir)."""
 
 import io
 
-from neuroloop_nodes.tools.cli import IMPORTANT, _Console, _total_steps
+from neuroloop_nodes.tools.nl_cli import IMPORTANT, _Console, _total_steps
 from neuroloop_nodes.tools.progress import format_line
 
 
@@ -57,7 +57,7 @@ def test_the_launcher_reads_a_nodes_cpu_seconds_and_says_where_the_cores_went():
     import subprocess
     import sys
 
-    from neuroloop_nodes.tools.cli import _cpu_line, _cpu_seconds
+    from neuroloop_nodes.tools.nl_cli import _cpu_line, _cpu_seconds
 
     busy = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass"])
     os.waitid(os.P_PID, busy.pid, os.WEXITED | os.WNOWAIT)  # exited, not reaped: a node that just ended

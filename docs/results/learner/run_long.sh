@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Baseline vs Q-Augmentation (continuous), synthetic passive data, 500k env steps each, paper schedule.
 # Usage (repo root): SEEDS="0 1" docs/results/learner/run_long.sh     logs/runs under runs/learner/
-# Needs the synthetic dataset:  python -m neuroloop_nodes.decoders.cli generate runs/learner/synth_full --seed 0
+# Needs the synthetic dataset:  python -m neuroloop_nodes.decoders.decoder_cli generate runs/learner/synth_full --seed 0
 set -euo pipefail
 export PYTHONPATH=neuroloop_nodes OMP_NUM_THREADS=1
 PY=${PY:-.venv/bin/python}

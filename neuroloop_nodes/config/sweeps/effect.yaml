@@ -3,7 +3,7 @@
 # our learner's defaults (profile neuroloop) and the calibrated shrinkage-LDA decoder, as the measured
 # runs on the default data (docs/results/effect/README.md, generator v2); profile: reference and
 # demos.fitting: crossfit give the generator-v1 study's definitions (docs/results/effect/generator_v1).
-#   python -m neuroloop_nodes.experiments.cli run --preset effect --report-dir docs/results/effect/full
+#   python -m neuroloop_nodes.experiments.sweep_cli run --preset effect --report-dir docs/results/effect/full
 # Cost: 18 trials x 1.1M env steps; at 130-230 env steps/s per core on the 2-core developer machine,
 # 80-140 min per trial, so 12-21 h with 2 workers; use --ray on a cluster.
 name: effect

@@ -2,8 +2,8 @@
 # settings: DDPG + HER + PER, actor 3x256 / critic 3x512, batch 256, the paper's update schedule
 # (10 gradient steps every 20 episodes), ~4.3 M env steps per trial, evaluation every 10k steps on
 # 25 fixed episodes, 5 seeds.
-#   python -m neuroloop_nodes.experiments.cli cost --preset paper --measure     # projected cost
-#   python -m neuroloop_nodes.experiments.cli run --preset paper --ray auto      # on a Ray cluster
+#   python -m neuroloop_nodes.experiments.sweep_cli cost --preset paper --measure     # projected cost
+#   python -m neuroloop_nodes.experiments.sweep_cli run --preset paper --ray auto      # on a Ray cluster
 # With the real fNIRS2RL data, replace `dataset:` by  dataset: {dir: /path/to/fNIRS2RL}
 name: paper
 description: >

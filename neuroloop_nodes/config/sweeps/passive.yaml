@@ -1,7 +1,7 @@
 # Medium preset: the paper's headline comparison on the passive task, at the paper's settings
 # (networks, batch, the paper's update schedule, evaluation), cut to 1 M env steps and 3 seeds:
 # long enough for Baseline to pass 0.5 success in the paper (~500k steps), short enough for one
-# machine overnight.  python -m neuroloop_nodes.experiments.cli cost --preset passive --measure
+# machine overnight.  python -m neuroloop_nodes.experiments.sweep_cli cost --preset passive --measure
 name: passive
 description: >
   Passive task, all six conditions, ternary and continuous decoders, 3 seeds, 1 M env steps per trial

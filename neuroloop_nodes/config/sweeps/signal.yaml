@@ -2,7 +2,7 @@
 # strongest Baseline an update-rate sweep finds on the default data, and the neural method measured
 # against it with the controls that isolate what the labels carry. Passive task, binary labels, the
 # calibrated shrinkage-LDA decoder, every run to 0.9 eval success (evaluated every 5k env steps).
-#   python -m neuroloop_nodes.experiments.cli run --preset signal
+#   python -m neuroloop_nodes.experiments.sweep_cli run --preset signal
 # The committed study ran each trial with docs/results/signal/run.sh (the same settings; its
 # demonstrations decoded once per seed where this preset decodes once, decode_seed 0).
 # Cost: 12 schedule trials + 16 method trials; at 0.1 updates per env step about 10-16 min per

@@ -1,6 +1,6 @@
 # Small preset: the whole pipeline end to end on a 2-core machine in about 20 minutes.
 # Synthetic data, 3 seeds, a 20k-step budget: a smoke-scale study, not the paper's.
-#   python -m neuroloop_nodes.experiments.cli run --preset small --report-dir docs/results/small
+#   python -m neuroloop_nodes.experiments.sweep_cli run --preset small --report-dir docs/results/small
 name: small
 description: >
   Smoke-scale study on SYNTHETIC data (3 seeds, 20k env steps per trial, small networks, HER schedule):

@@ -35,7 +35,7 @@ from neuroloop_nodes.agent.online_controls import OnlineControls
 from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
 from neuroloop_nodes.agent.demos import subset_demonstrations
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
-from neuroloop_nodes.agent.evaluation import EvalResult, evaluate
+from neuroloop_nodes.agent.policy_evaluation import EvalResult, evaluate
 from neuroloop_nodes.agent.networks import Actor
 from neuroloop_nodes.agent.replay import HerReplayBuffer, buffer_options, check_episode
 from neuroloop_nodes.agent.schedule import UpdateSchedule

@@ -12,7 +12,7 @@ oscillations, a random-walk drift and sensor noise; then low-pass filtered
 (the "processed" data are filtered) and sampled in bursts of 7 samples 65 ms
 apart (5.2 Hz on average). ``label_strength`` scales the label-dependent
 component relative to the noise; its default was tuned so LOPO MLP decoders
-land near the published F1 (see decoders.cli). fNIRS and task clocks differ
+land near the published F1 (see decoders.decoder_cli). fNIRS and task clocks differ
 per session by a random offset (60-140 s), recorded in the marker file.
 """
 

@@ -8,5 +8,5 @@ Modules (import them directly; this file stays import-free):
   stats     per-seed summaries, paired comparisons vs Baseline, noise floor
   figures   the paper's figures (matplotlib, Agg)
   report    the generated Markdown report
-  cli       ``python -m neuroloop_nodes.experiments.cli`` (console script ``neuroloop-sweep``)
+  cli       ``python -m neuroloop_nodes.experiments.sweep_cli`` (console script ``neuroloop-sweep``)
 """

@@ -271,7 +271,7 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
               "`trials.csv` (one row per trial, every factor and metric), `per_seed.csv` (condition, labels, seed, "
               "steps to 0.5 / 0.9, final success), `summary.csv`, `comparisons.csv`, `noise_floor.csv`; the raw "
               "per-evaluation rows are in the sweep directory's `results.parquet`. Regenerate with "
-              f"`python -m neuroloop_nodes.experiments.cli report {root}`.", ""]
+              f"`python -m neuroloop_nodes.experiments.sweep_cli report {root}`.", ""]
     md = out / "README.md"
     md.write_text("\n".join(lines) + "\n")
     return md

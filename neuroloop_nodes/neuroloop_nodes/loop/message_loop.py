@@ -28,7 +28,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from neuroloop_nodes.agent.evaluation import EvaluationCancelled
+from neuroloop_nodes.agent.policy_evaluation import EvaluationCancelled
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.matcher import FeedbackMatcher

@@ -75,8 +75,8 @@ class FnirsReplayNode(Node):
         self.get_logger().info(f"ready: {summary}" + (", simulated participant on" if c.simulated_participant else ""))
 
     def _schedule(self):
-        # lazy: sources.schedule loads pandas; importing this module does not
-        from neuroloop_nodes.sources.schedule import schedule_for
+        # lazy: sources.replay_schedule loads pandas; importing this module does not
+        from neuroloop_nodes.sources.replay_schedule import schedule_for
 
         if self.config.source in ("xdf", "snirf"):  # their markers go out as task events
             # std_msgs only for a recording with task markers

@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 
 from neuroloop_msgs.msg import Episode, LearnerStatus, PolicyWeights
 from neuroloop_msgs.srv import Evaluate
-from neuroloop_nodes.agent.evaluation import evaluate
+from neuroloop_nodes.agent.policy_evaluation import evaluate
 from neuroloop_nodes.nodes.common import declare_config, run_node
 from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_actor_state
 from neuroloop_nodes.nodes.qos import (LATCHED, SERVICE_EVALUATE, TOPIC_EPISODES, TOPIC_JOINTS, TOPIC_SCENE_POSES,

@@ -36,7 +36,7 @@ from neuroloop_nodes.decoders.registry import read_artifact_meta
 from neuroloop_nodes.defaults import INTERACTION_TASK
 from neuroloop_nodes.loopback import private_network, warn_once
 from neuroloop_nodes.sources.base import WindowOut
-from neuroloop_nodes.sources.errors import LslError, RecordingError, StreamNotFound
+from neuroloop_nodes.sources.lsl_errors import LslError, RecordingError, StreamNotFound
 from neuroloop_nodes.data.recordings import read_recording
 from neuroloop_nodes.sources.live import LiveMatcher, StreamClock
 from neuroloop_nodes.sources.windower import OnlineWindower

@@ -31,7 +31,7 @@ for p in ${PHASES:-a b c}; do
     only=()
     for s in $pair; do for t in $(phase "$p" "$s"); do only+=(--only "$t"); done; done
     echo "$(date -u +%FT%TZ) phase $p seeds $pair start" >> "$log"
-    .venv/bin/python -m neuroloop_nodes.experiments.cli run --preset signal_matched --workers 2 --no-report "${only[@]}"
+    .venv/bin/python -m neuroloop_nodes.experiments.sweep_cli run --preset signal_matched --workers 2 --no-report "${only[@]}"
     echo "$(date -u +%FT%TZ) phase $p seeds $pair end rc=$?" >> "$log"
   done
 done

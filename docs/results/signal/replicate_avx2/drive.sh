@@ -13,7 +13,7 @@ for s in ${SEEDS:-2 3 4 5 6 7 8 9 14 13 12 11 10 1}; do
   t=continuous-passive-tau0-ft0-beta1-o602a45-s$s
   echo "$(date -u +%FT%TZ) seed $s start" >> "$log"
   marker=$(mktemp); touch "$marker"
-  .venv/bin/python -m neuroloop_nodes.experiments.cli run --preset signal_online --workers 2 --no-report \
+  .venv/bin/python -m neuroloop_nodes.experiments.sweep_cli run --preset signal_online --workers 2 --no-report \
     --only baseline-passive-ft0-s$s --only $o-decoded-$t --only $o-shuffled-$t --only $o-constant-$t
   rc=$?
   # cpu.txt (agent.cpu.cpu_model's line: family, model, stepping) for the trials this machine finished:

@@ -1,4 +1,4 @@
-"""Command line for sweeps: ``python -m neuroloop_nodes.experiments.cli`` (console script ``neuroloop-sweep``).
+"""Command line for sweeps: ``python -m neuroloop_nodes.experiments.sweep_cli`` (console script ``neuroloop-sweep``).
 
   run      run a sweep (resumable), then write its report
            --preset NAME | --sweep FILE   [--out runs/sweeps] [--workers N] [--ray ADDRESS]
@@ -11,9 +11,9 @@
 
 Examples::
 
-    python -m neuroloop_nodes.experiments.cli run --preset small --report-dir docs/results/small
-    python -m neuroloop_nodes.experiments.cli run --preset paper --ray auto       # on a Ray cluster
-    python -m neuroloop_nodes.experiments.cli cost --preset paper --measure
+    python -m neuroloop_nodes.experiments.sweep_cli run --preset small --report-dir docs/results/small
+    python -m neuroloop_nodes.experiments.sweep_cli run --preset paper --ray auto       # on a Ray cluster
+    python -m neuroloop_nodes.experiments.sweep_cli cost --preset paper --measure
 
 Exit codes: 0 every trial finished, 1 some failed (reported), 2 bad input,
 3 another runner holds the sweep directory, 130 interrupted (rerun resumes).

@@ -1,12 +1,12 @@
 """Command line: generate a synthetic dataset, train and evaluate decoders.
 
-    python -m neuroloop_nodes.decoders.cli generate OUT [--small] [--preset v1] [--set KEY=VALUE] [--label-strength X] [--seed N] [--workers N]
+    python -m neuroloop_nodes.decoders.decoder_cli generate OUT [--small] [--preset v1] [--set KEY=VALUE] [--label-strength X] [--seed N] [--workers N]
         (every dataset setting is an option: generate --help)
-    python -m neuroloop_nodes.decoders.cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
+    python -m neuroloop_nodes.decoders.decoder_cli evaluate DATASET [--task passive|active|pooled] [--scheme lopo|episode]
         [--fitting in_sample crossfit calibrated]   (lopo: one table per fitting mode, per participant)
-    python -m neuroloop_nodes.decoders.cli train DATASET --granularity binary --out artifacts/binary_passive
-    python -m neuroloop_nodes.decoders.cli info DATASET|ARTIFACT
-    python -m neuroloop_nodes.decoders.cli inspect ARTIFACT
+    python -m neuroloop_nodes.decoders.decoder_cli train DATASET --granularity binary --out artifacts/binary_passive
+    python -m neuroloop_nodes.decoders.decoder_cli info DATASET|ARTIFACT
+    python -m neuroloop_nodes.decoders.decoder_cli inspect ARTIFACT
 
 Each subcommand is also a console-script-ready function: ``generate_main``,
 ``evaluate_main``, ``train_main``; ``main`` dispatches the subcommands.
