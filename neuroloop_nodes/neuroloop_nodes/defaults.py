@@ -24,6 +24,8 @@ FEEDBACK_TIMEOUT_S = 5.0  # the matcher's: a demonstration waits this long after
 # episode, reacting to the step this long before its end (the haemodynamic delay the decoders are fitted at).
 PARTICIPANT_STRIDE_STEPS = 10
 HAEMODYNAMIC_DELAY_S = 5.0
+# A participant's calibration session (sources/calibration.py): scripted robot episodes each one watches.
+CALIBRATION_EPISODES = 200
 # what the causal one reacts to (a types.PARTICIPANT_DRIVES value): the action error and the task events
 PARTICIPANT_DRIVE = "both"
 # The loop-wide choices: which recordings, which labels, which decoder, how the demonstrations are decoded.

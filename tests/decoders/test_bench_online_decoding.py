@@ -65,3 +65,16 @@ def test_a_calibration_session_decoder_is_a_bundle_that_records_its_delay(small_
     with pytest.raises(ConfigError, match=r"fitted with windows attributed 7 s .* closed_loop.delay_s is 5"):
         check_decoder_delay(str(out), 5.0)
     assert main([str(root), "--out", str(tmp_path / "x"), "--participants", "042", "--episodes", "2"]) == 2
+
+
+def test_calibrate_without_a_delay_fits_at_the_closed_loops_own(small_v3_dataset, tmp_path):
+    """A calibration-session decoder made with the defaults is one the default closed loop accepts (the
+    default delay was 7 s while the loop's is 5 s, so the default artifact was refused)."""
+    from neuroloop_nodes.loop.inprocess import ClosedLoopConfig, check_decoder_delay
+    from neuroloop_nodes.sources.calibration import main
+
+    root, _ = small_v3_dataset
+    out = tmp_path / "watch_default"
+    assert main([str(root), "--out", str(out), "--episodes", "2", "--participants", "001"]) == 0
+    assert json.loads(out.with_suffix(".json").read_text())["delay_s"] == ClosedLoopConfig().delay_s
+    check_decoder_delay(str(out), ClosedLoopConfig().delay_s)

@@ -41,6 +41,7 @@ from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
 from neuroloop_nodes.data.pairs_file import load_pairs, save_pairs
 from neuroloop_nodes.decoders.noise import apply_noise as _apply
 from neuroloop_nodes.decoders.training import train_per_participant
+from neuroloop_nodes.defaults import CALIBRATION_EPISODES
 from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
 from neuroloop_nodes.loop.inprocess import ClosedLoopConfig, closed_loop_feedback
@@ -155,7 +156,7 @@ def prepare_closed_loop(spec: SweepSpec, store: ResultsStore, trials: list[Trial
     return {**loop, "decoder": str(decoder), "dataset": str(dataset)}
 
 
-WATCH_EPISODES = 200  # ./nl decoders calibrate's default
+WATCH_EPISODES = CALIBRATION_EPISODES  # ./nl decoders calibrate's default
 SEQUENCE_LAGS = 3  # watch_sequence: benchmarks/bench_online_decoding.py's candidate (docs/results/decoders/online.csv)
 
 

@@ -1,7 +1,7 @@
 """A decoder fitted on calibration sessions: each participant watching scripted robot episodes whose
 action error is known, every window labelled with the step ``delay_s`` before its end.
 
-    ./nl decoders calibrate DATASET --out ARTIFACT [--delay-s 7] [--episodes 200] [--granularity continuous] [--lags 3]
+    ./nl decoders calibrate DATASET --out ARTIFACT [--delay-s 5] [--episodes 200] [--granularity continuous] [--lags 3]
 
 Why (issue 41, benchmarks/bench_online_decoding.py): the bundle fitted on the recorded passive
 sessions sees the demonstrations' forced errors and label convention, and a window ending 5 s after
@@ -29,8 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.defaults import INTERACTION_TASK, PARTICIPANT_STRIDE_STEPS, WINDOW_STRIDE_SAMPLES
-from neuroloop_nodes.types import Granularity
+from neuroloop_nodes.defaults import (CALIBRATION_EPISODES, HAEMODYNAMIC_DELAY_S, INTERACTION_TASK,
+                                      PARTICIPANT_STRIDE_STEPS, WINDOW_STRIDE_SAMPLES)
+from neuroloop_nodes.types import INTERACTION_TASKS, Granularity
 
 __all__ = ["calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
 
@@ -80,7 +81,7 @@ def watch_session(marker: dict, demos: list, windows, participant: str, episodes
             {g.value: np.array([w.labels[g.value] for w in out], np.float64) for g in Granularity})
 
 
-def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay_s: float = 7.0, episodes: int = 200,
+def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay_s: float = HAEMODYNAMIC_DELAY_S, episodes: int = CALIBRATION_EPISODES,
                      seed: int = 1, participants: list[str] | None = None, task: str = INTERACTION_TASK,
                      progress: bool = False, lags: int = 0):
     """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants;
@@ -153,11 +154,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("dataset", help="a generator-v3 dataset (its participants watch the calibration episodes)")
     ap.add_argument("--out", required=True, help="artifact path without suffix")
     ap.add_argument("--granularity", choices=[g.value for g in Granularity], default="continuous")
-    ap.add_argument("--delay-s", type=float, default=7.0, help="a window is about the step this long before its end")
-    ap.add_argument("--episodes", type=int, default=200, help="calibration robot episodes each participant watches")
+    ap.add_argument("--delay-s", type=float, default=HAEMODYNAMIC_DELAY_S,
+                    help="a window is about the step this long before its end (default: the closed loop's own, which "
+                         "refuses a decoder fitted at another)")
+    ap.add_argument("--episodes", type=int, default=CALIBRATION_EPISODES, help="calibration robot episodes each participant watches")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--participants", help="comma-separated (default: every participant of the task)")
-    ap.add_argument("--task", choices=["passive", "active"], default=INTERACTION_TASK)
+    ap.add_argument("--task", choices=INTERACTION_TASKS, default=INTERACTION_TASK)
     ap.add_argument("--lags", type=int, default=0,
                     help="> 0: the sequence decoder, each window read beside the LAGS windows before it in its episode "
                          "(decoders/sequence.py; continuous only)")

@@ -29,7 +29,7 @@ import yaml
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
-from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, DECODER, GRANULARITY, INTERACTION_TASK
+from neuroloop_nodes.defaults import CALIBRATION_EPISODES, CALIBRATION_SESSION_FRACTION, DECODER, GRANULARITY, INTERACTION_TASK
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         if online == "sequence" and replay.get("simulated_participant", True):
             try:
                 artifact = _routed(work, data_tag, dataset, task, granularity, artifact, replay, causal,
-                                   int(opts.get("calibration_episodes", 200)))
+                                   int(opts.get("calibration_episodes", CALIBRATION_EPISODES)))
             except (ConfigError, ValueError, FileNotFoundError) as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: str, bundle: str, replay: dict,
-            causal: bool, episodes: int = 200) -> str:
+            causal: bool, episodes: int = CALIBRATION_EPISODES) -> str:
     """The recorded windows' bundle beside the simulated participant's calibration-session sequence decoder
     (decoders/routed.py), both cached per dataset; returns the routed artifact's path."""
     # lazy: these load scikit-learn and MuJoCo; importing this module does not
