@@ -146,6 +146,8 @@ def paired(df: pd.DataFrame) -> pd.DataFrame:
     out = pd.DataFrame(rows)
     for f in FIGURES if len(out) else ():
         out[f + "_oracle_share"] = float("nan")
+    if len(out):
+        out["oracle_share_seeds"] = float("nan")
     if len(out):  # each decoded arm's share of the oracle's lead over the same control, on the seeds both have
         per = out[~out["seed"].str.startswith("mean")]
         for i, r in out[out["seed"].str.startswith("mean")].iterrows():
