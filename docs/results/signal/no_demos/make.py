@@ -24,8 +24,8 @@ The reference arm is the robot alone (condition none) without demonstrations, th
 demonstrations, no labels) with them. A run that stopped at eval.stop_at_success before a budget keeps its
 last three evaluations' mean from there on (it stopped because it had reached the target). Runs decoded by
 another closed-loop decoder (closed_loop.json's decoder_fitting: signal_no_demos_sequence) are their own
-arm, labels "decoded@watch_sequence"; their controls are the bundle's where they have none of their own,
-and paired.csv's `*_oracle_share` is (decoded - control) / (oracle - control), each the mean over the
+arm, labels "decoded@watch_sequence"; they are paired with their own controls where those ran
+("shuffled_online@watch_sequence") and with the bundle's (on more seeds), and paired.csv's `*_oracle_share` is (decoded - control) / (oracle - control), each the mean over the
 seeds both arms have (`oracle_share_seeds`).
 Only one CPU model's runs, and one number of demonstrated episodes, are compared (cpu.txt, config.yaml):
 make.py stops otherwise.
@@ -124,11 +124,11 @@ def paired(df: pd.DataFrame) -> pd.DataFrame:
         base, _, decoder = labels.partition("@")
         refs = list(refs_of)
         if base in ("decoded", "oracle"):
-            for c in CONTROLS:  # the control decoded alike where it exists, else the bundle's
-                own = df[(df["use"] == use) & (df["labels"] == (f"{c}@{decoder}" if decoder else c))]
-                ctl = own if len(own) else df[(df["use"] == use) & (df["labels"] == c)]
-                if len(ctl):
-                    refs.append((ctl["labels"].iloc[0], ctl.set_index("seed")))
+            for c in CONTROLS:  # the control decoded alike where it exists, and the bundle's (more seeds)
+                for name in ([f"{c}@{decoder}"] if decoder else []) + [c]:
+                    ctl = df[(df["use"] == use) & (df["labels"] == name)]
+                    if len(ctl):
+                        refs.append((name, ctl.set_index("seed")))
         for minus, ref in refs:
             seeds = sorted(set(g.index) & set(ref.index))
             if not seeds:
