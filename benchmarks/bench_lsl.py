@@ -163,7 +163,8 @@ def run_rate(rate: float, seconds: float, dataset: Path, root: Path) -> dict:
         logs["player"] = work / "player.log"
         procs["player"] = subprocess.Popen(
             [sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", str(dataset), "--participant", "001",
-             "--condition", "RW", "--rate", str(rate), "--name", stream, "--wait", "120", "--repeat", "0",
+             "--interaction-task", "passive", "--rate-factor", str(rate), "--stream-name", stream,
+             "--wait-for-consumer-s", "120", "--repeat", "0",
              "--push-log", str(push_log)], env={**env, "PYTHONPATH": str(REPO / "neuroloop_nodes")},
             stdout=logs["player"].open("wb"), stderr=subprocess.STDOUT)
         wait_for(logs["fnirs_replay"], "open", 120, procs["fnirs_replay"])

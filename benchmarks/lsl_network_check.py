@@ -99,8 +99,8 @@ def main() -> int:
 
     cfg = use_loopback_config()
     env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))
-    player = subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", a.dataset, "--rate", "10",
-                               "--name", "nl-network-check"], env=env)
+    player = subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", a.dataset, "--rate-factor", "10",
+                               "--stream-name", "nl-network-check", "--wait-for-consumer-s", "10"], env=env)
     src = WindowSource(name="nl-network-check", resolve_timeout_s=20)
     windows, t_end = 0, time.monotonic() + a.seconds
     while time.monotonic() < t_end and (player.poll() is None or windows == 0):

@@ -23,6 +23,7 @@ FEEDBACK_TIMEOUT_S = 5.0  # the matcher's: a demonstration waits this long after
 # The simulated participant (sources/participant.py): a window every this many steps of an online
 # episode, reacting to the step this long before its end (the haemodynamic delay the decoders are fitted at).
 PARTICIPANT_STRIDE_STEPS = 10
+PARTICIPANT = "001"  # who watches, or whose session streams, where none is named: the datasets' first
 HAEMODYNAMIC_DELAY_S = 5.0
 # A participant's calibration session (sources/calibration.py): scripted robot episodes each one watches.
 CALIBRATION_EPISODES = 200

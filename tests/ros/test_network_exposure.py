@@ -311,7 +311,7 @@ def test_from_another_namespace_nothing_is_reachable_unless_the_user_opens_it(ve
 
         # LSL: the player as ./nl up runs it (a namespace of its own), then exposed on purpose
         play = [PY, "-m", "neuroloop_nodes.sources.lsl", "play", str(small_dataset[0]), "--participant", "001",
-                "--repeat", "0"]
+                "--repeat", "0", "--wait-for-consumer-s", "10"]
         pl = start("lsl", [PY, "-m", "neuroloop_nodes.loopback", "private", "--", *play])
         pl.wait_for("streaming", 60)
         time.sleep(3.0)  # the outlet is up a moment after the line

@@ -36,8 +36,9 @@ CONSUMER = textwrap.dedent("""
     args = json.loads(os.environ["NL_TEST_ARGS"])
     def player():
         return subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", args["dataset"],
-                                 "--participant", "001", "--condition", args["condition"], "--rate", "20",
-                                 "--burst", "7", "--name", args["name"]])
+                                 "--participant", "001", "--interaction-task",
+                                 "passive" if args["condition"] == "RW" else "active", "--rate-factor", "20",
+                                 "--burst", "7", "--stream-name", args["name"], "--wait-for-consumer-s", "10"])
     p = player()
     src = WindowSource(name=args["name"], resolve_timeout_s=20)
     wins, restarted = [], False
@@ -121,7 +122,8 @@ def test_wrong_stream_is_refused_with_what_it_offered(session, netns):
         from neuroloop_nodes.data.features import FeatureSpec
         from neuroloop_nodes.sources.lsl import LslError, WindowSource
         p = subprocess.Popen([sys.executable, "-m", "neuroloop_nodes.sources.lsl", "play", sys.argv[1],
-                              "--participant", "001", "--condition", sys.argv[2], "--rate", "50", "--name", "nl-test-wrong"])
+                              "--participant", "001", "--interaction-task", "passive" if sys.argv[2] == "RW" else "active",
+                              "--rate-factor", "50", "--stream-name", "nl-test-wrong", "--wait-for-consumer-s", "10"])
         spec = FeatureSpec(channels=("a", "b"))
         try:
             WindowSource(name="nl-test-wrong", spec=spec, resolve_timeout_s=20)
@@ -157,7 +159,8 @@ def test_doctor_lsl_lists_the_streams_and_says_which_match_the_decoder(session, 
         time.sleep(30)
     """)
     script = (f'ip link set lo up || exit 3; "{sys.executable}" -m neuroloop_nodes.sources.lsl play "$1" '
-              f'--participant 001 --condition {s.condition} --rate 20 --name nl-test-doctor --wait 30 >/dev/null 2>&1 & '
+              f'--participant 001 --interaction-task {"passive" if s.condition == "RW" else "active"} --rate-factor 20 '
+              f'--stream-name nl-test-doctor --wait-for-consumer-s 30 >/dev/null 2>&1 & '
               f'p1=$!; "{sys.executable}" -c "$2" >/dev/null 2>&1 & p2=$!; '
               f'sleep 2; "$3" doctor --lsl --decoder "$4" --wait 3; rc=$?; kill $p1 $p2; exit $rc')
     env = dict(os.environ, PYTHONPATH=str(ROOT / "neuroloop_nodes"))

@@ -110,10 +110,10 @@ CASES = [
     ("bag-info-missing", "tools.nl_cli", ["bag", "info", "{d}/missing"], "missing"),
     ("bag-info-text", "tools.nl_cli", ["bag", "info", "{garbage.bin}"], "garbage.bin"),
     ("bag-info-empty", "tools.nl_cli", ["bag", "info", "{emptydir}"], "emptydir"),
-    ("lsl-play-csv", "sources.lsl", ["play", "{csv}", "--wait", "0"], "001_RW_processed.csv"),
-    ("lsl-play-snirf-garbage", "sources.lsl", ["play", "{fake.snirf}", "--wait", "0"], "x.snirf"),
-    ("lsl-play-huge-xdf", "sources.lsl", ["play", "{huge.xdf}", "--wait", "0"], "huge.xdf"),
-    ("lsl-play-missing", "sources.lsl", ["play", "{d}/missing", "--wait", "0"], "missing"),
+    ("lsl-play-csv", "sources.lsl", ["play", "{csv}", "--wait-for-consumer-s", "0"], "001_RW_processed.csv"),
+    ("lsl-play-snirf-garbage", "sources.lsl", ["play", "{fake.snirf}", "--wait-for-consumer-s", "0"], "x.snirf"),
+    ("lsl-play-huge-xdf", "sources.lsl", ["play", "{huge.xdf}", "--wait-for-consumer-s", "0"], "huge.xdf"),
+    ("lsl-play-missing", "sources.lsl", ["play", "{d}/missing", "--wait-for-consumer-s", "0"], "missing"),
 ]
 NOT_SOURCED = [  # the ROS commands of the console script `neuroloop` run outside a sourced workspace
     ("run-not-sourced", "tools.nl_cli", ["run", "neuroloop_nodes", "learner"], "AMENT_PREFIX_PATH"),
@@ -180,7 +180,7 @@ def test_ctrl_c_during_lsl_play_is_one_line_and_exit_130(small_dataset, netns, r
            "PYTHONUNBUFFERED": "1"}
     env.pop("LSLAPICFG", None)
     log = tmp_path / "play.log"
-    cmd = netns + ["sh", "-c", 'ip link set lo up && exec "$0" -m neuroloop_nodes.sources.lsl play "$1" --rate 1 --wait 0',
+    cmd = netns + ["sh", "-c", 'ip link set lo up && exec "$0" -m neuroloop_nodes.sources.lsl play "$1" --rate-factor 1 --wait-for-consumer-s 0',
                    sys.executable, str(small_dataset[0])]
     with log.open("wb") as fh:
         p = subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=tmp_path, start_new_session=True)

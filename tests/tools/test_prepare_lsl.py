@@ -225,3 +225,18 @@ def test_a_labs_own_recording_streams_into_its_decoder(tmp_path, capsys):
     assert "NEUROLOOP_SOURCE=lsl" in capsys.readouterr().err
     assert prepare(args[:6] + ["--out", str(out)]) == 2
     assert "needs NEUROLOOP_DECODER" in capsys.readouterr().err
+
+
+def test_lsl_play_takes_the_players_parameters_by_their_names(capsys):
+    """Issue 38: `./nl lsl play`'s options are generated from the player's one section, so a setting has
+    the same name and default as a command-line option and as the lsl_player node's parameter."""
+    from neuroloop_nodes.sources import lsl
+
+    with pytest.raises(SystemExit):
+        lsl._main(["play", "--help"])
+    out = capsys.readouterr().out
+    for name, (_, default, _) in PLAYER_PARAMETERS.items():
+        if name != "dataset_dir":
+            assert f"--{name.replace('_', '-')}" in out and f"(default: {default})" in out, name
+    assert lsl._main(["play", "nowhere", "--rate-factor", "0"]) == 2
+    assert "lsl_player.rate_factor" in capsys.readouterr().err

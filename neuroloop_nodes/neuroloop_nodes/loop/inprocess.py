@@ -37,8 +37,8 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection, add_config_op
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
 from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
-from neuroloop_nodes.defaults import (CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS,
-                                      RESPONSE_SPREAD_STEPS, WINDOW_STRIDE_SAMPLES)
+from neuroloop_nodes.defaults import (CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT, PARTICIPANT_DRIVE,
+                                      PARTICIPANT_STRIDE_STEPS, RESPONSE_SPREAD_STEPS, WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
 __all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "ARMS"]
@@ -52,7 +52,7 @@ class ClosedLoopConfig(ConfigSection):
     """Who watches the robot and how their windows credit its steps (the command line's options; a
     sweep's ``closed_loop`` section)."""
 
-    participant: str = "001"  # the dataset's participant who watches the robot (a number such as 005)
+    participant: str = PARTICIPANT  # the dataset's participant who watches the robot (a number such as 005)
     participant_model: str = "causal"  # causal (generator v3) or recorded (windows drawn by label)
     stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many steps of an online episode
     delay_s: float = HAEMODYNAMIC_DELAY_S  # haemodynamic delay: a window reacts to the step this long before its end

@@ -8,8 +8,8 @@ object exists, ``use_loopback_config()`` points liblsl at ``config/lsl_api.cfg``
 loopback interface and peer, IPv6 off), or at the file a user names in ``NEUROLOOP_LSL_CONFIG``
 for a real lab network. ``player``/``WindowSource`` call it themselves.
 
-    python -m neuroloop_nodes.sources.lsl play DATASET --participant 001 --condition RW [--rate 1] [--burst 7]
-    python -m neuroloop_nodes.sources.lsl play RECORDING.xdf [--rate 1]   # a LabRecorder file's NIRS stream
+    python -m neuroloop_nodes.sources.lsl play DATASET --participant 001 [--interaction-task passive] [--rate-factor 1]
+    python -m neuroloop_nodes.sources.lsl play RECORDING.xdf [--rate-factor 1]   # a LabRecorder file's NIRS stream
     python -m neuroloop_nodes.sources.lsl play RECORDING.snirf --channel-map MAP.yaml   # a SNIRF file's, as the map names them
     python -m neuroloop_nodes.sources.lsl list          # the LSL streams visible from here
     lsl_player --ros-args --params-file loop.yaml        # the player as a graph process (its `lsl_player` section)
@@ -23,17 +23,19 @@ import signal
 import sys
 import time
 import warnings
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.configbase import (ConfigError, ConfigSection, add_config_options, check_choice, check_range,
+                                        config_from_options, field_docs, type_hints)
 from neuroloop_nodes.data.errors import DataFormatError
 from neuroloop_nodes.data.features import DEFAULT_SPEC, FeatureSpec
 from neuroloop_nodes.data.loader import load_dataset
 from neuroloop_nodes.decoders.registry import read_artifact_meta
-from neuroloop_nodes.defaults import INTERACTION_TASK
+from neuroloop_nodes.defaults import INTERACTION_TASK, PARTICIPANT
 from neuroloop_nodes.loopback import private_network, warn_once
 from neuroloop_nodes.sources.base import WindowOut
 from neuroloop_nodes.sources.lsl_errors import LslError, RecordingError, StreamNotFound
@@ -151,9 +153,37 @@ def _pylsl():
     return pylsl
 
 
+@dataclass
+class LslPlayerConfig(ConfigSection):
+    """What the LSL player streams and how: the graph's `lsl_player` parameters and `./nl lsl play`'s
+    options, one name and one default each (both are generated from this section)."""
+
+    dataset_dir: str = ""  # dataset directory (fNIRS2RL layout) holding the session, or an .xdf or .snirf file
+    channel_map: str = ""  # an .xdf or .snirf file's channel map (needed for SNIRF): its names are the stream's labels
+    participant: str = PARTICIPANT  # whose FilteredData session to stream
+    interaction_task: str = INTERACTION_TASK  # passive (RW) or active (RP) session (loop-wide)
+    rate_factor: float = 1.0  # times the recorded pace
+    burst: int = 7  # samples released together
+    stream_name: str = DEFAULT_NAME  # LSL stream name
+    wait_for_consumer_s: float = 120.0  # wait this long for an inlet before streaming (it starts when one appears)
+    repeat: int = 1  # play the session this many times (0 = until stopped)
+
+    def validate(self) -> None:
+        check_choice("lsl_player.interaction_task", self.interaction_task, ("passive", "active"))
+        check_range("lsl_player.rate_factor", self.rate_factor, 0.0, lo_open=True)
+        check_range("lsl_player.burst", self.burst, 1)
+        check_range("lsl_player.wait_for_consumer_s", self.wait_for_consumer_s, 0.0)
+        check_range("lsl_player.repeat", self.repeat, 0, hint="0 = until stopped")
+
+
+# the `lsl_player` section of a parameters file: name -> (type, default, meaning), from the section
+PLAYER_PARAMETERS = {f.name: (type_hints(LslPlayerConfig)[f.name], getattr(LslPlayerConfig(), f.name),
+                              field_docs(LslPlayerConfig).get(f.name, "")) for f in fields(LslPlayerConfig)}
+
+
 def play(times: np.ndarray, values: np.ndarray, name: str = DEFAULT_NAME, channels=DEFAULT_SPEC.channels,
-         rate_factor: float = 1.0, burst: int = 7, source_id: str = "neuroloop-player", wait_s: float = 10.0,
-         repeat: int = 1, pause_s: float = 3.0, log=print, on_push=None) -> int:
+         rate_factor: float = 1.0, burst: int = LslPlayerConfig.burst, source_id: str = "neuroloop-player",
+         wait_s: float = 10.0, repeat: int = LslPlayerConfig.repeat, pause_s: float = 3.0, log=print, on_push=None) -> int:
     """Stream samples (times: recording seconds, values (M, C)) as an LSL outlet; returns samples sent.
 
     Each sample keeps its recorded spacing in its LSL timestamp (anchored at the outlet's start);
@@ -246,19 +276,6 @@ class WindowSource:
 
     def close(self) -> None:
         self.inlet.close_stream()
-
-
-PLAYER_PARAMETERS = {  # the `lsl_player` section of a parameters file: name -> (type, default, meaning)
-    "dataset_dir": (str, "", "dataset directory (fNIRS2RL layout) holding the session, or an .xdf or .snirf file"),
-    "channel_map": (str, "", "an .xdf or .snirf file's channel map (needed for SNIRF): its names are the stream's labels"),
-    "participant": (str, "001", "whose FilteredData session to stream"),
-    "interaction_task": (str, INTERACTION_TASK, "passive (RW) or active (RP) session (loop-wide)"),
-    "rate_factor": (float, 1.0, "times the recorded pace"),
-    "burst": (int, 7, "samples released together"),
-    "stream_name": (str, DEFAULT_NAME, "LSL stream name"),
-    "wait_for_consumer_s": (float, 120.0, "wait this long for an inlet before streaming"),
-    "repeat": (int, 1, "play the session this many times (0 = until stopped)"),
-}
 
 
 def player_parameters(argv: list[str]) -> dict:
@@ -375,15 +392,7 @@ def _main(argv=None) -> int:
     pl = sub.add_parser("play", help="stream one recorded FilteredData session, or an XDF or SNIRF file's NIRS "
                                      "channels, as an LSL outlet")
     pl.add_argument("dataset", help="a dataset directory (fNIRS2RL layout), or an .xdf or .snirf file")
-    pl.add_argument("--channel-map", default="", help="(.snirf: needed; .xdf: optional) the channel map: which "
-                    "channel feeds each stream channel, named as the map names it (the decoder's montage)")
-    pl.add_argument("--participant", default="001")
-    pl.add_argument("--condition", default="RW")
-    pl.add_argument("--name", default=DEFAULT_NAME)
-    pl.add_argument("--rate", type=float, default=1.0, help="times the recorded pace")
-    pl.add_argument("--burst", type=int, default=7, help="samples released together")
-    pl.add_argument("--wait", type=float, default=10.0, help="seconds to wait for a consumer first")
-    pl.add_argument("--repeat", type=int, default=1, help="play the session this many times (0 = until stopped)")
+    add_config_options(pl, LslPlayerConfig, "the player (the lsl_player node's parameters)", skip=("dataset_dir",))
     pl.add_argument("--push-log", help="write 'LSL timestamp of a burst's last sample,wall time pushed' per burst")
     ls = sub.add_parser("list", help="list the LSL streams visible from here")
     ls.add_argument("--decoder", help="also check each stream against this decoder artifact's feature spec")
@@ -391,8 +400,13 @@ def _main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.cmd == "list":
         return list_streams(a.decoder, a.wait)
-    return _play_session(a.dataset, a.participant, a.condition, a.name, a.rate, a.burst, a.wait, a.repeat,
-                         a.push_log, a.channel_map)
+    try:
+        c = config_from_options(a, LslPlayerConfig)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return _play_session(a.dataset, c.participant, "RW" if c.interaction_task == "passive" else "RP", c.stream_name,
+                         c.rate_factor, c.burst, c.wait_for_consumer_s, c.repeat, a.push_log, c.channel_map)
 
 
 def stream_channels(info) -> list[str]:
