@@ -315,9 +315,10 @@ def player_parameters(argv: list[str]) -> dict:
             values[k] = typ(v) if not (typ is int and isinstance(v, float)) else int(v)
         except (TypeError, ValueError):
             raise SystemExit(f"lsl_player: parameter {k!r} must be {typ.__name__}, got {v!r}") from None
-    if values["interaction_task"] not in ("passive", "active"):
-        raise SystemExit(f"lsl_player: parameter 'interaction_task' must be passive or active, "
-                         f"got {values['interaction_task']!r}")
+    try:  # the section's own rules, as the command line applies them
+        LslPlayerConfig(**values).validate()
+    except ConfigError as exc:
+        raise SystemExit(f"lsl_player: {exc}") from None
     values["node"] = node
     return values
 
