@@ -39,6 +39,18 @@ cmd="${1:-help}"; shift || true
 case "$cmd" in
   setup) exec "$ROOT/scripts/setup.sh" ;;
   up)
+    if [[ "${1:-}" == -h || "${1:-}" == --help ]]; then  # before any set-up or data preparation
+      cat <<'USAGE'
+usage: ./nl up [name:=value ...]
+  Set up (idempotent), prepare the default data and decoder once (data/), run the loop graph to 0.9
+  (runs/loop_<stamp>, bags/run_<stamp>) and write its report page. name:=value pairs go to the launch.
+  NEUROLOOP_PARAMS=FILE      the run's parameters (default neuroloop_nodes/config/loop.yaml)
+  NEUROLOOP_SOURCE=lsl       the live path: the session streamed over LSL
+  NEUROLOOP_GRAPH=NAME       another graph (neuroloop_nodes/launch/NAME.graph.yaml), e.g. loop_2sims
+  NEUROLOOP_DATASET, NEUROLOOP_DECODER, NEUROLOOP_RECORDING, NEUROLOOP_CHANNEL_MAP: your own inputs
+USAGE
+      exit 0
+    fi
     "$ROOT/scripts/setup.sh"; activate
     cd "$ROOT"
     stamp="$(date +%Y%m%d_%H%M%S)"

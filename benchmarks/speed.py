@@ -1,12 +1,15 @@
 """docs/results/bench/speed.json: the speed figures of issue "Fast in the graph", each with the command
 that produced it and the CPU it ran on, from the benchmarks' own outputs.
 
-    .venv/bin/python benchmarks/speed.py --learner LEARNER.json --loop LOOP.txt \
+    .venv/bin/python benchmarks/speed.py --learner LEARNER.json --loop LOOP.txt [--nl-up-run RUN_DIR] \
         [--suite-cold-s S --suite-source TEXT] [--nl-up-cold-s S --nl-up-source TEXT] [--out docs/results/bench/speed.json]
 
 LEARNER.json: `benchmarks/bench_learner.py --threads 1 --json LEARNER.json` (update vs matmul rate, HER and
 paper schedules vs SB3); LOOP.txt: the output of `benchmarks/bench_loop.py --schedule every4 --sims 1 2
 --no-participant` (the tuned schedule, 0.05 gradient steps per env step: graph vs in-process, 2 sims vs 1).
+RUN_DIR: a `./nl up` run directory (runs/loop_*): its launcher's logs/cpu.json gives the cores busy from the
+first online episode on, its logs/learner.log the seconds from the injection's end (online learning starts)
+to the log line of the first evaluation at 0.9.
 Figures a run did not measure stay null, with the reason, rather than being carried over silently.
 """
 
@@ -48,10 +51,34 @@ def loop_ratios(text: str) -> dict[str, float]:
     return out
 
 
+_LOG_LINE = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[learner\]: (.*)")
+
+
+def nl_up_loop(run_dir: Path, target: float = 0.9) -> dict[str, float | None]:
+    """loop_cores_busy and loop_online_to_0.9_s of one `./nl up` run directory (None where it lacks them)."""
+    out: dict[str, float | None] = {"loop_cores_busy": None, "loop_online_to_0.9_s": None}
+    cpu = run_dir / "logs" / "cpu.json"
+    if cpu.exists():
+        out["loop_cores_busy"] = json.loads(cpu.read_text()).get("online", {}).get("cores_busy")
+    log = run_dir / "logs" / "learner.log"
+    if log.exists():
+        online_from = None
+        for m in _LOG_LINE.finditer(log.read_text(errors="replace")):
+            t, text = float(m.group(1)), m.group(2)
+            if text.startswith("injected ") and online_from is None:
+                online_from = t
+            ev = re.match(r"eval at (\d+) env steps: success ([\d.]+)", text)
+            if ev and online_from is not None and float(ev.group(2)) >= target:
+                out["loop_online_to_0.9_s"] = round(t - online_from, 1)
+                break
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--learner", required=True, help="bench_learner.py --json output")
     ap.add_argument("--loop", required=True, help="bench_loop.py output (text) at the tuned schedule")
+    ap.add_argument("--nl-up-run", help="a ./nl up run directory (runs/loop_*): cores busy, online seconds to 0.9")
     ap.add_argument("--suite-cold-s", type=float)
     ap.add_argument("--suite-source", default="", help="how the suite time was measured")
     ap.add_argument("--nl-up-cold-s", type=float)
@@ -76,6 +103,11 @@ def main(argv: list[str] | None = None) -> int:
         "nl_up_cold_s": (a.nl_up_cold_s, a.nl_up_source or "not measured in this run", "target <= 720"),
         "suite_cold_s": (a.suite_cold_s, a.suite_source or "not measured in this run", "target <= 720"),
     }
+    up = nl_up_loop(Path(a.nl_up_run)) if a.nl_up_run else {}
+    up_cmd = (f"./nl up; {a.nl_up_run}/logs/cpu.json (online.cores_busy) and logs/learner.log" if a.nl_up_run
+              else "not measured in this run")
+    figures["loop_cores_busy"] = (up.get("loop_cores_busy"), up_cmd, "target >= 1.8 (from the first online episode)")
+    figures["loop_online_to_0.9_s"] = (up.get("loop_online_to_0.9_s"), up_cmd, "target <= 240")
     out = {k: v for k, (v, _, _) in figures.items()}
     detail = cpu.get("cpu_family_model") or a.cpu_detail or cpu.get("cpu_model", "?")
     out["cpu"] = f"{detail} ({cpu.get('torch_cpu_capability', '?')}; flags {', '.join(cpu.get('cpu_flags', []))}; " \

@@ -41,8 +41,9 @@ decoder:
     noise_tau: 0.0
 sim:
   ros__parameters:
-    max_inflight_episodes: 12      # the sim pauses this many episodes ahead of the learner: feedback about an
-                                   # episode reaches the learner about as it is learned (200 held ~8 s of lead)
+    max_inflight_episodes: 32      # the sim pauses this many episodes ahead of the learner (bounded staleness): it
+                                   # must cover what is on its way, the online feedback's 0.5 s wait included (12 held
+                                   # the sim to 325 of its ~900 steps/s on a Zen 2 EPYC, issue 40; 200 held ~8 s of lead)
     joint_state_every_steps: 10
 learner:
   ros__parameters:
@@ -57,6 +58,8 @@ learner:
     # mean the committed centring left it. q_augmentation with the keys below applies it.
     augmentation.condition: baseline
     finetune_threshold: 0.0
+    evaluation: background         # a frozen copy of the policy in the learner's own env, in a thread: neither the
+                                   # sim's exploring nor the learning waits for the 25 episodes (service: the sim's)
     eval.every_steps: 5000
     eval.stop_at_success: 0.9
     replay.capacity: 200000

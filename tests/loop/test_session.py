@@ -254,3 +254,20 @@ def test_stop_at_success_is_validated_and_resumable():
     with pytest.raises(Exception, match="eval.stop_at_success"):
         make_cfg(eval=dict(stop_at_success=1.5))
     assert "eval.stop_at_success" in LearnerConfig.RESUMABLE_KEYS
+
+
+def test_an_evaluation_run_elsewhere_records_the_counts_it_froze_while_learning_goes_on(tmp_path):
+    s, _ = make_session(tmp_path)
+    s.record_evaluation(0.0, -1.0, 1)
+    s.inject(DEMOS)
+    s.add_online(Ep(50, 0))
+    assert s.evaluation_due  # 200 env steps: the evaluation at 200 is due
+    at = s.begin_evaluation()
+    assert not s.evaluation_due and s.state_dict()["next_eval"] == 200  # a checkpoint now: evaluate at once on resume
+    s.add_online(Ep(50, 1))  # learning goes on: nothing waits in the backlog
+    assert not s.backlog and s.learner.episodes == 2
+    row = s.record_evaluation(0.5, -2.0, 1, at=at)
+    assert (row["env_steps"], row["online_steps"], row["episodes"]) == (200, 50, 1)
+    assert s.pending_eval is None and s.next_eval == 300 and s.state_dict()["next_eval"] == 300
+    s.add_online(Ep(50, 2))
+    assert s.evaluation_due and s.rows[-1] is row  # 300: the next one is due, counted as before

@@ -23,7 +23,7 @@ def test_the_two_sim_graph_gives_the_second_sim_its_namespace_section_and_index(
     args = second.ros_args()
     assert args[args.index("__ns:=/sim_1") - 1] == "-r"
     # the sim section of the params file reaches the namespaced node; its own parameters win
-    assert second.parameters["noise_eps"] == 0.3 and second.parameters["max_inflight_episodes"] == params["sim"]["ros__parameters"]["max_inflight_episodes"] == 12
+    assert second.parameters["noise_eps"] == 0.3 and second.parameters["max_inflight_episodes"] == params["sim"]["ros__parameters"]["max_inflight_episodes"] == 32
     assert (second.parameters["sim_index"], second.parameters["n_sims"]) == (1, 2)
     assert "episodes:=/episodes" in args and "policy_weights:=/policy_weights" in args
     assert by_label["learner"].parameters == {"n_sims": 2}

@@ -57,7 +57,7 @@ def test_the_launcher_reads_a_nodes_cpu_seconds_and_says_where_the_cores_went():
     import subprocess
     import sys
 
-    from neuroloop_nodes.tools.nl_cli import _cpu_line, _cpu_seconds
+    from neuroloop_nodes.tools.nl_cli import _cpu_line, _cpu_report, _cpu_seconds
 
     busy = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.3: pass"])
     os.waitid(os.P_PID, busy.pid, os.WEXITED | os.WNOWAIT)  # exited, not reaped: a node that just ended
@@ -65,6 +65,10 @@ def test_the_launcher_reads_a_nodes_cpu_seconds_and_says_where_the_cores_went():
     busy.wait()
     assert _cpu_seconds(os.getpid()) > 0
     assert _cpu_seconds(busy.pid) is None  # reaped: gone
+    report = _cpu_report({"sim": 30.0, "learner": 90.0}, 100.0, (50.0, {"sim": 10.0, "learner": 20.0}))
+    assert report["cores_busy"] == 1.2 and report["online"] == {"wall_s": 50.0, "cpu_s": {"sim": 20.0, "learner": 70.0},
+                                                                  "cores_busy": 1.8}
+    assert "online" not in _cpu_report({"sim": 1.0}, 2.0)  # the learner never said online
     line = _cpu_line({"sim": 30.0, "learner": 90.0}, 100.0)
     assert line == ("[launch] CPU per node over 100.0 s of wall time: learner 90.0 s (90%), sim 30.0 s (30%); "
                     "120.0 s in all")

@@ -10,7 +10,10 @@ belongs to which step. What is left here is what a live loop adds:
   otherwise;
 - before online learning the learner evaluates in its own env (the sim has
   no policy yet); afterwards through ``request_evaluation`` (the sim's
-  service) unless ``evaluation: in_process``;
+  service: learning waits for the answer), in its own env (``in_process``:
+  learning waits too) or, ``background``, a frozen copy of the policy in a
+  thread with its own env while learning goes on (the row carries the counts
+  of the step it froze; the sim never pauses its exploration for it);
 - evaluation and injection before online learning run in a worker thread,
   so windows and feedback keep arriving meanwhile (nothing else touches
   the learner then; a window waited 2.7 s at the median behind the step-0
@@ -28,7 +31,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from neuroloop_nodes.agent.policy_evaluation import EvaluationCancelled
+from neuroloop_nodes.agent.policy_evaluation import EvaluationCancelled, evaluate
 from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.matcher import FeedbackMatcher
@@ -101,6 +104,8 @@ class LiveLoop(Callback):
         self.inject_thread: threading.Thread | None = None
         self.eval_thread: threading.Thread | None = None
         self._eval_error: BaseException | None = None
+        self._eval_done: tuple | None = None  # a background evaluation's (result, counts, policy version)
+        self.eval_env = None  # background evaluations' own env (made at the first)
         self._cancel_eval = threading.Event()
         self.evaluating = False  # a request_evaluation is out
         self.t_start = clock()
@@ -157,11 +162,10 @@ class LiveLoop(Callback):
         self.matcher.poll_demonstrations(now)
         if self.eval_thread is not None:
             if self.eval_thread.is_alive():
-                return False
-            self.eval_thread = None
-            if self._eval_error is not None:
-                err, self._eval_error = self._eval_error, None
-                raise err
+                if not self.online_started:
+                    return False
+            else:
+                self._end_evaluation_thread()
         if self.inject_thread is not None:
             if self.inject_thread.is_alive():
                 return False
@@ -179,11 +183,13 @@ class LiveLoop(Callback):
                     t[0], t[1] = mark[0], max(t[1], mark[1])
             if deadline is None or not ready or time.monotonic() > deadline:
                 break
-        if S.evaluation_due and not self.evaluating:
+        if S.evaluation_due and not self.evaluating and self.eval_thread is None:
             if not self.online_started:
                 self._evaluate_in_background()
                 return False
-            if self.config.evaluation == "in_process" or self.request_evaluation is None:
+            if self.config.evaluation == "background":
+                self._evaluate_frozen()
+            elif self.config.evaluation == "in_process" or self.request_evaluation is None:
                 S.evaluate(self.env, policy_version=int(self.learner.version))
             else:
                 self.evaluating = self.request_evaluation()
@@ -194,7 +200,7 @@ class LiveLoop(Callback):
         S.drain_backlog(deadline)
         if S.checkpoint_due():
             self.save_checkpoint()
-        if S.finished and not self.evaluating and self.inject_thread is None:
+        if S.finished and not self.evaluating and self.inject_thread is None and self.eval_thread is None:
             self.finish()
             return True
         return False
@@ -215,6 +221,37 @@ class LiveLoop(Callback):
 
         self.eval_thread = threading.Thread(target=run, name="evaluate", daemon=True)
         self.eval_thread.start()
+
+    def _evaluate_frozen(self) -> None:
+        """``evaluation: background``: the policy and the step counts frozen now, evaluated in a thread
+        in an env of its own; the node's thread records the row when it is done (:meth:`tick`)."""
+        cfg = self.cfg
+        at = self.session.begin_evaluation()
+        policy, version = self.learner.snapshot_policy(explore=False), int(self.learner.version)
+        if self.eval_env is None:
+            self.eval_env = make_env(cfg.env_id, cfg.max_episode_steps)
+
+        def run() -> None:
+            try:
+                res = evaluate(policy, self.eval_env, cfg.eval.n_episodes, cfg.eval.seed, self._cancel_eval.is_set)
+                self._eval_done = (res, at, version)
+            except EvaluationCancelled:
+                pass  # close(): the node is stopping; nothing recorded for this step
+            except BaseException as exc:  # noqa: BLE001 - raised again by tick() in the node's thread
+                self._eval_error = exc
+
+        self.eval_thread = threading.Thread(target=run, name="evaluate", daemon=True)
+        self.eval_thread.start()
+
+    def _end_evaluation_thread(self) -> None:
+        self.eval_thread = None
+        if self._eval_error is not None:
+            err, self._eval_error = self._eval_error, None
+            raise err
+        if self._eval_done is not None:
+            (res, at, version), self._eval_done = self._eval_done, None
+            self.session.record_evaluation(res.success_rate, res.mean_return, res.n_episodes, at=at,
+                                           policy_version=version)
 
     def _no_demo_stream(self, text: str) -> None:
         """A warning when demonstrations were expected (demo_wait_s > 0); with demo_wait_s 0 (a live
@@ -308,3 +345,5 @@ class LiveLoop(Callback):
             self.tensorboard.close()
         if self.eval_thread is None or not self.eval_thread.is_alive():  # else the process exit ends both
             self.env.close()
+            if self.eval_env is not None:
+                self.eval_env.close()

@@ -31,7 +31,10 @@ The rules (see also docs/design.md):
   ``(env_steps // every + 1) * every`` (:func:`next_multiple`);
 - while an evaluation is due, online episodes wait in a backlog and join
   the learner after it, in arrival order, so evaluations happen at exactly
-  those step counts even when a burst of episodes arrives;
+  those step counts even when a burst of episodes arrives; a driver that
+  evaluates a frozen copy of the policy elsewhere (the learner node's
+  ``evaluation: background``) calls :meth:`Session.begin_evaluation` instead
+  and keeps learning: the row carries the counts of the step it froze;
 - demonstrations are injected once, when the last evaluation's success rate
   reached ``demos.finetune_threshold`` (0.0: right after the step-0
   evaluation, before any online learning); after a resume the last
@@ -121,6 +124,7 @@ class Session:
         self.next_eval = 0
         self.next_checkpoint = self.ckpt_every or 0
         self.backlog: list[tuple] = []  # (episode, feedback, train) waiting for a due evaluation
+        self.pending_eval: dict | None = None  # begin_evaluation's counts until record_evaluation(at=...)
         self.wall_s = 0.0  # run time before the current start(), summed over resumes
         self._t_start = clock()
         self._last_ckpt = clock()
@@ -168,22 +172,38 @@ class Session:
         self.wall_s += now - self._t_start
         self._t_start = now
 
-    def record_evaluation(self, success_rate: float, mean_return: float, n_episodes: int, **extra: Any) -> dict:
-        """Append the row of the evaluation just run at the current step count; schedules the next one."""
+    def begin_evaluation(self) -> dict:
+        """The due evaluation's step counts, frozen now for a driver that evaluates a copy of the policy
+        elsewhere while it keeps learning (pass them to :meth:`record_evaluation` as ``at``); the next
+        evaluation is scheduled from here, so online episodes do not wait in the backlog meanwhile."""
+        L = self.learner
+        self.pending_eval = dict(env_steps=L.env_steps, online_steps=L.online_steps, injected_steps=L.injected_steps,
+                                 episodes=L.episodes, updates=L.updates, injected=self.injected)
+        self.next_eval = next_multiple(L.env_steps, self.cfg.eval.every_steps)
+        return dict(self.pending_eval)
+
+    def record_evaluation(self, success_rate: float, mean_return: float, n_episodes: int,
+                          at: dict | None = None, **extra: Any) -> dict:
+        """Append the row of the evaluation just run at the current step count (or at the counts
+        ``at`` that :meth:`begin_evaluation` froze); schedules the next one."""
         c, L = self.cfg, self.learner
+        counts = at if at is not None else dict(
+            env_steps=L.env_steps, online_steps=L.online_steps, injected_steps=L.injected_steps,
+            episodes=L.episodes, updates=L.updates, injected=self.injected)
         row = {
             "run": self.run_name, "env_id": c.env_id, "condition": c.augmentation.condition,
             "labels": c.augmentation.labels, "granularity": c.demos.granularity, "task": c.demos.task,
             "noise_tau": c.demos.noise_tau, "finetune_threshold": c.demos.finetune_threshold,
             "schedule_unit": c.schedule.unit, "schedule_every": c.schedule.every,
             "gradient_steps": c.schedule.gradient_steps, "prioritized": c.replay.prioritized, "seed": c.seed,
-            "env_steps": L.env_steps, "online_steps": L.online_steps, "injected_steps": L.injected_steps,
-            "episodes": L.episodes, "updates": L.updates, "injected": self.injected,
+            **counts,
             "success_rate": float(success_rate), "mean_return": float(mean_return), "eval_episodes": int(n_episodes),
             "wall_s": round(self.elapsed_s, 2), **extra,
         }
         self.rows.append(row)
-        self.next_eval = next_multiple(L.env_steps, c.eval.every_steps)
+        if at is None:
+            self.next_eval = next_multiple(L.env_steps, c.eval.every_steps)
+        self.pending_eval = None
         self.write_results()
         applied = getattr(L, "applied_summary", None)  # a learner core's; test doubles may have none
         if applied is not None:  # what the online steps were given so far, every arm alike
@@ -261,7 +281,9 @@ class Session:
 
     # -- checkpoints --------------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"rows": self.rows, "injected": self.injected, "next_eval": self.next_eval,
+        # an evaluation still running elsewhere is lost with the process: a resumed run evaluates at once
+        next_eval = self.next_eval if self.pending_eval is None else self.pending_eval["env_steps"]
+        return {"rows": self.rows, "injected": self.injected, "next_eval": next_eval,
                 "next_checkpoint": self.next_checkpoint, "backlog": self.backlog, "wall_s": self.elapsed_s,
                 "run": self.run_name}
 

@@ -106,7 +106,9 @@ class LearnerNodeConfig(ConfigSection):
     # or before it) | response (the steps within response_spread_steps of the step the window names; loop/matcher.py)
     online_credit: str = CREDIT_RULE
     response_spread_steps: int = RESPONSE_SPREAD_STEPS  # online_credit response: half-width, in steps, of what one response covers
-    evaluation: str = "service"  # service (the sim evaluates) | in_process (own env); before online starts: own env
+    # service (the sim evaluates; learning waits) | in_process (own env; learning waits) | background (a frozen copy
+    # of the policy in a thread with its own env while learning and the sim go on); before online starts: own env
+    evaluation: str = "service"
     log_feedback: bool = False  # write every applied feedback to run_dir/feedback_applied.csv (+ feedback_received.csv)
     tensorboard: bool = True  # TensorBoard event files in run_dir (tensorboard --logdir runs)
 
@@ -123,7 +125,7 @@ class LearnerNodeConfig(ConfigSection):
             check_range(name, getattr(self, name), 0)
         check_choice("online_credit", self.online_credit, ("forward_fill", "response"))
         check_range("response_spread_steps", self.response_spread_steps, 0)
-        check_choice("evaluation", self.evaluation, ("service", "in_process"))
+        check_choice("evaluation", self.evaluation, ("service", "in_process", "background"))
         check_path("run_dir", self.run_dir, "the run's directory")
         self.learner_config()  # the core checks the rest, with the same names
 

@@ -86,6 +86,21 @@ def _cpu_line(cpu: dict[str, float], wall_s: float) -> str:
     return f"[launch] CPU per node over {wall_s:.1f} s of wall time: {parts}; {sum(cpu.values()):.1f} s in all"
 
 
+def _cpu_report(cpu: dict[str, float], wall_s: float,
+                online: tuple[float, dict[str, float]] | None = None) -> dict:
+    """cpu.json: each node's CPU seconds and the cores they kept busy, over the run and (``online``: the
+    wall seconds from the learner's first online status and each node's CPU seconds by then) over the part
+    of the loop the sim and the learner share (waiting for the demonstrations leaves the sim idle)."""
+    report = {"wall_s": round(wall_s, 1), "cpu_s": {n: round(c, 1) for n, c in cpu.items()},
+              "cores_busy": round(sum(cpu.values()) / max(wall_s, 1e-9), 3)}
+    if online is not None:
+        wall, before = online
+        used = {n: round(c - before.get(n, 0.0), 1) for n, c in cpu.items()}
+        report["online"] = {"wall_s": round(wall, 1), "cpu_s": used,
+                            "cores_busy": round(sum(used.values()) / max(wall, 1e-9), 3)}
+    return report
+
+
 def _pump(name: str, stream, out) -> None:
     for line in iter(stream.readline, b""):
         out.write(f"[{name}] {line.decode(errors='replace')}")
@@ -201,6 +216,7 @@ def cmd_launch(ns: argparse.Namespace) -> int:
     next_status = time.monotonic()
     code = 0
     cpu: dict[str, float] = {}  # each node's last CPU seconds seen (a node that exits keeps its last)
+    online: tuple[float, dict[str, float]] | None = None  # when the learner first said online, and the CPU by then
     started = time.monotonic()
     while not stopping:
         for name, p, required in procs:
@@ -211,6 +227,8 @@ def cmd_launch(ns: argparse.Namespace) -> int:
                 say(f"[launch] required node {name} exited with {rc}; stopping the graph")
                 code = rc
                 stopping = True
+        if online is None and progress is not None and (progress.status or {}).get("phase") == 1:
+            online = (time.monotonic(), dict(cpu))
         if all(p.poll() is not None for _, p, _ in procs):
             break
         if progress is not None and time.monotonic() >= next_status:
@@ -239,9 +257,12 @@ def cmd_launch(ns: argparse.Namespace) -> int:
                 p.kill()
     if cpu:
         print(_cpu_line(cpu, ran_s), flush=True)
+        report = _cpu_report(cpu, ran_s, None if online is None else (started + ran_s - online[0], online[1]))
+        if "online" in report:
+            print(f"[launch] from the first online episode: {report['online']['cores_busy']:.2f} cores busy over "
+                  f"{report['online']['wall_s']:.1f} s", flush=True)
         if log_dir:
-            (log_dir / "cpu.json").write_text(json.dumps({"wall_s": round(ran_s, 1),
-                                                         "cpu_s": {n: round(c, 1) for n, c in cpu.items()}}, indent=1))
+            (log_dir / "cpu.json").write_text(json.dumps(report, indent=1))
     bad = [(n, p.returncode) for n, p, _ in procs if p.returncode not in (0, None)]
     for n, rc in bad:
         print(f"[launch] {n} exited with {rc}" + (f" (log: {log_dir / (n + '.log')})" if log_dir else ""), flush=True)
