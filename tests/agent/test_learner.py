@@ -58,6 +58,33 @@ def test_update_schedule_counts_online_data(tiny_cfg, reach_env):
     assert done == [0, 3, 0, 3, 0] and L.updates == 6 and L.version == 2
 
 
+def test_training_a_gradient_step_at_a_time_is_the_same_training(tiny_cfg, reach_env):
+    """The learner node's train_within (a tick's budget cut into a cycle) runs the cycles maybe_update runs,
+    step for step: the same weights; a cut cycle finishes at the next call, and a checkpoint taken while
+    cycles are owed counts them as due again."""
+    cfg = tiny_cfg.with_overrides({"schedule.unit": "episodes", "schedule.every": 2, "schedule.gradient_steps": 3})
+    episodes = [reach_env.rollout(lambda o, ag, g: np.full(4, 0.1 * i, np.float32), seed=i) for i in range(4)]
+    whole, cut = Learner(cfg, EnvSpec.from_env(reach_env)), Learner(cfg, EnvSpec.from_env(reach_env))
+    for ep in episodes:
+        whole.add_episode(ep)
+        whole.maybe_update()
+    calls = 0
+    for ep in episodes:
+        cut.add_episode(ep)
+        cut.train_within(time.monotonic() - 1.0)  # a deadline already past: one gradient step per call
+        calls += 1
+        if ep is episodes[1]:
+            assert cut.owes_cycles and cut.updates == 1 and cut.version == 0
+            assert cut.state_dict(include_replay=False)["counters"]["_pending"] == 2  # the cut cycle is due again
+        while cut.owes_cycles:
+            cut.train_within(time.monotonic() - 1.0)
+            calls += 1
+    assert (cut.updates, cut.version, calls) == (whole.updates, whole.version, 8) == (6, 2, 8)
+    for a, b in zip(whole.agent.actor.parameters(), cut.agent.actor.parameters()):
+        assert torch.equal(a, b)
+    assert cut.state_dict(include_replay=False)["counters"]["_pending"] == 0
+
+
 def _demo(T=50, obs_dim=25):
     z = np.zeros
     ep = Episode(obs=z((T + 1, obs_dim), np.float32), achieved_goal=z((T + 1, 3), np.float32),

@@ -55,11 +55,13 @@ def test_learning_goes_on_while_the_frozen_policy_is_evaluated(tmp_path, monkeyp
     assert loop.learner.episodes == 2 and len(loop.session.backlog) == 1
     gate.set()
     loop.eval_thread.join(timeout=60)
-    loop.tick()  # records the row; starts the evaluation at 100; then learns the waiting episode
+    loop.tick()  # records the row and starts the evaluation at 100
     row = loop.session.rows[0]
     assert (row["env_steps"], row["episodes"], row["updates"], row["policy_version"]) == (0, 0, 0, 0)
     assert (row["success_rate"], row["mean_return"]) == (want.success_rate, want.mean_return)  # the frozen policy's
-    assert loop.session.pending_eval["env_steps"] == 100 and loop.learner.env_steps == 150
+    assert loop.session.pending_eval["env_steps"] == 100 and loop.learner.env_steps == 100
+    loop.tick()  # the waiting episode joins while that one runs
+    assert loop.learner.env_steps == 150 and not loop.session.backlog
     loop.eval_thread.join(timeout=60)
     loop.tick()
     assert [r["env_steps"] for r in loop.session.rows] == [0, 100]
@@ -79,4 +81,33 @@ def test_the_sims_service_path_still_waits_for_its_answer(tmp_path):
     loop.evaluation_answer(True, 0.0, -50.0, 3)
     loop.tick()
     assert loop.learner.episodes == 1 and loop.session.rows[0]["env_steps"] == 0
+    loop.close()
+
+
+def test_a_ticks_budget_cuts_a_cycle_and_new_data_waits_for_the_cycles_due(tmp_path):
+    """With a budget a tick trains a gradient step at a time (the node reads its topics in between); the
+    next episode joins only when the cycles due are trained, so the sim's flow control counts learned data."""
+    published = []
+    cfg = LearnerNodeConfig.from_dict(dict(
+        env_id="FetchReach-v4", total_steps=1000, torch_threads=1, run_dir=str(tmp_path), seed=3,
+        finetune_threshold=1.0, evaluation="in_process", tick_budget_s=1e-9,
+        ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8), replay=dict(capacity=2000),
+        augmentation=dict(condition="none"), schedule=dict(every=1, gradient_steps=3),
+        eval=dict(every_steps=10_000, n_episodes=1), tensorboard=False))
+    loop = LiveLoop(cfg, publish_weights=lambda: published.append(1))
+    loop.start()
+    published.clear()
+    loop.tick()  # the step-0 evaluation
+    first, second = episodes(2)
+    loop.on_online_episode(first)
+    loop.tick()
+    L = loop.learner
+    assert (L.episodes, L.updates, L.version, len(published)) == (1, 1, 0, 0) and L.owes_cycles
+    loop.on_online_episode(second)
+    loop.tick()
+    assert (L.episodes, L.updates) == (1, 2)  # the second waits for the first's cycle
+    loop.tick()
+    assert (L.episodes, L.updates, L.version, len(published)) == (1, 3, 1, 1)
+    loop.tick()  # the cycle done: the second episode joins and its cycle starts
+    assert (L.episodes, L.updates) == (2, 4)
     loop.close()

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import pickle
 import re
+import time
 import warnings
 import zipfile
 from dataclasses import dataclass
@@ -146,6 +147,7 @@ class Learner:
         self.updates = 0  # gradient steps
         self.version = 0  # update cycles
         self.schedule = UpdateSchedule(cfg.schedule)  # when update cycles fall due (agent/schedule.py)
+        self._cycles_owed = self._steps_left = 0  # train_within's: due cycles not run yet, a cut cycle's steps
         self.last_metrics: dict = {}
         # what the injection applied: label balanced accuracy, mean bonus (agent/applied.py)
         self.injection: dict = {}
@@ -248,19 +250,50 @@ class Learner:
 
     def update(self, n_steps: int) -> int:
         """n gradient steps, then one soft target update (one cycle)."""
-        B = self.cfg.ddpg.batch_size
+        self._begin_cycle()
+        for _ in range(n_steps):
+            self._gradient_step()
+        self._end_cycle()
+        return n_steps
+
+    def _begin_cycle(self) -> None:
         self.agent.bc_scale = self.bc_scale
         n = self.cfg.augmentation.label_model_decay_steps  # the label model's pull, likewise
         self.agent.label_model_scale = 1.0 if n <= 0 else max(0.0, 1.0 - self.online_steps / n)
-        for _ in range(n_steps):
-            batch = self.buffer.sample(B, self.sample_rng, self.is_beta)
-            label_batch = self.buffer.sample(B, self.label_rng, future_p=0.0) if self._own_label_batch else None
-            td_abs, self.last_metrics = self.agent.update(batch, label_batch)
-            self.buffer.update_priorities(batch.index, td_abs)
-            self.updates += 1
+
+    def _gradient_step(self) -> None:
+        B = self.cfg.ddpg.batch_size
+        batch = self.buffer.sample(B, self.sample_rng, self.is_beta)
+        label_batch = self.buffer.sample(B, self.label_rng, future_p=0.0) if self._own_label_batch else None
+        td_abs, self.last_metrics = self.agent.update(batch, label_batch)
+        self.buffer.update_priorities(batch.index, td_abs)
+        self.updates += 1
+
+    def _end_cycle(self) -> None:
         self.agent.soft_update_targets()
         self.version += 1
-        return n_steps
+
+    owes_cycles = property(lambda self: bool(self._cycles_owed or self._steps_left))  # train_within's, for its next call
+
+    def train_within(self, deadline: float | None) -> int:
+        """The live loop's training: the due cycles a gradient step at a time until ``deadline`` (time.monotonic;
+        None: all), so the node reads its topics between steps; a cut cycle goes on at the next call (target
+        update and version at its last step). Same steps in the same order as maybe_update; returns cycles done."""
+        self._cycles_owed += self.due_cycles()
+        done = 0
+        while self._cycles_owed or self._steps_left:
+            if not self._steps_left:
+                self._cycles_owed -= 1
+                self._steps_left = self.cfg.schedule.gradient_steps
+                self._begin_cycle()
+            self._gradient_step()
+            self._steps_left -= 1
+            if not self._steps_left:
+                self._end_cycle()
+                done += 1
+            if deadline is not None and time.monotonic() > deadline:
+                break
+        return done
 
     def due_cycles(self) -> int:
         """Take the update cycles that are due off the schedule; returns how many
@@ -331,9 +364,11 @@ class Learner:
             "signal": self.signal.state_dict(),
             "applied": self.applied.state_dict(),
             "torch_rng": torch.get_rng_state(),
-            "counters": {k: getattr(self, k) for k in
-                         ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending",
-                          "_pending_injected")},
+            "counters": {**{k: getattr(self, k) for k in
+                            ("env_steps", "online_steps", "injected_steps", "episodes", "updates", "version", "_pending",
+                             "_pending_injected")},
+                         # train_within's owed cycles count as due again (a cut cycle runs whole after a resume)
+                         "_pending": self._pending + (self._cycles_owed + bool(self._steps_left)) * self.cfg.schedule.every},
         }
 
     def load_state_dict(self, d: dict, strict_config: bool = True) -> None:

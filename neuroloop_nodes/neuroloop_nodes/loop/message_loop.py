@@ -173,20 +173,12 @@ class LiveLoop(Callback):
             self.start_online()
         budget = self.config.tick_budget_s
         deadline = time.monotonic() + budget if budget > 0 else None
-        while True:  # with a budget, one episode at a time until it is spent (the rest wait for the next tick)
-            ready = self.matcher.ready_online(now, limit=None if deadline is None else 1)
-            for ep, fb in ready:
-                S.add_online(ep, fb)
-                mark = self._held.pop(id(ep), None)
-                if mark is not None:  # the newest episode the session holds (learned or in its backlog)
-                    t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
-                    t[0], t[1] = mark[0], max(t[1], mark[1])
-            if deadline is None or not ready or time.monotonic() > deadline:
-                break
+        self._learn_within(deadline, now)
         if S.evaluation_due and not self.evaluating and self.eval_thread is None:
             if not self.online_started:
                 self._evaluate_in_background()
                 return False
+            S.train_within(None)  # the policy evaluated has had every cycle due by this step
             if self.config.evaluation == "background":
                 self._evaluate_frozen()
             elif self.config.evaluation == "in_process" or self.request_evaluation is None:
@@ -197,13 +189,38 @@ class LiveLoop(Callback):
         if S.injection_due and self.inject_thread is None and \
                 self.matcher.demonstrations_ready(waited_out, self._no_demo_stream):
             self.inject()
-        S.drain_backlog(deadline)
         if S.checkpoint_due():
             self.save_checkpoint()
         if S.finished and not self.evaluating and self.inject_thread is None and self.eval_thread is None:
             self.finish()
             return True
         return False
+
+    def _learn_within(self, deadline: float | None, now: float) -> None:
+        """Until the tick's budget is spent: the cycles owed a gradient step at a time, then the next
+        episode (the backlog's first, else a ready one) and its cycles. An episode joins only when the
+        cycles due are trained, so the sim's flow control still counts learned data, and the node reads
+        its topics between gradient steps (a whole cycle of 10 had held feedback up to 0.4 s)."""
+        S, L = self.session, self.learner
+        updates, took = L.updates, False
+        while True:
+            S.train_within(deadline)
+            if L.owes_cycles or (deadline is not None and time.monotonic() > deadline
+                                 and (took or L.updates != updates)):  # past the budget, with something done
+                return
+            took = True
+            if S.backlog_ready:
+                S.drain_backlog(limit=1)
+                continue
+            ready = self.matcher.ready_online(now, limit=1)
+            if not ready:
+                return
+            ep, fb = ready[0]
+            S.add_online(ep, fb, train=False)
+            mark = self._held.pop(id(ep), None)
+            if mark is not None:  # the newest episode the session holds (learned or in its backlog)
+                t = self.taken.setdefault(mark[0] % self.n_sims, [-1, -1])
+                t[0], t[1] = mark[0], max(t[1], mark[1])
 
     def _evaluate_in_background(self) -> None:
         """The evaluations before online learning run in the learner's own env for 10-20 s; in a thread,

@@ -241,15 +241,31 @@ class Session:
             return 0
         return self._learn(episode, feedback, train)
 
-    def drain_backlog(self, deadline: float | None = None) -> int:
+    def drain_backlog(self, deadline: float | None = None, limit: int | None = None) -> int:
         """Learn from the waiting episodes until an evaluation falls due again (or, given a
-        ``deadline`` on time.monotonic, until it passes; one episode at least); returns gradient steps."""
-        n = 0
-        while self.backlog and not self.evaluation_due and not self._full:
+        ``deadline`` on time.monotonic, until it passes; one episode at least; at most ``limit``);
+        returns gradient steps."""
+        n = taken = 0
+        while self.backlog_ready and (limit is None or taken < limit):
             n += self._learn(*self.backlog.pop(0))
+            taken += 1
             if deadline is not None and time.monotonic() > deadline:
                 break
         return n
+
+    @property
+    def backlog_ready(self) -> bool:
+        """Episodes wait and may join now (no evaluation due, steps left)."""
+        return bool(self.backlog) and not self.evaluation_due and not self._full
+
+    def train_within(self, deadline: float | None = None) -> int:
+        """For a driver that adds episodes with ``train=False``: the update cycles due, a gradient step at
+        a time until ``deadline`` (time.monotonic; :meth:`Learner.train_within`); returns cycles completed."""
+        done = self.learner.train_within(deadline)
+        if done:
+            for cb in self.callbacks:
+                cb.on_update(self, done * self.cfg.schedule.gradient_steps)
+        return done
 
     @property
     def _full(self) -> bool:
