@@ -76,8 +76,8 @@ def nl_up_loop(run_dir: Path, target: float = 0.9) -> dict[str, float | None]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--learner", required=True, help="bench_learner.py --json output")
-    ap.add_argument("--loop", required=True, help="bench_loop.py output (text) at the tuned schedule")
+    ap.add_argument("--learner", help="bench_learner.py --json output (its figures null without)")
+    ap.add_argument("--loop", help="bench_loop.py output (text) at the tuned schedule (its figures null without)")
     ap.add_argument("--nl-up-run", help="a ./nl up run directory (runs/loop_*): cores busy, online seconds to 0.9")
     ap.add_argument("--suite-cold-s", type=float)
     ap.add_argument("--suite-source", default="", help="how the suite time was measured")
@@ -87,19 +87,27 @@ def main(argv: list[str] | None = None) -> int:
                     help="family, model, stepping where LEARNER.json predates its cpu_family_model field")
     ap.add_argument("--out", default=str(REPO / "docs" / "results" / "bench" / "speed.json"))
     a = ap.parse_args(argv)
-    learner = json.loads(Path(a.learner).read_text())
-    loop = Path(a.loop).read_text()
-    ratios = loop_ratios(loop)
-    cpu = learner.get("machine", {})
+    learner = json.loads(Path(a.learner).read_text()) if a.learner else {}
+    ratios = loop_ratios(Path(a.loop).read_text()) if a.loop else {}
+    if not learner:  # no learner file: the machine this runs on (where the ./nl up runs ran)
+        sys.path[:0] = [str(Path(__file__).resolve().parent), str(REPO / "neuroloop_nodes")]
+        from machine import machine_info
+
+        cpu = machine_info()
+    else:
+        cpu = learner.get("machine", {})
     her, paper = learner.get("her", {}), learner.get("paper", {})
     best = lambda d: max((v for k, v in d.items() if k.startswith("speedup_")), default=None)  # noqa: E731
+    NOT = "not measured in this run"
+    learner_cmd = LEARNER_CMD.format(path=a.learner) if a.learner else NOT
+    loop_cmd = LOOP_CMD if a.loop else NOT
     figures = {
-        "graph_vs_inprocess_tuned": (ratios.get("graph_vs_inprocess_tuned"), LOOP_CMD, "target >= 1.2"),
-        "graph_two_sims_vs_one": (ratios.get("graph_two_sims_vs_one"), LOOP_CMD, "target > 1"),
+        "graph_vs_inprocess_tuned": (ratios.get("graph_vs_inprocess_tuned"), loop_cmd, "target >= 1.2"),
+        "graph_two_sims_vs_one": (ratios.get("graph_two_sims_vs_one"), loop_cmd, "target > 1"),
         "update_matmul_fraction": (learner.get("update", {}).get("fraction_of_matmul_rate"),
-                                   LEARNER_CMD.format(path=a.learner), "target >= 0.85"),
-        "her_vs_sb3": (best(her), LEARNER_CMD.format(path=a.learner), "best variant; target 2"),
-        "paper_vs_sb3": (best(paper), LEARNER_CMD.format(path=a.learner), "best variant"),
+                                   learner_cmd, "target >= 0.85"),
+        "her_vs_sb3": (best(her), learner_cmd, "best variant; target 2"),
+        "paper_vs_sb3": (best(paper), learner_cmd, "best variant"),
         "nl_up_cold_s": (a.nl_up_cold_s, a.nl_up_source or "not measured in this run", "target <= 720"),
         "suite_cold_s": (a.suite_cold_s, a.suite_source or "not measured in this run", "target <= 720"),
     }
