@@ -226,11 +226,17 @@ class LiveLoop(Callback):
         """The evaluations before online learning run in the learner's own env for 10-20 s; in a thread,
         so the node's executor keeps taking windows and feedback meanwhile (nothing else touches the
         learner then: no online episodes yet, and tick() waits for the thread before injecting)."""
+        def work() -> None:
+            res = self.learner.evaluate(self.env, should_stop=self._cancel_eval.is_set)
+            self.session.record_evaluation(res.success_rate, res.mean_return, res.n_episodes,
+                                           policy_version=int(self.learner.version))
+
+        self._start_evaluation_thread(work)
+
+    def _start_evaluation_thread(self, work: Callable[[], None]) -> None:
         def run() -> None:
             try:
-                res = self.learner.evaluate(self.env, should_stop=self._cancel_eval.is_set)
-                self.session.record_evaluation(res.success_rate, res.mean_return, res.n_episodes,
-                                               policy_version=int(self.learner.version))
+                work()
             except EvaluationCancelled:
                 pass  # close(): the node is stopping; nothing recorded for this step
             except BaseException as exc:  # noqa: BLE001 - raised again by tick() in the node's thread
@@ -248,17 +254,11 @@ class LiveLoop(Callback):
         if self.eval_env is None:
             self.eval_env = make_env(cfg.env_id, cfg.max_episode_steps)
 
-        def run() -> None:
-            try:
-                res = evaluate(policy, self.eval_env, cfg.eval.n_episodes, cfg.eval.seed, self._cancel_eval.is_set)
-                self._eval_done = (res, at, version)
-            except EvaluationCancelled:
-                pass  # close(): the node is stopping; nothing recorded for this step
-            except BaseException as exc:  # noqa: BLE001 - raised again by tick() in the node's thread
-                self._eval_error = exc
+        def work() -> None:
+            res = evaluate(policy, self.eval_env, cfg.eval.n_episodes, cfg.eval.seed, self._cancel_eval.is_set)
+            self._eval_done = (res, at, version)
 
-        self.eval_thread = threading.Thread(target=run, name="evaluate", daemon=True)
-        self.eval_thread.start()
+        self._start_evaluation_thread(work)
 
     def _end_evaluation_thread(self) -> None:
         self.eval_thread = None
