@@ -15,6 +15,7 @@ Needs the data and decoder `./nl up` prepares (it prepares them itself on the fi
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import re
@@ -34,10 +35,6 @@ from speed import nl_up_loop  # noqa: E402
 LOOP_YAML = REPO / "neuroloop_nodes" / "config" / "loop.yaml"
 
 
-def _value(text: str):
-    return yaml.safe_load(text)
-
-
 def params_with(overrides: list[str], seed: int) -> dict:
     params = yaml.safe_load(LOOP_YAML.read_text())
     params["/**"]["ros__parameters"]["seed"] = seed
@@ -47,13 +44,13 @@ def params_with(overrides: list[str], seed: int) -> dict:
             raise SystemExit(f"error: variant override {item!r}: expected key=value")
         section, _, name = key.partition(".")
         if section in params and name:
-            params[section]["ros__parameters"][name] = _value(value)
+            params[section]["ros__parameters"][name] = yaml.safe_load(value)
             continue
         holders = [s for s, body in params.items() if key in body.get("ros__parameters", {})]
         if len(holders) != 1:
             raise SystemExit(f"error: variant override {key!r}: in {holders or 'no section'} of {LOOP_YAML.name}; "
                              "name the section (sim.max_inflight_episodes=12)")
-        params[holders[0]]["ros__parameters"][key] = _value(value)
+        params[holders[0]]["ros__parameters"][key] = yaml.safe_load(value)
     return params
 
 
@@ -85,14 +82,8 @@ def one_run(name: str, overrides: list[str], seed: int) -> dict:
         raise SystemExit(f"error: ./nl up ({name}, seed {seed}) exited with {proc.returncode}:\n{tail}")
     run = REPO / m.group(1)
     cpu = json.loads((run / "logs" / "cpu.json").read_text())
-    rows = [r for r in (run / "eval.csv").read_text().splitlines()[1:]]
-    header = (run / "eval.csv").read_text().splitlines()[0].split(",")
-    steps = None
-    for r in rows:
-        d = dict(zip(header, r.split(",")))
-        if float(d["success_rate"]) >= 0.9:
-            steps = int(d["env_steps"])
-            break
+    with (run / "eval.csv").open() as fh:
+        steps = next((int(r["env_steps"]) for r in csv.DictReader(fh) if float(r["success_rate"]) >= 0.9), None)
     return {"variant": name, "seed": seed, "run": str(run.relative_to(REPO)), "nl_up_s": round(wall, 1),
             "matmul_gflops_before": round(gflops, 1), **nl_up_loop(run), "env_steps_to_0.9": steps,
             "decoder_cpu_s": cpu["cpu_s"].get("decoder"), "cpu_s": cpu["online"]["cpu_s"] if "online" in cpu else None}
@@ -127,4 +118,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # ./nl up stops its graph on the same Ctrl-C; the rows so far are in --json
+        print("bench_nl_up: interrupted; the rows measured so far are in the --json file", file=sys.stderr)
+        sys.exit(130)

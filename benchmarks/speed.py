@@ -87,8 +87,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="family, model, stepping where LEARNER.json predates its cpu_family_model field")
     ap.add_argument("--out", default=str(REPO / "docs" / "results" / "bench" / "speed.json"))
     a = ap.parse_args(argv)
-    learner = json.loads(Path(a.learner).read_text()) if a.learner else {}
-    ratios = loop_ratios(Path(a.loop).read_text()) if a.loop else {}
+    for flag, path in (("--learner", a.learner), ("--loop", a.loop), ("--nl-up-run", a.nl_up_run)):
+        if path and not Path(path).exists():
+            ap.error(f"{flag} {path}: no such file or directory")
+    if a.nl_up_run and not (Path(a.nl_up_run) / "logs" / "learner.log").is_file():
+        ap.error(f"--nl-up-run {a.nl_up_run}: not a ./nl up run directory (no logs/learner.log)")
+    try:
+        learner = json.loads(Path(a.learner).read_text()) if a.learner else {}
+    except (ValueError, OSError) as exc:
+        ap.error(f"--learner {a.learner}: not a bench_learner.py --json output ({exc})")
+    ratios = loop_ratios(Path(a.loop).read_text(errors="replace")) if a.loop else {}
     if not learner:  # no learner file: the machine this runs on (where the ./nl up runs ran)
         sys.path[:0] = [str(Path(__file__).resolve().parent), str(REPO / "neuroloop_nodes")]
         from machine import machine_info

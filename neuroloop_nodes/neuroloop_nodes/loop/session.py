@@ -176,20 +176,22 @@ class Session:
         """The due evaluation's step counts, frozen now for a driver that evaluates a copy of the policy
         elsewhere while it keeps learning (pass them to :meth:`record_evaluation` as ``at``); the next
         evaluation is scheduled from here, so online episodes do not wait in the backlog meanwhile."""
-        L = self.learner
-        self.pending_eval = dict(env_steps=L.env_steps, online_steps=L.online_steps, injected_steps=L.injected_steps,
-                                 episodes=L.episodes, updates=L.updates, injected=self.injected)
-        self.next_eval = next_multiple(L.env_steps, self.cfg.eval.every_steps)
+        self.pending_eval = self._counts()
+        self.next_eval = next_multiple(self.learner.env_steps, self.cfg.eval.every_steps)
         return dict(self.pending_eval)
+
+    def _counts(self) -> dict:
+        """An evaluation row's step counts, now."""
+        L = self.learner
+        return dict(env_steps=L.env_steps, online_steps=L.online_steps, injected_steps=L.injected_steps,
+                    episodes=L.episodes, updates=L.updates, injected=self.injected)
 
     def record_evaluation(self, success_rate: float, mean_return: float, n_episodes: int,
                           at: dict | None = None, **extra: Any) -> dict:
         """Append the row of the evaluation just run at the current step count (or at the counts
         ``at`` that :meth:`begin_evaluation` froze); schedules the next one."""
         c, L = self.cfg, self.learner
-        counts = at if at is not None else dict(
-            env_steps=L.env_steps, online_steps=L.online_steps, injected_steps=L.injected_steps,
-            episodes=L.episodes, updates=L.updates, injected=self.injected)
+        counts = at if at is not None else self._counts()
         row = {
             "run": self.run_name, "env_id": c.env_id, "condition": c.augmentation.condition,
             "labels": c.augmentation.labels, "granularity": c.demos.granularity, "task": c.demos.task,
