@@ -72,10 +72,12 @@ def one_run(name: str, overrides: list[str], seed: int) -> dict:
         yaml.safe_dump(params_with(overrides, seed), fh, sort_keys=False)
     gflops = matmul_gflops()
     t0 = time.monotonic()
-    proc = subprocess.run(["./nl", "up"], cwd=REPO, env={**os.environ, "NEUROLOOP_PARAMS": fh.name},
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        proc = subprocess.run(["./nl", "up"], cwd=REPO, env={**os.environ, "NEUROLOOP_PARAMS": fh.name},
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    finally:  # a Ctrl-C leaves no parameters file behind in runs/
+        os.unlink(fh.name)
     wall = time.monotonic() - t0
-    os.unlink(fh.name)
     m = re.search(r"^nl: run (runs/loop_\S+)", proc.stdout, re.M)
     if proc.returncode != 0 or not m:
         tail = "\n".join(proc.stdout.splitlines()[-15:])
