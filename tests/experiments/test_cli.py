@@ -17,7 +17,9 @@ def test_expand_presets_and_cost(capsys):
     # per trial: 4.3M env steps x 1 ms + 43k updates x 10 ms + 431 evaluations x 1250 steps x 0.8 ms
     assert cost["trials"] == 485
     assert abs(cost["trial_s_median"] - (4300 + 430 + 431 * 1250 * 0.0008)) < 1
-    assert abs(cost["local_wall_hours"] - cost["cpu_hours"] / 2) < 0.1
+    # packed: 485 equal trials on 2 workers end with one running alone
+    longest_h = cost["trial_s_median"] / 3600
+    assert cost["cpu_hours"] / 2 <= cost["local_wall_hours"] <= cost["cpu_hours"] / 2 + longest_h
 
 
 def test_overrides_and_bad_input(capsys, tmp_path):

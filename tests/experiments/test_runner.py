@@ -144,6 +144,11 @@ def test_real_tiny_sweep_through_the_trainer_and_report(tmp_path):
     assert "SYNTHETIC" in text and "2 seeds" in text and "Paired comparisons" in text
     assert (tmp_path / "report" / "curves_ternary.png").stat().st_size > 5000
     assert (tmp_path / "report" / "noise_ablation.png").is_file()
+    from neuroloop_nodes.agent.cpu import cpu_model
+
+    rows = pd.read_csv(tmp_path / "report" / "trials.csv")  # each trial's CPU in its row
+    assert set(rows["cpu"]) == {cpu_model()} and (rows["cpu_s"] > 0).all() and rows["wall_s"].notna().all()
+    assert f"every trial ran on **{cpu_model()}** (6 trials" in text
     comps = pd.read_csv(tmp_path / "report" / "comparisons.csv")
     assert set(comps["metric"]) == {"steps_to_0.5", "steps_to_0.8", "steps_to_0.9", "auc", "final"}
     again = run_sweep(spec, tmp_path, workers=0)  # everything finished: nothing reruns

@@ -58,8 +58,24 @@ def trial_costs(store: ResultsStore, names) -> pd.DataFrame:
         if st.get("status") == "done":
             rows.append({"trial": n, "wall_s": st.get("wall_s"), "train_wall_s": st.get("train_wall_s"),
                          "env_steps": st.get("env_steps"), "attempt": st.get("attempt"),
-                         "resumed_from": st.get("resumed_from")})
+                         "resumed_from": st.get("resumed_from"), "cpu": st.get("cpu"), "cpu_s": st.get("cpu_s"),
+                         "host": st.get("host"), "ray_node": st.get("ray_node")})
     return pd.DataFrame(rows)
+
+
+def _cpu_line(costs: pd.DataFrame) -> list[str]:
+    """Which CPU ran the trials: a comparison is valid on one CPU model only."""
+    cpus = costs["cpu"].dropna().astype(str) if "cpu" in costs else pd.Series(dtype=str)
+    if cpus.empty:
+        return ["- CPU: not recorded (trials finished before the runner recorded it)."]
+    counts = cpus.value_counts()
+    cpu_h = pd.to_numeric(costs["cpu_s"], errors="coerce").sum() / 3600
+    if len(counts) == 1:
+        return [f"- CPU: every trial ran on **{counts.index[0]}** ({int(counts.iloc[0])} trials, "
+                f"{cpu_h:.2f} CPU-hours; `trials.csv` names it per trial)."]
+    return [f"- **CPU: {len(counts)} CPU models ran these trials** ("
+            + "; ".join(f"{k}: {v}" for k, v in counts.items())
+            + "): compare only within one (`trials.csv` names each trial's); a comparison across them is not valid."]
 
 
 def _dataset_note(spec: SweepSpec, root: Path) -> str:
@@ -178,6 +194,8 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
         lines += [f"- Wall time per trial here: median {w.median():.0f} s (min {w.min():.0f}, max {w.max():.0f}); "
                   f"{sps.median():.0f} env steps/s per trial (one torch thread, trials sharing the machine's cores). "
                   f"Retried or resumed trials: {int(((costs['attempt'].fillna(1) > 1) | costs['resumed_from'].notna()).sum())}."]
+    if not costs.empty:
+        lines += _cpu_line(costs)
     runs = _runner_invocations(root)
     if runs:
         lines += ["- Runner invocations (from `runner.log`): " + "; ".join(
@@ -195,6 +213,9 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
     table = stats.condition_table(summ)
     comps = stats.paired_comparisons(summ)
     floor = stats.noise_floor(summ)
+    where = ["cpu", "cpu_s", "wall_s", "host", "ray_node"]
+    if not costs.empty:
+        summ = summ.merge(costs[["trial"] + where], on="trial", how="left")
     summ.to_csv(out / "trials.csv", index=False)
     per_seed_table(summ).to_csv(out / "per_seed.csv", index=False)
     table.to_csv(out / "summary.csv", index=False)
@@ -268,7 +289,8 @@ def build_report(root: str | Path, out_dir: str | Path | None = None, title: str
             lines.append(f"- `{n}` after {st.get('attempt')} attempt(s): {st.get('error')}")
         lines.append("")
     lines += ["## Files", "",
-              "`trials.csv` (one row per trial, every factor and metric), `per_seed.csv` (condition, labels, seed, "
+              "`trials.csv` (one row per trial, every factor and metric, the CPU model, CPU and wall seconds, host and Ray "
+              "node that ran it), `per_seed.csv` (condition, labels, seed, "
               "steps to 0.5 / 0.9, final success), `summary.csv`, `comparisons.csv`, `noise_floor.csv`; the raw "
               "per-evaluation rows are in the sweep directory's `results.parquet`. Regenerate with "
               f"`python -m neuroloop_nodes.experiments.sweep_cli report {root}`.", ""]

@@ -49,6 +49,7 @@ import yaml
 
 import neuroloop_nodes
 from neuroloop_nodes.data.pairs_file import load_pairs
+from neuroloop_nodes.experiments.costs import CostModel, pack
 from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
 from neuroloop_nodes.experiments.trial import demos_key, prepare_closed_loop, prepare_demos, run_trial
@@ -116,8 +117,10 @@ def _write_sweep_files(spec: SweepSpec, store: ResultsStore, trials: list[Trial]
 
 def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None, ray_address: str | None = None,
               retries: int = 1, trial_fn: Callable = run_trial, keep_checkpoints: bool = False,
-              only: list[str] | None = None, log: Callable[[str], None] | None = None) -> SweepOutcome:
-    """Run every unfinished trial of ``spec`` under ``out_root/spec.name``."""
+              only: list[str] | None = None, log: Callable[[str], None] | None = None,
+              cost_tables: list[str | Path] | None = None) -> SweepOutcome:
+    """Run every unfinished trial of ``spec`` under ``out_root/spec.name``, longest predicted first
+    (experiments/costs.py: its finished trials' CPU seconds and ``cost_tables``)."""
     root = Path(out_root) / spec.name
     store = ResultsStore(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -150,6 +153,7 @@ def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None,
                 say(f"{t.name}: finished with another configuration (the sweep changed); running it again")
                 store.write_status(t.name, status="stale")
             pending.append(t)
+        model = CostModel.for_sweep(spec.trials(), store, cost_tables or ())
         say(f"runner start: {len(trials)} trials, {len(outcome.skipped)} finished (skipped), {len(pending)} to run; "
             f"{'ray ' + ray_address if ray_address else f'{default_workers() if workers is None else workers} local workers'}")
         if pending:
@@ -163,10 +167,11 @@ def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None,
             if closed_loop is not None:  # trials with online feedback: the participant and its decoder
                 kwargs["closed_loop"] = closed_loop
             if ray_address:
-                _run_ray(pending, store, demo_paths, kwargs, ray_address, retries, trial_fn, outcome, say)
+                _run_ray(pending, store, demo_paths, kwargs, ray_address, retries, trial_fn, outcome, say, model)
             else:
-                _run_local(pending, store, demo_paths, kwargs, default_workers() if workers is None else workers,
-                           retries, trial_fn, outcome, say)
+                n = default_workers() if workers is None else workers
+                _say_packing(model, pending, max(n, 1), say)
+                _run_local(model.order(pending), store, demo_paths, kwargs, n, retries, trial_fn, outcome, say, model)
         outcome.wall_s = time.perf_counter() - t0
         say(f"runner end: {json.dumps(outcome.as_dict())}")
         return outcome
@@ -175,8 +180,18 @@ def run_sweep(spec: SweepSpec, out_root: str | Path, workers: int | None = None,
         lock.close()
 
 
+def _say_packing(model: CostModel, pending: list[Trial], workers: int, say) -> None:
+    """The queue's predicted wall time, packed longest first, beside the sweep file's own order."""
+    packed = pack([model.predict(t).cpu_s for t in model.order(pending)], workers)
+    plain = pack([model.predict(t).cpu_s for t in pending], workers)
+    src = ", ".join(f"{v} {k}" for k, v in sorted(model.sources(pending).items()))
+    say(f"queue: {len(pending)} trials longest first by predicted CPU ({src}): predicted "
+        f"{packed.wall_s / 3600:.2f} h on {workers} worker(s), {packed.busy:.0%} busy "
+        f"(in the sweep's order: {plain.wall_s / 3600:.2f} h); {packed.cpu_s / 3600:.2f} CPU-hours")
+
+
 def _record(payload: dict, trial: Trial, store: ResultsStore, attempts: dict, retries: int,
-            outcome: SweepOutcome, say) -> bool:
+            outcome: SweepOutcome, say, model: CostModel | None = None) -> bool:
     """Store a payload; returns True when the trial should be retried."""
     name = trial.name
     st = payload.get("status")
@@ -188,6 +203,12 @@ def _record(payload: dict, trial: Trial, store: ResultsStore, attempts: dict, re
                                                  "provenance": provenance()})
             store.write_status(name, status="done", attempt=payload.get("attempt"), wall_s=payload.get("wall_s"),
                                final_success=payload.get("final_success"), host=payload.get("host"))
+        # which CPU ran it and what it cost there (the worker read its CPU; on Ray, its node)
+        where = {k: payload[k] for k in ("cpu", "cpu_s", "ray_node") if payload.get(k)}
+        if where:
+            store.write_status(name, **where)
+        if model is not None and payload.get("cpu_s"):
+            model.add(name, payload["cpu_s"])
         outcome.done.append(name)
         outcome.failed.pop(name, None)
         if payload.get("ray_node"):
@@ -195,6 +216,7 @@ def _record(payload: dict, trial: Trial, store: ResultsStore, attempts: dict, re
         if attempts[name] > 1:
             outcome.retried[name] = attempts[name]
         where = f", node {payload['ray_node'][:12]}" if payload.get("ray_node") else ""
+        where += f", {payload['cpu_s']:.0f} CPU-s on {payload['cpu']}" if payload.get("cpu_s") else ""
         say(f"done {name} (attempt {attempts[name]}, {payload.get('wall_s', 0):.1f} s, "
             f"final success {payload.get('final_success')}, resumed from {payload.get('resumed_from')}{where})")
         return False
@@ -215,7 +237,7 @@ def _record(payload: dict, trial: Trial, store: ResultsStore, attempts: dict, re
     return False
 
 
-def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, outcome, say) -> None:
+def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, outcome, say, model=None) -> None:
     attempts = {t.name: 0 for t in pending}
 
     def demos_for(t):
@@ -228,7 +250,7 @@ def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, o
             t = queue.pop(0)
             attempts[t.name] += 1
             p = trial_fn(t, str(store.root), demos_for(t), attempt=attempts[t.name], **kwargs)
-            if _record(p, t, store, attempts, retries, outcome, say):
+            if _record(p, t, store, attempts, retries, outcome, say, model):
                 queue.append(t)
         return
     os.environ["OMP_NUM_THREADS"] = "1"  # inherited by the spawned workers
@@ -258,8 +280,10 @@ def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, o
                         broken = True
                     except Exception as exc:  # noqa: BLE001 - e.g. the payload could not be unpickled
                         p = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "attempt": attempts[t.name]}
-                    if _record(p, t, store, attempts, retries, outcome, say):
+                    if _record(p, t, store, attempts, retries, outcome, say, model):
                         queue.append(t)
+                    if model is not None:  # a finished trial's CPU refines the rest's predictions
+                        queue = model.order(queue)
                     if not broken and queue:
                         submit(queue.pop(0))
                 if broken:
@@ -267,7 +291,7 @@ def _run_local(pending, store, demo_paths, kwargs, workers, retries, trial_fn, o
                         futs.pop(fu)
                         p = {"status": "failed", "error": "worker pool broke while this trial ran",
                              "attempt": attempts[t.name]}
-                        if _record(p, t, store, attempts, retries, outcome, say):
+                        if _record(p, t, store, attempts, retries, outcome, say, model):
                             queue.append(t)
                     break
         except KeyboardInterrupt:
@@ -287,7 +311,7 @@ def _on_ray_node(trial_fn, *args, **kwargs):
     return dict(p, ray_node=ray.get_runtime_context().get_node_id()) if isinstance(p, dict) else p
 
 
-def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, outcome, say) -> None:
+def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, outcome, say, model=None) -> None:
     try:
         # Ray is optional: only the Ray runner needs it
         import ray
@@ -323,8 +347,19 @@ def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, out
                               **kwargs)
             inflight[ref] = t
 
-        for t in pending:
-            submit(t)
+        # as many in flight as the cluster has CPUs, the rest queued here in order: Ray does not
+        # promise to start tasks in the order they were submitted, and the order is the packing
+        queue = model.order(pending) if model is not None else list(pending)
+
+        def fill():
+            room = max(1, int(ray.cluster_resources().get("CPU", 1))) - len(inflight)
+            for _ in range(max(room, 0)):
+                if queue:
+                    submit(queue.pop(0))
+
+        if model is not None:
+            _say_packing(model, pending, max(1, int(ray.cluster_resources().get("CPU", 1))), say)
+        fill()
         while inflight:
             ready, _ = ray.wait(list(inflight), num_returns=1)
             for ref in ready:
@@ -333,8 +368,11 @@ def _run_ray(pending, store, demo_paths, kwargs, address, retries, trial_fn, out
                     p = ray.get(ref)
                 except Exception as exc:  # noqa: BLE001 - its worker died or its node was lost
                     p = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "attempt": attempts[t.name]}
-                if _record(p, t, store, attempts, retries, outcome, say):
-                    submit(t)
+                if _record(p, t, store, attempts, retries, outcome, say, model):
+                    queue.append(t)
+                if model is not None:
+                    queue = model.order(queue)
+            fill()
     finally:
         if started_here:
             ray.shutdown()

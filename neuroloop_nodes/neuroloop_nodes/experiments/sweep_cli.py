@@ -31,6 +31,7 @@ from pathlib import Path
 import yaml
 
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.experiments.costs import CostModel, pack, projected_s
 from neuroloop_nodes.experiments.sweep import SweepSpec, load_sweep
 from neuroloop_nodes.sim.fetch import make_env
 
@@ -102,22 +103,22 @@ def measure_costs(cfg, episodes: int = 6, updates: int = 20) -> dict:
     return {"env_step_s": env_s, "update_s": upd_s}
 
 
-def project_cost(spec: SweepSpec, env_step_s: float, update_s: float, workers: int, cluster_cpus=(64, 256)) -> dict:
-    """Projected single-thread seconds per trial, and wall time locally and on clusters."""
-    per_trial = []
-    for t in spec.trials():
-        c = t.learner_config()
-        steps = c.total_steps
-        ups = steps * c.schedule.updates_per_step(c.max_episode_steps)
-        evals = steps // c.eval.every_steps + 1
-        per_trial.append(steps * env_step_s + ups * update_s + evals * c.eval.n_episodes * c.max_episode_steps * env_step_s * 0.8)
+def project_cost(spec: SweepSpec, env_step_s: float, update_s: float, workers: int, cluster_cpus=(64, 256),
+                 model: CostModel | None = None) -> dict:
+    """Single-thread seconds per trial (``model``'s measured and predicted costs, else projected from the
+    two rates), and the wall time of the queue packed longest first, locally and on clusters."""
+    trials = spec.trials()
+    per_trial = [model.predict(t).cpu_s for t in trials] if model else \
+        [projected_s(t, env_step_s, update_s) for t in trials]
+    order = sorted(per_trial, reverse=True)
     total = sum(per_trial)
-    longest = max(per_trial) if per_trial else 0.0
     out = {"trials": len(per_trial), "trial_s_median": sorted(per_trial)[len(per_trial) // 2] if per_trial else 0,
            "cpu_hours": total / 3600, "local_workers": workers,
-           "local_wall_hours": max(total / max(workers, 1), longest) / 3600}
+           "local_wall_hours": pack(order, max(workers, 1)).wall_s / 3600}
     for n in cluster_cpus:
-        out[f"cluster_{n}cpu_wall_hours"] = max(total / n, longest) / 3600
+        out[f"cluster_{n}cpu_wall_hours"] = pack(order, n).wall_s / 3600
+    if model:
+        out["cost_sources"] = model.sources(trials)
     return out
 
 
@@ -146,7 +147,7 @@ def _run(args) -> int:
     try:
         outcome = run_sweep(spec, args.out, workers=args.workers, ray_address=args.ray, retries=args.retries,
                             trial_fn=fn, keep_checkpoints=args.keep_checkpoints, only=args.only or None,
-                            log=lambda m: print(m, file=sys.stderr, flush=True))
+                            log=lambda m: print(m, file=sys.stderr, flush=True), cost_tables=args.costs)
     except RunnerBusy as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 3
@@ -210,7 +211,10 @@ def _cost(args) -> int:
         env_s, upd_s = args.env_step_ms / 1000, args.update_ms / 1000
         src = "given"
     workers = args.workers or default_workers()
-    p = project_cost(spec, env_s, upd_s, workers, tuple(args.cluster_cpus))
+    model = CostModel.for_sweep(spec.trials(), None, args.costs) if args.costs else None
+    if model:
+        src = f"measured CPU seconds from {', '.join(args.costs)} (see cost_sources), projected where none"
+    p = project_cost(spec, env_s, upd_s, workers, tuple(args.cluster_cpus), model)
     print(json.dumps({"sweep": spec.name, "env_step_ms": round(env_s * 1000, 3), "update_ms": round(upd_s * 1000, 2),
                       "source": src, **{k: (round(v, 2) if isinstance(v, float) else v) for k, v in p.items()}}, indent=2))
     print(f"{spec.name}: {p['trials']} trials, ~{_fmt_hours(p['trial_s_median'] / 3600)} per trial single-threaded, "
@@ -254,6 +258,12 @@ def _sweep_args(p) -> None:
                    help="override a base LearnerConfig key for every trial (dotted); repeatable")
 
 
+def _costs_arg(p) -> None:
+    p.add_argument("--costs", action="append", default=[], metavar="CSV",
+                   help="measured CPU seconds per trial (a 'run' or 'trial' column and 'process_cpu_s' or 'cpu_s', "
+                        "e.g. docs/results/signal/matched/time.csv): trials run longest first; repeatable")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="neuroloop-sweep", description=__doc__.split("\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
@@ -269,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--report-dir", help="where to write the report (default: <sweep dir>/report)")
     p.add_argument("--no-report", action="store_true")
     p.add_argument("--cost-note", metavar="FILE", help="Markdown to include in the report's set-up section")
+    _costs_arg(p)
     p.add_argument("--trial-fn", help=argparse.SUPPRESS)  # module:function, for tests of the runner mechanics
     p.set_defaults(func=_run)
     p = sub.add_parser("expand", help="list the trials of a sweep")
@@ -287,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--update-ms", type=float, default=12.0, help="ms per gradient step (without --measure)")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--cluster-cpus", type=int, nargs="+", default=[64, 256])
+    _costs_arg(p)
     p.set_defaults(func=_cost)
     p = sub.add_parser("status", help="progress of a sweep directory (done / running / failed / pending)")
     p.add_argument("root")

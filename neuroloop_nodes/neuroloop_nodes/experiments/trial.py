@@ -276,7 +276,9 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
     rather than resuming (the participant's state is not saved)."""
     store = ResultsStore(root)
     t0 = time.perf_counter()
-    base = {"trial": trial.name, "attempt": attempt, "host": socket.gethostname(), "pid": os.getpid()}
+    cpu0 = time.process_time()  # this trial's CPU, not the worker's (a Ray worker runs many)
+    base = {"trial": trial.name, "attempt": attempt, "host": socket.gethostname(), "pid": os.getpid(),
+            "cpu": cpu_model()}
     try:
         # torch (about a second to import) only where a network runs
         import torch
@@ -330,12 +332,13 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
                 summary["decoder_fitting"] = "watch_sequence" if "_sequence_" in name else "watch"
             atomic_write_text(out / "closed_loop.json", json.dumps(summary, indent=1, sort_keys=True))
         _process_times(out, wall)
+        cpu_s = round(time.process_time() - cpu0, 2)
         store.write_status(trial.name, status="done", **base, config_hash=trial.config_hash,
                            env_steps=tr.learner.env_steps, final_success=final,
-                           wall_s=round(wall, 2), train_wall_s=round(tr.wall_s, 2), resumed_from=resumed_from,
-                           error=None, traceback=None)
+                           wall_s=round(wall, 2), train_wall_s=round(tr.wall_s, 2), cpu_s=cpu_s,
+                           resumed_from=resumed_from, error=None, traceback=None)
         return {**base, "status": "done", "rows": rows, "wall_s": wall, "env_steps": tr.learner.env_steps,
-                "final_success": final, "resumed_from": resumed_from}
+                "final_success": final, "resumed_from": resumed_from, "cpu_s": cpu_s}
     except Exception as exc:  # noqa: BLE001 - reported, the runner retries
         tb = traceback.format_exc()
         try:
