@@ -72,7 +72,7 @@ def main() -> int:
            "nodes": a.workers}
     print(describe(res["machine"]), flush=True)
     common = ["--preset", a.preset] + [x for s in sets for x in ("--set", s)] + \
-        [x for o in a.only for x in ("--only", o)] + [x for c in a.costs for x in ("--costs", c)]
+        [f"--only={o}" for o in a.only] + [x for c in a.costs for x in ("--costs", c)]
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(a.keep) if a.keep else Path(tmp)
         base.mkdir(parents=True, exist_ok=True)
