@@ -130,17 +130,23 @@ class CostModel:
             self._projected[t.name] = projected_s(t)
         return self._projected[t.name]
 
-    def predict(self, trial) -> Cost:
-        if trial.name in self.measured:
-            return Cost(self.measured[trial.name], "measured")
+    def peers(self, trial) -> tuple[list[float], str]:
+        """The measured costs a trial is predicted from: its arm's seeds ("arm"), else the trials at its
+        update rate ("rate"), else none ("projected")."""
         arm = arm_key(trial.name)
         same = [s for n, s in self.measured.items() if arm_key(n) == arm]
         if same:
-            return Cost(mean(same), "arm")
+            return same, "arm"
         rate = self._rate_of(trial.name)
         same = [s for n, s in self.measured.items() if n in self._trials and self._rate_of(n) == rate]
+        return (same, "rate") if same else ([], "projected")
+
+    def predict(self, trial) -> Cost:
+        if trial.name in self.measured:
+            return Cost(self.measured[trial.name], "measured")
+        same, source = self.peers(trial)
         if same:
-            return Cost(mean(same), "rate")
+            return Cost(mean(same), source)
         # scaled by measured/projected of the trials measured in this sweep (a stop-at-success trial
         # runs a fraction of its budget; this CPU is not the projection's)
         ratios = [s / self._projection(self._trials[n]) for n, s in self.measured.items() if n in self._trials]
