@@ -5,7 +5,7 @@ import json
 import pytest
 
 from neuroloop_nodes.configbase import ConfigError
-from neuroloop_nodes.experiments.costs import CostModel, arm_key, pack, projected_s, read_cost_table
+from neuroloop_nodes.experiments.costs import CostModel, arm_key, pack, projected_s, read_cost_rows, read_cost_table
 from neuroloop_nodes.experiments.runner import run_sweep
 from neuroloop_nodes.experiments.store import ResultsStore
 from neuroloop_nodes.experiments.sweep import SweepSpec
@@ -74,6 +74,22 @@ def test_a_cost_table_is_checked_and_names_what_it_expected(tmp_path):
         read_cost_table(nan)
     with pytest.raises(ConfigError, match="no such file"):
         read_cost_table(tmp_path / "missing.csv")
+    steps = tmp_path / "steps.csv"
+    steps.write_text("run,process_cpu_s,last_step\nx-s1,400,100000\ny-s1,50,\n")
+    assert read_cost_rows(steps) == {"x-s1": (400.0, 100000), "y-s1": (50.0, None)}
+    steps.write_text("run,process_cpu_s,last_step\nx-s1,400,later\n")
+    with pytest.raises(ConfigError, match=r"steps.csv line 2: last_step must be a number of env steps, got 'later'"):
+        read_cost_rows(steps)
+
+
+def test_a_cost_measured_over_more_env_steps_than_the_budget_is_scaled_to_it(tmp_path, rated_sweep):
+    trials = rated_sweep.trials()  # total_steps 1000
+    name = trials[0].name
+    tab = tmp_path / "time.csv"
+    tab.write_text(f"run,process_cpu_s,last_step\n{name},400,4000\nother-s9,90,500\n")
+    model = CostModel.for_sweep(trials, None, [tab])
+    assert model.measured[name] == pytest.approx(100.0)  # 400 CPU-s over 4000 steps, 1000 in this budget
+    assert model.measured["other-s9"] == 90.0  # it stopped within the budget: as measured
 
 
 def test_the_runner_starts_the_dearest_trials_first_and_records_each_trials_cpu(tmp_path, rated_sweep):

@@ -31,7 +31,7 @@ from typing import Iterable
 
 from neuroloop_nodes.configbase import ConfigError
 
-__all__ = ["arm_key", "Cost", "CostModel", "Packing", "pack", "projected_s", "read_cost_table"]
+__all__ = ["arm_key", "Cost", "CostModel", "Packing", "pack", "projected_s", "read_cost_rows", "read_cost_table"]
 
 # the rates `sweep_cli cost` assumes without --measure (a 2-core EPYC, one torch thread)
 ENV_STEP_S = 1.6e-3
@@ -67,6 +67,12 @@ class Cost:
 
 def read_cost_table(path: str | Path) -> dict[str, float]:
     """``{trial name: CPU seconds}`` from a CSV with a ``run``/``trial`` and a ``process_cpu_s``/``cpu_s`` column."""
+    return {name: cpu for name, (cpu, _) in read_cost_rows(path).items()}
+
+
+def read_cost_rows(path: str | Path) -> dict[str, tuple[float, int | None]]:
+    """``{trial name: (CPU seconds, env steps it ran or None)}``; the steps from a ``last_step`` or
+    ``env_steps`` column where the table has one."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"cost table {path}: no such file")
@@ -78,6 +84,7 @@ def read_cost_table(path: str | Path) -> dict[str, float]:
     if name_col is None or cost_col is None:
         raise ConfigError(f"cost table {path}: expected a 'trial' or 'run' column and a 'cpu_s' or 'process_cpu_s' "
                           f"column, found {sorted(cols) or 'no header'}")
+    steps_col = next((c for c in ("last_step", "env_steps") if c in cols), None)
     out = {}
     for i, r in enumerate(rows, start=2):
         try:
@@ -85,9 +92,14 @@ def read_cost_table(path: str | Path) -> dict[str, float]:
         except (TypeError, ValueError):
             raise ConfigError(f"cost table {path} line {i}: {cost_col} must be a number of seconds, "
                               f"got {r[cost_col]!r}") from None
+        try:
+            steps = int(float(r[steps_col])) if steps_col and r[steps_col] not in ("", None) else None
+        except (TypeError, ValueError):
+            raise ConfigError(f"cost table {path} line {i}: {steps_col} must be a number of env steps, "
+                              f"got {r[steps_col]!r}") from None
         if v <= 0:
             raise ConfigError(f"cost table {path} line {i}: {cost_col} must be > 0, got {v}")
-        out[r[name_col]] = v
+        out[r[name_col]] = (v, steps if steps and steps > 0 else None)
     return out
 
 
@@ -104,10 +116,17 @@ class CostModel:
 
     @classmethod
     def for_sweep(cls, trials, store=None, tables: Iterable[str | Path] = ()) -> "CostModel":
-        """Costs from cost tables, then from the store's finished trials (which win: measured here)."""
+        """Costs from cost tables, then from the store's finished trials (which win: measured here). A
+        table's trial that ran more env steps than this sweep's budget for its arm (``--set total_steps``)
+        is scaled to the budget by its CPU seconds per env step."""
+        trials = list(trials)
+        budget = {arm_key(t.name): t.learner_config().total_steps for t in trials}
+        only = set(budget.values())
         measured: dict[str, float] = {}
         for tab in tables:
-            measured.update(read_cost_table(tab))
+            for name, (cpu, steps) in read_cost_rows(tab).items():
+                b = budget.get(arm_key(name), next(iter(only)) if len(only) == 1 else None)
+                measured[name] = cpu * b / steps if steps and b and b < steps else cpu
         if store is not None:
             for t in trials:
                 st = store.status(t.name)
