@@ -34,6 +34,7 @@ UNIFIED = {("noise_eps", "0.2"), ("random_eps", "0.3"), ("n_episodes", "25"), ("
            ("feedback_timeout_s", "5.0"),
            ("max_lag_s", "0.5"), ("participants", "'all'"),
            ("participant_stride_steps", "10"), ("haemodynamic_delay_s", "5.0"),
+           ("normaliser", "'none'"), ("xdf_stream", "''"),
            }  # defaults.py's values: never a literal default again
 
 

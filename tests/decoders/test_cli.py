@@ -38,3 +38,14 @@ def test_info_names_the_sessions_of_the_other_task(small_dataset, capsys):
     assert "also holds 3 active session(s), not listed above (--task active or --task pooled lists them)" in out
     assert main(["info", str(small_dataset[0]), "--task", "pooled"]) == 0
     assert "also holds" not in capsys.readouterr().out
+
+
+def test_the_job_options_are_the_sections_fields_and_a_bad_one_is_named(small_dataset, capsys):
+    """Issue 38: evaluate/train/info's options come from DecoderJobConfig; its checks name a bad value."""
+    assert main(["info", str(small_dataset[0]), "--task", "watching"]) == 2
+    assert "decoders info: parameter 'task' must be one of ['passive', 'active', 'pooled'], got 'watching'" \
+        in capsys.readouterr().err
+    assert main(["evaluate", str(small_dataset[0]), "--scheme", "kfold", "-q"]) == 2
+    assert "parameter 'scheme' must be one of ['lopo', 'loso', 'episode'], got 'kfold'" in capsys.readouterr().err
+    assert main(["evaluate", str(small_dataset[0]), "--calibration-fraction", "1.5", "-q"]) == 2
+    assert "parameter 'calibration_fraction' must be in (0, 1), got 1.5" in capsys.readouterr().err

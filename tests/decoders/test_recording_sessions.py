@@ -13,7 +13,7 @@ import yaml
 from neuroloop_nodes.data.inspect import main as inspect_main
 from neuroloop_nodes.decoders import registry
 from neuroloop_nodes.decoders.decoder_cli import main as decoders_main
-from neuroloop_nodes.decoders.recording_sessions import recording_session_windows
+from neuroloop_nodes.decoders.recording_sessions import RecordingLabelsConfig, recording_session_windows
 from neuroloop_nodes.sources.files import RecordingError, file_schedule
 from tests.sources.snirf_sessions import MONTAGES, write_session
 
@@ -94,7 +94,7 @@ def test_recordings_of_another_montage_or_unit_and_unlabelled_ones_are_refused(s
     hb, od = sessions["hb"], sessions["od"]
     with pytest.raises(RecordingError, match=r"od_p0_s0\.snirf: the channel map .*map_hb\.yaml names channels the file "
                                              r"does not have: \{'M_S3_D3_hbo': 'S3_D3 hbo'"):
-        recording_session_windows([hb["train"][0], od["train"][0]], str(hb["map"]), "binary")
+        recording_session_windows([hb["train"][0], od["train"][0]], "binary", RecordingLabelsConfig(str(hb["map"])))
     # a decoder trained on the fNIRS2RL device's data meets a recording in uM
     meta = {"feature_spec": {"channels": list(yaml.safe_load(hb["map"].read_text())["channels"]),
                              "stats": ["mean", "std", "slope", "intercept", "skewness", "kurtosis"],
@@ -112,14 +112,19 @@ def test_recordings_of_another_montage_or_unit_and_unlabelled_ones_are_refused(s
     (tmp_path / "x.labels.csv").write_text("time,label\n10.0,1\n14.0,maybe\n")
     with pytest.raises(RecordingError, match=r"x\.labels\.csv: row 3, column 'label': expected 0 or 1 \(binary\), got "
                                              r"'maybe'"):
-        recording_session_windows([rec], str(hb["map"]), "binary", labels="csv")
+        recording_session_windows([rec], "binary", RecordingLabelsConfig(str(hb["map"]), labels="csv"))
     (tmp_path / "x.labels.csv").write_text("time,label\n10.0,1\n14.0,0\n")
-    ws, _ = recording_session_windows([rec], str(hb["map"]), "binary", labels="csv", delay_s=4.0)
+    ws, _ = recording_session_windows([rec], "binary", RecordingLabelsConfig(str(hb["map"]), labels="csv", delay_s=4.0))
     assert 0 < len(ws) and set(ws.labels["binary"].tolist()) == {0.0, 1.0}
     with pytest.raises(RecordingError, match=r"x\.snirf: no window has a label"):
-        recording_session_windows([rec], str(hb["map"]), "ternary", delay_s=300.0)
+        recording_session_windows([rec], "ternary", RecordingLabelsConfig(str(hb["map"]), delay_s=300.0))
     assert decoders_main(["evaluate", "--recordings", str(rec), "--channel-map", str(hb["map"]), "-q",
                           "--granularity", "binary"]) == 2
     assert "loso cross-validation needs at least 2 sessions" in capsys.readouterr().err
     assert decoders_main(["evaluate", "--recordings", str(tmp_path / "none.snirf"), "-q"]) == 2
     assert "needs --channel-map" in capsys.readouterr().err
+    # the options are the section's fields, checked by it: a bad one is named
+    assert decoders_main(["evaluate", "--recordings", str(rec), "--labels", "stim", "-q"]) == 2
+    assert "decoders evaluate: parameter 'labels' must be one of ['markers', 'csv'], got 'stim'" in capsys.readouterr().err
+    assert decoders_main(["train", "--recordings", str(rec), "--delay-s", "-1", "--out", str(tmp_path / "d")]) == 2
+    assert "parameter 'delay_s' must be in [0, inf], got -1.0" in capsys.readouterr().err

@@ -26,7 +26,7 @@ from neuroloop_nodes.sim.fetch import SUPPORTED_ENVS
 from neuroloop_nodes.types import Granularity, InteractionTask
 from neuroloop_nodes.defaults import (DECODER, ENV_ID, EVAL_EPISODES, EVAL_SEED, EXPLORATION_NOISE_EPS,
                                       EXPLORATION_RANDOM_EPS, FITTING, GRANULARITY, INTERACTION_TASK, LABELS,
-                                      MAX_EPISODE_STEPS)
+                                      MAX_EPISODE_STEPS, NORMALISER)
 
 __all__ = [
     "ConfigError",
@@ -330,7 +330,7 @@ class DemoConfig(ConfigSection):
     # "in_sample" (the reference code's, leaky: the model saw the decoded participant) for replication only
     fitting: str = FITTING
     # label-free per-session feature normalisation before decoding (data/features.py): none | session_causal
-    normaliser: str = "none"
+    normaliser: str = NORMALISER
     # source = dataset: the registered decoder that decodes the demonstrations: mlp (the paper's) | lda
     decoder: str = DECODER
 

@@ -23,9 +23,8 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.configbase import ConfigError, add_config_options
+from neuroloop_nodes.configbase import ConfigError, add_config_options, config_from_options
 from neuroloop_nodes.decoders.artifact import ArtifactError
-from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, DECODER, WINDOW_STRIDE_SAMPLES
 
 
 def _single_thread() -> None:
@@ -119,8 +118,7 @@ def _recordings(a):
         print(f"error: give a dataset ({a.dataset}) or --recordings, not both", file=sys.stderr)
         raise SystemExit(2)
     try:
-        ws, recs = recording_session_windows(a.recordings, a.channel_map, a.granularity[0], a.labels, a.delay_s,
-                                             a.label_max_age_s, a.stride, _normaliser(a), a.xdf_stream,
+        ws, recs = recording_session_windows(a.recordings, a.granularity[0], a.recording, a.stride, _normaliser(a),
                                              log=(lambda text: None) if a.quiet else print)
     except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -279,7 +277,7 @@ def _train_recordings(a) -> int:
     ws, recs, scheme = _recordings(a)
     g = a.granularity[0]
     r = cross_validate(ws, g, scheme, decoder=a.decoder, progress=not a.quiet)
-    extra = artifact_extra(ws, recs, a.channel_map, a.delay_s, a.labels)
+    extra = artifact_extra(ws, recs, a.recording)
     if a.bundle:
         try:
             dec = PerParticipantDecoder.fit_bundle(ws, g, "calibrated", a.decoder, progress=not a.quiet)
@@ -297,6 +295,22 @@ def _train_recordings(a) -> int:
           f"{list(ws.spec.channels)}, unit {extra['input_unit'] or 'not recorded'}, {len(ws)} windows of "
           f"{len(recs)} recordings; {scheme} CV {key} {r.pooled.get(key, float('nan')):.3f}")
     return 0
+
+
+def _sections(a) -> None:
+    """The generated options as their sections (a bad value exits 2 naming the option): the job's
+    fields onto ``a``, the recordings' as ``a.recording``."""
+    # numpy-backed (types): imported after main set the BLAS thread count, as in build_parser
+    from neuroloop_nodes.decoders.job_config import DecoderJobConfig, RecordingLabelsConfig
+
+    try:
+        job = config_from_options(a, DecoderJobConfig)
+        a.recording = config_from_options(a, RecordingLabelsConfig) if a.cmd != "info" else None
+    except ConfigError as exc:
+        print(f"error: decoders {a.cmd}: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    for k, v in job.to_dict().items():
+        setattr(a, k, v)
 
 
 def _is_artifact(path: str) -> bool:
@@ -396,7 +410,8 @@ def _cmd_convert(a) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     # imported here, as everything numpy-backed is in this CLI: main sets the BLAS thread count first
-    from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS, Granularity, InteractionTask
+    from neuroloop_nodes.decoders.job_config import DecoderJobConfig, RecordingLabelsConfig
+    from neuroloop_nodes.types import GRANULARITIES, Granularity
     # lazy: data.synthetic loads scipy and pandas; importing this module does not
     from neuroloop_nodes.data.synthetic import SyntheticConfig
 
@@ -428,36 +443,20 @@ def build_parser() -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=helptext)
         sp.add_argument("dataset", nargs="?" if name != "info" else None,
                         help="a dataset directory (fNIRS2RL layout)" + (" (or --recordings)" if name != "info" else ""))
-        sp.add_argument("--task", choices=INTERACTION_TASKS, default=InteractionTask.PASSIVE.value)
-        sp.add_argument("--scheme", choices=["lopo", "loso", "episode"], default=None,
-                        help="leave one participant out (a dataset's default), one session out (--recordings' "
-                             "default), or episodes in 5 folds")
+        # the section's fields are the options: one default each, checked by the section (main)
+        add_config_options(sp, DecoderJobConfig, "windows, decoder, cross-validation",
+                           skip=() if name == "evaluate" else ("calibration_fraction",))
         if name != "info":
             sp.add_argument("--recordings", nargs="+", metavar="FILE",
                             help="a lab's own calibration sessions instead of a dataset: SNIRF or XDF files, one "
                                  "session each (decoders/recording_sessions.py)")
-            sp.add_argument("--channel-map", default="", help="(--recordings) the channel map YAML: which channel "
-                            "feeds each feature channel; its names are the montage (./nl inspect FILE --map-template)")
-            sp.add_argument("--labels", choices=["markers", "csv"], default="markers",
-                            help="(--recordings) labels from the recording's markers / SNIRF stim, or from "
-                                 "<recording stem>.labels.csv (time,label)")
-            sp.add_argument("--delay-s", type=float, default=0.0,
-                            help="(--recordings) a window takes the label this long before its end")
-            sp.add_argument("--label-max-age-s", type=float, default=2.0,
-                            help="(--recordings) ... if that label is at most this much older")
-            sp.add_argument("--xdf-stream", default="", help="(--recordings) the XDF NIRS stream's name")
+            add_config_options(sp, RecordingLabelsConfig, "recordings")
         sp.add_argument("--granularity", nargs="+", choices=GRANULARITIES,
                         default=list(GRANULARITIES) if name != "train" else [Granularity.BINARY.value])
-        sp.add_argument("--stride", type=int, default=WINDOW_STRIDE_SAMPLES, help="window stride in 5.2 Hz samples")
         sp.add_argument("--json", help="(evaluate) also write metrics as JSON here")
-        sp.add_argument("--decoder", choices=["mlp", "lda"], default=DECODER,
-                        help="registered decoder to evaluate/train")
-        sp.add_argument("--normaliser", choices=["none", "session_causal"], default="none",
-                        help="label-free per-session feature normalisation (data/features.py)")
         if name == "evaluate":
             sp.add_argument("--fitting", nargs="+", choices=["in_sample", "crossfit", "calibrated"],
                             default=["in_sample", "crossfit", "calibrated"], help="(lopo) fitting modes to report")
-            sp.add_argument("--calibration-fraction", type=float, default=CALIBRATION_SESSION_FRACTION)
         if name == "train":
             sp.add_argument("--out", required=True, help="artifact path without suffix")
             sp.add_argument("--bundle", action="store_true",
@@ -476,6 +475,8 @@ def main(argv: list[str] | None = None) -> int:
     from neuroloop_nodes.data.loader import DataFormatError
 
     try:
+        if a.cmd in ("evaluate", "train", "info"):
+            _sections(a)
         return a.func(a)
     except DataFormatError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -9,7 +9,7 @@ stim names, whose text is the label: ``0``/``1`` binary, ``0``/``1``/``2`` terna
 [0, 1] continuous; other markers, ``grasp`` say, are ignored) or from a CSV beside each recording
 (``--labels csv``: ``<recording stem>.labels.csv`` with columns ``time,label``, time in the recording's
 seconds). A window takes the label of the last label at or before its end minus ``delay_s`` (the
-haemodynamic delay the loop credits), if that label is at most ``max_age_s`` older; other windows
+haemodynamic delay the loop credits), if that label is at most ``label_max_age_s`` older; other windows
 are unlabelled and not trained on. Each recording is one session; its participant is the SNIRF
 file's SubjectID, else the file name up to its first ``_`` (``p07_run2.xdf`` -> ``p07``).
 """
@@ -25,13 +25,11 @@ from neuroloop_nodes.data.errors import RecordingError
 from neuroloop_nodes.data.features import NormaliserSpec, WindowSet, normalise_session
 from neuroloop_nodes.data.montage import read_channel_map, signal_scale
 from neuroloop_nodes.data.recordings import Recording, read_snirf, read_xdf, recording_windows
+from neuroloop_nodes.decoders.job_config import LABEL_SOURCES, RecordingLabelsConfig
 from neuroloop_nodes.defaults import WINDOW_STRIDE_SAMPLES
 from neuroloop_nodes.types import Granularity
 
-__all__ = ["LABEL_SOURCES", "recording_session_windows", "artifact_extra"]
-
-LABEL_SOURCES = ("markers", "csv")
-
+__all__ = ["LABEL_SOURCES", "RecordingLabelsConfig", "recording_session_windows", "artifact_extra"]
 
 def _label_value(text: str, g: Granularity) -> float | None:
     """The label a marker's text names for granularity ``g``, or None (not a label marker)."""
@@ -96,14 +94,12 @@ def _label_windows(ws: WindowSet, labels: list[tuple[float, float]], delay_s: fl
     return y
 
 
-def recording_session_windows(paths, channel_map: str, granularity: str, labels: str = "markers",
-                              delay_s: float = 0.0, max_age_s: float = 2.0, stride: int = WINDOW_STRIDE_SAMPLES,
-                              normaliser: NormaliserSpec | None = None, stream_name: str = "",
+def recording_session_windows(paths, granularity: str, how: RecordingLabelsConfig, stride: int = WINDOW_STRIDE_SAMPLES,
+                              normaliser: NormaliserSpec | None = None,
                               log=lambda text: None) -> tuple[WindowSet, list[Recording]]:
     """The labelled windows of every recording (one session each) and the recordings."""
     g = Granularity(granularity)
-    if labels not in LABEL_SOURCES:
-        raise RecordingError(f"--labels must be one of {list(LABEL_SOURCES)}, got {labels!r}")
+    channel_map, labels, delay_s, max_age_s = how.channel_map, how.labels, how.delay_s, how.label_max_age_s
     if not paths:
         raise RecordingError("--recordings: give at least one SNIRF or XDF recording")
     cmap = read_channel_map(channel_map) if channel_map else None
@@ -115,7 +111,7 @@ def recording_session_windows(paths, channel_map: str, granularity: str, labels:
                                      "channel; ./nl inspect FILE --map-template MAP writes one)")
             rec = read_snirf(p, cmap)
         elif p.suffix.lower() == ".xdf":
-            rec = read_xdf(p, stream_name=stream_name, channel_map=cmap)
+            rec = read_xdf(p, stream_name=how.xdf_stream, channel_map=cmap)
         else:
             raise RecordingError(f"{p}: expected a .snirf or .xdf recording")
         for note in rec.notes:
@@ -146,10 +142,11 @@ def recording_session_windows(paths, channel_map: str, granularity: str, labels:
     return WindowSet.concat(parts, parts[0].spec), recs
 
 
-def artifact_extra(ws: WindowSet, recs: list[Recording], channel_map: str, delay_s: float, labels: str) -> dict:
+def artifact_extra(ws: WindowSet, recs: list[Recording], how: RecordingLabelsConfig) -> dict:
     """What a decoder trained on recordings records beside the model: the montage, the unit and the
     per-channel scale it was trained on (the replay refuses another; data/montage.py check_scale),
     and where its labels came from."""
+    channel_map, delay_s, labels = how.channel_map, how.delay_s, how.labels
     sources = read_channel_map(channel_map).channels if channel_map else {c: c for c in ws.spec.channels}
     return {"recordings": [str(r.path) for r in recs], "channel_map": str(channel_map),
             "montage": list(ws.spec.channels), "montage_sources": sources, "input_unit": recs[0].unit,

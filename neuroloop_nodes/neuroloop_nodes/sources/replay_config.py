@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
 from neuroloop_nodes.defaults import (GRANULARITY, HAEMODYNAMIC_DELAY_S, INTERACTION_TASK, MAX_LAG_S, PARTICIPANTS,
-                                      PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS)
+                                      PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS, XDF_STREAM)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
@@ -17,7 +17,7 @@ SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
 class FnirsReplayNodeConfig(ConfigSection):
     source: str = "dataset"  # dataset | bag | lsl | xdf | snirf
     recording: str = ""  # source = xdf | snirf: the recording file to replay
-    xdf_stream: str = ""  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
+    xdf_stream: str = XDF_STREAM  # source = xdf: the NIRS stream's name ("" = the one stream of type NIRS)
     channel_map: str = ""  # source = snirf (needed) | xdf: YAML {channels: {feature channel: the file's channel, e.g. 'S1_D1 hbo'}}; its names are the montage
     decoder_artifact: str = ""  # source = xdf | snirf | lsl: the decoder the windows go to: its montage (lsl: the stream's channels); a recording of another montage, unit or scale is refused ("" = the default montage, not checked)
     dataset_dir: str = ""  # source = dataset: a dataset directory in the fNIRS2RL layout
