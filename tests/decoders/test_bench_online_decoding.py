@@ -64,7 +64,21 @@ def test_a_calibration_session_decoder_is_a_bundle_that_records_its_delay(small_
     check_decoder_delay(str(out), 7.0)
     with pytest.raises(ConfigError, match=r"fitted with windows attributed 7 s .* closed_loop.delay_s is 5"):
         check_decoder_delay(str(out), 5.0)
+
+
+def test_calibrate_options_are_the_sessions_fields_and_a_bad_one_is_named(small_v3_dataset, tmp_path, capsys):
+    """Issue 38: ./nl decoders calibrate's options come from CalibrationConfig, whose checks name a bad value."""
+    from neuroloop_nodes.sources.calibration import main
+
+    root, _ = small_v3_dataset
     assert main([str(root), "--out", str(tmp_path / "x"), "--participants", "042", "--episodes", "2"]) == 2
+    assert "participants ['042']" in capsys.readouterr().err
+    assert main([str(root), "--out", str(tmp_path / "x"), "--lags", "-1"]) == 2
+    assert "parameter 'lags' must be in [0, inf], got -1" in capsys.readouterr().err
+    assert main([str(root), "--out", str(tmp_path / "x"), "--delay-s", "90"]) == 2
+    assert "parameter 'delay_s' must be in [0, 60], got 90.0" in capsys.readouterr().err
+    assert main([str(root), "--out", str(tmp_path / "x"), "--granularity", "fine"]) == 2
+    assert "parameter 'granularity' must be binary, ternary or continuous, got 'fine'" in capsys.readouterr().err
 
 
 def test_calibrate_without_a_delay_fits_at_the_closed_loops_own(small_v3_dataset, tmp_path):

@@ -160,13 +160,13 @@ WATCH_EPISODES = CALIBRATION_EPISODES  # ./nl decoders calibrate's default
 SEQUENCE_LAGS = 3  # watch_sequence: benchmarks/bench_online_decoding.py's candidate (docs/results/decoders/online.csv)
 
 
-def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log, lags: int = 0) -> str:
+def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log, lags: int) -> str:
     """``closed_loop.decoder: watch``: the calibration-session decoder (``./nl decoders calibrate``) of the
     loop's participant, fitted once per sweep at the loop's delay (the artifact records it and the loop
     checks it), WATCH_EPISODES calibration episodes, seed 1; ``watch_sequence``: the sequence decoder of
     the same sessions (``--lags 3``)."""
     # lazy: sources.calibration loads MuJoCo and scikit-learn; importing this module does not
-    from neuroloop_nodes.sources.calibration import fit_watch_bundle
+    from neuroloop_nodes.sources.calibration import CalibrationConfig, fit_watch_bundle
 
     task, gran = key
     delay = float(loop["delay_s"])
@@ -176,9 +176,9 @@ def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log, lags: 
     if not Path(decoder + ".skops").is_file():
         t = time.perf_counter()
         (store.root / "decoders").mkdir(parents=True, exist_ok=True)
-        dec = fit_watch_bundle(dataset, gran, delay, WATCH_EPISODES, 1, [pid], task, lags=lags)
-        dec.save(decoder, extra={"dataset": str(dataset), "task": task, "synthetic_data": True, "delay_s": delay,
-                                 "calibration_episodes": WATCH_EPISODES, "seed": 1})
+        cal = CalibrationConfig(granularity=gran, delay_s=delay, episodes=WATCH_EPISODES, participants=pid, task=task,
+                                lags=lags)
+        fit_watch_bundle(dataset, cal).save(decoder, extra=cal.artifact_extra(dataset))
         log(f"closed-loop decoder {task}/{gran} (calibration sessions of participant {pid}, delay {delay:g} s): "
             f"{time.perf_counter() - t:.1f} s -> {decoder}")
     return decoder

@@ -24,16 +24,47 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.configbase import (ConfigError, ConfigSection, add_config_options, check_choice, check_enum,
+                                        check_range, config_from_options)
 from neuroloop_nodes.defaults import (CALIBRATION_EPISODES, HAEMODYNAMIC_DELAY_S, INTERACTION_TASK,
                                       PARTICIPANT_STRIDE_STEPS, WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import INTERACTION_TASKS, Granularity
 
-__all__ = ["calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
+__all__ = ["CalibrationConfig", "calibration_episodes", "watch_windows", "watch_session", "fit_watch_bundle", "main"]
+
+
+@dataclass
+class CalibrationConfig(ConfigSection):
+    """A calibration session: what each participant watches and what the decoder fitted on it reads."""
+
+    granularity: str = "continuous"  # the decoder's output: continuous (the step's action error), ternary or binary
+    # a window is about the step this long before its end (default: the closed loop's own, which refuses a
+    # decoder fitted at another)
+    delay_s: float = HAEMODYNAMIC_DELAY_S
+    episodes: int = CALIBRATION_EPISODES  # calibration robot episodes each participant watches
+    seed: int = 1  # the scripted robot's noise and the decoders' fits
+    participants: str = ""  # comma-separated ids (empty: every participant of the task)
+    task: str = INTERACTION_TASK  # the interaction task whose participants watch: passive or active
+    # > 0: the sequence decoder, each window read beside the LAGS windows before it in its episode
+    # (decoders/sequence.py; continuous only)
+    lags: int = 0
+
+    def validate(self) -> None:
+        check_enum("granularity", self.granularity, Granularity)
+        check_range("delay_s", self.delay_s, 0.0, 60.0)
+        check_range("episodes", self.episodes, 1)
+        check_choice("task", self.task, INTERACTION_TASKS)
+        check_range("lags", self.lags, 0)
+
+    def artifact_extra(self, dataset) -> dict:
+        """What the fitted decoder's artifact records of its session (the loop checks ``delay_s``)."""
+        return {"dataset": str(dataset), "task": self.task, "synthetic_data": True, "delay_s": self.delay_s,
+                "calibration_episodes": self.episodes, "seed": self.seed}
 
 
 def calibration_episodes(env, n: int, seed: int) -> list:
@@ -81,11 +112,12 @@ def watch_session(marker: dict, demos: list, windows, participant: str, episodes
             {g.value: np.array([w.labels[g.value] for w in out], np.float64) for g in Granularity})
 
 
-def fit_watch_bundle(dataset: str | Path, granularity: str = "continuous", delay_s: float = HAEMODYNAMIC_DELAY_S, episodes: int = CALIBRATION_EPISODES,
-                     seed: int = 1, participants: list[str] | None = None, task: str = INTERACTION_TASK,
-                     progress: bool = False, lags: int = 0):
+def fit_watch_bundle(dataset: str | Path, cfg: CalibrationConfig, progress: bool = False):
     """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants;
-    with ``lags`` > 0, the sequence decoder (decoders/sequence.py) on the same sessions."""
+    with ``cfg.lags`` > 0, the sequence decoder (decoders/sequence.py) on the same sessions."""
+    granularity, delay_s, episodes, seed, task, lags = (cfg.granularity, cfg.delay_s, cfg.episodes, cfg.seed,
+                                                        cfg.task, cfg.lags)
+    participants = [p for p in cfg.participants.split(",") if p]
     # lazy: these load pandas, scikit-learn and MuJoCo; importing this module does not
     from neuroloop_nodes.data.demonstrations import load_demonstrations
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER, load_dataset
@@ -153,36 +185,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="neuroloop-decoders calibrate", description=__doc__.splitlines()[0])
     ap.add_argument("dataset", help="a generator-v3 dataset (its participants watch the calibration episodes)")
     ap.add_argument("--out", required=True, help="artifact path without suffix")
-    ap.add_argument("--granularity", choices=[g.value for g in Granularity], default="continuous")
-    ap.add_argument("--delay-s", type=float, default=HAEMODYNAMIC_DELAY_S,
-                    help="a window is about the step this long before its end (default: the closed loop's own, which "
-                         "refuses a decoder fitted at another)")
-    ap.add_argument("--episodes", type=int, default=CALIBRATION_EPISODES, help="calibration robot episodes each participant watches")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--participants", help="comma-separated (default: every participant of the task)")
-    ap.add_argument("--task", choices=INTERACTION_TASKS, default=INTERACTION_TASK)
-    ap.add_argument("--lags", type=int, default=0,
-                    help="> 0: the sequence decoder, each window read beside the LAGS windows before it in its episode "
-                         "(decoders/sequence.py; continuous only)")
+    add_config_options(ap, CalibrationConfig, "calibration session")
     a = ap.parse_args(argv)
-    if not 0.0 <= a.delay_s <= 60.0 or a.episodes < 1 or a.lags < 0:
-        print(f"error: --delay-s must be in [0, 60], --episodes >= 1 and --lags >= 0, got {a.delay_s}, {a.episodes}, "
-              f"{a.lags}", file=sys.stderr)
-        return 2
     try:
-        dec = fit_watch_bundle(a.dataset, a.granularity, a.delay_s, a.episodes, a.seed,
-                               a.participants.split(",") if a.participants else None, a.task, progress=True,
-                               lags=a.lags)
+        cfg = config_from_options(a, CalibrationConfig)
+        dec = fit_watch_bundle(a.dataset, cfg, progress=True)
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("stopped (Ctrl-C): no artifact written", file=sys.stderr)
         return 130
-    path = dec.save(a.out, extra={"dataset": str(a.dataset), "task": a.task, "synthetic_data": True,
-                                  "delay_s": a.delay_s, "calibration_episodes": a.episodes, "seed": a.seed})
-    print(f"saved {a.granularity} calibration-session {'sequence ' if a.lags else ''}decoder ({len(dec.members)} "
-          f"participants, delay {a.delay_s:g} s{f', {a.lags} lags' if a.lags else ''}) "
+    path = dec.save(a.out, extra=cfg.artifact_extra(a.dataset))
+    print(f"saved {cfg.granularity} calibration-session {'sequence ' if cfg.lags else ''}decoder ({len(dec.members)} "
+          f"participants, delay {cfg.delay_s:g} s{f', {cfg.lags} lags' if cfg.lags else ''}) "
           f"to {path} (+ .json)")
     return 0
 

@@ -153,7 +153,7 @@ def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: st
     # lazy: these load scikit-learn and MuJoCo; importing this module does not
     from neuroloop_nodes.decoders.registry import load_artifact
     from neuroloop_nodes.decoders.routed import RoutedDecoder
-    from neuroloop_nodes.sources.calibration import fit_watch_bundle
+    from neuroloop_nodes.sources.calibration import CalibrationConfig, fit_watch_bundle
 
     if not causal or granularity != "continuous":
         raise ConfigError("decoder_params 'online_decoder=sequence' needs fnirs_replay.participant_model causal and "
@@ -167,9 +167,9 @@ def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: st
     if not (seq.with_suffix(".skops").exists() and seq.with_suffix(".json").exists()):  # a save cut short: again
         print(f"[prepare] fitting participant {pid}'s calibration-session sequence decoder ({episodes} robot episodes "
               f"watched, 3 lags, {delay:g} s delay; under a minute, once)", file=sys.stderr, flush=True)
-        fit_watch_bundle(dataset, granularity, delay, episodes, 1, [pid], task, progress=True, lags=3).save(
-            seq, extra={"dataset": str(dataset), "task": task, "synthetic_data": True, "delay_s": delay,
-                        "calibration_episodes": episodes, "seed": 1})
+        cal = CalibrationConfig(granularity=granularity, delay_s=delay, episodes=episodes, participants=pid, task=task,
+                                lags=3)
+        fit_watch_bundle(dataset, cal, progress=True).save(seq, extra=cal.artifact_extra(dataset))
     routed = Path(f"{bundle}_routed_{seq.name}")
     if not routed.with_suffix(".json").exists():
         RoutedDecoder(load_artifact(bundle), load_artifact(seq), bundle, str(seq)).save(routed)
