@@ -240,3 +240,18 @@ def test_lsl_play_takes_the_players_parameters_by_their_names(capsys):
             assert f"--{name.replace('_', '-')}" in out and f"(default: {default})" in out, name
     assert lsl._main(["play", "nowhere", "--rate-factor", "0"]) == 2
     assert "lsl_player.rate_factor" in capsys.readouterr().err
+
+
+def test_online_feedback_without_a_participant_is_refused_naming_both_settings(tmp_path, capsys):
+    """Issue 38: the graph's feedback is two nodes' settings; one without the other is named before anything runs."""
+    overlay = tmp_path / "no_participant.yaml"
+    overlay.write_text(yaml.safe_dump({"fnirs_replay": {"ros__parameters": {"simulated_participant": False}}}))
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(tmp_path / "w"),
+                    "--out", str(tmp_path / "p.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "learner.online_feedback is true but fnirs_replay.simulated_participant is false" in err
+    assert not (tmp_path / "w").exists() and not (tmp_path / "p.yaml").exists()  # nothing generated or written
+    # the shown-only control (a participant, the feedback off) and the live path stay valid
+    from neuroloop_nodes.tools.prepare import feedback_without_windows
+    assert feedback_without_windows({"online_feedback": False}, {"simulated_participant": True}) == ""
+    assert feedback_without_windows({"online_feedback": True}, {"source": "lsl"}) == ""

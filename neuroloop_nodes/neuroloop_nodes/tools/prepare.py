@@ -30,6 +30,7 @@ from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 from neuroloop_nodes.defaults import CALIBRATION_EPISODES, CALIBRATION_SESSION_FRACTION, DECODER, GRANULARITY, INTERACTION_TASK
+from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -38,6 +39,21 @@ def merge_params(base: dict, overlay: dict) -> dict:
     for node, section in overlay.items():
         out.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update((section or {}).get("ros__parameters") or {})
     return out
+
+
+def feedback_without_windows(learner: dict, replay: dict) -> str:
+    """The graph's online feedback is two nodes' settings (docs/design.md 2a): the learner waits for and
+    applies windows about its online episodes, which only a simulated participant (or a live source)
+    sends. One without the other would hold every online episode ``online_feedback_wait_s`` and learn it
+    unlabelled, silently; say so before anything starts. (A participant with the feedback off is the
+    shown-only control: valid.)"""
+    d = FnirsReplayNodeConfig()
+    if learner.get("online_feedback") is True and replay.get("source", d.source) == "dataset" \
+            and not replay.get("simulated_participant", d.simulated_participant):
+        return ("learner.online_feedback is true but fnirs_replay.simulated_participant is false (source dataset): "
+                "no window will be about the robot's online episodes; set fnirs_replay.simulated_participant: true, "
+                "or learner.online_feedback: false")
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
         params = merge_params(params, node_sections(path))
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
+    problem = feedback_without_windows(params["learner"]["ros__parameters"], replay)
+    if problem:
+        print(f"[prepare] error: {problem}", file=sys.stderr)
+        return 2
     loop_wide = (params.get("/**") or {}).get("ros__parameters", {})
     task = replay.get("interaction_task", loop_wide.get("interaction_task", INTERACTION_TASK))
     granularity = dec.get("granularity", loop_wide.get("granularity", GRANULARITY))
