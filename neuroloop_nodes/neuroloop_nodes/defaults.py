@@ -53,6 +53,8 @@ WINDOW_STRIDE_SAMPLES = 5
 # the other participants' windows, repeated this many times, as a lab's calibration block would.
 CALIBRATION_SESSION_FRACTION = 0.3
 CALIBRATION_WEIGHT = 3
+# A per-participant bundle's members (decoders/per_participant.py, ./nl up's decoder): fitted "calibrated".
+BUNDLE_FITTING = "calibrated"
 # The windows' label-free per-session feature normalisation (data/features.py; a NormaliserSpec kind): none.
 NORMALISER = "none"
 # A recording's NIRS stream in an XDF file by name: empty takes the file's one stream of type NIRS.

@@ -78,8 +78,11 @@ def test_artifact_round_trip_and_errors(ws, bundle, tmp_path):
 
     with pytest.raises(ConfigError, match="parameter 'artifact' is empty"):
         build("per_participant", "binary")
-    with pytest.raises(ConfigError, match="not \\['threshold'\\]"):
+    with pytest.raises(ConfigError, match=r"unknown configuration key\(s\) decoder_params.threshold; valid keys of BundleSpec: "):
         build("per_participant", "binary", params={"threshold": 1}, train_dataset="x")
+    with pytest.raises(ConfigError, match=r"parameter 'decoder_params.fitting' must be one of \['crossfit', 'calibrated'\], "
+                                          r"got 'in_sample'"):
+        build("per_participant", "binary", params={"fitting": "in_sample"}, train_dataset="x")
     with pytest.raises(ValueError, match="at least 2 participants"):
         PerParticipantDecoder.fit_bundle(ws.subset(ws.participant == ws.participant[0]), "binary")
     with pytest.raises(ValueError, match="fitting must be one of"):

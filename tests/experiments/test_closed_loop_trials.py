@@ -164,7 +164,7 @@ def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_
     store = SimpleNamespace(root=tmp_path)
     said = []
     path = trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
-                                {"delay_s": 6.0, "participant": "1"}, said.append)
+                                {"delay_s": 6.0, "participant": "1"}, said.append, 0)
     meta = json.loads(open(path + ".json").read())
     assert meta["delay_s"] == 6.0 and meta["calibration_episodes"] == 6 and "watch_001_delay6" in path
     assert said and "calibration sessions of participant 001" in said[0]
@@ -175,7 +175,7 @@ def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_
 
     monkeypatch.setattr(cal, "fit_watch_bundle", lambda *a, **k: (_ for _ in ()).throw(AssertionError("refitted")))
     assert trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
-                                {"delay_s": 6.0, "participant": "001"}, said.append) == path
+                                {"delay_s": 6.0, "participant": "001"}, said.append, 0) == path
     # watch_sequence: the sequence decoder of the same sessions (decoders/sequence.py), its own artifact
     monkeypatch.undo()
     monkeypatch.setattr(trial, "WATCH_EPISODES", 6)

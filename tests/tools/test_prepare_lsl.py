@@ -75,7 +75,7 @@ def test_player_parameters_name_what_is_wrong(tmp_path):
         == {"a": {"ros__parameters": {"x": 1, "y": 3}}, "b": {"ros__parameters": {}}}
 
 
-def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path):
+def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path, capsys):
     """loop.yaml's decoder is a per-participant bundle; prepare reads its decoder_params."""
     from neuroloop_nodes.decoders.per_participant import PerParticipantDecoder
     from neuroloop_nodes.decoders.registry import load_artifact
@@ -99,6 +99,11 @@ def test_default_run_gets_a_per_participant_decoder(small_dataset, tmp_path):
     overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "fitting=in_sample"}}}))
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
                     "--work", str(tmp_path / "work"), "--out", str(out)]) == 2
+    overlay.write_text(yaml.safe_dump({"decoder": {"ros__parameters": {"decoder_params": "online_decoder=lstm"}}}))
+    assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--dataset", str(small_dataset[0]),
+                    "--work", str(tmp_path / "work"), "--out", str(out)]) == 2
+    assert "parameter 'decoder_params.online_decoder' must be one of ['bundle', 'sequence'], got 'lstm'" \
+        in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("participant_model,name,preset", [("recorded", "synthetic", "__init__"),

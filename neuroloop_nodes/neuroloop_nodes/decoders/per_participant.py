@@ -22,14 +22,32 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 from neuroloop_nodes.decoders.artifact import ArtifactError, dump_models, load_models, model_path
 from neuroloop_nodes.decoders.registry import register
-from neuroloop_nodes.defaults import CALIBRATION_SESSION_FRACTION, CALIBRATION_WEIGHT, DECODER, WINDOW_STRIDE_SAMPLES
+from neuroloop_nodes.defaults import (BUNDLE_FITTING, CALIBRATION_SESSION_FRACTION, CALIBRATION_WEIGHT, DECODER,
+                                      WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import Granularity
 
 # watch: fitted on calibration sessions of each participant watching the robot (sources/calibration.py)
 FITTINGS = ("crossfit", "calibrated", "watch")
+
+
+@dataclass
+class BundleSpec(ConfigSection):
+    """Decoder ``per_participant``'s ``decoder_params``: how each participant's member is fitted on a dataset."""
+
+    # crossfit: on the other participants' windows; calibrated: those plus the first share of the participant's own
+    # session (a lab's calibration block)
+    fitting: str = BUNDLE_FITTING
+    member_decoder: str = DECODER  # the registered decoder of each member: mlp or lda
+    calibration_fraction: float = CALIBRATION_SESSION_FRACTION  # calibrated: that share of the participant's session
+
+    def validate(self) -> None:
+        check_choice("decoder_params.fitting", self.fitting, ("crossfit", "calibrated"))
+        check_choice("decoder_params.member_decoder", self.member_decoder, ("mlp", "lda"))
+        check_range("decoder_params.calibration_fraction", self.calibration_fraction, 0.0, 1.0, lo_open=True,
+                    hi_open=True)
 
 
 @dataclass
@@ -46,7 +64,7 @@ class PerParticipantDecoder:
     name = "per_participant"
     requires_artifact = True  # a bundle is trained from a dataset (./nl up's prepare step)
 
-    def __init__(self, granularity: Granularity | str = Granularity.BINARY, fitting: str = "calibrated",
+    def __init__(self, granularity: Granularity | str = Granularity.BINARY, fitting: str = BUNDLE_FITTING,
                  members: dict[str, Member] | None = None, everyone=None,
                  calibration_fraction: float = CALIBRATION_SESSION_FRACTION):
         if fitting not in FITTINGS:
@@ -112,7 +130,7 @@ class PerParticipantDecoder:
 
     # ------------------------------------------------------------------ training
     @classmethod
-    def fit_bundle(cls, ws, granularity: Granularity | str, fitting: str = "calibrated", decoder: str = DECODER,
+    def fit_bundle(cls, ws, granularity: Granularity | str, fitting: str = BUNDLE_FITTING, decoder: str = DECODER,
                    calibration_fraction: float = CALIBRATION_SESSION_FRACTION,
                    calibration_weight: int = CALIBRATION_WEIGHT, seed: int = 0,
                    progress: bool = False) -> "PerParticipantDecoder":
@@ -155,15 +173,11 @@ class PerParticipantDecoder:
         # lazy: decoders.evaluation loads sklearn and scipy; importing this module does not
         from neuroloop_nodes.decoders.evaluation import dataset_windows
 
-        unknown = set(params) - {"fitting", "member_decoder", "calibration_fraction"}
-        if unknown:
-            raise ConfigError(f"parameter 'decoder_params': decoder 'per_participant' takes fitting, member_decoder "
-                              f"and calibration_fraction, not {sorted(unknown)}")
+        spec = BundleSpec.from_dict(params, where="decoder_params")
         try:
             ws = dataset_windows(load_dataset(dataset, task), stride=WINDOW_STRIDE_SAMPLES)
-            return cls.fit_bundle(ws, granularity, str(params.get("fitting", "calibrated")),
-                                  str(params.get("member_decoder", DECODER)),
-                                  calibration_fraction=float(params.get("calibration_fraction", CALIBRATION_SESSION_FRACTION)))
+            return cls.fit_bundle(ws, granularity, spec.fitting, spec.member_decoder,
+                                  calibration_fraction=spec.calibration_fraction)
         except (FileNotFoundError, ValueError) as exc:
             raise ConfigError(f"parameter 'train_dataset' / 'decoder_params': {exc}") from None
 

@@ -22,14 +22,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
+from neuroloop_nodes.configbase import ConfigError, check_choice, check_range, load_yaml_mapping
+from neuroloop_nodes.decoders.per_participant import BundleSpec
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
-from neuroloop_nodes.defaults import CALIBRATION_EPISODES, CALIBRATION_SESSION_FRACTION, DECODER, GRANULARITY, INTERACTION_TASK
+from neuroloop_nodes.defaults import CALIBRATION_EPISODES, GRANULARITY, INTERACTION_TASK
 from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
 
@@ -39,6 +41,21 @@ def merge_params(base: dict, overlay: dict) -> dict:
     for node, section in overlay.items():
         out.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update((section or {}).get("ros__parameters") or {})
     return out
+
+
+@dataclass
+class DefaultRunDecoder(BundleSpec):
+    """``./nl up``'s ``decoder_params`` for decoder ``per_participant``: the bundle's, and what this step fits beside it."""
+
+    # the simulated participant's windows: decoded by the bundle, or (sequence) by that participant's
+    # calibration-session sequence decoder (decoders/routed.py)
+    online_decoder: str = "bundle"
+    calibration_episodes: int = CALIBRATION_EPISODES  # online_decoder sequence: robot episodes its session shows
+
+    def validate(self) -> None:
+        super().validate()
+        check_choice("decoder_params.online_decoder", self.online_decoder, ("bundle", "sequence"))
+        check_range("decoder_params.calibration_episodes", self.calibration_episodes, 1)
 
 
 def feedback_without_windows(learner: dict, replay: dict) -> str:
@@ -112,14 +129,13 @@ def main(argv: list[str] | None = None) -> int:
     data_tag = f"{dataset.name}-{dataset_fingerprint(dataset)[:8]}"
     artifact = a.decoder
     if not artifact and dec.get("decoder") == "per_participant":
-        opts = parse_decoder_params(str(dec.get("decoder_params", "")))
-        fitting = str(opts.get("fitting", "calibrated"))
-        fraction = float(opts.get("calibration_fraction", CALIBRATION_SESSION_FRACTION))
-        member = str(opts.get("member_decoder", DECODER))
-        if fitting not in ("crossfit", "calibrated") or member not in ("mlp", "lda"):
-            print(f"[prepare] error: decoder_params 'fitting' must be crossfit or calibrated and 'member_decoder' "
-                  f"mlp or lda, got {fitting!r} and {member!r}", file=sys.stderr)
+        try:
+            spec = DefaultRunDecoder.from_dict(parse_decoder_params(str(dec.get("decoder_params", ""))),
+                                               where="decoder_params")
+        except ConfigError as exc:
+            print(f"[prepare] error: decoder: {exc}", file=sys.stderr)
             return 2
+        fitting, fraction, member = spec.fitting, spec.calibration_fraction, spec.member_decoder
         # no dot in the name: artifact paths drop their suffix (decoders/registry.py artifact_paths)
         tag = f"{fitting}{round(fraction * 100)}pct" if fitting == "calibrated" else fitting
         artifact = str(work / "decoders" / f"{data_tag}_{task}_{granularity}_{tag}_{member}_per_participant")
@@ -130,15 +146,10 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
-        online = str(opts.get("online_decoder", "bundle"))
-        if online not in ("bundle", "sequence"):
-            print(f"[prepare] error: decoder_params 'online_decoder' must be bundle or sequence, got {online!r}",
-                  file=sys.stderr)
-            return 2
-        if online == "sequence" and replay.get("simulated_participant", True):
+        if spec.online_decoder == "sequence" and replay.get("simulated_participant", True):
             try:
                 artifact = _routed(work, data_tag, dataset, task, granularity, artifact, replay, causal,
-                                   int(opts.get("calibration_episodes", CALIBRATION_EPISODES)))
+                                   spec.calibration_episodes)
             except (ConfigError, ValueError, FileNotFoundError) as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
@@ -167,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: str, bundle: str, replay: dict,
-            causal: bool, episodes: int = CALIBRATION_EPISODES) -> str:
+            causal: bool, episodes: int) -> str:
     """The recorded windows' bundle beside the simulated participant's calibration-session sequence decoder
     (decoders/routed.py), both cached per dataset; returns the routed artifact's path."""
     # lazy: these load scikit-learn and MuJoCo; importing this module does not
@@ -181,8 +192,6 @@ def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: st
                           f"error), got {replay.get('participant_model', 'recorded')!r} and {granularity!r}")
     pid = str(replay.get("participant", "005")).zfill(3)
     delay = float(replay.get("haemodynamic_delay_s", 5.0))  # calibrated at the delay the credit rule attributes at
-    if episodes < 1:
-        raise ConfigError(f"decoder_params 'calibration_episodes' must be >= 1, got {episodes}")
     seq = work / "decoders" / f"{data_tag}_{task}_{granularity}_watch_sequence3_{pid}_d{round(delay * 10)}_e{episodes}"
     if not (seq.with_suffix(".skops").exists() and seq.with_suffix(".json").exists()):  # a save cut short: again
         print(f"[prepare] fitting participant {pid}'s calibration-session sequence decoder ({episodes} robot episodes "
