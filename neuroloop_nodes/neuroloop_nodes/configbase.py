@@ -297,12 +297,13 @@ def _bool_option(text: str) -> bool:
 _bool_option.__name__ = "true|false"  # what argparse prints for a bad value
 
 
-def add_config_options(parser, cls: type, title: str = "", skip: tuple[str, ...] = ()) -> list[str]:
+def add_config_options(parser, cls: type, title: str = "", skip: tuple[str, ...] = (), prefix: str = "") -> list[str]:
     """One ``--field-name`` option per scalar field of a config section, as a group of ``parser``: the
     type and default come from the dataclass, the help from :func:`field_docs`, so no command line
     restates a field by hand. The options default to None (given or not is known);
     :func:`config_from_options` builds the section, whose ``validate`` names a bad value. Returns the
-    flags added. Non-scalar fields (tuples, sections) are left to ``--set``."""
+    flags added. Non-scalar fields (tuples, sections) are left to ``--set``. ``prefix`` (``"video_"``)
+    names a section's options where a command has another section's or its own of the same names."""
     docs, hints, default = field_docs(cls), type_hints(cls), cls()
     group = parser.add_argument_group(title or cls.__name__, (cls.__doc__ or "").strip().split("\n\n")[0] or None)
     flags = []
@@ -311,16 +312,17 @@ def add_config_options(parser, cls: type, title: str = "", skip: tuple[str, ...]
         if f.name in skip or kind is None:
             continue
         value = getattr(default, f.name)
-        group.add_argument(_flag(f.name), dest=f.name, type=kind, default=None,
+        group.add_argument(_flag(prefix + f.name), dest=prefix + f.name, type=kind, default=None,
                            metavar=kind.__name__.upper() if kind is not _bool_option else "true|false",
                            help=f"{docs.get(f.name, '')} (default: {value})".strip().replace("%", "%%"))
-        flags.append(_flag(f.name))
+        flags.append(_flag(prefix + f.name))
     return flags
 
 
-def config_from_options(args, cls: type[T], where: str = "") -> T:
+def config_from_options(args, cls: type[T], where: str = "", prefix: str = "") -> T:
     """The section from the options :func:`add_config_options` added (the given ones; the rest its defaults)."""
-    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if getattr(args, f.name, None) is not None}
+    given = {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(cls)
+             if getattr(args, prefix + f.name, None) is not None}
     return cls.from_dict(given, where)
 
 

@@ -82,6 +82,18 @@ def test_page_says_what_is_missing(tmp_path):
     assert "no checkpoint.pt in the run directory" in page
 
 
+def test_the_video_options_are_the_sections_fields_and_a_bad_one_is_named(tmp_path, capsys):
+    """Issue 38: ./nl report's --video-* options come from VideoConfig (one default each, shared with
+    report/video.py's own command line); a bad value exits 2 naming it and writes no page."""
+    from neuroloop_nodes.report.page import main
+
+    run = _run_dir(tmp_path)
+    assert main([str(run), "--no-video", "--video-stride", "0"]) == 2
+    assert "parameter 'stride' must be in [1, inf], got 0" in capsys.readouterr().err
+    assert not (run / "report.html").exists()
+    assert main([str(run), "--no-video", "--video-episodes", "3"]) == 0 and (run / "report.html").is_file()
+
+
 def test_the_learning_curve_stands_against_the_committed_references(tmp_path):
     """The page draws the committed feedback-off and tuned-Baseline curves and says where the run
     stands: against each reference's median first evaluation at 0.9 once the run reached it,

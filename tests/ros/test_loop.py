@@ -179,9 +179,10 @@ def test_every_recorded_message_is_stamped_on_the_loop_clock(loop_run):
 @pytest.fixture(scope="module")
 def report_page(loop_run, module_tmp) -> Path:
     from neuroloop_nodes.report.page import write_report
+    from neuroloop_nodes.report.video import VideoConfig
 
-    return write_report(loop_run["run"], bag=loop_run["bag"], out=module_tmp / "report.html", video_episodes=1,
-                        video_stride=5)
+    return write_report(loop_run["run"], bag=loop_run["bag"], out=module_tmp / "report.html",
+                        video_options=VideoConfig(episodes=1, stride=5))
 
 
 def test_the_report_page_shows_the_run(report_page):

@@ -44,10 +44,10 @@ import yaml
 
 from neuroloop_nodes.agent.augmentation import classifier_bonus, regressor_bonus
 from neuroloop_nodes.agent.config import AugmentationConfig
-from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
+from neuroloop_nodes.configbase import ConfigError, add_config_options, config_from_options, load_yaml_mapping
 from neuroloop_nodes.fileio import read_json_object
 from neuroloop_nodes.loop.curves import agg_pyplot, png_base64, learning_curve, wilson_interval
-from neuroloop_nodes.report.video import VideoError, render_run_video
+from neuroloop_nodes.report.video import VideoConfig, VideoError, render_run_video
 from neuroloop_nodes.types import Granularity
 
 __all__ = ["wilson_interval", "balanced_accuracy", "find_bag", "load_run", "write_report", "main"]
@@ -422,7 +422,7 @@ def _section(title: str, img: str | None, lines: list[str], alt: str, mime: str 
 
 
 def write_report(run_dir: str | Path, bag: str | Path | None = None, out: str | Path | None = None,
-                 video: bool = True, video_episodes: int = 2, video_stride: int = 2, references: bool = True) -> Path:
+                 video: bool = True, video_options: VideoConfig | None = None, references: bool = True) -> Path:
     """Write ``RUN_DIR/report.html`` (or ``out``); returns its path."""
     data = load_run(run_dir, bag)
     out = Path(out) if out else data.run_dir / "report.html"
@@ -448,14 +448,14 @@ def write_report(run_dir: str | Path, bag: str | Path | None = None, out: str | 
     if rows:
         parts.append("<table>" + "".join(f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td></tr>" for a, b in rows)
                      + "</table>")
-    parts.append(_video_section(data, out, video, video_episodes, video_stride))
+    parts.append(_video_section(data, out, video, video_options or VideoConfig()))
     parts.append("</body></html>")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(parts))
     return out
 
 
-def _video_section(data: RunData, out: Path, video: bool, n_episodes: int, stride: int) -> str:
+def _video_section(data: RunData, out: Path, video: bool, options: VideoConfig) -> str:
     title = "The final policy"
     if not video:
         return _section(title, None, ["video not rendered (--no-video)"], "")
@@ -464,7 +464,7 @@ def _video_section(data: RunData, out: Path, video: bool, n_episodes: int, strid
 
     gif = out.with_name(out.stem + "_policy.gif")
     try:
-        info = render_run_video(data.run_dir, gif, n_episodes=n_episodes, frame_stride=stride)
+        info = render_run_video(data.run_dir, gif, options)
     except VideoError as exc:
         return _section(title, None, [f"could not render offscreen: {exc}"], "")
     b64 = base64.b64encode(gif.read_bytes()).decode()
@@ -472,7 +472,7 @@ def _video_section(data: RunData, out: Path, video: bool, n_episodes: int, strid
     ok = sum(info["successes"])
     return _section(title, b64, [f"policy v{info['policy_version']} at {info['env_steps']} env steps, deterministic, "
                                  f"evaluation seeds {', '.join(map(str, info['seeds']))}: {ok} of {len(info['seeds'])} "
-                                 f"solved (MuJoCo offscreen, {info['backend']}, one frame per {stride} env steps)"],
+                                 f"solved (MuJoCo offscreen, {info['backend']}, one frame per {options.stride} env steps)"],
                     "final policy video", mime="image/gif")
 
 
@@ -482,13 +482,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bag", help="the run's bag (default: from the run's params.yaml)")
     ap.add_argument("--out", help="output file (default RUN_DIR/report.html)")
     ap.add_argument("--no-video", action="store_true", help="skip rendering the final policy")
-    ap.add_argument("--video-episodes", type=int, default=2)
     ap.add_argument("--no-references", action="store_true", help="leave out the committed reference curves")
+    add_config_options(ap, VideoConfig, "the final policy's video", prefix="video_")
     ns = ap.parse_args(argv)
     try:
-        path = write_report(ns.run_dir, ns.bag, ns.out, video=not ns.no_video, video_episodes=ns.video_episodes,
-                            references=not ns.no_references)
-    except (FileNotFoundError, NotARunError) as exc:
+        path = write_report(ns.run_dir, ns.bag, ns.out, video=not ns.no_video, references=not ns.no_references,
+                            video_options=config_from_options(ns, VideoConfig, prefix="video_"))
+    except (FileNotFoundError, NotARunError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(path)

@@ -15,7 +15,10 @@ import json
 import os
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, add_config_options, check_range, config_from_options
 
 BACKENDS = ("egl", "osmesa")
 # gymnasium-robotics' Fetch camera (fetch_env.DEFAULT_CAMERA_CONFIG), a little closer.
@@ -26,17 +29,32 @@ class VideoError(RuntimeError):
     pass
 
 
-def render_run_video(run_dir: str | Path, out: str | Path, n_episodes: int = 2, width: int = 320, height: int = 240,
-                     frame_stride: int = 2, timeout_s: float = 300.0) -> dict:
+@dataclass
+class VideoConfig(ConfigSection):
+    """The final policy's video (the report page's and this module's command line)."""
+
+    episodes: int = 2  # deterministic episodes on the run's evaluation seeds
+    width: int = 320  # pixels
+    height: int = 240  # pixels
+    stride: int = 2  # render every n-th env step
+
+    def validate(self) -> None:
+        for name in ("episodes", "width", "height", "stride"):
+            check_range(name, getattr(self, name), 1)
+
+
+def render_run_video(run_dir: str | Path, out: str | Path, video: VideoConfig | None = None,
+                     timeout_s: float = 300.0) -> dict:
     """Render in a child process; returns {"path", "backend", "frames", "successes", "seeds"}.
 
     Raises VideoError with every backend's reason when none works."""
+    v = video or VideoConfig()
     errors = []
     gl = os.environ.get("MUJOCO_GL")
     for backend in ([gl] if gl else []) + [b for b in BACKENDS if b != gl]:
         env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        cmd = [sys.executable, "-m", "neuroloop_nodes.report.video", str(run_dir), str(out), "--episodes", str(n_episodes),
-               "--width", str(width), "--height", str(height), "--stride", str(frame_stride)]
+        cmd = [sys.executable, "-m", "neuroloop_nodes.report.video", str(run_dir), str(out), "--episodes", str(v.episodes),
+               "--width", str(v.width), "--height", str(v.height), "--stride", str(v.stride)]
         try:
             p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout_s)
         except subprocess.TimeoutExpired:
@@ -129,12 +147,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="render a run's final policy (checkpoint.pt) to an animated GIF")
     ap.add_argument("run_dir")
     ap.add_argument("out")
-    ap.add_argument("--episodes", type=int, default=2)
-    ap.add_argument("--width", type=int, default=320)
-    ap.add_argument("--height", type=int, default=240)
-    ap.add_argument("--stride", type=int, default=2, help="render every n-th env step")
+    add_config_options(ap, VideoConfig, "video")
     ns = ap.parse_args(argv)
-    print(json.dumps(_render(ns)))
+    try:
+        v = config_from_options(ns, VideoConfig)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(_render(argparse.Namespace(**{**vars(ns), **v.to_dict()}))))
     return 0
 
 
