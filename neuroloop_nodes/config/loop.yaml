@@ -52,6 +52,10 @@ learner:
     total_steps: 200000            # env steps, the 25,950 injected ones included (a cap: the run ends at 0.9)
     schedule.every: 4
     torch_threads: 1
+    # bf16 gradient steps where the CPU multiplies bfloat16 natively (AVX512-BF16, AMX), fp32 elsewhere; the
+    # run's summary.md says which ran. The learner is the loop's bound: on a Zen 5 EPYC online to 0.9 took
+    # 137 s against 198.8 s in fp32, both at 130,000 env steps (docs/results/bench/nl_up_precision_zen5_20261224.json)
+    ddpg.precision: auto
     # Baseline: the neural feedback is decoded, matched and shown (summary, report page) but not applied.
     # With its mean matched to its controls' (issue 36, docs/results/signal/matched), decoded online
     # feedback has not been shown to help: the committed lead (docs/results/live, signal) was the negative

@@ -345,7 +345,9 @@ class LiveLoop(Callback):
                   f"{self.cfg.augmentation.condition})" if self.config.online_feedback and shown_only else
                   "applied to the online episodes" if self.config.online_feedback else
                   "off (windows from the online episodes are decoded and scored, not applied)")
-        path = self.session.write_summary({"online_feedback": online, **self.counters, **self.matcher.counts},
+        agent = self.learner.agent  # what the gradient steps ran in, not what was configured ("auto")
+        path = self.session.write_summary({"online_feedback": online, **self.counters, **self.matcher.counts,
+                                           "ddpg precision": f"{agent.precision} ({agent.precision_reason})"},
                                           self.matcher.decoded_with_truth())
         self.log("info", f"done: {self.learner.env_steps} env steps; summary {path}")
 
