@@ -74,6 +74,14 @@ def test_a_cost_table_is_checked_and_names_what_it_expected(tmp_path):
         read_cost_table(nan)
     with pytest.raises(ConfigError, match="no such file"):
         read_cost_table(tmp_path / "missing.csv")
+    prose = tmp_path / "notes.md"
+    prose.write_text("# Notes\nsome, text, with, more, commas, than, the, header\n")
+    with pytest.raises(ConfigError, match=r"notes.md: expected a 'trial' or 'run' column"):
+        read_cost_table(prose)
+    binary = tmp_path / "model.bin"
+    binary.write_bytes(b"\xff\xfe\x00\x81" * 50)
+    with pytest.raises(ConfigError, match=r"model.bin: not a CSV text file"):
+        read_cost_table(binary)
     steps = tmp_path / "steps.csv"
     steps.write_text("run,process_cpu_s,last_step\nx-s1,400,100000\ny-s1,50,\n")
     assert read_cost_rows(steps) == {"x-s1": (400.0, 100000), "y-s1": (50.0, None)}

@@ -76,9 +76,12 @@ def read_cost_rows(path: str | Path) -> dict[str, tuple[float, int | None]]:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"cost table {path}: no such file")
-    with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    cols = set(rows[0]) if rows else set()
+    try:
+        with path.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ConfigError(f"cost table {path}: not a CSV text file ({exc})") from None
+    cols = {c for c in rows[0] if c is not None} if rows else set()  # None: a row's cells beyond the header
     name_col = next((c for c in ("trial", "run") if c in cols), None)
     cost_col = next((c for c in ("cpu_s", "process_cpu_s") if c in cols), None)
     if name_col is None or cost_col is None:
