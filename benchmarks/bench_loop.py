@@ -115,13 +115,14 @@ def run_graph(ds: Path, artifact: Path, work: Path, steps: int, participant: boo
     params = yaml.safe_load((REPO / "neuroloop_nodes/config/loop.yaml").read_text())
     # the small v2 set and its ternary decoder: the recorded participant 001, not loop.yaml's causal 005
     params["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(ds), participants="001", rate_factor=100.0,
-                                                     simulated_participant=participant, participant="001",
-                                                     participant_model="recorded")
+                                                     participant="001", participant_model="recorded")
+    # loop-wide: the participant watches and the learner waits for its windows, or neither
+    params["/**"]["ros__parameters"]["feedback.mode"] = "decoded" if participant else "off"
     params["/**"]["ros__parameters"]["granularity"] = "ternary"  # the benchmark's decoder is ternary
     params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(artifact))
     lp = params["learner"]["ros__parameters"]
     lp.update(learner_overrides(steps, node=True, schedule=schedule))
-    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False, online_feedback=participant,
+    lp.update(run_dir=str(work / "graph_run"), log_feedback=True, resume=False,
               n_sims=sims)
     params["sim"]["ros__parameters"]["n_sims"] = sims
     params["recorder"]["ros__parameters"].update(output_dir=str(work / "graph_bag"))

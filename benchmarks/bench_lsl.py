@@ -126,7 +126,7 @@ def params_file(work: Path, dataset: Path, rate: float, stream: str) -> Path:
     p["fnirs_replay"]["ros__parameters"].update(dataset_dir=str(dataset), rate_factor=float(rate), lsl_stream=stream)
     p["learner"]["ros__parameters"].update({"run_dir": str(work / "run"), "total_steps": 10_000_000,
                                             "eval.every_steps": 10_000_000, "eval.n_episodes": 2,
-                                            "online_feedback_wait_s": 8.0 / rate + 1.0, "log_feedback": True})
+                                            "feedback.wait_s": 8.0 / rate + 1.0, "log_feedback": True})
     del p["recorder"], p["lsl_player"]
     path = work / "params.yaml"
     path.write_text(yaml.safe_dump(p))

@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_online_decoding.py --dataset DIR [--artifact BUNDLE] \
         [--participants 005,001,003,008,012] [--episodes 200] [--delays 5,6,7] [--csv OUT] [--json OUT]
 
-A session here is what the closed loop (loop/inprocess.py) shows a decoder: generator v3's causal
+A session here is what the closed loop (loop/feedback.py) shows a decoder: generator v3's causal
 participant (sources/participant.py) watching robot episodes and sending a window every 10 steps,
 each window attributed to the step ``delay`` seconds before its end (closed_loop.delay_s, the credit
 rule's delay). The robot episodes are the scripted expert with a per-episode amount of action noise

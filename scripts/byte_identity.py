@@ -132,10 +132,10 @@ def make_runs(work: Path) -> dict[str, Path]:
                    f"demos.dataset_dir={ds}", "demos.task=passive", "demos.granularity=continuous",
                    "demos.decoder=lda", "demos.fitting=calibrated", "augmentation.condition=q_augmentation",
                    "augmentation.online_centre=true", "augmentation.centre=true", "augmentation.online_centring=online",
-                   "augmentation.labels=constant", "augmentation.online_labels=decoded",
+                   "augmentation.labels=constant", "feedback.credit=response",
                    "schedule.every=2", "schedule.gradient_steps=5"]
     _run([py, "-m", "neuroloop_nodes.loop.train_cli", "train", "--feedback", "decoded", "--dataset", str(ds),
-          "--decoder", str(dec), "--participant", "001", "--credit", "response", "--out", str(runs["closed"]),
+          "--decoder", str(dec), "--participant", "001", "--out", str(runs["closed"]),
           "--no-progress", *[x for s in closed_sets for x in ("--set", s)]], "closed")
     return runs
 

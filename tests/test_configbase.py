@@ -7,7 +7,7 @@ import pytest
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range, check_regex
 from neuroloop_nodes.recording.recorder_config import RecorderNodeConfig
 from neuroloop_nodes.sim.sim_config import SimNodeConfig
-from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
+from neuroloop_nodes.nodes.replay_params import FnirsReplayNodeConfig
 from neuroloop_nodes.types import Granularity, InteractionTask
 
 

@@ -15,13 +15,18 @@
                                    # (docs/results/live; binary: where Q-Augmentation's effect was measured,
                                    # docs/results/effect)
     interaction_task: passive      # fnirs_replay (which recordings), learner (reported)
+    # Online feedback, one setting for the whole loop (fnirs_replay, learner): not off, the simulated
+    # participant watches the robot's own episodes and the learner holds each for its windows, decoded and
+    # credited to the steps the response covers (the learner's feedback.credit, feedback.wait_s). The mode
+    # is the label control those steps get: decoded, or a control (shuffled, constant, oracle,
+    # shuffled_online, constant_matched, episode_mean); "off" (quoted: YAML reads off as false) for none.
+    feedback.mode: decoded
 fnirs_replay:
   ros__parameters:
     source: dataset
     dataset_dir: ""            # filled in by ./nl up
     participants: all          # replayed: every participant's demonstrations (519 episodes in the default set)
     rate_factor: 100.0         # 100x the recorded pace
-    simulated_participant: true
     participant: "005"         # the simulated participant who watches the robot (the live study's)
     participant_stride_steps: 10
     participant_model: causal  # generator v3's participant: its modelled response depends only on what it has
@@ -67,17 +72,16 @@ learner:
     eval.every_steps: 5000
     eval.stop_at_success: 0.9
     replay.capacity: 200000
-    # The closed loop: the simulated participant's windows about the robot's own episodes are decoded
-    # and matched to each step's action error, credited to the steps the response covers; with
-    # augmentation.condition q_augmentation they are applied centred by the online steps' own running
-    # mean (online_centring: online, no mean left; all_steps is the committed rule, whose negative mean
-    # was the live study's 15.4k lead) and on kept goals only. online_feedback: false turns it off.
-    online_feedback: true
-    online_credit: response
+    # The closed loop (feedback.mode in /**): the simulated participant's windows about the robot's own
+    # episodes are decoded and matched to each step's action error, credited to the steps the response
+    # covers; with augmentation.condition q_augmentation they are applied centred by the online steps' own
+    # running mean (online_centring: online, no mean left; all_steps is the committed rule, whose negative
+    # mean was the live study's 15.4k lead) and on kept goals only.
+    feedback.credit: response
+    feedback.wait_s: 0.5
     augmentation.online_centre: true
     augmentation.online_centring: online
     augmentation.q_bonus_on_relabelled: false
-    online_feedback_wait_s: 0.5
     tick_budget_s: 0.05            # learn at most this long per tick, then read the topics again
     status_period_s: 0.2           # the sim's flow control counts on it
     log_feedback: true

@@ -12,6 +12,7 @@
 /**:
   ros__parameters:
     granularity: binary
+    feedback.mode: decoded         # the live windows react to the robot's own steps: the point of this path
 fnirs_replay:
   ros__parameters:
     source: lsl
@@ -19,7 +20,6 @@ fnirs_replay:
     participants: "001"            # the streamed participant; the decoder is trained on the others
     lsl_stream: NeuroLoop-fNIRS
     rate_factor: 1.0               # the stream runs at real time (a device)
-    simulated_participant: false
     publish_demonstrations: false
     haemodynamic_delay_s: 5.0      # a window shows the response to the action this long before its end
 lsl_player:
@@ -37,8 +37,7 @@ decoder:
 learner:
   ros__parameters:
     demo_wait_s: 0.0               # no demonstrations from a live stream: online at once
-    online_feedback: true          # the live windows react to the robot's own steps: the point of this path
-    online_feedback_wait_s: 8.0    # > haemodynamic delay + window completion (~1.4 s in bursts) + decode
-    online_credit: forward_fill
+    feedback.wait_s: 8.0           # > haemodynamic delay + window completion (~1.4 s in bursts) + decode
+    feedback.credit: forward_fill
     augmentation.online_centre: false
     augmentation.q_bonus_on_relabelled: true

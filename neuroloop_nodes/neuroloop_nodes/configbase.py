@@ -246,6 +246,9 @@ def _comment_docs(klass: type) -> dict[str, str]:
     return out
 
 
+_YAML_BOOLS = {"true": True, "on": True, "yes": True, "false": False, "off": False, "no": False}
+
+
 def _check_type(name: str, hint: Any, value: Any) -> Any:
     """Accept value if it fits hint (ints are fine for floats); else ConfigError."""
     origin = typing.get_origin(hint)
@@ -258,10 +261,15 @@ def _check_type(name: str, hint: Any, value: Any) -> Any:
             raise ConfigError(f"parameter '{name}' must be an integer, got {value!r}")
         return value
     if hint is bool:
+        if isinstance(value, str) and value.lower() in _YAML_BOOLS:  # --set key=on, kept as text (loop/cli_config.py)
+            return _YAML_BOOLS[value.lower()]
         if not isinstance(value, bool):
             raise ConfigError(f"parameter '{name}' must be true or false, got {value!r}")
         return value
     if hint is str:
+        if isinstance(value, bool):
+            raise ConfigError(f"parameter '{name}' must be a string, got {value!r} (YAML reads an unquoted off, on, "
+                              "no or yes as a boolean: quote it, e.g. \"off\")")
         if not isinstance(value, str):
             raise ConfigError(f"parameter '{name}' must be a string, got {value!r}")
         return value

@@ -19,6 +19,7 @@ MAX_EPISODE_STEPS = 50  # env steps per episode
 # (loop/matcher.py): which steps a window's verdict credits, and how far one response spreads.
 CREDIT_RULE = "response"  # response (the steps near the one the window reacts to) | forward_fill
 RESPONSE_SPREAD_STEPS = 10  # credit response: steps on either side of the named step that share its verdict
+FEEDBACK_WAIT_S = 1.0  # the graph's learner: an online episode waits this long (wall time) for its windows
 FEEDBACK_TIMEOUT_S = 5.0  # the matcher's: a demonstration waits this long after its last window for missing feedback
 # The simulated participant (sources/participant.py): a window every this many steps of an online
 # episode, reacting to the step this long before its end (the haemodynamic delay the decoders are fitted at).

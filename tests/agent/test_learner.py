@@ -386,7 +386,8 @@ def test_a_label_use_without_demonstrations_centres_the_online_verdicts_alone(re
     cfg = LearnerConfig.from_dict(dict(env_id="FetchReach-v4", replay=dict(capacity=2000), seed=3,
                                        ddpg=dict(actor_hidden=[8], critic_hidden=[8], batch_size=32),
                                        demos=dict(source="none"),
-                                       augmentation=dict(condition=condition, labels="constant", online_labels="decoded",
+                                       feedback=dict(mode="decoded"),
+                                       augmentation=dict(condition=condition, labels="constant",
                                                          centre=True, online_centre=True, online_centring="online",
                                                          label_model_hidden=[8], label_model_fit="own_batch")))
     L = Learner(cfg, EnvSpec.from_env(reach_env))

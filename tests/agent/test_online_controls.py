@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from neuroloop_nodes.agent import augmentation as A
-from neuroloop_nodes.agent.config import AugmentationConfig
+from neuroloop_nodes.agent.config import AugmentationConfig, FeedbackConfig, LearnerConfig
 from neuroloop_nodes.agent.online_controls import OnlineControls
 from neuroloop_nodes.loop.matcher import FeedbackMatcher
 from neuroloop_nodes.types import DecodeResult
@@ -135,8 +135,8 @@ def test_centred_online_feedback_subtracts_the_running_mean_of_everything_seen()
     np.testing.assert_allclose(oc.bonus_sum[2] / oc.bonus_count[2], (3 - 4) / 27, rtol=1e-6)
 
 
-def test_online_labels_and_online_centre_control_the_online_feedback_alone(tiny_cfg):
-    """Demonstrations keep augmentation.labels; online episodes take augmentation.online_labels."""
+def test_feedback_mode_and_online_centre_control_the_online_feedback_alone(tiny_cfg):
+    """Demonstrations keep augmentation.labels; online episodes take feedback.mode's label control."""
     import dataclasses
 
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
@@ -148,8 +148,9 @@ def test_online_labels_and_online_centre_control_the_online_feedback_alone(tiny_
     e = env.rollout(probe.policy(explore=True))
     e.episode_id = 3
 
-    def online_bonus(**aug):
-        cfg = dataclasses.replace(tiny_cfg, augmentation=AugmentationConfig(condition="q_augmentation", **aug))
+    def online_bonus(mode="decoded", **aug):
+        cfg = dataclasses.replace(tiny_cfg, augmentation=AugmentationConfig(condition="q_augmentation", **aug),
+                                  feedback=FeedbackConfig(mode=mode))
         learner = Learner(cfg, EnvSpec.from_env(env))
         m = FeedbackMatcher("ternary", online_wait_s=0.0, online_credit="forward_fill")
         m.add_online(dataclasses.replace(e, labels={}), 0.0)
@@ -160,22 +161,28 @@ def test_online_labels_and_online_centre_control_the_online_feedback_alone(tiny_
         return learner.buffer.bonus[0, : got.n_steps, 2].copy()  # the stored episode's Q bonus
 
     decoded = online_bonus(labels="decoded")
-    oracle_online = online_bonus(labels="decoded", online_labels="oracle")
-    oracle_both = online_bonus(labels="oracle")
+    oracle_online = online_bonus(labels="decoded", mode="oracle")
+    oracle_both = online_bonus(labels="oracle", mode="oracle")
     np.testing.assert_array_equal(oracle_online, oracle_both)
     assert not np.array_equal(decoded, oracle_online)
     centred = online_bonus(labels="decoded", online_centre=True)
     assert not np.array_equal(decoded, centred)
-    with pytest.raises(Exception, match="online_labels"):
-        AugmentationConfig(condition="q_augmentation", online_labels="psychic").validate()
+    with pytest.raises(Exception, match="feedback.mode"):
+        FeedbackConfig(mode="psychic")
+    with pytest.raises(Exception, match="augmentation.labels"):  # an online-only control is not the demonstrations'
+        AugmentationConfig(condition="q_augmentation", labels="shuffled_online")
+    # a configuration written before feedback.mode says it as augmentation.online_labels
+    old = LearnerConfig.from_dict({"augmentation": {"online_labels": "oracle", "condition": "q_augmentation"}})
+    assert old.feedback.mode == "oracle" and old.online_augmentation().labels == "oracle"
 
 
 # -- issue 36: centring that leaves no mean, and the mean-matched controls ------------------------------
 
 def cc(labels, centring="online"):
-    """The learner's online copy of the augmentation (labels = online_labels, centred)."""
-    return AugmentationConfig(condition="q_augmentation", labels=labels, online_labels=labels, centre=True,
-                              online_centring=centring)
+    """The learner's online copy of the augmentation (labels = feedback.mode, centred)."""
+    return LearnerConfig(augmentation=AugmentationConfig(condition="q_augmentation", centre=True,
+                                                         online_centring=centring),
+                         feedback=FeedbackConfig(mode=labels)).online_augmentation()
 
 
 def online_run(labels, centring, episodes, seed=0):

@@ -191,7 +191,7 @@ def test_the_participants_drive_can_be_the_action_error_or_the_events_alone(v3_d
     a participant whose brain reacts to one of them alone."""
     from neuroloop_nodes.data.demonstrations import load_demonstrations
     from neuroloop_nodes.data.loader import SYNTHETIC_MARKER
-    from neuroloop_nodes.loop.inprocess import ClosedLoopConfig
+    from neuroloop_nodes.loop.feedback import ClosedLoopConfig
     from neuroloop_nodes.sources.participant import CausalParticipant
 
     root, _ = v3_dataset

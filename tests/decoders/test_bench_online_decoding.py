@@ -47,7 +47,7 @@ def test_a_calibration_session_decoder_is_a_bundle_that_records_its_delay(small_
     each participant's windows to their member, and the closed loop refuses it at another delay."""
     from neuroloop_nodes.configbase import ConfigError
     from neuroloop_nodes.decoders.registry import load_artifact
-    from neuroloop_nodes.loop.inprocess import check_decoder_delay
+    from neuroloop_nodes.loop.feedback import check_decoder_delay
     from neuroloop_nodes.sources.calibration import main
 
     root, _ = small_v3_dataset
@@ -84,7 +84,7 @@ def test_calibrate_options_are_the_sessions_fields_and_a_bad_one_is_named(small_
 def test_calibrate_without_a_delay_fits_at_the_closed_loops_own(small_v3_dataset, tmp_path):
     """A calibration-session decoder made with the defaults is one the default closed loop accepts (the
     default delay was 7 s while the loop's is 5 s, so the default artifact was refused)."""
-    from neuroloop_nodes.loop.inprocess import ClosedLoopConfig, check_decoder_delay
+    from neuroloop_nodes.loop.feedback import ClosedLoopConfig, check_decoder_delay
     from neuroloop_nodes.sources.calibration import main
 
     root, _ = small_v3_dataset

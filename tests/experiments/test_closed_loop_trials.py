@@ -1,4 +1,4 @@
-"""A sweep's trials with online feedback run the closed loop of loop/inprocess.py: the factor
+"""A sweep's trials with online feedback run the closed loop of loop/feedback.py: the factor
 ``online_feedback``, the ``closed_loop`` section, and a real short trial through the runner."""
 
 from __future__ import annotations
@@ -29,12 +29,16 @@ def test_online_feedback_is_a_factor_of_the_neural_conditions_only():
                               for arm in ("", "+online-decoded", "+online-shuffled") for s in (1, 2)]])
     by = {t.name: t for t in spec.trials()}
     on = by["q_augmentation+constant+online-shuffled-binary-passive-tau0-ft0-beta1-s1"]
-    assert on.online_feedback == "shuffled" and on.config["augmentation"]["online_labels"] == "shuffled"
+    assert on.online_feedback == "shuffled" and on.config["feedback"]["mode"] == "shuffled"
     assert not any(k.startswith("_online") for k in on.config)  # no private key in the learner's config
-    assert on.learner_config().augmentation.online_labels == "shuffled"
+    assert on.learner_config().feedback.mode == "shuffled" and on.learner_config().feedback.credit == "response"
     plain = by["q_augmentation+constant-binary-passive-tau0-ft0-beta1-s1"]
-    assert plain.online_feedback == "none" and plain.config["augmentation"]["online_labels"] == ""
-    assert spec.closed_loop_config().participant == "005" and spec.closed_loop_config().credit == "response"
+    assert plain.online_feedback == "none" and plain.config["feedback"]["mode"] == "off"
+    assert spec.closed_loop_config().participant == "005"
+    # the closed_loop section's credit is the online trials' feedback.credit
+    fwd = _spec({"on": {"condition": "q_augmentation", "online_feedback": "decoded"}},
+                closed_loop={"participant": "005", "credit": "forward_fill"})
+    assert {t.config["feedback"]["credit"] for t in fwd.trials()} == {"forward_fill"}
 
 
 def test_a_sweep_without_online_feedback_keeps_its_trials_and_hashes(repo_root):
@@ -76,6 +80,8 @@ def test_a_bad_closed_loop_section_is_refused_with_its_key(section, msg):
 def test_online_feedback_is_not_a_set_key():
     with pytest.raises(ConfigError, match="augmentation.online_labels"):
         _spec({"on": {"condition": "q_augmentation", "set": {"augmentation.online_labels": "decoded"}}})
+    with pytest.raises(ConfigError, match="feedback.mode is the factor online_feedback"):
+        _spec({"on": {"condition": "q_augmentation", "set": {"feedback.mode": "decoded"}}})
     with pytest.raises(ConfigError, match="online_feedback"):
         _spec({"on": {"condition": "q_augmentation", "online_feedback": "telepathy"}})
 
@@ -118,7 +124,7 @@ def test_the_matched_preset_instruments_every_arm_alike_and_names_the_drivers_tr
     spec = load_sweep(repo_root / "neuroloop_nodes" / "config" / "sweeps" / "signal_matched.yaml")
     by = {t.name: t for t in spec.trials()}
     assert all(t.config["_tensorboard"] is False for t in by.values())
-    arms = {(t.config["augmentation"]["online_labels"], t.config["augmentation"]["online_centring"])
+    arms = {(t.config["feedback"]["mode"], t.config["augmentation"]["online_centring"])
             for t in by.values() if t.online_feedback != "none"}
     assert {("decoded", "online"), ("shuffled_online", "online"), ("constant_matched", "online"),
             ("decoded", "all_steps"), ("constant_matched", "all_steps")} <= arms
@@ -158,7 +164,7 @@ def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_
     from types import SimpleNamespace
 
     from neuroloop_nodes.experiments import trial
-    from neuroloop_nodes.loop.inprocess import check_decoder_delay
+    from neuroloop_nodes.loop.feedback import check_decoder_delay
 
     monkeypatch.setattr(trial, "WATCH_EPISODES", 6)
     store = SimpleNamespace(root=tmp_path)

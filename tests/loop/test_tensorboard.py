@@ -41,7 +41,7 @@ def test_trainer_writes_the_scalars_a_user_reads_in_tensorboard(tmp_path):
 
 class _Watcher:
     """Continuous feedback on every online step: the true error plus noise (the trainer's ``online``
-    source interface, as loop/inprocess.InProcessFeedback offers it)."""
+    source interface, as loop/feedback.InProcessFeedback offers it)."""
 
     def __init__(self):
         self.rng = np.random.default_rng(0)
@@ -63,11 +63,11 @@ def test_tensorboard_shows_the_online_bonus_applied_and_the_labels_pearson_r(tmp
         ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=16),
         schedule=dict(unit="episodes", every=1, gradient_steps=2),
         augmentation=dict(condition="q_augmentation", labels="constant", centre=True, online_centre=True,
-                          online_labels="decoded", online_centring="online"),
+                          online_centring="online"),
+        feedback=dict(mode="decoded"),
         demos=dict(granularity="continuous"), eval=dict(every_steps=200, n_episodes=1)))
     demos = expert_demonstrations(2, "continuous", seed=0, max_episode_steps=50)
-    tr = Trainer(cfg, tmp_path / "run", demos=demos, progress=False)
-    tr.online = _Watcher()
+    tr = Trainer(cfg, tmp_path / "run", demos=demos, progress=False, online=_Watcher())
     tr.run()
     s = _scalars(tmp_path / "run")
     for tag in ("neural/online_mean_bonus", "neural/online_bonus_sd", "neural/online_label_agreement"):

@@ -132,13 +132,14 @@ def test_the_page_shows_the_bonus_the_learner_applied_with_its_sign(tmp_path):
 
     import numpy as np
 
-    from neuroloop_nodes.agent.config import AugmentationConfig, LearnerConfig
+    from neuroloop_nodes.agent.config import AugmentationConfig, FeedbackConfig, LearnerConfig
     from neuroloop_nodes.agent.learner import EnvSpec, Learner
     from neuroloop_nodes.sim.fetch import make_env
     from neuroloop_nodes.types import Feedback, Granularity
 
     cfg = dataclasses.replace(LearnerConfig(), augmentation=AugmentationConfig(
-        condition="q_augmentation", labels="constant", centre=True, online_centre=True, online_labels="decoded"))
+        condition="q_augmentation", labels="constant", centre=True, online_centre=True),
+        feedback=FeedbackConfig(mode="decoded"))
     env = make_env(cfg.env_id)
     learner = Learner(cfg, EnvSpec.from_env(env))
     env.reset(seed=0)

@@ -26,7 +26,7 @@ def write_params(tmp_path: Path, assets: dict, run_dir: Path, bag_dir: Path, **l
     lp = params["learner"]["ros__parameters"]
     lp.update({"run_dir": str(run_dir), "total_steps": 2500, "eval.every_steps": 1250, "eval.n_episodes": 5,
                "checkpoint_period_s": 2.0, "log_feedback": True, "resume": True,
-               "online_feedback": True, "eval.stop_at_success": 0.0,
+               "eval.stop_at_success": 0.0,  # feedback.mode decoded: loop.yaml's loop-wide setting
                # the feedback applied, as augmentation.condition q_augmentation turns it on: the graph's whole
                # path (./nl up's default is the Baseline with the feedback decoded and shown, not applied)
                "augmentation.condition": "q_augmentation"})
@@ -57,7 +57,7 @@ def _short_live_run(tmp_path: Path, params: dict) -> Path:
     """A live-path parameters file for a short run (2,500 env steps, one 2-episode evaluation) in tmp_path."""
     params["learner"]["ros__parameters"].update({
         "run_dir": str(tmp_path / "run"), "total_steps": 2500, "eval.every_steps": 2500, "eval.n_episodes": 2,
-        "online_feedback_wait_s": 3.0, "log_feedback": True})
+        "feedback.wait_s": 3.0, "log_feedback": True})
     params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(params))

@@ -42,7 +42,7 @@ def test_online_episodes_come_back_as_the_causal_participants_windows(start_node
     rec = start_recorder(start_node, bag, "topics:=/fnirs/windows")
     rep = start_node("fnirs_replay", "--ros-args", "-p", "source:=dataset", "-p", f"dataset_dir:={root}",
                      "-p", "participants:=001", "-p", "publish_demonstrations:=false", "-p", "rate_factor:=0.0",
-                     "-p", "simulated_participant:=true", "-p", "participant_model:=causal", "-p", "participant:='001'",
+                     "-p", "feedback.mode:=decoded", "-p", "participant_model:=causal", "-p", "participant:='001'",
                      "-p", "haemodynamic_delay_s:=5.0", "-p", "wait_for_nodes:=recorder")
     rep.wait_for(r"simulated participant on", 60)
     pub = start_node("publisher", env=ros_env, cmd=[sys.executable, "-c", PUBLISHER, str(root)])

@@ -124,8 +124,8 @@ def test_feedback_was_applied_to_the_intended_transitions(loop_run):
             applied_demo.add((eid, step))
         else:
             win = windows[w]
-            # loop.yaml's online_credit response: a window credits the steps its response covers,
-            # within response_spread_steps (10) of the step it reacts to
+            # loop.yaml's feedback.credit response: a window credits the steps its response covers,
+            # within feedback.spread_steps (10) of the step it reacts to
             assert win.source == 1 and win.episode_id == eid and abs(step - win.step_index) <= 10
     assert applied_demo == expected_demo  # every aligned demonstration step got its feedback
     status = bag["/learner_status"][-1]

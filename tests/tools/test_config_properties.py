@@ -17,7 +17,7 @@ from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.nodes.bag_player_node import BagPlayerConfig
 from neuroloop_nodes.nodes.decoder_node import DecoderNodeConfig
-from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
+from neuroloop_nodes.nodes.replay_params import FnirsReplayNodeConfig
 from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig
 from neuroloop_nodes.recording.recorder_config import RecorderNodeConfig
 from neuroloop_nodes.sim.sim_config import SimNodeConfig

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.tools.prepare import main as prepare, merge_params
 from neuroloop_nodes.sources.lsl import PLAYER_PARAMETERS, player_parameters
 
@@ -52,7 +53,7 @@ def test_lsl_yaml_has_no_dead_keys():
 
     pytest.importorskip("rclpy")
     from neuroloop_nodes.nodes.decoder_node import DecoderNodeConfig
-    from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
+    from neuroloop_nodes.nodes.replay_params import FnirsReplayNodeConfig
 
     overlay = yaml.safe_load((CONFIG / "lsl.yaml").read_text())
     loop_wide = set(yaml.safe_load((CONFIG / "loop.yaml").read_text())["/**"]["ros__parameters"])
@@ -168,7 +169,7 @@ def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tm
     replay, learner = base["fnirs_replay"]["ros__parameters"], base["learner"]["ros__parameters"]
     assert replay["participant_model"] == "causal" and replay["participant"] == "005"
     assert base["/**"]["ros__parameters"]["granularity"] == "continuous"
-    assert learner["online_feedback"] is True and learner["online_credit"] == "response"
+    assert base["/**"]["ros__parameters"]["feedback.mode"] == "decoded" and learner["feedback.credit"] == "response"
     assert learner["augmentation.online_centre"] is True and learner["augmentation.q_bonus_on_relabelled"] is False
     # a v3 dataset where prepare looks for one (a small one here: generating the full set takes minutes)
     import shutil
@@ -247,16 +248,31 @@ def test_lsl_play_takes_the_players_parameters_by_their_names(capsys):
     assert "lsl_player.rate_factor" in capsys.readouterr().err
 
 
-def test_online_feedback_without_a_participant_is_refused_naming_both_settings(tmp_path, capsys):
-    """Issue 38: the graph's feedback is two nodes' settings; one without the other is named before anything runs."""
-    overlay = tmp_path / "no_participant.yaml"
-    overlay.write_text(yaml.safe_dump({"fnirs_replay": {"ros__parameters": {"simulated_participant": False}}}))
+@pytest.mark.parametrize("node, key, value, msg", [
+    ("learner", "online_feedback", True, "learner.online_feedback is now feedback.mode"),
+    ("fnirs_replay", "simulated_participant", False, "fnirs_replay.simulated_participant is now feedback.mode"),
+    ("learner", "online_credit", "response", "learner.online_credit is now feedback.credit"),
+    ("learner", "feedback.mode", "off", "learner.feedback.mode: feedback.mode is loop-wide"),
+    ("/**", "feedback.mode", False, "quote it"),  # YAML's unquoted off
+    ("/**", "feedback.mode", "psychic", "parameter 'feedback.mode' must be one of"),
+])
+def test_the_graphs_feedback_is_one_loop_wide_setting(tmp_path, capsys, node, key, value, msg):
+    """Issue 38: online feedback is feedback.mode in /** (the replay's participant and the learner read it);
+    an old per-node key, or the mode in one node's section, is named before anything runs."""
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({node: {"ros__parameters": {key: value}}}))
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(tmp_path / "w"),
                     "--out", str(tmp_path / "p.yaml")]) == 2
-    err = capsys.readouterr().err
-    assert "learner.online_feedback is true but fnirs_replay.simulated_participant is false" in err
+    assert msg in capsys.readouterr().err
     assert not (tmp_path / "w").exists() and not (tmp_path / "p.yaml").exists()  # nothing generated or written
-    # the shown-only control (a participant, the feedback off) and the live path stay valid
-    from neuroloop_nodes.tools.prepare import feedback_without_windows
-    assert feedback_without_windows({"online_feedback": False}, {"simulated_participant": True}) == ""
-    assert feedback_without_windows({"online_feedback": True}, {"source": "lsl"}) == ""
+
+
+def test_the_replay_watches_only_with_feedback_and_a_source_that_can():
+    from neuroloop_nodes.nodes.replay_params import FnirsReplayNodeConfig
+
+    assert FnirsReplayNodeConfig.from_dict({"feedback": {"mode": "decoded"}}).simulated_participant
+    assert not FnirsReplayNodeConfig.from_dict({"feedback": {"mode": "off"}}).simulated_participant
+    live = FnirsReplayNodeConfig.from_dict({"source": "lsl", "feedback": {"mode": "decoded"}})
+    assert not live.simulated_participant  # a live stream's windows are about the online steps already
+    with pytest.raises(ConfigError, match="source bag sends no window"):
+        FnirsReplayNodeConfig.from_dict({"source": "bag", "feedback": {"mode": "decoded"}})

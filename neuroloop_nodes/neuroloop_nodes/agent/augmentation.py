@@ -64,7 +64,7 @@ The same controls on online feedback (the simulated participant's windows,
             this one included), per quantity; the mean of one episode alone
             would again be that episode's label;
   inverted  per step, as for demonstrations.
-Online only (``augmentation.online_labels``), the controls whose mean matches decoded feedback's:
+Online only (``feedback.mode``), the controls whose mean matches decoded feedback's:
   shuffled_online   as shuffled, drawn from the online steps' decoded labels only (the
                     demonstrations decode better than the robot's actions: drawing from them too
                     shifts the mean);
@@ -342,7 +342,7 @@ def prepare_demonstrations(demos: list[tuple[Episode, Feedback | None]], cfg, rn
     if not demos:  # nothing demonstrated (demos.source: none): no labels to pool, centre or hold constant
         return []
     if cfg.labels in ONLINE_ONLY_LABELS and not pool.observes:
-        raise ValueError(f"labels {cfg.labels!r} are a control of online feedback (augmentation.online_labels); "
+        raise ValueError(f"labels {cfg.labels!r} are a control of online feedback (feedback.mode); "
                          f"demonstrations take one of {list(LABEL_SOURCES)}")
     episodes = [ep for ep, _ in demos]
     feedbacks = [fb for _, fb in demos]

@@ -16,7 +16,6 @@ paper's x-axis); the update schedule counts online data only.
 
 from __future__ import annotations
 
-import dataclasses
 import pickle
 import re
 import time
@@ -33,7 +32,7 @@ from numpy import dtypes
 from neuroloop_nodes.agent.applied import AppliedTally, SignalTally, injection_summary
 from neuroloop_nodes.agent.augmentation import prepare_demonstrations
 from neuroloop_nodes.agent.online_controls import OnlineControls
-from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.config import ConfigError, LearnerConfig, upgrade_config_dict
 from neuroloop_nodes.agent.demos import subset_demonstrations
 from neuroloop_nodes.agent.ddpg import DDPG, numpy_policy
 from neuroloop_nodes.agent.policy_evaluation import EvalResult, evaluate
@@ -131,9 +130,7 @@ class Learner:
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
         # label controls across online episodes (augmentation.py)
         self.online_controls = OnlineControls(cfg.augmentation.online_window_episodes)
-        a = cfg.augmentation  # online feedback under its own control (online_labels, online_centre), made once
-        self.online_augmentation = a if not (a.online_labels or a.online_centre) else dataclasses.replace(
-            a, labels=a.online_labels or a.labels, centre=a.centre or a.online_centre)
+        self.online_augmentation = cfg.online_augmentation()  # made once
         self.agent = DDPG(spec.obs_dim, spec.goal_dim, spec.action_dim, spec.max_action, cfg.ddpg,
                           cfg.augmentation, seed=cfg.seed)
         r, a = cfg.replay, cfg.augmentation
@@ -376,7 +373,7 @@ class Learner:
             raise ValueError(f"not a NeuroLoop learner checkpoint (format {d.get('format') if isinstance(d, dict) else None!r})")
         if strict_config:
             # a checkpoint written before a setting existed ran with that setting's default
-            saved = _with_defaults(d["config"], LearnerConfig().to_dict())
+            saved = _with_defaults(upgrade_config_dict(dict(d["config"])), LearnerConfig().to_dict())
             diff = config_differences(saved, self.cfg.to_dict(), LearnerConfig.RESUMABLE_KEYS)
             if diff:
                 raise ConfigError("checkpoint was written with a different configuration: "

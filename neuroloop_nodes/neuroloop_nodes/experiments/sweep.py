@@ -26,14 +26,15 @@ A sweep file::
       task: [passive]
       replicates: 1                   # replicate r runs seed + r * seed_offset
       seed_offset: 1000
-    closed_loop:                      # who watches the trials with online_feedback (loop.inprocess.ClosedLoopConfig)
+    closed_loop:                      # who watches the trials with online_feedback (loop.feedback.ClosedLoopConfig;
+                                      #   credit, spread_steps: their feedback.credit, feedback.spread_steps)
       participant: "005"              #   and decoder: an artifact (default: a per-participant calibrated-LDA
       participant_model: causal       #   bundle fitted once per sweep on its dataset)
 
 Factors: condition, labels, granularity, task, noise_tau, finetune_threshold,
 beta (sets beta_reward, beta_priority and beta_q alike; each condition uses
 only its own), online_feedback (none: the trainer alone; decoded, shuffled,
-constant, oracle: the closed loop of loop/inprocess.py, the simulated
+constant, oracle: the trial's feedback.mode, the closed loop of loop/feedback.py, the simulated
 participant's decoded windows as online feedback under that label control). A factor a condition ignores is dropped before expansion, so
 Baseline (no neural signal) is not multiplied by granularity, noise or beta,
 pure online (``none``) by nothing but the seed, and oracle labels not by
@@ -59,12 +60,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 
-from neuroloop_nodes.agent.config import AUGMENTATION_CONDITIONS, LABEL_SOURCES, LearnerConfig
+from neuroloop_nodes.agent.config import (AUGMENTATION_CONDITIONS, FEEDBACK_MODES, LABEL_SOURCES, FeedbackConfig,
+                                          LearnerConfig)
 from neuroloop_nodes.configbase import ConfigError, load_yaml_mapping
 from neuroloop_nodes.defaults import GRANULARITY, INTERACTION_TASK, LABELS
-from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig
+from neuroloop_nodes.loop.feedback import ClosedLoopConfig
 from neuroloop_nodes.types import GRANULARITIES, INTERACTION_TASKS
 
 __all__ = ["FACTORS", "Trial", "SweepSpec", "applicable_factors", "load_sweep", "fmt_num"]
@@ -73,9 +74,11 @@ FACTORS = ("condition", "labels", "granularity", "task", "noise_tau", "finetune_
 DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels=LABELS, granularity=GRANULARITY,
                                        task=INTERACTION_TASK, noise_tau=0.0, finetune_threshold=0.0, beta=1.0,
                                        online_feedback="none")
-# the closed loop (loop/inprocess.py) with this label control on the simulated participant's decoded
-# windows; "none": the trainer alone, no participant watching
-ONLINE_FEEDBACK = ("none", *(a for a in ARMS if a != "off"))
+# the trial's feedback.mode: the closed loop (loop/feedback.py) with this label control on the simulated
+# participant's decoded windows; "none" (feedback.mode off): the trainer alone, no participant watching
+ONLINE_FEEDBACK = ("none", *FEEDBACK_MODES[1:])
+# the closed_loop section's keys that are the online trials' feedback rules (FeedbackConfig), not the participant's
+FEEDBACK_RULES = ("credit", "spread_steps")
 CHOICES = {"condition": AUGMENTATION_CONDITIONS, "labels": LABEL_SOURCES,
            "granularity": GRANULARITIES, "task": INTERACTION_TASKS, "online_feedback": ONLINE_FEEDBACK}
 NUMERIC = {"noise_tau": (0.0, 1.0), "finetune_threshold": (0.0, 1.0), "beta": (1e-9, 100.0)}
@@ -124,8 +127,7 @@ class Trial:
     overrides: tuple[tuple[str, Any], ...] = ()
     studies: tuple[str, ...] = ()
     config: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
-    # the closed loop's feedback arm ("none": the trainer alone); its learner config says it as
-    # augmentation.online_labels, this says the trial runs the closed loop (experiments/trial.py)
+    # the closed loop's feedback arm ("none": the trainer alone), its learner config's feedback.mode
     online_feedback: str = field(default="none", compare=False, hash=False)
 
     @property
@@ -140,7 +142,11 @@ class Trial:
     @property
     def config_hash(self) -> str:
         cfg = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self.config.items()}
-        if self.online_feedback != "none":  # hashed as the config dict once carried it: finished trials stay finished
+        # hashed as the config dict once carried it, so finished trials stay finished: feedback.mode as
+        # augmentation.online_labels, its rules as the closed_loop section they come from (not hashed)
+        mode = (cfg.pop("feedback", None) or {}).get("mode", FEEDBACK_MODES[0])
+        cfg["augmentation"] = {**cfg.get("augmentation", {}), "online_labels": mode if mode != FEEDBACK_MODES[0] else ""}
+        if self.online_feedback != "none":
             cfg["_online_feedback"] = self.online_feedback
         for (section, key), default in HASH_NEUTRAL_DEFAULTS.items():
             if cfg.get(section, {}).get(key, default) == default:
@@ -189,7 +195,7 @@ class SweepSpec:
     defaults: dict = field(default_factory=lambda: dict(DEFAULT_FACTORS))
     studies: dict = field(default_factory=dict)
     noise_floor: dict | None = None
-    closed_loop: dict | None = None  # loop.inprocess.ClosedLoopConfig keys, plus `decoder` (an artifact)
+    closed_loop: dict | None = None  # loop.feedback.ClosedLoopConfig keys (decoder: an artifact), credit, spread_steps
     tensorboard: str = "auto"  # TENSORBOARD
     source: str = ""  # the file it came from
 
@@ -240,14 +246,30 @@ class SweepSpec:
             raise ConfigError(f"{self.source or self.name}: base: {exc}") from exc
 
     def closed_loop_config(self) -> ClosedLoopConfig:
-        """The participant of the trials with online feedback (the ``closed_loop`` section, less ``decoder``)."""
+        """The participant of the trials with online feedback (the ``closed_loop`` section, less ``decoder``,
+        which the runner resolves, and the feedback rules)."""
         if self.closed_loop is not None and not isinstance(self.closed_loop, dict):
             raise ConfigError(f"{self.source or self.name}: closed_loop must be a mapping, got {self.closed_loop!r}")
-        section = {k: v for k, v in (self.closed_loop or {}).items() if k != "decoder"}
+        section = {k: v for k, v in (self.closed_loop or {}).items()
+                   if k not in ("decoder", "dataset", *FEEDBACK_RULES)}
+        if "dataset" in (self.closed_loop or {}):
+            raise ConfigError(f"{self.source or self.name}: closed_loop.dataset: the participant comes from the sweep's "
+                              "own dataset (the top-level 'dataset')")
         try:
+            self.feedback_rules()
             return ClosedLoopConfig.from_dict(section, where="closed_loop")
         except ConfigError as exc:
             raise ConfigError(f"{self.source or self.name}: {exc}") from exc
+
+    def feedback_rules(self) -> dict:
+        """The online trials' ``feedback`` keys from the closed_loop section (credit, spread_steps), checked."""
+        rules = {k: v for k, v in (self.closed_loop or {}).items() if k in FEEDBACK_RULES}
+        for k, v in rules.items():
+            try:
+                FeedbackConfig.from_dict({k: v})
+            except ConfigError as exc:
+                raise ConfigError(f"closed_loop.{k} (the online trials' feedback.{k}): {exc}") from exc
+        return {f"feedback.{k}": v for k, v in rules.items()}
 
     # -- expansion -------------------------------------------------------------------------
     def _study_seeds(self, study: str, grid: dict) -> tuple[int, ...]:
@@ -303,12 +325,15 @@ class SweepSpec:
                 plan += [("noise_floor", f, o, r, seeds) for r in range(reps + 1)]
         offset = int((nf or {}).get("seed_offset", 1000))
         base = self.base_config().to_dict()
+        if base["feedback"]["mode"] != FEEDBACK_MODES[0]:
+            raise ConfigError(f"{self.source}: base: feedback.mode is the factor online_feedback (give it in a study)")
+        rules = self.feedback_rules()
         by_key: dict[str, Trial] = {}
         order: list[str] = []
         for study, f, o, rep, seeds in plan:
             for seed in seeds:
                 s = seed + rep * offset
-                cfg, online = _resolve(base, f, o, s)
+                cfg, online = _resolve(base, f, o, s, rules)
                 cfg["_base_seed"] = seed
                 if self.tensorboard != "auto":  # absent under auto: the committed trials' hashes stay
                     cfg["_tensorboard"] = self.tensorboard == "on"
@@ -376,9 +401,9 @@ def trial_name(f: dict, seed: int, replicate: int = 0, overrides: dict | None = 
     return "-".join(parts)
 
 
-def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> tuple[dict, str]:
+def _resolve(base: dict, f: dict, overrides: dict, seed: int, rules: dict | None = None) -> tuple[dict, str]:
     """The LearnerConfig dict of one trial (validated; non-applicable factors get canonical values) and
-    its online feedback arm ("none": no closed loop)."""
+    its online feedback arm ("none": no closed loop); ``rules``: an online trial's feedback.* keys."""
     d = DEFAULT_FACTORS
     val = {k: (f[k] if f[k] is not None else d[k]) for k in FACTORS}
     if f["condition"] == "baseline" or f["condition"] == "none":
@@ -395,11 +420,14 @@ def _resolve(base: dict, f: dict, overrides: dict, seed: int) -> tuple[dict, str
     for k in overrides:
         if k == "demos.source" and overrides[k] == "none" and val["condition"] not in ("baseline", "none"):
             continue  # a use of the labels without demonstrations: what the labels alone are worth (issue 36)
-        if k in o or k.split(".")[0] in ("seed",) or k == "augmentation.online_labels":
+        if k in o or k.split(".")[0] in ("seed",):
             raise ConfigError(f"`set` may not change {k!r}: it is a sweep factor; use the factor instead")
+        if k.split(".")[0] == "feedback":
+            raise ConfigError(f"`set` may not change {k!r}: feedback.mode is the factor online_feedback, "
+                              f"{', '.join(FEEDBACK_RULES)} are the closed_loop section's")
     online = val["online_feedback"] if f["condition"] not in ("baseline", "none") else "none"
     if online != "none":
-        o["augmentation.online_labels"] = online
+        o.update({"feedback.mode": online, **(rules or {})})
     o.update(overrides)
     return LearnerConfig.from_dict(base).with_overrides(o).to_dict(), online
 

@@ -44,7 +44,7 @@ from neuroloop_nodes.decoders.training import train_per_participant
 from neuroloop_nodes.defaults import CALIBRATION_EPISODES
 from neuroloop_nodes.experiments.store import ResultsStore, atomic_write_text, provenance
 from neuroloop_nodes.experiments.sweep import SweepSpec, Trial
-from neuroloop_nodes.loop.inprocess import ClosedLoopConfig, closed_loop_feedback
+from neuroloop_nodes.loop.feedback import ClosedLoopConfig
 
 __all__ = ["demos_key", "prepare_dataset", "prepare_demos", "prepare_closed_loop", "load_trial_demos", "run_trial"]
 
@@ -204,7 +204,7 @@ def load_trial_demos(trial: Trial, demos: Any, decode_seed: int = 0) -> list | N
     return apply_noise(pairs, tau, rng)
 
 
-def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
+def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict, participant=None):
     """The in-process Trainer, also writing the trial's rows as Parquet (with provenance) at every evaluation."""
     # lazy: loop.trainer loads torch; importing this module does not
     from neuroloop_nodes.loop.trainer import Trainer
@@ -222,7 +222,8 @@ def _trainer(cfg, out, demos, trial: Trial, store: ResultsStore, meta: dict):
     # a closed-loop trial as docs/results/live/run.sh runs it: without TensorBoard, whose writer was
     # measured to change the training's floats (a 36k-step trial: 76 of 101 checkpoint tensors differ)
     tensorboard = trial.config.get("_tensorboard", trial.online_feedback == "none")
-    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name, tensorboard=tensorboard)
+    tr = Trainer(cfg, out, demos=demos, progress=False, run_name=trial.name, tensorboard=tensorboard,
+                 participant=participant)
     tr.session.callbacks.append(ParquetResults())
     return tr
 
@@ -248,13 +249,12 @@ def _watch_parent(trainer, period_s: float = 2.0) -> None:
     threading.Thread(target=watch, daemon=True, name="watch-parent").start()
 
 
-def _closed_loop(tr, trial: Trial, cfg, closed_loop: dict | None) -> None:
-    """Make the trainer's online episodes wait for the simulated participant's decoded feedback."""
+def _participant(trial: Trial, closed_loop: dict | None) -> ClosedLoopConfig:
+    """Who watches the robot in a trial with online feedback (prepare_closed_loop's settings)."""
     if not closed_loop:
         raise ConfigError(f"trial {trial.name} has online feedback but the runner gave it no closed_loop "
                           "settings (experiments/trial.py prepare_closed_loop)")
-    loop = ClosedLoopConfig.from_dict({k: v for k, v in closed_loop.items() if k not in ("decoder", "dataset")})
-    tr.online = closed_loop_feedback(cfg, closed_loop["dataset"], closed_loop["decoder"], loop)
+    return ClosedLoopConfig.from_dict(closed_loop, where="closed_loop")
 
 
 def _process_times(out: Path, wall_s: float) -> None:
@@ -272,7 +272,7 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
     """Run (or resume) one trial in this process; never raises. Returns the payload for the runner.
 
     A trial with online feedback (``closed_loop``: prepare_closed_loop's settings) runs the closed loop
-    of loop/inprocess.py, decodes its own demonstrations (``demos`` is not used) and starts over
+    of loop/feedback.py, decodes its own demonstrations (``demos`` is not used) and starts over
     rather than resuming (the participant's state is not saved)."""
     store = ResultsStore(root)
     t0 = time.perf_counter()
@@ -296,14 +296,13 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         pairs = load_trial_demos(trial, demos, decode_seed) if demos is not None and not online else None
         meta = {"sweep": sweep, "trial": trial.row(), "config": cfg.to_dict(), "provenance": provenance()}
         pairs = pairs if pairs is not None else ([] if not cfg.augmentation.injects else None)  # None: it decodes
-        tr = _trainer(cfg, out, pairs, trial, store, meta)
+        participant = _participant(trial, closed_loop) if online else None
+        tr = _trainer(cfg, out, pairs, trial, store, meta, participant)
         resumed_from = None
-        if online:
-            if tr.checkpoint_path.is_file():  # the trainer reads it only in resume()
-                store.log(f"{trial.name}: a closed-loop trial does not resume (its participant is not saved); "
-                          "starting over")
-                tr.checkpoint_path.unlink()
-            _closed_loop(tr, trial, cfg, closed_loop)
+        if online and tr.checkpoint_path.is_file():  # the trainer reads it only in resume()
+            store.log(f"{trial.name}: a closed-loop trial does not resume (its participant is not saved); "
+                      "starting over")
+            tr.checkpoint_path.unlink()
         if tr.checkpoint_path.is_file():
             try:
                 tr.resume()
@@ -322,8 +321,7 @@ def run_trial(trial: Trial, root: str | Path, demos: Any = None, decode_seed: in
         final = rows[-1]["success_rate"] if rows else None
         wall = time.perf_counter() - t0
         if tr.online is not None:
-            summary = {"status": status, "online_feedback": trial.online_feedback,
-                       "env_steps": tr.learner.env_steps, **tr.online.summary()}
+            summary = tr.feedback_summary(status)
             drive = (closed_loop or {}).get("participant_drive", "both")
             if drive != "both":  # absent at the default: the committed runs' bytes
                 summary["participant_drive"] = drive

@@ -9,7 +9,7 @@
   curves    the learning curve, drawn against the committed reference curves
   trainer   Trainer: the Session driven in-process with rollouts in its own envs
   train_cli the trainer's command line (`./nl learn`, `python -m neuroloop_nodes.loop.train_cli`)
-  inprocess the closed loop in one process: trainer, simulated participant, decoder, matcher
+  feedback  the trainer's online feedback source: simulated participant, decoder, matcher
   live      LiveLoop: the learner node's logic without ROS
 
 The report page, its video and browser check are in ``report``; ``./nl up``'s preparation in

@@ -1,5 +1,5 @@
 """The command lines' configuration: a YAML file or the defaults, ``--set key=value`` overrides and a
-schedule preset, in that order (shared by ``./nl learn train`` and the in-process closed loop)."""
+schedule preset, in that order (``./nl learn train``, with or without ``--feedback``)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,10 @@ def _parse_sets(items: list[str]) -> dict:
         if "=" not in item:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         k, v = item.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
+        value = yaml.safe_load(v)
+        if isinstance(value, bool) and v.strip().lower() not in ("true", "false"):
+            value = v.strip()  # YAML 1.1 reads off/on/yes/no as booleans: feedback.mode=off is the word
+        out[k.strip()] = value
     return out
 
 

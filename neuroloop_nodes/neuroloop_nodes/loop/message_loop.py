@@ -91,10 +91,10 @@ class LiveLoop(Callback):
             self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
             self.session.callbacks.append(self.tensorboard)
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
-        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.online_feedback_wait_s,
-                                       c.online_feedback, on_applied=self.feedback_log and self.feedback_log.applied,
-                                       online_credit=c.online_credit,
-                                       response_spread_steps=c.response_spread_steps)
+        fb = c.feedback
+        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, fb.wait_s, fb.on,
+                                       on_applied=self.feedback_log and self.feedback_log.applied,
+                                       online_credit=fb.credit, response_spread_steps=fb.spread_steps)
         self.matcher.restore_counts(extra.get("counters", {}))
         if extra.get("demonstrations") and not self.session.injected:
             n = self.matcher.restore_demo_state(extra["demonstrations"], clock())
@@ -341,10 +341,12 @@ class LiveLoop(Callback):
         self.phase = "done"
         self.save_checkpoint()
         shown_only = self.cfg.augmentation.condition in ("baseline", "none")  # ./nl up's default
+        on = self.config.feedback.on
         online = ("matched to the online episodes and shown, not applied (condition "
-                  f"{self.cfg.augmentation.condition})" if self.config.online_feedback and shown_only else
-                  "applied to the online episodes" if self.config.online_feedback else
-                  "off (windows from the online episodes are decoded and scored, not applied)")
+                  f"{self.cfg.augmentation.condition})" if on and shown_only else
+                  f"applied to the online episodes (feedback.mode {self.config.feedback.mode})" if on else
+                  "off (online episodes are not held for feedback; windows about them, from a live source, are "
+                  "decoded and scored, not applied)")
         agent = self.learner.agent  # what the gradient steps ran in, not what was configured ("auto")
         path = self.session.write_summary({"online_feedback": online, **self.counters, **self.matcher.counts,
                                            "ddpg precision": f"{agent.precision} ({agent.precision_reason})"},

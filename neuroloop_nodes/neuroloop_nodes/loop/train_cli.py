@@ -3,8 +3,9 @@
   train      train in-process (progress bar, results.csv, checkpoint.pt)
              --config FILE (YAML, LearnerConfig keys) --set key=value ...
              --schedule paper|her --out DIR --resume
-             --feedback MODE --dataset DIR --decoder ARTIFACT [closed-loop options]: with a simulated
-             participant's decoded (or control) feedback, the closed loop in this process
+             --feedback MODE (= --set feedback.mode=MODE) --dataset DIR --decoder ARTIFACT [participant
+             options]: with a simulated participant's decoded (or control) feedback, the closed loop in
+             this process (loop/feedback.py)
   evaluate   evaluate a checkpoint on the fixed seed set
   config     print the default (or resolved) configuration as YAML
 
@@ -23,12 +24,12 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.agent.config import ConfigError, LearnerConfig
+from neuroloop_nodes.agent.config import FEEDBACK_MODES, ConfigError, LearnerConfig
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
-from neuroloop_nodes.configbase import config_from_options, given_options
+from neuroloop_nodes.configbase import add_config_options, config_from_options, given_options
+from neuroloop_nodes.fileio import atomic_write_text
 from neuroloop_nodes.loop.cli_config import build_config
-from neuroloop_nodes.loop.inprocess import ARMS, ClosedLoopConfig, add_closed_loop_options
-from neuroloop_nodes.loop.inprocess import run as run_closed_loop
+from neuroloop_nodes.loop.feedback import ClosedLoopConfig
 from neuroloop_nodes.fileio import WriteError
 from neuroloop_nodes.sim.fetch import make_env
 
@@ -42,30 +43,30 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--schedule", choices=sorted(SCHEDULE_PRESETS), help="update schedule preset")
 
 
-def _closed_loop(args) -> int:
-    """``train --feedback MODE``: the closed loop in this process (loop/inprocess.py): the trainer's robot
-    with a simulated participant and a decoder, its options generated from ClosedLoopConfig."""
-    if args.resume or args.run_name:
-        raise ConfigError("--resume and --run-name are the trainer's: the closed loop in one process runs whole")
-    if args.feedback not in ARMS:
-        raise ConfigError(f"--feedback must be one of {list(ARMS)}, got {args.feedback!r}")
-    missing = [f for f, v in (("--dataset", args.dataset), ("--decoder", args.decoder)) if not v]
-    if missing:
-        raise ConfigError(f"train --feedback {args.feedback} needs {' and '.join(missing)}")
-    cfg = build_config(args.config, [*args.set, f"augmentation.online_labels={args.feedback}"], args.schedule)
-    return run_closed_loop(cfg, args.out, args.dataset, args.decoder, config_from_options(args, ClosedLoopConfig),
-                           args.feedback, progress=not args.no_progress)
-
-
 def _train(args) -> int:
+    """``train``: the trainer alone, or with ``--feedback MODE`` (``feedback.mode`` not off) the closed loop
+    in this process, its participant's options generated from ClosedLoopConfig."""
     out = Path(args.out)
     if args.resume and not args.config and (out / "config.yaml").is_file():
         args.config = str(out / "config.yaml")
     cfg = build_config(args.config, args.set, args.schedule)  # a bad setting is refused before torch loads
+    if args.feedback is not None:
+        cfg = cfg.with_overrides({"feedback.mode": args.feedback})
+    participant = config_from_options(args, ClosedLoopConfig, "closed_loop")
+    if cfg.feedback.on:
+        if args.resume or args.run_name:
+            raise ConfigError("--resume and --run-name are the trainer's: the closed loop in one process runs whole")
+        participant.check_sources(cfg.feedback.mode)
+    if not cfg.feedback.on:
+        loose = given_options(args, ClosedLoopConfig)
+        if loose:
+            raise ConfigError(f"{' '.join(loose)}: the participant's options go with --feedback MODE "
+                              f"({', '.join(FEEDBACK_MODES[1:])})")
     # lazy: loop.trainer loads torch (2-4 s); importing this module does not
     from neuroloop_nodes.loop.trainer import Trainer
 
-    trainer = Trainer(cfg, out, progress=not args.no_progress, run_name=args.run_name)
+    trainer = Trainer(cfg, out, progress=not args.no_progress, run_name=args.run_name,
+                      tensorboard=not cfg.feedback.on, participant=participant)
     agent = trainer.learner.agent
     if cfg.ddpg.precision == "auto":
         print(f"ddpg.precision: {agent.precision} ({agent.precision_reason})", file=sys.stderr)
@@ -75,6 +76,11 @@ def _train(args) -> int:
         else:
             print(f"no checkpoint at {trainer.checkpoint_path}; starting fresh", file=sys.stderr)
     status = trainer.run()
+    if trainer.online is not None:  # what the participant's windows were and did
+        summary = trainer.feedback_summary(status)
+        atomic_write_text(out / "closed_loop.json", json.dumps(summary, indent=1, sort_keys=True))
+        print(json.dumps(summary))
+        return 0 if status == "done" else 130  # interrupted (Ctrl-C): the run's files are complete
     last = trainer.rows[-1] if trainer.rows else {}
     print(json.dumps({"status": status, "env_steps": trainer.learner.env_steps,
                       "success_rate": last.get("success_rate"), "results": str(trainer.results_path),
@@ -113,11 +119,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument("--run-name", help="value of the 'run' column (default: OUT's name)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--feedback", default="off", metavar="MODE",
-                   help=f"online feedback from a simulated participant, in this process: {', '.join(ARMS)} (off, the "
-                        "default: the trainer alone); then --dataset and --decoder are needed and the closed loop's "
-                        "options below are taken")
-    add_closed_loop_options(p, required=False)
+    p.add_argument("--feedback", metavar="MODE",
+                   help=f"feedback.mode: online feedback from a simulated participant, in this process: "
+                        f"{', '.join(FEEDBACK_MODES)} (off, the default: the trainer alone); then --dataset and "
+                        "--decoder are needed and the participant's options below are taken")
+    add_config_options(p, ClosedLoopConfig, "closed loop: the participant and its decoder")
     p.set_defaults(func=_train)
     p = sub.add_parser("evaluate", help="evaluate a checkpoint")
     p.add_argument("checkpoint")
@@ -128,14 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     _add_config_args(p)
     p.set_defaults(func=_config)
     args = parser.parse_args(argv)
-    closed = args.cmd == "train" and args.feedback != "off"
-    if args.cmd == "train" and not closed:
-        loose = given_options(args, ClosedLoopConfig) + [f for f in ("--dataset", "--decoder") if getattr(args, f[2:])]
-        if loose:
-            parser.error(f"{' '.join(loose)}: the closed loop's options go with train --feedback MODE")
-
     try:
-        return _closed_loop(args) if closed else args.func(args)
+        return args.func(args)
     except WriteError as exc:
         print(f"error: {exc}; the last complete checkpoint and results are intact: free space, then rerun with "
               "--resume", file=sys.stderr)

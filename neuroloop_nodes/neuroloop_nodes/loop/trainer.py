@@ -38,6 +38,7 @@ from tqdm import tqdm
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.demos import configured_demonstrations
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
+from neuroloop_nodes.loop.feedback import ClosedLoopConfig, check_schedule, closed_loop_feedback
 from neuroloop_nodes.loop.session import RESULT_COLUMNS, Callback, Session
 from neuroloop_nodes.loop.tensorboard import TensorBoardLog
 from neuroloop_nodes.sim.fetch import make_env
@@ -56,8 +57,13 @@ class _Report(Callback):
 
 class Trainer:
     def __init__(self, cfg: LearnerConfig, out_dir: str | Path, demos=None, progress: bool = True,
-                 run_name: str | None = None, tensorboard: bool = True) -> None:
+                 run_name: str | None = None, tensorboard: bool = True,
+                 participant: ClosedLoopConfig | None = None, online=None) -> None:
+        """``participant``: who watches the robot when ``cfg.feedback`` is on (loop/feedback.py);
+        ``online``: another feedback source in its place (``take(episode)``, ``summary()``)."""
         self.cfg = cfg
+        if cfg.feedback.on:
+            check_schedule(cfg)  # before anything starts
         self.env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.eval_env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.learner = Learner(cfg, EnvSpec.from_env(self.env))
@@ -86,8 +92,10 @@ class Trainer:
                           f"{cores} core(s): the collectors share them, so expect no speed-up beyond {cores}",
                           RuntimeWarning, stacklevel=2)
         self._collect_pool = None
-        # an online feedback source (loop/inprocess.py): take(episode) -> [(episode, feedback)] now ready
-        self.online = None
+        # the online feedback source: take(episode) -> [(episode, feedback)] now ready
+        if online is None and cfg.feedback.on:
+            online = closed_loop_feedback(cfg, participant or ClosedLoopConfig())
+        self.online = online
 
     # The session's state, as the trainer's (experiments and tests read these).
     run_name = property(lambda self: self.session.run_name)
@@ -116,6 +124,11 @@ class Trainer:
 
     def write_results(self) -> Path:
         return self.session.write_results()
+
+    def feedback_summary(self, status: str) -> dict:
+        """The closed loop's counts (closed_loop.json): what the participant's windows were and did."""
+        return {"status": status, "online_feedback": self.cfg.feedback.mode, "env_steps": self.learner.env_steps,
+                **(self.online.summary() if self.online is not None else {})}
 
     # -- steps of the loop ------------------------------------------------------------------------------
     def demonstrations(self):

@@ -10,8 +10,8 @@ Sources (``neuroloop_nodes/sources/``, ROS-free; this node only paces, converts 
   pace; its XDF markers or SNIRF annotations go out as task events on ``fnirs/markers``;
 - ``source: lsl``: a live LSL stream (sources/lsl.py), cut into windows as samples arrive, each
   naming the online step it reacts to (``haemodynamic_delay_s`` before its end; sources/live.py);
-- ``simulated_participant: true`` (with ``source: dataset``; sources/participant.py) reacts to the
-  robot's online episodes with windows naming the episode and step, after ``haemodynamic_delay_s``:
+- the loop-wide ``feedback.mode`` not off (with ``source: dataset``; sources/participant.py): a
+  simulated participant reacts to the robot's online episodes with windows naming the episode and step, after ``haemodynamic_delay_s``:
   ``participant_model: causal`` (generator v3) renders the modelled fNIRS of what it has seen;
   ``recorded`` publishes a recorded window of the action's label.
 """
@@ -29,7 +29,7 @@ from neuroloop_nodes.nodes.convert import MessageError, episode_to_msg, msg_to_e
 from neuroloop_nodes.nodes.readiness import consumers_matched
 from neuroloop_nodes.nodes.qos import TOPIC_DEMONSTRATIONS, TOPIC_EPISODES, TOPIC_FEEDBACK, TOPIC_WINDOWS, TRAINING_DATA
 from neuroloop_nodes.sources.files import montage_of
-from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
+from neuroloop_nodes.nodes.replay_params import EXCLUDED, FnirsReplayNodeConfig
 
 TOPIC_MARKERS = "fnirs/markers"
 FINISHED_PERIOD_S = 0.05  # timer period once the recorded stream is done
@@ -38,7 +38,7 @@ FINISHED_PERIOD_S = 0.05  # timer period once the recorded stream is done
 class FnirsReplayNode(Node):
     def __init__(self) -> None:
         super().__init__("fnirs_replay")
-        self.config = c = declare_config(self, FnirsReplayNodeConfig)
+        self.config = c = declare_config(self, FnirsReplayNodeConfig, exclude=EXCLUDED)
         self.windows_pub = self.create_publisher(FnirsWindow, TOPIC_WINDOWS, TRAINING_DATA)
         self.demos_pub = self.create_publisher(Episode, TOPIC_DEMONSTRATIONS, TRAINING_DATA)
         fb_sub = self.create_subscription(NeuralFeedback, TOPIC_FEEDBACK, self.feedback_callback, TRAINING_DATA)

@@ -1,9 +1,9 @@
 """The learner node's parameters: composed from the core sections it uses, plus its own.
 
 Loop-wide settings (``env_id``, ``max_episode_steps``, ``seed``,
-``granularity``, ``interaction_task``) come once from the parameters file's
-``/**`` section. The core's ``ddpg``, ``schedule``, ``replay``,
-``augmentation`` and ``eval`` sections are the learner core's own (the
+``granularity``, ``interaction_task``, ``feedback.mode``) come once from the
+parameters file's ``/**`` section. The core's ``ddpg``, ``schedule``, ``replay``,
+``augmentation``, ``feedback`` and ``eval`` sections are the learner core's own (the
 node runs exactly what the in-process trainer runs). What the node does not
 use is not a parameter: the ``demos`` section's data source (the
 demonstrations arrive on a topic), ``checkpoint_every_steps`` (the node
@@ -17,10 +17,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from neuroloop_nodes.agent.config import (AugmentationConfig, DDPGConfig, DemoConfig, EvalConfig, LearnerConfig,
-                                          ReplayConfig, ScheduleConfig)
+from neuroloop_nodes.agent.config import (AugmentationConfig, DDPGConfig, DemoConfig, EvalConfig, FeedbackConfig,
+                                          LearnerConfig, ReplayConfig, ScheduleConfig)
 from neuroloop_nodes.configbase import ConfigSection, check_choice, check_enum, check_path, check_range
-from neuroloop_nodes.defaults import CREDIT_RULE, FEEDBACK_TIMEOUT_S, RESPONSE_SPREAD_STEPS
+from neuroloop_nodes.defaults import FEEDBACK_TIMEOUT_S
 from neuroloop_nodes.types import Granularity, InteractionTask
 
 __all__ = ["LearnerNodeConfig", "EXCLUDED", "CORE_DOCS"]
@@ -89,6 +89,9 @@ class LearnerNodeConfig(ConfigSection):
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     augmentation: AugmentationConfig = field(default_factory=AugmentationConfig)
+    # feedback.mode is loop-wide (the replay's participant watches when it is not off); the learner holds each
+    # online episode feedback.wait_s for its windows and credits them by feedback.credit
+    feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     # -- the node --
     run_dir: str = "runs/loop"  # checkpoint.pt, eval.csv, summary.md, learning_curve.png, feedback logs
@@ -100,12 +103,6 @@ class LearnerNodeConfig(ConfigSection):
     checkpoint_period_s: float = 60.0  # seconds between checkpoints (and one at the end)
     demo_wait_s: float = 120.0  # wait this long for a complete demonstration stream, then inject what arrived
     feedback_timeout_s: float = FEEDBACK_TIMEOUT_S  # a demonstration waits this long after its last window for missing feedback
-    online_feedback: bool = False  # match the simulated participant's feedback to online episodes
-    online_feedback_wait_s: float = 1.0  # online_feedback: an online episode waits this long for its windows
-    # online_feedback: which steps a window's feedback credits: forward_fill (each step takes the latest window at
-    # or before it) | response (the steps within response_spread_steps of the step the window names; loop/matcher.py)
-    online_credit: str = CREDIT_RULE
-    response_spread_steps: int = RESPONSE_SPREAD_STEPS  # online_credit response: half-width, in steps, of what one response covers
     # service (the sim evaluates; learning waits) | in_process (own env; learning waits) | background (a frozen copy
     # of the policy in a thread with its own env while learning and the sim go on); before online starts: own env
     evaluation: str = "service"
@@ -121,10 +118,8 @@ class LearnerNodeConfig(ConfigSection):
         check_range("tick_budget_s", self.tick_budget_s, 0, hint="seconds; 0 = no budget")
         for name in ("status_period_s", "checkpoint_period_s"):
             check_range(name, getattr(self, name), 0, lo_open=True)
-        for name in ("demo_wait_s", "feedback_timeout_s", "online_feedback_wait_s"):
+        for name in ("demo_wait_s", "feedback_timeout_s"):
             check_range(name, getattr(self, name), 0)
-        check_choice("online_credit", self.online_credit, ("forward_fill", "response"))
-        check_range("response_spread_steps", self.response_spread_steps, 0)
         check_choice("evaluation", self.evaluation, ("service", "in_process", "background"))
         check_path("run_dir", self.run_dir, "the run's directory")
         self.learner_config()  # the core checks the rest, with the same names
@@ -135,5 +130,5 @@ class LearnerNodeConfig(ConfigSection):
             env_id=self.env_id, max_episode_steps=self.max_episode_steps, total_steps=self.total_steps,
             seed=self.seed, torch_threads=self.torch_threads, save_replay=self.save_replay,
             ddpg=self.ddpg, schedule=self.schedule, replay=self.replay, augmentation=self.augmentation,
-            eval=self.eval, demos=DemoConfig(source="none", task=self.interaction_task, granularity=self.granularity,
+            feedback=self.feedback, eval=self.eval, demos=DemoConfig(source="none", task=self.interaction_task, granularity=self.granularity,
                                              finetune_threshold=self.finetune_threshold, episodes=self.demo_episodes))

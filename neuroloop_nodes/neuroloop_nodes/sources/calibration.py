@@ -16,7 +16,7 @@ The robot is the scripted expert with a per-episode action noise sigma ~ U(0, 1.
 uniformly random actions ~ U(0, 0.5), seeded by ``seed``. Each participant's member is a
 ``lda`` decoder (ridge for continuous error, shrinkage LDA for classes) fitted on their own session;
 the fallback for anyone else is fitted on every session. The artifact records ``delay_s``: the closed
-loop refuses to credit its windows at another delay (loop/inprocess.py).
+loop refuses to credit its windows at another delay (loop/feedback.py).
 """
 
 from __future__ import annotations

@@ -210,7 +210,7 @@ def causal_participant_from_dataset(dataset_dir: str, demos: list[Episode], wind
 
 def participant_for(c, schedule):
     """The replay node's simulated participant (``c``: FnirsReplayNodeConfig with
-    ``simulated_participant: true``; ``schedule``: its recorded source's), causal or recorded."""
+    ``feedback.mode`` not off; ``schedule``: its recorded source's), causal or recorded."""
     if c.participant_model == "causal":
         return causal_participant_from_dataset(c.dataset_dir, schedule.demos, schedule.window_sets, c.participant,
                                                c.participant_stride_steps, c.seed, c.haemodynamic_delay_s,

@@ -27,12 +27,12 @@ from pathlib import Path
 
 import yaml
 
+from neuroloop_nodes.agent.config import FeedbackConfig
 from neuroloop_nodes.configbase import ConfigError, check_choice, check_range, load_yaml_mapping
 from neuroloop_nodes.decoders.per_participant import BundleSpec
 from neuroloop_nodes.decoders.registry import parse_decoder_params
 from neuroloop_nodes.decoders.training import train_decoder_without, train_per_participant
 from neuroloop_nodes.defaults import CALIBRATION_EPISODES, GRANULARITY, INTERACTION_TASK
-from neuroloop_nodes.sources.replay_config import FnirsReplayNodeConfig
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
@@ -58,19 +58,39 @@ class DefaultRunDecoder(BundleSpec):
         check_range("decoder_params.calibration_episodes", self.calibration_episodes, 1)
 
 
-def feedback_without_windows(learner: dict, replay: dict) -> str:
-    """The graph's online feedback is two nodes' settings (docs/design.md 2a): the learner waits for and
-    applies windows about its online episodes, which only a simulated participant (or a live source)
-    sends. One without the other would hold every online episode ``online_feedback_wait_s`` and learn it
-    unlabelled, silently; say so before anything starts. (A participant with the feedback off is the
-    shown-only control: valid.)"""
-    d = FnirsReplayNodeConfig()
-    if learner.get("online_feedback") is True and replay.get("source", d.source) == "dataset" \
-            and not replay.get("simulated_participant", d.simulated_participant):
-        return ("learner.online_feedback is true but fnirs_replay.simulated_participant is false (source dataset): "
-                "no window will be about the robot's online episodes; set fnirs_replay.simulated_participant: true, "
-                "or learner.online_feedback: false")
+# Settings that became the loop-wide feedback section (issue 38): one setting where two nodes had to agree.
+RENAMED = {("learner", "online_feedback"): "feedback.mode (off | decoded | ...) in the /** section",
+           ("learner", "online_feedback_wait_s"): "feedback.wait_s",
+           ("learner", "online_credit"): "feedback.credit",
+           ("learner", "response_spread_steps"): "feedback.spread_steps",
+           ("learner", "augmentation.online_labels"): "feedback.mode in the /** section",
+           ("fnirs_replay", "simulated_participant"): "feedback.mode in the /** section (the participant watches "
+                                                      "when it is not off)"}
+
+
+def feedback_problem(params: dict) -> str:
+    """The graph's online feedback is one loop-wide setting, ``feedback.mode`` in the ``/**`` section
+    (docs/design.md 2a): the replay's participant watches and the learner waits for its windows when
+    it is not off. A parameters file with the old per-node keys, or with ``feedback.mode`` in one
+    node's section only, would leave them disagreeing silently; say so before anything starts."""
+    for (node, key), now in RENAMED.items():
+        if key in ((params.get(node) or {}).get("ros__parameters") or {}):
+            return f"{node}.{key} is now {now}"
+    for node, section in params.items():
+        if node != "/**" and "feedback.mode" in ((section or {}).get("ros__parameters") or {}):
+            return (f"{node}.feedback.mode: feedback.mode is loop-wide (the replay's participant and the learner "
+                    "read it): give it in the /** section")
+    try:
+        FeedbackConfig.from_dict({"mode": feedback_mode(params)})
+    except ConfigError as exc:
+        return f"/**: {exc}"
     return ""
+
+
+def feedback_mode(params: dict) -> str:
+    """The run's loop-wide ``feedback.mode`` (off when not given)."""
+    loop_wide = (params.get("/**") or {}).get("ros__parameters") or {}
+    return loop_wide.get("feedback.mode", FeedbackConfig().mode)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         params = merge_params(params, node_sections(path))
     replay = params["fnirs_replay"]["ros__parameters"]
     dec = params["decoder"]["ros__parameters"]
-    problem = feedback_without_windows(params["learner"]["ros__parameters"], replay)
+    problem = feedback_problem(params)
     if problem:
         print(f"[prepare] error: {problem}", file=sys.stderr)
         return 2
@@ -146,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
             except ValueError as exc:
                 print(f"[prepare] error: {exc}", file=sys.stderr)
                 return 2
-        if spec.online_decoder == "sequence" and replay.get("simulated_participant", True):
+        if spec.online_decoder == "sequence" and feedback_mode(params) != "off":
             try:
                 artifact = _routed(work, data_tag, dataset, task, granularity, artifact, replay, causal,
                                    spec.calibration_episodes)

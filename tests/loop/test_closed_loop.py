@@ -1,4 +1,4 @@
-"""The closed loop in one process (loop/inprocess.py): which episode gets which feedback, and a real
+"""The closed loop in one process (loop/feedback.py): which episode gets which feedback, and a real
 short run with the causal participant, a per-participant decoder and the learner."""
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from neuroloop_nodes.loop.inprocess import InProcessFeedback
+from neuroloop_nodes.agent.config import FeedbackConfig
+from neuroloop_nodes.loop.feedback import InProcessFeedback
 from neuroloop_nodes.types import Episode
 
 
@@ -44,7 +45,7 @@ class SignDecoder:
 def test_an_episode_waits_for_the_windows_that_come_with_the_next_one():
     # episode 0: windows for steps 2 and 9 while it is shown; the one for step 18 comes with episode 1
     p = ScriptedParticipant([[(0, 2, 1), (0, 9, 1)], [(0, 18, 0), (1, 5, 1)], [(1, 15, 1)]])
-    loop = InProcessFeedback(p, SignDecoder(), "binary", credit="response", spread_steps=3)
+    loop = InProcessFeedback(p, SignDecoder(), "binary", FeedbackConfig(credit="response", spread_steps=3))
     assert loop.take(_ep(0)) == []  # held: its last seconds are not watched yet
     ((ep0, fb0),) = loop.take(_ep(1))
     assert ep0.episode_id == 0
@@ -130,7 +131,7 @@ def test_a_stream_decoder_gets_each_episodes_windows_in_order():
     with their participant and episode, as the decoder node does."""
     p = ScriptedParticipant([[(0, 2, 1), (0, 9, 1)], [(0, 18, 0), (1, 5, 1)], [(1, 15, 1)]])
     dec = EpisodeCountDecoder()
-    loop = InProcessFeedback(p, dec, "continuous", credit="response", spread_steps=3)
+    loop = InProcessFeedback(p, dec, "continuous", FeedbackConfig(credit="response", spread_steps=3))
     loop.take(_ep(0))
     ((ep0, fb0),) = loop.take(_ep(1))
     np.testing.assert_allclose(fb0.error_estimate[[2, 9, 18]], [0.0, 0.1, 0.2])  # 3rd window of episode 0 saw 2 before
@@ -141,22 +142,25 @@ def test_learn_train_names_what_the_closed_loop_takes(small_v3_dataset, v3_decod
     from neuroloop_nodes.loop.train_cli import main
 
     root, _ = small_v3_dataset
-    with pytest.raises(SystemExit) as exc:  # closed-loop options without --feedback
-        main(["train", "--out", str(tmp_path / "a"), "--dataset", str(root)])
-    assert exc.value.code == 2 and "go with train --feedback MODE" in capsys.readouterr().err
+    # the participant's options without --feedback
+    assert main(["train", "--out", str(tmp_path / "a"), "--dataset", str(root)]) == 2
+    assert "--dataset: the participant's options go with --feedback MODE" in capsys.readouterr().err
     assert main(["train", "--feedback", "decodd", "--out", str(tmp_path / "b"), "--dataset", str(root),
                  "--decoder", v3_decoder]) == 2
-    assert "--feedback must be one of" in capsys.readouterr().err
+    assert "parameter 'feedback.mode' must be one of" in capsys.readouterr().err
     assert main(["train", "--feedback", "decoded", "--resume", "--out", str(tmp_path / "c"), "--dataset", str(root),
                  "--decoder", v3_decoder]) == 2
     assert "--resume and --run-name are the trainer's" in capsys.readouterr().err
 
     assert main(["train", "--feedback", "decoded", "--out", str(tmp_path / "d"), "--dataset", str(root)]) == 2
-    assert "needs --decoder" in capsys.readouterr().err
+    assert "feedback.mode decoded needs --decoder" in capsys.readouterr().err and not (tmp_path / "d").exists()
     assert main(["train", "--feedback", "decoded", "--out", str(tmp_path / "e"), "--dataset", str(root),
-                 "--decoder", v3_decoder, "--credit", "sideways"]) == 2
+                 "--decoder", v3_decoder, "--set", "feedback.credit=sideways"]) == 2
     err = capsys.readouterr().err
-    assert "closed_loop.credit" in err and "response" in err and not (tmp_path / "e").exists()
+    assert "feedback.credit" in err and "response" in err and not (tmp_path / "e").exists()
+    # --set feedback.mode=off is the word off, not YAML's false: the trainer alone, so the participant's options are refused
+    assert main(["train", "--set", "feedback.mode=off", "--out", str(tmp_path / "f"), "--dataset", str(root)]) == 2
+    assert "go with --feedback MODE" in capsys.readouterr().err and not (tmp_path / "f").exists()
 
 
 def test_the_closed_loop_options_are_the_config_fields(capsys):
@@ -164,7 +168,7 @@ def test_the_closed_loop_options_are_the_config_fields(capsys):
     import dataclasses
 
     from neuroloop_nodes.configbase import field_docs
-    from neuroloop_nodes.loop.inprocess import ClosedLoopConfig
+    from neuroloop_nodes.loop.feedback import ClosedLoopConfig
     from neuroloop_nodes.loop.train_cli import main
 
     with pytest.raises(SystemExit):

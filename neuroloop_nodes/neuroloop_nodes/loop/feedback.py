@@ -1,5 +1,5 @@
-"""The closed loop in one process: the trainer's robot, a simulated participant, a decoder and the
-learner's feedback matcher, without DDS.
+"""Online feedback in one process: the feedback source the trainer's loop takes its online episodes
+from when ``feedback.mode`` is not off, built from the run's participant (``ClosedLoopConfig``).
 
 Why: measuring online feedback takes several seeds per arm, each to 0.9 eval success, and the graph
 (`./nl up`) spends both cores of this machine on one run; here a run is one single-threaded process,
@@ -8,60 +8,65 @@ participant (sources/participant.py), a per-participant decoder bundle (decoders
 as the decoder node routes windows), the FeedbackMatcher (loop/matcher.py, the learner node's rule)
 and the learner's online label controls (agent/augmentation.py ``OnlineControls``). What differs is
 time: an online episode goes to the learner once the participant has watched the next one (the
-windows about its last seconds come then; ``online_wait_s`` is one episode), where the graph waits
-``online_feedback_wait_s`` of wall time. Runs here do not resume from a checkpoint (the participant's
-state is not saved).
+windows about its last seconds come then), where the graph waits ``feedback.wait_s`` of wall time.
+Runs here do not resume from a checkpoint (the participant's state is not saved).
 
     ./nl learn train --feedback decoded --dataset data/synthetic_v3 --decoder ARTIFACT \\
         --out runs/live/decoded-s1 --set seed=1
 
-(the trainer's one front door, ``loop/train_cli.py``; this module has no command line of its own).
-``--feedback``: off (episodes without feedback), decoded, shuffled, constant, oracle, or the
-mean-matched controls shuffled_online, constant_matched and episode_mean (the label control on online
-feedback only: the demonstrations keep ``augmentation.labels``; agent/augmentation.py defines them).
-``--set augmentation.online_centring=online`` centres by the online steps' own mean (no mean left). Centred
-(``augmentation.online_centre``), constant feedback adds exactly 0: the online episodes then reach the
-learner as late as with feedback, with no bonus, which isolates that delay.
+``--feedback MODE`` is ``--set feedback.mode=MODE`` (agent/config.py ``FeedbackConfig``): off (episodes
+without feedback), decoded, shuffled, constant, oracle, or the mean-matched controls shuffled_online,
+constant_matched and episode_mean (the label control on online feedback only: the demonstrations keep
+``augmentation.labels``; agent/augmentation.py defines them); ``--set feedback.credit=forward_fill``
+changes how a window credits steps. ``--set augmentation.online_centring=online`` centres by the online
+steps' own mean (no mean left). Centred (``augmentation.online_centre``), constant feedback adds exactly
+0: the online episodes then reach the learner as late as with feedback, with no bonus, which isolates
+that delay.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, add_config_options, check_choice, check_range
+from neuroloop_nodes.agent.config import FeedbackConfig
+from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
-from neuroloop_nodes.loop.matcher import ONLINE_CREDIT, FeedbackMatcher
-from neuroloop_nodes.defaults import (CREDIT_RULE, HAEMODYNAMIC_DELAY_S, PARTICIPANT, PARTICIPANT_DRIVE,
-                                      PARTICIPANT_STRIDE_STEPS, RESPONSE_SPREAD_STEPS, WINDOW_STRIDE_SAMPLES)
+from neuroloop_nodes.loop.matcher import FeedbackMatcher
+from neuroloop_nodes.defaults import (HAEMODYNAMIC_DELAY_S, PARTICIPANT, PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS,
+                                      WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
 
-__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback", "add_closed_loop_options", "run", "ARMS"]
+__all__ = ["InProcessFeedback", "ClosedLoopConfig", "closed_loop_feedback"]
 
-ARMS = ("off", "decoded", "shuffled", "constant", "oracle", "shuffled_online", "constant_matched", "episode_mean")
 TRUTH_SOURCE = 1  # FnirsWindow.SOURCE_PARTICIPANT
 
 
 @dataclass
 class ClosedLoopConfig(ConfigSection):
-    """Who watches the robot and how their windows credit its steps (the command line's options; a
-    sweep's ``closed_loop`` section)."""
+    """Who watches the robot in one process and the decoder of their windows (``learn train``'s options
+    with ``--feedback``; a sweep's ``closed_loop`` section). How a verdict credits steps is the
+    ``feedback`` section's."""
 
+    dataset: str = ""  # the dataset the demonstrations and the participant come from (a generator-v3 one for causal)
+    decoder: str = ""  # decoder artifact for the participant's windows
     participant: str = PARTICIPANT  # the dataset's participant who watches the robot (a number such as 005)
     participant_model: str = "causal"  # causal (generator v3) or recorded (windows drawn by label)
     stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many steps of an online episode
     delay_s: float = HAEMODYNAMIC_DELAY_S  # haemodynamic delay: a window reacts to the step this long before its end
-    # how a window's verdict credits steps (loop/matcher.py): response (the steps near the one it reacts
-    # to) or forward_fill (every step until the next window)
-    credit: str = CREDIT_RULE
-    spread_steps: int = RESPONSE_SPREAD_STEPS  # credit response: steps on either side of that step that share its verdict
     # the causal participant reacts to the action error and the events (both), or to one alone
     participant_drive: str = PARTICIPANT_DRIVE
+
+    def check_sources(self, mode: str) -> None:
+        """A run with feedback needs both files; say which are missing before anything is made."""
+        missing = [f"--{k}" for k in ("dataset", "decoder") if not getattr(self, k)]
+        if missing:
+            raise ConfigError(f"feedback.mode {mode} needs {' and '.join(missing)} (closed_loop.dataset, "
+                              "closed_loop.decoder: the participant's dataset and the decoder of their windows)")
 
     def validate(self) -> None:
         check_choice("closed_loop.participant_model", self.participant_model, ("causal", "recorded"))
@@ -69,9 +74,7 @@ class ClosedLoopConfig(ConfigSection):
         if self.participant_drive != "both" and self.participant_model != "causal":
             raise ConfigError(f"closed_loop.participant_drive is {self.participant_drive!r}: only participant_model "
                               "causal has a drive")
-        check_choice("closed_loop.credit", self.credit, ONLINE_CREDIT)
         check_range("closed_loop.stride_steps", self.stride_steps, 1, 1000)
-        check_range("closed_loop.spread_steps", self.spread_steps, 0, 1000)
         check_range("closed_loop.delay_s", self.delay_s, 0.0, 60.0)
         if not str(self.participant).strip().isdigit():
             raise ConfigError(f"closed_loop.participant: a participant number such as '005', got {self.participant!r}")
@@ -80,11 +83,12 @@ class ClosedLoopConfig(ConfigSection):
 class InProcessFeedback:
     """``take(episode)`` -> the online episodes now ready, with their feedback (see the module docstring)."""
 
-    def __init__(self, participant, decoder, granularity: str, credit: str = CREDIT_RULE,
-                 spread_steps: int = RESPONSE_SPREAD_STEPS):
+    def __init__(self, participant, decoder, granularity: str, rules: FeedbackConfig | None = None):
+        rules = rules or FeedbackConfig()
         self.participant, self.decoder, self.granularity = participant, decoder, granularity
-        self.matcher = FeedbackMatcher(granularity, online_wait_s=1.0, online_feedback=True, online_credit=credit,
-                                       response_spread_steps=spread_steps)
+        # wait_s is the graph's wall time: here an episode waits for the next one (take's clock)
+        self.matcher = FeedbackMatcher(granularity, online_wait_s=1.0, online_feedback=True, online_credit=rules.credit,
+                                       response_spread_steps=rules.spread_steps)
         self.clock, self.next_index, self.windows = 0.0, 0, 0
 
     def _decode(self, ws):
@@ -140,7 +144,7 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
     if model == "causal":
         marker = Path(dataset) / SYNTHETIC_MARKER
         if not marker.is_file():
-            raise SystemExit(f"error: --participant-model causal needs a generator-v3 dataset; {marker} does not exist")
+            raise ConfigError(f"closed_loop.participant_model causal needs a generator-v3 dataset; {marker} does not exist")
         t0 = clock_after_recording(recorded_windows.end_time if recorded_windows is not None else [])
         return CausalParticipant(json.loads(marker.read_text()), demos, participant, stride_steps, seed, spec,
                                  delay_s, where=str(marker), t0=t0, drive=drive)
@@ -149,8 +153,8 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
 
 def check_schedule(cfg) -> None:
     if cfg.schedule.overlap:
-        raise ConfigError("parameter 'schedule.overlap' is true: the closed loop hands over episodes one at a time "
-                          "(set schedule.overlap=false)")
+        raise ConfigError(f"parameter 'schedule.overlap' is true with feedback.mode {cfg.feedback.mode}: the closed "
+                          "loop hands over episodes one at a time (set schedule.overlap=false)")
 
 
 def check_decoder_delay(decoder: str, delay_s: float) -> None:
@@ -168,51 +172,22 @@ def check_decoder_delay(decoder: str, delay_s: float) -> None:
                           f"closed_loop.delay_s to {float(fitted):g}")
 
 
-def closed_loop_feedback(cfg, dataset: str, decoder: str, loop: ClosedLoopConfig) -> InProcessFeedback:
-    """The trainer's ``online`` source for a run of ``cfg`` (LearnerConfig): ``loop.participant`` of
-    ``dataset`` watching the robot, their windows decoded by the artifact ``decoder``."""
+def closed_loop_feedback(cfg, loop: ClosedLoopConfig) -> InProcessFeedback:
+    """The trainer's online feedback source for a run of ``cfg`` (LearnerConfig, ``feedback`` on):
+    ``loop.participant`` of ``loop.dataset`` watching the robot, their windows decoded by the artifact
+    ``loop.decoder``, credited by ``cfg.feedback``."""
     # lazy: these load pandas and scikit-learn; importing this module does not
     from neuroloop_nodes.data.demonstrations import load_demonstrations as load_recorded
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
 
+    loop.check_sources(cfg.feedback.mode)
     check_schedule(cfg)
-    check_decoder_delay(decoder, loop.delay_s)
-    ws = dataset_windows(load_dataset(dataset, cfg.demos.task), stride=WINDOW_STRIDE_SAMPLES)
+    check_decoder_delay(loop.decoder, loop.delay_s)
+    ws = dataset_windows(load_dataset(loop.dataset, cfg.demos.task), stride=WINDOW_STRIDE_SAMPLES)
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
-    demos = load_recorded(dataset, cfg.demos.task)
-    participant = build_participant(dataset, demos, loop.participant_model, loop.participant, loop.stride_steps,
+    demos = load_recorded(loop.dataset, cfg.demos.task)
+    participant = build_participant(loop.dataset, demos, loop.participant_model, loop.participant, loop.stride_steps,
                                     cfg.seed, cfg.demos.granularity, loop.delay_s, ws.spec, mine,
                                     loop.participant_drive)
-    return InProcessFeedback(participant, load_artifact(decoder), cfg.demos.granularity, loop.credit,
-                             loop.spread_steps)
-
-
-def run(cfg, out: str | Path, dataset: str, decoder: str, loop: ClosedLoopConfig, feedback: str = "decoded",
-        progress: bool = True) -> int:
-    """Train ``cfg`` with the closed loop's feedback in this process (``learn train --feedback`` and this
-    module's command line); writes OUT/closed_loop.json. 0 done, 130 interrupted."""
-    # lazy: loop.trainer loads torch; importing this module does not
-    from neuroloop_nodes.loop.trainer import Trainer
-
-    if feedback not in ARMS:
-        raise ConfigError(f"--feedback must be one of {list(ARMS)}, got {feedback!r}")
-    if feedback != "off":
-        check_schedule(cfg)  # before the trainer starts anything
-    trainer = Trainer(cfg, out, progress=progress, tensorboard=False)
-    if feedback != "off":
-        trainer.online = closed_loop_feedback(cfg, dataset, decoder, loop)
-    status = trainer.run()
-    summary = {"status": status, "online_feedback": feedback, "env_steps": trainer.learner.env_steps,
-               **(trainer.online.summary() if trainer.online is not None else {})}
-    (Path(out) / "closed_loop.json").write_text(json.dumps(summary, indent=1, sort_keys=True))
-    print(json.dumps(summary))
-    return 0 if status == "done" else 130  # as learn train: interrupted (Ctrl-C), the run's files are complete
-
-
-def add_closed_loop_options(ap: argparse.ArgumentParser, required: bool = True) -> None:
-    """--dataset, --decoder and one option per ClosedLoopConfig field (generated from the config)."""
-    g = ap.add_argument_group("closed loop", "the simulated participant, its decoder and the credit rule")
-    g.add_argument("--dataset", required=required, help="the dataset the demonstrations and the participant come from")
-    g.add_argument("--decoder", required=required, help="decoder artifact for the participant's windows")
-    add_config_options(ap, ClosedLoopConfig, "closed loop: participant and credit")
+    return InProcessFeedback(participant, load_artifact(loop.decoder), cfg.demos.granularity, cfg.feedback)

@@ -3,14 +3,17 @@ that the configuration tests and `neuroloop-prepare` read them without ROS."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from neuroloop_nodes.agent.config import FeedbackConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_enum, check_path, check_range
 from neuroloop_nodes.defaults import (GRANULARITY, HAEMODYNAMIC_DELAY_S, INTERACTION_TASK, MAX_LAG_S, PARTICIPANTS,
                                       PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS, XDF_STREAM)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, Granularity, InteractionTask
 
 SOURCES = ("dataset", "bag", "lsl", "xdf", "snirf")
+# The node reads only the loop-wide feedback.mode; the rules are the learner's.
+EXCLUDED = ("feedback.credit", "feedback.spread_steps", "feedback.wait_s")
 
 
 @dataclass
@@ -31,7 +34,9 @@ class FnirsReplayNodeConfig(ConfigSection):
     publish_demonstrations: bool = True  # publish the replayed participants' demonstrations, aligned to windows
     wait_for_subscribers_s: float = 60.0  # wait this long for the nodes below to subscribe
     wait_for_nodes: str = "decoder,learner,sim"  # start streaming once these are up (comma-separated; "" = at once)
-    simulated_participant: bool = False  # label the robot's online actions and send a recorded window of that label
+    # loop-wide feedback.mode: not off, the simulated participant (source dataset) watches the robot's online
+    # episodes and sends its windows about them (a live source's windows are about them anyway)
+    feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     participant: str = ""  # whose recorded windows the simulated participant sends ("" = first replayed); lsl: the name its windows carry ("" = live)
     granularity: str = GRANULARITY  # simulated participant: which label (binary | ternary | continuous) selects the window (loop-wide)
     participant_stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many executed steps (and the last step)
@@ -71,5 +76,12 @@ class FnirsReplayNodeConfig(ConfigSection):
         if self.participant_drive != "both" and self.participant_model != "causal":
             raise ConfigError(f"parameter 'participant_drive' is {self.participant_drive!r}: only participant_model "
                               "causal has a drive")
-        if self.simulated_participant and self.source != "dataset":
-            raise ConfigError("parameter 'simulated_participant' needs source: dataset (recorded windows to draw from)")
+        if self.feedback.on and self.source not in ("dataset", "lsl"):
+            raise ConfigError(f"parameter 'feedback.mode' is {self.feedback.mode!r} but source {self.source} sends no "
+                              "window about the robot's online episodes: the simulated participant needs source "
+                              "dataset, live windows source lsl; or set feedback.mode off")
+
+    @property
+    def simulated_participant(self) -> bool:
+        """The simulated participant watches the robot: online feedback on, recorded windows to draw from."""
+        return self.feedback.on and self.source == "dataset"
