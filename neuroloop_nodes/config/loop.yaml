@@ -39,9 +39,13 @@ decoder:
     # recorded windows: the other participants + the first 30 % of this one's session (fitting, member_decoder);
     # the simulated participant's windows: its calibration-session sequence decoder (online_decoder=sequence,
     # decoders/routed.py; online window r 0.455 against the bundle's 0.376, docs/results/decoders), fitted
-    # once by ./nl up's prepare step (fitting crossfit|calibrated, calibration_fraction, member_decoder
-    # mlp|lda, online_decoder bundle|sequence, calibration_episodes)
-    decoder_params: "fitting=calibrated,member_decoder=lda,online_decoder=sequence"
+    # once by ./nl up's prepare step. The decoder's typed section (decoders/per_participant.py BundleSpec and
+    # prepare's DefaultRunDecoder): fitting crossfit|calibrated, calibration_fraction, member_decoder
+    # mlp|lda, online_decoder bundle|sequence, calibration_episodes
+    decoder_params:
+      fitting: calibrated
+      member_decoder: lda
+      online_decoder: sequence
     artifact: ""               # filled in by ./nl up
     noise_tau: 0.0
 sim:

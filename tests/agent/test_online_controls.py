@@ -173,16 +173,15 @@ def test_feedback_mode_and_online_centre_control_the_online_feedback_alone(tiny_
         AugmentationConfig(condition="q_augmentation", labels="shuffled_online")
     # a configuration written before feedback.mode says it as augmentation.online_labels
     old = LearnerConfig.from_dict({"augmentation": {"online_labels": "oracle", "condition": "q_augmentation"}})
-    assert old.feedback.mode == "oracle" and old.online_augmentation().labels == "oracle"
+    assert old.feedback.mode == "oracle" and old.feedback.online_augmentation(old.augmentation).labels == "oracle"
 
 
 # -- issue 36: centring that leaves no mean, and the mean-matched controls ------------------------------
 
 def cc(labels, centring="online"):
     """The learner's online copy of the augmentation (labels = feedback.mode, centred)."""
-    return LearnerConfig(augmentation=AugmentationConfig(condition="q_augmentation", centre=True,
-                                                         online_centring=centring),
-                         feedback=FeedbackConfig(mode=labels)).online_augmentation()
+    return FeedbackConfig(mode=labels).online_augmentation(
+        AugmentationConfig(condition="q_augmentation", centre=True, online_centring=centring))
 
 
 def online_run(labels, centring, episodes, seed=0):

@@ -116,6 +116,24 @@ def test_a_plugin_decoder_is_chosen_by_name_and_decodes_without_an_artifact(star
     assert node.stop() == 0 and "Traceback" not in node.output()
 
 
+@pytest.mark.parametrize("given", [["-p", "decoder_params.threshold:=0.5"], ["-p", "decoder_params:=threshold=0.5"]])
+def test_a_decoders_parameters_are_nested_keys_or_text(start_node, plugin_env, given):
+    """Issue 38: decoder_params as nested keys (a parameters file's mapping, decoder_params.threshold to
+    ROS) reach the decoder as the text form does; both at once is refused naming both."""
+    node = start_node("decoder", "--ros-args", "-p", "decoder:=nl_threshold", "-p", "granularity:=binary", *given,
+                      env=plugin_env)
+    node.wait_for(r"ready: nl_threshold \(binary\)", timeout=60)
+    assert _client(plugin_env, [0.2, 0.9, 0.6, -3.0])["classes"] == [0, 1, 1, 0]
+    assert node.stop() == 0 and "Traceback" not in node.output()
+
+
+def test_a_decoders_parameters_given_twice_are_refused(start_node, plugin_env):
+    node = start_node("decoder", "--ros-args", "-p", "decoder:=nl_threshold", "-p", "granularity:=binary",
+                      "-p", "decoder_params:=threshold=0.5", "-p", "decoder_params.threshold:=0.4", env=plugin_env)
+    assert node.wait(60) == 2, node.output()
+    assert "parameter 'decoder_params' is given twice" in node.output() and "decoder_params.threshold" in node.output()
+
+
 def test_plugin_parameters_it_does_not_take_are_named(start_node, plugin_env):
     node = start_node("decoder", "--ros-args", "-p", "decoder:=nl_threshold", "-p", "granularity:=binary",
                       "-p", "decoder_params:=thresh=0.5", env=plugin_env)

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import signal
+import time
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -189,7 +191,6 @@ def test_the_report_page_shows_the_run(report_page):
     """./nl report on a real run: every section has its figure, the final policy is on an animated GIF."""
     import base64
     import io
-    import re
 
     from PIL import Image
 
@@ -238,10 +239,14 @@ def test_replaying_the_bag_into_a_decoder_reproduces_the_feedback(loop_run, star
     player = start_node("bag_player", "--ros-args", "-p", f"bag:={loop_run['bag']}", "-p", "topics:=/fnirs/windows",
                         "-p", "rate:=10.0", "-p", "wait_for_subscribers:=2")
     assert player.wait(120) == 0, player.output()
-    rec.wait_for(rf"recorded {len(original)} messages", timeout=60)
+    # at least the original's count: the bag may hold windows the graph stopped before it decoded
+    deadline = time.monotonic() + 60
+    while max(map(int, re.findall(r"recorded (\d+) messages", rec.output())), default=0) < len(original):
+        assert time.monotonic() < deadline, rec.output()
+        time.sleep(0.2)
     assert dec.stop() == 0 and rec.stop() == 0
     replayed = {f.window_index: f for f in read_bag(tmp_path / "replayed")["/neural_feedback"]}
-    assert set(replayed) == set(original)
+    assert set(replayed) >= set(original)
     fields = ["predicted_class", "confidence", "error_estimate", "granularity", "episode_id", "step_index",
               "participant", "decoder_id", "noise_applied"]
     for w, f in original.items():
@@ -283,7 +288,6 @@ assert ep_pub.wait_for_all_acked(Duration(seconds=10)) and fb_pub.wait_for_all_a
 
 def test_faults_decoder_restart_learner_resume_malformed_input_recorder_crash(start_node, loop_assets, tmp_path, ros_env):
     import subprocess
-    import time
 
     from neuroloop_nodes.agent.learner import Learner
     from neuroloop_nodes.recording.reader import BagReader

@@ -184,7 +184,7 @@ def test_the_default_run_is_the_closed_loop_on_generator_v3(small_v3_dataset, tm
     out = tmp_path / "params.yaml"
     overlay = tmp_path / "small.yaml"  # the small set's participants; a shorter calibration session
     overlay.write_text(yaml.safe_dump({"fnirs_replay": {"ros__parameters": {"participant": "002"}}, "decoder": {
-        "ros__parameters": {"decoder_params": base["decoder"]["ros__parameters"]["decoder_params"] + ",calibration_episodes=40"}}}))
+        "ros__parameters": {"decoder_params": {"calibration_episodes": 40}}}}))  # merged into loop.yaml's keys
     assert prepare(["--params", str(CONFIG / "loop.yaml"), "--overlay", str(overlay), "--work", str(work),
                     "--out", str(out)]) == 0
     p = yaml.safe_load(out.read_text())

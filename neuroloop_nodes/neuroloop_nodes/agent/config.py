@@ -20,7 +20,6 @@ Sections:
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -318,18 +317,6 @@ class LearnerConfig(ConfigSection):
     def replace(self, **changes) -> "LearnerConfig":
         """A copy with top-level fields replaced (validated again)."""
         return dataclasses.replace(self, **changes)
-
-    def online_augmentation(self) -> AugmentationConfig:
-        """The augmentation the online steps' feedback gets: ``feedback.mode``'s label control (which may be
-        an online-only control, so the copy is not checked as the demonstrations' section is), centred
-        when ``augmentation.online_centre``."""
-        a = self.augmentation
-        labels = self.feedback.mode if self.feedback.on else ""
-        if not (labels or a.online_centre):
-            return a
-        online = copy.copy(a)
-        online.labels, online.centre = labels or a.labels, a.centre or a.online_centre
-        return online
 
     def with_overrides(self, overrides: dict[str, object]) -> "LearnerConfig":
         """A copy with dotted-key overrides, e.g. {"ddpg.batch_size": 128}.

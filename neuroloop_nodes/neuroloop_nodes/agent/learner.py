@@ -130,7 +130,7 @@ class Learner:
         self.demo_rng = np.random.default_rng([cfg.seed, 1])  # label controls (shuffle)
         # label controls across online episodes (augmentation.py)
         self.online_controls = OnlineControls(cfg.augmentation.online_window_episodes)
-        self.online_augmentation = cfg.online_augmentation()  # made once
+        self.online_augmentation = cfg.feedback.online_augmentation(cfg.augmentation)  # made once
         self.agent = DDPG(spec.obs_dim, spec.goal_dim, spec.action_dim, spec.max_action, cfg.ddpg,
                           cfg.augmentation, seed=cfg.seed)
         r, a = cfg.replay, cfg.augmentation

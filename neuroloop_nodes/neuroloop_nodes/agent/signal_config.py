@@ -4,6 +4,7 @@ their fields take. Sections of LearnerConfig (agent/config.py), which re-exports
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
@@ -228,3 +229,14 @@ class FeedbackConfig(ConfigSection):
     @property
     def on(self) -> bool:
         return self.mode != FEEDBACK_MODES[0]
+
+    def online_augmentation(self, a: AugmentationConfig) -> AugmentationConfig:
+        """The augmentation ``a`` the online steps' feedback gets: this mode's label control (which may be
+        an online-only control, so the copy is not checked as the demonstrations' section is), centred
+        when ``a.online_centre``."""
+        labels = self.mode if self.on else ""
+        if not (labels or a.online_centre):
+            return a
+        online = copy.copy(a)
+        online.labels, online.centre = labels or a.labels, a.centre or a.online_centre
+        return online

@@ -163,10 +163,13 @@ def load_artifact(path: str | Path, feature_spec=None):
                             "truncated or corrupt: copy the artifact again or retrain") from exc
 
 
-def parse_decoder_params(text: str) -> dict:
-    """``decoder_params``: "k=v,k=v" (values read as YAML scalars) or a YAML/JSON mapping "{k: v}"."""
+def parse_decoder_params(text: str | dict) -> dict:
+    """``decoder_params``: a mapping (nested keys of a parameters file), "k=v,k=v" (values read as YAML
+    scalars) or a YAML/JSON mapping "{k: v}"."""
 
-    text = text.strip()
+    if isinstance(text, dict):
+        return dict(text)
+    text = str(text).strip()
     if not text:
         return {}
     try:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import faulthandler
 import importlib
+import json
 import signal
 import sys
 import threading
@@ -38,7 +39,7 @@ from neuroloop_nodes.recording.qos_profiles import QosSpec
 EXIT_BAD_CONFIG = 2
 
 # Settings of the whole loop, given once (loop.yaml's /** section); nodes use these names for them.
-LOOP_WIDE = ("env_id", "max_episode_steps", "seed", "granularity", "interaction_task")
+LOOP_WIDE = ("env_id", "max_episode_steps", "seed", "granularity", "interaction_task", "feedback.mode")
 
 
 def parameter_fields(cls: type[ConfigSection], prefix: str = "", exclude: tuple[str, ...] = (),
@@ -86,17 +87,24 @@ def _unflatten(values: dict[str, Any]) -> dict[str, Any]:
 
 
 def declare_config(node: Node, cls: type[ConfigSection], exclude: tuple[str, ...] = (),
-                   docs: dict[str, str] | None = None):
+                   docs: dict[str, str] | None = None, mapping: str = ""):
     """Declare one ROS parameter per config field (described by its documentation) and
     return the validated config.
 
     Raises ConfigError naming the parameter for unknown names, wrong types
     and out-of-range values. Loop-wide names a node does not use are ignored.
+    ``mapping``: a text field whose value may instead be given as nested keys (``decoder_params:
+    {fitting: calibrated}`` in a parameters file, ``decoder_params.fitting`` to ROS): their names are
+    the consumer's own (a decoder's typed section checks them), so they are declared as given and
+    handed over as the mapping text the field takes.
     """
     fields = parameter_fields(cls, exclude=exclude, docs=docs)
     known = {name for name, _, _ in fields}
     overrides = getattr(node, "_parameter_overrides", {})
-    unknown = sorted(n for n in overrides if n not in known and n != "use_sim_time" and n not in LOOP_WIDE)
+    nested = {n[len(mapping) + 1:]: getattr(p, "value", p) for n, p in overrides.items()
+              if mapping and n.startswith(mapping + ".")}
+    unknown = sorted(n for n in overrides if n not in known and n != "use_sim_time" and n not in LOOP_WIDE
+                     and not (mapping and n.startswith(mapping + ".")))
     if unknown:
         raise ConfigError(
             f"unknown parameter(s) for node '{node.get_name()}': {', '.join(unknown)}; "
@@ -113,6 +121,15 @@ def declare_config(node: Node, cls: type[ConfigSection], exclude: tuple[str, ...
         if isinstance(default, str) and isinstance(v, (int, float)) and not isinstance(v, bool):
             v = str(v)  # `-p participants:=001` arrives as the integer 1; the field is text
         values[name] = v
+    for key, v in nested.items():
+        node.declare_parameter(f"{mapping}.{key}", v, ParameterDescriptor(
+            description=f"{mapping}: the keyword argument {key}", dynamic_typing=True))
+    if nested:
+        if values.get(mapping):
+            raise ConfigError(f"parameter '{mapping}' is given twice: as text ({values[mapping]!r}) and as the keys "
+                              f"{', '.join(f'{mapping}.{k}' for k in sorted(nested))}; give one")
+        values[mapping] = json.dumps({k: list(v) if type(v).__name__ == "array" or isinstance(v, tuple) else v
+                                      for k, v in nested.items()})
     return cls.from_dict(_unflatten(values))
 
 

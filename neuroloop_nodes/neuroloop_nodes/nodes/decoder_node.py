@@ -47,7 +47,7 @@ CONDITION_OF_TASK = {code: cond for cond, code in TASK_CODE.items()}  # FnirsWin
 class DecoderNodeConfig(ConfigSection):
     decoder: str = DECODER  # registry name: mlp | lda | a plugin's entry-point name (neuroloop.decoders group)
     artifact: str = ""  # a saved decoder artifact (.skops/.json pair); needed by decoders that must be trained, unless train_dataset
-    decoder_params: str = ""  # keyword arguments for the decoder: "threshold=0.3,name=x" or a YAML/JSON mapping string
+    decoder_params: str = ""  # the decoder's keyword arguments: nested keys ({threshold: 0.3}) or text "threshold=0.3,name=x"
     train_dataset: str = ""  # no artifact: train the decoder at start on this dataset (fNIRS2RL layout)
     train_task: str = INTERACTION_TASK  # train_dataset: which recordings (passive | active | pooled)
     train_exclude: str = ""  # train_dataset: participants left out (comma-separated; the ones replayed)
@@ -65,7 +65,7 @@ class DecoderNodeConfig(ConfigSection):
 class DecoderNode(Node):
     def __init__(self) -> None:
         super().__init__("decoder")
-        self.config = c = declare_config(self, DecoderNodeConfig)
+        self.config = c = declare_config(self, DecoderNodeConfig, mapping="decoder_params")
 
         self._flip, self._perturb = flip_labels, perturb_errors
         params = parse_decoder_params(c.decoder_params)

@@ -36,10 +36,14 @@ from neuroloop_nodes.defaults import CALIBRATION_EPISODES, GRANULARITY, INTERACT
 
 
 def merge_params(base: dict, overlay: dict) -> dict:
-    """``overlay``'s nodes and their ros__parameters over ``base``'s (new nodes added)."""
+    """``overlay``'s nodes and their ros__parameters over ``base``'s (new nodes added), key by key as ROS
+    merges two parameters files: a nested mapping (``decoder_params``) is merged, not replaced."""
     out = {k: {"ros__parameters": dict((v or {}).get("ros__parameters") or {})} for k, v in base.items()}
     for node, section in overlay.items():
-        out.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update((section or {}).get("ros__parameters") or {})
+        params = out.setdefault(node, {"ros__parameters": {}})["ros__parameters"]
+        for key, value in ((section or {}).get("ros__parameters") or {}).items():
+            old = params.get(key)
+            params[key] = {**old, **value} if isinstance(old, dict) and isinstance(value, dict) else value
     return out
 
 
@@ -150,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     artifact = a.decoder
     if not artifact and dec.get("decoder") == "per_participant":
         try:
-            spec = DefaultRunDecoder.from_dict(parse_decoder_params(str(dec.get("decoder_params", ""))),
+            spec = DefaultRunDecoder.from_dict(parse_decoder_params(dec.get("decoder_params", "")),
                                                where="decoder_params")
         except ConfigError as exc:
             print(f"[prepare] error: decoder: {exc}", file=sys.stderr)
