@@ -103,6 +103,26 @@ def test_set_overrides_make_their_own_trials():
     assert len(ts) == 2 and ts[1].name.startswith("baseline-passive-ft0-o") and ts[1].config["schedule"]["gradient_steps"] == 3
 
 
+def test_a_study_key_may_be_any_dotted_setting_and_a_factor_its_dotted_key():
+    """Issue 38: a sweep factor is an ordinary dotted key. A study's dotted key is a setting as under `set`
+    (the same trial, the same name); a list of values is an axis; a factor may be spelt by the key it sets."""
+    as_set = spec({"r": {"condition": "baseline", "set": {"schedule.every": 2}}}, seeds=[0]).trials()
+    as_key = spec({"r": {"condition": "baseline", "schedule.every": 2}}, seeds=[0]).trials()
+    assert [t.name for t in as_key] == [t.name for t in as_set] and configs(as_key) == configs(as_set)
+    axis = spec({"r": {"condition": "baseline", "schedule.every": [2, 4]}}, seeds=[0]).trials()
+    assert [t.config["schedule"]["every"] for t in axis] == [2, 4] and len({t.name for t in axis}) == 2
+    by_factor = spec({"a": {"condition": "q_augmentation", "online_feedback": ["none", "decoded"]}}, seeds=[0]).trials()
+    by_key = spec({"a": {"condition": "q_augmentation", "feedback.mode": ["off", "decoded"]}}, seeds=[0]).trials()
+    assert [(t.name, t.config_hash) for t in by_key] == [(t.name, t.config_hash) for t in by_factor]
+    assert [t.config["feedback"]["mode"] for t in by_key] == ["off", "decoded"]
+    with pytest.raises(ConfigError, match="one factor; give one"):
+        spec({"a": {"condition": "baseline", "augmentation.condition": "baseline"}})
+    with pytest.raises(ConfigError, match="both in 'set' and as a key"):
+        spec({"a": {"condition": "baseline", "schedule.every": 2, "set": {"schedule.every": 4}}})
+    with pytest.raises(ConfigError, match="unknown configuration key 'schedule.evry'"):
+        spec({"a": {"condition": "baseline", "schedule.evry": 2}}).trials()
+
+
 def test_a_label_use_may_run_without_demonstrations_but_a_baseline_may_not_lose_them():
     s = spec({"a": {"condition": "label_model", "labels": "constant", "set": {"demos.source": "none"}}}, seeds=[0])
     c = s.trials()[0].learner_config("/data/x")

@@ -20,6 +20,8 @@ A sweep file::
       noise:    {condition: q_augmentation, noise_tau: [0.0, 0.2, 0.4]}
       controls: {condition: q_augmentation, labels: [oracle, shuffled]}
       fast:     {condition: baseline, set: {schedule.gradient_steps: 20}}   # `set`: dotted LearnerConfig keys
+      rates:    {condition: baseline, schedule.every: [2, 4]}   # a dotted key is a setting too; a list, an axis
+      arms:     {condition: q_augmentation, feedback.mode: [decoded, shuffled]}   # = online_feedback
       few:      {condition: none, seeds: [0]}   # a study's own seeds (default: the sweep's)
     noise_floor:                      # the same configuration repeated with other seeds
       condition: baseline
@@ -35,7 +37,11 @@ Factors: condition, labels, granularity, task, noise_tau, finetune_threshold,
 beta (sets beta_reward, beta_priority and beta_q alike; each condition uses
 only its own), online_feedback (none: the trainer alone; decoded, shuffled,
 constant, oracle: the trial's feedback.mode, the closed loop of loop/feedback.py, the simulated
-participant's decoded windows as online feedback under that label control). A factor a condition ignores is dropped before expansion, so
+participant's decoded windows as online feedback under that label control). Each factor may be
+spelt by the dotted key it sets (FACTOR_KEYS: ``feedback.mode`` for online_feedback,
+``augmentation.condition`` for condition, ...); any other dotted LearnerConfig key in a study is a
+setting as under ``set``, a list of values a grid axis of it. A factor a condition ignores is dropped
+before expansion, so
 Baseline (no neural signal) is not multiplied by granularity, noise or beta,
 pure online (``none``) by nothing but the seed, and oracle labels not by
 noise. The union of the studies is deduplicated on the resolved
@@ -77,6 +83,11 @@ DEFAULT_FACTORS: dict[str, Any] = dict(condition="baseline", labels=LABELS, gran
 # the trial's feedback.mode: the closed loop (loop/feedback.py) with this label control on the simulated
 # participant's decoded windows; "none" (feedback.mode off): the trainer alone, no participant watching
 ONLINE_FEEDBACK = ("none", *FEEDBACK_MODES[1:])
+# A factor may be given by the dotted key it sets (`feedback.mode: [decoded, shuffled]` is the factor
+# online_feedback); any other dotted key in a study is a setting as under `set`, a list of values an axis
+FACTOR_KEYS = {"augmentation.condition": "condition", "augmentation.labels": "labels",
+               "demos.granularity": "granularity", "demos.task": "task", "demos.noise_tau": "noise_tau",
+               "demos.finetune_threshold": "finetune_threshold", "feedback.mode": "online_feedback"}
 # the closed_loop section's keys that are the online trials' feedback rules (FeedbackConfig), not the participant's
 FEEDBACK_RULES = ("credit", "spread_steps")
 CHOICES = {"condition": AUGMENTATION_CONDITIONS, "labels": LABEL_SOURCES,
@@ -286,11 +297,26 @@ class SweepSpec:
         where = f"{self.source + ': ' if self.source else ''}studies.{study}"
         if not isinstance(grid, dict):
             raise ConfigError(f"{where}: must be a mapping of factors, got {grid!r}")
+        grid = dict(grid)
+        for key, factor in FACTOR_KEYS.items():
+            if key in grid:
+                if factor in grid:
+                    raise ConfigError(f"{where}: {key} and {factor} are one factor; give one")
+                grid[factor] = grid.pop(key)
+                if factor == "online_feedback":  # feedback.mode off (YAML may read it as false) is the factor's none
+                    grid[factor] = ["none" if v in (FEEDBACK_MODES[0], False) else v for v in _as_list(grid[factor])]
+        settings = {k: _as_list(grid.pop(k)) for k in list(grid) if "." in k}  # ordinary dotted keys
         extra = {"set", "seeds"} | ({"replicates", "seed_offset"} if study == "noise_floor" else set())
         unknown = sorted(set(grid) - set(FACTORS) - extra)
         if unknown:
-            raise ConfigError(f"{where}: unknown key(s) {unknown}; factors: {list(FACTORS)}, plus 'set' and 'seeds'")
+            raise ConfigError(f"{where}: unknown key(s) {unknown}; factors: {list(FACTORS)} (or the dotted keys they "
+                              "set), any dotted LearnerConfig key, plus 'set' and 'seeds'")
         overrides = dict(grid.get("set") or {})
+        twice = sorted(set(settings) & set(overrides))
+        if twice:
+            raise ConfigError(f"{where}: {twice} given both in 'set' and as a key of the study; give each once")
+        if any(not v for v in settings.values()):
+            raise ConfigError(f"{where}: {[k for k, v in settings.items() if not v]}: empty list")
         axes = {k: [_check_factor(where, k, v) for v in _as_list(grid.get(k, self.defaults[k]))] for k in FACTORS}
         for k, vals in axes.items():
             if not vals:
@@ -299,7 +325,9 @@ class SweepSpec:
         for combo in itertools.product(*(axes[k] for k in FACTORS)):
             f = dict(zip(FACTORS, combo))
             keep = applicable_factors(f["condition"], f["labels"])
-            out.append(({k: (f[k] if k in keep else None) for k in FACTORS}, overrides))
+            for values in itertools.product(*settings.values()):
+                out.append(({k: (f[k] if k in keep else None) for k in FACTORS},
+                            {**overrides, **dict(zip(settings, values))}))
         return out
 
     def trials(self) -> list["Trial"]:
