@@ -115,6 +115,8 @@ def test_a_study_key_may_be_any_dotted_setting_and_a_factor_its_dotted_key():
     by_key = spec({"a": {"condition": "q_augmentation", "feedback.mode": ["off", "decoded"]}}, seeds=[0]).trials()
     assert [(t.name, t.config_hash) for t in by_key] == [(t.name, t.config_hash) for t in by_factor]
     assert [t.config["feedback"]["mode"] for t in by_key] == ["off", "decoded"]
+    off = spec({"a": {"condition": "q_augmentation", "online_feedback": ["off", "decoded"]}}, seeds=[0]).trials()
+    assert [t.name for t in off] == [t.name for t in by_factor]  # the factor takes the mode's word for none
     with pytest.raises(ConfigError, match="one factor; give one"):
         spec({"a": {"condition": "baseline", "augmentation.condition": "baseline"}})
     with pytest.raises(ConfigError, match="both in 'set' and as a key"):

@@ -185,6 +185,8 @@ def _as_list(v) -> list:
 
 
 def _check_factor(where: str, key: str, value) -> Any:
+    if key == "online_feedback" and value in (FEEDBACK_MODES[0], False):  # feedback.mode's off (YAML: false)
+        return "none"  # the factor's own word for it, in the committed trials' names and hashes
     if key in CHOICES:
         if value not in CHOICES[key]:
             raise ConfigError(f"{where}.{key}: must be one of {list(CHOICES[key])}, got {value!r}")
@@ -303,8 +305,6 @@ class SweepSpec:
                 if factor in grid:
                     raise ConfigError(f"{where}: {key} and {factor} are one factor; give one")
                 grid[factor] = grid.pop(key)
-                if factor == "online_feedback":  # feedback.mode off (YAML may read it as false) is the factor's none
-                    grid[factor] = ["none" if v in (FEEDBACK_MODES[0], False) else v for v in _as_list(grid[factor])]
         settings = {k: _as_list(grid.pop(k)) for k in list(grid) if "." in k}  # ordinary dotted keys
         extra = {"set", "seeds"} | ({"replicates", "seed_offset"} if study == "noise_floor" else set())
         unknown = sorted(set(grid) - set(FACTORS) - extra)
