@@ -61,7 +61,7 @@ def test_shuffled_draws_from_every_decoded_step_seen_not_within_the_episode():
 
 
 def test_oracle_uses_the_true_labels_the_matcher_attaches():
-    m = FeedbackMatcher("ternary", online_wait_s=0.0, online_credit="forward_fill")
+    m = FeedbackMatcher("ternary", rules=FeedbackConfig(mode="decoded", credit="forward_fill", wait_s=0.0))
     e = ep(7, 6)
     m.add_online(e, now=0.0)
     m.add_window(50, 0.0, online_episode=7, step=1, truth=(1, 2))  # true label 2 from step 1
@@ -108,7 +108,7 @@ def test_the_learner_runs_each_control_on_online_feedback(tiny_cfg, labels, tmp_
     env.reset(seed=0)
     e = env.rollout(learner.policy(explore=True))
     e.episode_id = 3
-    m = FeedbackMatcher("ternary", online_wait_s=0.0, online_credit="forward_fill")
+    m = FeedbackMatcher("ternary", rules=FeedbackConfig(mode="decoded", credit="forward_fill", wait_s=0.0))
     m.add_online(e, 0.0)
     m.add_window(1, 0.0, online_episode=3, step=0, truth=(1, 2))
     m.add_feedback(1, DecodeResult(0, 0.9, float("nan")))
@@ -152,7 +152,7 @@ def test_feedback_mode_and_online_centre_control_the_online_feedback_alone(tiny_
         cfg = dataclasses.replace(tiny_cfg, augmentation=AugmentationConfig(condition="q_augmentation", **aug),
                                   feedback=FeedbackConfig(mode=mode))
         learner = Learner(cfg, EnvSpec.from_env(env))
-        m = FeedbackMatcher("ternary", online_wait_s=0.0, online_credit="forward_fill")
+        m = FeedbackMatcher("ternary", rules=FeedbackConfig(mode="decoded", credit="forward_fill", wait_s=0.0))
         m.add_online(dataclasses.replace(e, labels={}), 0.0)
         m.add_window(1, 0.0, online_episode=3, step=0, truth=(1, 2))  # truly class 2, decoded as 0
         m.add_feedback(1, DecodeResult(0, 0.8, float("nan")))

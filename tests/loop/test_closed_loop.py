@@ -45,7 +45,7 @@ class SignDecoder:
 def test_an_episode_waits_for_the_windows_that_come_with_the_next_one():
     # episode 0: windows for steps 2 and 9 while it is shown; the one for step 18 comes with episode 1
     p = ScriptedParticipant([[(0, 2, 1), (0, 9, 1)], [(0, 18, 0), (1, 5, 1)], [(1, 15, 1)]])
-    loop = InProcessFeedback(p, SignDecoder(), "binary", FeedbackConfig(credit="response", spread_steps=3))
+    loop = InProcessFeedback(p, SignDecoder(), "binary", FeedbackConfig(mode="decoded", credit="response", spread_steps=3))
     assert loop.take(_ep(0)) == []  # held: its last seconds are not watched yet
     ((ep0, fb0),) = loop.take(_ep(1))
     assert ep0.episode_id == 0
@@ -131,7 +131,7 @@ def test_a_stream_decoder_gets_each_episodes_windows_in_order():
     with their participant and episode, as the decoder node does."""
     p = ScriptedParticipant([[(0, 2, 1), (0, 9, 1)], [(0, 18, 0), (1, 5, 1)], [(1, 15, 1)]])
     dec = EpisodeCountDecoder()
-    loop = InProcessFeedback(p, dec, "continuous", FeedbackConfig(credit="response", spread_steps=3))
+    loop = InProcessFeedback(p, dec, "continuous", FeedbackConfig(mode="decoded", credit="response", spread_steps=3))
     loop.take(_ep(0))
     ((ep0, fb0),) = loop.take(_ep(1))
     np.testing.assert_allclose(fb0.error_estimate[[2, 9, 18]], [0.0, 0.1, 0.2])  # 3rd window of episode 0 saw 2 before

@@ -8,6 +8,7 @@ import numpy as np
 
 import pytest
 
+from neuroloop_nodes.agent.config import FeedbackConfig
 from neuroloop_nodes.loop.matcher import FeedbackMatcher, window_of_step
 from neuroloop_nodes.types import DecodeResult, Episode
 
@@ -70,7 +71,7 @@ def test_demonstrations_ready_when_the_stream_is_complete_or_waited_out():
 
 
 def test_an_online_step_takes_the_latest_window_at_or_before_it():
-    m = FeedbackMatcher("ternary", online_wait_s=1.0, online_credit="forward_fill")
+    m = FeedbackMatcher("ternary", rules=FeedbackConfig(mode="decoded", credit="forward_fill"))
     m.add_online(ep(7, T=8, source="online"), now=0.0)
     m.add_window(100, now=0.2, online_episode=7, step=2)
     m.add_window(101, now=0.3, online_episode=7, step=5)
@@ -87,12 +88,12 @@ def test_an_online_step_takes_the_latest_window_at_or_before_it():
 
 
 def test_online_episodes_leave_in_arrival_order_and_without_feedback_when_off():
-    m = FeedbackMatcher("ternary", online_wait_s=1.0)
+    m = FeedbackMatcher("ternary")
     m.add_online(ep(1, source="online"), now=0.0)
     m.add_online(ep(2, source="online"), now=0.5)
     assert [e.episode_id for e, _ in m.ready_online(1.2)] == [1]
     assert [e.episode_id for e, _ in m.ready_online(1.5)] == [2]
-    off = FeedbackMatcher("ternary", online_wait_s=1.0, online_feedback=False)
+    off = FeedbackMatcher("ternary", rules=FeedbackConfig(mode="off"))
     off.add_online(ep(3, source="online"), now=0.0)
     ((e, f),) = off.ready_online(0.0)
     assert e.episode_id == 3 and f is None
@@ -132,12 +133,12 @@ def test_response_credit_covers_the_steps_around_the_named_one_and_no_others():
     np.testing.assert_array_equal(window_of_step(6, [(2, 7), (4, 8)], "forward_fill"), [-1, -1, 7, 7, 8, 8])
     # steps outside the episode are ignored, spread 0 credits the named step only
     np.testing.assert_array_equal(window_of_step(4, [(9, 5), (1, 6)], "response", 0), [-1, 6, -1, -1])
-    with pytest.raises(ValueError, match="online_credit"):
+    with pytest.raises(ValueError, match="feedback.credit"):
         window_of_step(4, [], "nearest")
 
 
 def test_an_online_episode_under_response_credit():
-    m = FeedbackMatcher("binary", online_wait_s=1.0, online_credit="response", response_spread_steps=1)
+    m = FeedbackMatcher("binary", rules=FeedbackConfig(mode="decoded", credit="response", spread_steps=1))
     m.add_online(ep(3, T=8, source="online"), now=0.0)
     m.add_window(10, now=0.1, online_episode=3, step=1)
     m.add_window(11, now=0.1, online_episode=3, step=6)

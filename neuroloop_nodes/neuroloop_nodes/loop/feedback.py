@@ -36,7 +36,7 @@ from neuroloop_nodes.agent.config import FeedbackConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_choice, check_range
 from neuroloop_nodes.decoders.protocol import RoutingDecoder, StreamDecoder
 from neuroloop_nodes.decoders.registry import load_artifact
-from neuroloop_nodes.loop.matcher import FeedbackMatcher
+from neuroloop_nodes.loop.matcher import WATCHED, FeedbackMatcher
 from neuroloop_nodes.defaults import (HAEMODYNAMIC_DELAY_S, PARTICIPANT, PARTICIPANT_DRIVE, PARTICIPANT_STRIDE_STEPS,
                                       WINDOW_STRIDE_SAMPLES)
 from neuroloop_nodes.types import PARTICIPANT_DRIVES, DecodeResult, Granularity
@@ -83,12 +83,12 @@ class ClosedLoopConfig(ConfigSection):
 class InProcessFeedback:
     """``take(episode)`` -> the online episodes now ready, with their feedback (see the module docstring)."""
 
-    def __init__(self, participant, decoder, granularity: str, rules: FeedbackConfig | None = None):
-        rules = rules or FeedbackConfig()
+    def __init__(self, participant, decoder, granularity: str, rules: FeedbackConfig = WATCHED):
+        if not rules.on:
+            raise ConfigError("an online feedback source needs feedback.mode not off")
         self.participant, self.decoder, self.granularity = participant, decoder, granularity
         # wait_s is the graph's wall time: here an episode waits for the next one (take's clock)
-        self.matcher = FeedbackMatcher(granularity, online_wait_s=1.0, online_feedback=True, online_credit=rules.credit,
-                                       response_spread_steps=rules.spread_steps)
+        self.matcher = FeedbackMatcher(granularity, rules=rules, online_wait_s=1.0)
         self.clock, self.next_index, self.windows = 0.0, 0, 0
 
     def _decode(self, ws):

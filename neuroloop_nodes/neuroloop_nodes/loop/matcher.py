@@ -14,16 +14,16 @@ The rule (docs/design.md, "Feedback matching"):
   after the last of its windows was seen (or after its own arrival, if
   that was later); steps whose window got no feedback carry none (class -1,
   no error estimate) and each such window counts in ``feedback_missing``;
-- an online episode waits ``online_wait_s`` for the simulated participant's
+- an online episode waits ``feedback.wait_s`` for the simulated participant's
   windows (each names an episode and a step, the action the response reacts
-  to); with ``online_credit`` "forward_fill" a step takes the feedback of
+  to); with ``feedback.credit`` "forward_fill" a step takes the feedback of
   the latest window at or before it, none before the first; with "response"
   (the default, defaults.py CREDIT_RULE) each window credits the steps its haemodynamic response covers,
-  within ``response_spread_steps`` of the step it names on either side, a
+  within ``feedback.spread_steps`` of the step it names on either side, a
   step covered by several taking the nearest (the later on a tie) and a step
   no response covers taking none; that episode's
   windows without feedback at the end of the wait count in
-  ``feedback_missing``. With ``online_feedback`` off, online episodes pass
+  ``feedback_missing``. With ``feedback.mode`` off, online episodes pass
   at once without feedback.
 """
 
@@ -33,12 +33,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from neuroloop_nodes.agent.signal_config import FEEDBACK_MODES, ONLINE_CREDIT, FeedbackConfig
 from neuroloop_nodes.defaults import CREDIT_RULE, FEEDBACK_TIMEOUT_S, RESPONSE_SPREAD_STEPS
 from neuroloop_nodes.types import DecodeResult, Episode, Feedback, Granularity
 
 __all__ = ["FeedbackMatcher", "ONLINE_CREDIT", "window_of_step"]
 
-ONLINE_CREDIT = ("forward_fill", "response")
+# A matcher made without the run's feedback section matches online feedback (as with a participant watching).
+WATCHED = FeedbackConfig(mode=FEEDBACK_MODES[1])
 
 
 def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = CREDIT_RULE,
@@ -52,7 +54,7 @@ def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = C
             per_step[step:] = w
         return per_step
     if credit != "response":
-        raise ValueError(f"online_credit must be one of {list(ONLINE_CREDIT)}, got {credit!r}")
+        raise ValueError(f"feedback.credit must be one of {list(ONLINE_CREDIT)}, got {credit!r}")
     best = np.full(n_steps, np.inf)
     steps = np.arange(n_steps)
     for step, w in ws:  # in step order, so on a tie (<=) the later window wins
@@ -63,19 +65,19 @@ def window_of_step(n_steps: int, windows: list[tuple[int, int]], credit: str = C
 
 
 class FeedbackMatcher:
-    """``on_applied(source, episode_id, step, window, decoded)`` is called for every step that got feedback."""
+    """``rules``: the run's ``feedback`` section: off, online episodes pass at once without feedback;
+    else each waits ``rules.wait_s`` (``online_wait_s`` instead where the caller's clock is not wall
+    time) and its windows credit its steps by ``rules.credit``. ``on_applied(source, episode_id, step,
+    window, decoded)`` is called for every step that got feedback."""
 
     def __init__(self, granularity: Granularity | str, feedback_timeout_s: float = FEEDBACK_TIMEOUT_S,
-                 online_wait_s: float = 1.0, online_feedback: bool = True,
+                 rules: FeedbackConfig = WATCHED,
                  on_applied: Callable[[str, int, int, int, DecodeResult], None] | None = None,
-                 online_credit: str = CREDIT_RULE, response_spread_steps: int = RESPONSE_SPREAD_STEPS) -> None:
-        if online_credit not in ONLINE_CREDIT:
-            raise ValueError(f"online_credit must be one of {list(ONLINE_CREDIT)}, got {online_credit!r}")
-        self.online_credit, self.response_spread_steps = online_credit, int(response_spread_steps)
+                 online_wait_s: float | None = None) -> None:
+        self.rules = rules
         self.granularity = Granularity(granularity)
         self.feedback_timeout_s = feedback_timeout_s
-        self.online_wait_s = online_wait_s
-        self.online_feedback = online_feedback
+        self.online_wait_s = rules.wait_s if online_wait_s is None else online_wait_s
         self.on_applied = on_applied
         self.feedback: dict[int, DecodeResult] = {}  # window index -> its decoded feedback
         self.window_seen: dict[int, float] = {}  # recorded windows: index -> when seen
@@ -207,14 +209,14 @@ class FeedbackMatcher:
     def ready_online(self, now: float, limit: int | None = None) -> list[tuple[Episode, Feedback | None]]:
         """Online episodes whose wait is over (at most ``limit``), in arrival order, with their feedback."""
         out = []
-        while self.held_online and (not self.online_feedback or now - self.held_online[0][0] >= self.online_wait_s) \
+        while self.held_online and (not self.rules.on or now - self.held_online[0][0] >= self.online_wait_s) \
                 and (limit is None or len(out) < limit):
             _, ep = self.held_online.pop(0)
             windows = sorted(self.online_windows.pop(ep.episode_id, []))
-            if not self.online_feedback:
+            if not self.rules.on:
                 out.append((ep, None))
                 continue
-            per_step = window_of_step(ep.n_steps, windows, self.online_credit, self.response_spread_steps)
+            per_step = window_of_step(ep.n_steps, windows, self.rules.credit, self.rules.spread_steps)
             self.feedback_missing += sum(1 for _, w in windows if w not in self.feedback)
             self._true_labels(ep, per_step)
             out.append((ep, self._per_step("online", ep, per_step)))

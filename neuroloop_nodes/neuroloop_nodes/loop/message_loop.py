@@ -91,10 +91,8 @@ class LiveLoop(Callback):
             self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
             self.session.callbacks.append(self.tensorboard)
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
-        fb = c.feedback
-        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, fb.wait_s, fb.on,
-                                       on_applied=self.feedback_log and self.feedback_log.applied,
-                                       online_credit=fb.credit, response_spread_steps=fb.spread_steps)
+        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.feedback,
+                                       on_applied=self.feedback_log and self.feedback_log.applied)
         self.matcher.restore_counts(extra.get("counters", {}))
         if extra.get("demonstrations") and not self.session.injected:
             n = self.matcher.restore_demo_state(extra["demonstrations"], clock())
