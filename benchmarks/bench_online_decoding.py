@@ -5,7 +5,7 @@
 
 A session here is what the closed loop (loop/feedback.py) shows a decoder: generator v3's causal
 participant (sources/participant.py) watching robot episodes and sending a window every 10 steps,
-each window attributed to the step ``delay`` seconds before its end (closed_loop.delay_s, the credit
+each window attributed to the step ``delay`` seconds before its end (closed_loop.haemodynamic_delay_s, the credit
 rule's delay). The robot episodes are the scripted expert with a per-episode amount of action noise
 and random actions (sigma ~ U(0, 1.2), P(random) ~ U(0, 0.5)), so the action error spans its range;
 the episodes and the participant's noise use seeds no decoder was fitted on (sources/calibration.py

@@ -62,7 +62,7 @@ def test_a_calibration_session_decoder_is_a_bundle_that_records_its_delay(small_
     cls, conf, _, err = dec.decode_windows(x, ["001", "002"], ["001_RW", "002_RW"], [0.0, 0.0])
     assert np.all(np.isfinite(err)) and list(cls) == [-1, -1]
     check_decoder_delay(str(out), 7.0)
-    with pytest.raises(ConfigError, match=r"fitted with windows attributed 7 s .* closed_loop.delay_s is 5"):
+    with pytest.raises(ConfigError, match=r"fitted with windows attributed 7 s .* closed_loop.haemodynamic_delay_s is 5"):
         check_decoder_delay(str(out), 5.0)
 
 
@@ -90,5 +90,5 @@ def test_calibrate_without_a_delay_fits_at_the_closed_loops_own(small_v3_dataset
     root, _ = small_v3_dataset
     out = tmp_path / "watch_default"
     assert main([str(root), "--out", str(out), "--episodes", "2", "--participants", "001"]) == 0
-    assert json.loads(out.with_suffix(".json").read_text())["delay_s"] == ClosedLoopConfig().delay_s
-    check_decoder_delay(str(out), ClosedLoopConfig().delay_s)
+    assert json.loads(out.with_suffix(".json").read_text())["delay_s"] == ClosedLoopConfig().haemodynamic_delay_s
+    check_decoder_delay(str(out), ClosedLoopConfig().haemodynamic_delay_s)

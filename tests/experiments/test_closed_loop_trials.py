@@ -70,7 +70,8 @@ def test_closed_loop_trials_keep_their_config_hashes(repo_root):
     ({"credit": "sometimes"}, "closed_loop.credit"),
     ({"partcipant": "005"}, "closed_loop.partcipant"),
     ({"participant": "P5"}, "closed_loop.participant"),
-    ({"stride_steps": 0}, "closed_loop.stride_steps"),
+    ({"stride_steps": 0}, "closed_loop.participant_stride_steps"),  # the old name is read as the new
+    ({"stride_steps": 5, "participant_stride_steps": 5}, "closed_loop.stride_steps is closed_loop.participant_stride_steps's old name"),
 ])
 def test_a_bad_closed_loop_section_is_refused_with_its_key(section, msg):
     with pytest.raises(ConfigError, match=msg.replace(".", r"\.")):
@@ -170,7 +171,7 @@ def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_
     store = SimpleNamespace(root=tmp_path)
     said = []
     path = trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
-                                {"delay_s": 6.0, "participant": "1"}, said.append, 0)
+                                {"haemodynamic_delay_s": 6.0, "participant": "1"}, said.append, 0)
     meta = json.loads(open(path + ".json").read())
     assert meta["delay_s"] == 6.0 and meta["calibration_episodes"] == 6 and "watch_001_delay6" in path
     assert said and "calibration sessions of participant 001" in said[0]
@@ -181,12 +182,12 @@ def test_a_sweeps_watch_decoder_is_fitted_once_for_the_loops_participant_at_its_
 
     monkeypatch.setattr(cal, "fit_watch_bundle", lambda *a, **k: (_ for _ in ()).throw(AssertionError("refitted")))
     assert trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
-                                {"delay_s": 6.0, "participant": "001"}, said.append, 0) == path
+                                {"haemodynamic_delay_s": 6.0, "participant": "001"}, said.append, 0) == path
     # watch_sequence: the sequence decoder of the same sessions (decoders/sequence.py), its own artifact
     monkeypatch.undo()
     monkeypatch.setattr(trial, "WATCH_EPISODES", 6)
     seq = trial._watch_decoder(store, small_v3_dataset[0], ("passive", "continuous"),
-                               {"delay_s": 6.0, "participant": "001"}, said.append, lags=3)
+                               {"haemodynamic_delay_s": 6.0, "participant": "001"}, said.append, lags=3)
     meta = json.loads(open(seq + ".json").read())
     assert seq != path and "watch_001_delay6_sequence_lag3" in seq
     assert meta["decoder"] == "sequence" and meta["lags"] == 3 and meta["delay_s"] == 6.0

@@ -169,7 +169,7 @@ def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log, lags: 
     from neuroloop_nodes.sources.calibration import CalibrationConfig, fit_watch_bundle
 
     task, gran = key
-    delay = float(loop["delay_s"])
+    delay = float(loop["haemodynamic_delay_s"])
     pid = str(loop["participant"]).zfill(3)
     kind = f"sequence_lag{lags}" if lags else "lda_per_participant"
     decoder = str(store.root / "decoders" / f"{task}_{gran}_watch_{pid}_delay{delay:g}_{kind}")

@@ -56,10 +56,25 @@ class ClosedLoopConfig(ConfigSection):
     decoder: str = ""  # decoder artifact for the participant's windows
     participant: str = PARTICIPANT  # the dataset's participant who watches the robot (a number such as 005)
     participant_model: str = "causal"  # causal (generator v3) or recorded (windows drawn by label)
-    stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many steps of an online episode
-    delay_s: float = HAEMODYNAMIC_DELAY_S  # haemodynamic delay: a window reacts to the step this long before its end
+    # the names the replay node's participant has (nodes/replay_params.py), so the graph and this loop say it alike
+    participant_stride_steps: int = PARTICIPANT_STRIDE_STEPS  # one window per this many steps of an online episode
+    haemodynamic_delay_s: float = HAEMODYNAMIC_DELAY_S  # a window reacts to the step this long before its end
     # the causal participant reacts to the action error and the events (both), or to one alone
     participant_drive: str = PARTICIPANT_DRIVE
+
+    RENAMED = {"stride_steps": "participant_stride_steps", "delay_s": "haemodynamic_delay_s"}
+
+    @classmethod
+    def from_dict(cls, data, where: str = ""):
+        """As ConfigSection.from_dict; a sweep section written before the replay's names were adopted
+        (``stride_steps``, ``delay_s``) is read in them."""
+        data = dict(data or {})
+        for old, new in cls.RENAMED.items():
+            if old in data:
+                if new in data:
+                    raise ConfigError(f"closed_loop.{old} is closed_loop.{new}'s old name; give only {new}")
+                data[new] = data.pop(old)
+        return super().from_dict(data, where)
 
     def check_sources(self, mode: str) -> None:
         """A run with feedback needs both files; say which are missing before anything is made."""
@@ -74,8 +89,8 @@ class ClosedLoopConfig(ConfigSection):
         if self.participant_drive != "both" and self.participant_model != "causal":
             raise ConfigError(f"closed_loop.participant_drive is {self.participant_drive!r}: only participant_model "
                               "causal has a drive")
-        check_range("closed_loop.stride_steps", self.stride_steps, 1, 1000)
-        check_range("closed_loop.delay_s", self.delay_s, 0.0, 60.0)
+        check_range("closed_loop.participant_stride_steps", self.participant_stride_steps, 1, 1000)
+        check_range("closed_loop.haemodynamic_delay_s", self.haemodynamic_delay_s, 0.0, 60.0)
         if not str(self.participant).strip().isdigit():
             raise ConfigError(f"closed_loop.participant: a participant number such as '005', got {self.participant!r}")
 
@@ -168,8 +183,8 @@ def check_decoder_delay(decoder: str, delay_s: float) -> None:
         return  # the artifact's loader says what is wrong with it
     if fitted is not None and abs(float(fitted) - float(delay_s)) > 1e-9:
         raise ConfigError(f"decoder {decoder}: fitted with windows attributed {float(fitted):g} s before their end "
-                          f"({meta} field 'delay_s'), but closed_loop.delay_s is {float(delay_s):g}: set "
-                          f"closed_loop.delay_s to {float(fitted):g}")
+                          f"({meta} field 'delay_s'), but closed_loop.haemodynamic_delay_s is {float(delay_s):g}: "
+                          f"set closed_loop.haemodynamic_delay_s to {float(fitted):g}")
 
 
 def closed_loop_feedback(cfg, loop: ClosedLoopConfig) -> InProcessFeedback:
@@ -183,11 +198,12 @@ def closed_loop_feedback(cfg, loop: ClosedLoopConfig) -> InProcessFeedback:
 
     loop.check_sources(cfg.feedback.mode)
     check_schedule(cfg)
-    check_decoder_delay(loop.decoder, loop.delay_s)
+    check_decoder_delay(loop.decoder, loop.haemodynamic_delay_s)
     ws = dataset_windows(load_dataset(loop.dataset, cfg.demos.task), stride=WINDOW_STRIDE_SAMPLES)
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))
     demos = load_recorded(loop.dataset, cfg.demos.task)
-    participant = build_participant(loop.dataset, demos, loop.participant_model, loop.participant, loop.stride_steps,
-                                    cfg.seed, cfg.demos.granularity, loop.delay_s, ws.spec, mine,
+    participant = build_participant(loop.dataset, demos, loop.participant_model, loop.participant,
+                                    loop.participant_stride_steps, cfg.seed, cfg.demos.granularity,
+                                    loop.haemodynamic_delay_s, ws.spec, mine,
                                     loop.participant_drive)
     return InProcessFeedback(participant, load_artifact(loop.decoder), cfg.demos.granularity, cfg.feedback)
