@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One run of the live-loop study (docs/results/live/README.md): the closed loop in one process
-# (neuroloop_nodes/loop/inprocess.py) with ./nl up's learner settings (Q-Augmentation, 10 gradient
+# (learn train --feedback ARM: neuroloop_nodes/loop/feedback.py) with ./nl up's learner settings (Q-Augmentation, 10 gradient
 # steps every 4 online episodes = 0.05 per env step, the demonstrations of generator v3 decoded by the
 # calibrated per-participant LDA), participant 001 simulated causally, to 0.9 eval success, one thread.
 # Usage: [DATASET=dir] [DECODER=artifact] [GRANULARITY=binary|continuous] [PARTICIPANT=001]

@@ -87,11 +87,18 @@ def copy_runs(src: Path) -> None:
                 shutil.copy2(run / f, dst / f)
 
 
+def online_labels(cfg: dict) -> str:
+    """The online feedback's label control: feedback.mode (off: none), or augmentation.online_labels in
+    the configurations written before it."""
+    mode = (cfg.get("feedback") or {}).get("mode", "off")
+    return (mode if mode != "off" else "") or cfg["augmentation"].get("online_labels", "")
+
+
 def labels_of(cfg: dict) -> str:
     """The arm's labels: the online feedback's where the run applied online feedback (the live loop's
     runs, docs/results/live/run.sh), else the demonstrations'."""
     a = cfg["augmentation"]
-    return "none" if a["condition"] == "baseline" else (a.get("online_labels") or a["labels"])
+    return "none" if a["condition"] == "baseline" else (online_labels(cfg) or a["labels"])
 
 
 def method_of(cfg: dict, closed_loop: dict | None = None) -> str:
@@ -107,7 +114,7 @@ def _method_of(cfg: dict) -> str:
     c = a["condition"]
     if c == "baseline":
         return "baseline"
-    if a.get("online_labels"):  # online feedback from the causal participant; the demonstrations' bonus 0
+    if online_labels(cfg):  # online feedback from the causal participant; the demonstrations' bonus 0
         assert a["labels"] == "constant" and a.get("centre"), "online-feedback runs inject with a zero bonus"
         if c == "prioritization":  # the priority bonus's own mu
             m = f"online prioritization mu_priority={list(a['mu_priority'])}"
@@ -161,7 +168,7 @@ def load_runs() -> pd.DataFrame:
         ap = json.loads((run / "applied.json").read_text()) if (run / "applied.json").is_file() else {}
         cl = json.loads((run / "closed_loop.json").read_text()) if (run / "closed_loop.json").is_file() else {}
         a = cfg["augmentation"]
-        centring = ap.get("centring") or ("" if not a.get("online_labels") or cond == "baseline" else
+        centring = ap.get("centring") or ("" if not online_labels(cfg) or cond == "baseline" else
                                           (a.get("online_centring", "all_steps") if a.get("centre") or a.get("online_centre") else "off"))
         rows.append({
             "condition": cond, "labels": labels_of(cfg),
