@@ -110,6 +110,37 @@ class NodeProcess:
     def wait(self, timeout: float = 60.0) -> int:
         return self.proc.wait(timeout)
 
+    def kill_tree(self) -> None:
+        """Kill the process and what it started (a launcher's nodes run in sessions of their own, so a
+        killed launcher would leave them running): a failed test leaves no node behind."""
+        for pid in [*_descendants(self.proc.pid), self.proc.pid]:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        if self.proc.poll() is None:
+            self.proc.wait()
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every live descendant of ``pid``, children after their own descendants (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out: list[int] = []
+
+    def walk(p: int) -> None:
+        for c in children.get(p, []):
+            walk(c)
+            out.append(c)
+
+    walk(pid)
+    return out
+
 
 @pytest.fixture
 def start_node(ros_env, tmp_path):
@@ -122,9 +153,7 @@ def start_node(ros_env, tmp_path):
 
     yield _start
     for p in started:
-        if p.proc.poll() is None:
-            p.proc.kill()
-            p.proc.wait()
+        p.kill_tree()
 
 
 def start_recorder(start_node, out, *params: str):

@@ -58,8 +58,8 @@ def loop_run(module_tmp, loop_assets, ros_env_base):
 
     run_dir, bag_dir = module_tmp / "run", module_tmp / "bag"
     params = write_params(module_tmp, loop_assets, run_dir, bag_dir)
-    g = Graph(start_node, params)
-    try:
+    try:  # a node that fails to start raises from Graph(): the others are stopped below all the same
+        g = Graph(start_node, params)
         assert g.nodes["learner"].wait(240) == 0, g.nodes["learner"].output()
         # producers first, the recorder last, so everything in flight is decoded and recorded
         codes = {n: g.nodes[n].stop(signal.SIGINT, timeout=30) for n in ("fnirs_replay", "sim", "decoder", "recorder")}
@@ -69,8 +69,7 @@ def loop_run(module_tmp, loop_assets, ros_env_base):
             assert "Traceback" not in p.output(), p.output()
     finally:
         for p in started:
-            if p.proc.poll() is None:
-                p.proc.kill()
+            p.kill_tree()
     return {"run": run_dir, "bag": bag_dir, "env": env, "nodes": g.nodes, "params": params, "assets": loop_assets}
 
 
