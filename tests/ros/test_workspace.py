@@ -141,6 +141,45 @@ def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp
     assert "Traceback" not in launcher.output()
 
 
+def test_a_killed_launcher_takes_its_nodes_with_it(start_node, loop_assets, tmp_path):
+    """`kill -9` of ./nl launch (or ./nl up): its nodes, each in a session of its own, get SIGTERM from
+    their parent-death signal instead of running on without it."""
+    import time
+
+    import yaml
+
+    from .conftest import _descendants
+    from .graph import loop_yaml
+
+    params = loop_yaml()
+    params["fnirs_replay"]["ros__parameters"]["dataset_dir"] = str(loop_assets["dataset"])
+    params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
+    params["learner"]["ros__parameters"]["run_dir"] = str(tmp_path / "run")
+    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
+    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop",
+                                         f"params_file:={tmp_path / 'params.yaml'}"])
+    for name in GRAPH_NODES:
+        launcher.wait_for(rf"\[{name}\].*ready", timeout=90)
+    nodes = [pid for pid in _descendants(launcher.proc.pid)
+             if "neuroloop_nodes/lib" in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")]
+    assert len(nodes) >= len(GRAPH_NODES), nodes
+    os.kill(launcher.proc.pid, signal.SIGKILL)
+    launcher.proc.wait()
+    deadline = time.monotonic() + 30
+    try:
+        while (alive := [p for p in nodes if Path(f"/proc/{p}").exists()
+                         and Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]):
+            assert time.monotonic() < deadline, f"nodes {alive} still running 30 s after the launcher was killed"
+            time.sleep(0.2)
+    finally:  # orphans now: the harness can no longer find them under the launcher
+        for pid in nodes:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
 def test_two_sims_feed_one_learner_through_the_launcher(start_node, loop_assets, tmp_path):
     """launch/loop_2sims.graph.yaml as real processes: the second sim (namespace /sim_1, its own seed
     stream) publishes on the shared episodes topic, the learner takes both sims' episodes and ends

@@ -159,6 +159,20 @@ def _total_steps(params_file: str | None) -> int:
         return 0
 
 
+def _die_with_launcher():
+    """The launched node's parent-death signal (Linux): SIGTERM when the launcher dies, even by SIGKILL,
+    since each node runs in a session of its own and no signal to the launcher's group reaches it."""
+    import ctypes  # in-function: only the launcher's children need it, and only on Linux
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    PR_SET_PDEATHSIG = 1
+
+    def arm() -> None:  # runs in the child between fork and exec: a libc call only
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+    return arm if sys.platform.startswith("linux") else None
+
+
 def cmd_launch(ns: argparse.Namespace) -> int:
 
     overrides = {}
@@ -193,12 +207,13 @@ def cmd_launch(ns: argparse.Namespace) -> int:
     if log_dir:
         log_dir.mkdir(parents=True, exist_ok=True)
         say(f"[launch] full node logs in {log_dir}/<node>.log; one status line below")
+    arm = _die_with_launcher()
     for spec in nodes:
         if spec.delay_s:
             time.sleep(spec.delay_s)
         exe = resolve_executable(spec.package, spec.executable)
         p = subprocess.Popen([str(exe), *spec.ros_args()], env=env, stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, start_new_session=True)
+                             stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=arm)
         if log_dir:
             logs.append((log_dir / f"{spec.label}.log").open("a"))
             threading.Thread(target=_pump_to_log, args=(spec.label, p.stdout, logs[-1], console), daemon=True).start()
