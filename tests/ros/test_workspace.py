@@ -120,7 +120,8 @@ def test_unknown_executable_is_named(ros_env):
     assert "no executable 'lerner' in package 'neuroloop_nodes'" in out.stderr and "learner" in out.stderr
 
 
-def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp_path):
+def _launched_graph(start_node, loop_assets, tmp_path):
+    """./nl launch of the loop graph on the small test assets, once every node is ready."""
     import yaml
 
     from .graph import loop_yaml
@@ -137,6 +138,11 @@ def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp
                                          f"params_file:={tmp_path / 'params.yaml'}"])
     for name in GRAPH_NODES:
         launcher.wait_for(rf"\[{name}\].*ready", timeout=90)
+    return launcher
+
+
+def test_launch_starts_the_whole_graph_and_stops_it(start_node, loop_assets, tmp_path):
+    launcher = _launched_graph(start_node, loop_assets, tmp_path)
     assert launcher.stop(signal.SIGINT, timeout=90) == 0, launcher.output()
     assert "Traceback" not in launcher.output()
 
@@ -146,21 +152,9 @@ def test_a_killed_launcher_takes_its_nodes_with_it(start_node, loop_assets, tmp_
     their parent-death signal instead of running on without it."""
     import time
 
-    import yaml
-
     from .conftest import _descendants
-    from .graph import loop_yaml
 
-    params = loop_yaml()
-    params["fnirs_replay"]["ros__parameters"]["dataset_dir"] = str(loop_assets["dataset"])
-    params["decoder"]["ros__parameters"].update(decoder="mlp", decoder_params="", artifact=str(loop_assets["artifact"]))
-    params["learner"]["ros__parameters"]["run_dir"] = str(tmp_path / "run")
-    params["recorder"]["ros__parameters"]["output_dir"] = str(tmp_path / "bag")
-    (tmp_path / "params.yaml").write_text(yaml.safe_dump(params))
-    launcher = start_node("launch", cmd=[str(REPO / "nl"), "launch", "neuroloop_nodes", "loop",
-                                         f"params_file:={tmp_path / 'params.yaml'}"])
-    for name in GRAPH_NODES:
-        launcher.wait_for(rf"\[{name}\].*ready", timeout=90)
+    launcher = _launched_graph(start_node, loop_assets, tmp_path)
     nodes = [pid for pid in _descendants(launcher.proc.pid)
              if "neuroloop_nodes/lib" in Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")]
     assert len(nodes) >= len(GRAPH_NODES), nodes
