@@ -228,6 +228,16 @@ def make_runs(work: Path, graph: bool = False, code: Path | None = None) -> dict
     return runs
 
 
+def _reference(path: str, flag: str) -> dict:
+    try:
+        ref = json.loads(Path(path).read_text())
+        if not isinstance(ref["runs"], dict):
+            raise TypeError("'runs' is not a mapping")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        sys.exit(f"byte_identity: {flag} {path}: not a reference written by --json ({exc})")
+    return ref
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", required=True, help="work directory (its runs are remade; the dataset is kept)")
@@ -238,12 +248,9 @@ def main(argv: list[str] | None = None) -> int:
                     "reference made before a change; with --add-to")
     ap.add_argument("--add-to", help="add these runs' fingerprints to this reference (written by --json)")
     a = ap.parse_args(argv)
-    if a.compare:  # before two minutes of runs
-        try:
-            ref = json.loads(Path(a.compare).read_text())
-            ref["runs"]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            sys.exit(f"byte_identity: --compare {a.compare}: not a reference written by --json ({exc})")
+    # both references are read before two minutes of runs
+    ref = _reference(a.compare, "--compare") if a.compare else None
+    ref_add = _reference(a.add_to, "--add-to") if a.add_to else None
     work = Path(a.out)
     code = Path(a.code).resolve() if a.code else None
     if code is not None and not (code / "nl").is_file():
@@ -265,12 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(text + "\n")
-    if a.add_to:
-        try:
-            ref_add = json.loads(Path(a.add_to).read_text())
-            ref_add["runs"].update(got["runs"])
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-            sys.exit(f"byte_identity: --add-to {a.add_to}: not a reference written by --json ({exc})")
+    if ref_add is not None:
+        ref_add["runs"].update(got["runs"])
         if ref_add.get("cpu") != got["cpu"]:
             sys.exit(f"byte_identity: --add-to {a.add_to} was written on {ref_add.get('cpu')!r}, this is {got['cpu']!r}")
         Path(a.add_to).write_text(json.dumps(ref_add, indent=2) + "\n")

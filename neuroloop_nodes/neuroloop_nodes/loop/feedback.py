@@ -14,7 +14,7 @@ Runs here do not resume from a checkpoint (the participant's state is not saved)
     ./nl learn train --feedback decoded --dataset data/synthetic_v3 --decoder ARTIFACT \\
         --out runs/live/decoded-s1 --set seed=1
 
-``--feedback MODE`` is ``--set feedback.mode=MODE`` (agent/config.py ``FeedbackConfig``): off (episodes
+``--feedback MODE`` is ``--set feedback.mode=MODE`` (agent/signal_config.py ``FeedbackConfig``): off (episodes
 without feedback), decoded, shuffled, constant, oracle, or the mean-matched controls shuffled_online,
 constant_matched and episode_mean (the label control on online feedback only: the demonstrations keep
 ``augmentation.labels``; agent/augmentation.py defines them); ``--set feedback.credit=forward_fill``
@@ -190,14 +190,13 @@ def check_decoder_delay(decoder: str, delay_s: float) -> None:
 def closed_loop_feedback(cfg, loop: ClosedLoopConfig) -> InProcessFeedback:
     """The trainer's online feedback source for a run of ``cfg`` (LearnerConfig, ``feedback`` on):
     ``loop.participant`` of ``loop.dataset`` watching the robot, their windows decoded by the artifact
-    ``loop.decoder``, credited by ``cfg.feedback``."""
+    ``loop.decoder``, credited by ``cfg.feedback`` (the Trainer, its one caller, has checked the schedule)."""
     # lazy: these load pandas and scikit-learn; importing this module does not
     from neuroloop_nodes.data.demonstrations import load_demonstrations as load_recorded
     from neuroloop_nodes.data.loader import load_dataset
     from neuroloop_nodes.decoders.evaluation import dataset_windows
 
     loop.check_sources(cfg.feedback.mode)
-    check_schedule(cfg)
     check_decoder_delay(loop.decoder, loop.haemodynamic_delay_s)
     ws = dataset_windows(load_dataset(loop.dataset, cfg.demos.task), stride=WINDOW_STRIDE_SAMPLES)
     mine = ws.subset(ws.participant == str(loop.participant).zfill(3))

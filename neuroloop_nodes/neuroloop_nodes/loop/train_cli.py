@@ -57,7 +57,7 @@ def _train(args) -> int:
         if args.resume or args.run_name:
             raise ConfigError("--resume and --run-name are the trainer's: the closed loop in one process runs whole")
         participant.check_sources(cfg.feedback.mode)
-    if not cfg.feedback.on:
+    else:
         loose = given_options(args, ClosedLoopConfig)
         if loose:
             raise ConfigError(f"{' '.join(loose)}: the participant's options go with --feedback MODE "
