@@ -55,12 +55,11 @@ def test_learning_goes_on_while_the_frozen_policy_is_evaluated(tmp_path, monkeyp
     assert loop.learner.episodes == 2 and len(loop.session.backlog) == 1
     gate.set()
     loop.eval_thread.join(timeout=60)
-    loop.tick()  # records the row and starts the evaluation at 100
+    loop.tick()  # records the row, starts the evaluation at 100, and the waiting episode joins meanwhile
     row = loop.session.rows[0]
     assert (row["env_steps"], row["episodes"], row["updates"], row["policy_version"]) == (0, 0, 0, 0)
     assert (row["success_rate"], row["mean_return"]) == (want.success_rate, want.mean_return)  # the frozen policy's
-    assert loop.session.pending_eval["env_steps"] == 100 and loop.learner.env_steps == 100
-    loop.tick()  # the waiting episode joins while that one runs
+    assert loop.session.pending_eval["env_steps"] == 100  # frozen before the episode joined
     assert loop.learner.env_steps == 150 and not loop.session.backlog
     loop.eval_thread.join(timeout=60)
     loop.tick()

@@ -97,11 +97,12 @@ def test_a_restarted_sims_episodes_are_new_and_redelivered_copies_are_not(tmp_pa
     """A restarted sim numbers its episodes from 0 again: they are new (newer stamps), not re-deliveries."""
     clock = Clock()
     loop = make_loop(tmp_path, clock)
+    loop.start()  # as the node does: online from the start (finetune threshold 1.0)
     t = 1_000_000_000_000
     for i in range(5):
         loop.on_online_episode(online(i), stamp_ns=t + i)
     assert len(loop.matcher.held_online) == 5
-    loop.tick()  # handed to the session (its backlog: the step-0 evaluation first)
+    loop.tick()  # the step-0 evaluation (in process), then all five handed to the session
     assert not loop.matcher.held_online
     loop.save_checkpoint()
     # the learner dies and resumes; the (old) sim's transient-local history re-delivers 3 and 4
@@ -121,6 +122,7 @@ def test_episodes_still_waiting_for_feedback_at_a_death_are_taken_again(tmp_path
     """A checkpoint written while episodes wait in the matcher must not call them taken."""
     clock = Clock()
     loop = make_loop(tmp_path, clock)
+    loop.start()
     t = 2_000_000_000_000
     for i in range(3):
         loop.on_online_episode(online(i), stamp_ns=t + i)
@@ -142,6 +144,7 @@ def test_two_sims_interleaved_episodes_are_all_taken_and_copies_judged_per_sim(t
     after a learner restart are still recognised."""
     clock = Clock()
     loop = make_loop(tmp_path, clock, n_sims=2)
+    loop.start()
     t = 3_000_000_000_000
     arrivals = [(0, t + 5), (2, t + 9), (1, t + 1), (4, t + 12), (3, t + 4), (5, t + 6)]  # sim 1 lags behind
     for eid, stamp in arrivals:

@@ -9,7 +9,7 @@ import torch
 
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.fileio import allow_in_checkpoints
-from neuroloop_nodes.loop.session import Callback, Session, next_multiple
+from neuroloop_nodes.loop.session import Callback, Driver, Session, next_multiple
 
 
 @dataclass
@@ -271,3 +271,79 @@ def test_an_evaluation_run_elsewhere_records_the_counts_it_froze_while_learning_
     assert s.pending_eval is None and s.next_eval == 300 and s.state_dict()["next_eval"] == 300
     s.add_online(Ep(50, 2))
     assert s.evaluation_due and s.rows[-1] is row  # 300: the next one is due, counted as before
+
+
+class RecordingDriver(Driver):
+    """A driver that collects one 50-step episode a round and writes down each hook the round calls."""
+
+    def __init__(self, demos_after_round: int = 0, stop_after_round: int | None = None) -> None:
+        self.calls: list[str] = []
+        self.round = 0
+        self.demos_after_round, self.stop_after_round = demos_after_round, stop_after_round
+        self.next_id = 0
+
+    @property
+    def stop_requested(self) -> bool:
+        return self.stop_after_round is not None and self.round > self.stop_after_round
+
+    def poll(self, session):
+        self.round += 1
+        self.calls.append("poll")
+
+    def evaluate(self, session):
+        self.calls.append("evaluate")
+        session.record_evaluation(0.0, -50.0, 1)
+
+    def demonstrations(self, session):
+        self.calls.append("demonstrations")
+        return [(Ep(50, -1), None)] if self.round > self.demos_after_round else None
+
+    def inject(self, session, demos):
+        self.calls.append("inject")
+        super().inject(session, demos)
+
+    def learn(self, session):
+        self.calls.append("learn")
+        super().learn(session)
+
+    def save_checkpoint(self, session):
+        self.calls.append("checkpoint")
+        super().save_checkpoint(session)
+
+    def collect(self, session):
+        self.calls.append("collect")
+        session.add_online(Ep(50, self.next_id))
+        self.next_id += 1
+
+
+def test_one_round_runs_the_hooks_in_the_one_order_and_ends_the_run(tmp_path):
+    cfg = make_cfg(total_steps=250, augmentation=dict(condition="q_augmentation"), demos=dict(finetune_threshold=0.0),
+                   checkpoint_every_steps=100)
+    learner = FakeLearner(cfg)
+    s, d = Session(cfg, learner, tmp_path), RecordingDriver(demos_after_round=1)
+    s.start()
+    assert s.step(d) is None  # step 0: evaluated; the demonstrations are not there yet
+    assert d.calls == ["poll", "evaluate", "demonstrations", "learn", "collect"]
+    d.calls.clear()
+    assert s.step(d) is None  # they are now: injected at 50 env steps (the next evaluation at 200), checkpoint at 100
+    assert d.calls == ["poll", "demonstrations", "inject", "learn", "checkpoint", "collect"]
+    assert learner.injected_calls == 1 and learner.env_steps == 150
+    rounds = 2
+    while (st := s.step(d)) is None:
+        rounds += 1
+    assert st == "finished" and [r["env_steps"] for r in s.rows] == [0, 200]
+    assert learner.injected_calls == 1 and learner.env_steps == 250 and rounds == 4
+
+
+def test_a_busy_driver_holds_the_round_and_a_stop_ends_it_after_learning(tmp_path):
+    class Busy(RecordingDriver):
+        busy = True
+
+    cfg = make_cfg()
+    s = Session(cfg, FakeLearner(cfg), tmp_path)
+    d = Busy()
+    assert s.step(d) is None and d.calls == ["poll"] and not s.rows  # e.g. an evaluation thread still runs
+    d = RecordingDriver(stop_after_round=1)
+    assert s.step(d) is None and s.step(d) == "stopped"
+    # the stopped round evaluated what was due (100 env steps) and learned what waited; it collected nothing
+    assert d.calls[-3:] == ["poll", "evaluate", "learn"] and [r["env_steps"] for r in s.rows] == [0, 100]

@@ -1,9 +1,10 @@
-"""The learner node's logic without ROS: a Session fed by arriving messages.
+"""The learner node's logic without ROS: the Session's driver fed by arriving messages.
 
 The learner node (``nodes/learner_node.py``) converts messages and calls
-``on_*``; a timer calls :meth:`LiveLoop.tick`. The Session decides when to
-evaluate, inject, checkpoint and stop; the FeedbackMatcher which feedback
-belongs to which step. What is left here is what a live loop adds:
+``on_*``; a timer calls :meth:`LiveLoop.tick`, one round of the one loop
+(``Session.step``, as the trainer's), which decides when to evaluate,
+inject, checkpoint and stop; the FeedbackMatcher decides which feedback
+belongs to which step. What is left here are the Driver's hooks for a live loop:
 
 - online learning starts (the first policy is published) only after the
   demonstrations are injected when the finetune threshold is 0.0, at once
@@ -37,7 +38,7 @@ from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.matcher import FeedbackMatcher
 from neuroloop_nodes.types import DecodeResult
 from neuroloop_nodes.loop.summary import FeedbackLog
-from neuroloop_nodes.loop.session import Callback, Session
+from neuroloop_nodes.loop.session import Callback, Driver, Session
 from neuroloop_nodes.loop.tensorboard import TensorBoardLog
 from neuroloop_nodes.sim.fetch import make_env
 from neuroloop_nodes.types import Episode, Granularity
@@ -45,7 +46,7 @@ from neuroloop_nodes.types import Episode, Granularity
 __all__ = ["LiveLoop"]
 
 
-class LiveLoop(Callback):
+class LiveLoop(Callback, Driver):
     """``publish_weights()``, ``request_evaluation() -> bool`` (True: asked; the answer comes
     through :meth:`evaluation_answer`) and ``log(level, text)`` are the node's hooks."""
 
@@ -106,7 +107,7 @@ class LiveLoop(Callback):
         self.eval_env = None  # background evaluations' own env (made at the first)
         self._cancel_eval = threading.Event()
         self.evaluating = False  # a request_evaluation is out
-        self.t_start = clock()
+        self.t_start = self._now = clock()
         self.steps_at_start = self.learner.env_steps
         self.session.start()
 
@@ -155,44 +156,51 @@ class LiveLoop(Callback):
 
     # -- the loop -----------------------------------------------------------------------------------
     def tick(self) -> bool:
-        """One round; returns True when the run is finished (checkpoint and summary written)."""
-        S, now = self.session, self.clock()
-        self.matcher.poll_demonstrations(now)
-        if self.eval_thread is not None:
-            if self.eval_thread.is_alive():
-                if not self.online_started:
-                    return False
-            else:
-                self._end_evaluation_thread()
-        if self.inject_thread is not None:
-            if self.inject_thread.is_alive():
-                return False
-            self.inject_thread = None
-            self.start_online()
-        budget = self.config.tick_budget_s
-        deadline = time.monotonic() + budget if budget > 0 else None
-        self._learn_within(deadline, now)
-        if S.evaluation_due and not self.evaluating and self.eval_thread is None:
-            if not self.online_started:
-                self._evaluate_in_background()
-                return False
-            S.train_within(None)  # the policy evaluated has had every cycle due by this step
-            if self.config.evaluation == "background":
-                self._evaluate_frozen()
-            elif self.config.evaluation == "in_process" or self.request_evaluation is None:
-                S.evaluate(self.env, policy_version=int(self.learner.version))
-            else:
-                self.evaluating = self.request_evaluation()
-        waited_out = now - self.t_start > self.config.demo_wait_s
-        if S.injection_due and self.inject_thread is None and \
-                self.matcher.demonstrations_ready(waited_out, self._no_demo_stream):
-            self.inject()
-        if S.checkpoint_due():
-            self.save_checkpoint()
-        if S.finished and not self.evaluating and self.inject_thread is None and self.eval_thread is None:
+        """One round (:meth:`Session.step`); returns True when the run is finished (checkpoint and summary written)."""
+        self._now = self.clock()
+        self.matcher.poll_demonstrations(self._now)
+        if self.session.step(self) == "finished":
             self.finish()
             return True
         return False
+
+    # -- the Driver's hooks (Session.step calls them in its order) ---------------------------------
+    @property
+    def evaluation_pending(self) -> bool:
+        return self.evaluating or self.eval_thread is not None
+
+    @property
+    def busy(self) -> bool:
+        """Before online learning the round waits for an evaluation's thread; the injection's, always."""
+        return (self.eval_thread is not None and not self.online_started) or self.inject_thread is not None
+
+    def poll(self, session: Session) -> None:
+        if self.eval_thread is not None and not self.eval_thread.is_alive():
+            self._end_evaluation_thread()  # records a background row; raises the thread's error here
+        if self.inject_thread is not None and not self.inject_thread.is_alive():
+            self.inject_thread = None
+            self.start_online()
+
+    def evaluate(self, session: Session) -> None:
+        if not self.online_started:
+            return self._evaluate_in_background()
+        session.train_within(None)  # the policy evaluated has had every cycle due by this step
+        if self.config.evaluation == "background":
+            self._evaluate_frozen()
+        elif self.config.evaluation == "in_process" or self.request_evaluation is None:
+            session.evaluate(self.env, policy_version=int(self.learner.version))
+        else:
+            self.evaluating = self.request_evaluation()
+
+    def demonstrations(self, session: Session) -> list | None:
+        waited_out = self._now - self.t_start > self.config.demo_wait_s
+        if not self.matcher.demonstrations_ready(waited_out, self._no_demo_stream):
+            return None
+        return self.matcher.take_demonstrations()
+
+    def learn(self, session: Session) -> None:
+        budget = self.config.tick_budget_s
+        self._learn_within(time.monotonic() + budget if budget > 0 else None, self._now)
 
     def _learn_within(self, deadline: float | None, now: float) -> None:
         """Until the tick's budget is spent: the cycles owed a gradient step at a time, then the next
@@ -281,9 +289,7 @@ class LiveLoop(Callback):
             self.session.record_evaluation(success_rate, mean_return, n_episodes,
                                            policy_version=int(self.learner.version))
 
-    def inject(self) -> None:
-        demos = self.matcher.take_demonstrations()
-
+    def inject(self, session: Session, demos: list) -> None:
         def run() -> None:
             n = self.session.inject(demos)
             self.log("info", f"injected {len(demos)} demonstrations ({n} transitions) with "
@@ -324,7 +330,7 @@ class LiveLoop(Callback):
             last_eval_env_steps=int(last["env_steps"]),
             env_steps_per_second=float((L.env_steps - self.steps_at_start) / dt) if dt > 0 else 0.0)
 
-    def save_checkpoint(self) -> None:
+    def save_checkpoint(self, session: Session | None = None) -> None:
         # Demonstrations received but not injected yet travel in the checkpoint: a learner killed
         # before injecting resumes with them (their windows' feedback may be gone from the
         # decoder's history by then). The injection thread owns them while it runs.

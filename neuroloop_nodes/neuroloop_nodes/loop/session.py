@@ -9,19 +9,23 @@ the driver collects, ``Session.add_online`` stores and runs the update
 cycles that are due, and :class:`Callback` hooks see every evaluation,
 injection, update and checkpoint.
 
-A driver's loop::
+The loop is :meth:`Session.step`, one round in one order, for every driver::
 
     session = Session(cfg, learner, out_dir)
     session.resume()                                   # optional
     session.start()
-    while not session.finished:
-        if session.evaluation_due:
-            session.record_evaluation(success, mean_return, n_episodes)
-        if session.injection_due:                       # and the demonstrations are there
-            session.inject(demos)
-        session.add_online(episode, feedback)           # waits in the backlog while an evaluation is due
-        if session.checkpoint_due():
-            session.save_checkpoint()
+    while (status := session.step(driver)) is None:    # driver: a Driver (below)
+        pass
+
+    one round: (driver busy?) evaluate if due -> inject when due and the
+    demonstrations are there -> driver.learn (the backlog, and for the graph
+    the episodes whose feedback arrived) -> finished? stopped? -> checkpoint
+    if due -> driver.collect (the trainer's rollouts)
+
+What varies is the :class:`Driver`: where episodes and their feedback come
+from (the trainer's rollouts with an optional in-process feedback source;
+the learner node's topics), where evaluations run (an own env, the sim's
+service, a thread) and how long a round may learn.
 
 The rules (see also docs/design.md):
 
@@ -62,7 +66,7 @@ from neuroloop_nodes.agent.learner import Learner
 from neuroloop_nodes.fileio import atomic_write_text
 from neuroloop_nodes.loop.summary import write_summary
 
-__all__ = ["Session", "Callback", "RESULT_COLUMNS", "next_multiple"]
+__all__ = ["Session", "Callback", "Driver", "RESULT_COLUMNS", "next_multiple"]
 
 # One row per evaluation, in this order (results.csv / eval.csv).
 RESULT_COLUMNS = [
@@ -92,6 +96,38 @@ class Callback:
 
     def on_checkpoint(self, session: "Session", path: Path) -> None:
         pass
+
+
+class Driver:
+    """What one kind of run supplies to :meth:`Session.step` (override what differs)."""
+
+    evaluation_pending = False  # an evaluation started elsewhere has not been recorded yet
+    busy = False  # work the round must wait for runs (the graph's evaluation or injection in a thread)
+    stop_requested = False  # Ctrl-C: the round ends the run after learning
+
+    def poll(self, session: "Session") -> None:
+        """Take in what finished in the background (an evaluation thread's row)."""
+
+    def evaluate(self, session: "Session") -> None:
+        """Run the due evaluation and record it (or start it: ``evaluation_pending`` until recorded)."""
+        raise NotImplementedError
+
+    def demonstrations(self, session: "Session") -> list | None:
+        """The demonstrations to inject, or None while they are not all there."""
+        raise NotImplementedError
+
+    def inject(self, session: "Session", demos: list) -> None:
+        session.inject(demos)
+
+    def learn(self, session: "Session") -> None:
+        """Learn from what waits (the backlog; the graph: the episodes whose feedback arrived)."""
+        session.drain_backlog()
+
+    def save_checkpoint(self, session: "Session") -> None:
+        session.save_checkpoint()
+
+    def collect(self, session: "Session") -> None:
+        """Collect the next episodes and hand them to the session (the graph's arrive between rounds)."""
 
 
 class Session:
@@ -157,6 +193,31 @@ class Session:
         return by_steps or by_time
 
     # -- the run ------------------------------------------------------------------------------------
+    def step(self, driver: Driver) -> str | None:
+        """One round of the run: "finished", "stopped" or None (go on). The order is the module's."""
+        driver.poll(self)
+        if driver.busy:
+            return None
+        if self.evaluation_due and not driver.evaluation_pending:
+            driver.evaluate(self)
+            if driver.busy:
+                return None
+        if self.injection_due:
+            demos = driver.demonstrations(self)
+            if demos is not None:
+                driver.inject(self, demos)
+                if driver.busy:
+                    return None
+        driver.learn(self)
+        if self.finished and not driver.evaluation_pending:
+            return "finished"
+        if driver.stop_requested:
+            return "stopped"
+        if self.checkpoint_due():
+            driver.save_checkpoint(self)
+        driver.collect(self)
+        return None
+
     def start(self) -> None:
         """Mark the start of (this part of) the run and write config.yaml (not before: a refused
         resume leaves the run's config alone)."""

@@ -1,13 +1,15 @@
 """In-process trainer: a driver of the training Session with rollouts in its own envs.
 
-The rules (evaluation cadence, finetune injection, backlog, checkpoints) are
-the Session's (``neuroloop_nodes/loop/session.py``); this file collects:
+The loop and its rules (evaluation cadence, finetune injection, backlog,
+checkpoints) are the Session's (``Session.step``, ``neuroloop_nodes/loop/session.py``);
+the Trainer is its driver that collects:
 
-    repeat until the session is finished:
+    each round (Session.step):
         evaluate in the evaluation env when one is due
         inject the demonstrations when the session says so
         roll out one exploratory episode, hand it to the session (it trains
-            what the update schedule makes due)
+            what the update schedule makes due; with feedback on, the
+            episodes whose participant's windows are decoded)
         (schedule.overlap: collect a whole cycle of episodes with the frozen
             policy while the due cycles train in a worker thread, then hand them over;
             schedule.collectors > 1: several envs collect that cycle in parallel threads)
@@ -39,7 +41,7 @@ from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.demos import configured_demonstrations
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.feedback import ClosedLoopConfig, check_schedule, closed_loop_feedback
-from neuroloop_nodes.loop.session import RESULT_COLUMNS, Callback, Session
+from neuroloop_nodes.loop.session import RESULT_COLUMNS, Callback, Driver, Session
 from neuroloop_nodes.loop.tensorboard import TensorBoardLog
 from neuroloop_nodes.sim.fetch import make_env
 
@@ -55,7 +57,10 @@ class _Report(Callback):
               f"return={row['mean_return']:.1f} wall={row['wall_s']:.0f}s", file=sys.stderr, flush=True)
 
 
-class Trainer:
+class Trainer(Driver):
+    """The Session's driver that collects its own episodes: rollouts in its envs, their feedback from
+    ``online`` (the in-process participant) when ``cfg.feedback`` is on; evaluations in its own env."""
+
     def __init__(self, cfg: LearnerConfig, out_dir: str | Path, demos=None, progress: bool = True,
                  run_name: str | None = None, tensorboard: bool = True,
                  participant: ClosedLoopConfig | None = None, online=None) -> None:
@@ -105,10 +110,6 @@ class Trainer:
     checkpoint_path = property(lambda self: self.session.checkpoint_path)
     results_path = property(lambda self: self.session.results_path)
 
-    def save_checkpoint(self) -> Path:
-        return self.session.save_checkpoint(env_seeded=self.env_seeded, env_rng=self.env.rng_state(),
-                                            collector_env_rngs=[e.rng_state() for e in self.envs[1:]])
-
     def resume(self, path: str | Path | None = None) -> None:
         """Load learner and session state from a checkpoint (default: out_dir/checkpoint.pt)."""
         x = self.session.resume(path)
@@ -131,15 +132,28 @@ class Trainer:
                 **(self.online.summary() if self.online is not None else {})}
 
     # -- steps of the loop ------------------------------------------------------------------------------
-    def demonstrations(self):
+    def evaluate(self, session: Session | None = None) -> dict:
+        """Evaluate now in the evaluation env and record the row."""
+        return self.session.evaluate(self.eval_env)
+
+    # the Driver's hooks (Session.step): the rest are the defaults
+    def demonstrations(self, session: Session | None = None):
         if self._demos is None:
             self._demos = configured_demonstrations(self.cfg.demos, self.cfg.env_id, self.cfg.max_episode_steps,
                                               self.cfg.seed)
         return self._demos
 
-    def evaluate(self) -> dict:
-        """Evaluate now in the evaluation env and record the row."""
-        return self.session.evaluate(self.eval_env)
+    stop_requested = property(lambda self: self._stop)
+
+    def save_checkpoint(self, session: Session | None = None) -> Path:
+        return self.session.save_checkpoint(env_seeded=self.env_seeded, env_rng=self.env.rng_state(),
+                                            collector_env_rngs=[e.rng_state() for e in self.envs[1:]])
+
+    def collect(self, session: Session | None = None) -> None:
+        if self.cfg.schedule.overlap:
+            self._pipelined_cycle()
+        else:
+            self.collect_rollouts()
 
     def _rollout(self, policy):
         seed = None if self.env_seeded else self.cfg.seed
@@ -229,31 +243,15 @@ class Trainer:
         bar = tqdm(total=c.total_steps, initial=min(L.env_steps, c.total_steps), unit="step",
                    disable=not self.progress, dynamic_ncols=True, smoothing=0.05)
         shown = min(L.env_steps, c.total_steps)
-        status = "done"
-        ok = False
+        status, ok = "done", False
         try:
-            while True:
-                if S.evaluation_due:
-                    self.evaluate()
-                if S.injection_due:
-                    S.inject(self.demonstrations())
-                S.drain_backlog()
-                if S.finished:
-                    break
-                if self._stop:
-                    status = "interrupted"
-                    break
-                if S.checkpoint_due():
-                    self.save_checkpoint()
-                if c.schedule.overlap:
-                    self._pipelined_cycle()
-                else:
-                    self.collect_rollouts()
+            while (step := S.step(self)) is None:
                 bar.update(min(L.env_steps, c.total_steps) - shown)
                 shown = min(L.env_steps, c.total_steps)
                 last = S.rows[-1]["success_rate"] if S.rows else float("nan")
                 bar.set_postfix(ep=L.episodes, success=f"{last:.2f}", upd=L.updates,
                                 sps=f"{L.online_steps / max(S.elapsed_s, 1e-9):.0f}", refresh=False)
+            status = "interrupted" if step == "stopped" else "done"
             ok = True
         finally:
             bar.close()
