@@ -12,7 +12,7 @@ PKG = Path(__file__).resolve().parents[1] / "neuroloop_nodes" / "neuroloop_nodes
 # (name, repr(value)) repeated when this check was written (2026-12-23); remove an entry when it is unified
 KNOWN = {
     ('artifact', "''"), ('bag', "''"), ('channel_map', "''"), ('condition', "''"), ('dataset_dir', "''"),
-    ('decode_seed', '0'), ('decoder_artifact', "''"), ('delay_s', '0.0'), ('depth', '1000'), ('episode_id', '0'),
+    ('decode_seed', '0'), ('decoder_artifact', "''"), ('depth', '1000'), ('episode_id', '0'),
     ('fsync', 'False'), ('level_noise', '0.0'), ('noise_tau', '0.0'), ('overwrite', 'False'), ('participant', "''"),
     ('publish_demonstrations', 'True'), ('rate', '1.0'), ('rate_factor', '1.0'), ('replicate', '0'),
     ('seed', '0'), ('source', "''"), ('source', "'dataset'"), ('source', "'online'"),

@@ -7,6 +7,7 @@ what users of sweeps and ROS parameters trip over.
 
 from __future__ import annotations
 
+import argparse
 import ast
 import dataclasses
 import enum
@@ -122,7 +123,12 @@ def type_hints(cls: type) -> dict[str, Any]:
 
 @dataclasses.dataclass
 class ConfigSection:
-    """Base for config dataclasses. Subclasses override ``validate``."""
+    """Base for config dataclasses. Subclasses override ``validate``.
+
+    ``RENAMED`` (old name -> field) reads a renamed field's old name in files written before (config
+    files, sweep sections); a command line refuses the old option and names the new one."""
+
+    RENAMED: typing.ClassVar[dict[str, str]] = {}
 
     def validate(self) -> None:  # pragma: no cover - overridden
         pass
@@ -150,8 +156,13 @@ class ConfigSection:
         data = dict(data or {})
         hints = type_hints(cls)
         names = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - set(names))
         prefix = f"{where}." if where else ""
+        for old, new in cls.RENAMED.items():
+            if old in data:
+                if new in data:
+                    raise ConfigError(f"{prefix}{old} is {prefix}{new}'s old name; give only {new}")
+                data[new] = data.pop(old)
+        unknown = sorted(set(data) - set(names))
         if unknown:
             raise ConfigError(
                 f"unknown configuration key(s) {', '.join(prefix + u for u in unknown)}; "
@@ -324,7 +335,22 @@ def add_config_options(parser, cls: type, title: str = "", skip: tuple[str, ...]
                            metavar=kind.__name__.upper() if kind is not _bool_option else "true|false",
                            help=f"{docs.get(f.name, '')} (default: {value})".strip().replace("%", "%%"))
         flags.append(_flag(prefix + f.name))
+    for old, new in cls.RENAMED.items():
+        if any(f.name == new and f.name not in skip for f in dataclasses.fields(cls)):
+            group.add_argument(_flag(prefix + old), action=_Renamed, nargs="?", help=argparse.SUPPRESS,
+                               renamed_to=_flag(prefix + new))
     return flags
+
+
+class _Renamed(argparse.Action):
+    """An old option's name: refused, naming the new one (a command line is typed now, not read from old files)."""
+
+    def __init__(self, *args, renamed_to: str, **kw) -> None:
+        super().__init__(*args, **kw)
+        self.renamed_to = renamed_to
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        parser.error(f"{option_string} is now {self.renamed_to}")
 
 
 def config_from_options(args, cls: type[T], where: str = "", prefix: str = "") -> T:

@@ -52,7 +52,7 @@ def test_a_calibration_session_decoder_is_a_bundle_that_records_its_delay(small_
 
     root, _ = small_v3_dataset
     out = tmp_path / "watch"
-    assert main([str(root), "--out", str(out), "--delay-s", "7", "--episodes", "6", "--participants", "001,002"]) == 0
+    assert main([str(root), "--out", str(out), "--haemodynamic-delay-s", "7", "--episodes", "6", "--participants", "001,002"]) == 0
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["fitting"] == "watch" and meta["delay_s"] == 7.0 and sorted(meta["participants"]) == ["001", "002"]
     dec = load_artifact(str(out))
@@ -75,8 +75,8 @@ def test_calibrate_options_are_the_sessions_fields_and_a_bad_one_is_named(small_
     assert "participants ['042']" in capsys.readouterr().err
     assert main([str(root), "--out", str(tmp_path / "x"), "--lags", "-1"]) == 2
     assert "parameter 'lags' must be in [0, inf], got -1" in capsys.readouterr().err
-    assert main([str(root), "--out", str(tmp_path / "x"), "--delay-s", "90"]) == 2
-    assert "parameter 'delay_s' must be in [0, 60], got 90.0" in capsys.readouterr().err
+    assert main([str(root), "--out", str(tmp_path / "x"), "--haemodynamic-delay-s", "90"]) == 2
+    assert "parameter 'haemodynamic_delay_s' must be in [0, 60], got 90.0" in capsys.readouterr().err
     assert main([str(root), "--out", str(tmp_path / "x"), "--granularity", "fine"]) == 2
     assert "parameter 'granularity' must be binary, ternary or continuous, got 'fine'" in capsys.readouterr().err
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.data.inspect import main as inspect_main
 from neuroloop_nodes.decoders import registry
 from neuroloop_nodes.decoders.decoder_cli import main as decoders_main
@@ -58,7 +59,7 @@ def test_a_montages_sessions_train_a_decoder_that_decodes_a_held_out_session(ses
     s = sessions[montage]
     files = [str(f) for f in s["train"]]
     base = ["--recordings", *files, "--channel-map", str(s["map"]), "--granularity", "binary", "--decoder", "lda",
-            "--delay-s", "4", "-q"]
+            "--label-delay-s", "4", "-q"]
     assert decoders_main(["evaluate", *base, "--json", str(tmp_path / "loso.json")]) == 0
     table = json.loads((tmp_path / "loso.json").read_text())["binary"]
     assert table["scheme"] == "loso" and len(table["folds"]) == len(files)
@@ -114,10 +115,10 @@ def test_recordings_of_another_montage_or_unit_and_unlabelled_ones_are_refused(s
                                              r"'maybe'"):
         recording_session_windows([rec], "binary", RecordingLabelsConfig(str(hb["map"]), labels="csv"))
     (tmp_path / "x.labels.csv").write_text("time,label\n10.0,1\n14.0,0\n")
-    ws, _ = recording_session_windows([rec], "binary", RecordingLabelsConfig(str(hb["map"]), labels="csv", delay_s=4.0))
+    ws, _ = recording_session_windows([rec], "binary", RecordingLabelsConfig(str(hb["map"]), labels="csv", label_delay_s=4.0))
     assert 0 < len(ws) and set(ws.labels["binary"].tolist()) == {0.0, 1.0}
     with pytest.raises(RecordingError, match=r"x\.snirf: no window has a label"):
-        recording_session_windows([rec], "ternary", RecordingLabelsConfig(str(hb["map"]), delay_s=300.0))
+        recording_session_windows([rec], "ternary", RecordingLabelsConfig(str(hb["map"]), label_delay_s=300.0))
     assert decoders_main(["evaluate", "--recordings", str(rec), "--channel-map", str(hb["map"]), "-q",
                           "--granularity", "binary"]) == 2
     assert "loso cross-validation needs at least 2 sessions" in capsys.readouterr().err
@@ -126,5 +127,22 @@ def test_recordings_of_another_montage_or_unit_and_unlabelled_ones_are_refused(s
     # the options are the section's fields, checked by it: a bad one is named
     assert decoders_main(["evaluate", "--recordings", str(rec), "--labels", "stim", "-q"]) == 2
     assert "decoders evaluate: parameter 'labels' must be one of ['markers', 'csv'], got 'stim'" in capsys.readouterr().err
-    assert decoders_main(["train", "--recordings", str(rec), "--delay-s", "-1", "--out", str(tmp_path / "d")]) == 2
-    assert "parameter 'delay_s' must be in [0, inf], got -1.0" in capsys.readouterr().err
+    assert decoders_main(["train", "--recordings", str(rec), "--label-delay-s", "-1", "--out", str(tmp_path / "d")]) == 2
+    assert "parameter 'label_delay_s' must be in [0, inf], got -1.0" in capsys.readouterr().err
+
+
+def test_a_renamed_option_is_refused_naming_its_new_name_and_an_old_key_is_read(capsys):
+    """Issue 38: one name per setting. --delay-s was the label delay here and the haemodynamic delay in
+    calibrate; a command line now refuses it and names the new option, a file's old key is still read."""
+    from neuroloop_nodes.sources.calibration import CalibrationConfig, main as calibrate
+
+    with pytest.raises(SystemExit) as exc:
+        decoders_main(["train", "--recordings", "x.snirf", "--delay-s", "4", "--out", "d"])
+    assert exc.value.code == 2 and "--delay-s is now --label-delay-s" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        calibrate(["dataset", "--out", "x", "--delay-s", "4"])
+    assert "--delay-s is now --haemodynamic-delay-s" in capsys.readouterr().err
+    assert RecordingLabelsConfig.from_dict({"delay_s": 4.0}).label_delay_s == 4.0
+    assert CalibrationConfig.from_dict({"delay_s": 6.0}).haemodynamic_delay_s == 6.0
+    with pytest.raises(ConfigError, match="cal.delay_s is cal.haemodynamic_delay_s's old name; give only"):
+        CalibrationConfig.from_dict({"delay_s": 6.0, "haemodynamic_delay_s": 6.0}, where="cal")

@@ -39,7 +39,7 @@ def _snirf_device(tmp_path):
     cmap = tmp_path / "map.yaml"
     assert inspect_main([str(files[0]), "--map-template", str(cmap)]) == 0
     assert decoders_main(["train", "--recordings", *map(str, files[:-1]), "--channel-map", str(cmap), "--decoder",
-                          "lda", "--granularity", "binary", "--delay-s", "4", "--out", str(tmp_path / "dec"), "-q"]) == 0
+                          "lda", "--granularity", "binary", "--label-delay-s", "4", "--out", str(tmp_path / "dec"), "-q"]) == 0
     return files[-1], cmap, tmp_path / "dec"
 
 

@@ -49,11 +49,13 @@ class RecordingLabelsConfig(ConfigSection):
     channel_map: str = ""
     # labels from the recording's markers / SNIRF stim (markers), or from <recording stem>.labels.csv (csv: time,label)
     labels: str = "markers"
-    delay_s: float = 0.0  # a window takes the label this long before its end
+    label_delay_s: float = 0.0  # a window takes the label this long before its end
     label_max_age_s: float = 2.0  # ... if that label is at most this much older
     xdf_stream: str = XDF_STREAM  # the XDF NIRS stream's name (empty: the file's one NIRS stream)
 
+    RENAMED = {"delay_s": "label_delay_s"}  # the name the artifact records it under
+
     def validate(self) -> None:
         check_choice("labels", self.labels, LABEL_SOURCES)
-        check_range("delay_s", self.delay_s, 0.0, hint="the label before the window's end: the haemodynamic delay")
+        check_range("label_delay_s", self.label_delay_s, 0.0, hint="the label before the window's end: the haemodynamic delay")
         check_range("label_max_age_s", self.label_max_age_s, 0.0, lo_open=True)

@@ -8,7 +8,7 @@ Labels come from the recording itself (``--labels markers``: a marker stream's s
 stim names, whose text is the label: ``0``/``1`` binary, ``0``/``1``/``2`` ternary, a number in
 [0, 1] continuous; other markers, ``grasp`` say, are ignored) or from a CSV beside each recording
 (``--labels csv``: ``<recording stem>.labels.csv`` with columns ``time,label``, time in the recording's
-seconds). A window takes the label of the last label at or before its end minus ``delay_s`` (the
+seconds). A window takes the label of the last label at or before its end minus ``label_delay_s`` (the
 haemodynamic delay the loop credits), if that label is at most ``label_max_age_s`` older; other windows
 are unlabelled and not trained on. Each recording is one session; its participant is the SNIRF
 file's SubjectID, else the file name up to its first ``_`` (``p07_run2.xdf`` -> ``p07``).
@@ -99,7 +99,7 @@ def recording_session_windows(paths, granularity: str, how: RecordingLabelsConfi
                               log=lambda text: None) -> tuple[WindowSet, list[Recording]]:
     """The labelled windows of every recording (one session each) and the recordings."""
     g = Granularity(granularity)
-    channel_map, labels, delay_s, max_age_s = how.channel_map, how.labels, how.delay_s, how.label_max_age_s
+    channel_map, labels, delay_s, max_age_s = how.channel_map, how.labels, how.label_delay_s, how.label_max_age_s
     if not paths:
         raise RecordingError("--recordings: give at least one SNIRF or XDF recording")
     cmap = read_channel_map(channel_map) if channel_map else None
@@ -146,7 +146,7 @@ def artifact_extra(ws: WindowSet, recs: list[Recording], how: RecordingLabelsCon
     """What a decoder trained on recordings records beside the model: the montage, the unit and the
     per-channel scale it was trained on (the replay refuses another; data/montage.py check_scale),
     and where its labels came from."""
-    channel_map, delay_s, labels = how.channel_map, how.delay_s, how.labels
+    channel_map, delay_s, labels = how.channel_map, how.label_delay_s, how.labels
     sources = read_channel_map(channel_map).channels if channel_map else {c: c for c in ws.spec.channels}
     return {"recordings": [str(r.path) for r in recs], "channel_map": str(channel_map),
             "montage": list(ws.spec.channels), "montage_sources": sources, "input_unit": recs[0].unit,

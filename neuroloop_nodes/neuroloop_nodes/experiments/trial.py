@@ -176,7 +176,7 @@ def _watch_decoder(store, dataset, key: tuple[str, str], loop: dict, log, lags: 
     if not Path(decoder + ".skops").is_file():
         t = time.perf_counter()
         (store.root / "decoders").mkdir(parents=True, exist_ok=True)
-        cal = CalibrationConfig(granularity=gran, delay_s=delay, episodes=WATCH_EPISODES, participants=pid, task=task,
+        cal = CalibrationConfig(granularity=gran, haemodynamic_delay_s=delay, episodes=WATCH_EPISODES, participants=pid, task=task,
                                 lags=lags)
         fit_watch_bundle(dataset, cal).save(decoder, extra=cal.artifact_extra(dataset))
         log(f"closed-loop decoder {task}/{gran} (calibration sessions of participant {pid}, delay {delay:g} s): "

@@ -62,19 +62,8 @@ class ClosedLoopConfig(ConfigSection):
     # the causal participant reacts to the action error and the events (both), or to one alone
     participant_drive: str = PARTICIPANT_DRIVE
 
+    # a sweep section written before the replay's names were adopted is read in them
     RENAMED = {"stride_steps": "participant_stride_steps", "delay_s": "haemodynamic_delay_s"}
-
-    @classmethod
-    def from_dict(cls, data, where: str = ""):
-        """As ConfigSection.from_dict; a sweep section written before the replay's names were adopted
-        (``stride_steps``, ``delay_s``) is read in them."""
-        data = dict(data or {})
-        for old, new in cls.RENAMED.items():
-            if old in data:
-                if new in data:
-                    raise ConfigError(f"closed_loop.{old} is closed_loop.{new}'s old name; give only {new}")
-                data[new] = data.pop(old)
-        return super().from_dict(data, where)
 
     def check_sources(self, mode: str) -> None:
         """A run with feedback needs both files; say which are missing before anything is made."""

@@ -1,7 +1,7 @@
 """A decoder fitted on calibration sessions: each participant watching scripted robot episodes whose
-action error is known, every window labelled with the step ``delay_s`` before its end.
+action error is known, every window labelled with the step ``haemodynamic_delay_s`` before its end.
 
-    ./nl decoders calibrate DATASET --out ARTIFACT [--delay-s 5] [--episodes 200] [--granularity continuous] [--lags 3]
+    ./nl decoders calibrate DATASET --out ARTIFACT [--haemodynamic-delay-s 5] [--episodes 200] [--granularity continuous] [--lags 3]
 
 Why (issue 41, benchmarks/bench_online_decoding.py): the bundle fitted on the recorded passive
 sessions sees the demonstrations' forced errors and label convention, and a window ending 5 s after
@@ -15,7 +15,7 @@ participant is generator v3's causal one (``CausalParticipant``); a lab's own ca
 The robot is the scripted expert with a per-episode action noise sigma ~ U(0, 1.2) and a share of
 uniformly random actions ~ U(0, 0.5), seeded by ``seed``. Each participant's member is a
 ``lda`` decoder (ridge for continuous error, shrinkage LDA for classes) fitted on their own session;
-the fallback for anyone else is fitted on every session. The artifact records ``delay_s``: the closed
+the fallback for anyone else is fitted on every session. The artifact records it (field ``delay_s``): the closed
 loop refuses to credit its windows at another delay (loop/feedback.py).
 """
 
@@ -44,8 +44,8 @@ class CalibrationConfig(ConfigSection):
 
     granularity: str = "continuous"  # the decoder's output: continuous (the step's action error), ternary or binary
     # a window is about the step this long before its end (default: the closed loop's own, which refuses a
-    # decoder fitted at another)
-    delay_s: float = HAEMODYNAMIC_DELAY_S
+    # decoder fitted at another; the artifact records it as field 'delay_s')
+    haemodynamic_delay_s: float = HAEMODYNAMIC_DELAY_S
     episodes: int = CALIBRATION_EPISODES  # calibration robot episodes each participant watches
     seed: int = 1  # the scripted robot's noise and the decoders' fits
     participants: str = ""  # comma-separated ids (empty: every participant of the task)
@@ -54,16 +54,18 @@ class CalibrationConfig(ConfigSection):
     # (decoders/sequence.py; continuous only)
     lags: int = 0
 
+    RENAMED = {"delay_s": "haemodynamic_delay_s"}  # the closed loop's and the replay's name for it
+
     def validate(self) -> None:
         check_enum("granularity", self.granularity, Granularity)
-        check_range("delay_s", self.delay_s, 0.0, 60.0)
+        check_range("haemodynamic_delay_s", self.haemodynamic_delay_s, 0.0, 60.0)
         check_range("episodes", self.episodes, 1)
         check_choice("task", self.task, INTERACTION_TASKS)
         check_range("lags", self.lags, 0)
 
     def artifact_extra(self, dataset) -> dict:
         """What the fitted decoder's artifact records of its session (the loop checks ``delay_s``)."""
-        return {"dataset": str(dataset), "task": self.task, "synthetic_data": True, "delay_s": self.delay_s,
+        return {"dataset": str(dataset), "task": self.task, "synthetic_data": True, "delay_s": self.haemodynamic_delay_s,
                 "calibration_episodes": self.episodes, "seed": self.seed}
 
 
@@ -115,7 +117,7 @@ def watch_session(marker: dict, demos: list, windows, participant: str, episodes
 def fit_watch_bundle(dataset: str | Path, cfg: CalibrationConfig, progress: bool = False):
     """A per-participant bundle (fitting ``watch``) from calibration sessions of generator v3's participants;
     with ``cfg.lags`` > 0, the sequence decoder (decoders/sequence.py) on the same sessions."""
-    granularity, delay_s, episodes, seed, task, lags = (cfg.granularity, cfg.delay_s, cfg.episodes, cfg.seed,
+    granularity, delay_s, episodes, seed, task, lags = (cfg.granularity, cfg.haemodynamic_delay_s, cfg.episodes, cfg.seed,
                                                         cfg.task, cfg.lags)
     participants = [p for p in cfg.participants.split(",") if p]
     # lazy: these load pandas, scikit-learn and MuJoCo; importing this module does not
@@ -198,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     path = dec.save(a.out, extra=cfg.artifact_extra(a.dataset))
     print(f"saved {cfg.granularity} calibration-session {'sequence ' if cfg.lags else ''}decoder ({len(dec.members)} "
-          f"participants, delay {cfg.delay_s:g} s{f', {cfg.lags} lags' if cfg.lags else ''}) "
+          f"participants, delay {cfg.haemodynamic_delay_s:g} s{f', {cfg.lags} lags' if cfg.lags else ''}) "
           f"to {path} (+ .json)")
     return 0
 

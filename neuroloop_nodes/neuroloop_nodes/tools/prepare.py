@@ -220,7 +220,7 @@ def _routed(work: Path, data_tag: str, dataset: Path, task: str, granularity: st
     if not (seq.with_suffix(".skops").exists() and seq.with_suffix(".json").exists()):  # a save cut short: again
         print(f"[prepare] fitting participant {pid}'s calibration-session sequence decoder ({episodes} robot episodes "
               f"watched, 3 lags, {delay:g} s delay; under a minute, once)", file=sys.stderr, flush=True)
-        cal = CalibrationConfig(granularity=granularity, delay_s=delay, episodes=episodes, participants=pid, task=task,
+        cal = CalibrationConfig(granularity=granularity, haemodynamic_delay_s=delay, episodes=episodes, participants=pid, task=task,
                                 lags=3)
         fit_watch_bundle(dataset, cal, progress=True).save(seq, extra=cal.artifact_extra(dataset))
     routed = Path(f"{bundle}_routed_{seq.name}")
