@@ -57,3 +57,11 @@ def test_yaml_round_trip(tmp_path):
     p = tmp_path / "c.yaml"
     p.write_text(yaml.safe_dump(c.to_dict()))
     assert LearnerConfig.from_yaml(p) == c
+
+
+def test_online_feedback_refuses_a_pipelined_schedule_wherever_the_config_is_made():
+    """The feedback source hands episodes over one at a time; a pipelined cycle would train them before
+    their feedback came. One check, in the config, so the trainer, a sweep and a checkpoint all meet it."""
+    with pytest.raises(ConfigError, match=r"'schedule.overlap' is true with feedback.mode shuffled"):
+        LearnerConfig.from_dict({"feedback": {"mode": "shuffled"}, "schedule": {"overlap": True}})
+    assert LearnerConfig.from_dict({"feedback": {"mode": "off"}, "schedule": {"overlap": True}}).schedule.overlap

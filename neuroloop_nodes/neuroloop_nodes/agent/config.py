@@ -313,6 +313,9 @@ class LearnerConfig(ConfigSection):
         if self.replay.capacity < self.max_episode_steps:
             raise ConfigError(
                 f"parameter 'replay.capacity' must be >= max_episode_steps ({self.max_episode_steps}), got {self.replay.capacity}")
+        if self.feedback.on and self.schedule.overlap:  # a cycle's episodes would train before their feedback came
+            raise ConfigError(f"parameter 'schedule.overlap' is true with feedback.mode {self.feedback.mode}: online "
+                              "feedback hands over episodes one at a time (set schedule.overlap=false)")
 
     def replace(self, **changes) -> "LearnerConfig":
         """A copy with top-level fields replaced (validated again)."""

@@ -155,12 +155,6 @@ def build_participant(dataset: str, demos, model: str, participant: str, stride_
     return SimulatedParticipant([recorded_windows], demos, granularity, participant, stride_steps, seed, True)
 
 
-def check_schedule(cfg) -> None:
-    if cfg.schedule.overlap:
-        raise ConfigError(f"parameter 'schedule.overlap' is true with feedback.mode {cfg.feedback.mode}: the closed "
-                          "loop hands over episodes one at a time (set schedule.overlap=false)")
-
-
 def check_decoder_delay(decoder: str, delay_s: float) -> None:
     """A decoder fitted with windows attributed at one delay (its artifact's ``delay_s``, sources/
     calibration.py) decodes the error of the step that far back: crediting it at another delay would
@@ -179,7 +173,7 @@ def check_decoder_delay(decoder: str, delay_s: float) -> None:
 def closed_loop_feedback(cfg, loop: ClosedLoopConfig) -> InProcessFeedback:
     """The trainer's online feedback source for a run of ``cfg`` (LearnerConfig, ``feedback`` on):
     ``loop.participant`` of ``loop.dataset`` watching the robot, their windows decoded by the artifact
-    ``loop.decoder``, credited by ``cfg.feedback`` (the Trainer, its one caller, has checked the schedule)."""
+    ``loop.decoder``, credited by ``cfg.feedback``."""
     # lazy: these load pandas and scikit-learn; importing this module does not
     from neuroloop_nodes.data.demonstrations import load_demonstrations as load_recorded
     from neuroloop_nodes.data.loader import load_dataset

@@ -40,7 +40,7 @@ from tqdm import tqdm
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.demos import configured_demonstrations
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
-from neuroloop_nodes.loop.feedback import ClosedLoopConfig, check_schedule, closed_loop_feedback
+from neuroloop_nodes.loop.feedback import ClosedLoopConfig, closed_loop_feedback
 from neuroloop_nodes.loop.session import RESULT_COLUMNS, Callback, Driver, Session
 from neuroloop_nodes.loop.tensorboard import TensorBoardLog
 from neuroloop_nodes.sim.fetch import make_env
@@ -67,8 +67,6 @@ class Trainer(Driver):
         """``participant``: who watches the robot when ``cfg.feedback`` is on (loop/feedback.py);
         ``online``: another feedback source in its place (``take(episode)``, ``summary()``)."""
         self.cfg = cfg
-        if cfg.feedback.on:
-            check_schedule(cfg)  # before anything starts
         self.env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.eval_env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.learner = Learner(cfg, EnvSpec.from_env(self.env))
