@@ -56,7 +56,6 @@ def _train(args) -> int:
     if cfg.feedback.on:
         if args.resume or args.run_name:
             raise ConfigError("--resume and --run-name are the trainer's: the closed loop in one process runs whole")
-        participant.check_sources(cfg.feedback.mode)
     else:
         loose = given_options(args, ClosedLoopConfig)
         if loose:

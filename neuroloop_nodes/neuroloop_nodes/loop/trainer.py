@@ -67,6 +67,11 @@ class Trainer(Driver):
         """``participant``: who watches the robot when ``cfg.feedback`` is on (loop/feedback.py);
         ``online``: another feedback source in its place (``take(episode)``, ``summary()``)."""
         self.cfg = cfg
+        # the online feedback source, first (a missing --dataset or --decoder is refused before any env is
+        # made): take(episode) -> [(episode, feedback)] now ready
+        if online is None and cfg.feedback.on:
+            online = closed_loop_feedback(cfg, participant or ClosedLoopConfig())
+        self.online = online
         self.env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.eval_env = make_env(cfg.env_id, cfg.max_episode_steps)
         self.learner = Learner(cfg, EnvSpec.from_env(self.env))
@@ -95,10 +100,6 @@ class Trainer(Driver):
                           f"{cores} core(s): the collectors share them, so expect no speed-up beyond {cores}",
                           RuntimeWarning, stacklevel=2)
         self._collect_pool = None
-        # the online feedback source: take(episode) -> [(episode, feedback)] now ready
-        if online is None and cfg.feedback.on:
-            online = closed_loop_feedback(cfg, participant or ClosedLoopConfig())
-        self.online = online
 
     # The session's state, as the trainer's (experiments and tests read these).
     run_name = property(lambda self: self.session.run_name)
