@@ -21,7 +21,7 @@ def make_loop(run_dir, evaluation: str) -> LiveLoop:
         evaluation=evaluation, ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
         replay=dict(capacity=2000), augmentation=dict(condition="none"),
         schedule=dict(every=1, gradient_steps=2), eval=dict(every_steps=100, n_episodes=3), tensorboard=False))
-    return LiveLoop(cfg)
+    return LiveLoop(cfg, cfg.learner_config())
 
 
 def episodes(n: int):
@@ -93,7 +93,7 @@ def test_a_ticks_budget_cuts_a_cycle_and_new_data_waits_for_the_cycles_due(tmp_p
         ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8), replay=dict(capacity=2000),
         augmentation=dict(condition="none"), schedule=dict(every=1, gradient_steps=3),
         eval=dict(every_steps=10_000, n_episodes=1), tensorboard=False))
-    loop = LiveLoop(cfg, publish_weights=lambda: published.append(1))
+    loop = LiveLoop(cfg, cfg.learner_config(), publish_weights=lambda: published.append(1))
     loop.start()
     published.clear()
     loop.tick()  # the step-0 evaluation

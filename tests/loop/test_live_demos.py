@@ -36,7 +36,7 @@ def make_loop(run_dir, clock, **extra):
         ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
         replay=dict(capacity=2000), augmentation=dict(condition="q_augmentation"),
         eval=dict(every_steps=500, n_episodes=1)))
-    return LiveLoop(cfg, clock=clock)
+    return LiveLoop(cfg, cfg.learner_config(), clock=clock)
 
 
 def test_waiting_and_finished_demonstrations_survive_a_learner_death(tmp_path):
@@ -168,7 +168,7 @@ def _waiting_loop(tmp_path, evaluate):
         env_id="FetchReach-v4", total_steps=1000, torch_threads=1, run_dir=str(tmp_path), finetune_threshold=0.0,
         feedback_timeout_s=5.0, demo_wait_s=1000.0, ddpg=dict(actor_hidden=[16], critic_hidden=[16], batch_size=8),
         replay=dict(capacity=2000), augmentation=dict(condition="q_augmentation"), eval=dict(every_steps=500, n_episodes=1)))
-    loop = LiveLoop(cfg, clock=Clock())
+    loop = LiveLoop(cfg, cfg.learner_config(), clock=Clock())
     if evaluate is not None:
         loop.learner.evaluate = evaluate
     loop.start()

@@ -34,6 +34,7 @@ from pathlib import Path
 
 from neuroloop_nodes.agent.policy_evaluation import EvaluationCancelled, evaluate
 from neuroloop_nodes.configbase import ConfigError
+from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.agent.learner import EnvSpec, Learner
 from neuroloop_nodes.loop.matcher import FeedbackMatcher
 from neuroloop_nodes.types import DecodeResult
@@ -50,12 +51,14 @@ class LiveLoop(Callback, Driver):
     """``publish_weights()``, ``request_evaluation() -> bool`` (True: asked; the answer comes
     through :meth:`evaluation_answer`) and ``log(level, text)`` are the node's hooks."""
 
-    def __init__(self, config, publish_weights: Callable[[], None] = lambda: None,
+    def __init__(self, config, cfg: LearnerConfig, publish_weights: Callable[[], None] = lambda: None,
                  request_evaluation: Callable[[], bool] | None = None,
                  log: Callable[[str, str], None] = lambda level, text: None,
                  clock: Callable[[], float] = time.monotonic) -> None:
+        """``config``: the node's settings (run directory, evaluation, waits; read, never called);
+        ``cfg``: the learner core's, the node's view of the one run configuration."""
         c = self.config = config
-        self.cfg = c.learner_config()
+        self.cfg = cfg
         self.publish_weights, self.request_evaluation, self.log, self.clock = \
             publish_weights, request_evaluation, log, clock
         self.env = make_env(self.cfg.env_id, self.cfg.max_episode_steps)  # compute_reward for HER (+ own evaluations)
@@ -92,7 +95,7 @@ class LiveLoop(Callback, Driver):
             self.tensorboard = TensorBoardLog(c.run_dir)  # event files in the run directory
             self.session.callbacks.append(self.tensorboard)
         self.feedback_log = FeedbackLog(Path(c.run_dir)) if c.log_feedback else None
-        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, c.feedback,
+        self.matcher = FeedbackMatcher(Granularity(c.granularity), c.feedback_timeout_s, self.cfg.feedback,
                                        on_applied=self.feedback_log and self.feedback_log.applied)
         self.matcher.restore_counts(extra.get("counters", {}))
         if extra.get("demonstrations") and not self.session.injected:
@@ -345,10 +348,10 @@ class LiveLoop(Callback, Driver):
         self.phase = "done"
         self.save_checkpoint()
         shown_only = self.cfg.augmentation.condition in ("baseline", "none")  # ./nl up's default
-        on = self.config.feedback.on
+        on = self.cfg.feedback.on
         online = ("matched to the online episodes and shown, not applied (condition "
                   f"{self.cfg.augmentation.condition})" if on and shown_only else
-                  f"applied to the online episodes (feedback.mode {self.config.feedback.mode})" if on else
+                  f"applied to the online episodes (feedback.mode {self.cfg.feedback.mode})" if on else
                   "off (online episodes are not held for feedback; windows about them, from a live source, are "
                   "decoded and scored, not applied)")
         agent = self.learner.agent  # what the gradient steps ran in, not what was configured ("auto")

@@ -41,7 +41,7 @@ class LearnerNode(Node):
         self.status_pub = self.create_publisher(LearnerStatus, TOPIC_STATUS, LATCHED)
         self.eval_client = self.create_client(Evaluate, SERVICE_EVALUATE)
         self.eval_future = None
-        self.loop = LiveLoop(c, self.publish_weights, self.request_evaluation, self._log)
+        self.loop = LiveLoop(c, c.learner_config(), self.publish_weights, self.request_evaluation, self._log)
         self.create_subscription(Episode, TOPIC_EPISODES, self.episode_callback, TRAINING_DATA)
         self.create_subscription(Episode, TOPIC_DEMONSTRATIONS, self.demo_callback, TRAINING_DATA)
         self.windows_sub = self.create_subscription(FnirsWindow, TOPIC_WINDOWS, self.window_callback, TRAINING_DATA)
