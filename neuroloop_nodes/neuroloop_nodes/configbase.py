@@ -323,14 +323,14 @@ def add_config_options(parser, cls: type, title: str = "", skip: tuple[str, ...]
     :func:`config_from_options` builds the section, whose ``validate`` names a bad value. Returns the
     flags added. Non-scalar fields (tuples, sections) are left to ``--set``. ``prefix`` (``"video_"``)
     names a section's options where a command has another section's or its own of the same names."""
-    docs, hints, default = field_docs(cls), type_hints(cls), cls()
+    docs, hints = field_docs(cls), type_hints(cls)  # the fields' defaults, not cls(): a bag player's has no bag
     group = parser.add_argument_group(title or cls.__name__, (cls.__doc__ or "").strip().split("\n\n")[0] or None)
     flags = []
     for f in dataclasses.fields(cls):
         kind = {int: int, float: float, str: str, bool: _bool_option}.get(hints[f.name])
         if f.name in skip or kind is None:
             continue
-        value = getattr(default, f.name)
+        value = f.default
         group.add_argument(_flag(prefix + f.name), dest=prefix + f.name, type=kind, default=None,
                            metavar=kind.__name__.upper() if kind is not _bool_option else "true|false",
                            help=f"{docs.get(f.name, '')} (default: {value})".strip().replace("%", "%%"))

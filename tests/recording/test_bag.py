@@ -17,7 +17,8 @@ from neuroloop_nodes.recording.reader import BagReader
 from neuroloop_nodes.recording.recover import recover
 from neuroloop_nodes.recording.metadata import read_metadata
 from neuroloop_nodes.recording.msgdefs import SEPARATOR, dependencies
-from neuroloop_nodes.recording.player import Playback, parse_remaps
+from neuroloop_nodes.recording.player import Playback
+from neuroloop_nodes.recording.player_config import parse_remaps
 from neuroloop_nodes.recording.qos_profiles import QosSpec, adapt_offer, adapt_subscription, dump_profiles, load_profiles
 
 from .conftest import PREFIXES, TYPES, make_message

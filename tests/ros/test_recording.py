@@ -233,7 +233,8 @@ def test_bag_player_replays_byte_identical_messages(start_node, tmp_path):
 
 
 def test_bag_player_as_fast_as_possible_replays_a_recording(start_node, tmp_path):
-    """Record with the recorder, replay the bag at full speed, record the replay: same bytes."""
+    """Record with the recorder, replay the bag at full speed with ``./nl bag play`` (its options are the
+    player's parameters), record the replay: same bytes."""
     first, second = tmp_path / "first", tmp_path / "second"
     rec = start_node("recorder", "--ros-args", "-p", f"output_dir:={first}", "-p", "regex:=^/a/",
                      "-p", "flush_interval_s:=0.1")
@@ -245,13 +246,14 @@ def test_bag_player_as_fast_as_possible_replays_a_recording(start_node, tmp_path
     rec2 = start_node("recorder", "--ros-args", "-r", "__node:=recorder2", "-p", f"output_dir:={second}",
                       "-p", "regex:=^/b/", "-p", "flush_interval_s:=0.1")
     rec2.wait_for("ready", 30)
-    player = start_node("bag_player", "--ros-args", "-p", f"bag:={first}", "-p", "rate:=0.0",
-                        "-p", "topics:=/a/FnirsWindow,/a/PolicyWeights",
-                        "-p", "remap:=/a/FnirsWindow:=/b/FnirsWindow,/a/PolicyWeights:=/b/PolicyWeights",
-                        "-p", "wait_for_subscribers:=1")
+    player = start_node("bag_player", cmd=[PY, "-m", "neuroloop_nodes.tools.nl_cli", "bag", "play", str(first),
+                                           "--rate", "0", "--topics", "/a/FnirsWindow,/a/PolicyWeights",
+                                           "--remap", "/a/FnirsWindow:=/b/FnirsWindow,/a/PolicyWeights:=/b/PolicyWeights",
+                                           "--wait-for-subscribers", "1", "--exit-when-done", "true"])
     # The second recorder subscribes once it sees the player's publishers; the player starts when
     # they match and waits for acknowledgements before it exits.
     assert player.wait(30) == 0, player.output()
+    assert "'rate': 0.0" in player.output() and "'wait_for_subscribers': 1" in player.output()  # as given
     wait_until(lambda: committed(second) >= 60, 30, "the replayed messages")
     assert rec2.stop() == 0
     a = {}

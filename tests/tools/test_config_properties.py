@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from neuroloop_nodes.agent.config import LearnerConfig
 from neuroloop_nodes.configbase import ConfigError, ConfigSection
 from neuroloop_nodes.decoders.registry import parse_decoder_params
-from neuroloop_nodes.nodes.bag_player_node import BagPlayerConfig
+from neuroloop_nodes.recording.player_config import BagPlayerConfig
 from neuroloop_nodes.nodes.decoder_node import DecoderNodeConfig
 from neuroloop_nodes.nodes.replay_params import FnirsReplayNodeConfig
 from neuroloop_nodes.nodes.learner_params import LearnerNodeConfig

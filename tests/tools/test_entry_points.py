@@ -193,3 +193,14 @@ def test_ctrl_c_during_lsl_play_is_one_line_and_exit_130(small_dataset, netns, r
     out = log.read_text(errors="replace")
     assert rc == 130, (rc, out[-2000:])
     assert "Traceback" not in out and "KeyboardInterrupt" not in out, out[-2000:]
+
+
+def test_bag_plays_options_are_the_players_parameters_and_checked_before_it_starts(capsys):
+    """./nl bag play's options are generated from BagPlayerConfig: a bad value is refused by the config's
+    check, naming the parameter, before any ROS process starts (no sourced workspace needed)."""
+    from neuroloop_nodes.tools.nl_cli import main
+
+    assert main(["bag", "play", "bags/sample_loop", "--rate", "-1"]) == 2
+    assert "parameter 'rate' must be in [0, inf], got -1.0" in capsys.readouterr().err
+    assert main(["bag", "play", "bags/sample_loop", "--remap", "/a=/b"]) == 2
+    assert "parameter 'remap': remap '/a=/b' must look like /from:=/to" in capsys.readouterr().err

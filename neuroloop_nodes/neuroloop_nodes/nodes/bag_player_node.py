@@ -13,40 +13,17 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from neuroloop_nodes.configbase import ConfigError, ConfigSection, check_path, check_range
+from neuroloop_nodes.configbase import ConfigError
 from neuroloop_nodes.nodes.common import StopRequested, declare_config, message_class, run_node, to_rclpy
 from neuroloop_nodes.recording.bag import BagError
 from neuroloop_nodes.recording.reader import BagReader
-from neuroloop_nodes.recording.player import Playback, parse_remaps
+from neuroloop_nodes.recording.player import Playback
+from neuroloop_nodes.recording.player_config import BagPlayerConfig, parse_remaps
 from neuroloop_nodes.recording.qos_profiles import adapt_offer
-
-
-@dataclass
-class BagPlayerConfig(ConfigSection):
-    bag: str = ""  # bag directory (or its .mcap file)
-    rate: float = 1.0  # 1 = recorded pace, r = r times faster, 0 = as fast as possible
-    topics: str = "all"  # "all" or comma-separated recorded topic names
-    remap: str = ""  # "/from:=/to,/a:=/b"
-    depth: int = 1000  # keep-last depth where the recording did not know the publishers' history
-    wait_for_subscribers: int = 0  # start when every publisher has this many matched subscriptions
-    wait_timeout_s: float = 10.0  # ... or after this long anyway
-    exit_when_done: bool = True  # exit once every message was played
-
-    def validate(self) -> None:
-        check_path("bag", self.bag, "a bag directory")
-        check_range("rate", self.rate, 0, hint="0 = as fast as possible")
-        check_range("depth", self.depth, 1)
-        check_range("wait_for_subscribers", self.wait_for_subscribers, 0)
-        check_range("wait_timeout_s", self.wait_timeout_s, 0)
-        try:
-            parse_remaps(self.remap)
-        except ValueError as exc:
-            raise ConfigError(f"parameter 'remap': {exc}") from None
 
 
 TICK_S = 0.002

@@ -15,20 +15,6 @@ from neuroloop_nodes.recording.reader import BagMessage, BagReader
 from neuroloop_nodes.recording.metadata import TopicInfo
 
 
-def parse_remaps(spec: str | Iterable[str]) -> dict[str, str]:
-    """'/a:=/b,/c:=/d' (or a list of 'from:=to') -> {'/a': '/b', '/c': '/d'}."""
-    items = [s.strip() for s in (spec.split(",") if isinstance(spec, str) else spec) if s.strip()]
-    out = {}
-    for item in items:
-        if ":=" not in item:
-            raise ValueError(f"remap {item!r} must look like /from:=/to")
-        src, dst = (x.strip() for x in item.split(":=", 1))
-        if not src or not dst:
-            raise ValueError(f"remap {item!r} must look like /from:=/to")
-        out[src if src.startswith("/") else "/" + src] = dst if dst.startswith("/") else "/" + dst
-    return out
-
-
 @dataclass
 class Outgoing:
     topic: str  # after remapping

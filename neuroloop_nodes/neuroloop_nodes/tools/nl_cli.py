@@ -8,6 +8,7 @@ starts the graph from the same description `loop.launch.py` uses.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import re
@@ -21,7 +22,9 @@ from pathlib import Path
 
 import yaml
 
+from neuroloop_nodes.configbase import ConfigError, add_config_options, config_from_options
 from neuroloop_nodes.loopback import use_loopback_dds
+from neuroloop_nodes.recording.player_config import BagPlayerConfig
 from neuroloop_nodes.tools.graph import GraphError, load_graph
 from neuroloop_nodes.tools.progress import Progress
 
@@ -350,14 +353,18 @@ def cmd_bag_info(ns: argparse.Namespace) -> int:
 
 
 def cmd_bag_play(ns: argparse.Namespace) -> int:
-    """Like `ros2 bag play`: runs the bag_player node."""
+    """Like `ros2 bag play`: runs the bag_player node; the options given are its parameters, checked
+    here (BagPlayerConfig) before the node starts."""
+    try:
+        config_from_options(ns, BagPlayerConfig, "bag play")
+    except ConfigError as exc:
+        raise SystemExit(f"error: {exc}") from None
     exe = resolve_executable("neuroloop_nodes", "bag_player")
-    args = [str(exe), "--ros-args", "-p", f"bag:={ns.bag}", "-p", f"rate:={float(ns.rate)}",
-            "-p", f"wait_for_subscribers:={ns.wait_for_subscribers}"]
-    if ns.topics:
-        args += ["-p", f"topics:={','.join(ns.topics)}"]
-    if ns.remap:
-        args += ["-p", f"remap:={','.join(ns.remap)}"]
+    args = [str(exe), "--ros-args"]
+    for name in ["bag"] + [f.name for f in dataclasses.fields(BagPlayerConfig) if f.name != "bag"]:
+        value = getattr(ns, name, None)
+        if value is not None:
+            args += ["-p", f"{name}:={str(value).lower() if isinstance(value, bool) else value}"]
     use_loopback_dds()
     os.execv(str(exe), args)
     return 0  # not reached
@@ -385,11 +392,8 @@ def add_bag_commands(sub) -> None:
     i.add_argument("bag", help="bag directory (or its .mcap file)")
     i.set_defaults(func=cmd_bag_info)
     p = bs.add_parser("play", help="replay a bag's messages (raw CDR) on their topics")
-    p.add_argument("bag")
-    p.add_argument("--rate", "-r", type=float, default=1.0, help="1 = recorded pace, 0 = as fast as possible")
-    p.add_argument("--topics", nargs="+", default=[], help="only these recorded topics")
-    p.add_argument("--remap", nargs="+", default=[], help="/from:=/to ...")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, help="start when every topic has this many")
+    p.add_argument("bag", help="bag directory (or its .mcap file)")
+    add_config_options(p, BagPlayerConfig, "playback (the bag_player node's parameters)", skip=("bag",))
     p.set_defaults(func=cmd_bag_play)
     rc = bs.add_parser("recover", help="make a cut-off bag (writer crashed) complete again")
     rc.add_argument("bag")
