@@ -1,3 +1,4 @@
+import json
 import os
 import signal
 import subprocess
@@ -231,6 +232,22 @@ def test_cli_bad_input_exit_code(tmp_path, capsys):
     assert main(["train", "--out", str(out), "--no-progress", "--resume", "--set", "ddpg.gamma=0.9"]) == 2
     assert "ddpg.gamma: checkpoint 0.98 vs now 0.9" in capsys.readouterr().err
     assert (out / "config.yaml").read_text() == before
+
+
+def test_cli_evaluate_takes_the_eval_sections_options_and_the_checkpoints_for_the_rest(tmp_path, capsys):
+    """learn evaluate's options are the eval section's fields (issue 38: one name each): --n-episodes, --seed."""
+    from neuroloop_nodes.loop.train_cli import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--out", str(out), "--no-progress", "--set", "total_steps=100", *TINY_SETS,
+                 "--set", "eval.n_episodes=3"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(out / "checkpoint.pt"), "--n-episodes", "2", "--seed", "5"]) == 0
+    assert json.loads(capsys.readouterr().out)["eval_episodes"] == 2
+    assert main(["evaluate", str(out / "checkpoint.pt")]) == 0
+    assert json.loads(capsys.readouterr().out)["eval_episodes"] == 3  # the checkpoint's eval section
+    assert main(["evaluate", str(out / "checkpoint.pt"), "--n-episodes", "0"]) == 2
+    assert "eval.n_episodes" in capsys.readouterr().err
 
 
 def test_online_episode_with_live_feedback(reach_env):

@@ -182,9 +182,10 @@ class EvalConfig(ConfigSection):
     ``stop_at_success`` > 0 ends the run at the first evaluation that reaches it
     (sweeps that measure time to a success level need not run on)."""
 
-    every_steps: int = 10_000
-    n_episodes: int = EVAL_EPISODES
-    seed: int = EVAL_SEED
+    every_steps: int = 10_000  # evaluate at env step 0 and every this many env steps (injected ones included)
+    n_episodes: int = EVAL_EPISODES  # deterministic episodes per evaluation
+    seed: int = EVAL_SEED  # first seed of the fixed evaluation seed set (seed, seed + 1, ...)
+    # end the run at the first evaluation whose success rate reaches this (0 = run to total_steps)
     stop_at_success: float = 0.0
 
     def validate(self) -> None:

@@ -18,13 +18,14 @@ written; rerun with --resume to continue).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.agent.config import FEEDBACK_MODES, ConfigError, LearnerConfig
+from neuroloop_nodes.agent.config import FEEDBACK_MODES, ConfigError, EvalConfig, LearnerConfig
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
 from neuroloop_nodes.configbase import add_config_options, config_from_options, given_options
 from neuroloop_nodes.fileio import atomic_write_text
@@ -97,7 +98,9 @@ def _evaluate(args) -> int:
     learner = Learner(cfg, EnvSpec.from_env(env))
     d["replay"] = None  # not needed to act
     learner.load_state_dict(d)
-    res = learner.evaluate(env, args.episodes, args.seed)
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig) if getattr(args, f.name, None) is not None}
+    e = EvalConfig.from_dict({**cfg.eval.to_dict(), **given}, "eval")
+    res = learner.evaluate(env, e.n_episodes, e.seed)
     print(json.dumps({"env_steps": learner.env_steps, **res.as_row()}))
     return 0
 
@@ -126,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=_train)
     p = sub.add_parser("evaluate", help="evaluate a checkpoint")
     p.add_argument("checkpoint")
-    p.add_argument("--episodes", type=int, default=None)
-    p.add_argument("--seed", type=int, default=None)
+    # the eval section's fields; what is not given is the checkpoint's own
+    add_config_options(p, EvalConfig, "evaluation (default: the checkpoint's eval section)",
+                       skip=("every_steps", "stop_at_success"))
     p.set_defaults(func=_evaluate)
     p = sub.add_parser("config", help="print the resolved configuration")
     _add_config_args(p)

@@ -54,10 +54,6 @@ CORE_DOCS = {
     "augmentation.beta_reward": "scale of the reward augmentation",
     "augmentation.beta_priority": "scale of the priority augmentation",
     "augmentation.beta_q": "scale of the Q augmentation",
-    "eval.every_steps": "evaluate at env step 0 and every this many env steps (injected ones included)",
-    "eval.n_episodes": "deterministic episodes per evaluation",
-    "eval.seed": "first seed of the fixed evaluation seed set (seed, seed + 1, ...)",
-    "eval.stop_at_success": "end the run at the first evaluation whose success rate reaches this (0 = run to total_steps)",
 }
 
 
