@@ -3,8 +3,9 @@
 # /fnirs/windows, /neural_feedback, /demonstrations: the graph's deterministic part, before vs after
 set -uo pipefail
 tree=$1; out=$2; data=$3
+venv="$(cd "$(dirname "$0")/../../.." && pwd)/.venv"  # this checkout's
 cd "$tree"
-[ -e .venv ] || ln -s /work/main/.venv .venv
+[ -e .venv ] || ln -s "$venv" .venv
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$4
 ./nl setup > "$out.setup.log" 2>&1 || { echo "setup failed"; exit 1; }
 rm -rf "$out"

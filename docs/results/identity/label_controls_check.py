@@ -1,6 +1,9 @@
 # Checks that the restructuring changed no output (docs/results/identity/README.md); not part of the suite.
+# usage: label_controls_check.py OLD_DIR (the implementations before 0fdf4d1, as old_augmentation.py and
+# old_online_controls.py)
 import sys, pickle, dataclasses
-sys.path.insert(0, "/tmp/oldaug")
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
 import numpy as np
 import old_augmentation as OA, old_online_controls as OO
 from neuroloop_nodes.agent import augmentation as NA, online_controls as NO
@@ -11,7 +14,7 @@ def ep(i, T, rng):
     e = Episode.__new__(Episode)
     return e
 # build real Episode via a helper from tests
-sys.path.insert(0, "/work/main/tests/agent")
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tests" / "agent"))
 from test_augmentation import _ep
 n_checked = 0
 for gran in ("binary", "ternary", "continuous"):
