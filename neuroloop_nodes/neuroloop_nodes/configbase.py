@@ -353,11 +353,15 @@ class _Renamed(argparse.Action):
         parser.error(f"{option_string} is now {self.renamed_to}")
 
 
+def given_values(args, cls: type, prefix: str = "") -> dict[str, Any]:
+    """Field name -> value of ``cls``'s options that were given on the command line."""
+    return {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(cls)
+            if getattr(args, prefix + f.name, None) is not None}
+
+
 def config_from_options(args, cls: type[T], where: str = "", prefix: str = "") -> T:
     """The section from the options :func:`add_config_options` added (the given ones; the rest its defaults)."""
-    given = {f.name: getattr(args, prefix + f.name) for f in dataclasses.fields(cls)
-             if getattr(args, prefix + f.name, None) is not None}
-    return cls.from_dict(given, where)
+    return cls.from_dict(given_values(args, cls, prefix), where)
 
 
 def given_options(args, cls: type) -> list[str]:

@@ -18,7 +18,6 @@ written; rerun with --resume to continue).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -27,7 +26,7 @@ import yaml
 
 from neuroloop_nodes.agent.config import FEEDBACK_MODES, ConfigError, EvalConfig, LearnerConfig
 from neuroloop_nodes.agent.schedule import SCHEDULE_PRESETS
-from neuroloop_nodes.configbase import add_config_options, config_from_options, given_options
+from neuroloop_nodes.configbase import add_config_options, config_from_options, given_options, given_values
 from neuroloop_nodes.fileio import atomic_write_text
 from neuroloop_nodes.loop.cli_config import build_config
 from neuroloop_nodes.loop.feedback import ClosedLoopConfig
@@ -98,8 +97,7 @@ def _evaluate(args) -> int:
     learner = Learner(cfg, EnvSpec.from_env(env))
     d["replay"] = None  # not needed to act
     learner.load_state_dict(d)
-    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig) if getattr(args, f.name, None) is not None}
-    e = EvalConfig.from_dict({**cfg.eval.to_dict(), **given}, "eval")
+    e = EvalConfig.from_dict({**cfg.eval.to_dict(), **given_values(args, EvalConfig)}, "eval")
     res = learner.evaluate(env, e.n_episodes, e.seed)
     print(json.dumps({"env_steps": learner.env_steps, **res.as_row()}))
     return 0

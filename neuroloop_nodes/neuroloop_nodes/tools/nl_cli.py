@@ -8,7 +8,6 @@ starts the graph from the same description `loop.launch.py` uses.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import re
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import yaml
 
-from neuroloop_nodes.configbase import ConfigError, add_config_options, config_from_options
+from neuroloop_nodes.configbase import ConfigError, add_config_options, config_from_options, given_values
 from neuroloop_nodes.loopback import use_loopback_dds
 from neuroloop_nodes.recording.player_config import BagPlayerConfig
 from neuroloop_nodes.tools.graph import GraphError, load_graph
@@ -361,10 +360,8 @@ def cmd_bag_play(ns: argparse.Namespace) -> int:
         raise SystemExit(f"error: {exc}") from None
     exe = resolve_executable("neuroloop_nodes", "bag_player")
     args = [str(exe), "--ros-args"]
-    for name in ["bag"] + [f.name for f in dataclasses.fields(BagPlayerConfig) if f.name != "bag"]:
-        value = getattr(ns, name, None)
-        if value is not None:
-            args += ["-p", f"{name}:={str(value).lower() if isinstance(value, bool) else value}"]
+    for name, value in given_values(ns, BagPlayerConfig).items():
+        args += ["-p", f"{name}:={str(value).lower() if isinstance(value, bool) else value}"]
     use_loopback_dds()
     os.execv(str(exe), args)
     return 0  # not reached
